@@ -1,0 +1,1 @@
+"""SINMOD ocean-model reader and the TCP ocean server."""

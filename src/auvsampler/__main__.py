@@ -1,0 +1,5 @@
+import sys
+
+from auvsampler.cli import main
+
+sys.exit(main())

@@ -1,0 +1,203 @@
+"""The mission grid: square cells in a local east/north frame, cell indices <-> WGS84.
+
+Cell indices follow the seed's convention: a cell is ``(ix, iy)`` where ``ix`` counts cells
+westwards from the grid's east edge and ``iy`` counts cells northwards from its south edge, so
+cell ``(0, 0)`` is the south-east corner and ``(0, ny - 1)`` the north-east corner. Every
+per-cell array in the package has shape ``(nx, ny)`` and is indexed ``[ix, iy]``; the flat index
+of a cell is ``ix * ny + iy`` (``numpy.ravel_multi_index`` on that shape).
+
+Positions are converted with a local tangent plane at the grid's centre using the WGS84 radii of
+curvature there; over a mission area of tens of kilometres its error is far below a cell.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+Cell = tuple[int, int]
+
+WGS84_A_M = 6_378_137.0
+WGS84_E2 = 6.694_379_990_14e-3
+
+_DIAGONAL_STEPS: tuple[Cell, ...] = (
+    (1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1),
+)
+
+
+def _radii_of_curvature_m(lat_deg: float) -> tuple[float, float]:
+    """Meridional and prime-vertical radii of the WGS84 ellipsoid at a latitude."""
+    s = math.sin(math.radians(lat_deg))
+    w = math.sqrt(1.0 - WGS84_E2 * s * s)
+    meridional = WGS84_A_M * (1.0 - WGS84_E2) / w**3
+    prime_vertical = WGS84_A_M / w
+    return meridional, prime_vertical
+
+
+@dataclass(frozen=True, eq=False)
+class MissionGrid:
+    """A rectangle of ``nx`` x ``ny`` square cells centred on (centre_lat_deg, centre_lon_deg)."""
+
+    centre_lat_deg: float
+    centre_lon_deg: float
+    nx: int
+    ny: int
+    cell_size_m: float
+    land: np.ndarray = field(default=None)  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        if self.nx < 1 or self.ny < 1:
+            raise ValueError(f"grid needs at least one cell, got nx={self.nx}, ny={self.ny}")
+        if not self.cell_size_m > 0:
+            raise ValueError(f"cell_size_m must be positive, got {self.cell_size_m}")
+        if not -90.0 < self.centre_lat_deg < 90.0:
+            raise ValueError(f"centre latitude {self.centre_lat_deg} is not a latitude")
+        land = np.zeros(self.shape, bool) if self.land is None else np.asarray(self.land, bool)
+        if land.shape != self.shape:
+            raise ValueError(f"land mask has shape {land.shape}, grid is {self.shape}")
+        land = land.copy()
+        land.setflags(write=False)
+        object.__setattr__(self, "land", land)
+
+    # -- shape ------------------------------------------------------------------------------
+    @property
+    def shape(self) -> tuple[int, int]:
+        """Shape ``(nx, ny)`` of every per-cell array."""
+        return (self.nx, self.ny)
+
+    @property
+    def n_cells(self) -> int:
+        return self.nx * self.ny
+
+    @property
+    def ocean(self) -> np.ndarray:
+        """Boolean ``(nx, ny)`` mask of the cells that are sea (part of the model)."""
+        return ~self.land
+
+    @property
+    def ocean_flat_indices(self) -> np.ndarray:
+        """Flat indices of the sea cells, ascending."""
+        return np.flatnonzero(~self.land.ravel())
+
+    def with_land(self, land: np.ndarray) -> MissionGrid:
+        """The same grid with another land mask."""
+        return MissionGrid(
+            self.centre_lat_deg, self.centre_lon_deg, self.nx, self.ny, self.cell_size_m, land
+        )
+
+    def contains(self, cell: Cell) -> bool:
+        ix, iy = cell
+        return 0 <= ix < self.nx and 0 <= iy < self.ny
+
+    def is_ocean(self, cell: Cell) -> bool:
+        return self.contains(cell) and not bool(self.land[cell])
+
+    def flat_index(self, cell: Cell) -> int:
+        return int(cell[0]) * self.ny + int(cell[1])
+
+    def cell_of_flat(self, index: int) -> Cell:
+        return (int(index) // self.ny, int(index) % self.ny)
+
+    def cells(self) -> Iterator[Cell]:
+        """Every cell, in flat-index order."""
+        for ix in range(self.nx):
+            for iy in range(self.ny):
+                yield (ix, iy)
+
+    def neighbours(self, cell: Cell, diagonal: bool = True) -> list[Cell]:
+        """Cells adjacent to ``cell`` inside the grid (land included)."""
+        steps = _DIAGONAL_STEPS if diagonal else _DIAGONAL_STEPS[:4]
+        out = []
+        for dx, dy in steps:
+            nb = (cell[0] + dx, cell[1] + dy)
+            if self.contains(nb):
+                out.append(nb)
+        return out
+
+    # -- local metric frame (origin at the grid centre, east and north in metres) -------------
+    def cell_east_north_m(self, ix: Any, iy: Any) -> tuple[np.ndarray, np.ndarray]:
+        """East and north of cell centres relative to the grid centre, in metres."""
+        ix = np.asarray(ix, float)
+        iy = np.asarray(iy, float)
+        east_m = (self.nx / 2.0 - ix - 0.5) * self.cell_size_m
+        north_m = (iy + 0.5 - self.ny / 2.0) * self.cell_size_m
+        return east_m, north_m
+
+    def cell_coords_m(self) -> np.ndarray:
+        """``(n_cells, 2)`` array of (east_m, north_m) of every cell centre in flat order."""
+        ix, iy = np.indices(self.shape)
+        east_m, north_m = self.cell_east_north_m(ix.ravel(), iy.ravel())
+        return np.column_stack([east_m, north_m])
+
+    def cell_of_east_north(self, east_m: Any, north_m: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Integer cell indices containing local positions (may fall outside the grid)."""
+        ix = np.floor(self.nx / 2.0 - np.asarray(east_m, float) / self.cell_size_m).astype(int)
+        iy = np.floor(np.asarray(north_m, float) / self.cell_size_m + self.ny / 2.0).astype(int)
+        return ix, iy
+
+    # -- WGS84 -----------------------------------------------------------------------------
+    def latlon_to_east_north_m(self, lat_deg: Any, lon_deg: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Local east/north in metres of WGS84 positions."""
+        r_n, r_e = _radii_of_curvature_m(self.centre_lat_deg)
+        coslat = math.cos(math.radians(self.centre_lat_deg))
+        dlat = np.radians(np.asarray(lat_deg, float) - self.centre_lat_deg)
+        dlon_deg = (np.asarray(lon_deg, float) - self.centre_lon_deg + 180.0) % 360.0 - 180.0
+        dlon = np.radians(dlon_deg)
+        return dlon * r_e * coslat, dlat * r_n
+
+    def east_north_m_to_latlon(self, east_m: Any, north_m: Any) -> tuple[np.ndarray, np.ndarray]:
+        """WGS84 latitude and longitude in degrees of local east/north positions."""
+        r_n, r_e = _radii_of_curvature_m(self.centre_lat_deg)
+        coslat = math.cos(math.radians(self.centre_lat_deg))
+        lat = self.centre_lat_deg + np.degrees(np.asarray(north_m, float) / r_n)
+        lon = self.centre_lon_deg + np.degrees(np.asarray(east_m, float) / (r_e * coslat))
+        return lat, lon
+
+    def cell_centre_latlon(self, cell: Cell) -> tuple[float, float]:
+        """WGS84 (lat_deg, lon_deg) of one cell centre."""
+        lat, lon = self.east_north_m_to_latlon(*self.cell_east_north_m(cell[0], cell[1]))
+        return float(lat), float(lon)
+
+    def cell_centres_latlon(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(nx, ny)`` arrays of the latitude and longitude of every cell centre."""
+        ix, iy = np.indices(self.shape)
+        return self.east_north_m_to_latlon(*self.cell_east_north_m(ix, iy))
+
+    def cell_of_latlon(self, lat_deg: float, lon_deg: float) -> Cell | None:
+        """The cell holding a WGS84 position, or None when it lies outside the grid."""
+        ix, iy = self.cell_of_east_north(*self.latlon_to_east_north_m(lat_deg, lon_deg))
+        cell = (int(ix), int(iy))
+        return cell if self.contains(cell) else None
+
+    # -- serialisation ---------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready description (land mask as a list of land cells)."""
+        return {
+            "centre_lat_deg": self.centre_lat_deg,
+            "centre_lon_deg": self.centre_lon_deg,
+            "nx": self.nx,
+            "ny": self.ny,
+            "cell_size_m": self.cell_size_m,
+            "cell_convention": "cell (ix, iy): ix counts west from the east edge, iy north from "
+            "the south edge; (0, 0) is the south-east corner",
+            "land_cells": [list(map(int, c)) for c in np.argwhere(self.land)],
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> MissionGrid:
+        nx, ny = int(data["nx"]), int(data["ny"])
+        land = np.zeros((nx, ny), bool)
+        for ix, iy in data.get("land_cells", []):
+            land[ix, iy] = True
+        return cls(
+            float(data["centre_lat_deg"]),
+            float(data["centre_lon_deg"]),
+            nx,
+            ny,
+            float(data["cell_size_m"]),
+            land,
+        )
