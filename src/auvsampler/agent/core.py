@@ -1,0 +1,335 @@
+"""The transport-agnostic decision core of one vehicle.
+
+It is fed position fixes, samples and what the peers sent, and answers with the next waypoint.
+The fast simulator and the IMC actor both drive this class, so a decision made in one is made
+the same way in the other.
+
+Plan-ahead: when the vehicle sets off to waypoint ``W[k]`` the core plans ``W[k+1]`` at once,
+from ``W[k]`` (:meth:`DecisionCore.plan_ahead`), so on arrival the next waypoint is ready and the
+vehicle never waits for computation. The class is not thread-safe: an actor that runs
+``plan_ahead`` in an executor must run every other call through the same single worker.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from auvsampler.agent.aggregation import CellAggregator, ClosedCell
+from auvsampler.grid import Cell, MissionGrid
+from auvsampler.model import Observation
+from auvsampler.planner import Decision, Planner, PlannerState
+
+STOP_ROUTE_DONE = "pre-planned route finished"
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """Where to drive next: a cell centre with the depth and speed to hold."""
+
+    cell: Cell
+    lat_deg: float
+    lon_deg: float
+    depth_m: float
+    speed_m_s: float
+
+
+@dataclass
+class PeerState:
+    """What this vehicle last heard from one peer."""
+
+    destination: Cell | None = None
+    position_m: tuple[float, float] | None = None
+    heard_time_s: float = -math.inf
+    cells_received: int = 0
+
+
+@dataclass
+class CoreStats:
+    """Counters reported in a run's summary."""
+
+    samples: int = 0
+    own_cells: int = 0
+    peer_cells_received: int = 0
+    waypoints_reached: int = 0
+    decisions: int = 0
+    distance_m: float = 0.0
+    planning_time_s: float = 0.0
+
+
+class DecisionCore:
+    """One vehicle's brain: aggregation, its GP, its planner and what it knows of its peers."""
+
+    def __init__(
+        self,
+        *,
+        name: str,
+        grid: MissionGrid,
+        model: Any,
+        planner: Planner | None,
+        depth_m: float,
+        speed_m_s: float,
+        noise_var_c2: float,
+        start_cell: Cell,
+        first_waypoint: Cell | None = None,
+        distance_budget_m: float | None = None,
+        route: Sequence[Cell] | None = None,
+        on_cell: Callable[[ClosedCell], None] | None = None,
+        on_decision: Callable[[dict[str, Any]], None] | None = None,
+        first_sequence: int = 0,
+    ) -> None:
+        if planner is None and route is None:
+            raise ValueError("a vehicle needs a planner or a pre-planned route")
+        if not grid.contains(start_cell):
+            raise ValueError(f"start cell {list(start_cell)} is outside the grid")
+        self.name = name
+        self.grid = grid
+        self.model = model
+        self.planner = planner
+        self.depth_m = float(depth_m)
+        self.speed_m_s = float(speed_m_s)
+        self.start_cell = start_cell
+        self.first_waypoint = first_waypoint
+        self.distance_budget_m = distance_budget_m
+        self.route = list(route) if route is not None else None
+        self._route_index = 0
+        self.aggregator = CellAggregator(name, noise_var_c2, first_sequence)
+        self.visited = np.zeros(grid.shape, bool)
+        self.peers: dict[str, PeerState] = {}
+        self.stats = CoreStats()
+        self.current: Waypoint | None = None
+        self.target: Cell | None = None
+        self.stop_reason: str | None = None
+        self._planned: Decision | None = None
+        self._outbox: list[Observation] = []
+        self._known_ids: set[str] = set()
+        self._last_fix: tuple[float, float] | None = None
+        self._on_cell = on_cell
+        self._on_decision = on_decision
+
+    # -- inputs -------------------------------------------------------------------------------
+    def add_position(self, time_s: float, lat_deg: float, lon_deg: float) -> None:
+        """A position fix; accumulates the distance travelled."""
+        east, north = self.grid.latlon_to_east_north_m(lat_deg, lon_deg)
+        fix = (float(east), float(north))
+        if self._last_fix is not None:
+            self.stats.distance_m += math.hypot(fix[0] - self._last_fix[0],
+                                                fix[1] - self._last_fix[1])
+        self._last_fix = fix
+
+    def add_sample(self, time_s: float, lat_deg: float, lon_deg: float, value_c: float
+                   ) -> ClosedCell | None:
+        """One measurement at a position; returns the cell observation it closed, if any."""
+        if not math.isfinite(value_c):
+            return None
+        cell = self.grid.cell_of_latlon(lat_deg, lon_deg)
+        if cell is not None and self.grid.land[cell]:
+            cell = None
+        self.stats.samples += 1
+        closed = self.aggregator.add(time_s, cell, value_c)
+        if closed is not None:
+            self._assimilate_own(closed)
+        return closed
+
+    def add_samples(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
+                    values_c: np.ndarray) -> list[ClosedCell]:
+        """Many measurements in time order (as :meth:`add_sample`, computed in one pass)."""
+        times_s = np.asarray(times_s, float)
+        if times_s.size == 0:
+            return []
+        east, north = self.grid.latlon_to_east_north_m(lat_deg, lon_deg)
+        ix, iy = self.grid.cell_of_east_north(east, north)
+        inside = (ix >= 0) & (ix < self.grid.nx) & (iy >= 0) & (iy < self.grid.ny)
+        sea = np.zeros(times_s.shape, bool)
+        sea[inside] = ~self.grid.land[ix[inside], iy[inside]]
+        values_c = np.asarray(values_c, float)
+        usable = np.isfinite(values_c)
+        self.stats.samples += int(usable.sum())
+        closed_all = []
+        for k in np.flatnonzero(usable):
+            cell = (int(ix[k]), int(iy[k])) if sea[k] else None
+            closed = self.aggregator.add(times_s[k], cell, values_c[k])
+            if closed is not None:
+                self._assimilate_own(closed)
+                closed_all.append(closed)
+        return closed_all
+
+    def close_cell(self) -> ClosedCell | None:
+        """Close the cell being sampled (at a waypoint) and assimilate it."""
+        closed = self.aggregator.close()
+        if closed is not None:
+            self._assimilate_own(closed)
+        return closed
+
+    def merge_peer_observations(self, observations: Iterable[Observation], peer: str = ""
+                                ) -> int:
+        """Take cells a peer sent; repeats are ignored. Returns how many were new to this vehicle.
+
+        Several vehicles may share one model object (a perfect link makes their knowledge
+        equal); a cell the model already holds then only marks the cell visited.
+        """
+        fresh = [
+            o for o in observations
+            if o.sample_id not in self._known_ids and self.grid.is_ocean(o.cell)
+        ]
+        for o in fresh:
+            self._known_ids.add(o.sample_id)
+            self.visited[o.cell] = True
+        self.model.assimilate([o for o in fresh if not self.model.has(o.sample_id)])
+        n = len(fresh)
+        self.stats.peer_cells_received += n
+        if peer:
+            self.peers.setdefault(peer, PeerState()).cells_received += n
+        return n
+
+    def set_peer_state(self, peer: str, time_s: float, destination: Cell | None = None,
+                       position_m: tuple[float, float] | None = None) -> None:
+        """A peer's current destination and position as last heard."""
+        state = self.peers.setdefault(peer, PeerState())
+        if destination is not None:
+            state.destination = destination
+        if position_m is not None:
+            state.position_m = position_m
+        state.heard_time_s = max(state.heard_time_s, time_s)
+
+    def take_outbox(self) -> list[Observation]:
+        """Own cell observations not yet handed out for sharing."""
+        out, self._outbox = self._outbox, []
+        return out
+
+    # -- decisions ----------------------------------------------------------------------------
+    def start(self, time_s: float) -> Waypoint | None:
+        """The first waypoint (the configured one, or planned from the start cell)."""
+        if self.first_waypoint is not None:
+            self.current = self._waypoint(self.first_waypoint)
+            self.target = self.first_waypoint
+            self._log(time_s, self.start_cell, None, planned_first=True)
+            return self.current
+        decision = self._decide(self.start_cell, time_s)
+        return self._take(decision, time_s)
+
+    def plan_ahead(self, time_s: float) -> None:
+        """Plan the waypoint after the current one (from where the current one ends)."""
+        if self.current is None or self._planned is not None or self.stop_reason:
+            return
+        self._planned = self._decide(self.current.cell, time_s, extra_visited=[self.current.cell])
+
+    def waypoint_reached(self, time_s: float) -> Waypoint | None:
+        """The vehicle is at the current waypoint: close its cell and answer the next one.
+
+        Returns None when the vehicle should stop (see :attr:`stop_reason`).
+        """
+        if self.current is None:
+            return None
+        self.stats.waypoints_reached += 1
+        self.close_cell()
+        decision = self._planned
+        self._planned = None
+        stale = decision is not None and decision.waypoint is not None and not (
+            self._still_worth_it(decision)
+        )
+        if decision is None or stale:
+            decision = self._decide(self.current.cell, time_s)
+        return self._take(decision, time_s)
+
+    def distance_left_m(self) -> float | None:
+        if self.distance_budget_m is None:
+            return None
+        return max(0.0, self.distance_budget_m - self.stats.distance_m)
+
+    # -- internals ----------------------------------------------------------------------------
+    def _assimilate_own(self, closed: ClosedCell) -> None:
+        self._known_ids.add(closed.observation.sample_id)
+        self.model.assimilate([closed.observation])
+        self.visited[closed.observation.cell] = True
+        self.stats.own_cells += 1
+        self._outbox.append(closed.observation)
+        if self._on_cell is not None:
+            self._on_cell(closed)
+
+    def _still_worth_it(self, decision: Decision) -> bool:
+        """A plan made one leg ago stays valid unless a peer sampled its waypoint since."""
+        assert decision.waypoint is not None
+        if self.current is not None and decision.waypoint == self.current.cell:
+            return False
+        return not (self.visited[decision.waypoint] and decision.waypoint == decision.target)
+
+    def _decide(self, cell: Cell, time_s: float, extra_visited: Sequence[Cell] = ()
+                ) -> Decision:
+        t0 = time.perf_counter()
+        if self.route is not None:
+            decision = self._route_step()
+        else:
+            assert self.planner is not None
+            visited = self.visited.copy()
+            for c in extra_visited:
+                visited[c] = True
+            state = PlannerState(
+                cell=cell,
+                model=self.model,
+                visited=visited,
+                iteration=self.stats.decisions,
+                peer_destinations={
+                    p: s.destination for p, s in self.peers.items() if s.destination is not None
+                },
+                peer_positions_m={
+                    p: s.position_m for p, s in self.peers.items() if s.position_m is not None
+                },
+                distance_left_m=self.distance_left_m(),
+            )
+            decision = self.planner.decide(state)
+        elapsed = time.perf_counter() - t0
+        self.stats.decisions += 1
+        self.stats.planning_time_s += elapsed
+        self._log(time_s, cell, decision, planning_time_s=elapsed)
+        return decision
+
+    def _route_step(self) -> Decision:
+        assert self.route is not None
+        if self._route_index >= len(self.route):
+            return Decision(None, None, [], STOP_ROUTE_DONE)
+        cell = self.route[self._route_index]
+        self._route_index += 1
+        return Decision(cell, cell, [cell], None)
+
+    def _take(self, decision: Decision, time_s: float) -> Waypoint | None:
+        if decision.waypoint is None:
+            self.stop_reason = decision.stop_reason or "planner gave no waypoint"
+            self.current = None
+            return None
+        self.current = self._waypoint(decision.waypoint)
+        self.target = decision.target
+        return self.current
+
+    def _waypoint(self, cell: Cell) -> Waypoint:
+        lat, lon = self.grid.cell_centre_latlon(cell)
+        return Waypoint(cell, lat, lon, self.depth_m, self.speed_m_s)
+
+    def _log(self, time_s: float, cell: Cell, decision: Decision | None, **extra: Any) -> None:
+        if self._on_decision is None:
+            return
+        record: dict[str, Any] = {
+            "time_s": round(float(time_s), 3),
+            "vehicle": self.name,
+            "iteration": self.stats.decisions,
+            "cell": list(cell),
+        }
+        if decision is None:
+            record.update(waypoint=list(self.first_waypoint or cell), target=None,
+                          stop_reason=None)
+        else:
+            record.update(
+                waypoint=None if decision.waypoint is None else list(decision.waypoint),
+                target=None if decision.target is None else list(decision.target),
+                stop_reason=decision.stop_reason,
+                score=decision.score,
+                notes=list(decision.notes),
+            )
+        record.update(extra)
+        self._on_decision(record)
+

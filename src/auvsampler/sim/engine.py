@@ -1,0 +1,444 @@
+"""The fast simulator: the decision core of every vehicle driven by a simulated clock.
+
+Vehicles are kinematic: they drive straight legs between waypoint cell centres at their set
+speed. A sample is taken every ``sensor.sample_interval_s`` simulated seconds at the vehicle's
+position, from the ocean field through the same SINMOD reader the ocean server uses. Events (a
+vehicle reaching its waypoint) are processed in time order; messages between vehicles go
+through the link model and are delivered in time order before each event.
+
+With a perfect link every vehicle knows the same data at the same time, so the vehicles share
+one GP (exactly equivalent to one GP each, and that GP is also the combined map); otherwise each
+vehicle carries its own and a separate combined GP holds every vehicle's cells.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from auvsampler.agent.aggregation import ClosedCell
+from auvsampler.agent.core import DecisionCore
+from auvsampler.analysis.metrics import field_metrics, mae_c, rmse_c, time_mean
+from auvsampler.analysis.runfolder import COMBINED_MODEL, RunWriter
+from auvsampler.config import MissionConfig, mission_to_toml
+from auvsampler.gp import GridGP
+from auvsampler.grid import MissionGrid
+from auvsampler.model import Observation
+from auvsampler.planner import build_planner
+from auvsampler.premission import MissionFields, build_mission_fields
+from auvsampler.sim.lawnmower import lawnmower_route
+from auvsampler.sim.links import LinkModel
+from oceanserver.sinmod import SinmodField
+
+STOP_MISSION_END = "mission time over"
+
+
+@dataclass
+class _Vehicle:
+    """Kinematic state of one simulated vehicle."""
+
+    name: str
+    core: DecisionCore
+    depth_m: float
+    speed_m_s: float
+    pos_m: np.ndarray
+    leg_from_m: np.ndarray
+    leg_to_m: np.ndarray
+    leg_start_s: float
+    leg_end_s: float
+    next_sample_s: float = 0.0
+    next_track_s: float = 0.0
+    done: bool = False
+    stop_reason: str | None = None
+
+    def position_at(self, t_s: float) -> np.ndarray:
+        return self.positions_at(np.array([t_s]))[0]
+
+    def positions_at(self, times_s: np.ndarray) -> np.ndarray:
+        """(n, 2) east/north of the vehicle at times on its current leg."""
+        if self.done or self.leg_end_s <= self.leg_start_s:
+            end = self.leg_to_m if self.done else self.leg_from_m
+            return np.tile(end, (len(times_s), 1))
+        f = np.clip((times_s - self.leg_start_s) / (self.leg_end_s - self.leg_start_s), 0, 1)
+        return self.leg_from_m + f[:, None] * (self.leg_to_m - self.leg_from_m)
+
+
+@dataclass
+class _Message:
+    deliver_s: float
+    seq: int
+    sender: str
+    receiver: str
+    cells: list[Observation]
+    destination: tuple[int, int] | None
+    position_m: tuple[float, float]
+    sent_s: float
+
+    def __lt__(self, other: _Message) -> bool:
+        return (self.deliver_s, self.seq) < (other.deliver_s, other.seq)
+
+
+@dataclass
+class SimulationResult:
+    """What a simulated mission produced."""
+
+    summary: dict[str, Any]
+    out_dir: Path | None
+    metrics: list[dict[str, Any]] = field(default_factory=list)
+
+
+class _Sampler:
+    """Temperature at vehicle positions from the truth field (static) or the evolving model."""
+
+    def __init__(self, field: SinmodField, mission: MissionConfig, fields: MissionFields,
+                 rng: np.random.Generator) -> None:
+        self.field = field
+        self.rng = rng
+        self.noise_sd_c = mission.sensor.noise_sd_c
+        self.evolving = mission.truth.sampling == "evolving"
+        self.truth_time_s = fields.truth_time_posix_s
+        start = mission.truth.start_posix_s()
+        self.start_posix_s = float(field.time_posix_s[0]) if start is None else start
+        self.clamped = False
+
+    def __call__(self, times_s: np.ndarray, lat: np.ndarray, lon: np.ndarray, depth_m: float
+                 ) -> np.ndarray:
+        when = self.start_posix_s + times_s if self.evolving else self.truth_time_s
+        sample = self.field.sample(["temperature"], lat, lon, depth_m, when)
+        if self.evolving and bool(np.any(sample.time_clamped)):
+            self.clamped = True
+        values = np.asarray(sample.values["temperature"], float)
+        if self.noise_sd_c > 0:
+            values = values + self.rng.normal(0.0, self.noise_sd_c, values.shape)
+        return values
+
+
+def _make_model(mission: MissionConfig, grid: MissionGrid, prior_c: np.ndarray) -> GridGP:
+    return mission.gp.build(grid, prior_c)
+
+
+class Simulation:
+    """One simulated mission; :meth:`run` executes it and writes the run folder."""
+
+    def __init__(self, mission: MissionConfig, out_dir: str | Path | None = None, *,
+                 overwrite: bool = False,
+                 progress: Callable[[float, float], None] | None = None) -> None:
+        self.mission = mission
+        self.out_dir = None if out_dir is None else Path(out_dir)
+        self.overwrite = overwrite
+        self.progress = progress
+        self.rng = np.random.default_rng(mission.seed)
+        self.field = SinmodField.open(mission.data_path())
+        g = mission.grid
+        self.fields = build_mission_fields(
+            self.field, nx=g.nx, ny=g.ny, cell_size_m=g.cell_size_m,
+            centre_latlon_deg=g.centre_latlon_deg, depth_m=g.depth_m, prior=mission.prior,
+            truth_time_posix_s=mission.truth.time_posix_s(),
+        )
+        self.grid = self.fields.grid
+        for v in mission.vehicles:
+            if self.grid.land[v.start_cell]:
+                raise ValueError(f"vehicle {v.name!r} starts on land at cell {list(v.start_cell)}")
+        self.sampler = _Sampler(self.field, mission, self.fields, self.rng)
+        self.duration_s = mission.duration_h * 3600.0
+        self.links = LinkModel(mission.communication, self.rng)
+        self.shared_model = mission.communication.mode == "perfect"
+        self.writer: RunWriter | None = None
+        self._messages: list[_Message] = []
+        self._msg_seq = 0
+        self.metrics_rows: list[dict[str, Any]] = []
+
+    # -- set-up -----------------------------------------------------------------------------
+    def _build_vehicles(self) -> None:
+        mission, grid = self.mission, self.grid
+        prior = self.fields.prior_c
+        n = len(mission.vehicles)
+        shared = _make_model(mission, grid, prior) if self.shared_model else None
+        self.combined = shared if shared is not None else _make_model(mission, grid, prior)
+        self.vehicles: list[_Vehicle] = []
+        for i, v in enumerate(mission.vehicles):
+            budget_m = v.speed_m_s * max(0.0, self.duration_s - v.start_time_s)
+            planner = route = None
+            if v.preplanned == "lawnmower":
+                half = grid.ny // n
+                rows = (i * half, grid.ny - 1 if i == n - 1 else (i + 1) * half - 1)
+                route = lawnmower_route(grid, v.start_cell, rows, budget_m)
+            else:
+                planner = build_planner(mission.planner_config(v), grid, i, n,
+                                        rng_seed=mission.seed * 1000 + i)
+            core = DecisionCore(
+                name=v.name, grid=grid,
+                model=shared if shared is not None else _make_model(mission, grid, prior),
+                planner=planner, depth_m=v.depth_m, speed_m_s=v.speed_m_s,
+                noise_var_c2=mission.gp.noise_var_c2, start_cell=v.start_cell,
+                first_waypoint=v.first_waypoint, distance_budget_m=budget_m, route=route,
+                on_cell=self._cell_recorder(v.name), on_decision=self._decision_recorder,
+            )
+            east, north = grid.cell_east_north_m(*v.start_cell)
+            pos = np.array([float(east), float(north)])
+            self.vehicles.append(_Vehicle(
+                v.name, core, v.depth_m, v.speed_m_s, pos, pos.copy(), pos.copy(),
+                v.start_time_s, v.start_time_s, next_sample_s=v.start_time_s,
+                next_track_s=v.start_time_s,
+            ))
+
+    def _cell_recorder(self, vehicle: str) -> Callable[[ClosedCell], None]:
+        def record(closed: ClosedCell) -> None:
+            o = closed.observation
+            if not self.shared_model:
+                self.combined.assimilate([o])
+            if self.writer is not None:
+                self.writer.add_cell(o.time_s, vehicle, o.sample_id, o.cell[0], o.cell[1],
+                                     o.value_c, o.noise_var_c2, closed.n_samples)
+        return record
+
+    def _decision_recorder(self, record: dict[str, Any]) -> None:
+        if self.writer is not None:
+            self.writer.add_decision(record)
+
+    # -- kinematics and sampling ------------------------------------------------------------
+    def _start_leg(self, veh: _Vehicle, t_s: float, cell: tuple[int, int]) -> None:
+        east, north = self.grid.cell_east_north_m(*cell)
+        veh.leg_from_m = veh.pos_m.copy()
+        veh.leg_to_m = np.array([float(east), float(north)])
+        dist = float(np.hypot(*(veh.leg_to_m - veh.leg_from_m)))
+        veh.leg_start_s = t_s
+        veh.leg_end_s = t_s + dist / veh.speed_m_s
+
+    def _advance(self, veh: _Vehicle, t_end_s: float) -> None:
+        """Move ``veh`` along its leg up to ``t_end_s``, sampling and recording on the way."""
+        dt = self.mission.sensor.sample_interval_s
+        n = int(math.floor((t_end_s - veh.next_sample_s) / dt + 1e-9)) + 1
+        if n > 0:
+            times = veh.next_sample_s + dt * np.arange(n)
+            veh.next_sample_s = float(times[-1] + dt)
+            pts = veh.positions_at(times)
+            lat, lon = self.grid.east_north_m_to_latlon(pts[:, 0], pts[:, 1])
+            values = self.sampler(times, lat, lon, veh.depth_m)
+            veh.core.add_samples(times, lat, lon, values)
+            if self.writer is not None:
+                ix, iy = self.grid.cell_of_east_north(pts[:, 0], pts[:, 1])
+                for k in range(n):
+                    self.writer.add_sample(times[k], veh.name, lat[k], lon[k], veh.depth_m,
+                                           pts[k, 0], pts[k, 1], ix[k], iy[k], values[k])
+        track_dt = self.mission.output.track_interval_s
+        m = int(math.floor((t_end_s - veh.next_track_s) / track_dt + 1e-9)) + 1
+        if m > 0:
+            times = veh.next_track_s + track_dt * np.arange(m)
+            veh.next_track_s = float(times[-1] + track_dt)
+            pts = veh.positions_at(times)
+            lat, lon = self.grid.east_north_m_to_latlon(pts[:, 0], pts[:, 1])
+            for k in range(m):
+                veh.core.add_position(times[k], lat[k], lon[k])
+                if self.writer is not None:
+                    self.writer.add_track(times[k], veh.name, lat[k], lon[k], pts[k, 0],
+                                          pts[k, 1], veh.depth_m)
+        veh.pos_m = veh.position_at(t_end_s)
+
+    # -- communication ----------------------------------------------------------------------
+    def _send(self, veh: _Vehicle, t_s: float) -> None:
+        cells = veh.core.take_outbox()
+        if len(self.vehicles) < 2:
+            return
+        pos = (float(veh.pos_m[0]), float(veh.pos_m[1]))
+        size = 16 + self.mission.communication.bytes_per_cell * len(cells)
+        for other in self.vehicles:
+            if other is veh:
+                continue
+            distance = float(np.hypot(*(other.position_at(t_s) - veh.pos_m)))
+            when = self.links.delivery_time_s(veh.name, other.name, t_s, size, distance)
+            if when is None:
+                continue
+            self._msg_seq += 1
+            heapq.heappush(self._messages, _Message(
+                when, self._msg_seq, veh.name, other.name, cells, veh.core.target, pos, t_s,
+            ))
+
+    def _deliver_until(self, t_s: float) -> None:
+        by_name = {v.name: v for v in self.vehicles}
+        while self._messages and self._messages[0].deliver_s <= t_s:
+            msg = heapq.heappop(self._messages)
+            receiver = by_name[msg.receiver].core
+            receiver.merge_peer_observations(msg.cells, peer=msg.sender)
+            receiver.set_peer_state(msg.sender, msg.sent_s, destination=msg.destination,
+                                    position_m=msg.position_m)
+
+    # -- metrics ----------------------------------------------------------------------------
+    def _record_metrics(self, t_s: float, snapshot: bool) -> None:
+        truth, land = self.fields.truth_c, self.grid.land
+        models: list[tuple[str, Any, int, float]] = []
+        sampled_all = np.zeros(self.grid.shape, bool)
+        for v in self.vehicles:
+            sampled_all |= v.core.visited
+        total_distance = float(sum(v.core.stats.distance_m for v in self.vehicles))
+        models.append((COMBINED_MODEL, self.combined, int(sampled_all.sum()), total_distance))
+        for v in self.vehicles:
+            models.append((v.name, v.core.model, int(v.core.visited.sum()),
+                           v.core.stats.distance_m))
+        cache: dict[int, tuple[np.ndarray, np.ndarray, dict[str, float]]] = {}
+        for name, model, cells, distance in models:
+            if id(model) not in cache:
+                mean, sd = model.mean_grid(), model.sd_grid()
+                cache[id(model)] = (mean, sd, field_metrics(truth, mean, sd, land=land))
+            mean, sd, m = cache[id(model)]
+            row = {"time_s": t_s, "model": name, **m, "cells_sampled": cells,
+                   "distance_m": distance}
+            self.metrics_rows.append(row)
+            if self.writer is not None:
+                self.writer.add_metrics(**row)
+                if snapshot:
+                    self.writer.add_snapshot(t_s, name, mean, sd)
+
+    # -- the run ----------------------------------------------------------------------------
+    def run(self) -> SimulationResult:
+        wall0 = time.perf_counter()
+        if self.out_dir is not None:
+            self.writer = RunWriter(self.out_dir, overwrite=self.overwrite)
+        try:
+            summary = self._run(wall0)
+        finally:
+            if self.writer is not None:
+                self.writer.close()
+        return SimulationResult(summary, self.out_dir, self.metrics_rows)
+
+    def _run(self, wall0: float) -> dict[str, Any]:
+        mission = self.mission
+        if self.writer is not None:
+            self.writer.write_config(mission_to_toml(mission))
+            self.writer.write_fields(self.grid, self.fields.prior_c, self.fields.truth_c,
+                                     self.fields.truth_time_posix_s)
+        self._build_vehicles()
+        end_s = self.duration_s
+        events: list[tuple[float, int]] = []
+        for i, veh in enumerate(self.vehicles):
+            events.append((veh.leg_start_s, i))
+        heapq.heapify(events)
+        started = [False] * len(self.vehicles)
+        metrics_dt = mission.output.metrics_interval_s
+        snapshot_dt = mission.output.snapshot_interval_s
+        next_metrics_s, next_snapshot_s = 0.0, 0.0
+
+        def metrics_until(t_s: float) -> None:
+            nonlocal next_metrics_s, next_snapshot_s
+            while next_metrics_s <= t_s and next_metrics_s < end_s:
+                snap = next_metrics_s >= next_snapshot_s - 1e-9
+                self._record_metrics(next_metrics_s, snap)
+                if snap:
+                    next_snapshot_s += snapshot_dt
+                next_metrics_s += metrics_dt
+
+        while events:
+            t_s, i = heapq.heappop(events)
+            veh = self.vehicles[i]
+            t_s = min(t_s, end_s)
+            metrics_until(t_s)
+            self._deliver_until(t_s)
+            if self.progress is not None:
+                self.progress(t_s, end_s)
+            self._advance(veh, t_s)
+            if t_s >= end_s:
+                veh.core.close_cell()
+                veh.done, veh.stop_reason = True, STOP_MISSION_END
+                self._send(veh, t_s)
+                continue
+            if not started[i]:
+                started[i] = True
+                wp = veh.core.start(t_s)
+            else:
+                wp = veh.core.waypoint_reached(t_s)
+            if wp is None:
+                veh.done = True
+                veh.stop_reason = veh.core.stop_reason
+                veh.leg_to_m = veh.pos_m.copy()
+                self._send(veh, t_s)
+                continue
+            self._start_leg(veh, t_s, wp.cell)
+            veh.core.plan_ahead(t_s)
+            self._send(veh, t_s)
+            if veh.leg_end_s <= t_s:
+                veh.leg_end_s = t_s + 1e-3
+            heapq.heappush(events, (veh.leg_end_s, i))
+        self._deliver_until(end_s)
+        self._record_metrics(end_s, snapshot=True)
+        if self.progress is not None:
+            self.progress(end_s, end_s)
+        summary = self._summary(time.perf_counter() - wall0)
+        if self.writer is not None:
+            self.writer.write_summary(summary)
+        return summary
+
+    def _summary(self, wall_s: float) -> dict[str, Any]:
+        rows = self.metrics_rows
+
+        def series(model: str, key: str) -> tuple[np.ndarray, np.ndarray]:
+            sel = [r for r in rows if r["model"] == model]
+            return (np.array([r["time_s"] for r in sel]), np.array([r[key] for r in sel]))
+
+        def metrics_of(model: str) -> dict[str, float]:
+            final = [r for r in rows if r["model"] == model][-1]
+            t, mae = series(model, "mae_c")
+            return {
+                "mae_final": final["mae_c"],
+                "rmse_final": final["rmse_c"],
+                "mae_hotspot_final": final["mae_hotspot_c"],
+                "mean_sd_final": final["mean_sd_c"],
+                "mae_time_mean": time_mean(t, mae),
+            }
+
+        truth, prior, land = self.fields.truth_c, self.fields.prior_c, self.grid.land
+        per_vehicle = {}
+        for v in self.vehicles:
+            s = v.core.stats
+            per_vehicle[v.name] = {
+                **metrics_of(v.name),
+                "distance_m": round(s.distance_m, 1),
+                "cells_sampled": len(self._own_cells(v)),
+                "observations": s.own_cells,
+                "samples": s.samples,
+                "waypoints_reached": s.waypoints_reached,
+                "decisions": s.decisions,
+                "peer_cells_received": s.peer_cells_received,
+                "planning_time_s": round(s.planning_time_s, 3),
+                "stop_reason": v.stop_reason,
+            }
+        sampled = set()
+        for v in self.vehicles:
+            sampled |= self._own_cells(v)
+        return {
+            "scenario": self.mission.name,
+            "description": self.mission.description,
+            "data_file": str(self.mission.data_path()),
+            "seed": self.mission.seed,
+            "vehicles": [v.name for v in self.vehicles],
+            "communication": self.mission.communication.mode,
+            "sim_seconds": self.duration_s,
+            "wall_seconds": round(wall_s, 3),
+            "speedup_vs_real_time": round(self.duration_s / max(wall_s, 1e-9), 1),
+            "cells_sampled": len(sampled),
+            "distance_m": round(sum(v.core.stats.distance_m for v in self.vehicles), 1),
+            "mae_prior": mae_c(truth, prior, land),
+            "rmse_prior": rmse_c(truth, prior, land),
+            **metrics_of(COMBINED_MODEL),
+            "truth_time_clamped": bool(self.fields.truth_time_clamped),
+            "sampling_time_clamped": bool(self.sampler.clamped),
+            "messages_sent": self.links.sent,
+            "messages_lost": self.links.lost,
+            "per_vehicle": per_vehicle,
+        }
+
+    def _own_cells(self, v: _Vehicle) -> set[tuple[int, int]]:
+        return {o.cell for o in v.core.model.observations if o.source == v.name}
+
+
+def run_mission(mission: MissionConfig, out_dir: str | Path | None = None, *,
+                overwrite: bool = False,
+                progress: Callable[[float, float], None] | None = None) -> SimulationResult:
+    """Simulate one mission and (when ``out_dir`` is given) write its run folder."""
+    return Simulation(mission, out_dir, overwrite=overwrite, progress=progress).run()
