@@ -1,0 +1,1 @@
+"""Vehicle agents: per-cell aggregation, the decision core, peer sharing and the IMC actor."""

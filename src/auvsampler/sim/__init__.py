@@ -1,0 +1,1 @@
+"""Simulation: the fast kinematic simulator, link models, scenarios and the IMC vehicle."""
