@@ -90,3 +90,17 @@ def test_unreadable_files_are_reported(tmp_path: Path) -> None:
         load_mission(write(tmp_path, "name = \n"))
     with pytest.raises(ConfigError, match="no built-in scenario"):
         load_scenario("thesis-sim99")
+
+
+def test_with_setting_validates_and_applies_to_the_fleet() -> None:
+    m = load_scenario("thesis-sim06")
+    v = m.with_setting("planner.peer_exclusion_from_iteration", 5)
+    assert all(v.planner_config(x).peer_exclusion_from_iteration == 5 for x in v.vehicles)
+    assert m.planner_config(m.vehicles[1]).peer_exclusion_from_iteration == 2
+    lossy = m.with_setting("communication.loss_probability", 0.5)
+    assert lossy.communication.loss_probability == 0.5
+    assert m.with_overrides(seed=7).with_setting("duration_h", 2.0).seed == 7
+    with pytest.raises(ConfigError, match="communication.loss_probability"):
+        m.with_setting("communication.loss_probability", 2.0)
+    with pytest.raises(ConfigError, match="cannot set"):
+        m.with_setting("colour", 1)

@@ -153,6 +153,7 @@ class MissionConfig:
     output: OutputConfig = OutputConfig()
     source: str = ""
     base_dir: Path | None = None
+    raw: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     def vehicle(self, name: str) -> VehicleConfig:
         for v in self.vehicles:
@@ -191,6 +192,35 @@ class MissionConfig:
         if seed is not None:
             out = replace(out, seed=int(seed))
         return out
+
+    def with_setting(self, key: str, value: Any) -> MissionConfig:
+        """A copy with one dotted key of the mission file set (``planner.objective``,
+        ``communication.loss_probability``, ``duration_h``, ...), validated like the file.
+
+        A ``planner.*`` key is set for the whole fleet: vehicles' own overrides of it go.
+        """
+        import copy
+
+        raw = copy.deepcopy(self.raw)
+        for name, attr in (("seed", self.seed), ("duration_h", self.duration_h),
+                           ("name", self.name)):
+            raw[name] = attr
+        raw.setdefault("data", {})["file"] = self.data.file
+        parts = key.split(".")
+        if not all(parts) or parts[0] not in _TOP_KEYS or parts[0] == "vehicles":
+            raise ConfigError(f"cannot set {key!r}: use a key of the mission file such as "
+                              "planner.objective or communication.loss_probability")
+        table = raw
+        for part in parts[:-1]:
+            nxt = table.setdefault(part, {})
+            if not isinstance(nxt, dict):
+                raise ConfigError(f"cannot set {key!r}: {part} is not a table")
+            table = nxt
+        table[parts[-1]] = value
+        if parts[0] == "planner" and len(parts) == 2:
+            for vehicle in raw.get("vehicles", []):
+                vehicle.get("planner", {}).pop(parts[1], None)
+        return mission_from_dict(raw, source=self.source, base_dir=self.base_dir)
 
 
 def parse_utc(text: str, key: str) -> float:
@@ -435,6 +465,7 @@ def _mission_from_dict(raw: dict[str, Any], source: str, base_dir: Path | None) 
         vehicles=vehicles,
         source=source,
         base_dir=base_dir,
+        raw=raw,
     )
     for v in vehicles:
         mission.planner_config(v)

@@ -1,0 +1,148 @@
+"""Side-by-side comparison of run folders (the seed's Table 5.2, with more columns)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from auvsampler.analysis.metrics import mae_c, time_mean
+from auvsampler.analysis.runfolder import COMBINED_MODEL, RunFolder
+from auvsampler.analysis.style import DEGREE_C
+
+# (row key, column header, format) in table order
+COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("run", "run", "s"),
+    ("scenario", "scenario", "s"),
+    ("vehicles", "vehicles", "d"),
+    ("communication", "comm.", "s"),
+    ("hours", "hours", ".2f"),
+    ("cells_sampled", "cells", "d"),
+    ("mae_prior_c", "prior MAE", ".5f"),
+    ("mae_final_c", "MAE", ".5f"),
+    ("rmse_final_c", "RMSE", ".5f"),
+    ("mae_hotspot_final_c", "hotspot MAE", ".5f"),
+    ("mae_time_mean_c", "time-mean MAE", ".5f"),
+)
+
+
+def _number(value: Any) -> float:
+    """A finite float from a summary value, else NaN (missing, null or not a number)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return math.nan
+    return float(value) if math.isfinite(value) else math.nan
+
+
+def _reference_model(run: RunFolder) -> str | None:
+    models = run.models
+    if not models:
+        return None
+    return COMBINED_MODEL if COMBINED_MODEL in models else models[0]
+
+
+def comparison_row(run: RunFolder, label: str | None = None) -> dict[str, Any]:
+    """One table row: the run's summary values, filled from its metrics where the summary lacks."""
+    s = run.summary
+    model = _reference_model(run)
+    rows = run.metrics_for(model) if model else None
+    has_rows = rows is not None and len(rows) > 0
+
+    def from_summary_or(key: str, fallback: Any) -> float:
+        value = _number(s.get(key))
+        if math.isnan(value):
+            try:
+                value = _number(fallback() if callable(fallback) else fallback)
+            except ValueError:
+                value = math.nan
+        return value
+
+    cells = from_summary_or(
+        "cells_sampled",
+        lambda: len({(int(a), int(b)) for a, b in zip(run.cells["ix"], run.cells["iy"],
+                                                        strict=True)}),
+    )
+    return {
+        "run": label or run.path.resolve().name,
+        "scenario": run.scenario,
+        "vehicles": len(run.vehicles),
+        "vehicle_names": list(run.vehicles),
+        "communication": run.communication_mode,
+        "hours": run.duration_s / 3600.0,
+        "cells_sampled": int(cells) if math.isfinite(cells) else None,
+        "mae_prior_c": from_summary_or("mae_prior", lambda: mae_c(run.truth_c, run.prior_c,
+                                                                  run.land)),
+        "mae_final_c": from_summary_or("mae_final", lambda: rows["mae_c"][-1] if has_rows
+                                       else math.nan),
+        "rmse_final_c": from_summary_or("rmse_final", lambda: rows["rmse_c"][-1] if has_rows
+                                        else math.nan),
+        "mae_hotspot_final_c": from_summary_or(
+            "mae_hotspot_final", lambda: rows["mae_hotspot_c"][-1] if has_rows else math.nan),
+        "mae_time_mean_c": from_summary_or(
+            "mae_time_mean", lambda: time_mean(rows["time_s"], rows["mae_c"]) if has_rows
+            else math.nan),
+    }
+
+
+def _cell(value: Any, fmt: str) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "-"
+    return format(value, fmt) if fmt != "s" else str(value)
+
+
+def format_table(rows: Sequence[dict[str, Any]]) -> str:
+    """A plain-text table with aligned columns; temperatures in degrees Celsius."""
+    headers = [h + (f" [{DEGREE_C}]" if key.endswith("_c") else "") for key, h, _ in COLUMNS]
+    body = [[_cell(r.get(key), fmt) for key, _, fmt in COLUMNS] for r in rows]
+    widths = [max(len(h), *(len(b[j]) for b in body)) if body else len(h)
+              for j, h in enumerate(headers)]
+    numeric = [fmt != "s" for _, _, fmt in COLUMNS]
+
+    def line(cells: Sequence[str]) -> str:
+        return "  ".join(c.rjust(w) if num else c.ljust(w)
+                         for c, w, num in zip(cells, widths, numeric, strict=True)).rstrip()
+
+    out = [line(headers), "  ".join("-" * w for w in widths)]
+    out.extend(line(b) for b in body)
+    return "\n".join(out)
+
+
+def fig_compare(runs: Sequence[RunFolder], labels: Sequence[str] | None = None) -> Figure:
+    """MAE of each run's combined model against mission time, one line per run."""
+    labels = list(labels) if labels is not None else [r.path.resolve().name for r in runs]
+    fig = Figure(figsize=(8.0, 4.6), layout="constrained")
+    ax = fig.subplots()
+    drawn = 0
+    for run, label in zip(runs, labels, strict=True):
+        model = _reference_model(run)
+        if model is None:
+            continue
+        rows = run.metrics_for(model)
+        if len(rows) == 0:
+            continue
+        suffix = "" if model == COMBINED_MODEL else f" ({model})"
+        (line,) = ax.plot(rows["time_s"] / 3600.0, rows["mae_c"], linewidth=1.6,
+                          label=f"{label}{suffix}: {run.communication_mode}, "
+                                f"{len(run.vehicles)} AUV")
+        prior = _number(run.summary.get("mae_prior"))
+        if not math.isnan(prior):
+            ax.axhline(prior, color=line.get_color(), linestyle=":", linewidth=0.9)
+        drawn += 1
+    if drawn == 0:
+        ax.text(0.5, 0.5, "no metrics in any run", ha="center", va="center",
+                transform=ax.transAxes)
+    ax.set_xlabel("mission time [h]")
+    ax.set_ylabel(f"MAE of the combined model [{DEGREE_C}]")
+    ax.grid(True, alpha=0.3)
+    if drawn:
+        ax.legend(fontsize="small")
+    ax.set_title("MAE over mission time (dotted: each run's prior MAE)", fontsize="medium")
+    return fig
+
+
+def json_rows(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Rows with NaN replaced by None, ready for strict JSON."""
+    return [{k: (None if isinstance(v, float) and not np.isfinite(v) else v)
+             for k, v in r.items()} for r in rows]

@@ -1,0 +1,231 @@
+"""One self-contained HTML page per run: configuration, summary tables and every figure.
+
+Figures are inlined as base64 PNG and the style sheet is embedded, so the page needs no network
+and can be mailed or archived as a single file.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from auvsampler import __version__
+from auvsampler.analysis.plots import figure_png, render_figures
+from auvsampler.analysis.runfolder import RunFolder
+
+CAPTIONS = {
+    "fields": "Prior (the model mean the vehicles start from) and the true field used for "
+              "evaluation, on one colour scale.",
+    "samples": "Every raw sample at its position, coloured by the measured temperature.",
+    "tracks": "Vehicle tracks over the true field; outlined squares are the cells each vehicle "
+              "sampled (circle: start, triangle: end).",
+    "prediction": "Final GP posterior mean of the combined model and of each onboard model.",
+    "sd": "Final GP posterior standard deviation, with the tracks up to that time.",
+    "error": "Prediction minus truth (red: predicted too warm, blue: too cold).",
+    "metrics": "MAE, RMSE and mean posterior standard deviation over mission time; the dotted "
+               "line is the prior's error.",
+}
+
+_STYLE = """
+body { font-family: system-ui, -apple-system, 'Segoe UI', sans-serif; margin: 2em auto;
+       max-width: 1200px; padding: 0 1em; color: #1d2327; }
+h1 { font-size: 1.5em; } h2 { font-size: 1.2em; margin-top: 2em; border-bottom: 1px solid #ccc; }
+table { border-collapse: collapse; margin: 0.5em 0; font-size: 0.92em; }
+th, td { border: 1px solid #d0d4d8; padding: 0.25em 0.6em; text-align: left; }
+td.num { text-align: right; font-variant-numeric: tabular-nums; }
+th { background: #eef2f5; }
+figure { margin: 1.5em 0; } figure img { max-width: 100%; height: auto; }
+figcaption { color: #4a5560; font-size: 0.9em; }
+pre { background: #f5f7f9; padding: 0.8em; overflow-x: auto; font-size: 0.85em; }
+.note { color: #6a737d; }
+"""
+
+
+def format_value(key: str, value: Any) -> str:
+    """A summary value as text: temperatures to 5 decimals, distances in m, times in s."""
+    if value is None:
+        return "-"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, int):
+        return f"{value:,}" if key.endswith(("_m", "_s", "seconds")) else str(value)
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            return "-"
+        if key.startswith(("mae", "rmse", "mean_sd")) or key.endswith("_c"):
+            return f"{value:.5f}"
+        if key.endswith("_m"):
+            return f"{value:,.0f}"
+        if key.endswith(("_s", "seconds")):
+            return f"{value:,.1f}"
+        return f"{value:.6g}"
+    if isinstance(value, list | tuple):
+        return ", ".join(format_value(key, v) for v in value)
+    if isinstance(value, dict):
+        return "; ".join(f"{k}: {format_value(str(k), v)}" for k, v in value.items())
+    return str(value)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _td(key: str, value: Any) -> str:
+    cls = ' class="num"' if _is_number(value) else ""
+    return f"<td{cls}>{html.escape(format_value(key, value))}</td>"
+
+
+LABELS = {
+    "scenario": "scenario",
+    "data_file": "ocean data file",
+    "seed": "random seed",
+    "vehicles": "vehicles",
+    "sim_seconds": "mission time [s]",
+    "wall_seconds": "wall-clock time [s]",
+    "cells_sampled": "cells sampled",
+    "distance_m": "distance travelled [m]",
+    "mae_prior": "MAE of the prior [\N{DEGREE SIGN}C]",
+    "mae_final": "MAE at the end [\N{DEGREE SIGN}C]",
+    "rmse_final": "RMSE at the end [\N{DEGREE SIGN}C]",
+    "mae_hotspot_final": "hotspot MAE at the end [\N{DEGREE SIGN}C]",
+    "mae_time_mean": "MAE averaged over mission time [\N{DEGREE SIGN}C]",
+    "rmse_prior": "RMSE of the prior [\N{DEGREE SIGN}C]",
+    "mean_sd_final": "mean posterior sd at the end [\N{DEGREE SIGN}C]",
+    "description": "description",
+    "communication": "communication",
+    "speedup_vs_real_time": "speed-up over real time",
+    "messages_sent": "messages sent",
+    "messages_lost": "messages lost",
+    "observations": "cell observations assimilated",
+    "samples": "raw samples",
+    "decisions": "decisions",
+    "planning_time_s": "planning time [s]",
+    "waypoints_reached": "waypoints reached",
+    "peer_cells_received": "peer cells received",
+    "stop_reason": "stop reason",
+}
+
+
+def _label(key: str) -> str:
+    label = LABELS.get(key)
+    if label is None:
+        return f"<th>{html.escape(key)}</th>"
+    return f'<th title="{html.escape(key)}">{html.escape(label)}</th>'
+
+
+def _summary_table(summary: dict[str, Any]) -> str:
+    rows = [f"<tr>{_label(k)}{_td(k, v)}</tr>"
+            for k, v in summary.items() if k != "per_vehicle"]
+    if not rows:
+        return '<p class="note">summary.json is missing or empty.</p>'
+    return "<table>" + "".join(rows) + "</table>"
+
+
+def _per_vehicle_table(per_vehicle: Any) -> str:
+    """One column per vehicle, one row per quantity (reads well for a handful of vehicles)."""
+    if not isinstance(per_vehicle, dict) or not per_vehicle:
+        return '<p class="note">No per-vehicle summary.</p>'
+    keys: list[str] = []
+    for stats in per_vehicle.values():
+        if isinstance(stats, dict):
+            keys.extend(k for k in stats if k not in keys)
+    names = list(per_vehicle)
+    head = "<tr><th></th>" + "".join(f"<th>{html.escape(str(n))}</th>" for n in names) + "</tr>"
+    body = []
+    for key in keys:
+        cells = []
+        for name in names:
+            stats = per_vehicle[name] if isinstance(per_vehicle[name], dict) else {}
+            cells.append(_td(key, stats.get(key)))
+        body.append(f"<tr>{_label(key)}{''.join(cells)}</tr>")
+    return "<table>" + head + "".join(body) + "</table>"
+
+
+def _decisions_table(run: RunFolder) -> str:
+    if not run.decisions:
+        return '<p class="note">decisions.jsonl is missing or empty.</p>'
+    by_vehicle: dict[str, list[dict[str, Any]]] = {}
+    for d in run.decisions:
+        by_vehicle.setdefault(str(d.get("vehicle")), []).append(d)
+    rows = ["<tr><th>vehicle</th><th>decisions</th><th>mean planning time [s]</th>"
+            "<th>max planning time [s]</th></tr>"]
+    for name, ds in sorted(by_vehicle.items()):
+        times = np.array([d["planning_time_s"] for d in ds
+                          if _is_number(d.get("planning_time_s"))], float)
+        mean_t = f"{times.mean():.4f}" if times.size else "-"
+        max_t = f"{times.max():.4f}" if times.size else "-"
+        rows.append(f"<tr><th>{html.escape(name)}</th><td class=\"num\">{len(ds)}</td>"
+                    f"<td class=\"num\">{mean_t}</td><td class=\"num\">{max_t}</td></tr>")
+    return "<table>" + "".join(rows) + "</table>"
+
+
+def _contents_table(run: RunFolder) -> str:
+    items = [("samples", len(run.samples)), ("assimilated cells", len(run.cells)),
+             ("track fixes", len(run.tracks)), ("decisions", len(run.decisions)),
+             ("metrics rows", len(run.metrics)), ("GP snapshots", len(run.snapshots))]
+    g = run.grid
+    items.append(("grid", f"{g.nx} x {g.ny} cells of {g.cell_size_m:.0f} m, "
+                          f"{int(g.land.sum())} land cells, centre {g.centre_lat_deg:.5f}, "
+                          f"{g.centre_lon_deg:.5f}"))
+    rows = []
+    for key, value in items:
+        text = f"{value:,}" if _is_number(value) else str(value)
+        cls = ' class="num"' if _is_number(value) else ""
+        rows.append(f"<tr><th>{html.escape(key)}</th><td{cls}>{html.escape(text)}</td></tr>")
+    return "<table>" + "".join(rows) + "</table>"
+
+
+def build_report(run: RunFolder, *, dpi: int = 100) -> str:
+    """The HTML text of the report page."""
+    title = f"auvsampler run: {run.scenario}"
+    parts = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        f"<title>{html.escape(title)}</title>",
+        f"<style>{_STYLE}</style></head><body>",
+        f"<h1>{html.escape(title)}</h1>",
+        f'<p class="note">Run folder <code>{html.escape(str(run.path.resolve()))}</code>; '
+        f"{len(run.vehicles)} vehicle(s): {html.escape(', '.join(run.vehicles) or '-')}; "
+        f"communication: {html.escape(run.communication_mode)}; report by auvsampler "
+        f"{html.escape(__version__)}.</p>",
+        "<h2>Summary</h2>",
+        _summary_table(run.summary),
+        "<h2>Per vehicle</h2>",
+        _per_vehicle_table(run.summary.get("per_vehicle")),
+        "<h2>Decisions</h2>",
+        _decisions_table(run),
+        "<h2>Figures</h2>",
+    ]
+    skipped = []
+    for name, fig in render_figures(run).items():
+        if isinstance(fig, str):
+            skipped.append(f"<li>{html.escape(name)}: {html.escape(fig)}</li>")
+            continue
+        data = base64.b64encode(figure_png(fig, dpi=dpi)).decode("ascii")
+        caption = CAPTIONS.get(name, name)
+        parts.append(f'<figure id="fig-{name}"><img alt="{html.escape(name)}" '
+                     f'src="data:image/png;base64,{data}">'
+                     f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+    if skipped:
+        parts.append('<p class="note">Figures left out:</p><ul>' + "".join(skipped) + "</ul>")
+    parts += [
+        "<h2>Run folder contents</h2>",
+        _contents_table(run),
+        "<h2>Configuration (config.toml)</h2>",
+        f"<pre>{html.escape(run.config_text) if run.config_text else '(no config.toml)'}</pre>",
+        "</body></html>",
+    ]
+    return "\n".join(parts) + "\n"
+
+
+def write_report(run: RunFolder, out_file: str | Path, *, dpi: int = 100) -> Path:
+    """Write the report page; returns its path."""
+    out = Path(out_file)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(build_report(run, dpi=dpi), encoding="utf-8")
+    return out

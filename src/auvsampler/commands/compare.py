@@ -1,0 +1,56 @@
+"""`auvsampler compare RUN_DIR ...`: a table of several runs' results, and MAE over time."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+NAME = "compare"
+HELP = "compare run folders: a table of cells sampled, MAE, RMSE and hotspot error"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("run_dirs", type=Path, nargs="+", metavar="RUN_DIR",
+                        help="run folders to compare")
+    parser.add_argument("--plot", type=Path, metavar="FILE",
+                        help="also write a figure of MAE against mission time (PNG)")
+    parser.add_argument("--json", type=Path, metavar="FILE",
+                        help="also write the table rows as JSON")
+
+
+def _labels(paths: list[Path]) -> list[str]:
+    """Folder names, made unique with their parent's name when two runs share a name."""
+    names = [p.resolve().name for p in paths]
+    out = []
+    for p, n in zip(paths, names, strict=True):
+        out.append(f"{p.resolve().parent.name}/{n}" if names.count(n) > 1 else n)
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from auvsampler.analysis.cli_support import open_run
+    from auvsampler.analysis.compare import comparison_row, fig_compare, format_table, json_rows
+    from auvsampler.analysis.runfolder import RunFolderError
+
+    runs = []
+    for path in args.run_dirs:
+        try:
+            runs.append(open_run(path))
+        except RunFolderError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 1
+    labels = _labels(list(args.run_dirs))
+    rows = [comparison_row(r, label) for r, label in zip(runs, labels, strict=True)]
+    print(format_table(rows))
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(json_rows(rows), indent=2, allow_nan=False) + "\n",
+                             encoding="utf-8")
+        print(f"wrote {args.json}", file=sys.stderr)
+    if args.plot is not None:
+        args.plot.parent.mkdir(parents=True, exist_ok=True)
+        fig_compare(runs, labels).savefig(args.plot, dpi=130)
+        print(f"wrote {args.plot}", file=sys.stderr)
+    return 0

@@ -1,0 +1,111 @@
+"""``auvsampler premission``: lay the mission grid on a SINMOD field and write prior and truth."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+import numpy as np
+
+from auvsampler import default_data_file
+from auvsampler.grid import Cell
+from auvsampler.premission import (
+    MISSION_JSON,
+    MISSION_NC,
+    PRIORS,
+    build_mission_fields,
+    data_credit,
+    default_starts,
+    parse_time_posix_s,
+    write_mission,
+)
+from oceanserver.protocol import iso_time
+from oceanserver.sinmod import SinmodField, SinmodFormatError
+
+NAME = "premission"
+HELP = "prepare a mission: grid and land mask on a SINMOD field, prior and truth maps"
+
+
+def _latlon(text: str) -> tuple[float, float]:
+    try:
+        lat_s, lon_s = text.split(",")
+        return float(lat_s), float(lon_s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected LAT,LON in degrees, got {text!r}") from None
+
+
+def _start(text: str) -> tuple[str, Cell]:
+    try:
+        name, cell = text.split("=")
+        ix, iy = cell.split(",")
+        return name.strip(), (int(ix), int(iy))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected NAME=IX,IY, got {text!r}") from None
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--data", metavar="FILE", default=None,
+                        help="SINMOD samples netCDF file (default: the embedded field)")
+    parser.add_argument("--out", metavar="DIR", required=True,
+                        help=f"folder for {MISSION_NC} and {MISSION_JSON}")
+    parser.add_argument("--nx", type=int, default=50, help="cells east-west (default 50)")
+    parser.add_argument("--ny", type=int, default=50, help="cells north-south (default 50)")
+    parser.add_argument("--cell-size-m", type=float, default=200.0,
+                        help="cell side in metres (default 200)")
+    parser.add_argument("--centre", type=_latlon, metavar="LAT,LON", default=None,
+                        help="grid centre in degrees (default: centre of the data domain)")
+    parser.add_argument("--depth-m", type=float, default=0.5,
+                        help="sampling depth in metres (default 0.5)")
+    parser.add_argument("--prior", choices=PRIORS, default="model-mean",
+                        help="prior mean: mean of the time steps per cell, or one flat value")
+    parser.add_argument("--truth-time", metavar="ISO", default=None,
+                        help="time of the truth map, ISO-8601 UTC (default: the last step)")
+    parser.add_argument("--start", type=_start, action="append", metavar="NAME=IX,IY",
+                        help="vehicle start cell (repeatable; default lauv-simulator-1=0,0 and "
+                        "lauv-simulator-2=0,NY-1)")
+
+
+def run(args: argparse.Namespace) -> int:
+    data = args.data or default_data_file()
+    try:
+        truth_time = None if args.truth_time is None else parse_time_posix_s(args.truth_time)
+        field = SinmodField.open(data)
+    except (SinmodFormatError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    try:
+        fields = build_mission_fields(field, args.nx, args.ny, args.cell_size_m, args.centre,
+                                      args.depth_m, args.prior, truth_time)
+        grid = fields.grid
+        starts = dict(args.start) if args.start else default_starts(grid)
+        write_mission(fields, args.out, starts, data_file=data, credit=data_credit(field))
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    ocean = grid.ocean
+    flat_mae = float(np.mean(np.abs(np.nanmean(fields.steps_c[:, ocean]) - fields.truth_c[ocean])))
+    print(f"data        {data}")
+    print(f"grid        {grid.nx} x {grid.ny} cells of {grid.cell_size_m:g} m, centre "
+          f"{grid.centre_lat_deg:.5f} N {grid.centre_lon_deg:.5f} E, depth {fields.depth_m:g} m")
+    print(f"land        {int(grid.land.sum())} of {grid.n_cells} cells without value")
+    print(f"time steps  {len(fields.step_times_posix_s)}: {iso_time(fields.step_times_posix_s[0])}"
+          f" .. {iso_time(fields.step_times_posix_s[-1])}")
+    note = " (outside the time axis: nearest step used)" if fields.truth_time_clamped else ""
+    print(f"truth       {iso_time(fields.truth_time_posix_s)}{note}; "
+          f"{np.nanmin(fields.truth_c):.3f} .. {np.nanmax(fields.truth_c):.3f} degC, "
+          f"sd {np.nanstd(fields.truth_c):.3f}")
+    print(f"prior       {fields.prior_kind}; MAE prior vs truth {fields.prior_mae_c():.5f} degC "
+          f"(a flat prior: {flat_mae:.5f} degC)")
+    for name, cell in starts.items():
+        lat, lon = grid.cell_centre_latlon(cell)
+        print(f"start       {name} at cell {list(cell)}: {lat:.6f} N {lon:.6f} E")
+    print(f"wrote       {args.out}/{MISSION_NC}, {args.out}/{MISSION_JSON}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Stand-alone entry point (``scripts/pre_mission.py``)."""
+    parser = argparse.ArgumentParser(prog="pre_mission", description=HELP)
+    add_arguments(parser)
+    return run(parser.parse_args(argv))

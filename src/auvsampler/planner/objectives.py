@@ -1,0 +1,308 @@
+"""Objectives: what makes a cell (or a path) worth sampling.
+
+Every objective turns a field model into a score grid of shape (nx, ny): higher is better, NaN
+where a cell cannot be scored (land). Objectives that seek a minimum negate. For planners that
+score whole paths, :meth:`Objective.evaluate` also gives a :class:`PathGain`: the value of
+sampling a set of cells, zero for none and never negative.
+
+Signed gradient: ``max_gradient`` / ``min_gradient`` use the directional derivative of the
+posterior mean along a compass bearing (``gradient_bearing_deg``, 0 = north, 90 = east), in
+degrees Celsius per metre: positive where the water warms in that direction. The seed's
+``numpy.gradient`` summed over both index axes is, up to a factor sqrt(2), bearing 315
+(north-west, since ``ix`` grows westwards).
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.special import ndtr
+
+from auvsampler.grid import Cell
+from auvsampler.model import FieldModel
+
+_SQRT_2PI = math.sqrt(2.0 * math.pi)
+
+
+@dataclass(frozen=True)
+class PathGain:
+    """The value of sampling cells: ``gain(cells)`` >= 0; ``scale`` is the best single cell's."""
+
+    gain: Callable[[Sequence[Cell]], float]
+    scale: float
+
+    def __call__(self, cells: Sequence[Cell]) -> float:
+        return self.gain(cells)
+
+
+class ScoredField(ABC):
+    """An objective evaluated on one model state."""
+
+    scores: np.ndarray
+
+    @abstractmethod
+    def path_gain(self, candidates: np.ndarray) -> PathGain:
+        """Gain of sampling cells, counting only ``candidates`` (bool (nx, ny))."""
+
+
+@dataclass
+class AdditiveField(ScoredField):
+    """Path gain = sum over the new candidate cells of (score - lowest candidate score)."""
+
+    scores: np.ndarray
+
+    def path_gain(self, candidates: np.ndarray) -> PathGain:
+        usable = candidates & np.isfinite(self.scores)
+        if not usable.any():
+            return PathGain(lambda cells: 0.0, 0.0)
+        floor = float(self.scores[usable].min())
+        per_cell = np.where(usable, self.scores - floor, 0.0)
+
+        def gain(cells: Sequence[Cell]) -> float:
+            unique = set(cells)
+            if not unique:
+                return 0.0
+            ix, iy = zip(*unique, strict=True)
+            return float(per_cell[list(ix), list(iy)].sum())
+
+        return PathGain(gain, float(per_cell.max()))
+
+
+class Objective(ABC):
+    """Scores cells; ``name`` is the config name."""
+
+    name: str = ""
+
+    @abstractmethod
+    def score_grid(self, model: FieldModel, visited: np.ndarray) -> np.ndarray:
+        """Score of every cell (nx, ny): higher is better, NaN where undefined."""
+
+    def evaluate(self, model: FieldModel, visited: np.ndarray) -> ScoredField:
+        """Scores plus the path gain for look-ahead planning (additive by default)."""
+        return AdditiveField(self.score_grid(model, visited))
+
+
+class MeanObjective(Objective):
+    """Highest (sign +1) or lowest (sign -1) predicted temperature: the seed's objective."""
+
+    def __init__(self, sign: float = 1.0) -> None:
+        self.sign = 1.0 if sign >= 0 else -1.0
+        self.name = "max_temperature" if self.sign > 0 else "min_temperature"
+
+    def score_grid(self, model: FieldModel, visited: np.ndarray) -> np.ndarray:
+        return self.sign * np.asarray(model.mean_grid(), float)
+
+
+class AbsGradientObjective(Objective):
+    """Largest magnitude of the gradient of the predicted temperature (C/m)."""
+
+    name = "max_abs_gradient"
+
+    def score_grid(self, model: FieldModel, visited: np.ndarray) -> np.ndarray:
+        d_ix, d_iy = model.gradient_grid()
+        return np.hypot(np.asarray(d_ix, float), np.asarray(d_iy, float))
+
+
+class DirectionalGradientObjective(Objective):
+    """Largest (sign +1) or smallest (sign -1) rate of warming along a compass bearing (C/m)."""
+
+    def __init__(self, bearing_deg: float = 0.0, sign: float = 1.0) -> None:
+        self.bearing_deg = float(bearing_deg)
+        self.sign = 1.0 if sign >= 0 else -1.0
+        self.name = "max_gradient" if self.sign > 0 else "min_gradient"
+
+    def directional_derivative(self, model: FieldModel) -> np.ndarray:
+        """dT/ds along the bearing in C/m (``ix`` grows westwards, so d/d east = -d/d ix)."""
+        d_ix, d_iy = model.gradient_grid()
+        b = math.radians(self.bearing_deg)
+        return -np.asarray(d_ix, float) * math.sin(b) + np.asarray(d_iy, float) * math.cos(b)
+
+    def score_grid(self, model: FieldModel, visited: np.ndarray) -> np.ndarray:
+        return self.sign * self.directional_derivative(model)
+
+
+@dataclass
+class _VarianceReductionField(ScoredField):
+    scores: np.ndarray
+    model: FieldModel
+    noise_var_c2: float
+
+    def path_gain(self, candidates: np.ndarray) -> PathGain:
+        usable = candidates & np.isfinite(self.scores)
+        scale = float(self.scores[usable].max()) if usable.any() else 0.0
+
+        def gain(cells: Sequence[Cell]) -> float:
+            chosen = [c for c in dict.fromkeys(cells) if usable[c]]
+            if not chosen:
+                return 0.0
+            return max(0.0, float(self.model.path_variance_reduction(chosen, self.noise_var_c2)))
+
+        return PathGain(gain, scale)
+
+
+class VarianceReductionObjective(Objective):
+    """Total posterior variance (C^2, summed over the grid) one observation would remove.
+
+    Along a path the gain is the joint reduction of all its new cells, so cells that tell the
+    same thing are not counted twice.
+    """
+
+    name = "variance_reduction"
+
+    def __init__(self, noise_var_c2: float) -> None:
+        if not noise_var_c2 > 0:
+            raise ValueError(f"noise_var_c2 must be positive, got {noise_var_c2}")
+        self.noise_var_c2 = float(noise_var_c2)
+
+    def score_grid(self, model: FieldModel, visited: np.ndarray) -> np.ndarray:
+        return np.asarray(model.variance_reduction_grid(self.noise_var_c2), float)
+
+    def evaluate(self, model: FieldModel, visited: np.ndarray) -> ScoredField:
+        return _VarianceReductionField(self.score_grid(model, visited), model, self.noise_var_c2)
+
+
+class UCBObjective(Objective):
+    """Upper confidence bound: mean + kappa * sd (seek 'min': -mean + kappa * sd)."""
+
+    name = "ucb"
+
+    def __init__(self, kappa: float = 2.0, sign: float = 1.0) -> None:
+        if kappa < 0:
+            raise ValueError(f"kappa must be non-negative, got {kappa}")
+        self.kappa = float(kappa)
+        self.sign = 1.0 if sign >= 0 else -1.0
+
+    def score_grid(self, model: FieldModel, visited: np.ndarray) -> np.ndarray:
+        mean = np.asarray(model.mean_grid(), float)
+        sd = np.asarray(model.sd_grid(), float)
+        return self.sign * mean + self.kappa * sd
+
+
+class ExpectedImprovementObjective(Objective):
+    """Expected improvement (C) over the incumbent, for hotspot (or cold-spot) seeking.
+
+    The incumbent is the best posterior mean over the visited cells (the best seen so far,
+    smoothed by the model), or over all sea cells before anything was visited; ``xi_c`` is a
+    margin that favours exploration.
+    """
+
+    name = "expected_improvement"
+
+    def __init__(self, xi_c: float = 0.0, sign: float = 1.0) -> None:
+        if xi_c < 0:
+            raise ValueError(f"xi_c must be non-negative, got {xi_c}")
+        self.xi_c = float(xi_c)
+        self.sign = 1.0 if sign >= 0 else -1.0
+
+    def incumbent(self, mean: np.ndarray, visited: np.ndarray) -> float:
+        seen = visited & np.isfinite(mean)
+        pool = mean[seen] if seen.any() else mean[np.isfinite(mean)]
+        return float(pool.max()) if pool.size else 0.0
+
+    def score_grid(self, model: FieldModel, visited: np.ndarray) -> np.ndarray:
+        mean = self.sign * np.asarray(model.mean_grid(), float)
+        sd = np.asarray(model.sd_grid(), float)
+        improvement = mean - self.incumbent(mean, np.asarray(visited, bool)) - self.xi_c
+        with np.errstate(divide="ignore", invalid="ignore"):
+            z = improvement / sd
+            ei = improvement * ndtr(z) + sd * np.exp(-0.5 * z * z) / _SQRT_2PI
+        no_sd = np.isfinite(mean) & ~(sd > 0)
+        ei = np.where(no_sd, np.maximum(improvement, 0.0), ei)
+        return np.where(np.isfinite(mean), np.maximum(ei, 0.0), np.nan)
+
+
+@dataclass
+class _MixField(ScoredField):
+    scores: np.ndarray
+    parts: list[tuple[ScoredField, float]]
+
+    def path_gain(self, candidates: np.ndarray) -> PathGain:
+        gains = [(part.path_gain(candidates), weight) for part, weight in self.parts]
+        gains = [(g, w) for g, w in gains if g.scale > 0]
+
+        def gain(cells: Sequence[Cell]) -> float:
+            return float(sum(w * g(cells) / g.scale for g, w in gains))
+
+        return PathGain(gain, float(sum(w for _, w in gains)))
+
+
+class MixObjective(Objective):
+    """Weighted sum of objectives, each rescaled to [0, 1] over the unvisited sea cells.
+
+    Path gains are each divided by their best single cell's gain before weighting, so a term's
+    weight means the same for one cell and for a path.
+    """
+
+    name = "mix"
+
+    def __init__(self, terms: Sequence[tuple[Objective, float]]) -> None:
+        self.terms = [(obj, float(w)) for obj, w in terms if w > 0]
+        if not self.terms:
+            raise ValueError("a mix objective needs at least one term with a positive weight")
+
+    def score_grid(self, model: FieldModel, visited: np.ndarray) -> np.ndarray:
+        return self.evaluate(model, visited).scores
+
+    def evaluate(self, model: FieldModel, visited: np.ndarray) -> ScoredField:
+        visited = np.asarray(visited, bool)
+        parts = [(obj.evaluate(model, visited), w) for obj, w in self.terms]
+        total = None
+        for part, weight in parts:
+            term = weight * _unit_range(part.scores, ~visited)
+            total = term if total is None else total + term
+        return _MixField(total, parts)
+
+
+def _unit_range(scores: np.ndarray, where: np.ndarray) -> np.ndarray:
+    """Scores mapped to [0, 1] by their range over ``where`` (all finite cells if empty)."""
+    finite = np.isfinite(scores)
+    pool = scores[finite & where] if (finite & where).any() else scores[finite]
+    if pool.size == 0:
+        return np.full(scores.shape, np.nan)
+    lo, hi = float(pool.min()), float(pool.max())
+    span = hi - lo
+    if span <= 0:
+        return np.where(finite, 0.0, np.nan)
+    return (scores - lo) / span
+
+
+def make_objective(
+    name: str,
+    *,
+    gradient_bearing_deg: float = 0.0,
+    kappa: float = 2.0,
+    ei_xi_c: float = 0.0,
+    value_seek: str = "max",
+    noise_var_c2: float = 2.5e-5,
+    mix: dict[str, float] | None = None,
+) -> Objective:
+    """The objective called ``name`` (the names of :data:`config.OBJECTIVES`)."""
+    sign = 1.0 if value_seek == "max" else -1.0
+    if value_seek not in ("max", "min"):
+        raise ValueError(f"value_seek must be 'max' or 'min', got {value_seek!r}")
+    simple: dict[str, Callable[[], Objective]] = {
+        "max_temperature": lambda: MeanObjective(+1.0),
+        "min_temperature": lambda: MeanObjective(-1.0),
+        "max_abs_gradient": AbsGradientObjective,
+        "max_gradient": lambda: DirectionalGradientObjective(gradient_bearing_deg, +1.0),
+        "min_gradient": lambda: DirectionalGradientObjective(gradient_bearing_deg, -1.0),
+        "variance_reduction": lambda: VarianceReductionObjective(noise_var_c2),
+        "ucb": lambda: UCBObjective(kappa, sign),
+        "expected_improvement": lambda: ExpectedImprovementObjective(ei_xi_c, sign),
+    }
+    if name == "mix":
+        if not mix:
+            raise ValueError("objective 'mix' needs a table of objective = weight")
+        terms = []
+        for term_name, weight in mix.items():
+            if term_name not in simple:
+                raise ValueError(f"mix term must be one of {', '.join(simple)}, got {term_name!r}")
+            terms.append((simple[term_name](), weight))
+        return MixObjective(terms)
+    if name not in simple:
+        raise ValueError(f"objective must be one of {', '.join([*simple, 'mix'])}, got {name!r}")
+    return simple[name]()

@@ -1,0 +1,132 @@
+"""Every post-mission figure renders from a small run folder, and the plot command works."""
+
+from __future__ import annotations
+
+import importlib.util
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from auvsampler.analysis import plots
+from auvsampler.analysis.animate import animate_run
+from auvsampler.analysis.demo import write_demo_run
+from auvsampler.analysis.runfolder import FIELDS_FILE, SNAPSHOTS_FILE, RunFolder
+from auvsampler.analysis.style import temperature_cmap
+from auvsampler.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+ALL_FIGURES = {"fields", "samples", "tracks", "prediction", "sd", "error", "metrics"}
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory) -> Path:
+    return write_demo_run(tmp_path_factory.mktemp("runs") / "demo", n_snapshots=3)
+
+
+def _assert_real_png(path: Path, min_px: int = 400) -> None:
+    assert path.stat().st_size > 10_000, f"{path.name} is suspiciously small"
+    with Image.open(path) as im:
+        assert im.format == "PNG"
+        assert min(im.size) >= min_px
+        colours = im.convert("RGB").getcolors(maxcolors=1_000_000)
+        assert colours is not None and len(colours) > 50, f"{path.name} looks blank"
+
+
+@pytest.fixture(scope="module")
+def plotted(run_dir, tmp_path_factory) -> tuple[Path, str]:
+    """`auvsampler plot RUN_DIR --out DIR --animate`, run once for the tests below."""
+    out = tmp_path_factory.mktemp("figs")
+    args = ["plot", str(run_dir), "--out", str(out), "--dpi", "70", "--animate"]
+    assert main(args) == 0
+    return out
+
+
+def test_every_figure_is_written(plotted):
+    assert {p.stem for p in plotted.glob("*.png")} == ALL_FIGURES
+    for path in plotted.glob("*.png"):
+        _assert_real_png(path, min_px=300)
+
+
+def test_plot_command_writes_the_animation(plotted):
+    with Image.open(plotted / "mission.gif") as im:
+        assert im.format == "GIF" and im.n_frames == 3  # one frame per snapshot
+
+
+def test_temperature_maps_share_one_colour_scale(run_dir):
+    run = RunFolder.load(run_dir)
+    limits = set()
+    for make in (plots.fig_fields, plots.fig_prediction, plots.fig_tracks):
+        fig = make(run)
+        for ax in fig.axes:
+            for im in ax.images:
+                if im.cmap.name == temperature_cmap().name:  # not the land overlay
+                    limits.add((im.norm.vmin, im.norm.vmax))
+    assert len(limits) == 1  # fields (2 panels), predictions (3) and tracks: one scale
+    vmin, vmax = limits.pop()
+    truth = run.truth_c[np.isfinite(run.truth_c)]
+    assert vmin <= truth.min() and vmax >= truth.max()
+
+
+def test_error_map_is_centred_on_zero(run_dir):
+    fig = plots.fig_error(RunFolder.load(run_dir))
+    norm = fig.axes[0].images[0].norm
+    assert norm.vmin == pytest.approx(-norm.vmax) and norm.vmax > 0
+
+
+def test_metrics_figure_has_a_line_per_model(run_dir):
+    run = RunFolder.load(run_dir)
+    fig = plots.fig_metrics(run)
+    labels = [line.get_label() for line in fig.axes[0].get_lines()]
+    assert "combined (all vehicles)" in labels
+    assert {f"onboard {v}" for v in run.vehicles} <= set(labels)
+    assert "prior" in labels
+
+
+def test_animation_at_another_frame_rate(run_dir, tmp_path):
+    path = animate_run(RunFolder.load(run_dir), tmp_path / "m.gif", fps=2.0, progress=False,
+                       dpi=40)
+    with Image.open(path) as im:
+        assert im.n_frames == 3 and im.info["duration"] == 500
+    with pytest.raises(ValueError, match="format"):
+        animate_run(RunFolder.load(run_dir), tmp_path / "m.avi", fmt="avi")
+
+
+def test_mp4_without_ffmpeg_is_a_clear_error(run_dir, tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    rc = main(["plot", str(run_dir), "--out", str(tmp_path), "--animate", "--format", "mp4"])
+    assert rc == 1 and "ffmpeg" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())  # failed before drawing anything
+
+
+def test_missing_run_folder(tmp_path, capsys):
+    assert main(["plot", str(tmp_path / "absent")]) == 1
+    assert "absent does not exist" in capsys.readouterr().err
+
+
+def test_real_mission_without_truth_or_snapshots(tmp_path, capsys):
+    run_dir = write_demo_run(tmp_path / "r", nx=8, ny=8, n_snapshots=2, legs=3)
+    with np.load(run_dir / FIELDS_FILE) as f:
+        fields = {k: f[k] for k in f.files}
+    fields["truth_c"] = np.full_like(fields["truth_c"], np.nan)
+    np.savez(run_dir / FIELDS_FILE, **fields)
+    (run_dir / SNAPSHOTS_FILE).unlink()
+    result = plots.save_figures(RunFolder.load(run_dir), tmp_path / "f", dpi=50)
+    assert set(result.skipped) == {"prediction", "sd", "error"}
+    assert "no GP snapshot" in result.skipped["prediction"]
+    assert {"fields", "tracks", "samples", "metrics"} <= set(result.written)
+    assert main(["plot", str(run_dir), "--out", str(tmp_path / "g"), "--animate"]) == 1
+    assert "no GP snapshot" in capsys.readouterr().err
+
+
+def test_seed_style_script_wrapper_defaults_to_run_dir_figures(tmp_path, capsys):
+    run_dir = write_demo_run(tmp_path / "r", nx=8, ny=6, n_snapshots=2, legs=3)
+    spec = importlib.util.spec_from_file_location("plot_mission", ROOT / "scripts" /
+                                                  "plot_mission.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.main([str(run_dir), "--dpi", "40"]) == 0
+    assert {p.stem for p in (run_dir / "figures").glob("*.png")} == ALL_FIGURES
+    assert str(run_dir / "figures" / "fields.png") in capsys.readouterr().out
