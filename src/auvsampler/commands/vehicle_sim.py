@@ -1,0 +1,116 @@
+"""`auvsampler vehicle-sim`: run the built-in IMC vehicle (a stand-in for DUNE's LAUV simulator)."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import logging
+import sys
+
+from auvsampler.sim.imc_kinematics import VehicleLimits
+from auvsampler.sim.imc_vehicle import DUNE_DEFAULT_POSITION_DEG, VehicleSim, VehicleSimConfig
+
+NAME = "vehicle-sim"
+HELP = ("run a simulated IMC vehicle on loopback that behaves like DUNE's lauv-simulator-1 "
+        "(announce, EstimatedState, PlanControl, FollowReference)")
+
+
+def _imc_id(text: str) -> int:
+    try:
+        value = int(text, 0)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer IMC id: {text!r} (e.g. 0x00D1)") from None
+    if not 0 < value < 0xFFFF:
+        raise argparse.ArgumentTypeError(f"IMC id {text} outside 1..0xFFFE")
+    return value
+
+
+def _port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a UDP port: {text!r}") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"UDP port {value} outside 0..65535")
+    return value
+
+
+def _host_port(text: str) -> tuple[str, int]:
+    host, sep, port = text.rpartition(":")
+    if not sep:
+        host, port = "127.0.0.1", text
+    return host or "127.0.0.1", _port(port)
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--name", default="lauv-simulator-1",
+                        help="IMC system name (default: lauv-simulator-1)")
+    parser.add_argument("--imc-id", type=_imc_id, default=None,
+                        help="IMC address, e.g. 0x00D1 (default: DUNE's id for "
+                             "lauv-simulator-1, otherwise one derived from the name)")
+    parser.add_argument("--lat", type=float, default=DUNE_DEFAULT_POSITION_DEG[0],
+                        help="start latitude in degrees (default: DUNE's 41.1850)")
+    parser.add_argument("--lon", type=float, default=DUNE_DEFAULT_POSITION_DEG[1],
+                        help="start longitude in degrees (default: DUNE's -8.7062)")
+    parser.add_argument("--speed-factor", type=_positive, default=1.0, metavar="K",
+                        help="run the simulated clock K times faster than real time: positions "
+                             "advance K x, the FollowReference timeout counts simulated "
+                             "seconds, messages carry simulated time (default 1)")
+    parser.add_argument("--port", type=_port, default=None,
+                        help="IMC UDP port on 127.0.0.1 (default: first free from 6002, as DUNE)")
+    parser.add_argument("--discovery-port", type=_port, default=None,
+                        help="UDP port for Announces (default: first free of 30100-30104)")
+    parser.add_argument("--announce-to", type=_host_port, action="append", default=[],
+                        metavar="[HOST:]PORT",
+                        help="also unicast the Announce here (repeatable; loopback only)")
+    parser.add_argument("--max-speed", type=_positive, default=VehicleLimits().max_speed_m_s,
+                        help="speed limit in m/s (default 2.0)")
+    parser.add_argument("--accept-unannounced", action="store_true",
+                        help="accept messages from systems that have not announced themselves "
+                             "(DUNE drops them)")
+    parser.add_argument("--lsf", default=None, metavar="FILE",
+                        help="log all IMC traffic to this LSF file (.gz for gzip)")
+    parser.add_argument("--duration", type=_positive, default=None, metavar="SECONDS",
+                        help="stop after this many wall-clock seconds (default: run until Ctrl-C)")
+    parser.add_argument("--verbose", "-v", action="store_true", help="log every plan event")
+
+
+def run(args: argparse.Namespace) -> int:
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    try:
+        config = VehicleSimConfig(
+            name=args.name, imc_id=args.imc_id, lat_deg=args.lat, lon_deg=args.lon,
+            speed_factor=args.speed_factor, imc_port=args.port,
+            discovery_port=args.discovery_port, announce_to=tuple(args.announce_to),
+            require_announce=not args.accept_unannounced, lsf_path=args.lsf,
+            limits=VehicleLimits(max_speed_m_s=args.max_speed),
+        )
+        sim = VehicleSim(config)
+    except ValueError as exc:
+        print(f"vehicle-sim: {exc}", file=sys.stderr)
+        return 2
+
+    def ready() -> None:
+        print(f"vehicle-sim {config.name} (IMC 0x{sim.imc_id:04X}) on 127.0.0.1: "
+              f"IMC port {sim.imc_port}, discovery port {sim.discovery_port}, "
+              f"speed factor {config.speed_factor:g}", flush=True)
+        if args.duration is not None:
+            asyncio.get_running_loop().call_later(args.duration, sim.stop)
+
+    try:
+        asyncio.run(sim.serve_forever(ready))
+    except RuntimeError as exc:
+        print(f"vehicle-sim: {exc}", file=sys.stderr)
+        return 1
+    return 0

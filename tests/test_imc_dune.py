@@ -1,0 +1,187 @@
+"""The IMC link against a real DUNE simulator (skipped unless one is available).
+
+Set AUVSAMPLER_DUNE to DUNE's build directory (or the `dune` executable) and optionally
+AUVSAMPLER_DUNE_CONFIG (default lauv-simulator-1). DUNE multicasts and joins multicast groups
+on every interface, so the test runs only where loopback is the sole network interface, e.g.
+
+    sudo unshare -n sh -c 'ip link set lo up; AUVSAMPLER_DUNE=/path/to/dune/build \\
+        python3 -m pytest tests/test_imc_dune.py -s'
+
+(AUVSAMPLER_DUNE_ALLOW_NETWORK=1 runs it anyway). DUNE is started from a generated config that
+includes the chosen one and turns off its multicast/broadcast announces, network servers and
+simulated acoustic modem.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import os
+import re
+import subprocess
+import time
+from pathlib import Path
+
+import ifaddr
+import imcpy
+import pytest
+
+from auvsampler.agent.imc_link import LinkConfig, SessionPhase, VehicleLink
+from auvsampler.agent.imc_messages import displace_deg, distance_m, wants_next_reference
+
+LAT0, LON0 = 63.43, 7.60
+OVERRIDES = """
+[Transports.Announce]
+Enable Multicast = 0
+Enable Broadcast = 0
+Enable Loopback = 1
+
+[Transports.HTTP]
+Enabled = Never
+
+[Transports.FTP]
+Enabled = Never
+
+[Transports.TCP.Server/BackSeat]
+Enabled = Never
+
+[Transports.TCP.Server/SlaveCPU]
+Enabled = Never
+
+[Simulators.AcousticModem]
+Enabled = Never
+
+[Maneuver.VehicleFormation.Swarm]
+Enabled = Never
+
+[Transports.Logging]
+Enabled = Never
+"""
+
+
+def _executable() -> Path:
+    where = os.environ.get("AUVSAMPLER_DUNE")
+    if not where:
+        pytest.skip("AUVSAMPLER_DUNE is not set (DUNE build directory or executable)")
+    path = Path(where)
+    exe = path / "dune" if path.is_dir() else path
+    if not (exe.is_file() and os.access(exe, os.X_OK)):
+        pytest.skip(f"AUVSAMPLER_DUNE={where}: no executable dune there")
+    return exe
+
+
+def _etc_dir(exe: Path) -> Path:
+    explicit = os.environ.get("AUVSAMPLER_DUNE_ETC")
+    candidates = [Path(explicit)] if explicit else []
+    cache = exe.parent / "CMakeCache.txt"
+    if cache.is_file():
+        m = re.search(r"^CMAKE_HOME_DIRECTORY:INTERNAL=(.+)$", cache.read_text(), re.M)
+        if m:
+            candidates.append(Path(m.group(1).strip()) / "etc")
+    candidates += [exe.parent.parent / "etc", exe.parent / "etc"]
+    for c in candidates:
+        if (c / "auv").is_dir():
+            return c
+    pytest.skip("cannot find DUNE's etc directory; set AUVSAMPLER_DUNE_ETC")
+
+
+def _only_loopback() -> bool:
+    for adapter in ifaddr.get_adapters():
+        for ip in adapter.ips:
+            addr = ip.ip if isinstance(ip.ip, str) else ip.ip[0]
+            if not (addr.startswith("127.") or addr == "::1"):
+                return False
+    return True
+
+
+def _vehicle_name(ini: Path, config: str) -> str:
+    m = re.search(r"^\s*Vehicle\s*=\s*(\S+)", ini.read_text(), re.M)
+    return m.group(1) if m else config
+
+
+@pytest.fixture
+def dune(tmp_path):
+    exe = _executable()
+    if not _only_loopback() and os.environ.get("AUVSAMPLER_DUNE_ALLOW_NETWORK") != "1":
+        pytest.skip("DUNE test needs a loopback-only network namespace (see module docstring)")
+    etc = _etc_dir(exe)
+    config = os.environ.get("AUVSAMPLER_DUNE_CONFIG", "lauv-simulator-1")
+    ini = etc / f"{config}.ini"
+    if not ini.is_file():
+        pytest.skip(f"DUNE config {ini} not found")
+    cfg_dir = tmp_path / "etc"
+    cfg_dir.mkdir()
+    (cfg_dir / "dune-etc").symlink_to(etc)
+    (cfg_dir / "simulation").symlink_to(etc / "simulation")
+    (cfg_dir / "auvsampler-test.ini").write_text(f"[Require dune-etc/{config}.ini]\n{OVERRIDES}")
+    log = open(tmp_path / "dune.log", "wb")  # noqa: SIM115 - closed below
+    proc = subprocess.Popen([str(exe), "-d", str(cfg_dir), "-c", "auvsampler-test",
+                             "-p", "Simulation"], cwd=tmp_path, stdout=log,
+                            stderr=subprocess.STDOUT)
+    try:
+        yield _vehicle_name(ini, config), proc, tmp_path / "dune.log"
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5)
+        log.close()
+
+
+@pytest.mark.timeout(420)
+def test_follow_reference_with_real_dune(dune):
+    name, proc, log_path = dune
+    timings: dict[str, float] = {}
+
+    async def body():
+        link = VehicleLink(LinkConfig("auvsampler-dune-test"), name)
+        await link.start()
+        t0 = time.monotonic()
+        try:
+            try:
+                await link.wait_for_vehicle(60.0)
+            except TimeoutError:
+                assert proc.poll() is None, f"DUNE exited: see {log_path}"
+                raise
+            timings["announce_s"] = time.monotonic() - t0
+            await link.wait_until(lambda: link.vehicle_entities, 30.0, what="EntityList")
+            assert "Follow Reference Maneuver" in link.vehicle_entities
+            t = time.monotonic()
+            link.place_vehicle(LAT0, LON0)
+            await link.wait_until(lambda: distance_m(link.position.lat_deg,
+                                                     link.position.lon_deg, LAT0, LON0) < 10.0,
+                                  30.0, what="GpsFix placement")
+            timings["placement_s"] = time.monotonic() - t
+            t = time.monotonic()
+            session = link.start_follow_reference("auvsampler-dune-test", timeout_s=30.0)
+            await link.wait_until(lambda: session.phase is SessionPhase.FOLLOWING, 20.0,
+                                  what="FollowRefState naming us")
+            timings["plan_start_s"] = time.monotonic() - t
+            assert [r for r in session.replies if "executing maneuver" in r]
+            for i, (north, east) in enumerate([(60.0, 0.0), (60.0, 60.0)]):
+                lat, lon = displace_deg(LAT0, LON0, north, east)
+                t = time.monotonic()
+                link.send_reference(lat, lon, depth_m=0.0, speed_m_s=1.6)
+
+                def reached(m, lat=lat, lon=lon):
+                    return (m.reference is not None and wants_next_reference(m)
+                            and math.isclose(math.degrees(m.reference.lat), lat, abs_tol=1e-9)
+                            and math.isclose(math.degrees(m.reference.lon), lon, abs_tol=1e-9))
+
+                frs = await link.wait_for(imcpy.FollowRefState, reached, 120.0)
+                assert frs.proximity & imcpy.FollowRefState.ProximityBits.XY_NEAR
+                assert distance_m(link.position.lat_deg, link.position.lon_deg, lat, lon) < 20.0
+                timings[f"waypoint_{i + 1}_s"] = time.monotonic() - t
+            link.send_reference(lat, lon, depth_m=0.0, speed_m_s=1.6, final=True)
+            await link.wait_until(lambda: session.phase is SessionPhase.ENDED, 20.0,
+                                  what="plan end after MANDONE")
+            assert session.outcome == "success", session.info
+            assert session.info == "plan completed"
+        finally:
+            await link.close()
+
+    asyncio.run(body())
+    print("\nDUNE FollowReference timings (wall s):",
+          ", ".join(f"{k}={v:.1f}" for k, v in timings.items()))
