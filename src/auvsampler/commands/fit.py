@@ -1,0 +1,156 @@
+"""``auvsampler fit``: maximum-likelihood GP hyperparameters next to the seed's defaults."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+from auvsampler import default_data_file
+from auvsampler.gp.config import SEED_NOISE_VAR_C2, SEED_RANGE_M, SEED_VARIANCE_C2
+from auvsampler.gp.fit import FitResult, fit_from_observations, fit_from_time_steps
+from auvsampler.gp.kernels import KERNELS
+from auvsampler.model import Observation
+
+NAME = "fit"
+HELP = "fit the GP's variance, range and noise by maximum likelihood and compare with the seed's"
+
+METHODS = ("anomalies", "trend")
+
+
+def _latlon(text: str) -> tuple[float, float]:
+    try:
+        lat_s, lon_s = text.split(",")
+        return float(lat_s), float(lon_s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected LAT,LON in degrees, got {text!r}") from None
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--data", metavar="FILE", default=None,
+                        help="SINMOD samples netCDF file (default: the embedded field)")
+    parser.add_argument("--run", metavar="DIR", default=None,
+                        help="fit instead on the observations of a run folder (cells.csv) "
+                        "around its prior (fields.npz)")
+    parser.add_argument("--kernel", choices=sorted(KERNELS), default=None,
+                        help="kernel to fit (default: both)")
+    parser.add_argument("--method", choices=(*METHODS, "both"), default="both",
+                        help="time-step data: 'anomalies' (steps around their time mean, the "
+                        "prior's error), 'trend' (time-mean field around a quadratic trend) "
+                        "or both (default)")
+    parser.add_argument("--nx", type=int, default=50, help="cells east-west (default 50)")
+    parser.add_argument("--ny", type=int, default=50, help="cells north-south (default 50)")
+    parser.add_argument("--cell-size-m", type=float, default=200.0,
+                        help="cell side in metres (default 200)")
+    parser.add_argument("--centre", type=_latlon, metavar="LAT,LON", default=None,
+                        help="grid centre in degrees (default: centre of the data domain)")
+    parser.add_argument("--depth-m", type=float, default=0.5,
+                        help="depth in metres (default 0.5)")
+    parser.add_argument("--max-points", type=int, default=500,
+                        help="cells used in the likelihood, a fixed random subset (default 500)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the cell subset")
+    parser.add_argument("--json", metavar="FILE", default=None,
+                        help="also write the results as JSON")
+
+
+def _fit_time_steps(args: argparse.Namespace, kernels: list[str]) -> tuple[str, list[FitResult]]:
+    from auvsampler.premission import mission_grid, temperature_steps_c
+    from oceanserver.sinmod import SinmodField
+
+    data = args.data or default_data_file()
+    field = SinmodField.open(data)
+    try:
+        grid = mission_grid(field, args.nx, args.ny, args.cell_size_m, args.centre, args.depth_m)
+        steps = temperature_steps_c(field, grid, args.depth_m)
+    finally:
+        field.close()
+    methods = list(METHODS) if args.method == "both" else [args.method]
+    if steps.shape[0] < 2 and "anomalies" in methods:
+        methods.remove("anomalies")
+        print("note: the file has one time step; anomalies need two or more", file=sys.stderr)
+        if not methods:
+            raise ValueError("the file has one time step: use --method trend")
+    results = [
+        fit_from_time_steps(grid, steps, k, m, max_points=args.max_points, seed=args.seed)
+        for m in methods
+        for k in kernels
+    ]
+    header = (
+        f"data    {data}\n"
+        f"grid    {grid.nx} x {grid.ny} cells of {grid.cell_size_m:g} m at {args.depth_m:g} m "
+        f"depth, {int(grid.ocean.sum())} sea cells, {steps.shape[0]} time steps"
+    )
+    return header, results
+
+
+def _fit_run(args: argparse.Namespace, kernels: list[str]) -> tuple[str, list[FitResult]]:
+    from auvsampler.analysis.runfolder import RunFolder
+
+    run = RunFolder.load(args.run)
+    c = run.cells
+    obs = [
+        Observation((int(ix), int(iy)), float(v), float(r), str(sid), float(t))
+        for ix, iy, v, r, sid, t in zip(
+            c["ix"], c["iy"], c["value_c"], c["noise_var_c2"], c["sample_id"], c["time_s"],
+            strict=True,
+        )
+    ]
+    unique = list({o.sample_id: o for o in obs}.values())  # a peer's copy counts once
+    results = [
+        fit_from_observations(run.grid, unique, run.prior_c, k, max_points=args.max_points,
+                              seed=args.seed)
+        for k in kernels
+    ]
+    header = (
+        f"run     {args.run}\n"
+        f"grid    {run.grid.nx} x {run.grid.ny} cells of {run.grid.cell_size_m:g} m, "
+        f"{len(unique)} observations"
+    )
+    return header, results
+
+
+def _table(results: list[FitResult]) -> str:
+    head = (f"{'data':<14} {'kernel':<12} {'variance_c2':>11} {'sd_c':>7} {'range_m':>9} "
+            f"{'noise_var_c2':>12} {'loglik':>10} {'seed loglik':>11}  {'points':>6}")
+    lines = [head, "-" * len(head)]
+    for r in results:
+        kind = r.method or "data"
+        flags = f"  (at bound: {', '.join(r.at_bound)})" if r.at_bound else ""
+        lines.append(
+            f"{kind:<14} {r.kernel:<12} {r.variance_c2:>11.3e} {math.sqrt(r.variance_c2):>7.4f} "
+            f"{r.range_m:>9.0f} {r.noise_var_c2:>12.2e} {r.log_likelihood:>10.1f} "
+            f"{r.default_log_likelihood:>11.1f}  {r.n_points:>6}{flags}"
+        )
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    kernels = [args.kernel] if args.kernel else sorted(KERNELS)
+    if args.max_points < 10:
+        print("error: --max-points must be at least 10", file=sys.stderr)
+        return 2
+    t0 = time.perf_counter()
+    try:
+        header, results = (_fit_run if args.run else _fit_time_steps)(args, kernels)
+    except (OSError, ValueError) as exc:  # SinmodFormatError and RunFolderError included
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    elapsed = time.perf_counter() - t0
+    print(header)
+    print(_table(results))
+    print(f"seed's defaults: exponential, variance_c2 {SEED_VARIANCE_C2:g}, range_m "
+          f"{SEED_RANGE_M:g}, noise_var_c2 {SEED_NOISE_VAR_C2:g} (tau 0.005 C)")
+    print("anomalies: the time steps around their mean (what the time-mean prior gets wrong); "
+          "trend: the time-mean field around a quadratic trend (its spatial structure); "
+          "loglik in nats on the same cells")
+    print(f"fitted in {elapsed:.1f} s")
+    if args.json:
+        out = {"source": header.splitlines()[0].split(None, 1)[1],
+               "results": [r.as_dict() for r in results],
+               "seed_defaults": {"kernel": "exponential", "variance_c2": SEED_VARIANCE_C2,
+                                 "range_m": SEED_RANGE_M, "noise_var_c2": SEED_NOISE_VAR_C2}}
+        Path(args.json).write_text(json.dumps(out, indent=1, default=str) + "\n")
+    return 0

@@ -1,0 +1,31 @@
+"""Grid Gaussian process: kernels, the sequentially updated GP, its configuration, fitting."""
+
+from auvsampler.gp.config import SEED_NOISE_VAR_C2, SEED_RANGE_M, SEED_VARIANCE_C2, GPConfig
+from auvsampler.gp.fit import (
+    FitResult,
+    fit_for_prior,
+    fit_from_observations,
+    fit_from_time_steps,
+    fit_hyperparameters,
+)
+from auvsampler.gp.gridgp import AUTO_DENSE_MAX_CELLS, GridGP, masked_gradient
+from auvsampler.gp.kernels import ExponentialKernel, Kernel, Matern32Kernel, make_kernel
+
+__all__ = [
+    "AUTO_DENSE_MAX_CELLS",
+    "SEED_NOISE_VAR_C2",
+    "SEED_RANGE_M",
+    "SEED_VARIANCE_C2",
+    "ExponentialKernel",
+    "FitResult",
+    "GPConfig",
+    "GridGP",
+    "Kernel",
+    "Matern32Kernel",
+    "fit_for_prior",
+    "fit_from_observations",
+    "fit_from_time_steps",
+    "fit_hyperparameters",
+    "make_kernel",
+    "masked_gradient",
+]

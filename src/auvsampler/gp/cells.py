@@ -1,0 +1,135 @@
+"""The sea cells of a mission grid as the GP's index set, and kernel products on them.
+
+The model's state vectors have one entry per sea cell, in ascending flat-index order
+(``grid.ocean_flat_indices``). Distances between cells are ``cell_size_m * hypot(d_ix, d_iy)``
+computed from integer index offsets, so every backend sees bit-identical kernel values.
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+import scipy.fft
+
+from auvsampler.gp.kernels import Kernel
+from auvsampler.grid import Cell, MissionGrid
+
+
+class OceanCells:
+    """Map between grid cells / flat indices and the GP's state index (sea cells only)."""
+
+    def __init__(self, grid: MissionGrid) -> None:
+        self.grid = grid
+        self.flat = grid.ocean_flat_indices
+        self.n = int(self.flat.size)
+        self.ix, self.iy = np.divmod(self.flat, grid.ny)
+        self.state_of_flat = np.full(grid.n_cells, -1, dtype=np.intp)
+        self.state_of_flat[self.flat] = np.arange(self.n)
+
+    def state_index(self, cell: Cell) -> int:
+        """State index of a sea cell; ValueError naming the cell when off the grid or on land."""
+        ix, iy = _as_cell(cell)
+        g = self.grid
+        if not (0 <= ix < g.nx and 0 <= iy < g.ny):
+            raise ValueError(f"cell ({ix}, {iy}) is outside the {g.nx} x {g.ny} grid")
+        k = int(self.state_of_flat[ix * g.ny + iy])
+        if k < 0:
+            raise ValueError(f"cell ({ix}, {iy}) is land; land cells are not part of the model")
+        return k
+
+    def state_indices(self, cells: object) -> np.ndarray:
+        """State indices of a sequence of sea cells (duplicates kept)."""
+        return np.array([self.state_index(c) for c in cells], dtype=np.intp)  # type: ignore[attr-defined]
+
+    def to_grid(self, values: np.ndarray) -> np.ndarray:
+        """Scatter a state vector to an ``(nx, ny)`` array with NaN on land."""
+        out = np.full(self.grid.n_cells, np.nan)
+        out[self.flat] = values
+        return out.reshape(self.grid.shape)
+
+    def distances_m(self, rows: np.ndarray) -> np.ndarray:
+        """``(len(rows), n)`` distances in metres from the cells ``rows`` to every sea cell."""
+        rows = np.asarray(rows, dtype=np.intp)
+        dx = self.ix[rows, None] - self.ix[None, :]
+        dy = self.iy[rows, None] - self.iy[None, :]
+        d = np.hypot(dx, dy)
+        d *= self.grid.cell_size_m
+        return d
+
+    def kernel_rows(self, kernel: Kernel, rows: np.ndarray) -> np.ndarray:
+        """Prior covariance rows ``K[rows, :]``."""
+        return kernel(self.distances_m(rows))
+
+    def kernel_matrix(self, kernel: Kernel, chunk_rows: int = 512) -> np.ndarray:
+        """The full ``(n, n)`` prior covariance, built in row chunks (no other n x n temporary)."""
+        out = np.empty((self.n, self.n))
+        for start in range(0, self.n, chunk_rows):
+            rows = np.arange(start, min(start + chunk_rows, self.n))
+            out[rows] = self.kernel_rows(kernel, rows)
+        return out
+
+
+def _as_cell(cell: object) -> tuple[int, int]:
+    """``(ix, iy)`` as Python ints; ValueError unless ``cell`` is a pair of integers."""
+    try:
+        ix, iy = cell  # type: ignore[misc]
+    except (TypeError, ValueError):
+        raise ValueError(f"a cell is a pair (ix, iy) of integers, got {cell!r}") from None
+    for v in (ix, iy):
+        if isinstance(v, bool | np.bool_) or not isinstance(v, numbers.Integral):
+            raise ValueError(f"a cell is a pair (ix, iy) of integers, got {cell!r}")
+    return int(ix), int(iy)
+
+
+class KernelConvolution:
+    """Products ``K v`` of the prior covariance with many state vectors, by FFT.
+
+    The kernel is stationary and the cells are a regular lattice, so ``K`` restricted to the sea
+    cells is a masked 2-D convolution: scatter ``v`` to the grid (zero on land), convolve with
+    the kernel's table of offsets on a zero-padded grid, gather the sea cells back. Cost
+    ``O(n log n)`` per vector instead of ``O(n^2)``; round-off ~1e-16 relative to ``sum |v| K``.
+    """
+
+    def __init__(self, cells: OceanCells, kernel: Kernel, chunk_rows: int = 32) -> None:
+        g = cells.grid
+        self.cells = cells
+        self.chunk_rows = chunk_rows
+        self.shape = (
+            scipy.fft.next_fast_len(2 * g.nx - 1, real=True),
+            scipy.fft.next_fast_len(2 * g.ny - 1, real=True),
+        )
+        px, py = self.shape
+        ox = np.arange(px)
+        ox = np.where(ox < g.nx, ox, ox - px)
+        oy = np.arange(py)
+        oy = np.where(oy < g.ny, oy, oy - py)
+        table = kernel(g.cell_size_m * np.hypot(ox[:, None], oy[None, :]))
+        self._khat = scipy.fft.rfft2(table)
+        self._k2hat = scipy.fft.rfft2(table * table)
+
+    def _convolve(self, vectors: np.ndarray, khat: np.ndarray) -> np.ndarray:
+        c = self.cells
+        nx, ny = c.grid.shape
+        vectors = np.atleast_2d(vectors)
+        out = np.empty_like(vectors, dtype=float)
+        for start in range(0, vectors.shape[0], self.chunk_rows):
+            block = vectors[start : start + self.chunk_rows]
+            k = block.shape[0]
+            on_grid = np.zeros((k, nx * ny))
+            on_grid[:, c.flat] = block
+            padded = np.zeros((k, *self.shape))
+            padded[:, :nx, :ny] = on_grid.reshape(k, nx, ny)
+            spec = scipy.fft.rfft2(padded, workers=-1)
+            spec *= khat
+            full = scipy.fft.irfft2(spec, s=self.shape, workers=-1)
+            out[start : start + k] = full[:, :nx, :ny].reshape(k, nx * ny)[:, c.flat]
+        return out
+
+    def apply(self, vectors: np.ndarray) -> np.ndarray:
+        """``vectors @ K`` for a ``(k, n)`` array (``K`` is symmetric)."""
+        return self._convolve(vectors, self._khat)
+
+    def squared_row_sums(self) -> np.ndarray:
+        """``sum_j K[i, j]^2`` for every sea cell ``i`` (the prior ``diag(K @ K)``)."""
+        return self._convolve(np.ones((1, self.cells.n)), self._k2hat)[0]

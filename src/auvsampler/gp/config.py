@@ -1,0 +1,116 @@
+"""The ``[gp]`` table of a mission file: kernel, hyperparameters, noise, backend, ageing.
+
+Defaults are the seed's (thesis section 3.3.1 and the GP code of its lineage): exponential
+kernel ``0.04 * exp(-3 d / 14 km)`` (range 70 cells of 200 m) and measurement noise
+``tau = 0.005``. The thesis defines the noise covariance as ``T = tau^2 I`` (section 2.3.2), so
+``tau`` is a standard deviation in C and the noise *variance* is ``tau^2 = 2.5e-5 C^2``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from auvsampler.gp.gridgp import BACKENDS, GridGP
+from auvsampler.gp.kernels import KERNELS, Kernel, make_kernel
+from auvsampler.grid import MissionGrid
+
+SEED_VARIANCE_C2 = 0.04
+SEED_RANGE_M = 14_000.0
+SEED_TAU_C = 0.005
+SEED_NOISE_VAR_C2 = SEED_TAU_C**2
+
+
+def _number(key: str, value: Any, *, positive: bool, allow_zero: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"gp.{key} must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"gp.{key} must be finite, got {value!r}")
+    if positive and (v < 0 or (v == 0 and not allow_zero)):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ValueError(f"gp.{key} must be {bound}, got {value!r}")
+    return v
+
+
+@dataclass
+class GPConfig:
+    """GP settings of a mission (units in the names; see the module docstring for defaults)."""
+
+    kernel: str = "exponential"
+    variance_c2: float = SEED_VARIANCE_C2
+    range_m: float = SEED_RANGE_M
+    noise_var_c2: float = SEED_NOISE_VAR_C2
+    backend: str = "auto"
+    ageing_rate_c2_per_s: float | None = None
+    fit: bool = False
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad field."""
+        if self.kernel not in KERNELS:
+            raise ValueError(
+                f"gp.kernel must be one of {', '.join(sorted(KERNELS))}, got {self.kernel!r}"
+            )
+        self.variance_c2 = _number("variance_c2", self.variance_c2, positive=True)
+        self.range_m = _number("range_m", self.range_m, positive=True)
+        self.noise_var_c2 = _number("noise_var_c2", self.noise_var_c2, positive=True)
+        if self.backend not in BACKENDS:
+            raise ValueError(
+                f"gp.backend must be one of {', '.join(BACKENDS)}, got {self.backend!r}"
+            )
+        if self.ageing_rate_c2_per_s is not None:
+            self.ageing_rate_c2_per_s = _number(
+                "ageing_rate_c2_per_s", self.ageing_rate_c2_per_s, positive=True, allow_zero=True
+            )
+        if not isinstance(self.fit, bool):
+            raise ValueError(f"gp.fit must be true or false, got {self.fit!r}")
+
+    @classmethod
+    def from_dict(cls, table: dict[str, Any]) -> GPConfig:
+        """Build from a parsed ``[gp]`` table; unknown keys and bad values raise ValueError."""
+        if not isinstance(table, dict):
+            raise ValueError(f"[gp] must be a table, got {type(table).__name__}")
+        known = {f.name for f in dataclasses.fields(cls)}
+        for key in table:
+            if key not in known:
+                raise ValueError(
+                    f"gp.{key} is not a known setting (known: {', '.join(sorted(known))})"
+                )
+        return cls(**table)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A TOML/JSON-ready table (``ageing_rate_c2_per_s`` omitted when off)."""
+        out = dataclasses.asdict(self)
+        if out["ageing_rate_c2_per_s"] is None:
+            del out["ageing_rate_c2_per_s"]
+        return out
+
+    def make_kernel(self) -> Kernel:
+        return make_kernel(self.kernel, self.variance_c2, self.range_m)
+
+    def build(self, grid: MissionGrid, prior_mean_c: np.ndarray | float) -> GridGP:
+        """A fresh :class:`GridGP` on ``grid`` with these settings."""
+        return GridGP(
+            grid,
+            prior_mean_c,
+            self.make_kernel(),
+            backend=self.backend,
+            ageing_rate_c2_per_s=self.ageing_rate_c2_per_s,
+        )
+
+    def with_fit(self, result: Any) -> GPConfig:
+        """A copy with the hyperparameters of a :class:`~auvsampler.gp.fit.FitResult`."""
+        return dataclasses.replace(
+            self,
+            kernel=result.kernel,
+            variance_c2=result.variance_c2,
+            range_m=result.range_m,
+            noise_var_c2=result.noise_var_c2,
+        )

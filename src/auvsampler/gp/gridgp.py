@@ -1,0 +1,389 @@
+"""The grid Gaussian process each vehicle carries (implements ``auvsampler.model.FieldModel``).
+
+The model is a GP over the sea cells of a :class:`~auvsampler.grid.MissionGrid` with a prior
+mean per cell and a stationary kernel of distance in metres. Land cells are not part of it:
+every per-cell output is NaN there and observing one is an error.
+
+Observations are assimilated sequentially (exact block updates of the posterior); the result
+equals the batch posterior of the thesis (eqs. 2.2-2.3) on the same data. Each observation's
+``sample_id`` is remembered: one already held is ignored, so data received twice from a peer
+changes nothing. Several observations of one cell (different ids) are fine.
+
+Ageing (optional, off by default): with ``ageing_rate_c2_per_s = r`` an observation taken at
+``time_s = t`` counts with noise variance ``noise_var_c2 + r * max(0, T - t)`` where ``T`` is the
+model's reference time, set by :meth:`GridGP.set_time`. Until ``set_time`` is first called,
+ages are zero. ``set_time`` re-assimilates every held observation against the new ``T``
+(cost of one batch solve); new observations are assimilated against the current ``T``.
+
+A model is not thread-safe: use it from one thread at a time (hand another thread a
+:meth:`GridGP.copy`).
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+from scipy.linalg import cho_solve
+
+from auvsampler.gp.cells import OceanCells
+from auvsampler.gp.dense import DenseBackend, observation_cholesky
+from auvsampler.gp.factor import FactorBackend
+from auvsampler.gp.kernels import Kernel
+from auvsampler.grid import Cell, MissionGrid
+from auvsampler.model import Observation
+
+#: ``backend="auto"`` starts with the factor backend and, on grids of at most this many sea
+#: cells, turns dense once the model holds as many observations as there are sea cells (from
+#: then on the factor's ``8 m n`` bytes and ``O(m n)`` per observation exceed the dense ones).
+AUTO_DENSE_MAX_CELLS = 10_000
+
+#: Observations are assimilated in blocks of at most this many (one rank-k update each).
+UPDATE_BLOCK = 128
+
+BACKENDS = ("auto", "dense", "factor")
+
+
+def _finite(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {v}")
+    return v
+
+
+def masked_gradient(values: np.ndarray, spacing_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """``numpy.gradient`` of a field with NaN on land, along both index axes, per metre.
+
+    Central differences where both neighbours along an axis are sea, one-sided where only one
+    is, 0 where neither is; NaN on land. Identical to ``numpy.gradient`` on an all-sea grid.
+    """
+    sea = np.isfinite(values)
+    out = []
+    for axis in (0, 1):
+        f = np.moveaxis(values, axis, 0)
+        nan_row = np.full((1, f.shape[1]), np.nan)
+        nxt = np.concatenate([f[1:], nan_row])
+        prv = np.concatenate([nan_row, f[:-1]])
+        with np.errstate(invalid="ignore"):
+            central = (nxt - prv) / (2.0 * spacing_m)
+            forward = (nxt - f) / spacing_m
+            backward = (f - prv) / spacing_m
+        g = np.where(
+            np.isfinite(central),
+            central,
+            np.where(np.isfinite(forward), forward, np.where(np.isfinite(backward), backward, 0.0)),
+        )
+        g = np.moveaxis(g, 0, axis).copy()
+        g[~sea] = np.nan
+        out.append(g)
+    return out[0], out[1]
+
+
+class GridGP:
+    """Gaussian process over the sea cells of a mission grid, updated one observation at a time.
+
+    Parameters
+    ----------
+    grid:
+        The mission grid; its land cells are excluded from the model.
+    prior_mean_c:
+        Prior mean in degrees Celsius, shape ``(nx, ny)`` (values on land are ignored) or a
+        scalar for a flat prior.
+    kernel:
+        Prior covariance, a :class:`~auvsampler.gp.kernels.Kernel` of distance in metres.
+    backend:
+        ``"dense"`` (full covariance matrix, ``8 n^2`` bytes, constant cost per observation),
+        ``"factor"`` (observation-space Cholesky factor, ``8 m n`` bytes, ``O(m n)`` per
+        observation, no ``n x n`` matrix) or ``"auto"``: factor while the model holds fewer
+        observations than sea cells, then dense if the grid has at most
+        ``AUTO_DENSE_MAX_CELLS`` sea cells (the switch costs one ``O(n^2 m)`` product, once).
+        All are exact and agree to round-off; :attr:`backend` names the one in use.
+    ageing_rate_c2_per_s:
+        ``None`` (default) for a static ocean; otherwise the growth of an observation's noise
+        variance with its age, in C^2 per second (see :meth:`set_time`).
+    """
+
+    def __init__(
+        self,
+        grid: MissionGrid,
+        prior_mean_c: np.ndarray | float,
+        kernel: Kernel,
+        backend: str = "auto",
+        ageing_rate_c2_per_s: float | None = None,
+    ) -> None:
+        if not isinstance(grid, MissionGrid):
+            raise ValueError(f"grid must be a MissionGrid, got {type(grid).__name__}")
+        if not callable(kernel) or not all(hasattr(kernel, a) for a in ("variance_c2", "range_m")):
+            raise ValueError(
+                f"kernel must be a Kernel (callable with variance_c2 and range_m), got {kernel!r}"
+            )
+        self.grid = grid
+        self.kernel = kernel
+        self._cells = OceanCells(grid)
+        if self._cells.n == 0:
+            raise ValueError("the grid has no sea cells: nothing to model")
+        self._prior_mean = self._check_prior_mean(prior_mean_c)
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+        self.backend_requested = backend
+        if ageing_rate_c2_per_s is not None:
+            rate = _finite("ageing_rate_c2_per_s", ageing_rate_c2_per_s)
+            if rate < 0:
+                raise ValueError(f"ageing_rate_c2_per_s must be >= 0, got {rate}")
+            ageing_rate_c2_per_s = rate
+        self.ageing_rate_c2_per_s = ageing_rate_c2_per_s
+        backend_cls = DenseBackend if backend == "dense" else FactorBackend
+        self._state: DenseBackend | FactorBackend = backend_cls(
+            self._cells, kernel, self._prior_mean
+        )
+        self._time_s: float | None = None
+        self._obs: list[Observation] = []
+        self._obs_index: list[int] = []
+        self._ids: set[str] = set()
+        self._loglik_terms = np.zeros(2)  # (sum z^2, sum log diag L)
+        self._cache: dict[str, object] = {}
+
+    def _check_prior_mean(self, prior_mean_c: np.ndarray | float) -> np.ndarray:
+        arr = np.asarray(prior_mean_c, dtype=float)
+        if arr.ndim == 0:
+            arr = np.full(self.grid.shape, float(arr))
+        if arr.shape != self.grid.shape:
+            raise ValueError(
+                f"prior_mean_c has shape {arr.shape}, the grid needs {self.grid.shape} (nx, ny)"
+            )
+        sea = arr.ravel()[self._cells.flat]
+        bad = ~np.isfinite(sea)
+        if bad.any():
+            cell = self.grid.cell_of_flat(int(self._cells.flat[np.argmax(bad)]))
+            raise ValueError(
+                f"prior_mean_c is not finite on {int(bad.sum())} sea cell(s), e.g. {cell}"
+            )
+        return sea.copy()
+
+    # -- observations ------------------------------------------------------------------------
+    @property
+    def n_observations(self) -> int:
+        return len(self._obs)
+
+    @property
+    def observations(self) -> list[Observation]:
+        """Observations held, in assimilation order (a new list)."""
+        return list(self._obs)
+
+    def has(self, sample_id: str) -> bool:
+        """Whether an observation with this id has been assimilated."""
+        return sample_id in self._ids
+
+    def _validate(self, obs: object) -> int:
+        if not isinstance(obs, Observation):
+            raise ValueError(f"expected an auvsampler.model.Observation, got {type(obs).__name__}")
+        sid = obs.sample_id
+        if not isinstance(sid, str) or not sid:
+            raise ValueError(f"observation sample_id must be a non-empty string, got {sid!r}")
+        try:
+            idx = self._cells.state_index(obs.cell)
+        except ValueError as exc:
+            raise ValueError(f"observation {sid!r}: {exc}") from None
+        _finite(f"observation {sid!r} value_c", obs.value_c)
+        _finite(f"observation {sid!r} time_s", obs.time_s)
+        noise = _finite(f"observation {sid!r} noise_var_c2", obs.noise_var_c2)
+        if noise <= 0:
+            raise ValueError(f"observation {sid!r} noise_var_c2 must be > 0, got {noise}")
+        return idx
+
+    def _noise(self, observations: Sequence[Observation]) -> np.ndarray:
+        r = np.array([o.noise_var_c2 for o in observations], dtype=float)
+        if self.ageing_rate_c2_per_s and self._time_s is not None:
+            age_s = self._time_s - np.array([o.time_s for o in observations], dtype=float)
+            r += self.ageing_rate_c2_per_s * np.maximum(age_s, 0.0)
+        return r
+
+    def _apply(self, observations: list[Observation], idx: list[int]) -> None:
+        for start in range(0, len(observations), UPDATE_BLOCK):
+            chunk = observations[start : start + UPDATE_BLOCK]
+            cidx = np.asarray(idx[start : start + UPDATE_BLOCK], dtype=np.intp)
+            y = np.array([o.value_c for o in chunk], dtype=float)
+            terms = self._state.update(cidx, y, self._noise(chunk))
+            self._loglik_terms += [float(terms[0] @ terms[0]), float(terms[1].sum())]
+            self._obs.extend(chunk)
+            self._obs_index.extend(cidx.tolist())
+            self._ids.update(o.sample_id for o in chunk)
+            self._cache.clear()
+        self._maybe_go_dense()
+
+    def _maybe_go_dense(self) -> None:
+        state = self._state
+        if (
+            self.backend_requested == "auto"
+            and isinstance(state, FactorBackend)
+            and state.m >= self._cells.n
+            and self._cells.n <= AUTO_DENSE_MAX_CELLS
+        ):
+            self._state = DenseBackend.from_posterior(
+                self._cells, self.kernel, self._prior_mean, state.mean, state.covariance()
+            )
+
+    @property
+    def backend(self) -> str:
+        """The backend in use now, ``"dense"`` or ``"factor"``."""
+        return self._state.name
+
+    def assimilate(self, observations: Iterable[Observation]) -> int:
+        """Condition the model on new observations; returns how many were new.
+
+        Observations whose ``sample_id`` is already held (or repeated within the call) are
+        skipped. Every observation is validated before any is assimilated: an observation on
+        land, off the grid, or with a non-finite value or non-positive noise raises ValueError
+        and leaves the model unchanged.
+        """
+        if isinstance(observations, Observation):
+            observations = [observations]
+        new: list[Observation] = []
+        idx: list[int] = []
+        seen: set[str] = set()
+        for obs in observations:
+            i = self._validate(obs)
+            if obs.sample_id in self._ids or obs.sample_id in seen:
+                continue
+            seen.add(obs.sample_id)
+            new.append(obs)
+            idx.append(i)
+        if new:
+            self._apply(new, idx)
+        return len(new)
+
+    # -- time and ageing -------------------------------------------------------------------
+    @property
+    def time_s(self) -> float | None:
+        """Reference time for ageing (``None`` until :meth:`set_time` is called)."""
+        return self._time_s
+
+    def set_time(self, time_s: float) -> None:
+        """Set the reference time; with ageing on, re-weight every observation by its age.
+
+        With ageing off this only records the time. With ageing on and a new time, the model
+        returns to the prior and re-assimilates all held observations with noise variance
+        ``noise_var_c2 + ageing_rate_c2_per_s * max(0, time_s - obs.time_s)``.
+        """
+        t = _finite("time_s", time_s)
+        changed = t != self._time_s
+        self._time_s = t
+        if changed and self.ageing_rate_c2_per_s and self._obs:
+            held, held_idx = self._obs, self._obs_index
+            self._state.reset()
+            self._obs, self._obs_index, self._ids = [], [], set()
+            self._loglik_terms = np.zeros(2)
+            self._cache.clear()
+            self._apply(held, held_idx)
+
+    def effective_noise_var_c2(self) -> np.ndarray:
+        """Noise variance each held observation counts with now (ageing included), C^2."""
+        return self._noise(self._obs)
+
+    # -- per-cell outputs ------------------------------------------------------------------------
+    def _cached(self, key: str, make) -> np.ndarray:
+        if key not in self._cache:
+            self._cache[key] = make()
+        return self._cache[key]  # type: ignore[return-value]
+
+    def prior_mean_grid(self) -> np.ndarray:
+        """The prior mean, C, NaN on land."""
+        return self._cells.to_grid(self._prior_mean)
+
+    def mean_grid(self) -> np.ndarray:
+        """Posterior mean in C, shape (nx, ny), NaN on land."""
+        return self._cached("mean", lambda: self._cells.to_grid(self._state.mean)).copy()
+
+    def variance_grid(self) -> np.ndarray:
+        """Posterior variance in C^2, NaN on land."""
+        return self._cached(
+            "var", lambda: self._cells.to_grid(np.maximum(self._state.var, 0.0))
+        ).copy()
+
+    def sd_grid(self) -> np.ndarray:
+        """Posterior standard deviation in C, NaN on land."""
+        return self._cached("sd", lambda: np.sqrt(self.variance_grid())).copy()
+
+    def gradient_grid(self) -> tuple[np.ndarray, np.ndarray]:
+        """Gradient of the posterior mean along (ix, iy) in C per metre (``numpy.gradient`` with
+        spacing ``cell_size_m``; one-sided next to land, see :func:`masked_gradient`)."""
+        gx, gy = self._cached(
+            "grad",
+            lambda: masked_gradient(self._cached_mean(), self.grid.cell_size_m),
+        )
+        return gx.copy(), gy.copy()
+
+    def _cached_mean(self) -> np.ndarray:
+        return self._cached("mean", lambda: self._cells.to_grid(self._state.mean))
+
+    def total_variance_c2(self) -> float:
+        """Sum of the posterior variance over the sea cells, C^2."""
+        return float(np.maximum(self._state.var, 0.0).sum())
+
+    def variance_reduction_grid(self, noise_var_c2: float) -> np.ndarray:
+        """Per cell: total variance (C^2, summed over sea cells) one observation there with this
+        noise variance would remove, ``sum_k S_ki^2 / (S_ii + noise)``. NaN on land. Exact."""
+        r = _finite("noise_var_c2", noise_var_c2)
+        if r < 0:
+            raise ValueError(f"noise_var_c2 must be >= 0, got {r}")
+        q = self._state.sq_colsum()
+        denom = np.maximum(self._state.var, 0.0) + r
+        with np.errstate(divide="ignore", invalid="ignore"):
+            red = np.where(denom > 0, q / denom, 0.0)
+        return self._cells.to_grid(red)
+
+    def path_variance_reduction(self, cells: Sequence[Cell], noise_var_c2: float) -> float:
+        """Total variance (C^2) removed by observing every cell of ``cells`` (repeats count
+        again) with this noise variance, jointly: ``tr((S_PP + R)^-1 S_P: S_:P)``. The model is
+        not changed."""
+        r = _finite("noise_var_c2", noise_var_c2)
+        if r <= 0:
+            raise ValueError(f"noise_var_c2 must be > 0, got {r}")
+        idx = self._cells.state_indices(cells)
+        if idx.size == 0:
+            return 0.0
+        s_p = self._state.cov_rows(idx)
+        chol = observation_cholesky(s_p[:, idx], np.full(idx.size, r))
+        gram = s_p @ s_p.T
+        return float(np.trace(cho_solve((chol, True), gram, check_finite=False)))
+
+    def log_marginal_likelihood(self) -> float:
+        """Log density of the held observations under the prior GP (with their current noise)."""
+        sq, logdet_half = self._loglik_terms
+        return float(-0.5 * sq - logdet_half - 0.5 * len(self._obs) * math.log(2.0 * math.pi))
+
+    def covariance_matrix(self) -> np.ndarray:
+        """Posterior covariance of the sea cells (``n x n``, state order = ascending flat index
+        of the sea cells). Builds an ``n x n`` array: meant for small grids and checks."""
+        return self._state.covariance()
+
+    @property
+    def n_sea_cells(self) -> int:
+        return self._cells.n
+
+    def nbytes(self) -> int:
+        """Approximate memory held by the model's state, bytes."""
+        return self._state.nbytes()
+
+    # -- copies ------------------------------------------------------------------------------
+    def copy(self) -> GridGP:
+        """An independent copy: assimilating into one never changes the other."""
+        new = object.__new__(GridGP)
+        new.__dict__.update(self.__dict__)
+        new._state = self._state.copy()
+        new._obs = list(self._obs)
+        new._obs_index = list(self._obs_index)
+        new._ids = set(self._ids)
+        new._loglik_terms = self._loglik_terms.copy()
+        new._cache = dict(self._cache)  # cached arrays are never mutated, only replaced
+        return new
+
+    def __repr__(self) -> str:
+        return (
+            f"GridGP({self.grid.nx}x{self.grid.ny} grid, {self._cells.n} sea cells, "
+            f"{self.kernel!r}, backend={self.backend!r}, {len(self._obs)} observations)"
+        )

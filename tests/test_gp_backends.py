@@ -1,0 +1,137 @@
+"""The observation-space ("factor") backend against the dense one, and its storage."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from auvsampler.gp import ExponentialKernel, GridGP, Matern32Kernel, gridgp
+from auvsampler.gp import factor as factor_module
+from auvsampler.gp.cells import KernelConvolution, OceanCells
+from auvsampler.grid import MissionGrid
+from auvsampler.model import Observation
+
+
+def coastal_grid(nx: int = 30, ny: int = 24) -> MissionGrid:
+    ix, iy = np.indices((nx, ny))
+    land = (ix - nx) ** 2 + (iy - ny // 2) ** 2 < (nx // 4) ** 2  # a headland on the west edge
+    land[0, :3] = True
+    return MissionGrid(63.45, 7.5, nx, ny, 200.0, land)
+
+
+def observations(grid: MissionGrid, n: int, seed: int, prefix: str = "o") -> list[Observation]:
+    rng = np.random.default_rng(seed)
+    sea = np.argwhere(grid.ocean)
+    picks = sea[rng.integers(len(sea), size=n)]
+    return [
+        Observation((int(a), int(b)), 7.5 + rng.normal(0, 0.3), 2.5e-5 * (1 + rng.random()),
+                    f"{prefix}{i}", float(i))
+        for i, (a, b) in enumerate(picks)
+    ]
+
+
+@pytest.fixture
+def small_blocks(monkeypatch):
+    """Blocks of 16 rows, so a few dozen observations span several blocks."""
+    monkeypatch.setattr(factor_module, "BLOCK_BYTES", 1)
+
+
+@pytest.mark.parametrize("kernel", [ExponentialKernel(), Matern32Kernel(0.02, 3_000.0)],
+                         ids=["seed-exponential", "matern32"])
+def test_factor_matches_dense(small_blocks, kernel):
+    grid = coastal_grid()
+    ix, iy = np.indices(grid.shape)
+    prior = 7.4 + 0.004 * ix + 0.003 * iy
+    obs = observations(grid, 70, seed=4)
+    dense = GridGP(grid, prior, kernel, backend="dense")
+    fac = GridGP(grid, prior, kernel, backend="factor")
+    assert fac._state.block_rows == 16
+    for gp in (dense, fac):
+        for ob in obs[:25]:
+            gp.assimilate([ob])
+        gp.variance_reduction_grid(1e-4)  # fold part of the rows, the rest stays pending
+        gp.assimilate(obs[25:])
+    np.testing.assert_allclose(fac.mean_grid(), dense.mean_grid(), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(fac.sd_grid(), dense.sd_grid(), rtol=0, atol=1e-9)
+    for noise in (2.5e-5, 1e-2):
+        # diag(S^2) = diag(K^2) - ... cancels from O(1) down to O(1e-4) C^4 at well observed
+        # cells, so the factor backend agrees to ~1e-11 C^2 absolute there
+        np.testing.assert_allclose(
+            fac.variance_reduction_grid(noise), dense.variance_reduction_grid(noise),
+            rtol=1e-8, atol=1e-10,
+        )
+    path = [(3, 3), (3, 4), (4, 4), (4, 4)]
+    assert fac.path_variance_reduction(path, 2.5e-5) == pytest.approx(
+        dense.path_variance_reduction(path, 2.5e-5), rel=1e-9
+    )
+    assert fac.log_marginal_likelihood() == pytest.approx(dense.log_marginal_likelihood(), abs=1e-7)
+    for a, b in zip(fac.gradient_grid(), dense.gradient_grid(), strict=True):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-11)
+
+
+def test_factor_copies_share_full_blocks_safely(small_blocks):
+    """Copies share the filled blocks of V; writing into either must never reach the other."""
+    grid = coastal_grid(20, 16)
+    kernel = ExponentialKernel(0.04, 3_000.0)
+    base = observations(grid, 40, seed=1)  # 2.5 blocks of 16 rows
+    a = GridGP(grid, 7.5, kernel, backend="factor")
+    a.assimilate(base)
+    a.variance_reduction_grid(1e-4)
+    b = a.copy()
+    assert b._state._blocks[0] is a._state._blocks[0]  # shared, not copied
+    extra_a = observations(grid, 30, seed=2, prefix="a")
+    extra_b = observations(grid, 30, seed=3, prefix="b")
+    a.assimilate(extra_a)
+    b.assimilate(extra_b)
+    for gp, obs in ((a, base + extra_a), (b, base + extra_b)):
+        ref = GridGP(grid, 7.5, kernel, backend="dense")
+        ref.assimilate(obs)
+        np.testing.assert_allclose(gp.mean_grid(), ref.mean_grid(), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(gp.sd_grid(), ref.sd_grid(), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(
+            gp.variance_reduction_grid(1e-4), ref.variance_reduction_grid(1e-4),
+            rtol=1e-8, atol=1e-10,
+        )
+
+
+def test_kernel_convolution_equals_matrix_product():
+    grid = coastal_grid(17, 11)
+    cells = OceanCells(grid)
+    kernel = Matern32Kernel(0.04, 2_500.0)
+    conv = KernelConvolution(cells, kernel)
+    k = cells.kernel_matrix(kernel)
+    v = np.random.default_rng(0).normal(size=(3, cells.n))
+    np.testing.assert_allclose(conv.apply(v), v @ k, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(conv.squared_row_sums(), (k * k).sum(axis=1), rtol=1e-12)
+
+
+def test_auto_backend_turns_dense_when_observations_outnumber_cells(monkeypatch):
+    grid = coastal_grid(12, 10)
+    n = grid.n_cells - int(grid.land.sum())
+    kernel = ExponentialKernel(0.04, 1_500.0)
+    obs = observations(grid, n + 20, seed=7)
+    gp = GridGP(grid, 7.0, kernel)
+    assert gp.backend_requested == "auto" and gp.backend == "factor"
+    gp.assimilate(obs[: n - 1])
+    assert gp.backend == "factor"
+    twin = gp.copy()
+    gp.assimilate(obs[n - 1 :])
+    assert gp.backend == "dense" and twin.backend == "factor"
+    ref = GridGP(grid, 7.0, kernel, backend="dense")
+    ref.assimilate(obs)
+    np.testing.assert_allclose(gp.mean_grid(), ref.mean_grid(), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(gp.covariance_matrix(), ref.covariance_matrix(), rtol=0, atol=1e-9)
+    # above the size limit it stays factor
+    monkeypatch.setattr(gridgp, "AUTO_DENSE_MAX_CELLS", n - 1)
+    big = GridGP(grid, 7.0, kernel)
+    big.assimilate(obs)
+    assert big.backend == "factor"
+
+
+def test_factor_state_grows_with_observations_not_cells_squared():
+    grid = MissionGrid(63.45, 7.5, 120, 100, 200.0)  # 12 000 cells: dense would hold 1.15 GB
+    gp = GridGP(grid, 7.5, ExponentialKernel(), backend="auto")
+    assert gp.backend == "factor"
+    gp.assimilate(observations(grid, 20, seed=0))
+    assert gp.nbytes() < 50 * 2**20
+    assert np.isfinite(gp.sd_grid()).all()
