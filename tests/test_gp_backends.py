@@ -105,27 +105,21 @@ def test_kernel_convolution_equals_matrix_product():
     np.testing.assert_allclose(conv.squared_row_sums(), (k * k).sum(axis=1), rtol=1e-12)
 
 
-def test_auto_backend_turns_dense_when_observations_outnumber_cells(monkeypatch):
+def test_auto_backend_is_dense_up_to_the_size_limit(monkeypatch):
     grid = coastal_grid(12, 10)
     n = grid.n_cells - int(grid.land.sum())
     kernel = ExponentialKernel(0.04, 1_500.0)
-    obs = observations(grid, n + 20, seed=7)
+    obs = observations(grid, 30, seed=7)
     gp = GridGP(grid, 7.0, kernel)
-    assert gp.backend_requested == "auto" and gp.backend == "factor"
-    gp.assimilate(obs[: n - 1])
-    assert gp.backend == "factor"
-    twin = gp.copy()
-    gp.assimilate(obs[n - 1 :])
-    assert gp.backend == "dense" and twin.backend == "factor"
-    ref = GridGP(grid, 7.0, kernel, backend="dense")
-    ref.assimilate(obs)
-    np.testing.assert_allclose(gp.mean_grid(), ref.mean_grid(), rtol=0, atol=1e-9)
-    np.testing.assert_allclose(gp.covariance_matrix(), ref.covariance_matrix(), rtol=0, atol=1e-9)
-    # above the size limit it stays factor
+    assert gp.backend_requested == "auto" and gp.backend == "dense"
     monkeypatch.setattr(gridgp, "AUTO_DENSE_MAX_CELLS", n - 1)
     big = GridGP(grid, 7.0, kernel)
-    big.assimilate(obs)
     assert big.backend == "factor"
+    gp.assimilate(obs)
+    big.assimilate(obs)
+    np.testing.assert_allclose(gp.mean_grid(), big.mean_grid(), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(gp.covariance_matrix(), big.covariance_matrix(), rtol=0,
+                               atol=1e-9)
 
 
 def test_factor_state_grows_with_observations_not_cells_squared():

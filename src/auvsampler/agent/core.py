@@ -155,8 +155,8 @@ class DecisionCore:
             cell = (int(ix[k]), int(iy[k])) if sea[k] else None
             closed = self.aggregator.add(times_s[k], cell, values_c[k])
             if closed is not None:
-                self._assimilate_own(closed)
                 closed_all.append(closed)
+        self._assimilate_own(*closed_all)
         return closed_all
 
     def close_cell(self) -> ClosedCell | None:
@@ -217,7 +217,8 @@ class DecisionCore:
         """Plan the waypoint after the current one (from where the current one ends)."""
         if self.current is None or self._planned is not None or self.stop_reason:
             return
-        self._planned = self._decide(self.current.cell, time_s, extra_visited=[self.current.cell])
+        self._planned = self._decide(self.current.cell, time_s, extra_visited=[self.current.cell],
+                                     ahead_m=self._distance_to_current_m())
 
     def waypoint_reached(self, time_s: float) -> Waypoint | None:
         """The vehicle is at the current waypoint: close its cell and answer the next one.
@@ -243,14 +244,18 @@ class DecisionCore:
         return max(0.0, self.distance_budget_m - self.stats.distance_m)
 
     # -- internals ----------------------------------------------------------------------------
-    def _assimilate_own(self, closed: ClosedCell) -> None:
-        self._known_ids.add(closed.observation.sample_id)
-        self.model.assimilate([closed.observation])
-        self.visited[closed.observation.cell] = True
-        self.stats.own_cells += 1
-        self._outbox.append(closed.observation)
-        if self._on_cell is not None:
-            self._on_cell(closed)
+    def _assimilate_own(self, *closed: ClosedCell) -> None:
+        """Assimilate own cell observations (several at once as one block update)."""
+        if not closed:
+            return
+        self.model.assimilate([c.observation for c in closed])
+        for c in closed:
+            self._known_ids.add(c.observation.sample_id)
+            self.visited[c.observation.cell] = True
+            self.stats.own_cells += 1
+            self._outbox.append(c.observation)
+            if self._on_cell is not None:
+                self._on_cell(c)
 
     def _still_worth_it(self, decision: Decision) -> bool:
         """A plan made one leg ago stays valid unless a peer sampled its waypoint since."""
@@ -259,13 +264,21 @@ class DecisionCore:
             return False
         return not (self.visited[decision.waypoint] and decision.waypoint == decision.target)
 
-    def _decide(self, cell: Cell, time_s: float, extra_visited: Sequence[Cell] = ()
-                ) -> Decision:
+    def _distance_to_current_m(self) -> float:
+        """Distance from the last position fix to the current waypoint (0 without either)."""
+        if self.current is None or self._last_fix is None:
+            return 0.0
+        east, north = self.grid.cell_east_north_m(*self.current.cell)
+        return math.hypot(float(east) - self._last_fix[0], float(north) - self._last_fix[1])
+
+    def _decide(self, cell: Cell, time_s: float, extra_visited: Sequence[Cell] = (),
+                ahead_m: float = 0.0) -> Decision:
         t0 = time.perf_counter()
         if self.route is not None:
             decision = self._route_step()
         else:
             assert self.planner is not None
+            left = self.distance_left_m()
             visited = self.visited.copy()
             for c in extra_visited:
                 visited[c] = True
@@ -280,7 +293,7 @@ class DecisionCore:
                 peer_positions_m={
                     p: s.position_m for p, s in self.peers.items() if s.position_m is not None
                 },
-                distance_left_m=self.distance_left_m(),
+                distance_left_m=None if left is None else max(0.0, left - ahead_m),
             )
             decision = self.planner.decide(state)
         elapsed = time.perf_counter() - t0

@@ -40,6 +40,19 @@ class OceanCells:
 
     def state_indices(self, cells: object) -> np.ndarray:
         """State indices of a sequence of sea cells (duplicates kept)."""
+        try:
+            arr = np.asarray(cells)
+        except (TypeError, ValueError):
+            arr = np.empty(0)
+        if arr.ndim == 2 and arr.shape[1] == 2 and arr.dtype.kind in "iu":
+            g = self.grid
+            ix, iy = arr[:, 0], arr[:, 1]
+            inside = (ix >= 0) & (ix < g.nx) & (iy >= 0) & (iy < g.ny)
+            if inside.all():
+                k = self.state_of_flat[ix * g.ny + iy]
+                if (k >= 0).all():
+                    return k.astype(np.intp, copy=False)
+        # slow path: names the offending cell
         return np.array([self.state_index(c) for c in cells], dtype=np.intp)  # type: ignore[attr-defined]
 
     def to_grid(self, values: np.ndarray) -> np.ndarray:

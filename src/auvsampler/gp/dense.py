@@ -65,17 +65,6 @@ class DenseBackend:
         self.prior_mean = prior_mean
         self.reset()
 
-    @classmethod
-    def from_posterior(cls, cells: OceanCells, kernel: Kernel, prior_mean: np.ndarray,
-                       mean: np.ndarray, cov: np.ndarray) -> DenseBackend:
-        """A dense backend holding a given posterior (``cov`` is taken, not copied)."""
-        new = object.__new__(cls)
-        new.cells, new.kernel, new.prior_mean = cells, kernel, prior_mean
-        new.mean = mean.copy()
-        new.cov = cov
-        new._sq_colsum = None
-        return new
-
     def reset(self) -> None:
         """Back to the prior (the covariance is rebuilt from the kernel)."""
         self.mean = self.prior_mean.copy()

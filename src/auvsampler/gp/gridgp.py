@@ -26,7 +26,6 @@ import numbers
 from collections.abc import Iterable, Sequence
 
 import numpy as np
-from scipy.linalg import cho_solve
 
 from auvsampler.gp.cells import OceanCells
 from auvsampler.gp.dense import DenseBackend, observation_cholesky
@@ -35,9 +34,9 @@ from auvsampler.gp.kernels import Kernel
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.model import Observation
 
-#: ``backend="auto"`` starts with the factor backend and, on grids of at most this many sea
-#: cells, turns dense once the model holds as many observations as there are sea cells (from
-#: then on the factor's ``8 m n`` bytes and ``O(m n)`` per observation exceed the dense ones).
+#: ``backend="auto"`` is dense on grids of at most this many sea cells and factor above. Dense
+#: keeps every covariance row at hand, which the look-ahead planner's many path evaluations
+#: need; the factor backend would recompute each row in ``O(m n)``.
 AUTO_DENSE_MAX_CELLS = 10_000
 
 #: Observations are assimilated in blocks of at most this many (one rank-k update each).
@@ -98,9 +97,8 @@ class GridGP:
     backend:
         ``"dense"`` (full covariance matrix, ``8 n^2`` bytes, constant cost per observation),
         ``"factor"`` (observation-space Cholesky factor, ``8 m n`` bytes, ``O(m n)`` per
-        observation, no ``n x n`` matrix) or ``"auto"``: factor while the model holds fewer
-        observations than sea cells, then dense if the grid has at most
-        ``AUTO_DENSE_MAX_CELLS`` sea cells (the switch costs one ``O(n^2 m)`` product, once).
+        observation, no ``n x n`` matrix) or ``"auto"``: dense on grids of at most
+        ``AUTO_DENSE_MAX_CELLS`` sea cells, factor above.
         All are exact and agree to round-off; :attr:`backend` names the one in use.
     ageing_rate_c2_per_s:
         ``None`` (default) for a static ocean; otherwise the growth of an observation's noise
@@ -136,7 +134,10 @@ class GridGP:
                 raise ValueError(f"ageing_rate_c2_per_s must be >= 0, got {rate}")
             ageing_rate_c2_per_s = rate
         self.ageing_rate_c2_per_s = ageing_rate_c2_per_s
-        backend_cls = DenseBackend if backend == "dense" else FactorBackend
+        dense = backend == "dense" or (
+            backend == "auto" and self._cells.n <= AUTO_DENSE_MAX_CELLS
+        )
+        backend_cls = DenseBackend if dense else FactorBackend
         self._state: DenseBackend | FactorBackend = backend_cls(
             self._cells, kernel, self._prior_mean
         )
@@ -213,19 +214,6 @@ class GridGP:
             self._obs_index.extend(cidx.tolist())
             self._ids.update(o.sample_id for o in chunk)
             self._cache.clear()
-        self._maybe_go_dense()
-
-    def _maybe_go_dense(self) -> None:
-        state = self._state
-        if (
-            self.backend_requested == "auto"
-            and isinstance(state, FactorBackend)
-            and state.m >= self._cells.n
-            and self._cells.n <= AUTO_DENSE_MAX_CELLS
-        ):
-            self._state = DenseBackend.from_posterior(
-                self._cells, self.kernel, self._prior_mean, state.mean, state.covariance()
-            )
 
     @property
     def backend(self) -> str:
@@ -347,9 +335,14 @@ class GridGP:
         if idx.size == 0:
             return 0.0
         s_p = self._state.cov_rows(idx)
-        chol = observation_cholesky(s_p[:, idx], np.full(idx.size, r))
+        a = s_p[:, idx]
+        a.flat[:: idx.size + 1] += r
+        try:
+            np.linalg.cholesky(a)
+        except np.linalg.LinAlgError:
+            observation_cholesky(s_p[:, idx], np.full(idx.size, r))  # raises, naming the reason
         gram = s_p @ s_p.T
-        return float(np.trace(cho_solve((chol, True), gram, check_finite=False)))
+        return float(np.trace(np.linalg.solve(a, gram)))
 
     def log_marginal_likelihood(self) -> float:
         """Log density of the held observations under the prior GP (with their current noise)."""

@@ -33,7 +33,8 @@ Keys, defaults and meaning::
     horizon_cells = 8                 # look-ahead: plan length, in cell sizes
     max_leg_cells = 6                 # look-ahead: longest straight leg
     beam_width = 8                    # look-ahead: plans kept per depth
-    time_budget_s = 1.0               # look-ahead: planning time limit per decision
+    time_budget_s = 1.0               # look-ahead: planning time limit per decision (safety cap)
+    max_evaluations = 2000            # look-ahead: plans scored per decision (deterministic bound)
     distance_normalised = true        # look-ahead: score plans by gain per metre
 
 Iterations count this vehicle's decisions from 0, so the thesis's "from the second iteration"
@@ -98,6 +99,7 @@ class PlannerConfig:
     max_leg_cells: int = 6
     beam_width: int = 8
     time_budget_s: float = 1.0
+    max_evaluations: int = 2000
     distance_normalised: bool = True
 
     def __post_init__(self) -> None:
@@ -135,6 +137,7 @@ class PlannerConfig:
             ("horizon_cells", 1),
             ("max_leg_cells", 1),
             ("beam_width", 1),
+            ("max_evaluations", 1),
         ):
             _check_int(name, getattr(self, name), minimum)
         for name in ("exclude_visited", "visited_as_obstacles", "allow_transit",

@@ -7,8 +7,9 @@ reduction of all of them, so overlapping cells are not counted twice). With
 ``distance_normalised`` a plan scores gain / max(length_m, horizon_m): gain per metre, fair
 between straight and diagonal legs, with plans that stop short of the horizon (dead ends)
 charged for the full horizon. The search keeps the ``beam_width`` best unfinished plans (by
-gain per metre so far) at each depth and stops when ``time_budget_s`` has passed since the
-decision began, answering with the best plan found so far. When no plan gains anything (the
+gain per metre so far) at each depth and stops after ``max_evaluations`` plans (which keeps a
+decision deterministic) or when ``time_budget_s`` has passed since the decision began (a safety
+cap for slow machines), answering with the best plan found so far. When no plan gains anything (the
 vehicle is boxed in, or nothing worth sampling lies within the horizon) it falls back to the
 greedy choice, which can cross visited cells and reach far targets.
 """
@@ -54,7 +55,7 @@ class Plan:
 
 
 class LookaheadPlanner:
-    """Beam search over straight legs with a time budget (see module docstring)."""
+    """Beam search over straight legs with an evaluation and a time budget (module docstring)."""
 
     def __init__(self, config: PlannerConfig, grid: MissionGrid, objective: Objective,
                  region: np.ndarray | None = None) -> None:
@@ -145,7 +146,8 @@ class LookaheadPlanner:
                     cells = plan.cells + leg
                     if cells in seen:
                         continue
-                    if time.perf_counter() >= deadline:
+                    if (self.last_evaluations >= cfg.max_evaluations
+                            or time.perf_counter() >= deadline):
                         return best
                     seen.add(cells)
                     new = Plan(cells, length_m, gain(cells), direction)

@@ -17,11 +17,12 @@ import heapq
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from auvsampler.agent.aggregation import ClosedCell
 from auvsampler.agent.core import DecisionCore
@@ -29,6 +30,7 @@ from auvsampler.analysis.metrics import field_metrics, mae_c, rmse_c, time_mean
 from auvsampler.analysis.runfolder import COMBINED_MODEL, RunWriter
 from auvsampler.config import MissionConfig, mission_to_toml
 from auvsampler.gp import GridGP
+from auvsampler.gp.fit import fit_for_prior
 from auvsampler.grid import MissionGrid
 from auvsampler.model import Observation
 from auvsampler.planner import build_planner
@@ -38,6 +40,8 @@ from auvsampler.sim.links import LinkModel
 from oceanserver.sinmod import SinmodField
 
 STOP_MISSION_END = "mission time over"
+#: A fitted noise variance is kept at least this large (C^2) so repeated cells stay well posed.
+MIN_FITTED_NOISE_VAR_C2 = 1e-8
 
 
 @dataclass
@@ -143,6 +147,15 @@ class Simulation:
             truth_time_posix_s=mission.truth.time_posix_s(),
         )
         self.grid = self.fields.grid
+        self.fit = None
+        if mission.gp.fit:
+            self.fit = fit_for_prior(self.grid, self.fields.steps_c, mission.prior,
+                                     mission.gp.kernel)
+            fitted = mission.gp.with_fit(self.fit)
+            fitted.noise_var_c2 = max(fitted.noise_var_c2, MIN_FITTED_NOISE_VAR_C2)
+            fitted.fit = False
+            mission = replace(mission, gp=fitted)
+            self.mission = mission
         for v in mission.vehicles:
             if self.grid.land[v.start_cell]:
                 raise ValueError(f"vehicle {v.name!r} starts on land at cell {list(v.start_cell)}")
@@ -152,6 +165,7 @@ class Simulation:
         self.shared_model = mission.communication.mode == "perfect"
         self.writer: RunWriter | None = None
         self._messages: list[_Message] = []
+        self._combined_pending: list[Observation] = []
         self._msg_seq = 0
         self.metrics_rows: list[dict[str, Any]] = []
 
@@ -193,7 +207,7 @@ class Simulation:
         def record(closed: ClosedCell) -> None:
             o = closed.observation
             if not self.shared_model:
-                self.combined.assimilate([o])
+                self._combined_pending.append(o)
             if self.writer is not None:
                 self.writer.add_cell(o.time_s, vehicle, o.sample_id, o.cell[0], o.cell[1],
                                      o.value_c, o.noise_var_c2, closed.n_samples)
@@ -272,6 +286,9 @@ class Simulation:
 
     # -- metrics ----------------------------------------------------------------------------
     def _record_metrics(self, t_s: float, snapshot: bool) -> None:
+        if self._combined_pending:
+            self.combined.assimilate(self._combined_pending)
+            self._combined_pending = []
         truth, land = self.fields.truth_c, self.grid.land
         models: list[tuple[str, Any, int, float]] = []
         sampled_all = np.zeros(self.grid.shape, bool)
@@ -302,7 +319,9 @@ class Simulation:
         if self.out_dir is not None:
             self.writer = RunWriter(self.out_dir, overwrite=self.overwrite)
         try:
-            summary = self._run(wall0)
+            # The GP's products are small; BLAS threads only contend with each other there.
+            with threadpool_limits(limits=1):
+                summary = self._run(wall0)
         finally:
             if self.writer is not None:
                 self.writer.close()
@@ -426,6 +445,9 @@ class Simulation:
             "mae_prior": mae_c(truth, prior, land),
             "rmse_prior": rmse_c(truth, prior, land),
             **metrics_of(COMBINED_MODEL),
+            "gp": {"kernel": self.mission.gp.kernel, "variance_c2": self.mission.gp.variance_c2,
+                   "range_m": self.mission.gp.range_m,
+                   "noise_var_c2": self.mission.gp.noise_var_c2, "fitted": self.fit is not None},
             "truth_time_clamped": bool(self.fields.truth_time_clamped),
             "sampling_time_clamped": bool(self.sampler.clamped),
             "messages_sent": self.links.sent,
