@@ -14,7 +14,9 @@ vehicle carries its own and a separate combined GP holds every vehicle's cells.
 from __future__ import annotations
 
 import heapq
+import json
 import math
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -27,7 +29,7 @@ from threadpoolctl import threadpool_limits
 from auvsampler.agent.aggregation import ClosedCell
 from auvsampler.agent.core import DecisionCore
 from auvsampler.analysis.metrics import field_metrics, mae_c, rmse_c, time_mean
-from auvsampler.analysis.runfolder import COMBINED_MODEL, RunWriter
+from auvsampler.analysis.runfolder import COMBINED_MODEL, SUMMARY_FILE, RunWriter
 from auvsampler.config import MissionConfig, mission_to_toml
 from auvsampler.gp import GridGP
 from auvsampler.gp.fit import fit_for_prior
@@ -325,6 +327,9 @@ class Simulation:
         finally:
             if self.writer is not None:
                 self.writer.close()
+        if self.writer is not None:
+            # Last, so a folder with a summary is a finished run.
+            _write_json_atomic(self.writer.path / SUMMARY_FILE, summary)
         return SimulationResult(summary, self.out_dir, self.metrics_rows)
 
     def _run(self, wall0: float) -> dict[str, Any]:
@@ -388,10 +393,7 @@ class Simulation:
         self._record_metrics(end_s, snapshot=True)
         if self.progress is not None:
             self.progress(end_s, end_s)
-        summary = self._summary(time.perf_counter() - wall0)
-        if self.writer is not None:
-            self.writer.write_summary(summary)
-        return summary
+        return self._summary(time.perf_counter() - wall0)
 
     def _summary(self, wall_s: float) -> dict[str, Any]:
         rows = self.metrics_rows
@@ -457,6 +459,12 @@ class Simulation:
 
     def _own_cells(self, v: _Vehicle) -> set[tuple[int, int]]:
         return {o.cell for o in v.core.model.observations if o.source == v.name}
+
+
+def _write_json_atomic(path: Path, data: dict[str, Any]) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
 
 
 def run_mission(mission: MissionConfig, out_dir: str | Path | None = None, *,

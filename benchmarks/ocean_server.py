@@ -2,7 +2,7 @@
 
 Starts ``python -m oceanserver --port 0`` in a subprocess (loopback), measures, stops it:
 
-    python3 benchmarks/oceanserver.py [--requests 3000] [--clients 8] [--json FILE]
+    python3 benchmarks/ocean_server.py [--requests 3000] [--clients 8] [--json FILE]
 """
 
 from __future__ import annotations

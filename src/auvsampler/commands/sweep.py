@@ -1,0 +1,186 @@
+"""`auvsampler sweep`: replicate runs of scenarios on Dask, with 95 % intervals over seeds."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from auvsampler.sweep.plan import SweepPlan
+
+NAME = "sweep"
+HELP = ("run scenarios x seeds x variations on a Dask cluster and summarise them with "
+        "95 % intervals")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from auvsampler.sweep.plan import DEFAULT_NOISE_SD_C, DEFAULT_START_JITTER_CELLS
+
+    parser.add_argument("scenarios", nargs="*", metavar="SCENARIO",
+                        help="built-in scenario names or mission TOML files")
+    parser.add_argument("--thesis", action="store_true",
+                        help="the seed thesis's study: default, its 12 scenarios and the baselines")
+    parser.add_argument("--seeds", type=int, default=10,
+                        help="replicates per case: seeds 0..N-1 (default: 10)")
+    parser.add_argument("--vary", action="append", default=[], metavar="KEY=V1,V2",
+                        help="run every value of a mission-file key (TOML scalars), e.g. "
+                        "planner.objective=variance_reduction,max_temperature; repeat for a "
+                        "grid of combinations")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="set a mission-file key for every run, e.g. grid.nx=30")
+    parser.add_argument("--hours", type=float, help="mission duration in hours (default: each "
+                        "scenario's)")
+    parser.add_argument("--data", metavar="FILE", help="SINMOD netCDF file for every run")
+    parser.add_argument("--noise-sd-c", type=float, metavar="X",
+                        help="sensor noise sd in C for every run (0: none; default: "
+                        f"{DEFAULT_NOISE_SD_C} where a scenario has none, else the scenario's)")
+    parser.add_argument("--start-jitter-cells", type=int, default=DEFAULT_START_JITTER_CELLS,
+                        metavar="R", help="move each launch cell by a seeded offset of up to R "
+                        f"cells in x and y (0: the scenario's cells; default: "
+                        f"{DEFAULT_START_JITTER_CELLS})")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="use a running Dask scheduler, e.g. tcp://127.0.0.1:8786 "
+                        "(default: a local cluster)")
+    parser.add_argument("--workers", type=int, help="worker processes of the local cluster "
+                        "(default: the number of cores)")
+    parser.add_argument("--out", metavar="DIR", help="sweep folder (runs resume in it)")
+    parser.add_argument("--rerun-changed", action="store_true",
+                        help="rerun finished runs whose settings differ from this sweep's")
+    parser.add_argument("--aggregate-only", metavar="DIR",
+                        help="summarise an existing sweep folder without running anything")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _fail(message: str) -> int:
+    print(f"auvsampler sweep: {message}", file=sys.stderr)
+    return 2
+
+
+def summarise(out_dir: Path, only: list[tuple[str, int]] | None = None) -> int:
+    """Print the table and write aggregate.json and the figure; returns the number of runs."""
+    from auvsampler.sweep.aggregate import aggregate_dir, format_table, write_aggregate
+    from auvsampler.sweep.figure import FIGURE_FILE, plot_mae_over_time
+
+    table, records, unfinished = aggregate_dir(out_dir, only)
+    if not records:
+        print(f"no finished runs in {out_dir}")
+        return 0
+    print(format_table(table))
+    print(f"aggregate: {write_aggregate(out_dir, table)}")
+    try:
+        print(f"figure: {plot_mae_over_time(records, out_dir / FIGURE_FILE, order=list(table))}")
+    except ValueError as exc:
+        print(f"no figure: {exc}")
+    if unfinished:
+        print(f"{len(unfinished)} run folder(s) without a summary (rerun the sweep to finish "
+              f"them), e.g. {unfinished[0]}")
+    return len(records)
+
+
+def _deterministic_cases(plan: SweepPlan) -> list[str]:
+    """Cases with nothing random in them (their seeds would all give the same run)."""
+    cases: list[str] = []
+    seen: set[str] = set()
+    for spec in plan.runs:
+        m = spec.mission
+        random_links = m.communication.mode == "link" and m.communication.loss_probability > 0
+        if spec.case in seen:
+            continue
+        seen.add(spec.case)
+        if m.sensor.noise_sd_c == 0 and not random_links:
+            cases.append(spec.case)
+    return cases
+
+
+@contextmanager
+def _terminate_as_interrupt() -> Iterator[None]:
+    """Treat SIGTERM like Ctrl-C while runs are under way, so the cluster is shut down cleanly."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def run(args: argparse.Namespace) -> int:
+    from auvsampler.config import ConfigError
+    from auvsampler.sim.scenarios import BASELINES, THESIS
+    from auvsampler.sweep.execute import execute, open_client, survey, write_manifest
+    from auvsampler.sweep.plan import build_plan, parse_set, parse_vary
+
+    if args.aggregate_only:
+        if args.scenarios or args.thesis:
+            return _fail("--aggregate-only takes a sweep folder and no scenarios")
+        try:
+            n = summarise(Path(args.aggregate_only).expanduser())
+        except FileNotFoundError as exc:
+            return _fail(str(exc))
+        return 0 if n else 1
+    scenarios = list(args.scenarios)
+    if args.thesis:
+        scenarios = list(dict.fromkeys(["default", *THESIS, *BASELINES, *scenarios]))
+    if not scenarios:
+        return _fail("name at least one scenario, or --thesis, or --aggregate-only DIR")
+    if not args.out:
+        return _fail("--out DIR is required")
+    try:
+        plan = build_plan(
+            scenarios, args.seeds, args.out,
+            vary=[parse_vary(v) for v in args.vary], fixed=[parse_set(s) for s in args.set],
+            hours=args.hours, data_file=args.data, noise_sd_c=args.noise_sd_c,
+            start_jitter_cells=args.start_jitter_cells,
+        )
+    except ConfigError as exc:
+        return _fail(str(exc))
+    if args.seeds > 1 and args.start_jitter_cells == 0:
+        same = _deterministic_cases(plan)
+        if same:
+            print("note: no sensor noise, lossy link or launch jitter in "
+                  f"{', '.join(same[:4])}{' ...' if len(same) > 4 else ''}: "
+                  "their seeds will give identical runs", file=sys.stderr)
+    state = survey(plan, rerun_changed=args.rerun_changed)
+    if state.changed and not args.rerun_changed:
+        spec, diffs = state.changed[0]
+        return _fail(
+            f"{len(state.changed)} finished run(s) in {plan.out_dir} were made with other "
+            f"settings, e.g. {spec.run_dir} ({'; '.join(diffs)}); use another --out, or "
+            "--rerun-changed to replace them")
+    print(f"sweep: {len(plan.cases)} case(s) x {len(plan.seeds)} seed(s) = {len(plan.runs)} "
+          f"runs; {len(state.finished)} already finished, {len(state.todo)} to run"
+          + (f" ({len(state.incomplete)} incomplete, rerun)" if state.incomplete else ""))
+    try:
+        write_manifest(plan)
+    except OSError as exc:
+        return _fail(f"cannot write to {plan.out_dir}: {exc}")
+    failed = []
+    if state.todo:
+        try:
+            with _terminate_as_interrupt(), open_client(args.scheduler, args.workers) as client:
+                outcome = execute(state.todo, client, plan.out_dir,
+                                  progress=not args.no_progress)
+        except KeyboardInterrupt:
+            print("interrupted: finished runs are kept; run the same command to resume",
+                  file=sys.stderr)
+            return 130
+        except (OSError, TimeoutError, ValueError) as exc:
+            return _fail(f"cannot run on Dask: {exc}")
+        failed = outcome.failed
+    summarise(plan.out_dir, [(s.case, s.seed) for s in plan.runs])
+    if failed:
+        print(f"{len(failed)} run(s) failed; messages in {plan.out_dir / 'failed.json'}, e.g. "
+              f"{failed[0].case} seed {failed[0].seed}: {failed[0].error}", file=sys.stderr)
+        return 1
+    return 0
