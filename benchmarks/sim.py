@@ -4,7 +4,8 @@
 
 Prints three tables:
 1. speed: wall time of the default 13-hour two-vehicle mission and its ratio to real time;
-2. quality at equal distance per vehicle, over seeds (sensor noise drawn per seed): the default
+2. quality at equal distance per vehicle, over seeds (sensor noise and launch cells drawn per
+   seed, as `auvsampler sweep` does): the default
    method against the thesis's best setup (Sim 6) and the lawnmower, final MAE and MAE averaged
    over mission time, mean with a 95 % interval, and the default's ratio to each;
 3. the seed thesis's conclusion re-tested: two communicating vehicles, two without
@@ -27,14 +28,12 @@ QUALITY = ("default", "thesis-sim06", "lawnmower")
 COMMS = ("default", "no-comms", "one-vehicle")
 
 
-def run_one(job: tuple[str, int, float]) -> dict[str, Any]:
+def run_one(job: tuple[str, int, float, int]) -> dict[str, Any]:
     from auvsampler.sim.engine import run_mission
-    from auvsampler.sim.scenarios import load_scenario
+    from auvsampler.sweep.plan import build_mission
 
-    name, seed, noise = job
-    mission = load_scenario(name).with_overrides(seed=seed)
-    if noise > 0:
-        mission = mission.with_setting("sensor.noise_sd_c", noise)
+    name, seed, noise, jitter = job
+    mission = build_mission(name, seed, noise_sd_c=noise, start_jitter_cells=jitter)
     s = run_mission(mission).summary
     return {"scenario": name, "seed": seed, "mae_final": s["mae_final"],
             "mae_time_mean": s["mae_time_mean"], "rmse_final": s["rmse_final"],
@@ -58,18 +57,21 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--noise-sd-c", type=float, default=0.005,
                         help="sensor noise sd per sample, C (what varies between seeds)")
+    parser.add_argument("--start-jitter-cells", type=int, default=2,
+                        help="launch cells drawn per seed within this many cells (as sweeps do)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--json", metavar="FILE")
     args = parser.parse_args()
 
     t0 = time.perf_counter()
-    speed = run_one(("default", 0, 0.0))
+    speed = run_one(("default", 0, 0.0, 0))
     print("1. speed: default mission (2 vehicles, 13 h, 50 x 50 cells), one process")
     print(f"   wall {speed['wall_seconds']:.2f} s for {speed['sim_seconds'] / 3600:.0f} h "
           f"simulated = {speed['sim_seconds'] / speed['wall_seconds']:,.0f} x real time\n")
 
     names = sorted(set(QUALITY) | set(COMMS))
-    jobs = [(n, s, args.noise_sd_c) for n in names for s in range(args.seeds)]
+    jobs = [(n, s, args.noise_sd_c, args.start_jitter_cells)
+            for n in names for s in range(args.seeds)]
     with ProcessPoolExecutor(args.workers) as pool:
         rows = list(pool.map(run_one, jobs))
     by = {n: [r for r in rows if r["scenario"] == n] for n in names}
@@ -80,10 +82,11 @@ def main() -> None:
     result: dict[str, Any] = {
         "speed": {"wall_seconds": speed["wall_seconds"], "sim_seconds": speed["sim_seconds"],
                   "x_real_time": speed["sim_seconds"] / speed["wall_seconds"]},
-        "seeds": args.seeds, "noise_sd_c": args.noise_sd_c, "scenarios": {},
+        "seeds": args.seeds, "noise_sd_c": args.noise_sd_c,
+        "start_jitter_cells": args.start_jitter_cells, "scenarios": {},
     }
-    print(f"2. quality over {args.seeds} seeds (sensor noise sd {args.noise_sd_c} C), "
-          "MAE in 1e-3 C, mean [95 % interval]")
+    print(f"2. quality over {args.seeds} seeds (sensor noise sd {args.noise_sd_c} C, launch "
+          f"cells within {args.start_jitter_cells} cells), MAE in 1e-3 C, mean [95 % interval]")
     print(f"   {'scenario':<14} {'km/vehicle':>10} {'final MAE':>24} {'time-mean MAE':>24}")
     for name in names:
         f, t = agg(name, "mae_final"), agg(name, "mae_time_mean")
