@@ -36,13 +36,13 @@ def test_every_scenario_runs_and_writes_a_run_folder(name: str, tmp_path: Path) 
     mission = load_scenario(name).with_overrides(duration_h=0.1)
     result = run_mission(mission, tmp_path / "run")
     summary = result.summary
-    assert SUMMARY_KEYS <= set(summary)
+    assert set(summary) >= SUMMARY_KEYS
     assert summary["scenario"] == name and summary["sim_seconds"] == pytest.approx(360.0)
     run = RunFolder.load(tmp_path / "run")
     assert run.summary == json.loads((tmp_path / "run" / "summary.json").read_text())
     assert set(run.vehicles) == {v.name for v in mission.vehicles}
     for vehicle, stats in summary["per_vehicle"].items():
-        assert VEHICLE_KEYS <= set(stats)
+        assert set(stats) >= VEHICLE_KEYS
         assert stats["distance_m"] > 0, vehicle
         # one sample a second while the vehicle drives (it may stop early, saying why)
         rows = run.samples.select("vehicle", vehicle)
