@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 from auvsampler import default_data_file
+from auvsampler.commands._grid_options import add_grid_arguments
 from auvsampler.gp.config import SEED_NOISE_VAR_C2, SEED_RANGE_M, SEED_VARIANCE_C2
 from auvsampler.gp.fit import FitResult, fit_from_observations, fit_from_time_steps
 from auvsampler.gp.kernels import KERNELS
@@ -21,17 +22,8 @@ HELP = "fit the GP's variance, range and noise by maximum likelihood and compare
 METHODS = ("anomalies", "trend")
 
 
-def _latlon(text: str) -> tuple[float, float]:
-    try:
-        lat_s, lon_s = text.split(",")
-        return float(lat_s), float(lon_s)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected LAT,LON in degrees, got {text!r}") from None
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--data", metavar="FILE", default=None,
-                        help="SINMOD samples netCDF file (default: the embedded field)")
+    add_grid_arguments(parser)
     parser.add_argument("--run", metavar="DIR", default=None,
                         help="fit instead on the observations of a run folder (cells.csv) "
                         "around its prior (fields.npz)")
@@ -41,14 +33,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="time-step data: 'anomalies' (steps around their time mean, the "
                         "prior's error), 'trend' (time-mean field around a quadratic trend) "
                         "or both (default)")
-    parser.add_argument("--nx", type=int, default=50, help="cells east-west (default 50)")
-    parser.add_argument("--ny", type=int, default=50, help="cells north-south (default 50)")
-    parser.add_argument("--cell-size-m", type=float, default=200.0,
-                        help="cell side in metres (default 200)")
-    parser.add_argument("--centre", type=_latlon, metavar="LAT,LON", default=None,
-                        help="grid centre in degrees (default: centre of the data domain)")
-    parser.add_argument("--depth-m", type=float, default=0.5,
-                        help="depth in metres (default 0.5)")
     parser.add_argument("--max-points", type=int, default=500,
                         help="cells used in the likelihood, a fixed random subset (default 500)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the cell subset")

@@ -9,6 +9,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from auvsampler import default_data_file
+from auvsampler.commands._grid_options import add_grid_arguments
 from auvsampler.grid import Cell
 from auvsampler.premission import (
     MISSION_JSON,
@@ -27,14 +28,6 @@ NAME = "premission"
 HELP = "prepare a mission: grid and land mask on a SINMOD field, prior and truth maps"
 
 
-def _latlon(text: str) -> tuple[float, float]:
-    try:
-        lat_s, lon_s = text.split(",")
-        return float(lat_s), float(lon_s)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected LAT,LON in degrees, got {text!r}") from None
-
-
 def _start(text: str) -> tuple[str, Cell]:
     try:
         name, cell = text.split("=")
@@ -45,18 +38,9 @@ def _start(text: str) -> tuple[str, Cell]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--data", metavar="FILE", default=None,
-                        help="SINMOD samples netCDF file (default: the embedded field)")
+    add_grid_arguments(parser, depth_help="sampling depth")
     parser.add_argument("--out", metavar="DIR", required=True,
                         help=f"folder for {MISSION_NC} and {MISSION_JSON}")
-    parser.add_argument("--nx", type=int, default=50, help="cells east-west (default 50)")
-    parser.add_argument("--ny", type=int, default=50, help="cells north-south (default 50)")
-    parser.add_argument("--cell-size-m", type=float, default=200.0,
-                        help="cell side in metres (default 200)")
-    parser.add_argument("--centre", type=_latlon, metavar="LAT,LON", default=None,
-                        help="grid centre in degrees (default: centre of the data domain)")
-    parser.add_argument("--depth-m", type=float, default=0.5,
-                        help="sampling depth in metres (default 0.5)")
     parser.add_argument("--prior", choices=PRIORS, default="model-mean",
                         help="prior mean: mean of the time steps per cell, or one flat value")
     parser.add_argument("--truth-time", metavar="ISO", default=None,
