@@ -185,3 +185,87 @@ def test_follow_reference_with_real_dune(dune):
     asyncio.run(body())
     print("\nDUNE FollowReference timings (wall s):",
           ", ".join(f"{k}={v:.1f}" for k, v in timings.items()))
+
+
+ACTOR_MISSION = """
+name = "dune-actor"
+duration_h = 1.0
+[grid]
+nx = 20
+ny = 20
+cell_size_m = 50.0
+[output]
+metrics_interval_s = 60.0
+snapshot_interval_s = 120.0
+[[vehicles]]
+name = "{name}"
+start_cell = [0, 0]
+"""
+
+
+@pytest.mark.timeout(900)
+def test_actor_drives_dune_for_a_few_waypoints(dune, tmp_path):
+    """`auvsampler run --place` against DUNE: placement, FollowReference, sampling, the end."""
+    import threading
+
+    from auvsampler import default_data_file
+    from auvsampler.agent.actor import ActorSettings, MissionActor
+    from auvsampler.agent.imc_lsf import read_lsf
+    from auvsampler.agent.sample_log import read_log
+    from auvsampler.config import load_mission
+    from oceanserver.server import ServerThread
+    from oceanserver.sinmod import SinmodField
+
+    name, proc, log_path = dune
+    mission_file = tmp_path / "mission.toml"
+    mission_file.write_text(ACTOR_MISSION.format(name=name))
+    mission = load_mission(mission_file)
+    ocean = ServerThread(SinmodField.open(default_data_file()), port=0)
+    ocean.start()
+    out = tmp_path / "run"
+    actor = MissionActor(ActorSettings(mission=mission, vehicle=name, out_dir=out,
+                                       ocean_port=ocean.address[1], place=True, peers=()))
+    result: dict = {}
+
+    def run() -> None:
+        try:
+            result["summary"] = asyncio.run(actor.run_mission())
+        except BaseException as exc:  # noqa: BLE001 - reported below
+            result["error"] = exc
+
+    t0 = time.monotonic()
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    try:
+        deadline = time.monotonic() + 600
+        while actor.waypoints_reached < 3 and thread.is_alive():
+            assert time.monotonic() < deadline, "fewer than 3 waypoints in 600 s"
+            assert proc.poll() is None, f"DUNE exited: see {log_path}"
+            time.sleep(0.5)
+        actor.request_finish("enough waypoints")
+        thread.join(60)
+    finally:
+        ocean.stop()
+    assert not thread.is_alive() and "error" not in result, result.get("error")
+    summary = result["summary"]
+    pv = summary["per_vehicle"][name]
+    assert pv["waypoints_reached"] >= 3 and pv["plan_restarts"] == 0
+    assert pv["samples"] > 60 and pv["observations"] >= 2
+    records = read_log(out / f"agent-{name}.log")
+    reached = [r for r in records if r["k"] == "waypoint" and r["event"] == "reached"]
+    assert max(r["distance_m"] for r in reached) < 20.0
+    assert not [r for r in records if r["k"] == "event" and r["what"] == "plan_ended"]
+    lsf = list(read_lsf(out / f"imc-{name}.lsf"))
+    kinds = {type(m).__name__ for m in lsf}
+    assert {"Announce", "Heartbeat", "EstimatedState", "GpsFix", "Reference",
+            "FollowRefState", "PlanControl", "PlanControlState"} <= kinds
+    replies = [m.info for m in lsf if isinstance(m, imcpy.PlanControl)
+               and m.type != imcpy.PlanControl.TypeEnum.REQUEST]
+    assert "plan completed" in replies  # the MANDONE at the end
+    timeouts = [m for m in lsf if isinstance(m, imcpy.FollowRefState)
+                and m.state == imcpy.FollowRefState.StateEnum.TIMEOUT]
+    assert not timeouts
+    times = [r["t"] for r in reached]
+    print(f"\nactor beside DUNE: {len(reached)} waypoints in {time.monotonic() - t0:.0f} s wall, "
+          f"reached at mission s {', '.join(f'{t:.0f}' for t in times)}; "
+          f"samples {pv['samples']}, cells {pv['observations']}, replies {replies}")

@@ -118,6 +118,9 @@ class LinkConfig:
     """Allow non-loopback addresses (a real vehicle on a network); off by default."""
     lsf_path: str | None = None
     """Write all IMC traffic of this actor to this LSF file (".gz" for gzip)."""
+    lsf_received: tuple[str, ...] | None = None
+    """Names of the received message types the LSF log keeps (None: all). Everything sent is
+    kept. DUNE sends its contacts hundreds of sensor and actuator messages a second."""
 
     def __post_init__(self) -> None:
         if not self.system_name or not isinstance(self.system_name, str):
@@ -439,7 +442,8 @@ class LoopbackActor(IMCBase):
         if channel == "discovery" and not isinstance(msg, imcpy.Announce):
             return
         self.packets_in += 1
-        if self._lsf is not None:
+        if self._lsf is not None and (self.config.lsf_received is None
+                                      or msg.msg_name in self.config.lsf_received):
             self._lsf.write_packet(data)
         if not self.accept_message(msg, addr):
             return
@@ -785,6 +789,8 @@ class VehicleLink(LoopbackActor):
         self.position = position_from_estimated_state(msg)
         self.estimated_states_received += 1
         sample = (float(msg.timestamp), time.monotonic())
+        if self._clock_last is not None and sample[0] < self._clock_last[0] - 1.0:
+            self._clock_first = self._clock_last = None  # the vehicle's clock restarted
         if self._clock_first is None or sample[1] - self._clock_first[1] > 60.0:
             self._clock_first = self._clock_last or sample
         self._clock_last = sample

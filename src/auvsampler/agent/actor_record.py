@@ -1,0 +1,158 @@
+"""Everything an actor records, written twice: to its durable log and to its run folder.
+
+The log (``agent-<vehicle>.log``, :class:`~auvsampler.agent.sample_log.SampleLog`) comes
+first and is the one a resume reads; the run folder (the layout of
+:mod:`auvsampler.analysis.runfolder`, as ``auvsampler sim`` writes it) follows at once. On
+resume the run folder's tables are written again from the log, so they hold every record even
+when the crash came between the two writes; the GP snapshots already written are kept.
+Thread-safe: the actor's event loop and its worker thread both record.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from auvsampler.agent.aggregation import ClosedCell
+from auvsampler.agent.sample_log import SampleLog
+from auvsampler.analysis.runfolder import SNAPSHOTS_FILE, RunWriter
+from auvsampler.grid import MissionGrid
+from auvsampler.model import Observation
+
+
+def read_snapshots(out_dir: Path) -> list[tuple[float, str, np.ndarray, np.ndarray]]:
+    """The GP snapshots of a run folder as (time_s, model, mean_c, sd_c); [] if none/corrupt."""
+    path = Path(out_dir) / SNAPSHOTS_FILE
+    if not path.exists():
+        return []
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+    except Exception:  # a snapshot file cut short by a crash: the log still has the metrics
+        return []
+    times = np.asarray(arrays.get("times_s", []), float)
+    out = []
+    for key, mean in arrays.items():
+        kind, _, model = key.partition("/")
+        if kind != "mean_c" or f"sd_c/{model}" not in arrays:
+            continue
+        sd = arrays[f"sd_c/{model}"]
+        for k, t in enumerate(times):
+            if np.isfinite(mean[k]).any():
+                out.append((float(t), model, mean[k], sd[k]))
+    return out
+
+
+class ActorRecorder:
+    """Writes log records and run-folder rows for one vehicle."""
+
+    def __init__(self, log: SampleLog, writer: RunWriter, grid: MissionGrid, vehicle: str,
+                 depth_m: float) -> None:
+        self.log = log
+        self.writer = writer
+        self.grid = grid
+        self.vehicle = vehicle
+        self.depth_m = float(depth_m)
+
+    # -- live records -----------------------------------------------------------------------
+    def samples(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
+                values_c: np.ndarray) -> None:
+        east, north = self.grid.latlon_to_east_north_m(lat_deg, lon_deg)
+        ix, iy = self.grid.cell_of_east_north(east, north)
+        recs = []
+        for k in range(len(times_s)):
+            cell = (int(ix[k]), int(iy[k]))
+            if not self.grid.contains(cell):
+                cell = (-1, -1)
+            recs.append({"k": "sample", "t": round(float(times_s[k]), 3),
+                         "lat_deg": float(lat_deg[k]), "lon_deg": float(lon_deg[k]),
+                         "depth_m": self.depth_m, "east_m": round(float(east[k]), 3),
+                         "north_m": round(float(north[k]), 3), "ix": cell[0], "iy": cell[1],
+                         "value_c": float(values_c[k])})
+        self.log.write_many(recs)
+        for r in recs:
+            self._sample_row(r)
+
+    def own_cell(self, closed: ClosedCell) -> None:
+        o = closed.observation
+        rec = {"k": "cell", "t": o.time_s, "id": o.sample_id, "ix": o.cell[0], "iy": o.cell[1],
+               "value_c": o.value_c, "noise_var_c2": o.noise_var_c2, "n": closed.n_samples}
+        self.log.write_many([rec])
+        self._cell_row(rec, self.vehicle)
+
+    def peer_cells(self, observations: Sequence[Observation], received_s: float) -> None:
+        recs = [{"k": "peer_cell", "t": o.time_s, "recv_t": round(received_s, 3),
+                 "id": o.sample_id, "source": o.source, "ix": o.cell[0], "iy": o.cell[1],
+                 "value_c": o.value_c, "noise_var_c2": o.noise_var_c2}
+                for o in observations]
+        self.log.write_many(recs)
+        for r in recs:
+            self._cell_row(r, r["source"])
+
+    def decision(self, record: dict[str, Any]) -> None:
+        self.log.write("decision", t=record.get("time_s"), record=record)
+        if not self.writer.closed:
+            self.writer.add_decision(record)
+
+    def track(self, time_s: float, lat_deg: float, lon_deg: float, distance_m: float) -> None:
+        east, north = self.grid.latlon_to_east_north_m(lat_deg, lon_deg)
+        rec = {"k": "track", "t": round(float(time_s), 3), "lat_deg": float(lat_deg),
+               "lon_deg": float(lon_deg), "east_m": round(float(east), 3),
+               "north_m": round(float(north), 3), "distance_m": round(float(distance_m), 3)}
+        self.log.write_many([rec])
+        self._track_row(rec)
+
+    def metrics(self, row: dict[str, Any], snapshot: tuple[np.ndarray, np.ndarray] | None
+                ) -> None:
+        self.log.write("metrics", t=row["time_s"], row=row, snapshot=snapshot is not None)
+        if self.writer.closed:
+            return
+        self.writer.add_metrics(**row)
+        if snapshot is not None:
+            self.writer.add_snapshot(row["time_s"], row["model"], *snapshot)
+
+    def event(self, time_s: float | None, what: str, **info: Any) -> None:
+        self.log.write("event", t=time_s, what=what, **info)
+
+    # -- run folder rows --------------------------------------------------------------------
+    def _sample_row(self, r: dict[str, Any]) -> None:
+        if self.writer.closed:  # after the end (or a crash) nothing more is written
+            return
+        self.writer.add_sample(r["t"], self.vehicle, r["lat_deg"], r["lon_deg"], r["depth_m"],
+                               r["east_m"], r["north_m"], r["ix"], r["iy"], r["value_c"])
+
+    def _cell_row(self, r: dict[str, Any], who: str) -> None:
+        if self.writer.closed:
+            return
+        self.writer.add_cell(r["t"], who, r["id"], r["ix"], r["iy"], r["value_c"],
+                             r["noise_var_c2"], int(r.get("n", 0)))
+
+    def _track_row(self, r: dict[str, Any]) -> None:
+        if self.writer.closed:
+            return
+        self.writer.add_track(r["t"], self.vehicle, r["lat_deg"], r["lon_deg"], r["east_m"],
+                              r["north_m"], self.depth_m)
+
+    def replay(self, records: Sequence[dict[str, Any]],
+               snapshots: Sequence[tuple[float, str, np.ndarray, np.ndarray]]) -> None:
+        """Write the run-folder rows of logged records (on resume, into a fresh writer)."""
+        seen: set[str] = set()
+        for r in records:
+            kind = r["k"]
+            if kind == "sample":
+                self._sample_row(r)
+            elif kind in ("cell", "peer_cell"):
+                if r["id"] not in seen:
+                    seen.add(r["id"])
+                    self._cell_row(r, self.vehicle if kind == "cell" else r["source"])
+            elif kind == "track":
+                self._track_row(r)
+            elif kind == "decision":
+                self.writer.add_decision(r["record"])
+            elif kind == "metrics":
+                self.writer.add_metrics(**r["row"])
+        for t, model, mean, sd in snapshots:
+            self.writer.add_snapshot(t, model, mean, sd)

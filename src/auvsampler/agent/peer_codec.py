@@ -1,0 +1,341 @@
+"""What actors tell each other, encoded in IMC: sampled cells and their own state.
+
+Choice of message: IMC's HistoricData family, the messages IMC has for located, timed samples
+on thin links (DUNE's DataStore packs its store-and-forward data into it). One transmission is
+one ``HistoricData``: ``base_lat``/``base_lon`` are the mission grid's centre (radians) and
+``base_time`` a whole multiple of 1024 s of POSIX vehicle time at or before its earliest item
+(exact in the message's 32-bit float). Its ``data`` holds ``HistoricSample`` items:
+
+- a cell: ``sys_id`` = IMC id of the actor that measured it, ``x``/``y`` = north/east offset
+  (m) of the cell centre from the base, ``z`` = -depth (dm, the sign DUNE's DataStore uses),
+  ``t`` = observation time - base_time (s), ``priority`` 0, ``sample`` = ``Temperature`` (the
+  cell mean, degrees C). A cell costs 19 bytes on the wire.
+- a run marker before each run of one source's cells with consecutive sequence numbers: its
+  ``sample`` is a ``HistoricEvent`` with the text ``auvsampler-cells SOURCE FIRST``; the k-th
+  cell after it has ``sample_id`` ``SOURCE/(FIRST + k)``. Ids therefore survive the trip
+  exactly, and a receiver drops repeats by id (re-sending is harmless).
+- the sender's state, located at its vehicle (``x``, ``y``, ``z``, ``t``): a ``HistoricEvent``
+  ``auvsampler-state VEHICLE dest=IX,IY ack=SRC:N,...`` (``dest=none`` without a destination,
+  ``pos=none`` when the position is unknown). ``ack=SRC:N`` says the sender holds every cell of
+  SRC numbered below N, so peers re-send only what is missing.
+
+Why not others: a bare ``Temperature`` has no position; raw samples at 1 Hz cost 26 bytes a
+second; one text message per cell costs ~40 bytes; ``DevDataBinary`` would be smaller but is
+opaque to Neptus and every other IMC tool, while HistoricData with Temperature samples is
+standard and keeps value, place and time readable. The noise variance and sample count of a
+cell are not sent: peers fly the same mission and use its ``gp.noise_var_c2``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import imcpy
+import numpy as np
+
+from auvsampler.grid import Cell, MissionGrid
+
+CELLS_TAG = "auvsampler-cells"
+STATE_TAG = "auvsampler-state"
+BASE_TIME_STEP_S = 1024.0
+"""base_time is a multiple of this: exactly representable in IMC's fp32 up to year 2106."""
+INT16_MAX = 32767
+MAX_ITEMS_PER_MESSAGE = 120
+"""About 2.4 kB: one UDP datagram, well inside IMC's 64 kB message limit."""
+
+_INFO = imcpy.HistoricEvent.EventTypeEnum.INFO
+
+
+class ShareFormatError(ValueError):
+    """A HistoricData message that is not (well-formed) auvsampler sharing."""
+
+
+@dataclass(frozen=True)
+class SharedCell:
+    """One per-cell aggregate as it travels between actors."""
+
+    source: str
+    sequence: int
+    cell: Cell
+    value_c: float
+    time_posix_s: float
+
+    @property
+    def sample_id(self) -> str:
+        return f"{self.source}/{self.sequence}"
+
+
+@dataclass(frozen=True)
+class PeerStatus:
+    """A sender's state: where its vehicle is and goes, and which cells it holds."""
+
+    vehicle: str
+    time_posix_s: float
+    lat_deg: float | None = None
+    lon_deg: float | None = None
+    depth_m: float = 0.0
+    destination: Cell | None = None
+    acks: dict[str, int] = field(default_factory=dict)
+
+
+@dataclass
+class SharePacket:
+    """The decoded content of one HistoricData."""
+
+    status: PeerStatus | None = None
+    cells: list[SharedCell] = field(default_factory=list)
+    skipped: int = 0
+    """Items that were not ours or lay outside the grid (ignored)."""
+
+
+def parse_sample_id(sample_id: str) -> tuple[str, int]:
+    """``"source/sequence"`` -> (source, sequence); ValueError for another form."""
+    source, sep, seq = str(sample_id).rpartition("/")
+    if not sep or not source or not seq.isdigit():
+        raise ValueError(f"sample id {sample_id!r} is not of the form SOURCE/SEQUENCE")
+    return source, int(seq)
+
+
+def _check_name(name: str, what: str) -> None:
+    if not name or any(c.isspace() for c in name) or any(c in name for c in ",:="):
+        raise ValueError(f"{what} {name!r} must be non-empty without spaces, ',', ':' or '='")
+
+
+def _offset_m(value: float, what: str) -> int:
+    v = round(float(value))
+    if not -INT16_MAX <= v <= INT16_MAX:
+        raise ValueError(f"{what} offset {value:.0f} m does not fit HistoricSample (+-32767 m)")
+    return int(v)
+
+
+def _z_dm(depth_m: float) -> int:
+    return int(max(-INT16_MAX, min(INT16_MAX, round(-10.0 * float(depth_m)))))
+
+
+class _Builder:
+    """Turns one group of items into a HistoricData message."""
+
+    def __init__(self, grid: MissionGrid, sys_id: int) -> None:
+        self.grid = grid
+        self.sys_id = sys_id
+        lat, lon = grid.centre_lat_deg, grid.centre_lon_deg
+        self.base_lat_rad = float(np.float32(math.radians(lat)))
+        self.base_lon_rad = float(np.float32(math.radians(lon)))
+        e, n = grid.latlon_to_east_north_m(math.degrees(self.base_lat_rad),
+                                           math.degrees(self.base_lon_rad))
+        self.base_en = (float(e), float(n))
+        self._msg = imcpy.HistoricData()
+        self._base_time = 0.0
+
+    def open(self, first_time_posix_s: float) -> imcpy.HistoricData:
+        msg = imcpy.HistoricData()
+        msg.base_lat = self.base_lat_rad
+        msg.base_lon = self.base_lon_rad
+        self._base_time = math.floor(first_time_posix_s / BASE_TIME_STEP_S) * BASE_TIME_STEP_S
+        msg.base_time = self._base_time
+        self._msg = msg
+        return msg
+
+    def fits(self, time_posix_s: float) -> bool:
+        return 0 <= round(time_posix_s - self._base_time) <= INT16_MAX
+
+    def add(self, east_m: float, north_m: float, depth_m: float, time_posix_s: float,
+            sample: imcpy.Message) -> None:
+        hs = imcpy.HistoricSample()
+        hs.sys_id = self.sys_id
+        hs.priority = 0
+        hs.x = _offset_m(north_m - self.base_en[1], "north")
+        hs.y = _offset_m(east_m - self.base_en[0], "east")
+        hs.z = _z_dm(depth_m)
+        hs.t = int(round(time_posix_s - self._base_time))
+        hs.sample = sample
+        self._msg.data.append(hs)
+
+
+def _event(text: str) -> imcpy.HistoricEvent:
+    ev = imcpy.HistoricEvent()
+    ev.type = _INFO
+    ev.text = text
+    return ev
+
+
+def _state_text(status: PeerStatus, has_position: bool) -> str:
+    dest = "none" if status.destination is None else \
+        f"{int(status.destination[0])},{int(status.destination[1])}"
+    for src in status.acks:
+        _check_name(src, "source")
+    acks = ",".join(f"{src}:{int(n)}" for src, n in sorted(status.acks.items()))
+    parts = [STATE_TAG, status.vehicle, f"dest={dest}", f"ack={acks}"]
+    if not has_position:
+        parts.append("pos=none")
+    return " ".join(parts)
+
+
+def encode_share(grid: MissionGrid, sys_id: int, *, status: PeerStatus | None = None,
+                 cells: Iterable[SharedCell] = (), depth_m: float = 0.0
+                 ) -> list[imcpy.HistoricData]:
+    """The HistoricData messages carrying a state and/or cells (see the module docstring).
+
+    Usually one message results; more when the items span more than ~9 h or number more than
+    ``MAX_ITEMS_PER_MESSAGE``. In each, the state comes first, then the cells in
+    (source, sequence) order with a marker before each run.
+    """
+    b = _Builder(grid, sys_id)
+    cell_list = list(cells)
+    for c in cell_list:
+        _check_name(c.source, "source")
+        if not grid.contains(c.cell):
+            raise ValueError(f"cell {list(c.cell)} of {c.sample_id} is outside the grid")
+        if not (math.isfinite(c.value_c) and math.isfinite(c.time_posix_s)):
+            raise ValueError(f"cell {c.sample_id} has no finite value or time")
+    state_text = ""
+    state_en = b.base_en
+    state_depth = 0.0
+    if status is not None:
+        _check_name(status.vehicle, "vehicle")
+        has_position = status.lat_deg is not None and status.lon_deg is not None
+        if has_position:
+            e, n = grid.latlon_to_east_north_m(status.lat_deg, status.lon_deg)
+            if max(abs(float(e) - b.base_en[0]), abs(float(n) - b.base_en[1])) > INT16_MAX:
+                has_position = False
+            else:
+                state_en, state_depth = (float(e), float(n)), status.depth_m
+        state_text = _state_text(status, has_position)
+    # group items in time order so that every time offset fits its message's base
+    items: list[tuple[float, int, SharedCell | None]] = [
+        (c.time_posix_s, k, c) for k, c in enumerate(cell_list)]
+    if status is not None:
+        items.append((status.time_posix_s, -1, None))
+    items.sort(key=lambda it: (it[0], it[1]))
+    groups: list[list[SharedCell | None]] = []
+    group_start = 0.0
+    for when, _, item in items:
+        base = math.floor(group_start / BASE_TIME_STEP_S) * BASE_TIME_STEP_S
+        if (not groups or len(groups[-1]) >= MAX_ITEMS_PER_MESSAGE // 2
+                or round(when - base) > INT16_MAX):
+            groups.append([])
+            group_start = when
+        groups[-1].append(item)
+    messages = []
+    for group in groups:
+        times = [status.time_posix_s if it is None else it.time_posix_s  # type: ignore[union-attr]
+                 for it in group]
+        msg = b.open(min(times))
+        if any(it is None for it in group):
+            assert status is not None
+            b.add(*state_en, state_depth, status.time_posix_s, _event(state_text))
+        previous: SharedCell | None = None
+        for c in sorted((it for it in group if it is not None),
+                        key=lambda c: (c.source, c.sequence)):
+            east, north = grid.cell_east_north_m(*c.cell)
+            if not (previous is not None and previous.source == c.source
+                    and c.sequence == previous.sequence + 1):
+                b.add(float(east), float(north), depth_m, c.time_posix_s,
+                      _event(f"{CELLS_TAG} {c.source} {int(c.sequence)}"))
+            temp = imcpy.Temperature()
+            temp.value = float(c.value_c)
+            b.add(float(east), float(north), depth_m, c.time_posix_s, temp)
+            previous = c
+        messages.append(msg)
+    return messages
+
+
+def _parse_state(text: str, time_posix_s: float, lat: float, lon: float, depth_m: float
+                 ) -> PeerStatus:
+    tokens = text.split()
+    if len(tokens) < 2:
+        raise ShareFormatError(f"state text {text!r} names no vehicle")
+    vehicle = tokens[1]
+    destination: Cell | None = None
+    acks: dict[str, int] = {}
+    has_position = True
+    for token in tokens[2:]:
+        key, sep, value = token.partition("=")
+        if not sep:
+            raise ShareFormatError(f"state item {token!r} is not KEY=VALUE")
+        try:
+            if key == "dest" and value != "none":
+                ix, iy = value.split(",")
+                destination = (int(ix), int(iy))
+            elif key == "ack" and value:
+                for item in value.split(","):
+                    src, _, n = item.rpartition(":")
+                    if not src or int(n) < 0:
+                        raise ValueError(item)
+                    acks[src] = int(n)
+            elif key == "pos" and value == "none":
+                has_position = False
+        except ValueError:
+            raise ShareFormatError(f"state item {token!r} is malformed") from None
+    if not has_position:
+        return PeerStatus(vehicle, time_posix_s, destination=destination, acks=acks)
+    return PeerStatus(vehicle, time_posix_s, lat, lon, depth_m, destination, acks)
+
+
+def decode_share(msg: imcpy.HistoricData, grid: MissionGrid) -> SharePacket:
+    """Read a HistoricData written by :func:`encode_share` (items of other kinds are skipped).
+
+    Raises :class:`ShareFormatError` naming the problem for a malformed auvsampler item.
+    """
+    if not isinstance(msg, imcpy.HistoricData):
+        raise ShareFormatError(f"expected HistoricData, got {type(msg).__name__}")
+    for name in ("base_lat", "base_lon", "base_time"):
+        if not math.isfinite(getattr(msg, name)):
+            raise ShareFormatError(f"HistoricData.{name} is not finite")
+    base_e, base_n = grid.latlon_to_east_north_m(math.degrees(msg.base_lat),
+                                                 math.degrees(msg.base_lon))
+    base_time = float(msg.base_time)
+    packet = SharePacket()
+    run: tuple[str, int] | None = None
+    for item in msg.data:
+        if not isinstance(item, imcpy.HistoricSample):
+            packet.skipped += 1
+            continue
+        sample = item.sample
+        east = float(base_e) + item.y
+        north = float(base_n) + item.x
+        when = base_time + item.t
+        if isinstance(sample, imcpy.HistoricEvent):
+            text = sample.text
+            if text.startswith(CELLS_TAG + " "):
+                parts = text.split()
+                if len(parts) != 3 or not parts[2].isdigit():
+                    raise ShareFormatError(f"cell run marker {text!r} is malformed")
+                run = (parts[1], int(parts[2]))
+            elif text.startswith(STATE_TAG + " "):
+                lat, lon = grid.east_north_m_to_latlon(east, north)
+                packet.status = _parse_state(text, when, float(lat), float(lon),
+                                             -item.z / 10.0)
+                run = None
+            else:
+                packet.skipped += 1
+                run = None
+            continue
+        if not isinstance(sample, imcpy.Temperature) or run is None:
+            packet.skipped += 1
+            continue
+        source, seq = run
+        run = (source, seq + 1)
+        ix, iy = grid.cell_of_east_north(east, north)
+        cell = (int(ix), int(iy))
+        value = float(sample.value)
+        if not grid.contains(cell) or not math.isfinite(value):
+            packet.skipped += 1
+            continue
+        packet.cells.append(SharedCell(source, seq, cell, value, when))
+    return packet
+
+
+def message_size_bytes(msg: imcpy.Message) -> int:
+    """Size of a message on the wire (header, fields and footer)."""
+    return len(imcpy.Packet.serialize(msg))
+
+
+def cells_of_sources(cells: Sequence[SharedCell]) -> dict[str, list[int]]:
+    """Sequence numbers per source (a helper for logs and tests)."""
+    out: dict[str, list[int]] = {}
+    for c in cells:
+        out.setdefault(c.source, []).append(c.sequence)
+    return out

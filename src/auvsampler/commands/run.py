@@ -1,0 +1,163 @@
+"""`auvsampler run`: the IMC actor of one vehicle, beside DUNE or `auvsampler vehicle-sim`."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import logging
+import sys
+import time
+from pathlib import Path
+
+NAME = "run"
+HELP = ("drive one vehicle (DUNE or vehicle-sim) over IMC: sample the ocean server, plan, share "
+        "with peers, log everything; writes a run folder like `sim`")
+
+
+def _host_port(text: str) -> tuple[str, int]:
+    host, sep, port = text.rpartition(":")
+    if not sep:
+        host, port = "127.0.0.1", text
+    try:
+        value = int(port)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not HOST:PORT: {text!r}") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"port {value} outside 0..65535")
+    return host or "127.0.0.1", value
+
+
+def _port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a UDP port: {text!r}") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"UDP port {value} outside 0..65535")
+    return value
+
+
+def _peers(text: str) -> tuple[str, ...]:
+    if text.strip().lower() in ("", "none"):
+        return ()
+    names = tuple(p.strip() for p in text.split(",") if p.strip())
+    bad = [n for n in names if any(c.isspace() for c in n)]
+    if bad:
+        raise argparse.ArgumentTypeError(f"peer names may not contain spaces: {bad}")
+    return names
+
+
+def _hours(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number of hours: {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"--hours must be > 0, got {text}")
+    return value
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--vehicle", required=True, metavar="NAME",
+                        help="the vehicle to drive: its IMC system name, which is also its name "
+                             "in the mission (default mission: lauv-simulator-1, "
+                             "lauv-simulator-2)")
+    parser.add_argument("--config", default="default", metavar="MISSION.toml|SCENARIO",
+                        help="mission file or built-in scenario (default: default); with "
+                             "--resume the run folder's config.toml is used")
+    parser.add_argument("--ocean", type=_host_port, default=("127.0.0.1", 28813),
+                        metavar="HOST:PORT", help="ocean server (default 127.0.0.1:28813)")
+    parser.add_argument("--peers", type=_peers, default=None, metavar="NAME,...",
+                        help="peer vehicles to share with (default: the mission's other "
+                             "vehicles; 'none' for none)")
+    parser.add_argument("--place", action="store_true",
+                        help="place a simulated vehicle at its start cell first (GpsFix "
+                             "MANUAL_INPUT)")
+    parser.add_argument("--hours", type=_hours, default=None, metavar="H",
+                        help="mission duration in hours of vehicle time (default: the "
+                             "mission's)")
+    parser.add_argument("--out", metavar="DIR", default=None,
+                        help="run folder (default runs/VEHICLE-YYYYmmdd-HHMMSS; with --resume "
+                             "the newest runs/VEHICLE-* holding a log)")
+    parser.add_argument("--resume", action="store_true",
+                        help="carry on the mission logged in the run folder")
+    parser.add_argument("--data", metavar="FILE", default=None,
+                        help="SINMOD netCDF file for the grid, prior and truth (default: the "
+                             "mission's)")
+    parser.add_argument("--imc-port", type=_port, default=None,
+                        help="IMC UDP port on 127.0.0.1 (default: first free of 6001-6030)")
+    parser.add_argument("--discovery-port", type=_port, default=None,
+                        help="UDP port to hear Announces on (default: first free of "
+                             "30100-30104)")
+    parser.add_argument("--announce-to", type=_host_port, action="append", default=[],
+                        metavar="[HOST:]PORT",
+                        help="also unicast the Announce here (repeatable; loopback only)")
+    parser.add_argument("--no-lsf", action="store_true", help="do not log IMC traffic as LSF")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log plan events")
+
+
+def _newest_run(vehicle: str) -> Path | None:
+    from auvsampler.agent.actor import log_file
+
+    runs = [p for p in Path("runs").glob(f"{vehicle}-*") if log_file(p, vehicle).exists()]
+    return max(runs, key=lambda p: log_file(p, vehicle).stat().st_mtime) if runs else None
+
+
+def run(args: argparse.Namespace) -> int:
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    from auvsampler.agent.actor import ActorSettings, MissionActor, actor_system_name, log_file
+    from auvsampler.agent.imc_link import LinkConfig
+    from auvsampler.config import ConfigError, load_mission
+    from auvsampler.sim.report import format_summary
+    from auvsampler.sim.scenarios import load_scenario
+
+    try:
+        if args.resume:
+            out = Path(args.out) if args.out else _newest_run(args.vehicle)
+            if out is None:
+                raise ConfigError(f"nothing to resume: no runs/{args.vehicle}-* folder with a "
+                                  "log; give --out")
+            if not log_file(out, args.vehicle).exists():
+                raise ConfigError(f"nothing to resume: {log_file(out, args.vehicle)} does not "
+                                  "exist")
+            mission = load_mission(out / "config.toml")
+        else:
+            out = Path(args.out) if args.out else Path("runs") / (
+                f"{args.vehicle}-{time.strftime('%Y%m%d-%H%M%S')}")
+            mission = load_scenario(args.config)
+        mission = mission.with_overrides(data_file=args.data)
+        settings = ActorSettings(
+            mission=mission, vehicle=args.vehicle, out_dir=out, ocean_host=args.ocean[0],
+            ocean_port=args.ocean[1], peers=args.peers, place=args.place,
+            duration_s=None if args.hours is None else args.hours * 3600.0,
+            resume=args.resume, lsf=not args.no_lsf)
+        link = LinkConfig(actor_system_name(args.vehicle), imc_port=args.imc_port,
+                          discovery_port=args.discovery_port,
+                          announce_to=tuple(args.announce_to))
+        actor = MissionActor(settings, link)
+    except (ConfigError, ValueError) as exc:
+        print(f"auvsampler run: {exc}", file=sys.stderr)
+        return 2
+    print(f"auvsampler run: {actor.system_name} (IMC 0x{actor.imc_id:04X}) drives "
+          f"{args.vehicle}; run folder {out}", file=sys.stderr, flush=True)
+    try:
+        summary = asyncio.run(actor.run_mission())
+    except ConfigError as exc:
+        print(f"auvsampler run: {exc}", file=sys.stderr)
+        return 2
+    except asyncio.CancelledError:
+        print(f"auvsampler run: aborted; resume with --resume --out {out}", file=sys.stderr)
+        return 130
+    except (RuntimeError, OSError, ValueError) as exc:
+        print(f"auvsampler run: {exc}", file=sys.stderr)
+        return 1
+    if summary is None:
+        print("auvsampler run: the mission never began", file=sys.stderr)
+        return 1
+    print(format_summary(summary))
+    pv = summary["per_vehicle"][args.vehicle]
+    print(f"waypoints reached {pv['waypoints_reached']}, peer cells received "
+          f"{pv['peer_cells_received']}, plan restarts {pv['plan_restarts']}")
+    print(f"run folder: {out}")
+    return 0

@@ -1,0 +1,135 @@
+"""`auvsampler run` from the command line: errors, a short mission, resume, Ctrl-C."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import signal
+import socket
+import threading
+import time
+
+import pytest
+
+from auvsampler import cli, default_data_file
+from auvsampler.agent.sample_log import read_log
+from auvsampler.analysis.runfolder import RunFolder
+from auvsampler.sim.imc_vehicle import VehicleSim, VehicleSimConfig
+from oceanserver.server import ServerThread
+from oceanserver.sinmod import SinmodField
+
+NAME = "lauv-simulator-1"
+MISSION = """
+name = "cli"
+duration_h = 1.0
+[grid]
+nx = 16
+ny = 16
+cell_size_m = 100.0
+[output]
+metrics_interval_s = 60.0
+[[vehicles]]
+name = "lauv-simulator-1"
+start_cell = [0, 0]
+"""
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def world(tmp_path):
+    """An ocean server and a vehicle-sim (100x) that announces to a fixed actor port."""
+    ocean = ServerThread(SinmodField.open(default_data_file()), port=0)
+    ocean.start()
+    disc = _free_udp_port()
+    loop = asyncio.new_event_loop()
+    thread = threading.Thread(target=loop.run_forever, daemon=True)
+    thread.start()
+    sim = VehicleSim(VehicleSimConfig(name=NAME, imc_port=0, discovery_port=0,
+                                      announce_ports=(), announce_to=(("127.0.0.1", disc),),
+                                      announce_period_s=1.0, speed_factor=100.0))
+    asyncio.run_coroutine_threadsafe(sim.start(), loop).result(10)
+    mission = tmp_path / "mission.toml"
+    mission.write_text(MISSION)
+    args = ["run", "--vehicle", NAME, "--config", str(mission), "--ocean",
+            f"127.0.0.1:{ocean.address[1]}", "--peers", "none", "--place", "--imc-port", "0",
+            "--discovery-port", str(disc), "--announce-to", f"127.0.0.1:{sim.discovery_port}"]
+    try:
+        yield args
+    finally:
+        asyncio.run_coroutine_threadsafe(sim.close(), loop).result(10)
+        loop.call_soon_threadsafe(loop.stop)
+        thread.join(10)
+        ocean.stop()
+
+
+def test_bad_arguments_are_named(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["run"])
+    assert "--vehicle" in capsys.readouterr().err
+    assert cli.main(["run", "--vehicle", "nobody", "--out", str(tmp_path / "a")]) == 2
+    assert "no vehicle 'nobody'" in capsys.readouterr().err
+    assert cli.main(["run", "--vehicle", NAME, "--resume", "--out", str(tmp_path / "b")]) == 2
+    assert "nothing to resume" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        cli.main(["run", "--vehicle", NAME, "--hours", "-1"])
+    assert "--hours must be > 0" in capsys.readouterr().err
+    taken = tmp_path / "taken"
+    taken.mkdir()
+    (taken / "x.txt").write_text("x")
+    assert cli.main(["run", "--vehicle", NAME, "--config", "default", "--out", str(taken),
+                     "--imc-port", "0", "--discovery-port", "0"]) == 2
+    assert "is not empty" in capsys.readouterr().err
+
+
+def test_a_short_mission_then_more_of_it_resumed(world, tmp_path, capsys):
+    out = tmp_path / "run"
+    assert cli.main([*world, "--hours", "0.05", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "run folder:" in printed and "plan restarts 0" in printed
+    first = json.loads((out / "summary.json").read_text())
+    assert first["sim_seconds"] == 180.0 and first["resumes"] == 0
+    assert (out / f"imc-{NAME}.lsf").stat().st_size > 0
+    # carry on the same mission to 0.3 h (mission time is vehicle time: the seconds between
+    # the two runs count, 100 a wall second here): numbering and counts go on
+    assert cli.main([*world, "--resume", "--hours", "0.3", "--out", str(out)]) == 0
+    second = json.loads((out / "summary.json").read_text())
+    assert second["sim_seconds"] == 1080.0 and second["resumes"] == 1
+    pv1, pv2 = first["per_vehicle"][NAME], second["per_vehicle"][NAME]
+    assert pv2["samples"] > pv1["samples"] and pv2["observations"] > pv1["observations"]
+    assert pv2["waypoints_reached"] >= pv1["waypoints_reached"]
+    assert (out / f"imc-{NAME}-resume1.lsf").exists()
+    records = read_log(out / f"agent-{NAME}.log")
+    assert [r["k"] for r in records].count("resume") == 1
+    ids = [r["id"] for r in records if r["k"] == "cell"]
+    assert len(ids) == len(set(ids)) == pv2["observations"]
+    run = RunFolder.load(out)
+    assert len(run.samples) == pv2["samples"]
+    assert run.metrics_for(NAME)["time_s"].max() == 1080.0
+
+
+def test_ctrl_c_ends_the_mission_cleanly(world, tmp_path, capsys):
+    out = tmp_path / "run"
+    log = out / f"agent-{NAME}.log"
+
+    def interrupt() -> None:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            if log.exists() and '"k":"waypoint"' in log.read_text():
+                time.sleep(0.5)
+                os.kill(os.getpid(), signal.SIGINT)
+                return
+            time.sleep(0.05)
+
+    threading.Thread(target=interrupt, daemon=True).start()
+    assert cli.main([*world, "--hours", "1", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["per_vehicle"][NAME]["stop_reason"] == "interrupted (SIGINT)"
+    assert 0 < summary["sim_seconds"] < 3600
+    assert read_log(log)[-1]["k"] == "end"
+    capsys.readouterr()
