@@ -34,6 +34,7 @@ import logging
 import math
 import os
 import pathlib
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -70,6 +71,9 @@ _SPEED_UNITS = {"m/s": 1.0, "m s-1": 1.0, "m.s-1": 1.0, "meter/second": 1.0, "me
 _LENGTH_UNITS = {"m": 1.0, "meter": 1.0, "meters": 1.0, "metre": 1.0, "metres": 1.0, "cm": 0.01}
 _MOSTLY = 0.5  # share of the bilinear weight that must be wet / have data
 _GRID_FIT_TOL_CELLS = 0.05
+
+
+_OPEN_LOCK = threading.Lock()
 
 
 class SinmodFormatError(ValueError):
@@ -274,19 +278,23 @@ class SinmodField:
         path = pathlib.Path(path)
         if not path.is_file():
             raise SinmodFormatError(f"{path}: no such file")
-        try:
-            ds = netCDF4.Dataset(str(path), "r")
-        except Exception as exc:
-            raise SinmodFormatError(f"{path}: not a readable netCDF file ({exc})") from exc
-        try:
-            ds.set_auto_maskandscale(False)
-            return cls._from_dataset(ds, path)
-        except SinmodFormatError:
-            raise
-        except Exception as exc:  # HDF5 errors on truncated data, odd attribute types, ...
-            raise SinmodFormatError(f"{path}: cannot be read as a SINMOD file ({exc})") from exc
-        finally:
-            ds.close()
+        # The HDF5 library under netCDF4 is not thread-safe: one file is read at a time.
+        with _OPEN_LOCK:
+            try:
+                ds = netCDF4.Dataset(str(path), "r")
+            except Exception as exc:
+                raise SinmodFormatError(f"{path}: not a readable netCDF file ({exc})") from exc
+            try:
+                ds.set_auto_maskandscale(False)
+                return cls._from_dataset(ds, path)
+            except SinmodFormatError:
+                raise
+            except Exception as exc:  # HDF5 errors on truncated data, odd attribute types, ...
+                raise SinmodFormatError(
+                    f"{path}: cannot be read as a SINMOD file ({exc})"
+                ) from exc
+            finally:
+                ds.close()
 
     @classmethod
     def _from_dataset(cls, ds: Any, path: pathlib.Path) -> SinmodField:

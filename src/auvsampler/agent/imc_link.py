@@ -62,6 +62,9 @@ from auvsampler.agent.imc_messages import (
 
 logger = logging.getLogger("auvsampler.imc")
 
+#: How long ``close()`` waits for the actor's cancelled tasks to finish.
+CLOSE_TIMEOUT_S = 5.0
+
 DUNE_DISCOVERY_PORTS = (30100, 30101, 30102, 30103, 30104)
 """UDP ports DUNE's discovery listens on (first free one) and announces to."""
 IMC_PORT_RANGE = (6001, 6030)
@@ -266,7 +269,12 @@ class LoopbackActor(IMCBase):
         tasks = [t for t in self._tasks if t is not current]
         for task in tasks:
             task.cancel()
-        await asyncio.gather(*tasks, return_exceptions=True)
+        if tasks:
+            # bounded: a task that swallows its cancellation must not hang the shutdown
+            _, pending = await asyncio.wait(tasks, timeout=CLOSE_TIMEOUT_S)
+            for task in pending:
+                logger.warning("%s: task %s did not stop within %.0f s", self.system_name,
+                               task.get_name(), CLOSE_TIMEOUT_S)
         self._tasks.clear()
         for transport in self._transports.values():
             transport.close()

@@ -270,6 +270,8 @@ class VehicleSim(LoopbackActor):
     def _recv_gps_fix(self, msg: imcpy.GpsFix) -> None:
         if msg.type != imcpy.GpsFix.TypeEnum.MANUAL_INPUT:
             return
+        if msg.dst not in (self.imc_id, 0xFFFF):
+            return  # a placement meant for another vehicle (DUNE relays what it receives)
         if not (math.isfinite(msg.lat) and math.isfinite(msg.lon)
                 and abs(msg.lat) <= math.pi / 2 and abs(msg.lon) <= math.pi):
             logger.warning("%s: ignored GpsFix with invalid position %r, %r", self.system_name,
