@@ -20,12 +20,13 @@ import math
 import os
 import threading
 import time
-import warnings
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from auvsampler.analysis.runfolder import read_json_lines
 
 LOG_VERSION = 1
 
@@ -140,25 +141,10 @@ def _cut_partial_line(path: Path) -> None:
 def read_log(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
     """Every record of a log, in order (a last line cut short by a crash is dropped)."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SampleLogError(f"no log at {p}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SampleLogError(f"cannot read log {p}: {exc}") from None
-    lines = text.split("\n")
-    tail = lines.pop()
-    if tail.strip():
-        warnings.warn(f"{p}: dropping an incomplete last line", RuntimeWarning, stacklevel=2)
-    out = []
-    for lineno, line in enumerate(lines, start=1):
-        if not line.strip():
-            continue
-        try:
-            rec = json.loads(line)
-        except json.JSONDecodeError as exc:
-            raise SampleLogError(f"{p}: line {lineno} is not JSON ({exc.msg})") from None
-        if not isinstance(rec, dict) or not isinstance(rec.get("k"), str):
-            raise SampleLogError(f"{p}: line {lineno} is not a log record (no 'k')")
-        out.append(rec)
-    return out
+    if not p.exists():
+        raise SampleLogError(f"no log at {p}")
+    records = read_json_lines(p, SampleLogError)
+    for lineno, rec in enumerate(records, start=1):
+        if not isinstance(rec.get("k"), str):
+            raise SampleLogError(f"{p}: record {lineno} is not a log record (no 'k')")
+    return records

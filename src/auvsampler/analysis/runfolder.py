@@ -598,13 +598,18 @@ def _parses(value: str, kind: str) -> bool:
     return True
 
 
-def _read_jsonl(path: Path) -> list[dict[str, Any]]:
-    if not path.exists():
-        return []
+def read_json_lines(path: Path, error: type[Exception] = ValueError) -> list[dict[str, Any]]:
+    """The JSON objects of a JSON-lines file, in order.
+
+    A last line cut short by a crash (no final newline) is dropped with a warning; any other bad
+    line raises ``error`` naming the file and line.
+    """
     try:
         lines = path.read_text(encoding="utf-8").split("\n")
+    except FileNotFoundError:
+        raise error(f"{path}: no such file") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise RunFolderError(f"{path}: cannot read ({exc})") from exc
+        raise error(f"{path}: cannot read ({exc})") from exc
     # A file written completely ends with "\n", so the final element is empty.
     tail = lines.pop()
     if tail.strip():
@@ -616,11 +621,17 @@ def _read_jsonl(path: Path) -> list[dict[str, Any]]:
         try:
             obj = json.loads(line)
         except json.JSONDecodeError as exc:
-            raise RunFolderError(f"{path}: line {lineno} is not JSON ({exc.msg})") from exc
+            raise error(f"{path}: line {lineno} is not JSON ({exc.msg})") from exc
         if not isinstance(obj, dict):
-            raise RunFolderError(f"{path}: line {lineno} is not a JSON object")
+            raise error(f"{path}: line {lineno} is not a JSON object")
         out.append(obj)
     return out
+
+
+def _read_jsonl(path: Path) -> list[dict[str, Any]]:
+    if not path.exists():
+        return []
+    return read_json_lines(path, RunFolderError)
 
 
 def _read_json(path: Path) -> Any:
