@@ -9,32 +9,11 @@ import sys
 import time
 from pathlib import Path
 
+from auvsampler.commands._net_options import host_port, port
+
 NAME = "run"
 HELP = ("drive one vehicle (DUNE or vehicle-sim) over IMC: sample the ocean server, plan, share "
         "with peers, log everything; writes a run folder like `sim`")
-
-
-def _host_port(text: str) -> tuple[str, int]:
-    host, sep, port = text.rpartition(":")
-    if not sep:
-        host, port = "127.0.0.1", text
-    try:
-        value = int(port)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not HOST:PORT: {text!r}") from None
-    if not 0 <= value <= 65535:
-        raise argparse.ArgumentTypeError(f"port {value} outside 0..65535")
-    return host or "127.0.0.1", value
-
-
-def _port(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a UDP port: {text!r}") from None
-    if not 0 <= value <= 65535:
-        raise argparse.ArgumentTypeError(f"UDP port {value} outside 0..65535")
-    return value
 
 
 def _peers(text: str) -> tuple[str, ...]:
@@ -47,16 +26,6 @@ def _peers(text: str) -> tuple[str, ...]:
     return names
 
 
-def _hours(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number of hours: {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"--hours must be > 0, got {text}")
-    return value
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vehicle", required=True, metavar="NAME",
                         help="the vehicle to drive: its IMC system name, which is also its name "
@@ -65,7 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", default="default", metavar="MISSION.toml|SCENARIO",
                         help="mission file or built-in scenario (default: default); with "
                              "--resume the run folder's config.toml is used")
-    parser.add_argument("--ocean", type=_host_port, default=("127.0.0.1", 28813),
+    parser.add_argument("--ocean", type=host_port, default=("127.0.0.1", 28813),
                         metavar="HOST:PORT", help="ocean server (default 127.0.0.1:28813)")
     parser.add_argument("--peers", type=_peers, default=None, metavar="NAME,...",
                         help="peer vehicles to share with (default: the mission's other "
@@ -84,16 +53,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--data", metavar="FILE", default=None,
                         help="SINMOD netCDF file for the grid, prior and truth (default: the "
                              "mission's)")
-    parser.add_argument("--imc-port", type=_port, default=None,
+    parser.add_argument("--imc-port", type=port, default=None,
                         help="IMC UDP port on 127.0.0.1 (default: first free of 6001-6030)")
-    parser.add_argument("--discovery-port", type=_port, default=None,
+    parser.add_argument("--discovery-port", type=port, default=None,
                         help="UDP port to hear Announces on (default: first free of "
                              "30100-30104)")
-    parser.add_argument("--announce-to", type=_host_port, action="append", default=[],
+    parser.add_argument("--announce-to", type=host_port, action="append", default=[],
                         metavar="[HOST:]PORT",
                         help="also unicast the Announce here (repeatable; loopback only)")
     parser.add_argument("--no-lsf", action="store_true", help="do not log IMC traffic as LSF")
     parser.add_argument("-v", "--verbose", action="store_true", help="log plan events")
+
+
+def _hours(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number of hours: {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"--hours must be > 0, got {text}")
+    return value
 
 
 def _newest_run(vehicle: str) -> Path | None:

@@ -7,6 +7,7 @@ import asyncio
 import logging
 import sys
 
+from auvsampler.commands._net_options import host_port, port, positive
 from auvsampler.sim.imc_kinematics import VehicleLimits
 from auvsampler.sim.imc_vehicle import DUNE_DEFAULT_POSITION_DEG, VehicleSim, VehicleSimConfig
 
@@ -25,33 +26,6 @@ def _imc_id(text: str) -> int:
     return value
 
 
-def _port(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a UDP port: {text!r}") from None
-    if not 0 <= value <= 65535:
-        raise argparse.ArgumentTypeError(f"UDP port {value} outside 0..65535")
-    return value
-
-
-def _host_port(text: str) -> tuple[str, int]:
-    host, sep, port = text.rpartition(":")
-    if not sep:
-        host, port = "127.0.0.1", text
-    return host or "127.0.0.1", _port(port)
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
-    return value
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--name", default="lauv-simulator-1",
                         help="IMC system name (default: lauv-simulator-1)")
@@ -62,25 +36,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="start latitude in degrees (default: DUNE's 41.1850)")
     parser.add_argument("--lon", type=float, default=DUNE_DEFAULT_POSITION_DEG[1],
                         help="start longitude in degrees (default: DUNE's -8.7062)")
-    parser.add_argument("--speed-factor", type=_positive, default=1.0, metavar="K",
+    parser.add_argument("--speed-factor", type=positive, default=1.0, metavar="K",
                         help="run the simulated clock K times faster than real time: positions "
                              "advance K x, the FollowReference timeout counts simulated "
                              "seconds, messages carry simulated time (default 1)")
-    parser.add_argument("--port", type=_port, default=None,
+    parser.add_argument("--port", type=port, default=None,
                         help="IMC UDP port on 127.0.0.1 (default: first free from 6002, as DUNE)")
-    parser.add_argument("--discovery-port", type=_port, default=None,
+    parser.add_argument("--discovery-port", type=port, default=None,
                         help="UDP port for Announces (default: first free of 30100-30104)")
-    parser.add_argument("--announce-to", type=_host_port, action="append", default=[],
+    parser.add_argument("--announce-to", type=host_port, action="append", default=[],
                         metavar="[HOST:]PORT",
                         help="also unicast the Announce here (repeatable; loopback only)")
-    parser.add_argument("--max-speed", type=_positive, default=VehicleLimits().max_speed_m_s,
+    parser.add_argument("--max-speed", type=positive, default=VehicleLimits().max_speed_m_s,
                         help="speed limit in m/s (default 2.0)")
     parser.add_argument("--accept-unannounced", action="store_true",
                         help="accept messages from systems that have not announced themselves "
                              "(DUNE drops them)")
     parser.add_argument("--lsf", default=None, metavar="FILE",
                         help="log all IMC traffic to this LSF file (.gz for gzip)")
-    parser.add_argument("--duration", type=_positive, default=None, metavar="SECONDS",
+    parser.add_argument("--duration", type=positive, default=None, metavar="SECONDS",
                         help="stop after this many wall-clock seconds (default: run until Ctrl-C)")
     parser.add_argument("--verbose", "-v", action="store_true", help="log every plan event")
 
