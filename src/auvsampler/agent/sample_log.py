@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import math
 import os
 import threading
 import time
@@ -24,30 +23,13 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from auvsampler.analysis.runfolder import read_json_lines
+from auvsampler.analysis.runfolder import json_ready, read_json_lines
 
 LOG_VERSION = 1
 
 
 class SampleLogError(ValueError):
     """A log that cannot be read (names the file and line)."""
-
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, Mapping):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, list | tuple | np.ndarray):
-        return [_plain(v) for v in value]
-    if isinstance(value, bool | np.bool_):
-        return bool(value)
-    if isinstance(value, int | np.integer):
-        return int(value)
-    if isinstance(value, float | np.floating):
-        x = float(value)
-        return x if math.isfinite(x) else None
-    return value
 
 
 class SampleLog:
@@ -84,7 +66,7 @@ class SampleLog:
 
     def write_many(self, records: Iterable[Mapping[str, Any]]) -> None:
         """Append records as one batch (one write, one flush)."""
-        text = "".join(json.dumps(_plain(r), allow_nan=False, separators=(",", ":")) + "\n"
+        text = "".join(json.dumps(json_ready(r), allow_nan=False, separators=(",", ":")) + "\n"
                        for r in records)
         if not text:
             return

@@ -99,14 +99,14 @@ class RunFolderError(ValueError):
 # --------------------------------------------------------------------------------------------
 # JSON helpers
 # --------------------------------------------------------------------------------------------
-def _json_ready(value: Any) -> Any:
+def json_ready(value: Any) -> Any:
     """Plain-Python, strict-JSON version of a value (numpy scalars/arrays, tuples, NaN -> null)."""
     if isinstance(value, Mapping):
-        return {str(k): _json_ready(v) for k, v in value.items()}
+        return {str(k): json_ready(v) for k, v in value.items()}
     if isinstance(value, np.ndarray):
-        return _json_ready(value.tolist())
+        return json_ready(value.tolist())
     if isinstance(value, list | tuple | set | frozenset):
-        return [_json_ready(v) for v in value]
+        return [json_ready(v) for v in value]
     if isinstance(value, bool | np.bool_):
         return bool(value)
     if isinstance(value, int | np.integer):
@@ -122,7 +122,7 @@ def _json_ready(value: Any) -> Any:
 
 
 def _dumps(value: Any, **kwargs: Any) -> str:
-    return json.dumps(_json_ready(value), allow_nan=False, **kwargs)
+    return json.dumps(json_ready(value), allow_nan=False, **kwargs)
 
 
 def _atomic_write_bytes(path: Path, data: bytes) -> None:
