@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -77,6 +77,8 @@ def prepare_vehicle_mission(mission: MissionConfig, vehicle_name: str,
         centre_latlon_deg=g.centre_latlon_deg, depth_m=g.depth_m, prior=mission.prior,
         truth_time_posix_s=mission.truth.time_posix_s(),
     )
+    gp, _ = mission.gp.resolved(fields.grid, fields.steps_c, mission.prior)
+    mission = replace(mission, gp=gp)
     if fields.grid.land[vehicle.start_cell]:
         raise ConfigError(f"vehicle {vehicle_name!r} starts on land at cell "
                           f"{list(vehicle.start_cell)}")
@@ -105,7 +107,8 @@ def build_core(vm: VehicleMission, *,
         planner = build_planner(mission.planner_config(v), grid, vm.index, vm.n_vehicles,
                                 rng_seed=mission.seed * 1000 + vm.index)
     return DecisionCore(
-        name=v.name, grid=grid, model=mission.gp.build(grid, vm.fields.prior_c),
+        name=v.name, grid=grid,
+        model=mission.gp.model_builder(grid, vm.fields.prior_c, vm.fields.steps_c)(),
         planner=planner, depth_m=v.depth_m, speed_m_s=v.speed_m_s,
         noise_var_c2=mission.gp.noise_var_c2,
         start_cell=v.start_cell if start_cell is None else start_cell,

@@ -217,7 +217,9 @@ class DecisionCore:
         """Plan the waypoint after the current one (from where the current one ends)."""
         if self.current is None or self._planned is not None or self.stop_reason:
             return
-        self._planned = self._decide(self.current.cell, time_s, extra_visited=[self.current.cell],
+        if self.planner is not None and not getattr(self.planner, "plans_ahead", True):
+            return
+        self._planned = self._decide(self.current.cell, time_s, extra_visited=self._leg_cells(),
                                      ahead_m=self._distance_to_current_m())
 
     def waypoint_reached(self, time_s: float) -> Waypoint | None:
@@ -263,6 +265,25 @@ class DecisionCore:
         if self.current is not None and decision.waypoint == self.current.cell:
             return False
         return not (self.visited[decision.waypoint] and decision.waypoint == decision.target)
+
+    def _leg_cells(self) -> list[Cell]:
+        """Cells the vehicle will cross from its last fix to the current waypoint (inclusive):
+        a plan made ahead counts them as visited, since they will be by the time it is used."""
+        assert self.current is not None
+        end = self.current.cell
+        if self._last_fix is None:
+            return [end]
+        east, north = self.grid.cell_east_north_m(*end)
+        x0, y0 = self._last_fix
+        steps = max(2, int(math.hypot(float(east) - x0, float(north) - y0)
+                           / (0.25 * self.grid.cell_size_m)) + 2)
+        f = np.linspace(0.0, 1.0, steps)
+        ix, iy = self.grid.cell_of_east_north(x0 + f * (float(east) - x0),
+                                              y0 + f * (float(north) - y0))
+        inside = (ix >= 0) & (ix < self.grid.nx) & (iy >= 0) & (iy < self.grid.ny)
+        cells = dict.fromkeys(zip(ix[inside].tolist(), iy[inside].tolist(), strict=True))
+        cells[end] = None
+        return list(cells)
 
     def _distance_to_current_m(self) -> float:
         """Distance from the last position fix to the current waypoint (0 without either)."""

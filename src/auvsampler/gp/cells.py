@@ -3,6 +3,10 @@
 The model's state vectors have one entry per sea cell, in ascending flat-index order
 (``grid.ocean_flat_indices``). Distances between cells are ``cell_size_m * hypot(d_ix, d_iy)``
 computed from integer index offsets, so every backend sees bit-identical kernel values.
+
+An optional per-cell amplitude ``a`` makes the prior covariance non-stationary:
+``K_ij = a_i a_j k(d_ij)`` (the kernel's variance scaled up where ``a > 1``, down where ``a < 1``),
+positive definite whenever ``k`` is.
 """
 
 from __future__ import annotations
@@ -19,13 +23,33 @@ from auvsampler.grid import Cell, MissionGrid
 class OceanCells:
     """Map between grid cells / flat indices and the GP's state index (sea cells only)."""
 
-    def __init__(self, grid: MissionGrid) -> None:
+    def __init__(self, grid: MissionGrid, amplitude: np.ndarray | None = None) -> None:
         self.grid = grid
         self.flat = grid.ocean_flat_indices
         self.n = int(self.flat.size)
         self.ix, self.iy = np.divmod(self.flat, grid.ny)
         self.state_of_flat = np.full(grid.n_cells, -1, dtype=np.intp)
         self.state_of_flat[self.flat] = np.arange(self.n)
+        self.amplitude = None if amplitude is None else self._check_amplitude(amplitude)
+
+    def _check_amplitude(self, amplitude: np.ndarray) -> np.ndarray:
+        """The per-cell amplitude as a state vector (from an ``(nx, ny)`` grid array)."""
+        arr = np.asarray(amplitude, dtype=float)
+        if arr.shape != self.grid.shape:
+            raise ValueError(
+                f"amplitude has shape {arr.shape}, the grid needs {self.grid.shape} (nx, ny)"
+            )
+        sea = arr.ravel()[self.flat]
+        if not (np.isfinite(sea).all() and (sea > 0).all()):
+            raise ValueError("amplitude must be finite and > 0 on every sea cell")
+        return sea.copy()
+
+    def prior_variance(self, kernel: Kernel) -> np.ndarray:
+        """Prior variance of every sea cell, C^2 (the diagonal of ``K``)."""
+        var = np.full(self.n, float(kernel(np.zeros(1))[0]))
+        if self.amplitude is not None:
+            var *= self.amplitude**2
+        return var
 
     def state_index(self, cell: Cell) -> int:
         """State index of a sea cell; ValueError naming the cell when off the grid or on land."""
@@ -71,8 +95,13 @@ class OceanCells:
         return d
 
     def kernel_rows(self, kernel: Kernel, rows: np.ndarray) -> np.ndarray:
-        """Prior covariance rows ``K[rows, :]``."""
-        return kernel(self.distances_m(rows))
+        """Prior covariance rows ``K[rows, :]`` (amplitude applied)."""
+        k = kernel(self.distances_m(rows))
+        if self.amplitude is not None:
+            a = self.amplitude
+            k *= a[np.asarray(rows, dtype=np.intp)][:, None]
+            k *= a[None, :]
+        return k
 
     def kernel_matrix(self, kernel: Kernel, chunk_rows: int = 512) -> np.ndarray:
         """The full ``(n, n)`` prior covariance, built in row chunks (no other n x n temporary)."""
@@ -102,6 +131,8 @@ class KernelConvolution:
     cells is a masked 2-D convolution: scatter ``v`` to the grid (zero on land), convolve with
     the kernel's table of offsets on a zero-padded grid, gather the sea cells back. Cost
     ``O(n log n)`` per vector instead of ``O(n^2)``; round-off ~1e-16 relative to ``sum |v| K``.
+    With a per-cell amplitude ``a``, ``K = diag(a) C diag(a)`` with ``C`` stationary, so the
+    vectors are scaled by ``a`` before and after the convolution.
     """
 
     def __init__(self, cells: OceanCells, kernel: Kernel, chunk_rows: int = 32) -> None:
@@ -141,8 +172,14 @@ class KernelConvolution:
 
     def apply(self, vectors: np.ndarray) -> np.ndarray:
         """``vectors @ K`` for a ``(k, n)`` array (``K`` is symmetric)."""
-        return self._convolve(vectors, self._khat)
+        a = self.cells.amplitude
+        if a is None:
+            return self._convolve(vectors, self._khat)
+        return self._convolve(np.atleast_2d(vectors) * a, self._khat) * a
 
     def squared_row_sums(self) -> np.ndarray:
         """``sum_j K[i, j]^2`` for every sea cell ``i`` (the prior ``diag(K @ K)``)."""
-        return self._convolve(np.ones((1, self.cells.n)), self._k2hat)[0]
+        a = self.cells.amplitude
+        if a is None:
+            return self._convolve(np.ones((1, self.cells.n)), self._k2hat)[0]
+        return self._convolve((a * a)[None, :], self._k2hat)[0] * a * a

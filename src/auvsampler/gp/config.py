@@ -1,4 +1,10 @@
-"""The ``[gp]`` table of a mission file: kernel, hyperparameters, noise, backend, ageing.
+"""The ``[gp]`` table of a mission file: kernel, hyperparameters, noise, backend, learning.
+
+``learning = "online"`` re-estimates the hyperparameters during the mission from the cells
+measured (:mod:`auvsampler.gp.online`), starting from a fit to the ocean model's time steps; the
+fixed values in the table are then unused. ``amplitude = "model-spread"`` makes the prior
+covariance non-stationary, scaled per cell by the spread of the model's time steps
+(:mod:`auvsampler.gp.amplitude`), with an exponent learned online (1 when not learning).
 
 Defaults are the seed's (thesis section 3.3.1 and the GP code of its lineage): exponential
 kernel ``0.04 * exp(-3 d / 14 km)`` (range 70 cells of 200 m) and measurement noise
@@ -10,11 +16,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from auvsampler.gp.amplitude import amplitude_from_covariate, spread_covariate
 from auvsampler.gp.gridgp import BACKENDS, GridGP
 from auvsampler.gp.kernels import KERNELS, Kernel, make_kernel
 from auvsampler.grid import MissionGrid
@@ -23,6 +31,12 @@ SEED_VARIANCE_C2 = 0.04
 SEED_RANGE_M = 14_000.0
 SEED_TAU_C = 0.005
 SEED_NOISE_VAR_C2 = SEED_TAU_C**2
+
+#: Smallest noise variance a pre-mission fit may set (the model output is smooth on the grid).
+MIN_FITTED_NOISE_VAR_C2 = 1e-8
+
+LEARNING = ("off", "online")
+AMPLITUDES = ("none", "model-spread")
 
 
 def _number(key: str, value: Any, *, positive: bool, allow_zero: bool = False) -> float:
@@ -48,6 +62,8 @@ class GPConfig:
     backend: str = "auto"
     ageing_rate_c2_per_s: float | None = None
     fit: bool = False
+    learning: str = "off"
+    amplitude: str = "none"
 
     def __post_init__(self) -> None:
         self.validate()
@@ -71,6 +87,10 @@ class GPConfig:
             )
         if not isinstance(self.fit, bool):
             raise ValueError(f"gp.fit must be true or false, got {self.fit!r}")
+        for key, choices in (("learning", LEARNING), ("amplitude", AMPLITUDES)):
+            if getattr(self, key) not in choices:
+                raise ValueError(f"gp.{key} must be one of {', '.join(choices)}, "
+                                 f"got {getattr(self, key)!r}")
 
     @classmethod
     def from_dict(cls, table: dict[str, Any]) -> GPConfig:
@@ -104,6 +124,43 @@ class GPConfig:
             backend=self.backend,
             ageing_rate_c2_per_s=self.ageing_rate_c2_per_s,
         )
+
+    def model_builder(self, grid: MissionGrid, prior_mean_c: np.ndarray,
+                      steps_c: np.ndarray | None) -> Callable[[], Any]:
+        """A function making fresh, identical models for a mission (one per vehicle, one for
+        the combined map). The pre-mission estimate of a learning model is computed once."""
+        covariate = None
+        if self.amplitude == "model-spread" and steps_c is not None:
+            covariate = spread_covariate(steps_c, grid.land)
+        if self.learning == "off":
+            amplitude = (None if covariate is None
+                         else amplitude_from_covariate(covariate, 1.0, grid.ocean))
+            return lambda: GridGP(grid, prior_mean_c, self.make_kernel(), backend=self.backend,
+                                  ageing_rate_c2_per_s=self.ageing_rate_c2_per_s,
+                                  amplitude=amplitude)
+        from auvsampler.gp.online import LearningGP, premission_hyperparameters
+
+        if steps_c is None:
+            raise ValueError("gp.learning = 'online' needs the ocean model's time steps")
+        start = premission_hyperparameters(grid, steps_c, self.kernel, covariate,
+                                           noise_floor_var_c2=self.noise_var_c2)
+        return lambda: LearningGP(grid, prior_mean_c, self.kernel, start, covariate,
+                                  backend=self.backend, noise_floor_var_c2=self.noise_var_c2)
+
+    def resolved(self, grid: MissionGrid, steps_c: np.ndarray, prior: str
+                 ) -> tuple[GPConfig, Any]:
+        """With ``fit = true``: a copy with the pre-mission maximum-likelihood fit applied (and
+        the fit result); otherwise this config and None. Every transport calls this, so a
+        mission is fitted the same way in the simulator and beside a real vehicle."""
+        if not self.fit:
+            return self, None
+        from auvsampler.gp.fit import fit_for_prior
+
+        result = fit_for_prior(grid, steps_c, prior, self.kernel)
+        fitted = self.with_fit(result)
+        fitted.noise_var_c2 = max(fitted.noise_var_c2, MIN_FITTED_NOISE_VAR_C2)
+        fitted.fit = False
+        return fitted, result
 
     def with_fit(self, result: Any) -> GPConfig:
         """A copy with the hyperparameters of a :class:`~auvsampler.gp.fit.FitResult`."""

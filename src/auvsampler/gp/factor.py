@@ -62,14 +62,14 @@ class FactorBackend:
         self.kernel = kernel
         self.prior_mean = prior_mean
         self.block_rows = int(max(16, min(512, BLOCK_BYTES // (8 * cells.n))))
-        self.prior_var = float(kernel(np.zeros(1))[0])
+        self.prior_var = cells.prior_variance(kernel)
         self._conv: KernelConvolution | None = None
         self.reset()
 
     def reset(self) -> None:
         """Back to the prior."""
         self.mean = self.prior_mean.copy()
-        self.var = np.full(self.cells.n, self.prior_var)
+        self.var = self.prior_var.copy()
         self._blocks: list[np.ndarray] = []
         self.m = 0
         self._q: np.ndarray | None = None

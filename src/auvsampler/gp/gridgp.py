@@ -26,6 +26,7 @@ import numbers
 from collections.abc import Iterable, Sequence
 
 import numpy as np
+from scipy.linalg import solve_triangular
 
 from auvsampler.gp.cells import OceanCells
 from auvsampler.gp.dense import DenseBackend, observation_cholesky
@@ -103,6 +104,10 @@ class GridGP:
     ageing_rate_c2_per_s:
         ``None`` (default) for a static ocean; otherwise the growth of an observation's noise
         variance with its age, in C^2 per second (see :meth:`set_time`).
+    amplitude:
+        ``None`` (default) for a stationary prior; otherwise a positive ``(nx, ny)`` array ``a``
+        that scales the prior covariance to ``a_i a_j k(d_ij)`` (more prior variance where the
+        field is expected to vary more; see :mod:`auvsampler.gp.amplitude`).
     """
 
     def __init__(
@@ -112,6 +117,7 @@ class GridGP:
         kernel: Kernel,
         backend: str = "auto",
         ageing_rate_c2_per_s: float | None = None,
+        amplitude: np.ndarray | None = None,
     ) -> None:
         if not isinstance(grid, MissionGrid):
             raise ValueError(f"grid must be a MissionGrid, got {type(grid).__name__}")
@@ -121,7 +127,7 @@ class GridGP:
             )
         self.grid = grid
         self.kernel = kernel
-        self._cells = OceanCells(grid)
+        self._cells = OceanCells(grid, amplitude)
         if self._cells.n == 0:
             raise ValueError("the grid has no sea cells: nothing to model")
         self._prior_mean = self._check_prior_mean(prior_mean_c)
@@ -324,6 +330,48 @@ class GridGP:
             red = np.where(denom > 0, q / denom, 0.0)
         return self._cells.to_grid(red)
 
+    def sd_reduction_grid(self, noise_var_c2: float, chunk_rows: int = 256) -> np.ndarray:
+        """Per cell: summed posterior sd (C, over sea cells) one observation there with this
+        noise variance would remove, ``sum_k sd_k - sqrt(sd_k^2 - S_ki^2 / (S_ii + noise))``.
+        The expected absolute error of a Gaussian is proportional to its sd, so this is the
+        single-observation gain in map MAE. NaN on land. Exact."""
+        r = _finite("noise_var_c2", noise_var_c2)
+        if r < 0:
+            raise ValueError(f"noise_var_c2 must be >= 0, got {r}")
+        return self._cached(f"sdred{r!r}", lambda: self._cells.to_grid(
+            self._sd_reduction(r, chunk_rows))).copy()
+
+    def _sd_reduction(self, noise_var_c2: float, chunk_rows: int) -> np.ndarray:
+        var = np.maximum(self._state.var, 0.0)
+        sd = np.sqrt(var)
+        out = np.empty(self._cells.n)
+        for start in range(0, self._cells.n, chunk_rows):
+            idx = np.arange(start, min(start + chunk_rows, self._cells.n))
+            rows = self._state.cov_rows(idx)  # (k, n): S_ik
+            denom = var[idx] + noise_var_c2
+            with np.errstate(divide="ignore", invalid="ignore"):
+                drop = np.where(denom[:, None] > 0, rows * rows / denom[:, None], 0.0)
+            left = np.sqrt(np.maximum(var[None, :] - drop, 0.0))
+            out[idx] = (sd[None, :] - left).sum(axis=1)
+        return out
+
+    def path_sd_reduction(self, cells: Sequence[Cell], noise_var_c2: float) -> float:
+        """Summed posterior sd (C) removed by observing every cell of ``cells`` jointly with
+        this noise variance: ``sum_k sd_k - sqrt(sd_k^2 - [S_kP (S_PP + R)^-1 S_Pk])``. The
+        model is not changed."""
+        r = _finite("noise_var_c2", noise_var_c2)
+        if r <= 0:
+            raise ValueError(f"noise_var_c2 must be > 0, got {r}")
+        idx = self._cells.state_indices(cells)
+        if idx.size == 0:
+            return 0.0
+        s_p = self._state.cov_rows(idx)
+        chol = observation_cholesky(s_p[:, idx], np.full(idx.size, r))
+        w = solve_triangular(chol, s_p, lower=True, check_finite=False)
+        var = np.maximum(self._state.var, 0.0)
+        left = np.sqrt(np.maximum(var - np.einsum("ij,ij->j", w, w), 0.0))
+        return float(np.sqrt(var).sum() - left.sum())
+
     def path_variance_reduction(self, cells: Sequence[Cell], noise_var_c2: float) -> float:
         """Total variance (C^2) removed by observing every cell of ``cells`` (repeats count
         again) with this noise variance, jointly: ``tr((S_PP + R)^-1 S_P: S_:P)``. The model is
@@ -353,6 +401,12 @@ class GridGP:
         """Posterior covariance of the sea cells (``n x n``, state order = ascending flat index
         of the sea cells). Builds an ``n x n`` array: meant for small grids and checks."""
         return self._state.covariance()
+
+    @property
+    def amplitude(self) -> np.ndarray | None:
+        """The prior covariance's per-cell amplitude, ``(nx, ny)`` with NaN on land, or None."""
+        a = self._cells.amplitude
+        return None if a is None else self._cells.to_grid(a)
 
     @property
     def n_sea_cells(self) -> int:

@@ -9,6 +9,9 @@ from auvsampler.planner.lookahead import LookaheadPlanner
 from auvsampler.planner.objectives import make_objective
 from auvsampler.planner.regions import partition_mask, resolve_part
 from auvsampler.planner.state import Planner
+from auvsampler.planner.transects import TransectPlanner
+
+_PLANNERS = {"greedy": GreedyPlanner, "lookahead": LookaheadPlanner, "transects": TransectPlanner}
 
 
 def build_planner(config: PlannerConfig, grid: MissionGrid, vehicle_index: int,
@@ -45,5 +48,4 @@ def build_planner(config: PlannerConfig, grid: MissionGrid, vehicle_index: int,
         noise_var_c2=config.noise_var_c2,
         mix=config.mix,
     )
-    cls = GreedyPlanner if config.planner == "greedy" else LookaheadPlanner
-    return cls(config, grid, objective, region)
+    return _PLANNERS[config.planner](config, grid, objective, region)

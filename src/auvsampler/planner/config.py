@@ -49,7 +49,7 @@ from typing import Any
 
 from auvsampler.grid import Cell
 
-PLANNERS = ("greedy", "lookahead")
+PLANNERS = ("greedy", "lookahead", "transects")
 OBJECTIVES = (
     "max_temperature",
     "min_temperature",
@@ -57,6 +57,7 @@ OBJECTIVES = (
     "max_gradient",
     "min_gradient",
     "variance_reduction",
+    "sd_reduction",
     "ucb",
     "expected_improvement",
     "mix",
@@ -65,6 +66,8 @@ MIXABLE_OBJECTIVES = tuple(name for name in OBJECTIVES if name != "mix")
 PARTITIONS = ("none", "halves_ns", "halves_ew", "quadrants", "strips_ns", "strips_ew", "voronoi")
 PEER_EXCLUSIONS = ("none", "quadrant", "radius")
 PATH_SEARCHES = ("astar", "dijkstra")
+LEG_DIRECTIONS = ("all", "axes")
+TRANSECT_AXES = ("ns", "ew")
 SEEKS = ("max", "min")
 
 
@@ -97,6 +100,9 @@ class PlannerConfig:
     path_search: str = "astar"
     horizon_cells: int = 8
     max_leg_cells: int = 6
+    leg_directions: str = "all"
+    transect_axis: str = "ns"
+    pilot_spacing_factor: float = 2.0
     beam_width: int = 8
     time_budget_s: float = 1.0
     max_evaluations: int = 2000
@@ -109,6 +115,8 @@ class PlannerConfig:
         _check_choice("partition", self.partition, PARTITIONS)
         _check_choice("peer_exclusion", self.peer_exclusion, PEER_EXCLUSIONS)
         _check_choice("path_search", self.path_search, PATH_SEARCHES)
+        _check_choice("leg_directions", self.leg_directions, LEG_DIRECTIONS)
+        _check_choice("transect_axis", self.transect_axis, TRANSECT_AXES)
         if not isinstance(self.mix, dict):
             raise ValueError(f"planner.mix must be a table of objective = weight, got {self.mix!r}")
         mix = {}
@@ -127,6 +135,7 @@ class PlannerConfig:
             ("peer_exclusion_radius_m", 0.0, False),
             ("safety_radius_m", 0.0, False),
             ("time_budget_s", 0.0, False),
+            ("pilot_spacing_factor", 0.0, False),
         ):
             value = _as_float(name, getattr(self, name), minimum=minimum, strict=strict)
             object.__setattr__(self, name, value)

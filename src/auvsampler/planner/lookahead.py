@@ -41,7 +41,8 @@ from auvsampler.planner.selection import (
 )
 from auvsampler.planner.state import STOP_BUDGET, STOP_NOTHING_LEFT, Decision, PlannerState
 
-_DIRECTIONS = ((1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1))
+_AXES = ((1, 0), (-1, 0), (0, 1), (0, -1))
+_DIRECTIONS = {"axes": _AXES, "all": (*_AXES, (1, 1), (1, -1), (-1, 1), (-1, -1))}
 
 
 @dataclass(frozen=True)
@@ -108,7 +109,7 @@ class LookaheadPlanner:
         taken.add(ctx.start)
         budget = ctx.budget_m
         hard, soft = ctx.hard, ctx.soft
-        for d in _DIRECTIONS:
+        for d in _DIRECTIONS[self.config.leg_directions]:
             if plan.last_direction is not None and (
                 d == plan.last_direction or d == (-plan.last_direction[0], -plan.last_direction[1])
             ):

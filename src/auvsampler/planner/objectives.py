@@ -165,6 +165,47 @@ class VarianceReductionObjective(Objective):
         return _VarianceReductionField(self.score_grid(model, visited), model, self.noise_var_c2)
 
 
+@dataclass
+class _SdReductionField(ScoredField):
+    scores: np.ndarray
+    model: FieldModel
+    noise_var_c2: float
+
+    def path_gain(self, candidates: np.ndarray) -> PathGain:
+        usable = candidates & np.isfinite(self.scores)
+        scale = float(self.scores[usable].max()) if usable.any() else 0.0
+
+        def gain(cells: Sequence[Cell]) -> float:
+            chosen = [c for c in dict.fromkeys(cells) if usable[c]]
+            if not chosen:
+                return 0.0
+            return max(0.0, float(self.model.path_sd_reduction(chosen, self.noise_var_c2)))
+
+        return PathGain(gain, scale)
+
+
+class SdReductionObjective(Objective):
+    """Summed posterior sd (C, over the grid) an observation would remove: the expected gain
+    in map MAE, since a Gaussian error's mean absolute value is proportional to its sd.
+
+    Unlike variance reduction it does not favour high-variance water quadratically. Along a
+    path the gain is joint, like :class:`VarianceReductionObjective`'s.
+    """
+
+    name = "sd_reduction"
+
+    def __init__(self, noise_var_c2: float) -> None:
+        if not noise_var_c2 > 0:
+            raise ValueError(f"noise_var_c2 must be positive, got {noise_var_c2}")
+        self.noise_var_c2 = float(noise_var_c2)
+
+    def score_grid(self, model: FieldModel, visited: np.ndarray) -> np.ndarray:
+        return np.asarray(model.sd_reduction_grid(self.noise_var_c2), float)
+
+    def evaluate(self, model: FieldModel, visited: np.ndarray) -> ScoredField:
+        return _SdReductionField(self.score_grid(model, visited), model, self.noise_var_c2)
+
+
 class UCBObjective(Objective):
     """Upper confidence bound: mean + kappa * sd (seek 'min': -mean + kappa * sd)."""
 
@@ -291,6 +332,7 @@ def make_objective(
         "max_gradient": lambda: DirectionalGradientObjective(gradient_bearing_deg, +1.0),
         "min_gradient": lambda: DirectionalGradientObjective(gradient_bearing_deg, -1.0),
         "variance_reduction": lambda: VarianceReductionObjective(noise_var_c2),
+        "sd_reduction": lambda: SdReductionObjective(noise_var_c2),
         "ucb": lambda: UCBObjective(kappa, sign),
         "expected_improvement": lambda: ExpectedImprovementObjective(ei_xi_c, sign),
     }

@@ -31,9 +31,6 @@ from auvsampler.agent.core import DecisionCore
 from auvsampler.analysis.metrics import field_metrics, mae_c, rmse_c, time_mean
 from auvsampler.analysis.runfolder import COMBINED_MODEL, SUMMARY_FILE, RunWriter
 from auvsampler.config import MissionConfig, mission_to_toml
-from auvsampler.gp import GridGP
-from auvsampler.gp.fit import fit_for_prior
-from auvsampler.grid import MissionGrid
 from auvsampler.model import Observation
 from auvsampler.planner import build_planner
 from auvsampler.premission import MissionFields, build_mission_fields
@@ -43,7 +40,6 @@ from oceanserver.sinmod import SinmodField
 
 STOP_MISSION_END = "mission time over"
 #: A fitted noise variance is kept at least this large (C^2) so repeated cells stay well posed.
-MIN_FITTED_NOISE_VAR_C2 = 1e-8
 
 
 @dataclass
@@ -126,10 +122,6 @@ class _Sampler:
         return values
 
 
-def _make_model(mission: MissionConfig, grid: MissionGrid, prior_c: np.ndarray) -> GridGP:
-    return mission.gp.build(grid, prior_c)
-
-
 class Simulation:
     """One simulated mission; :meth:`run` executes it and writes the run folder."""
 
@@ -149,14 +141,9 @@ class Simulation:
             truth_time_posix_s=mission.truth.time_posix_s(),
         )
         self.grid = self.fields.grid
-        self.fit = None
-        if mission.gp.fit:
-            self.fit = fit_for_prior(self.grid, self.fields.steps_c, mission.prior,
-                                     mission.gp.kernel)
-            fitted = mission.gp.with_fit(self.fit)
-            fitted.noise_var_c2 = max(fitted.noise_var_c2, MIN_FITTED_NOISE_VAR_C2)
-            fitted.fit = False
-            mission = replace(mission, gp=fitted)
+        gp, self.fit = mission.gp.resolved(self.grid, self.fields.steps_c, mission.prior)
+        if self.fit is not None:
+            mission = replace(mission, gp=gp)
             self.mission = mission
         for v in mission.vehicles:
             if self.grid.land[v.start_cell]:
@@ -176,8 +163,9 @@ class Simulation:
         mission, grid = self.mission, self.grid
         prior = self.fields.prior_c
         n = len(mission.vehicles)
-        shared = _make_model(mission, grid, prior) if self.shared_model else None
-        self.combined = shared if shared is not None else _make_model(mission, grid, prior)
+        new_model = mission.gp.model_builder(grid, prior, self.fields.steps_c)
+        shared = new_model() if self.shared_model else None
+        self.combined = shared if shared is not None else new_model()
         self.vehicles: list[_Vehicle] = []
         for i, v in enumerate(mission.vehicles):
             budget_m = v.speed_m_s * max(0.0, self.duration_s - v.start_time_s)
@@ -191,7 +179,7 @@ class Simulation:
                                         rng_seed=mission.seed * 1000 + i)
             core = DecisionCore(
                 name=v.name, grid=grid,
-                model=shared if shared is not None else _make_model(mission, grid, prior),
+                model=shared if shared is not None else new_model(),
                 planner=planner, depth_m=v.depth_m, speed_m_s=v.speed_m_s,
                 noise_var_c2=mission.gp.noise_var_c2, start_cell=v.start_cell,
                 first_waypoint=v.first_waypoint, distance_budget_m=budget_m, route=route,

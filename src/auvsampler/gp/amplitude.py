@@ -1,0 +1,57 @@
+"""Where the prior is expected to be wrong: a per-cell covariate for a non-stationary GP.
+
+The ocean model's own time steps disagree most where the water moves across gradients (fronts,
+filaments, eddies) and least in still, uniform water. The spread of the steps at a cell is
+therefore a pre-mission guess of how far the prior (their mean) may be from the truth there.
+:func:`spread_covariate` turns it into a standardised covariate ``z`` (mean 0, sd 1 over the sea
+cells, on a log scale), and :func:`amplitude_from_covariate` into the GP's per-cell amplitude
+``a = exp(beta z)``, normalised so the mean of ``a^2`` over the sea is 1: ``variance_c2`` keeps
+its meaning of an average prior variance. ``beta = 0`` is the stationary model; how much the
+spread really predicts the error is learned from the measurements (:mod:`auvsampler.gp.online`).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+#: The spread's floor, as a fraction of its median over the sea: water where the steps agree
+#: exactly is not taken to be known exactly.
+SPREAD_FLOOR_FRACTION = 0.1
+
+
+def spread_covariate(steps_c: np.ndarray, land: np.ndarray) -> np.ndarray | None:
+    """Standardised log spread of the time steps per cell ``(nx, ny)``, 0 on land.
+
+    ``steps_c`` is ``(n_steps, nx, ny)``. Returns None when there is nothing to learn from
+    (fewer than two steps, or steps that agree everywhere).
+    """
+    steps = np.asarray(steps_c, dtype=float)
+    if steps.ndim != 3 or steps.shape[0] < 2:
+        return None
+    sea = ~np.asarray(land, bool) & np.isfinite(steps).all(axis=0)
+    if sea.sum() < 2:
+        return None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        spread = np.nanstd(steps, axis=0)
+    floor = SPREAD_FLOOR_FRACTION * float(np.median(spread[sea]))
+    if not floor > 0:
+        return None
+    logs = np.log(spread[sea] + floor)
+    sd = float(logs.std())
+    if not sd > 0:
+        return None
+    z = np.zeros(spread.shape)
+    z[sea] = (logs - logs.mean()) / sd
+    return z
+
+
+def amplitude_from_covariate(z: np.ndarray, beta: float, sea: np.ndarray) -> np.ndarray:
+    """Per-cell amplitude ``exp(beta z)`` with mean square 1 over ``sea``; 1 on land."""
+    a = np.exp(float(beta) * np.asarray(z, float))
+    norm = float(np.sqrt(np.mean(a[sea] ** 2)))
+    a = a / norm
+    a[~sea] = 1.0
+    return a

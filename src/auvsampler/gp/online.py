@@ -1,0 +1,217 @@
+"""A grid GP that learns its hyperparameters from the cells the fleet measures.
+
+:class:`LearningGP` holds a :class:`~auvsampler.gp.gridgp.GridGP` and the observations it was
+given (own and peers' alike, since both arrive through :meth:`LearningGP.assimilate`). When the
+number held reaches the next step of a doubling schedule (24, 48, 96, ... cells) it refits the
+variance, range, noise, the amplitude exponent and a trend by the penalised likelihood of
+:mod:`auvsampler.gp.online_fit`, warm-started from the current values, and rebuilds the GP with
+them: the prior mean becomes the ocean model's prior plus the fitted trend, the covariance
+``a_i a_j k(d_ij)`` with the amplitude of :mod:`auvsampler.gp.amplitude`. Every planner call
+therefore sees the current model. Refits are bounded (at most ``max_fit_points`` observations,
+``max_iterations`` optimiser steps) and happen ``log2(cells / 24)`` times in a mission.
+
+The first hyperparameters come from the ocean model's time steps before the mission
+(:func:`premission_hyperparameters`), so no area needs hand-tuning; they are also the centre
+of the weak prior every refit is penalised towards. Refits are deterministic: the same
+observations in the same order give the same model.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from auvsampler.gp.amplitude import amplitude_from_covariate
+from auvsampler.gp.fit import fit_hyperparameters, helmert_contrasts
+from auvsampler.gp.gridgp import GridGP
+from auvsampler.gp.kernels import make_kernel
+from auvsampler.gp.online_fit import (
+    FitBounds,
+    Hyperparameters,
+    PenalisedLikelihood,
+    fit_penalised,
+)
+from auvsampler.grid import MissionGrid
+from auvsampler.model import Observation
+
+#: The first refit happens at this many observations; later ones each time it doubles.
+FIRST_REFIT_CELLS = 24
+
+#: Largest range the search may reach, as a multiple of the grid's diagonal.
+MAX_RANGE_DIAGONALS = 2.0
+
+
+@dataclass(frozen=True)
+class Refit:
+    """One refit: when (observations held) and the result."""
+
+    n_observations: int
+    parameters: Hyperparameters
+
+
+def premission_hyperparameters(grid: MissionGrid, steps_c: np.ndarray, kernel: str,
+                               covariate: np.ndarray | None, noise_floor_var_c2: float,
+                               max_points: int = 400) -> Hyperparameters:
+    """The starting hyperparameters, fitted to the ocean model's time steps on the grid.
+
+    The steps' deviations from their mean (the time-mean prior's error, as far as the model
+    itself can tell) are fitted by maximum likelihood; with a covariate they are first divided
+    by the amplitude with exponent 1, the value the steps' own spread implies.
+    """
+    steps = np.asarray(steps_c, float)
+    valid = np.isfinite(steps).all(axis=0) & ~grid.land
+    beta = 1.0 if covariate is not None else 0.0
+    sea = grid.ocean
+    amp = (np.ones(grid.shape) if covariate is None
+           else amplitude_from_covariate(covariate, beta, sea))
+    flat = np.flatnonzero(valid.ravel())
+    coords = grid.cell_coords_m()[flat]
+    data = helmert_contrasts(steps.reshape(steps.shape[0], -1)[:, flat]).T
+    data = data / amp.ravel()[flat][:, None]
+    fit = fit_hyperparameters(coords, data, kernel, max_points=max_points,
+                              description="pre-mission anomalies", method="anomalies")
+    return Hyperparameters(
+        variance_c2=max(fit.variance_c2, 1e-9),
+        range_m=fit.range_m,
+        noise_var_c2=max(fit.noise_var_c2, noise_floor_var_c2),
+        beta=beta,
+    )
+
+
+class LearningGP:
+    """Grid GP whose hyperparameters are re-estimated online (see the module docstring).
+
+    It answers every call of the model contract (``FieldModel`` plus ``assimilate``, ``has``,
+    ``observations``, ``copy``) by delegating to the current :class:`GridGP`.
+    """
+
+    def __init__(self, grid: MissionGrid, prior_mean_c: np.ndarray, kernel: str,
+                 start: Hyperparameters, covariate: np.ndarray | None = None, *,
+                 backend: str = "auto", max_fit_points: int = 300,
+                 max_iterations: int = 25, noise_floor_var_c2: float = 1e-8) -> None:
+        self.grid = grid
+        self.kernel_name = kernel
+        self.backend_requested = backend
+        self.covariate = covariate
+        self.max_fit_points = int(max_fit_points)
+        self.max_iterations = int(max_iterations)
+        self.noise_floor_var_c2 = float(noise_floor_var_c2)
+        self._base_prior = np.asarray(prior_mean_c, float)
+        self._start = start
+        self.parameters = start
+        self.refits: list[Refit] = []
+        self._next_refit = FIRST_REFIT_CELLS
+        self._obs: list[Observation] = []
+        self._ids: set[str] = set()
+        diag_m = math.hypot(grid.nx, grid.ny) * grid.cell_size_m
+        self._bounds = FitBounds(range_m=(2.0 * grid.cell_size_m, MAX_RANGE_DIAGONALS * diag_m))
+        east, north = grid.cell_east_north_m(*np.indices(grid.shape))
+        self._east_km, self._north_km = np.asarray(east) / 1e3, np.asarray(north) / 1e3
+        self._gp = self._build(start)
+
+    # -- the current model ------------------------------------------------------------------
+    def _build(self, p: Hyperparameters) -> GridGP:
+        amplitude = None
+        if self.covariate is not None and p.beta != 0.0:
+            amplitude = amplitude_from_covariate(self.covariate, p.beta, self.grid.ocean)
+        prior = self._base_prior + p.trend_grid(self._east_km, self._north_km)
+        return GridGP(self.grid, np.where(self.grid.land, 0.0, prior),
+                      make_kernel(self.kernel_name, p.variance_c2, p.range_m),
+                      backend=self.backend_requested, amplitude=amplitude)
+
+    def _for_model(self, observations: list[Observation]) -> list[Observation]:
+        noise = self.parameters.noise_var_c2
+        return [replace(o, noise_var_c2=noise) for o in observations]
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("_"):
+            raise AttributeError(name)
+        return getattr(self._gp, name)
+
+    @property
+    def kernel(self) -> Any:
+        return self._gp.kernel
+
+    # -- observations ------------------------------------------------------------------------
+    @property
+    def n_observations(self) -> int:
+        return len(self._obs)
+
+    @property
+    def observations(self) -> list[Observation]:
+        """Observations held, in assimilation order, as they were given (a new list)."""
+        return list(self._obs)
+
+    def has(self, sample_id: str) -> bool:
+        return sample_id in self._ids
+
+    def assimilate(self, observations: Iterable[Observation]) -> int:
+        """Condition on new observations (repeats skipped); refit when the schedule says so."""
+        if isinstance(observations, Observation):
+            observations = [observations]
+        fresh: list[Observation] = []
+        seen: set[str] = set()
+        for o in observations:
+            if o.sample_id in self._ids or o.sample_id in seen:
+                continue
+            seen.add(o.sample_id)
+            fresh.append(o)
+        if not fresh:
+            return 0
+        n = self._gp.assimilate(self._for_model(fresh))  # validates; raises leaving all as was
+        self._obs.extend(fresh)
+        self._ids.update(o.sample_id for o in fresh)
+        if len(self._obs) >= self._next_refit:
+            self.refit()
+            while self._next_refit <= len(self._obs):
+                self._next_refit *= 2
+        return n
+
+    def refit(self) -> Hyperparameters:
+        """Re-estimate the hyperparameters from the observations held and rebuild the GP."""
+        obs = self._obs
+        if len(obs) < 5:
+            return self.parameters
+        step = max(1, math.ceil(len(obs) / self.max_fit_points))
+        chosen = obs[::step]
+        ix = np.array([o.cell[0] for o in chosen])
+        iy = np.array([o.cell[1] for o in chosen])
+        east, north = self.grid.cell_east_north_m(ix, iy)
+        coords = np.column_stack([np.asarray(east, float), np.asarray(north, float)])
+        resid = np.array([o.value_c for o in chosen]) - self._base_prior[ix, iy]
+        sea = self.grid.ocean
+        z = np.zeros(len(chosen)) if self.covariate is None else self.covariate[ix, iy]
+        z_norm = np.zeros(1) if self.covariate is None else self.covariate[sea]
+        lik = PenalisedLikelihood(coords, resid, z, z_norm, self.kernel_name, self._start)
+        new = fit_penalised(lik, self.parameters, self._bounds,
+                            learn_beta=self.covariate is not None,
+                            max_iterations=self.max_iterations)
+        new = replace(new, noise_var_c2=max(new.noise_var_c2, self.noise_floor_var_c2))
+        self.parameters = new
+        self.refits.append(Refit(len(obs), new))
+        gp = self._build(new)
+        gp.assimilate(self._for_model(obs))
+        self._gp = gp
+        return new
+
+    # -- copies -------------------------------------------------------------------------------
+    def copy(self) -> LearningGP:
+        """An independent copy (assimilating into one never changes the other)."""
+        new = object.__new__(LearningGP)
+        new.__dict__.update(self.__dict__)
+        new._gp = self._gp.copy()
+        new._obs = list(self._obs)
+        new._ids = set(self._ids)
+        new.refits = list(self.refits)
+        return new
+
+    def __repr__(self) -> str:
+        p = self.parameters
+        return (f"LearningGP({self.grid.nx}x{self.grid.ny}, {len(self._obs)} observations, "
+                f"variance_c2={p.variance_c2:.3g}, range_m={p.range_m:.0f}, "
+                f"noise_var_c2={p.noise_var_c2:.3g}, beta={p.beta:.2f}, "
+                f"{len(self.refits)} refits)")
