@@ -23,7 +23,7 @@ sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__)
 import numpy as np  # noqa: E402
 
 from auvsampler import default_data_file  # noqa: E402
-from oceanserver.sinmod import SinmodField  # noqa: E402
+from oceanserver import OceanField, open_field  # noqa: E402
 
 LINE_REQUEST = b"temperature lat=63.47 lon=7.52 date=20160114 time=0130 depth=0.5\n"
 JSON_REQUEST = (b'{"id": 1, "vars": ["temperature"], "points": [{"lat": 63.47, "lon": 7.52, '
@@ -91,7 +91,7 @@ def concurrent_round_trips(port: int, request: bytes, n_each: int, clients: int)
     return clients * n_each / (max(done) - t0)
 
 
-def batch_points(port: int, field: SinmodField, n_points: int, repeats: int) -> float:
+def batch_points(port: int, field: OceanField, n_points: int, repeats: int) -> float:
     """Points per second in JSON requests of ``n_points`` points each."""
     rng = np.random.default_rng(0)
     lat, lon = field.grid_position_latlon_deg(rng.uniform(0, field.nx - 1, n_points),
@@ -113,8 +113,8 @@ def batch_points(port: int, field: SinmodField, n_points: int, repeats: int) -> 
     return n_points * repeats / elapsed
 
 
-def reader_points(field: SinmodField, n_points: int, repeats: int) -> float:
-    """In-process SinmodField.sample points per second (temperature, random 4-D points)."""
+def reader_points(field: OceanField, n_points: int, repeats: int) -> float:
+    """In-process OceanField.sample points per second (temperature, random 4-D points)."""
     rng = np.random.default_rng(1)
     lat, lon = field.grid_position_latlon_deg(rng.uniform(0, field.nx - 1, n_points),
                                               rng.uniform(0, field.ny - 1, n_points))
@@ -137,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", metavar="FILE", help="write the figures as JSON")
     args = parser.parse_args(argv)
 
-    field = SinmodField.open(args.data)
+    field = open_field(args.data)
     proc, port = start_server(args.data)
     try:
         res = {

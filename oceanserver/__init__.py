@@ -1,5 +1,9 @@
-"""SINMOD ocean-model reader and the TCP ocean server."""
+"""Ocean-model readers (SINMOD samples, CF z-level) and the TCP ocean server."""
 
-from oceanserver.sinmod import FieldSample, SinmodField, SinmodFormatError
+from oceanserver.cf_zlevel import CFZLevelField
+from oceanserver.field import FieldFormatError, FieldSample, OceanField
+from oceanserver.readers import detect_layout, open_field
+from oceanserver.sinmod import SinmodField, SinmodFormatError
 
-__all__ = ["FieldSample", "SinmodField", "SinmodFormatError"]
+__all__ = ["CFZLevelField", "FieldFormatError", "FieldSample", "OceanField", "SinmodField",
+           "SinmodFormatError", "detect_layout", "open_field"]

@@ -11,7 +11,8 @@ from oceanserver.server import add_server_arguments, run_server
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m oceanserver",
-        description="Serve a SINMOD ocean field over TCP (line and JSON-lines protocols).")
+        description="Serve an ocean field (SINMOD or CF z-level netCDF) over TCP (line and "
+                    "JSON-lines protocols).")
     add_server_arguments(parser)
     return run_server(parser.parse_args(argv))
 

@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from oceanserver.sinmod import SinmodField
+from oceanserver.field import OceanField
 
 log = logging.getLogger(__name__)
 
@@ -81,7 +81,7 @@ def iso_time(posix_s: float) -> str:
     return t.isoformat().replace("+00:00", "Z")
 
 
-def _check_variables(field: SinmodField, names: Sequence[str]) -> None:
+def _check_variables(field: OceanField, names: Sequence[str]) -> None:
     unknown = [n for n in names if n not in field.units]
     if unknown:
         raise RequestError(
@@ -90,7 +90,7 @@ def _check_variables(field: SinmodField, names: Sequence[str]) -> None:
         )
 
 
-def _sample(field: SinmodField, names: list[str], lat: Any, lon: Any, depth: Any,
+def _sample(field: OceanField, names: list[str], lat: Any, lon: Any, depth: Any,
             time_s: Any) -> Any:
     try:
         return field.sample(names, lat, lon, depth, time_s)
@@ -126,7 +126,7 @@ def _number(key: str, text: str) -> float:
     return value
 
 
-def handle_text_request(field: SinmodField, text: str) -> str:
+def handle_text_request(field: OceanField, text: str) -> str:
     """Answer one line-protocol request (without its newline); returns the reply text."""
     parts = text.split()
     if not parts:
@@ -249,7 +249,7 @@ def _json_list(values: np.ndarray) -> list:
     return out
 
 
-def handle_json_request(field: SinmodField, req: Any) -> dict:
+def handle_json_request(field: OceanField, req: Any) -> dict:
     """Answer one decoded JSON request; returns the reply object (``id`` included)."""
     if not isinstance(req, dict):
         raise RequestError("bad_request", "a request must be a JSON object")
@@ -307,7 +307,7 @@ def is_json_line(line: bytes) -> bool:
     return line.lstrip()[:1] == b"{"
 
 
-def handle_line(field: SinmodField, line: bytes) -> bytes:
+def handle_line(field: OceanField, line: bytes) -> bytes:
     """Reply (ending in a newline) to one request line (without its newline). Never raises."""
     if is_json_line(line):
         rid = None

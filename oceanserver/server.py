@@ -1,4 +1,4 @@
-"""Asyncio TCP ocean server: answers line and JSON-lines requests from a SINMOD field.
+"""Asyncio TCP ocean server: answers line and JSON-lines requests from an ocean field.
 
 One request per line, one reply line per request, in order, on each connection; any number
 of connections at once. Lines longer than ``max_line_bytes`` are answered with an error and
@@ -20,8 +20,9 @@ import sys
 import threading
 from typing import Any
 
+from oceanserver.field import FieldFormatError, OceanField
 from oceanserver.protocol import handle_line, is_json_line, json_error, text_error
-from oceanserver.sinmod import SinmodField, SinmodFormatError
+from oceanserver.readers import ACCEPTED, open_field
 
 log = logging.getLogger(__name__)
 
@@ -40,9 +41,9 @@ def _default_data_file() -> str:
 
 
 class OceanServer:
-    """TCP server over one :class:`SinmodField`; use ``await start()`` then ``await close()``."""
+    """TCP server over one :class:`OceanField`; use ``await start()`` then ``await close()``."""
 
-    def __init__(self, field: SinmodField, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT,
+    def __init__(self, field: OceanField, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT,
                  *, max_line_bytes: int = DEFAULT_MAX_LINE_BYTES,
                  unframed_wait_s: float = 0.25) -> None:
         if max_line_bytes < 64:
@@ -182,7 +183,7 @@ class ServerThread:
     ...     host, port = srv.address
     """
 
-    def __init__(self, field: SinmodField, host: str = DEFAULT_HOST, port: int = 0,
+    def __init__(self, field: OceanField, host: str = DEFAULT_HOST, port: int = 0,
                  **kwargs: Any) -> None:
         self._server = OceanServer(field, host, port, **kwargs)
         self._loop = asyncio.new_event_loop()
@@ -225,7 +226,7 @@ class ServerThread:
 def add_server_arguments(parser: argparse.ArgumentParser) -> None:
     """Options shared by ``auvsampler oceanserver`` and ``python -m oceanserver``."""
     parser.add_argument("--data", metavar="FILE", default=None,
-                        help="SINMOD samples netCDF file (default: the embedded field)")
+                        help=f"{ACCEPTED} (default: the embedded field)")
     parser.add_argument("--host", default=DEFAULT_HOST,
                         help=f"address to listen on (default {DEFAULT_HOST}, loopback only)")
     parser.add_argument("--port", type=int, default=DEFAULT_PORT,
@@ -257,8 +258,8 @@ def run_server(args: argparse.Namespace) -> int:
         return 2
     data = args.data or _default_data_file()
     try:
-        field = SinmodField.open(data)
-    except SinmodFormatError as exc:
+        field = open_field(data)
+    except FieldFormatError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     try:

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from oceanserver.sinmod import FieldSample
+from oceanserver.field import FieldSample
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 28813

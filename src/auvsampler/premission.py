@@ -1,4 +1,4 @@
-"""Pre-mission preparation: the mission grid on a SINMOD field, its prior and its truth.
+"""Pre-mission preparation: the mission grid on an ocean field, its prior and its truth.
 
 The grid is laid in a local east/north frame (``auvsampler.grid.MissionGrid``), centred in the
 data domain unless told otherwise. A cell is land when the field has no temperature at its centre
@@ -21,7 +21,7 @@ import netCDF4
 import numpy as np
 
 from auvsampler.grid import Cell, MissionGrid
-from oceanserver.sinmod import SinmodField
+from oceanserver.field import OceanField
 
 PRIORS = ("model-mean", "flat")
 MISSION_NC = "mission.nc"
@@ -46,7 +46,7 @@ def _posix(iso: str) -> float:
     return t.timestamp()
 
 
-def _temperature_at(field: SinmodField, grid: MissionGrid, depth_m: float,
+def _temperature_at(field: OceanField, grid: MissionGrid, depth_m: float,
                     times_posix_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(n_times, nx, ny)`` temperatures at the cell centres and the per-time clamp flag."""
     lat, lon = grid.cell_centres_latlon()
@@ -57,7 +57,7 @@ def _temperature_at(field: SinmodField, grid: MissionGrid, depth_m: float,
     return res.values["temperature"].reshape(shape), clamped
 
 
-def mission_grid(field: SinmodField, nx: int = 50, ny: int = 50, cell_size_m: float = 200.0,
+def mission_grid(field: OceanField, nx: int = 50, ny: int = 50, cell_size_m: float = 200.0,
                  centre_latlon_deg: tuple[float, float] | None = None,
                  depth_m: float = 0.5) -> MissionGrid:
     """The mission grid with its land mask (cells without temperature at the first step)."""
@@ -69,7 +69,7 @@ def mission_grid(field: SinmodField, nx: int = 50, ny: int = 50, cell_size_m: fl
     return grid.with_land(np.isnan(temp[0]))
 
 
-def temperature_steps_c(field: SinmodField, grid: MissionGrid, depth_m: float = 0.5
+def temperature_steps_c(field: OceanField, grid: MissionGrid, depth_m: float = 0.5
                         ) -> np.ndarray:
     """``(n_steps, nx, ny)`` temperature of every time step at the cell centres; NaN on land."""
     steps, _ = _temperature_at(field, grid, depth_m, field.time_posix_s)
@@ -97,7 +97,7 @@ class MissionFields:
         return float(np.mean(np.abs(self.prior_c[ocean] - self.truth_c[ocean])))
 
 
-def build_mission_fields(field: SinmodField, nx: int = 50, ny: int = 50,
+def build_mission_fields(field: OceanField, nx: int = 50, ny: int = 50,
                          cell_size_m: float = 200.0,
                          centre_latlon_deg: tuple[float, float] | None = None,
                          depth_m: float = 0.5, prior: str = "model-mean",
@@ -236,7 +236,7 @@ def parse_time_posix_s(text: str) -> float:
         raise ValueError(f"time {text!r} is not an ISO-8601 date-time") from exc
 
 
-def data_credit(field: SinmodField) -> str | None:
+def data_credit(field: OceanField) -> str | None:
     """Credit line of a data file from its netCDF attributes (institution, licence)."""
     attrs = field.global_attributes
     who = attrs.get("institution") or attrs.get("source")

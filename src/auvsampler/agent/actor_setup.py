@@ -22,7 +22,7 @@ from auvsampler.grid import Cell, MissionGrid
 from auvsampler.planner import build_planner
 from auvsampler.premission import MissionFields, build_mission_fields
 from auvsampler.sim.lawnmower import lawnmower_route
-from oceanserver.sinmod import SinmodField
+from oceanserver import OceanField, open_field
 
 _KEEP = object()
 _NETCDF_LOCK = threading.Lock()
@@ -37,7 +37,7 @@ class VehicleMission:
     mission: MissionConfig
     vehicle: VehicleConfig
     index: int
-    field: SinmodField
+    field: OceanField
     fields: MissionFields
     duration_s: float
 
@@ -70,7 +70,7 @@ def prepare_vehicle_mission(mission: MissionConfig, vehicle_name: str,
     vehicle = mission.vehicle(vehicle_name)
     index = [v.name for v in mission.vehicles].index(vehicle_name)
     with _NETCDF_LOCK:
-        field = SinmodField.open(mission.data_path())
+        field = open_field(mission.data_path())
     g = mission.grid
     fields = build_mission_fields(
         field, nx=g.nx, ny=g.ny, cell_size_m=g.cell_size_m,

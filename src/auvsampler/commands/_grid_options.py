@@ -17,7 +17,8 @@ def latlon_deg(text: str) -> tuple[float, float]:
 def add_grid_arguments(parser: argparse.ArgumentParser, depth_help: str = "depth") -> None:
     """``--data``, ``--nx``, ``--ny``, ``--cell-size-m``, ``--centre`` and ``--depth-m``."""
     parser.add_argument("--data", metavar="FILE", default=None,
-                        help="SINMOD samples netCDF file (default: the embedded field)")
+                        help="SINMOD samples or CF z-level netCDF file (default: the embedded "
+                        "field)")
     parser.add_argument("--nx", type=int, default=50, help="cells east-west (default 50)")
     parser.add_argument("--ny", type=int, default=50, help="cells north-south (default 50)")
     parser.add_argument("--cell-size-m", type=float, default=200.0,

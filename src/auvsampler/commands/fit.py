@@ -42,10 +42,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _fit_time_steps(args: argparse.Namespace, kernels: list[str]) -> tuple[str, list[FitResult]]:
     from auvsampler.premission import mission_grid, temperature_steps_c
-    from oceanserver.sinmod import SinmodField
+    from oceanserver import open_field
 
     data = args.data or default_data_file()
-    field = SinmodField.open(data)
+    field = open_field(data)
     try:
         grid = mission_grid(field, args.nx, args.ny, args.cell_size_m, args.centre, args.depth_m)
         steps = temperature_steps_c(field, grid, args.depth_m)
@@ -119,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         header, results = (_fit_run if args.run else _fit_time_steps)(args, kernels)
-    except (OSError, ValueError) as exc:  # SinmodFormatError and RunFolderError included
+    except (OSError, ValueError) as exc:  # FieldFormatError and RunFolderError included
         print(f"error: {exc}", file=sys.stderr)
         return 1
     elapsed = time.perf_counter() - t0

@@ -1,4 +1,4 @@
-"""``auvsampler oceanserver``: serve a SINMOD field over TCP."""
+"""``auvsampler oceanserver``: serve an ocean field over TCP."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ import argparse
 from oceanserver.server import add_server_arguments, run_server
 
 NAME = "oceanserver"
-HELP = "serve a SINMOD ocean field over TCP (line protocol and JSON lines), loopback by default"
+HELP = ("serve an ocean field (SINMOD or CF z-level netCDF) over TCP (line protocol and JSON "
+        "lines), loopback by default")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -1,4 +1,4 @@
-"""``auvsampler premission``: lay the mission grid on a SINMOD field and write prior and truth."""
+"""``auvsampler premission``: lay the mission grid on an ocean field and write prior and truth."""
 
 from __future__ import annotations
 
@@ -21,11 +21,11 @@ from auvsampler.premission import (
     parse_time_posix_s,
     write_mission,
 )
+from oceanserver import FieldFormatError, open_field
 from oceanserver.protocol import iso_time
-from oceanserver.sinmod import SinmodField, SinmodFormatError
 
 NAME = "premission"
-HELP = "prepare a mission: grid and land mask on a SINMOD field, prior and truth maps"
+HELP = "prepare a mission: grid and land mask on an ocean field, prior and truth maps"
 
 
 def _start(text: str) -> tuple[str, Cell]:
@@ -54,8 +54,8 @@ def run(args: argparse.Namespace) -> int:
     data = args.data or default_data_file()
     try:
         truth_time = None if args.truth_time is None else parse_time_posix_s(args.truth_time)
-        field = SinmodField.open(data)
-    except (SinmodFormatError, ValueError) as exc:
+        field = open_field(data)
+    except (FieldFormatError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     try:

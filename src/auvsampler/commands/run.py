@@ -51,8 +51,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--resume", action="store_true",
                         help="carry on the mission logged in the run folder")
     parser.add_argument("--data", metavar="FILE", default=None,
-                        help="SINMOD netCDF file for the grid, prior and truth (default: the "
-                             "mission's)")
+                        help="SINMOD or CF z-level netCDF file for the grid, prior and truth "
+                             "(default: the mission's)")
     parser.add_argument("--imc-port", type=port, default=None,
                         help="IMC UDP port on 127.0.0.1 (default: first free of 6001-6030)")
     parser.add_argument("--discovery-port", type=port, default=None,

@@ -14,8 +14,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scenario", nargs="?", default="default",
                         help="built-in scenario name (see `auvsampler scenarios`) or a mission "
                         "TOML file (default: default)")
-    parser.add_argument("--data", metavar="FILE", help="SINMOD netCDF file (default: the "
-                        "scenario's, normally the embedded field)")
+    parser.add_argument("--data", metavar="FILE", help="SINMOD or CF z-level netCDF file "
+                        "(default: the scenario's, normally the embedded field)")
     parser.add_argument("--hours", type=float, help="mission duration in hours")
     parser.add_argument("--seed", type=int, help="random seed (sensor noise, link losses)")
     parser.add_argument("--out", metavar="DIR", help="run folder (default: runs/SCENARIO-seedN, "

@@ -36,7 +36,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="set a mission-file key for every run, e.g. grid.nx=30")
     parser.add_argument("--hours", type=float, help="mission duration in hours (default: each "
                         "scenario's)")
-    parser.add_argument("--data", metavar="FILE", help="SINMOD netCDF file for every run")
+    parser.add_argument("--data", metavar="FILE",
+                        help="SINMOD or CF z-level netCDF file for every run")
     parser.add_argument("--noise-sd-c", type=float, metavar="X",
                         help="sensor noise sd in C for every run (0: none; default: "
                         f"{DEFAULT_NOISE_SD_C} where a scenario has none, else the scenario's)")

@@ -2,7 +2,7 @@
 
 Vehicles are kinematic: they drive straight legs between waypoint cell centres at their set
 speed. A sample is taken every ``sensor.sample_interval_s`` simulated seconds at the vehicle's
-position, from the ocean field through the same SINMOD reader the ocean server uses. Events (a
+position, from the ocean field through the same reader the ocean server uses. Events (a
 vehicle reaching its waypoint) are processed in time order; messages between vehicles go
 through the link model and are delivered in time order before each event.
 
@@ -39,7 +39,7 @@ from auvsampler.planner import build_planner
 from auvsampler.premission import MissionFields, build_mission_fields
 from auvsampler.sim.lawnmower import lawnmower_route
 from auvsampler.sim.links import LinkModel
-from oceanserver.sinmod import SinmodField
+from oceanserver import OceanField, open_field
 
 STOP_MISSION_END = "mission time over"
 #: A fitted noise variance is kept at least this large (C^2) so repeated cells stay well posed.
@@ -103,7 +103,7 @@ class SimulationResult:
 class _Sampler:
     """Temperature at vehicle positions from the truth field (static) or the evolving model."""
 
-    def __init__(self, field: SinmodField, mission: MissionConfig, fields: MissionFields,
+    def __init__(self, field: OceanField, mission: MissionConfig, fields: MissionFields,
                  rng: np.random.Generator) -> None:
         self.field = field
         self.rng = rng
@@ -141,7 +141,7 @@ class Simulation:
         self.overwrite = overwrite
         self.progress = progress
         self.rng = np.random.default_rng(mission.seed)
-        self.field = SinmodField.open(mission.data_path())
+        self.field = open_field(mission.data_path())
         g = mission.grid
         self.fields = build_mission_fields(
             self.field, nx=g.nx, ny=g.ny, cell_size_m=g.cell_size_m,
