@@ -83,9 +83,10 @@ class GriddedField:
         self.variables: tuple[str, ...] = tuple(variables)
         self.units: dict[str, str] = {k: v.units for k, v in variables.items()}
         self.ny, self.nx = bathymetry_m.shape
-        self._sea = np.isfinite(bathymetry_m) & (bathymetry_m > 0)
+        self._sea = ~np.isnan(bathymetry_m) & (bathymetry_m > 0)
         self._sea_flat = self._sea.ravel()
-        self._bathy_flat = np.where(self._sea, bathymetry_m, 0.0).ravel()
+        # an unknown bottom (inf: surface fields only) stays finite so zero weights stay zero
+        self._bathy_flat = np.where(self._sea, np.minimum(bathymetry_m, 1e12), 0.0).ravel()
         self.global_attributes: dict[str, str] = {}
         self._times = [float(t) for t in time_posix_s]
         self._zc = [float(z) for z in zc_m]
