@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy import ndimage
 
 from auvsampler.config import MissionConfig, mission_from_dict
 from auvsampler.grid import Cell, MissionGrid
@@ -171,12 +172,24 @@ def area_data_path(area: FieldArea, data_path: str | os.PathLike | None = None) 
     return norkyst_subset_path()
 
 
+def open_sea(grid: MissionGrid) -> np.ndarray:
+    """The sea cells of the grid's largest 8-connected body of water (bays cut off by land
+    inside the square are left out: a vehicle launched there could not leave them)."""
+    labels, n = ndimage.label(grid.ocean, structure=np.ones((3, 3), bool))
+    if n == 0:
+        return np.zeros(grid.shape, bool)
+    sizes = np.bincount(labels.ravel())[1:]
+    return labels == 1 + int(np.argmax(sizes))
+
+
 def nearest_sea_cell(grid: MissionGrid, cell: Cell) -> Cell:
-    """``cell`` when it is sea, else the sea cell nearest to it (ties: lowest ix, then iy)."""
+    """``cell`` when it is in the open sea (:func:`open_sea`), else the open-sea cell nearest
+    to it (ties: lowest ix, then iy)."""
     ix, iy = int(cell[0]), int(cell[1])
-    if grid.contains((ix, iy)) and not grid.land[ix, iy]:
+    water = open_sea(grid)
+    if grid.contains((ix, iy)) and water[ix, iy]:
         return ix, iy
-    sea = np.argwhere(grid.ocean)
+    sea = np.argwhere(water)
     if sea.size == 0:
         raise ValueError("the grid has no sea cell")
     d2 = (sea[:, 0] - ix) ** 2 + (sea[:, 1] - iy) ** 2

@@ -143,9 +143,10 @@ class GPConfig:
         if steps_c is None:
             raise ValueError("gp.learning = 'online' needs the ocean model's time steps")
         start = premission_hyperparameters(grid, steps_c, self.kernel, covariate,
-                                           noise_floor_var_c2=self.noise_var_c2)
+                                           noise_floor_var_c2=MIN_FITTED_NOISE_VAR_C2)
         return lambda: LearningGP(grid, prior_mean_c, self.kernel, start, covariate,
-                                  backend=self.backend, noise_floor_var_c2=self.noise_var_c2)
+                                  backend=self.backend,
+                                  noise_floor_var_c2=MIN_FITTED_NOISE_VAR_C2)
 
     def resolved(self, grid: MissionGrid, steps_c: np.ndarray, prior: str
                  ) -> tuple[GPConfig, Any]:

@@ -19,6 +19,7 @@ import math
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+from scipy.optimize import brentq
 from scipy.special import lambertw
 
 #: Correlation that defines the practical range.
@@ -26,6 +27,10 @@ PRACTICAL_RANGE_CORRELATION = 0.05
 
 #: ``x`` with ``(1 + x) exp(-x) = 0.05`` (the Matérn 3/2 practical-range factor).
 MATERN32_RANGE_FACTOR = float(-1.0 - lambertw(-PRACTICAL_RANGE_CORRELATION / math.e, k=-1).real)
+
+#: ``x`` with ``(1 + x + x^2 / 3) exp(-x) = 0.05`` (the Matérn 5/2 practical-range factor).
+MATERN52_RANGE_FACTOR = float(brentq(
+    lambda x: (1.0 + x + x * x / 3.0) * math.exp(-x) - PRACTICAL_RANGE_CORRELATION, 1.0, 20.0))
 
 #: The seed's exponential decay factor: correlation exp(-3) at the range.
 EXPONENTIAL_RANGE_FACTOR = 3.0
@@ -91,15 +96,44 @@ class Matern32Kernel:
         return f"Matern32Kernel(variance_c2={self.variance_c2!r}, range_m={self.range_m!r})"
 
 
+class Matern52Kernel:
+    """Matérn 5/2 ``variance_c2 * (1 + a d + (a d)^2 / 3) exp(-a d)``, ``a = 5.9186 / range_m``.
+
+    Twice differentiable, so smoother at short distances than Matérn 3/2: closer to ocean-model
+    output interpolated onto cells finer than the model's own grid.
+    """
+
+    name = "matern52"
+
+    def __init__(self, variance_c2: float, range_m: float) -> None:
+        self.variance_c2 = _check_positive("variance_c2", variance_c2)
+        self.range_m = _check_positive("range_m", range_m)
+
+    def __call__(self, distance_m: np.ndarray) -> np.ndarray:
+        ad = np.multiply(np.asarray(distance_m, dtype=float), MATERN52_RANGE_FACTOR / self.range_m)
+        out = np.exp(-ad)
+        poly = ad * ad
+        poly *= 1.0 / 3.0
+        poly += ad
+        poly += 1.0
+        out *= poly
+        out *= self.variance_c2
+        return out
+
+    def __repr__(self) -> str:
+        return f"Matern52Kernel(variance_c2={self.variance_c2!r}, range_m={self.range_m!r})"
+
+
 #: Kernel classes by their configuration name.
-KERNELS: dict[str, type[ExponentialKernel] | type[Matern32Kernel]] = {
+KERNELS: dict[str, type[ExponentialKernel] | type[Matern32Kernel] | type[Matern52Kernel]] = {
     ExponentialKernel.name: ExponentialKernel,
     Matern32Kernel.name: Matern32Kernel,
+    Matern52Kernel.name: Matern52Kernel,
 }
 
 
 def make_kernel(name: str, variance_c2: float, range_m: float) -> Kernel:
-    """A kernel by name (``"exponential"`` or ``"matern32"``)."""
+    """A kernel by name (``"exponential"``, ``"matern32"`` or ``"matern52"``)."""
     try:
         cls = KERNELS[name]
     except KeyError:

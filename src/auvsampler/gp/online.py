@@ -3,9 +3,10 @@
 :class:`LearningGP` holds a :class:`~auvsampler.gp.gridgp.GridGP` and the observations it was
 given (own and peers' alike, since both arrive through :meth:`LearningGP.assimilate`). When the
 number held reaches the next step of a doubling schedule (24, 48, 96, ... cells) it refits the
-variance, range, noise, the amplitude exponent and a trend by the penalised likelihood of
+variance, range, noise, the amplitude exponent and the field's offset from the prior by the
+penalised likelihood of
 :mod:`auvsampler.gp.online_fit`, warm-started from the current values, and rebuilds the GP with
-them: the prior mean becomes the ocean model's prior plus the fitted trend, the covariance
+them: the prior mean becomes the ocean model's prior plus the fitted offset, the covariance
 ``a_i a_j k(d_ij)`` with the amplitude of :mod:`auvsampler.gp.amplitude`. Every planner call
 therefore sees the current model. Refits are bounded (at most ``max_fit_points`` observations,
 ``max_iterations`` optimiser steps) and happen ``log2(cells / 24)`` times in a mission.
@@ -118,7 +119,7 @@ class LearningGP:
         amplitude = None
         if self.covariate is not None and p.beta != 0.0:
             amplitude = amplitude_from_covariate(self.covariate, p.beta, self.grid.ocean)
-        prior = self._base_prior + p.trend_grid(self._east_km, self._north_km)
+        prior = self._base_prior + p.trend_c
         return GridGP(self.grid, np.where(self.grid.land, 0.0, prior),
                       make_kernel(self.kernel_name, p.variance_c2, p.range_m),
                       backend=self.backend_requested, amplitude=amplitude)

@@ -5,8 +5,8 @@ The model for the residuals ``r = y - prior`` at observed cells is
     r = F b + a_beta(z) * f + e,   f ~ GP(0, variance_c2 * rho_range),   e ~ N(0, noise_var_c2)
 
 with ``a_beta`` the per-cell amplitude of :mod:`auvsampler.gp.amplitude` (``beta = 0``: the
-stationary model) and ``F b`` a trend (a constant, plus east and north slopes once there are
-enough data), profiled out by generalised least squares (REML, so the trend does not shrink the
+stationary model) and ``F b`` a trend, profiled out by generalised least squares (REML, so the
+trend does not shrink the
 variance). The four parameters ``x = (log variance, log range, log noise, beta)`` maximise the
 restricted log-likelihood plus a Gaussian log-prior centred on the pre-mission estimate. The
 prior is weak where data decide (the variance, the noise), firmer on the range, which a few
@@ -36,9 +36,6 @@ PRIOR_SD = (1.0, 0.5, 1.5, 0.5)
 #: Bounds of beta, the amplitude exponent.
 BETA_BOUNDS = (-1.0, 2.0)
 
-#: Observations at which the trend gains east and north slopes.
-SLOPE_MIN_POINTS = 30
-
 
 @dataclass(frozen=True)
 class Hyperparameters:
@@ -48,7 +45,7 @@ class Hyperparameters:
     range_m: float
     noise_var_c2: float
     beta: float = 0.0
-    trend_c: tuple[float, float, float] = (0.0, 0.0, 0.0)  # constant, per km east, per km north
+    trend_c: float = 0.0  # offset of the field from the ocean model's prior, C
 
     def as_vector(self) -> np.ndarray:
         return np.array([math.log(self.variance_c2), math.log(self.range_m),
@@ -58,14 +55,10 @@ class Hyperparameters:
         return replace(self, variance_c2=math.exp(x[0]), range_m=math.exp(x[1]),
                        noise_var_c2=math.exp(x[2]), beta=float(x[3]))
 
-    def trend_grid(self, east_km: np.ndarray, north_km: np.ndarray) -> np.ndarray:
-        c, e, n = self.trend_c
-        return c + e * east_km + n * north_km
-
-    def as_dict(self) -> dict[str, float | list[float]]:
+    def as_dict(self) -> dict[str, float]:
         return {"variance_c2": self.variance_c2, "range_m": self.range_m,
                 "noise_var_c2": self.noise_var_c2, "amplitude_exponent": self.beta,
-                "trend_c": list(self.trend_c)}
+                "offset_c": self.trend_c}
 
 
 @dataclass(frozen=True)
@@ -96,12 +89,7 @@ class PenalisedLikelihood:
         self.kernel = kernel
         self.centre = centre.as_vector()
         self.prior_sd = np.array(PRIOR_SD)
-        p = len(self.resid)
-        km = coords_m / 1000.0
-        cols = [np.ones(p)]
-        if p >= SLOPE_MIN_POINTS:
-            cols += [km[:, 0], km[:, 1]]
-        self.design = np.column_stack(cols)
+        self.design = np.ones((len(self.resid), 1))
 
     def amplitude(self, beta: float) -> np.ndarray:
         if beta == 0.0:
@@ -141,13 +129,9 @@ class PenalisedLikelihood:
         dev = (x - self.centre) / self.prior_sd
         return -(solved[0] - 0.5 * float(dev @ dev))
 
-    def trend(self, x: np.ndarray) -> tuple[float, float, float]:
+    def trend(self, x: np.ndarray) -> float:
         solved = self._solve(x)
-        if solved is None:
-            return (0.0, 0.0, 0.0)
-        b = solved[1]
-        return (float(b[0]), float(b[1]) if len(b) > 1 else 0.0,
-                float(b[2]) if len(b) > 2 else 0.0)
+        return 0.0 if solved is None else float(solved[1][0])
 
 
 def fit_penalised(lik: PenalisedLikelihood, start: Hyperparameters, bounds: FitBounds,
@@ -160,7 +144,4 @@ def fit_penalised(lik: PenalisedLikelihood, start: Hyperparameters, bounds: FitB
     best = minimize(lik.objective, x0, method="L-BFGS-B", bounds=box,
                     options={"maxiter": max_iterations})
     x = best.x if lik.objective(best.x) <= lik.objective(x0) else x0
-    return start.with_vector(x).__class__(
-        variance_c2=math.exp(x[0]), range_m=math.exp(x[1]), noise_var_c2=math.exp(x[2]),
-        beta=float(x[3]), trend_c=lik.trend(x),
-    )
+    return replace(start.with_vector(x), trend_c=lik.trend(x))

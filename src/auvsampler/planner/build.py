@@ -9,9 +9,11 @@ from auvsampler.planner.lookahead import LookaheadPlanner
 from auvsampler.planner.objectives import make_objective
 from auvsampler.planner.regions import partition_mask, resolve_part
 from auvsampler.planner.state import Planner
+from auvsampler.planner.sweep import SweepPlanner
 from auvsampler.planner.transects import TransectPlanner
 
-_PLANNERS = {"greedy": GreedyPlanner, "lookahead": LookaheadPlanner, "transects": TransectPlanner}
+_PLANNERS = {"greedy": GreedyPlanner, "lookahead": LookaheadPlanner,
+             "transects": TransectPlanner, "sweep": SweepPlanner}
 
 
 def build_planner(config: PlannerConfig, grid: MissionGrid, vehicle_index: int,

@@ -49,7 +49,7 @@ from typing import Any
 
 from auvsampler.grid import Cell
 
-PLANNERS = ("greedy", "lookahead", "transects")
+PLANNERS = ("greedy", "lookahead", "transects", "sweep")
 OBJECTIVES = (
     "max_temperature",
     "min_temperature",
@@ -103,6 +103,7 @@ class PlannerConfig:
     leg_directions: str = "all"
     transect_axis: str = "ns"
     pilot_spacing_factor: float = 2.0
+    spacing_exponent: float = 0.5
     beam_width: int = 8
     time_budget_s: float = 1.0
     max_evaluations: int = 2000
@@ -136,6 +137,7 @@ class PlannerConfig:
             ("safety_radius_m", 0.0, False),
             ("time_budget_s", 0.0, False),
             ("pilot_spacing_factor", 0.0, False),
+            ("spacing_exponent", 0.0, False),
         ):
             value = _as_float(name, getattr(self, name), minimum=minimum, strict=strict)
             object.__setattr__(self, name, value)
