@@ -111,6 +111,26 @@ def test_launch_jitter_is_seeded_bounded_and_shared_by_scenarios():
     assert pickle.loads(pickle.dumps(a)) == a
 
 
+
+def test_launch_jitter_stays_at_sea_and_refuses_a_launch_on_land():
+    import numpy as np
+
+    base = build_mission("default", 0, start_jitter_cells=0)
+    sea = np.zeros((base.grid.nx, base.grid.ny), bool)
+    for seed in range(6):  # no land near the launch cells: the same draw as without a mask
+        assert jitter_start_cells(base, seed, 2, sea) == jitter_start_cells(base, seed, 2)
+    land = sea.copy()
+    land[:2, :] = True  # the two westernmost columns are land, except the launch cells
+    for v in base.vehicles:
+        land[v.start_cell] = False
+    cells = {v.start_cell for seed in range(20)
+             for v in jitter_start_cells(base, seed, 2, land).vehicles}
+    assert all(not land[c] for c in cells)
+    assert len(cells) > 2
+    land[base.vehicles[1].start_cell] = True
+    with pytest.raises(ConfigError, match="starts on land at cell"):
+        jitter_start_cells(base, 0, 2, land)
+
 def test_plan_refuses_bad_input_before_running(tmp_path):
     with pytest.raises(ConfigError, match="planner.objective"):
         build_plan(["default"], 2, tmp_path, vary=[("planner.objective", ("nonsense",))])

@@ -10,9 +10,9 @@ noise and perfect links, so two seeds would give the very same run. A sweep ther
 told otherwise, (1) adds sensor noise of :data:`DEFAULT_NOISE_SD_C` to scenarios that have none
 (the GP's own assumed measurement noise, tau = 0.005 C) and (2) launches each vehicle from a
 seeded cell within :data:`DEFAULT_START_JITTER_CELLS` cells (in x and y) of the scenario's
-launch cell, inside the grid. The draw of vehicle ``i`` depends only on ``(seed, i)`` and its
-scenario launch cell, so cases that launch from the same cells share launch positions seed by
-seed (paired replicates across scenarios).
+launch cell, inside the grid and at sea. The draw of vehicle ``i`` depends only on ``(seed, i)``,
+its scenario launch cell and the land mask, so cases that launch from the same cells of the same
+area share launch positions seed by seed (paired replicates across scenarios).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import itertools
 import math
 import re
 import tomllib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -167,12 +167,15 @@ def run_dir(out_dir: Path, case: str, seed: int) -> Path:
 
 
 # -- missions -------------------------------------------------------------------------------
-def jitter_start_cells(mission: MissionConfig, seed: int, radius_cells: int) -> MissionConfig:
+def jitter_start_cells(mission: MissionConfig, seed: int, radius_cells: int,
+                       land: np.ndarray | None = None) -> MissionConfig:
     """Move every vehicle's launch cell to a seeded cell within ``r`` cells in x and y.
 
     The new cell is drawn uniformly from the grid cells of the (2r+1) x (2r+1) square around
-    the scenario's cell, by ``numpy.random.default_rng((seed, i))`` for vehicle ``i``: two
-    scenarios that launch from the same cells get the same launch cells for the same seed.
+    the scenario's cell (only its sea cells when ``land``, an ``(nx, ny)`` mask, is given), by
+    ``numpy.random.default_rng((seed, i))`` for vehicle ``i``: two scenarios that launch from
+    the same cells get the same launch cells for the same seed. Without land in the square the
+    draw is the same with and without the mask.
     """
     if radius_cells < 0:
         raise ConfigError(f"start jitter must be >= 0 cells, got {radius_cells}")
@@ -183,14 +186,69 @@ def jitter_start_cells(mission: MissionConfig, seed: int, radius_cells: int) -> 
     vehicles = []
     for i, v in enumerate(mission.vehicles):
         ix0, iy0 = v.start_cell
+        if land is not None and land[ix0, iy0]:
+            raise ConfigError(f"vehicle {v.name!r} starts on land at cell {[ix0, iy0]}")
         xs = np.arange(max(0, ix0 - radius_cells), min(mission.grid.nx, ix0 + radius_cells + 1))
         ys = np.arange(max(0, iy0 - radius_cells), min(mission.grid.ny, iy0 + radius_cells + 1))
-        k = int(np.random.default_rng((seed, i)).integers(xs.size * ys.size))
-        cell = (int(xs[k // ys.size]), int(ys[k % ys.size]))
+        cells = [(int(x), int(y)) for x in xs for y in ys if land is None or not land[x, y]]
+        cell = cells[int(np.random.default_rng((seed, i)).integers(len(cells)))]
         vehicles.append(replace(v, start_cell=cell))
         if raw_vehicles is not None and i < len(raw_vehicles):
             raw_vehicles[i]["start_cell"] = list(cell)
     return replace(mission, vehicles=tuple(vehicles), raw=raw)
+
+
+def grid_land(mission: MissionConfig) -> np.ndarray:
+    """The ``(nx, ny)`` land mask of the mission's grid on its data file (True: land)."""
+    from auvsampler.premission import mission_grid
+    from oceanserver.sinmod import SinmodField
+
+    path = mission.data_path()
+    try:
+        data = SinmodField.open(path)
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"cannot read the data file {path}: {exc}") from None
+    g = mission.grid
+    return mission_grid(data, g.nx, g.ny, g.cell_size_m, g.centre_latlon_deg, g.depth_m).land
+
+
+Prepare = Callable[[MissionConfig], MissionConfig]
+
+
+def base_mission(
+    source: str,
+    settings: Sequence[Setting] = (),
+    *,
+    hours: float | None = None,
+    data_file: str | None = None,
+    noise_sd_c: float | None = None,
+    prepare: Prepare | None = None,
+) -> MissionConfig:
+    """A run's mission before its seed: scenario, overrides, ``prepare``, noise, settings.
+
+    ``noise_sd_c=None`` adds :data:`DEFAULT_NOISE_SD_C` only where the scenario has no sensor
+    noise; a number sets it for every scenario (0 turns noise off). ``settings`` come after the
+    noise, so varying ``sensor.noise_sd_c`` wins. ``prepare`` places the scenario in a mission
+    area (data file, grid, launch cells) before the rest.
+    """
+    mission = load_scenario(source).with_overrides(data_file=data_file, duration_h=hours)
+    if prepare is not None:
+        mission = prepare(mission)
+    if noise_sd_c is None:
+        if mission.sensor.noise_sd_c == 0:
+            mission = mission.with_setting("sensor.noise_sd_c", DEFAULT_NOISE_SD_C)
+    else:
+        mission = mission.with_setting("sensor.noise_sd_c", float(noise_sd_c))
+    for key, value in settings:
+        mission = mission.with_setting(key, value)
+    return mission
+
+
+def seeded_mission(base: MissionConfig, seed: int,
+                   start_jitter_cells: int = DEFAULT_START_JITTER_CELLS,
+                   land: np.ndarray | None = None) -> MissionConfig:
+    """Seed ``seed`` of a base mission: the seed set, the launch cells jittered."""
+    return jitter_start_cells(base.with_overrides(seed=seed), seed, start_jitter_cells, land)
 
 
 def build_mission(
@@ -202,23 +260,13 @@ def build_mission(
     data_file: str | None = None,
     noise_sd_c: float | None = None,
     start_jitter_cells: int = DEFAULT_START_JITTER_CELLS,
+    prepare: Prepare | None = None,
+    land: np.ndarray | None = None,
 ) -> MissionConfig:
-    """The mission of one run: scenario, overrides, noise, settings, seed, launch jitter.
-
-    ``noise_sd_c=None`` adds :data:`DEFAULT_NOISE_SD_C` only where the scenario has no sensor
-    noise; a number sets it for every scenario (0 turns noise off). ``settings`` come after the
-    noise, so varying ``sensor.noise_sd_c`` wins.
-    """
-    mission = load_scenario(source).with_overrides(data_file=data_file, duration_h=hours)
-    if noise_sd_c is None:
-        if mission.sensor.noise_sd_c == 0:
-            mission = mission.with_setting("sensor.noise_sd_c", DEFAULT_NOISE_SD_C)
-    else:
-        mission = mission.with_setting("sensor.noise_sd_c", float(noise_sd_c))
-    for key, value in settings:
-        mission = mission.with_setting(key, value)
-    mission = mission.with_overrides(seed=seed)
-    return jitter_start_cells(mission, seed, start_jitter_cells)
+    """The mission of one run (:func:`base_mission`, then :func:`seeded_mission`)."""
+    base = base_mission(source, settings, hours=hours, data_file=data_file,
+                        noise_sd_c=noise_sd_c, prepare=prepare)
+    return seeded_mission(base, seed, start_jitter_cells, land)
 
 
 def build_plan(
@@ -232,11 +280,14 @@ def build_plan(
     data_file: str | None = None,
     noise_sd_c: float | None = None,
     start_jitter_cells: int = DEFAULT_START_JITTER_CELLS,
+    prepare: Prepare | None = None,
 ) -> SweepPlan:
     """Every run of ``scenarios x product(vary) x range(seeds)``, validated before anything runs.
 
     ``fixed`` settings apply to every run (and do not appear in labels); ``vary`` keys must
-    differ from each other. Raises :class:`ConfigError` naming the scenario and key at fault.
+    differ from each other; ``prepare`` places every scenario in one mission area (see
+    :func:`base_mission`). Launch cells are jittered at sea, on the land mask of each case's
+    grid. Raises :class:`ConfigError` naming the scenario and key at fault.
     """
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise ConfigError(f"--seeds must be a whole number >= 1, got {seeds!r}")
@@ -254,26 +305,33 @@ def build_plan(
     combos = [tuple(zip(keys, values, strict=True))
               for values in itertools.product(*(vs for _, vs in vary))]
     cases: list[Case] = []
-    missions: dict[tuple[str, int], MissionConfig] = {}
-    kwargs = {"hours": hours, "data_file": data_file, "noise_sd_c": noise_sd_c,
-              "start_jitter_cells": start_jitter_cells}
+    bases: dict[str, tuple[MissionConfig, np.ndarray | None]] = {}
+    lands: dict[tuple[str, Any], np.ndarray] = {}
     for source in dict.fromkeys(scenarios):
         for combo in combos:
             try:
-                first = build_mission(source, 0, (*fixed, *combo), **kwargs)
+                base = base_mission(source, (*fixed, *combo), hours=hours, data_file=data_file,
+                                    noise_sd_c=noise_sd_c, prepare=prepare)
+                land = None
+                if start_jitter_cells > 0:
+                    where = (str(base.data_path()), base.grid)
+                    if where not in lands:
+                        lands[where] = grid_land(base)
+                    land = lands[where]
+                seeded_mission(base, 0, start_jitter_cells, land)
             except ConfigError as exc:
                 raise ConfigError(f"scenario {source}: {exc}") from None
-            case = Case(case_label(first.name, combo), first.name, source, combo)
+            case = Case(case_label(base.name, combo), base.name, source, combo)
             if any(c.label == case.label for c in cases):
                 raise ConfigError(f"two runs would share the folder {case.label!r} "
                                   "(scenarios with the same name, or values that look alike)")
             cases.append(case)
-            missions[(case.label, 0)] = first
+            bases[case.label] = (base, land)
     runs = []
     for seed in range(seeds):
         for case in cases:
-            mission = missions.get((case.label, seed)) or build_mission(
-                case.source, seed, (*fixed, *case.settings), **kwargs)
+            base, land = bases[case.label]
+            mission = seeded_mission(base, seed, start_jitter_cells, land)
             runs.append(RunSpec(case.label, seed, mission, run_dir(out, case.label, seed)))
     options = {
         "seeds": seeds, "hours": hours, "data_file": data_file,
