@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from auvsampler.config import ConfigError, MissionConfig, mission_to_toml
+from auvsampler.config import ConfigError, GridConfig, MissionConfig, mission_to_toml
 from auvsampler.sim.scenarios import load_scenario
 
 DEFAULT_NOISE_SD_C = 0.005
@@ -198,17 +198,15 @@ def jitter_start_cells(mission: MissionConfig, seed: int, radius_cells: int,
     return replace(mission, vehicles=tuple(vehicles), raw=raw)
 
 
-def grid_land(mission: MissionConfig) -> np.ndarray:
-    """The ``(nx, ny)`` land mask of the mission's grid on its data file (True: land)."""
+def grid_land(path: Path, g: GridConfig) -> np.ndarray:
+    """The ``(nx, ny)`` land mask of a mission grid on a data file (True: land)."""
     from auvsampler.premission import mission_grid
     from oceanserver.sinmod import SinmodField
 
-    path = mission.data_path()
     try:
         data = SinmodField.open(path)
     except (OSError, ValueError) as exc:
         raise ConfigError(f"cannot read the data file {path}: {exc}") from None
-    g = mission.grid
     return mission_grid(data, g.nx, g.ny, g.cell_size_m, g.centre_latlon_deg, g.depth_m).land
 
 
@@ -316,7 +314,7 @@ def build_plan(
                 if start_jitter_cells > 0:
                     where = (str(base.data_path()), base.grid)
                     if where not in lands:
-                        lands[where] = grid_land(base)
+                        lands[where] = grid_land(base.data_path(), base.grid)
                     land = lands[where]
                 seeded_mission(base, 0, start_jitter_cells, land)
             except ConfigError as exc:

@@ -1,0 +1,238 @@
+"""Map quality of the default against the lawnmower and the thesis's Sim 6, paired per seed.
+
+Runs ``default``, ``lawnmower``, ``thesis-sim06`` and any ``--methods`` on every field area for
+N seeds through the sweep machinery on Dask (sensor noise and launch jitter per seed as
+``auvsampler sweep`` adds them; seed k of every method shares its noise seed and launch cells).
+Per area and seed: ratio = metric(method) / metric(baseline); per area the mean ratio and its
+95 % Student-t interval over seeds. Every method's distance is printed beside its MAE.
+
+    python3 benchmarks/quality.py --fields suite --seeds 5 --json quality.json
+    python3 benchmarks/quality.py --fields embedded my-area.nc --hours 4 --json q.json
+
+Runs are kept under ``--out`` (one sweep folder per area): a rerun resumes, and finished runs
+are read back instead of run again.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from auvsampler.config import ConfigError, MissionConfig
+from auvsampler.sim.scenarios import load_scenario
+from auvsampler.sweep.aggregate import aggregate_dir, collect_runs, write_aggregate
+from auvsampler.sweep.execute import FAILED_FILE, execute, open_client, survey, write_manifest
+from auvsampler.sweep.fields import FieldCase, file_case
+from auvsampler.sweep.paired import INTERVAL, LAWNMOWER, RATIOS, THESIS_SIM06, area_report
+from auvsampler.sweep.paired import overall as overall_report
+from auvsampler.sweep.plan import SweepPlan, build_plan
+
+PRIMARY = "default"
+BASE_METHODS = (PRIMARY, LAWNMOWER, THESIS_SIM06)
+MIN_SEEDS = 2
+SHORT = {"ratio_final_vs_lawnmower": "final/lawn", "ratio_time_mean_vs_lawnmower": "time/lawn",
+         "ratio_hotspot_vs_lawnmower": "hotspot/lawn", "ratio_final_vs_thesis_sim06": "final/sim06"}
+
+
+def _default_out(hours: float | None) -> Path:
+    """``$XDG_CACHE_HOME/auvsampler/quality-<hours>h`` (hours: the default scenario's if None)."""
+    if hours is None:
+        hours = load_scenario(PRIMARY).duration_h
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return cache / "auvsampler" / f"quality-{hours:g}h"
+
+
+def suite_cases() -> list[FieldCase]:
+    """The development suite of mission areas."""
+    try:
+        from auvsampler import field_suite  # type: ignore[attr-defined]
+    except ImportError:
+        raise ConfigError("the development suite of areas is not in this version; give data "
+                          "files with --fields FILE...") from None
+    return list(field_suite.field_cases())
+
+
+def field_cases(specs: list[str]) -> list[FieldCase]:
+    """``suite`` and data files (``embedded``: the shipped field) as areas, names unique."""
+    cases: list[FieldCase] = []
+    for spec in specs:
+        cases.extend(suite_cases() if spec == "suite" else [file_case(spec)])
+    names = [c.name for c in cases]
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise ConfigError(f"two areas are named {repeated[0]!r} (the same file twice, or files "
+                          "with the same name)")
+    return cases
+
+
+def budget_m(mission: MissionConfig) -> float:
+    """The fleet's distance budget: each vehicle's speed times its time in the mission."""
+    duration_s = mission.duration_h * 3600.0
+    return sum(v.speed_m_s * max(0.0, duration_s - v.start_time_s) for v in mission.vehicles)
+
+
+def _plans(cases: list[FieldCase], methods: list[str], args: argparse.Namespace
+           ) -> list[tuple[FieldCase, SweepPlan]]:
+    out = []
+    for case in cases:
+        try:
+            plan = build_plan(methods, args.seeds, args.out / case.name, hours=args.hours,
+                              prepare=case.prepare)
+        except ConfigError as exc:
+            raise ConfigError(f"area {case.name}: {exc}") from None
+        out.append((case, plan))
+    return out
+
+
+def _labels(plan: SweepPlan) -> list[str]:
+    return [c.label for c in plan.cases]
+
+
+def _report(plan: SweepPlan) -> dict[str, Any]:
+    labels = _labels(plan)
+    wanted = {(s.case, s.seed) for s in plan.runs}
+    records = [r for r in collect_runs(plan.out_dir)[0] if (r.case, r.seed) in wanted]
+    doc = area_report(records, labels, labels[0])
+    doc["distance_budget_m"] = budget_m(plan.runs[0].mission)
+    doc["data_file"] = str(plan.runs[0].mission.data_path())
+    doc["centre_latlon_deg"] = plan.runs[0].mission.grid.centre_latlon_deg
+    if records:
+        write_aggregate(plan.out_dir, aggregate_dir(plan.out_dir, wanted)[0])
+    return doc
+
+
+def _ratio_cell(r: dict[str, Any] | None) -> str:
+    if r is None:
+        return "-"
+    low, high = r["ci95"]
+    return f"{r['mean']:.2f}" if low is None else f"{r['mean']:.2f} [{low:.2f}, {high:.2f}]"
+
+
+def _mc(v: float | None) -> str:
+    return "-" if v is None else f"{v * 1e3:.2f}"
+
+
+def format_table(fields: dict[str, Any], overall: dict[str, Any], methods: list[str]) -> str:
+    """Per area one row per method: MAEs (1e-3 C), distance (km) and paired ratios."""
+    head = ["area", "method", "n", "final", "time-mean", "hotspot", "km", *SHORT.values()]
+    rows = []
+    for area, doc in fields.items():
+        for m in methods:
+            e = doc["methods"][m]
+            km = "-" if e["distance_m_mean"] is None else f"{e['distance_m_mean'] / 1e3:.1f}"
+            rows.append([area, m, str(e["n"]), _mc(e["mae_final_mean"]),
+                         _mc(e["mae_time_mean_mean"]), _mc(e["mae_hotspot_final_mean"]), km,
+                         *(_ratio_cell(e.get(k)) for k in SHORT)])
+            area = ""
+    for m in methods:
+        o = overall["methods"][m]
+        rows.append(["mean of areas" if m == methods[0] else "", m, "", "", "", "", "",
+                     *("-" if o[k] is None else f"{o[k]:.2f}" for k in SHORT)])
+    widths = [max(len(r[i]) for r in [head, *rows]) for i in range(len(head))]
+    lines = ["  ".join(c.ljust(w) if i < 2 else c.rjust(w)
+                       for i, (c, w) in enumerate(zip(r, widths, strict=True)))
+             for r in [head, *rows]]
+    budgets = ", ".join(f"{a} {d['distance_budget_m'] / 1e3:.1f}" for a, d in fields.items())
+    lines += [
+        "MAE in 1e-3 C (mean over seeds); km: fleet distance travelled (budget per area: "
+        f"{budgets} km)",
+        "ratios: mean over seeds of metric(method) / metric(baseline) on the same seed "
+        "[95 % Student-t interval]",
+    ]
+    worst = overall.get("worst_field")
+    if worst is not None:
+        lines.append(f"{methods[0]}: worst area {worst}, final MAE "
+                     f"{overall['worst_ratio_final_vs_lawnmower']:.2f}x the lawnmower's")
+    return "\n".join(lines)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--fields", nargs="+", default=["suite"], metavar="suite|FILE",
+                   help="areas: 'suite' (the development suite), 'embedded' or data files, "
+                   "each on its default grid (default: suite)")
+    p.add_argument("--seeds", type=int, default=5, help="seeds per method and area (default 5)")
+    p.add_argument("--methods", nargs="+", default=[], metavar="SCENARIO",
+                   help="more scenarios (names or mission TOML files) to compare")
+    p.add_argument("--hours", type=float, help="mission hours (default: the scenarios', 13)")
+    p.add_argument("--workers", type=int, help="local cluster workers (default: cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler instead")
+    p.add_argument("--out", type=Path, help="run folders, one sweep folder per area (default: "
+                   "~/.cache/auvsampler/quality-<hours>h)")
+    p.add_argument("--rerun-changed", action="store_true",
+                   help="rerun finished runs whose settings differ from this benchmark's")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--json", metavar="FILE", required=True, help="write the figures as JSON")
+    return p
+
+
+def _fail(message: str) -> int:
+    print(f"quality: {message}", file=sys.stderr)
+    return 2
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    t0 = time.perf_counter()
+    if args.seeds < MIN_SEEDS:
+        return _fail(f"--seeds must be >= {MIN_SEEDS} for an interval, got {args.seeds}")
+    args.out = (args.out or _default_out(args.hours)).expanduser().resolve()
+    methods = list(dict.fromkeys([*BASE_METHODS, *args.methods]))
+    try:
+        plans = _plans(field_cases(args.fields), methods, args)
+    except ConfigError as exc:
+        return _fail(str(exc))
+    todo, finished = [], 0
+    for _, plan in plans:
+        state = survey(plan, rerun_changed=args.rerun_changed)
+        if state.changed and not args.rerun_changed:
+            spec, diffs = state.changed[0]
+            return _fail(f"finished runs in {plan.out_dir} were made with other settings, e.g. "
+                         f"{spec.run_dir} ({'; '.join(diffs)}); use another --out or "
+                         "--rerun-changed")
+        write_manifest(plan)
+        todo += state.todo
+        finished += len(state.finished)
+    labels = _labels(plans[0][1])
+    print(f"quality: {len(plans)} area(s) x {len(labels)} methods x {args.seeds} seeds; "
+          f"{finished} runs already in {args.out}, {len(todo)} to run", flush=True)
+    failed = []
+    if todo:
+        try:
+            with open_client(args.scheduler, args.workers) as client:
+                failed = execute(todo, client, args.out, progress=not args.no_progress).failed
+        except KeyboardInterrupt:
+            print("interrupted: finished runs are kept; run the same command to resume",
+                  file=sys.stderr)
+            return 130
+        except (OSError, TimeoutError, ValueError) as exc:
+            return _fail(f"cannot run on Dask: {exc}")
+    fields = {case.name: _report(plan) for case, plan in plans}
+    overall = overall_report(fields, labels, labels[0])
+    wall_s = time.perf_counter() - t0
+    print(format_table(fields, overall, labels))
+    print(f"wall time: {wall_s:.1f} s for {len(todo)} run(s) ({finished} read back)")
+    doc = {
+        "methods": labels, "primary": labels[0], "seeds": args.seeds,
+        "hours": args.hours if args.hours is not None else plans[0][1].runs[0].mission.duration_h,
+        "interval": INTERVAL, "ratios": {k: {"metric": m, "baseline": b}
+                                         for k, (m, b) in RATIOS.items()},
+        "out": str(args.out), "wall_s": wall_s, "runs_run": len(todo),
+        "runs_failed": len(failed), "fields": fields, "overall": overall,
+    }
+    Path(args.json).write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+    print(f"json: {args.json}")
+    if failed:
+        print(f"{len(failed)} run(s) failed; messages in {args.out / FAILED_FILE}, e.g. "
+              f"{failed[0].case} seed {failed[0].seed}: {failed[0].error}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,117 @@
+"""Paired comparisons of methods across the seeds of a sweep.
+
+Seed ``k`` of every case of one sweep shares the sensor-noise seed and the launch cells (see
+:mod:`auvsampler.sweep.plan`), so methods are compared seed by seed: for each seed run by both,
+``ratio = metric(method) / metric(baseline)``, then the mean of those ratios and its 95 %
+Student-t interval over seeds (:func:`~auvsampler.sweep.aggregate.t_interval`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from auvsampler.sweep.aggregate import RunRecord, t_interval
+
+LAWNMOWER = "lawnmower"
+THESIS_SIM06 = "thesis-sim06"
+
+# JSON key -> (summary metric, baseline case)
+RATIOS: dict[str, tuple[str, str]] = {
+    "ratio_final_vs_lawnmower": ("mae_final", LAWNMOWER),
+    "ratio_time_mean_vs_lawnmower": ("mae_time_mean", LAWNMOWER),
+    "ratio_hotspot_vs_lawnmower": ("mae_hotspot_final", LAWNMOWER),
+    "ratio_final_vs_thesis_sim06": ("mae_final", THESIS_SIM06),
+}
+# summary metrics averaged per method
+ABSOLUTE = ("mae_final", "mae_time_mean", "mae_hotspot_final", "distance_m")
+INTERVAL = ("95 % Student t over seeds of the per-seed ratios: "
+            "mean +- t(0.975, n-1) * sd / sqrt(n)")
+
+
+def _value(summary: Mapping[str, Any], key: str) -> float:
+    v = summary.get(key)
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        return math.nan
+    return float(v)
+
+
+def by_seed(records: Iterable[RunRecord]) -> dict[str, dict[int, dict[str, Any]]]:
+    """``{case: {seed: summary}}`` of finished runs."""
+    out: dict[str, dict[int, dict[str, Any]]] = {}
+    for r in records:
+        out.setdefault(r.case, {})[r.seed] = r.summary
+    return out
+
+
+def paired_ratio(method: Mapping[int, Mapping[str, Any]], baseline: Mapping[int, Mapping[str, Any]],
+                 key: str) -> dict[str, Any] | None:
+    """Mean and 95 % interval of ``method[k][key] / baseline[k][key]`` over the shared seeds.
+
+    Seeds where either value is missing, not finite or the baseline's is 0 are left out;
+    ``None`` when no seed is left. ``ci95`` is ``[None, None]`` with a single seed.
+    """
+    ratios: dict[int, float] = {}
+    for seed in sorted(set(method) & set(baseline)):
+        a, b = _value(method[seed], key), _value(baseline[seed], key)
+        if math.isfinite(a) and math.isfinite(b) and b != 0:
+            ratios[seed] = a / b
+    if not ratios:
+        return None
+    iv = t_interval(ratios.values())
+    return {"mean": iv.mean, "ci95": [iv.low, iv.high], "n": iv.n,
+            "per_seed": {str(k): v for k, v in ratios.items()}}
+
+
+def method_means(runs: Mapping[int, Mapping[str, Any]]) -> dict[str, Any]:
+    """``n``, the seeds and the mean of each of :data:`ABSOLUTE` over a case's runs."""
+    out: dict[str, Any] = {"n": len(runs), "seeds": sorted(runs)}
+    for key in ABSOLUTE:
+        values = np.array([_value(s, key) for s in runs.values()], float)
+        out[f"{key}_mean"] = float(np.nanmean(values)) if np.isfinite(values).any() else None
+    return out
+
+
+def area_report(records: Iterable[RunRecord], methods: Sequence[str], primary: str
+                ) -> dict[str, Any]:
+    """One area: the primary method's four ratios at the top level, then per method its
+    means and its ratios against each baseline other than itself, and the distance per method.
+    """
+    runs = by_seed(records)
+    per_method: dict[str, Any] = {}
+    for m in methods:
+        entry = method_means(runs.get(m, {}))
+        for name, (key, base) in RATIOS.items():
+            if base != m and base in runs and m in runs:
+                entry[name] = paired_ratio(runs[m], runs[base], key)
+        per_method[m] = entry
+    doc: dict[str, Any] = {name: per_method[primary].get(name) for name in RATIOS}
+    doc["methods"] = per_method
+    doc["distance_m"] = {m: per_method[m]["distance_m_mean"] for m in methods}
+    return doc
+
+
+def _ratio_means(fields: Mapping[str, Mapping[str, Any]], method: str) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for name in RATIOS:
+        means = {area: r["mean"] for area, doc in fields.items()
+                 if (r := doc["methods"].get(method, {}).get(name)) is not None}
+        out[name] = float(np.mean(list(means.values()))) if means else None
+        if name == "ratio_final_vs_lawnmower":
+            worst = max(means, key=means.__getitem__) if means else None
+            out["worst_ratio_final_vs_lawnmower"] = None if worst is None else means[worst]
+            out["worst_field"] = worst
+            out["n_fields"] = len(means)
+    return out
+
+
+def overall(fields: Mapping[str, Mapping[str, Any]], methods: Sequence[str], primary: str
+            ) -> dict[str, Any]:
+    """Means over areas of the per-area mean ratios, the worst area's final-MAE ratio against
+    the lawnmower; the primary method's at the top level, every method's under ``methods``."""
+    doc = _ratio_means(fields, primary)
+    doc["methods"] = {m: _ratio_means(fields, m) for m in methods}
+    return doc
