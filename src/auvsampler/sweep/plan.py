@@ -222,16 +222,14 @@ def base_mission(
     noise_sd_c: float | None = None,
     prepare: Prepare | None = None,
 ) -> MissionConfig:
-    """A run's mission before its seed: scenario, overrides, ``prepare``, noise, settings.
+    """A run's mission before its seed: scenario, overrides, noise, settings, ``prepare``.
 
     ``noise_sd_c=None`` adds :data:`DEFAULT_NOISE_SD_C` only where the scenario has no sensor
     noise; a number sets it for every scenario (0 turns noise off). ``settings`` come after the
-    noise, so varying ``sensor.noise_sd_c`` wins. ``prepare`` places the scenario in a mission
-    area (data file, grid, launch cells) before the rest.
+    noise, so varying ``sensor.noise_sd_c`` wins. ``prepare`` places the result in a mission
+    area (data file, grid centre, launch cells) on its final grid.
     """
     mission = load_scenario(source).with_overrides(data_file=data_file, duration_h=hours)
-    if prepare is not None:
-        mission = prepare(mission)
     if noise_sd_c is None:
         if mission.sensor.noise_sd_c == 0:
             mission = mission.with_setting("sensor.noise_sd_c", DEFAULT_NOISE_SD_C)
@@ -239,7 +237,7 @@ def base_mission(
         mission = mission.with_setting("sensor.noise_sd_c", float(noise_sd_c))
     for key, value in settings:
         mission = mission.with_setting(key, value)
-    return mission
+    return mission if prepare is None else prepare(mission)
 
 
 def seeded_mission(base: MissionConfig, seed: int,
