@@ -17,29 +17,45 @@ area share launch positions seed by seed (paired replicates across scenarios).
 
 from __future__ import annotations
 
-import copy
 import itertools
 import math
 import re
 import tomllib
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from auvsampler.config import ConfigError, GridConfig, MissionConfig, mission_to_toml
-from auvsampler.sim.scenarios import load_scenario
+from auvsampler.config import ConfigError, MissionConfig, mission_to_toml
+from auvsampler.sweep.missions import (
+    DEFAULT_NOISE_SD_C,
+    DEFAULT_START_JITTER_CELLS,
+    Prepare,
+    Scalar,
+    Setting,
+    base_mission,
+    build_mission,
+    grid_land,
+    jitter_start_cells,
+    land_if_readable,
+    seeded_mission,
+)
 
-DEFAULT_NOISE_SD_C = 0.005
-DEFAULT_START_JITTER_CELLS = 2
+# the missions' names, also importable from here
+__all__ = [
+    "DEFAULT_NOISE_SD_C", "DEFAULT_START_JITTER_CELLS", "FINISHED", "INCOMPLETE", "MISSING",
+    "Case", "Prepare", "RunSpec", "Scalar", "Setting", "SweepPlan", "base_mission",
+    "build_mission", "build_plan", "case_label", "config_differences", "format_value",
+    "grid_land", "jitter_start_cells", "parse_scalar", "parse_set", "parse_vary", "run_dir",
+    "run_status", "seeded_mission",
+]
+
 RUNS_DIR = "runs"
 SEED_PREFIX = "seed-"
 CASE_SEPARATOR = "__"
 
-Scalar = bool | int | float | str
-Setting = tuple[str, Scalar]
 
 
 @dataclass(frozen=True)
@@ -166,105 +182,6 @@ def run_dir(out_dir: Path, case: str, seed: int) -> Path:
     return Path(out_dir) / RUNS_DIR / case / f"{SEED_PREFIX}{seed}"
 
 
-# -- missions -------------------------------------------------------------------------------
-def jitter_start_cells(mission: MissionConfig, seed: int, radius_cells: int,
-                       land: np.ndarray | None = None) -> MissionConfig:
-    """Move every vehicle's launch cell to a seeded cell within ``r`` cells in x and y.
-
-    The new cell is drawn uniformly from the grid cells of the (2r+1) x (2r+1) square around
-    the scenario's cell (only its sea cells when ``land``, an ``(nx, ny)`` mask, is given), by
-    ``numpy.random.default_rng((seed, i))`` for vehicle ``i``: two scenarios that launch from
-    the same cells get the same launch cells for the same seed. Without land in the square the
-    draw is the same with and without the mask.
-    """
-    if radius_cells < 0:
-        raise ConfigError(f"start jitter must be >= 0 cells, got {radius_cells}")
-    if radius_cells == 0:
-        return mission
-    raw = copy.deepcopy(mission.raw)
-    raw_vehicles = raw.get("vehicles") if isinstance(raw.get("vehicles"), list) else None
-    vehicles = []
-    for i, v in enumerate(mission.vehicles):
-        ix0, iy0 = v.start_cell
-        if land is not None and land[ix0, iy0]:
-            raise ConfigError(f"vehicle {v.name!r} starts on land at cell {[ix0, iy0]}")
-        xs = np.arange(max(0, ix0 - radius_cells), min(mission.grid.nx, ix0 + radius_cells + 1))
-        ys = np.arange(max(0, iy0 - radius_cells), min(mission.grid.ny, iy0 + radius_cells + 1))
-        cells = [(int(x), int(y)) for x in xs for y in ys if land is None or not land[x, y]]
-        cell = cells[int(np.random.default_rng((seed, i)).integers(len(cells)))]
-        vehicles.append(replace(v, start_cell=cell))
-        if raw_vehicles is not None and i < len(raw_vehicles):
-            raw_vehicles[i]["start_cell"] = list(cell)
-    return replace(mission, vehicles=tuple(vehicles), raw=raw)
-
-
-def grid_land(path: Path, g: GridConfig) -> np.ndarray:
-    """The ``(nx, ny)`` land mask of a mission grid on a data file (True: land)."""
-    from auvsampler.premission import mission_grid
-    from oceanserver.sinmod import SinmodField
-
-    try:
-        data = SinmodField.open(path)
-    except (OSError, ValueError) as exc:
-        raise ConfigError(f"cannot read the data file {path}: {exc}") from None
-    return mission_grid(data, g.nx, g.ny, g.cell_size_m, g.centre_latlon_deg, g.depth_m).land
-
-
-Prepare = Callable[[MissionConfig], MissionConfig]
-
-
-def base_mission(
-    source: str,
-    settings: Sequence[Setting] = (),
-    *,
-    hours: float | None = None,
-    data_file: str | None = None,
-    noise_sd_c: float | None = None,
-    prepare: Prepare | None = None,
-) -> MissionConfig:
-    """A run's mission before its seed: scenario, overrides, noise, settings, ``prepare``.
-
-    ``noise_sd_c=None`` adds :data:`DEFAULT_NOISE_SD_C` only where the scenario has no sensor
-    noise; a number sets it for every scenario (0 turns noise off). ``settings`` come after the
-    noise, so varying ``sensor.noise_sd_c`` wins. ``prepare`` places the result in a mission
-    area (data file, grid centre, launch cells) on its final grid.
-    """
-    mission = load_scenario(source).with_overrides(data_file=data_file, duration_h=hours)
-    if noise_sd_c is None:
-        if mission.sensor.noise_sd_c == 0:
-            mission = mission.with_setting("sensor.noise_sd_c", DEFAULT_NOISE_SD_C)
-    else:
-        mission = mission.with_setting("sensor.noise_sd_c", float(noise_sd_c))
-    for key, value in settings:
-        mission = mission.with_setting(key, value)
-    return mission if prepare is None else prepare(mission)
-
-
-def seeded_mission(base: MissionConfig, seed: int,
-                   start_jitter_cells: int = DEFAULT_START_JITTER_CELLS,
-                   land: np.ndarray | None = None) -> MissionConfig:
-    """Seed ``seed`` of a base mission: the seed set, the launch cells jittered."""
-    return jitter_start_cells(base.with_overrides(seed=seed), seed, start_jitter_cells, land)
-
-
-def build_mission(
-    source: str,
-    seed: int,
-    settings: Sequence[Setting] = (),
-    *,
-    hours: float | None = None,
-    data_file: str | None = None,
-    noise_sd_c: float | None = None,
-    start_jitter_cells: int = DEFAULT_START_JITTER_CELLS,
-    prepare: Prepare | None = None,
-    land: np.ndarray | None = None,
-) -> MissionConfig:
-    """The mission of one run (:func:`base_mission`, then :func:`seeded_mission`)."""
-    base = base_mission(source, settings, hours=hours, data_file=data_file,
-                        noise_sd_c=noise_sd_c, prepare=prepare)
-    return seeded_mission(base, seed, start_jitter_cells, land)
-
-
 def build_plan(
     scenarios: Sequence[str],
     seeds: int,
@@ -283,7 +200,8 @@ def build_plan(
     ``fixed`` settings apply to every run (and do not appear in labels); ``vary`` keys must
     differ from each other; ``prepare`` places every scenario in one mission area (see
     :func:`base_mission`). Launch cells are jittered at sea, on the land mask of each case's
-    grid. Raises :class:`ConfigError` naming the scenario and key at fault.
+    grid (where its data file can be read here). Raises :class:`ConfigError` naming the
+    scenario and key at fault.
     """
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise ConfigError(f"--seeds must be a whole number >= 1, got {seeds!r}")
@@ -302,7 +220,7 @@ def build_plan(
               for values in itertools.product(*(vs for _, vs in vary))]
     cases: list[Case] = []
     bases: dict[str, tuple[MissionConfig, np.ndarray | None]] = {}
-    lands: dict[tuple[str, Any], np.ndarray] = {}
+    lands: dict[tuple[str, Any], np.ndarray | None] = {}
     for source in dict.fromkeys(scenarios):
         for combo in combos:
             try:
@@ -312,7 +230,7 @@ def build_plan(
                 if start_jitter_cells > 0:
                     where = (str(base.data_path()), base.grid)
                     if where not in lands:
-                        lands[where] = grid_land(base.data_path(), base.grid)
+                        lands[where] = land_if_readable(base)
                     land = lands[where]
                 seeded_mission(base, 0, start_jitter_cells, land)
             except ConfigError as exc:
