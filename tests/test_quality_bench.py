@@ -147,10 +147,10 @@ def test_overall_is_the_mean_of_area_means_and_names_the_worst_area():
 
 
 def test_an_area_places_every_scenario_on_its_grid_and_launch_cells(tmp_path):
-    from oceanserver.sinmod import SinmodField
+    from oceanserver import open_field
 
     data = default_data_file()
-    centre = SinmodField.open(data).centre_latlon_deg()
+    centre = open_field(data).centre_latlon_deg()
     case = FieldCase("corner", data, centre, ((97, 97), (50, 50)))
     big = [("grid.nx", 100), ("grid.ny", 100)]
     m = base_mission("thesis-sim06", big, prepare=case.prepare)

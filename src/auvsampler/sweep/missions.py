@@ -59,10 +59,10 @@ def jitter_start_cells(mission: MissionConfig, seed: int, radius_cells: int,
 def grid_land(path: Path, g: GridConfig) -> np.ndarray:
     """The ``(nx, ny)`` land mask of a mission grid on a data file (True: land)."""
     from auvsampler.premission import mission_grid
-    from oceanserver.sinmod import SinmodField
+    from oceanserver import open_field
 
     try:
-        data = SinmodField.open(path)
+        data = open_field(path)
     except (OSError, ValueError) as exc:
         raise ConfigError(f"cannot read the data file {path}: {exc}") from None
     return mission_grid(data, g.nx, g.ny, g.cell_size_m, g.centre_latlon_deg, g.depth_m).land
