@@ -16,6 +16,7 @@ are read back instead of run again.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import sys
@@ -27,7 +28,7 @@ from auvsampler.config import ConfigError, MissionConfig
 from auvsampler.sim.scenarios import load_scenario
 from auvsampler.sweep.aggregate import aggregate_dir, collect_runs, write_aggregate
 from auvsampler.sweep.execute import FAILED_FILE, execute, open_client, survey, write_manifest
-from auvsampler.sweep.fields import FieldCase, file_case
+from auvsampler.sweep.fields import Area, PreparedArea, file_case
 from auvsampler.sweep.paired import INTERVAL, LAWNMOWER, RATIOS, THESIS_SIM06, area_report
 from auvsampler.sweep.paired import overall as overall_report
 from auvsampler.sweep.plan import SweepPlan, build_plan
@@ -47,19 +48,27 @@ def _default_out(hours: float | None) -> Path:
     return cache / "auvsampler" / f"quality-{hours:g}h"
 
 
-def suite_cases() -> list[FieldCase]:
-    """The development suite of mission areas."""
+def suite_cases() -> list[Area]:
+    """The development suite's areas on the NorKyst-800m subset (fetched into the cache)."""
     try:
-        from auvsampler import field_suite  # type: ignore[attr-defined]
+        from auvsampler import field_suite
     except ImportError:
         raise ConfigError("the development suite of areas is not in this version; give data "
                           "files with --fields FILE...") from None
-    return list(field_suite.field_cases())
+    if not field_suite.SUITE_AREAS:
+        raise ConfigError("the development suite lists no areas")
+    try:
+        path = field_suite.norkyst_subset_path()
+    except field_suite.SuiteDataError as exc:
+        raise ConfigError(str(exc)) from None
+    return [PreparedArea(area.name, functools.partial(field_suite.area_mission, area=area,
+                                                      data_path=path))
+            for area in field_suite.SUITE_AREAS]
 
 
-def field_cases(specs: list[str]) -> list[FieldCase]:
+def field_cases(specs: list[str]) -> list[Area]:
     """``suite`` and data files (``embedded``: the shipped field) as areas, names unique."""
-    cases: list[FieldCase] = []
+    cases: list[Area] = []
     for spec in specs:
         cases.extend(suite_cases() if spec == "suite" else [file_case(spec)])
     names = [c.name for c in cases]
@@ -76,14 +85,14 @@ def budget_m(mission: MissionConfig) -> float:
     return sum(v.speed_m_s * max(0.0, duration_s - v.start_time_s) for v in mission.vehicles)
 
 
-def _plans(cases: list[FieldCase], methods: list[str], args: argparse.Namespace
-           ) -> list[tuple[FieldCase, SweepPlan]]:
+def _plans(cases: list[Area], methods: list[str], args: argparse.Namespace
+           ) -> list[tuple[Area, SweepPlan]]:
     out = []
     for case in cases:
         try:
             plan = build_plan(methods, args.seeds, args.out / case.name, hours=args.hours,
                               prepare=case.prepare)
-        except ConfigError as exc:
+        except ValueError as exc:  # ConfigError, or an area without sea
             raise ConfigError(f"area {case.name}: {exc}") from None
         out.append((case, plan))
     return out

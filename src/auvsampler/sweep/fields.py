@@ -1,10 +1,11 @@
 """Mission areas for sweeps that compare methods on many fields.
 
-A :class:`FieldCase` is one area: a data file, where the grid lies on it (``None``: the file's
-default grid, centred in its domain, as ``auvsampler sim --data FILE`` lays it) and, optionally,
-the launch cells of the fleet there (``None``: the scenario's own). :meth:`FieldCase.prepare`
-places any scenario in the area; it is the ``prepare`` hook of
-:func:`auvsampler.sweep.plan.build_plan`.
+An area is anything with a ``name`` (a folder name) and a ``prepare(mission) -> mission`` that
+places any scenario in it, the ``prepare`` hook of :func:`auvsampler.sweep.plan.build_plan`.
+A :class:`FieldCase` is one: a data file, where the grid lies on it (``None``: the file's
+default grid, centred in its domain, as ``auvsampler sim --data FILE`` lays it) and,
+optionally, the launch cells of the fleet there (``None``: the scenario's own).
+:class:`PreparedArea` wraps a ready ``prepare`` function.
 """
 
 from __future__ import annotations
@@ -12,8 +13,10 @@ from __future__ import annotations
 import copy
 import functools
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
@@ -21,6 +24,23 @@ from auvsampler.config import ConfigError, GridConfig, MissionConfig, mission_fr
 from auvsampler.grid import Cell
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9._+-]")
+
+
+class Area(Protocol):
+    """A mission area: its name and how a scenario is placed in it."""
+
+    @property
+    def name(self) -> str: ...
+
+    def prepare(self, mission: MissionConfig) -> MissionConfig: ...
+
+
+@dataclass(frozen=True)
+class PreparedArea:
+    """An area given by its name and a function that places a scenario in it."""
+
+    name: str
+    prepare: Callable[[MissionConfig], MissionConfig]
 
 
 @dataclass(frozen=True)
