@@ -105,7 +105,11 @@ def _labels(plan: SweepPlan) -> list[str]:
 def _report(plan: SweepPlan) -> dict[str, Any]:
     labels = _labels(plan)
     wanted = {(s.case, s.seed) for s in plan.runs}
-    records = [r for r in collect_runs(plan.out_dir)[0] if (r.case, r.seed) in wanted]
+    try:
+        found = collect_runs(plan.out_dir)[0]
+    except FileNotFoundError:  # no run of this area finished
+        found = []
+    records = [r for r in found if (r.case, r.seed) in wanted]
     doc = area_report(records, labels, labels[0])
     doc["distance_budget_m"] = budget_m(plan.runs[0].mission)
     doc["data_file"] = str(plan.runs[0].mission.data_path())

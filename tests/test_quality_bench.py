@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
+import shutil
 import statistics
 import tomllib
 from pathlib import Path
@@ -55,15 +56,20 @@ def _by_hand(out: Path, area: str, case: str, base: str, key: str) -> tuple[floa
 def test_benchmark_on_a_data_file_pairs_seeds_and_resumes(scheduler, tmp_path, capsys):
     bench = _bench()
     out, doc_path = tmp_path / "bench", tmp_path / "q.json"
-    args = ["--fields", str(default_data_file()), "--seeds", "2", "--hours", "0.3",
+    copy = tmp_path / "copy.nc"
+    shutil.copyfile(default_data_file(), copy)
+    args = ["--fields", str(default_data_file()), str(copy), "--seeds", "2", "--hours", "0.2",
             "--methods", "no-comms", "--out", str(out), "--json", str(doc_path),
             "--scheduler", scheduler, "--no-progress"]
     assert bench.main(args) == 0
     printed = capsys.readouterr().out
     doc = json.loads(doc_path.read_text(encoding="utf-8"))
     area = "samples_2016.01.14"
-    assert list(doc["fields"]) == [area]
+    assert list(doc["fields"]) == [area, "copy"]
     assert doc["methods"] == ["default", "lawnmower", "thesis-sim06", "no-comms"]
+    # both areas ran every run (the same field: the same figures)
+    assert doc["fields"]["copy"]["methods"] == doc["fields"][area]["methods"]
+    assert doc["fields"]["copy"]["data_file"] == str(copy.resolve())
     entry = doc["fields"][area]
     for key, (metric, base) in zip(RATIO_KEYS, [("mae_final", "lawnmower"),
                                                 ("mae_time_mean", "lawnmower"),
@@ -94,7 +100,7 @@ def test_benchmark_on_a_data_file_pairs_seeds_and_resumes(scheduler, tmp_path, c
     assert f"{entry['distance_m']['lawnmower'] / 1e3:.1f}" in printed
     # a second invocation reads the runs back
     assert bench.main(args) == 0
-    assert "8 runs already" in capsys.readouterr().out
+    assert "16 runs already" in capsys.readouterr().out
     again = json.loads(doc_path.read_text(encoding="utf-8"))
     assert again["fields"] == doc["fields"] and again["runs_run"] == 0
 

@@ -180,6 +180,9 @@ def execute(
 ) -> Outcome:
     """Submit every run as a future and collect them with ``as_completed``.
 
+    ``runs`` may come from several plans (sweep folders); failures are written to
+    ``out_dir``.
+
     A run that raises is recorded (DIR/failed.json) and the others go on. On interruption the
     pending futures are cancelled; runs already written stay and a later call resumes.
     """
@@ -196,8 +199,8 @@ def execute(
         return outcome
     token = uuid.uuid4().hex[:8]
     futures = {}
-    for spec in runs:
-        key = f"sweep-{spec.case}-seed-{spec.seed}-{token}"
+    for i, spec in enumerate(runs):  # the index keeps keys apart for runs of several folders
+        key = f"sweep-{spec.case}-seed-{spec.seed}-{token}-{i}"
         futures[client.submit(run_task, spec, key=key, pure=False, retries=0)] = spec
     bar = tqdm(total=len(runs), unit="run", desc="sweep", file=sys.stderr, disable=not progress)
     try:
