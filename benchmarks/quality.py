@@ -16,9 +16,9 @@ are read back instead of run again.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -32,6 +32,7 @@ from auvsampler.sweep.fields import Area, PreparedArea, file_case
 from auvsampler.sweep.paired import INTERVAL, LAWNMOWER, RATIOS, THESIS_SIM06, area_report
 from auvsampler.sweep.paired import overall as overall_report
 from auvsampler.sweep.plan import SweepPlan, build_plan
+from oceanserver import open_field
 
 PRIMARY = "default"
 BASE_METHODS = (PRIMARY, LAWNMOWER, THESIS_SIM06)
@@ -41,15 +42,17 @@ SHORT = {"ratio_final_vs_lawnmower": "final/lawn", "ratio_time_mean_vs_lawnmower
 
 
 def _default_out(hours: float | None) -> Path:
-    """``$XDG_CACHE_HOME/auvsampler/quality-<hours>h`` (hours: the default scenario's if None)."""
+    """``quality-<hours>h`` in the cache folder (hours: the default scenario's if None)."""
+    from auvsampler.field_suite import cache_dir
+
     if hours is None:
         hours = load_scenario(PRIMARY).duration_h
-    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return cache / "auvsampler" / f"quality-{hours:g}h"
+    return cache_dir() / f"quality-{hours:g}h"
 
 
-def suite_cases() -> list[Area]:
-    """The development suite's areas on the NorKyst-800m subset (fetched into the cache)."""
+def suite_cases(stack: contextlib.ExitStack) -> list[Area]:
+    """The development suite's areas on the NorKyst-800m subset (fetched into the cache); the
+    file is read once and stays open until ``stack`` closes."""
     try:
         from auvsampler import field_suite
     except ImportError:
@@ -61,16 +64,17 @@ def suite_cases() -> list[Area]:
         path = field_suite.norkyst_subset_path()
     except field_suite.SuiteDataError as exc:
         raise ConfigError(str(exc)) from None
+    field = stack.enter_context(open_field(path))
     return [PreparedArea(area.name, functools.partial(field_suite.area_mission, area=area,
-                                                      data_path=path))
+                                                      data_path=path, field=field))
             for area in field_suite.SUITE_AREAS]
 
 
-def field_cases(specs: list[str]) -> list[Area]:
+def field_cases(specs: list[str], stack: contextlib.ExitStack) -> list[Area]:
     """``suite`` and data files (``embedded``: the shipped field) as areas, names unique."""
     cases: list[Area] = []
     for spec in specs:
-        cases.extend(suite_cases() if spec == "suite" else [file_case(spec)])
+        cases.extend(suite_cases(stack) if spec == "suite" else [file_case(spec)])
     names = [c.name for c in cases]
     repeated = sorted({n for n in names if names.count(n) > 1})
     if repeated:
@@ -150,10 +154,11 @@ def format_table(fields: dict[str, Any], overall: dict[str, Any], methods: list[
     lines = ["  ".join(c.ljust(w) if i < 2 else c.rjust(w)
                        for i, (c, w) in enumerate(zip(r, widths, strict=True)))
              for r in [head, *rows]]
-    budgets = ", ".join(f"{a} {d['distance_budget_m'] / 1e3:.1f}" for a, d in fields.items())
+    budgets = {f"{d['distance_budget_m'] / 1e3:.1f}" for d in fields.values()}
+    budget = (f"{budgets.pop()} km in every area" if len(budgets) == 1 else ", ".join(
+        f"{a} {d['distance_budget_m'] / 1e3:.1f} km" for a, d in fields.items()))
     lines += [
-        "MAE in 1e-3 C (mean over seeds); km: fleet distance travelled (budget per area: "
-        f"{budgets} km)",
+        f"MAE in 1e-3 C (mean over seeds); km: fleet distance travelled (budget {budget})",
         "ratios: mean over seeds of metric(method) / metric(baseline) on the same seed "
         "[95 % Student-t interval]",
     ]
@@ -176,7 +181,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, help="local cluster workers (default: cores)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler instead")
     p.add_argument("--out", type=Path, help="run folders, one sweep folder per area (default: "
-                   "~/.cache/auvsampler/quality-<hours>h)")
+                   "quality-<hours>h in ~/.cache/auvsampler or $AUVSAMPLER_CACHE)")
     p.add_argument("--rerun-changed", action="store_true",
                    help="rerun finished runs whose settings differ from this benchmark's")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -197,7 +202,8 @@ def main(argv: list[str] | None = None) -> int:
     args.out = (args.out or _default_out(args.hours)).expanduser().resolve()
     methods = list(dict.fromkeys([*BASE_METHODS, *args.methods]))
     try:
-        plans = _plans(field_cases(args.fields), methods, args)
+        with contextlib.ExitStack() as stack:
+            plans = _plans(field_cases(args.fields, stack), methods, args)
     except ConfigError as exc:
         return _fail(str(exc))
     todo, finished = [], 0
