@@ -178,3 +178,34 @@ def test_an_area_places_every_scenario_on_its_grid_and_launch_cells(tmp_path):
     assert file_case("embedded").data_file == data
     with pytest.raises(ConfigError, match="no data file"):
         file_case(tmp_path / "missing.nc")
+
+
+def test_suite_areas_run_through_the_suite_placement_with_launches_at_sea(
+        scheduler, tmp_path, monkeypatch, capsys):
+    from auvsampler import field_suite as fs
+    from auvsampler.grid import MissionGrid
+    from auvsampler.sweep.plan import grid_land
+    from oceanserver import open_field
+
+    cut = ROOT / "tests" / "data" / "norkyst_cut.nc"
+    with open_field(cut) as f:  # an area whose south-east corner is on the cut's land
+        lat, lon = (float(v) for v in f.grid_position_latlon_deg(17.0, 0.5))
+    corner = MissionGrid(lat, lon, 50, 50, 200.0).east_north_m_to_latlon(-4900.0, 4900.0)
+    area = fs.FieldArea("cut-corner", tuple(float(v) for v in corner), "test", 0, 0, 0, 0)
+    monkeypatch.setattr(fs, "SUITE_AREAS", (area,))
+    monkeypatch.setattr(fs, "norkyst_subset_path", lambda: cut)
+    out, doc_path = tmp_path / "bench", tmp_path / "q.json"
+    assert _bench().main(["--seeds", "2", "--hours", "0.1", "--out", str(out), "--json",
+                          str(doc_path), "--scheduler", scheduler, "--no-progress"]) == 0
+    doc = json.loads(doc_path.read_text(encoding="utf-8"))
+    assert list(doc["fields"]) == ["cut-corner"]
+    assert doc["fields"]["cut-corner"]["data_file"] == str(cut.resolve())
+    assert doc["overall"]["ratio_final_vs_lawnmower"] is not None
+    mission = base_mission("default", prepare=lambda m: fs.area_mission(m, area, data_path=cut))
+    land = grid_land(cut, mission.grid)
+    assert land.any()
+    for method in doc["methods"]:
+        for k in (0, 1):
+            config = tomllib.loads((out / "cut-corner" / "runs" / method / f"seed-{k}" /
+                                    "config.toml").read_text(encoding="utf-8"))
+            assert not any(land[tuple(v["start_cell"])] for v in config["vehicles"])
