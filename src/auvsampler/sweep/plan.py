@@ -10,36 +10,52 @@ noise and perfect links, so two seeds would give the very same run. A sweep ther
 told otherwise, (1) adds sensor noise of :data:`DEFAULT_NOISE_SD_C` to scenarios that have none
 (the GP's own assumed measurement noise, tau = 0.005 C) and (2) launches each vehicle from a
 seeded cell within :data:`DEFAULT_START_JITTER_CELLS` cells (in x and y) of the scenario's
-launch cell, inside the grid. The draw of vehicle ``i`` depends only on ``(seed, i)`` and its
-scenario launch cell, so cases that launch from the same cells share launch positions seed by
-seed (paired replicates across scenarios).
+launch cell, inside the grid and at sea. The draw of vehicle ``i`` depends only on ``(seed, i)``,
+its scenario launch cell and the land mask, so cases that launch from the same cells of the same
+area share launch positions seed by seed (paired replicates across scenarios).
 """
 
 from __future__ import annotations
 
-import copy
 import itertools
 import math
 import re
 import tomllib
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from auvsampler.config import ConfigError, MissionConfig, mission_to_toml
-from auvsampler.sim.scenarios import load_scenario
+from auvsampler.sweep.missions import (
+    DEFAULT_NOISE_SD_C,
+    DEFAULT_START_JITTER_CELLS,
+    Prepare,
+    Scalar,
+    Setting,
+    base_mission,
+    build_mission,
+    grid_land,
+    jitter_start_cells,
+    land_if_readable,
+    seeded_mission,
+)
 
-DEFAULT_NOISE_SD_C = 0.005
-DEFAULT_START_JITTER_CELLS = 2
+# the missions' names, also importable from here
+__all__ = [
+    "DEFAULT_NOISE_SD_C", "DEFAULT_START_JITTER_CELLS", "FINISHED", "INCOMPLETE", "MISSING",
+    "Case", "Prepare", "RunSpec", "Scalar", "Setting", "SweepPlan", "base_mission",
+    "build_mission", "build_plan", "case_label", "config_differences", "format_value",
+    "grid_land", "jitter_start_cells", "parse_scalar", "parse_set", "parse_vary", "run_dir",
+    "run_status", "seeded_mission",
+]
+
 RUNS_DIR = "runs"
 SEED_PREFIX = "seed-"
 CASE_SEPARATOR = "__"
 
-Scalar = bool | int | float | str
-Setting = tuple[str, Scalar]
 
 
 @dataclass(frozen=True)
@@ -166,61 +182,6 @@ def run_dir(out_dir: Path, case: str, seed: int) -> Path:
     return Path(out_dir) / RUNS_DIR / case / f"{SEED_PREFIX}{seed}"
 
 
-# -- missions -------------------------------------------------------------------------------
-def jitter_start_cells(mission: MissionConfig, seed: int, radius_cells: int) -> MissionConfig:
-    """Move every vehicle's launch cell to a seeded cell within ``r`` cells in x and y.
-
-    The new cell is drawn uniformly from the grid cells of the (2r+1) x (2r+1) square around
-    the scenario's cell, by ``numpy.random.default_rng((seed, i))`` for vehicle ``i``: two
-    scenarios that launch from the same cells get the same launch cells for the same seed.
-    """
-    if radius_cells < 0:
-        raise ConfigError(f"start jitter must be >= 0 cells, got {radius_cells}")
-    if radius_cells == 0:
-        return mission
-    raw = copy.deepcopy(mission.raw)
-    raw_vehicles = raw.get("vehicles") if isinstance(raw.get("vehicles"), list) else None
-    vehicles = []
-    for i, v in enumerate(mission.vehicles):
-        ix0, iy0 = v.start_cell
-        xs = np.arange(max(0, ix0 - radius_cells), min(mission.grid.nx, ix0 + radius_cells + 1))
-        ys = np.arange(max(0, iy0 - radius_cells), min(mission.grid.ny, iy0 + radius_cells + 1))
-        k = int(np.random.default_rng((seed, i)).integers(xs.size * ys.size))
-        cell = (int(xs[k // ys.size]), int(ys[k % ys.size]))
-        vehicles.append(replace(v, start_cell=cell))
-        if raw_vehicles is not None and i < len(raw_vehicles):
-            raw_vehicles[i]["start_cell"] = list(cell)
-    return replace(mission, vehicles=tuple(vehicles), raw=raw)
-
-
-def build_mission(
-    source: str,
-    seed: int,
-    settings: Sequence[Setting] = (),
-    *,
-    hours: float | None = None,
-    data_file: str | None = None,
-    noise_sd_c: float | None = None,
-    start_jitter_cells: int = DEFAULT_START_JITTER_CELLS,
-) -> MissionConfig:
-    """The mission of one run: scenario, overrides, noise, settings, seed, launch jitter.
-
-    ``noise_sd_c=None`` adds :data:`DEFAULT_NOISE_SD_C` only where the scenario has no sensor
-    noise; a number sets it for every scenario (0 turns noise off). ``settings`` come after the
-    noise, so varying ``sensor.noise_sd_c`` wins.
-    """
-    mission = load_scenario(source).with_overrides(data_file=data_file, duration_h=hours)
-    if noise_sd_c is None:
-        if mission.sensor.noise_sd_c == 0:
-            mission = mission.with_setting("sensor.noise_sd_c", DEFAULT_NOISE_SD_C)
-    else:
-        mission = mission.with_setting("sensor.noise_sd_c", float(noise_sd_c))
-    for key, value in settings:
-        mission = mission.with_setting(key, value)
-    mission = mission.with_overrides(seed=seed)
-    return jitter_start_cells(mission, seed, start_jitter_cells)
-
-
 def build_plan(
     scenarios: Sequence[str],
     seeds: int,
@@ -232,11 +193,15 @@ def build_plan(
     data_file: str | None = None,
     noise_sd_c: float | None = None,
     start_jitter_cells: int = DEFAULT_START_JITTER_CELLS,
+    prepare: Prepare | None = None,
 ) -> SweepPlan:
     """Every run of ``scenarios x product(vary) x range(seeds)``, validated before anything runs.
 
     ``fixed`` settings apply to every run (and do not appear in labels); ``vary`` keys must
-    differ from each other. Raises :class:`ConfigError` naming the scenario and key at fault.
+    differ from each other; ``prepare`` places every scenario in one mission area (see
+    :func:`base_mission`). Launch cells are jittered at sea, on the land mask of each case's
+    grid (where its data file can be read here). Raises :class:`ConfigError` naming the
+    scenario and key at fault.
     """
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise ConfigError(f"--seeds must be a whole number >= 1, got {seeds!r}")
@@ -254,26 +219,33 @@ def build_plan(
     combos = [tuple(zip(keys, values, strict=True))
               for values in itertools.product(*(vs for _, vs in vary))]
     cases: list[Case] = []
-    missions: dict[tuple[str, int], MissionConfig] = {}
-    kwargs = {"hours": hours, "data_file": data_file, "noise_sd_c": noise_sd_c,
-              "start_jitter_cells": start_jitter_cells}
+    bases: dict[str, tuple[MissionConfig, np.ndarray | None]] = {}
+    lands: dict[tuple[str, Any], np.ndarray | None] = {}
     for source in dict.fromkeys(scenarios):
         for combo in combos:
             try:
-                first = build_mission(source, 0, (*fixed, *combo), **kwargs)
+                base = base_mission(source, (*fixed, *combo), hours=hours, data_file=data_file,
+                                    noise_sd_c=noise_sd_c, prepare=prepare)
+                land = None
+                if start_jitter_cells > 0:
+                    where = (str(base.data_path()), base.grid)
+                    if where not in lands:
+                        lands[where] = land_if_readable(base)
+                    land = lands[where]
+                seeded_mission(base, 0, start_jitter_cells, land)
             except ConfigError as exc:
                 raise ConfigError(f"scenario {source}: {exc}") from None
-            case = Case(case_label(first.name, combo), first.name, source, combo)
+            case = Case(case_label(base.name, combo), base.name, source, combo)
             if any(c.label == case.label for c in cases):
                 raise ConfigError(f"two runs would share the folder {case.label!r} "
                                   "(scenarios with the same name, or values that look alike)")
             cases.append(case)
-            missions[(case.label, 0)] = first
+            bases[case.label] = (base, land)
     runs = []
     for seed in range(seeds):
         for case in cases:
-            mission = missions.get((case.label, seed)) or build_mission(
-                case.source, seed, (*fixed, *case.settings), **kwargs)
+            base, land = bases[case.label]
+            mission = seeded_mission(base, seed, start_jitter_cells, land)
             runs.append(RunSpec(case.label, seed, mission, run_dir(out, case.label, seed)))
     options = {
         "seeds": seeds, "hours": hours, "data_file": data_file,
