@@ -9,7 +9,9 @@ penalised likelihood of
 them: the prior mean becomes the ocean model's prior plus the fitted offset, the covariance
 ``a_i a_j k(d_ij)`` with the amplitude of :mod:`auvsampler.gp.amplitude`. Every planner call
 therefore sees the current model. Refits are bounded (at most ``max_fit_points`` observations,
-``max_iterations`` optimiser steps) and happen ``log2(cells / 24)`` times in a mission.
+``max_iterations`` optimiser steps) and happen ``log2(cells / 24)`` times in a mission. The range
+is also capped at the extent of the data (or the pre-mission estimate, if longer): a line of
+cells, however smooth along it, says nothing about correlations beyond its length.
 
 The first hyperparameters come from the ocean model's time steps before the mission
 (:func:`premission_hyperparameters`), so no area needs hand-tuning; they are also the centre
@@ -188,7 +190,13 @@ class LearningGP:
         z = np.zeros(len(chosen)) if self.covariate is None else self.covariate[ix, iy]
         z_norm = np.zeros(1) if self.covariate is None else self.covariate[sea]
         lik = PenalisedLikelihood(coords, resid, z, z_norm, self.kernel_name, self._start)
-        new = fit_penalised(lik, self.parameters, self._bounds,
+        # data spanning d metres say nothing of correlations beyond d: cap the range there
+        # (or at the pre-mission estimate, when that is longer)
+        extent_m = float(lik.dist_m.max())
+        lo, hi = self._bounds.range_m
+        cap = min(hi, max(extent_m, self._start.range_m, lo * 1.01))
+        bounds = replace(self._bounds, range_m=(lo, cap))
+        new = fit_penalised(lik, self.parameters, bounds,
                             learn_beta=self.covariate is not None,
                             max_iterations=self.max_iterations)
         new = replace(new, noise_var_c2=max(new.noise_var_c2, self.noise_floor_var_c2))

@@ -104,6 +104,7 @@ class PlannerConfig:
     transect_axis: str = "ns"
     pilot_spacing_factor: float = 2.0
     spacing_exponent: float = 0.5
+    sweep_passes: int = 1
     beam_width: int = 8
     time_budget_s: float = 1.0
     max_evaluations: int = 2000
@@ -147,10 +148,13 @@ class PlannerConfig:
             ("step_cells", 0),
             ("horizon_cells", 1),
             ("max_leg_cells", 1),
+            ("sweep_passes", 1),
             ("beam_width", 1),
             ("max_evaluations", 1),
         ):
             _check_int(name, getattr(self, name), minimum)
+        if self.sweep_passes > 2:
+            raise ValueError(f"planner.sweep_passes must be 1 or 2, got {self.sweep_passes}")
         for name in ("exclude_visited", "visited_as_obstacles", "allow_transit",
                      "leave_region_when_done", "distance_normalised"):
             if not isinstance(getattr(self, name), bool):

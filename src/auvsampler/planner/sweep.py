@@ -1,4 +1,4 @@
-"""Adaptive sweep: a lawnmower whose line spacing follows the model's uncertainty.
+"""Adaptive sweep: a lawnmower that re-plans its lines from the budget and the model.
 
 The vehicle sweeps its region with straight lines (north-south columns, or east-west rows with
 ``transect_axis = "ew"``) from the side it starts on to the other, like a lawnmower, but where
@@ -14,8 +14,13 @@ the next line goes is decided at each line end from the current model:
 Where the learned model expects the prior to be furthest off (fronts, moving water) lines come
 closer together; where peers' data or earlier lines already explain the water, they spread out.
 For a map error that grows like the square of the gap between lines the spacing that minimises
-it goes as ``sd ** -1/2``, hence the default exponent 0.5. Lines interrupted by land are driven
-segment by segment; the last line is cut short to fit the budget.
+it goes as ``sd ** -1/2``, hence an exponent of 0.5 when the model's sd is trusted.
+
+With ``sweep_passes = 2`` the sweep is coarse to fine: the first pass drives every other line of
+an even design that spends the budget over two passes (so the whole region is mapped coarsely
+by about half time), the second sweeps back through the gaps, re-planned as above. Lines
+interrupted by land are driven segment by segment; a route is driven to its end once chosen;
+the last line is cut short to fit the budget.
 """
 
 from __future__ import annotations
@@ -57,6 +62,10 @@ class SweepPlanner:
         self.segments = line_segments(grid, self.region, self.axis)
         self.lines = sorted({self._line(s) for s in self.segments})
         self._direction: int | None = None
+        self._current: int | None = None  # the line being driven (or the start's)
+        self._committed: list[Cell] = []  # the rest of the route to and along it
+        self._pilot: set[int] | None = None  # lines of the first pass (with two passes)
+        self._infill: list[int] | None = None  # lines of the second pass, in order
 
     def _line(self, segment: list[Cell]) -> int:
         return segment[0][0] if self.axis == "ns" else segment[0][1]
@@ -69,12 +78,23 @@ class SweepPlanner:
         ctx = build_context(state, self.config, self.grid, self.graph, self.astar, self.region)
         if budget_spent(ctx) or not self.lines:
             return stop(ctx, STOP_BUDGET)
-        here = self._position(ctx.start)
-        if self._direction is None:
+        rest = self._continue(ctx)
+        if rest:
+            return finish(ctx, rest[-1], rest, None)
+        if self._direction is None or self._current is None:
+            self._current = self._position(ctx.start)
             middle = (self.lines[0] + self.lines[-1]) / 2.0
-            self._direction = 1 if here <= middle else -1
+            self._direction = 1 if self._current <= middle else -1
+        here = self._current
         open_here = [s for s in self._open_segments(ctx) if self._line(s) == here]
-        target_line = here if open_here else self.next_line(ctx, state)
+        if open_here:
+            target_line: int | None = here
+        elif self.config.sweep_passes == 2 and self._pilot_pass(ctx):
+            target_line = self.next_pilot_line(ctx)
+        elif self.config.sweep_passes == 2:
+            target_line = self.next_infill_line(ctx, state)
+        else:
+            target_line = self.next_line(ctx, state)
         if target_line is None:  # nothing left ahead (land, or the far side reached): turn
             self._direction = -self._direction
             target_line = self.next_line(ctx, state)
@@ -87,7 +107,131 @@ class SweepPlanner:
             ctx.notes.append(f"no route to line {target_line}: greedy choice")
             scored = self.objective.evaluate(state.model, ctx.visited)
             return choose_target(ctx, np.asarray(scored.scores, float))
+        self._current = target_line
+        self._committed = path
         return finish(ctx, path[-1], path, None)
+
+    def _pilot_pass(self, ctx: DecisionContext) -> bool:
+        """Whether the first of two passes is still on (its lines are the pilot set)."""
+        if self._pilot is None:
+            self._pilot = self._make_pilot(ctx)
+        if not self._pilot:
+            return False
+        if self.next_pilot_line(ctx) is not None:
+            return True
+        self._pilot = set()  # first pass done: the second sweeps back through the gaps
+        assert self._direction is not None
+        self._direction = -self._direction
+        return False
+
+    def _make_pilot(self, ctx: DecisionContext) -> set[int]:
+        """Every other line of an even design that spends the budget over two passes."""
+        budget = ctx.budget_m
+        if budget is None or len(self.lines) < 4:
+            return set()
+        cell_m = self.grid.cell_size_m
+        first, last = self.lines[0], self.lines[-1]
+        transit_m = 2.0 * (last - first) * cell_m
+        line_m = sum(len(s) for s in self.segments) * cell_m / len(self.lines)
+        n = int((budget - transit_m) // max(line_m, cell_m))
+        if n < 3:
+            return set()
+        positions = np.linspace(first, last, min(n, len(self.lines)))
+        return {int(round(x)) for x in positions[::2]}
+
+    def next_pilot_line(self, ctx: DecisionContext) -> int | None:
+        """The nearest open line of the pilot set ahead."""
+        assert self._direction is not None and self._current is not None and self._pilot
+        open_lines = {self._line(s) for s in self._open_segments(ctx)}
+        ahead = [ln for ln in self._pilot
+                 if (ln - self._current) * self._direction > 0 and ln in open_lines]
+        if not ahead:
+            return None
+        return min(ahead, key=lambda ln: abs(ln - self._current))
+
+    def _surveyed_lines(self, ctx: DecisionContext) -> list[int]:
+        return sorted({self._line(s) for s in self.segments if self._surveyed(ctx, s)})
+
+    def gap_weights(self, model: object, gaps: list[tuple[int, int, bool]]) -> np.ndarray:
+        """How much each gap between surveyed lines needs infill: its width, times (with
+        ``spacing_exponent`` > 0) how much the mapped field differs across it, relative to
+        the other gaps: a gradient between two lines asks for lines between them."""
+        widths = np.array([(b - a) * (2.0 if edge else 1.0) for a, b, edge in gaps], float)
+        if self.config.spacing_exponent == 0:
+            return widths
+        mean = np.asarray(model.mean_grid(), float)  # type: ignore[attr-defined]
+        sea = self.region & self.grid.ocean & np.isfinite(mean)
+
+        def profile(line: int) -> np.ndarray:
+            line = int(np.clip(line, self.lines[0], self.lines[-1]))
+            vals = mean[line, :] if self.axis == "ns" else mean[:, line]
+            ok = sea[line, :] if self.axis == "ns" else sea[:, line]
+            return np.where(ok, vals, np.nan)
+
+        diffs = []
+        for a, b, _ in gaps:
+            d = np.abs(profile(a) - profile(b))
+            diffs.append(float(np.nanmean(d)) if np.isfinite(d).any() else 0.0)
+        diffs_arr = np.array(diffs)
+        scale = float(diffs_arr[diffs_arr > 0].mean()) if (diffs_arr > 0).any() else 1.0
+        return widths * (diffs_arr / scale + 1e-3) ** self.config.spacing_exponent
+
+    def next_infill_line(self, ctx: DecisionContext, state: PlannerState) -> int | None:
+        """Second pass: the next line of the infill plan made when the pass began (the
+        budget's lines shared among the gaps between the first pass's lines by
+        :meth:`gap_weights`, spread evenly within each gap, in sweep order)."""
+        assert self._direction is not None and self._current is not None
+        if self._infill is None:
+            self._infill = self._plan_infill(ctx, state)
+        open_lines = {self._line(s) for s in self._open_segments(ctx)}
+        while self._infill:
+            line = self._infill.pop(0)
+            if (line - self._current) * self._direction > 0 and line in open_lines:
+                return line
+        return None
+
+    def _plan_infill(self, ctx: DecisionContext, state: PlannerState) -> list[int]:
+        assert self._direction is not None and self._current is not None
+        d, here = self._direction, self._current
+        done = [ln for ln in self._surveyed_lines(ctx) if (ln - here) * d > 0]
+        edge = self.lines[-1] if d > 0 else self.lines[0]
+        bounds = [here, *sorted(done, key=lambda ln: (ln - here) * d)]
+        gaps = [(a, b, False) for a, b in zip(bounds[:-1], bounds[1:], strict=True)
+                if abs(b - a) > 1]
+        if abs(edge - bounds[-1]) >= 1:
+            gaps.append((bounds[-1], edge, True))
+        if not gaps:
+            return []
+        cell_m = self.grid.cell_size_m
+        line_m = float(np.mean([len(s) for s in self.segments])) * cell_m
+        budget = ctx.budget_m if ctx.budget_m is not None else math.inf
+        n_lines = max(0, int((budget - abs(edge - here) * cell_m) // max(line_m, cell_m)))
+        w = self.gap_weights(state.model, gaps)
+        capacity = np.array([abs(b - a) - (0 if e else 1) for a, b, e in gaps])
+        ideal = n_lines * w / w.sum()
+        share = np.minimum(np.floor(ideal), capacity).astype(int)
+        for k in np.argsort(-(ideal - share), kind="stable"):  # largest remainders
+            if share.sum() >= min(n_lines, int(capacity.sum())):
+                break
+            if share[k] < capacity[k]:
+                share[k] += 1
+        plan: list[int] = []
+        for (a, b, is_edge), k in zip(gaps, share, strict=True):
+            step = (b - a) / (k + 0.5) if is_edge else (b - a) / (k + 1)
+            plan.extend(int(round(a + step * (j + 1))) for j in range(k))
+        return plan
+
+    def _continue(self, ctx: DecisionContext) -> list[Cell]:
+        """The rest of the route chosen earlier, when the vehicle is on it (a route around
+        land takes several waypoints; each decision drives on rather than reconsidering)."""
+        committed, self._committed = self._committed, []
+        if ctx.start not in committed:
+            return []
+        rest = committed[committed.index(ctx.start) + 1:]
+        if not rest or any(ctx.hard[c] for c in rest):
+            return []
+        self._committed = committed
+        return rest
 
     def _open_segments(self, ctx: DecisionContext) -> list[list[Cell]]:
         """Segments not yet surveyed that the vehicle can reach (land may cut some off)."""
@@ -115,8 +259,8 @@ class SweepPlanner:
 
     def next_line(self, ctx: DecisionContext, state: PlannerState) -> int | None:
         """The first of the lines the remaining budget affords, placed by :meth:`line_weights`."""
-        assert self._direction is not None
-        here = self._position(ctx.start)
+        assert self._direction is not None and self._current is not None
+        here = self._current
         segments = self._open_segments(ctx)
         open_lines = {self._line(s) for s in segments}
         ahead = [ln for ln in self.lines if (ln - here) * self._direction > 0 and ln in open_lines]
