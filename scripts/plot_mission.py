@@ -3,16 +3,14 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 
+from auvsampler.cli import run_single
 from auvsampler.commands import plot
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="plot_mission.py", description=plot.HELP)
-    plot.add_arguments(parser)
-    return plot.run(parser.parse_args(argv))
+    return run_single(plot, argv, prog="plot_mission.py")
 
 
 if __name__ == "__main__":

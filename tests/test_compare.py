@@ -85,5 +85,5 @@ def test_format_table_marks_missing_values():
 
 
 def test_compare_refuses_a_bad_folder(runs, tmp_path, capsys):
-    assert main(["compare", str(runs[0]), str(tmp_path / "nope")]) == 1
+    assert main(["compare", str(runs[0]), str(tmp_path / "nope")]) == 2
     assert "nope does not exist" in capsys.readouterr().err

@@ -102,7 +102,7 @@ def test_mp4_without_ffmpeg_is_a_clear_error(run_dir, tmp_path, capsys, monkeypa
 
 
 def test_missing_run_folder(tmp_path, capsys):
-    assert main(["plot", str(tmp_path / "absent")]) == 1
+    assert main(["plot", str(tmp_path / "absent")]) == 2
     assert "absent does not exist" in capsys.readouterr().err
 
 
@@ -117,8 +117,9 @@ def test_real_mission_without_truth_or_snapshots(tmp_path, capsys):
     assert set(result.skipped) == {"prediction", "sd", "error"}
     assert "no GP snapshot" in result.skipped["prediction"]
     assert {"fields", "tracks", "samples", "metrics"} <= set(result.written)
-    assert main(["plot", str(run_dir), "--out", str(tmp_path / "g"), "--animate"]) == 1
+    assert main(["plot", str(run_dir), "--out", str(tmp_path / "g"), "--animate"]) == 2
     assert "no GP snapshot" in capsys.readouterr().err
+    assert not (tmp_path / "g").exists()  # refused before anything was drawn
 
 
 def test_seed_style_script_wrapper_defaults_to_run_dir_figures(tmp_path, capsys):

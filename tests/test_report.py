@@ -59,5 +59,5 @@ def test_report_out_option_and_bad_folder(tmp_path, capsys):
     assert main(["report", str(run_dir), "--out", str(out), "--dpi", "40"]) == 0
     assert out.stat().st_size > 20_000
     (tmp_path / "empty").mkdir()
-    assert main(["report", str(tmp_path / "empty")]) == 1
+    assert main(["report", str(tmp_path / "empty")]) == 2
     assert "grid.json is missing" in capsys.readouterr().err

@@ -18,7 +18,14 @@ from pathlib import Path
 from typing import Any
 
 from auvsampler.gp import GPConfig
-from auvsampler.grid import Cell
+from auvsampler.grid import MAX_SIDE_CELLS, Cell
+from auvsampler.mission_keys import (
+    TABLE_KEYS,
+    TOP_KEYS,
+    VEHICLE_KEYS,
+    unknown_keys,
+    unknown_keys_message,
+)
 from auvsampler.planner import PlannerConfig
 
 
@@ -186,10 +193,13 @@ class MissionConfig:
         if data_file is not None:
             out = replace(out, data=DataConfig(str(Path(data_file).expanduser().resolve())))
         if duration_h is not None:
-            if not duration_h > 0:
-                raise ConfigError(f"--hours must be positive, got {duration_h}")
+            if not (duration_h > 0 and math.isfinite(duration_h)):
+                raise ConfigError(f"--hours must be a finite number of hours > 0, got "
+                                  f"{duration_h}")
             out = replace(out, duration_h=float(duration_h))
         if seed is not None:
+            if int(seed) < 0:
+                raise ConfigError(f"--seed must be a whole number >= 0, got {seed}")
             out = replace(out, seed=int(seed))
         return out
 
@@ -235,39 +245,39 @@ def parse_utc(text: str, key: str) -> float:
 
 
 # -- parsing -----------------------------------------------------------------------------------
-_TOP_KEYS = {
-    "name", "description", "seed", "duration_h", "data", "grid", "prior", "truth", "sensor", "gp",
-    "planner", "communication", "output", "vehicles",
-}
+_TOP_KEYS = TOP_KEYS
 
 
 class _Table:
     """Typed, key-checked access to one TOML table; errors name ``prefix.key``."""
 
-    def __init__(self, table: Any, prefix: str, allowed: set[str]) -> None:
+    def __init__(self, table: Any, prefix: str, allowed: frozenset[str]) -> None:
         if table is None:
             table = {}
         if not isinstance(table, dict):
             raise ConfigError(f"{prefix} must be a table, got {table!r}")
-        unknown = sorted(set(table) - allowed)
-        if unknown:
-            raise ConfigError(
-                f"unknown key {prefix}.{unknown[0]} (known keys: {', '.join(sorted(allowed))})"
-            )
         self.table = table
         self.prefix = prefix
+        unknown = sorted(set(table) - allowed)
+        if unknown:
+            raise ConfigError(f"unknown key{'s' if len(unknown) > 1 else ''} "
+                              f"{', '.join(self.name(k) for k in unknown)} (known keys: "
+                              f"{', '.join(sorted(allowed))})")
 
     def name(self, key: str) -> str:
         return f"{self.prefix}.{key}" if self.prefix else key
 
     def number(self, key: str, default: float, *, minimum: float | None = None,
-               maximum: float | None = None, positive: bool = False) -> float:
+               maximum: float | None = None, positive: bool = False,
+               allow_inf: bool = False) -> float:
         value = self.table.get(key, default)
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ConfigError(f"{self.name(key)} must be a number, got {value!r}")
         value = float(value)
         if math.isnan(value):
             raise ConfigError(f"{self.name(key)} must be a number, got nan")
+        if math.isinf(value) and not allow_inf:
+            raise ConfigError(f"{self.name(key)} must be a finite number, got {value:g}")
         if positive and not value > 0:
             raise ConfigError(f"{self.name(key)} must be > 0, got {value:g}")
         if minimum is not None and value < minimum:
@@ -276,12 +286,15 @@ class _Table:
             raise ConfigError(f"{self.name(key)} must be <= {maximum:g}, got {value:g}")
         return value
 
-    def integer(self, key: str, default: int, *, minimum: int | None = None) -> int:
+    def integer(self, key: str, default: int, *, minimum: int | None = None,
+                maximum: int | None = None) -> int:
         value = self.table.get(key, default)
         if isinstance(value, bool) or not isinstance(value, int):
             raise ConfigError(f"{self.name(key)} must be a whole number, got {value!r}")
         if minimum is not None and value < minimum:
             raise ConfigError(f"{self.name(key)} must be >= {minimum}, got {value}")
+        if maximum is not None and value > maximum:
+            raise ConfigError(f"{self.name(key)} must be <= {maximum}, got {value}")
         return value
 
     def text(self, key: str, default: str, choices: tuple[str, ...] | None = None) -> str:
@@ -310,7 +323,7 @@ class _Table:
 
 
 def _grid(table: Any) -> GridConfig:
-    t = _Table(table, "grid", {"centre", "nx", "ny", "cell_size_m", "depth_m"})
+    t = _Table(table, "grid", TABLE_KEYS["grid"])
     centre_raw = t.table.get("centre", "centre")
     if centre_raw == "centre":
         centre: str | tuple[float, float] = "centre"
@@ -327,8 +340,8 @@ def _grid(table: Any) -> GridConfig:
         raise ConfigError(f'grid.centre must be "centre" or [lat, lon], got {centre_raw!r}')
     return GridConfig(
         centre=centre,
-        nx=t.integer("nx", 50, minimum=2),
-        ny=t.integer("ny", 50, minimum=2),
+        nx=t.integer("nx", 50, minimum=2, maximum=MAX_SIDE_CELLS),
+        ny=t.integer("ny", 50, minimum=2, maximum=MAX_SIDE_CELLS),
         cell_size_m=t.number("cell_size_m", 200.0, positive=True),
         depth_m=t.number("depth_m", 0.5, minimum=0.0),
     )
@@ -336,11 +349,7 @@ def _grid(table: Any) -> GridConfig:
 
 def _vehicle(table: Any, index: int, grid: GridConfig) -> VehicleConfig:
     prefix = f"vehicles[{index}]"
-    t = _Table(
-        table, prefix,
-        {"name", "start_cell", "speed_m_s", "depth_m", "first_waypoint", "planner",
-         "start_time_s", "preplanned"},
-    )
+    t = _Table(table, prefix, VEHICLE_KEYS)
     if "name" not in t.table:
         raise ConfigError(f"{prefix}.name is missing")
     name = t.text("name", "")
@@ -385,15 +394,19 @@ def mission_from_dict(raw: dict[str, Any], source: str = "", base_dir: Path | No
 
 
 def _mission_from_dict(raw: dict[str, Any], source: str, base_dir: Path | None) -> MissionConfig:
+    unknown = unknown_keys(raw) if isinstance(raw, dict) else []
+    if unknown:
+        raise ConfigError(unknown_keys_message(unknown))
     top = _Table(raw, "", _TOP_KEYS)
     grid = _grid(raw.get("grid"))
-    data_t = _Table(raw.get("data"), "data", {"file"})
+    data_t = _Table(raw.get("data"), "data", TABLE_KEYS["data"])
     prior_raw = raw.get("prior", "model-mean")
     if isinstance(prior_raw, dict):
-        prior = _Table(prior_raw, "prior", {"kind"}).text("kind", "model-mean", PRIOR_KINDS)
+        prior_t = _Table(prior_raw, "prior", TABLE_KEYS["prior"])
+        prior = prior_t.text("kind", "model-mean", PRIOR_KINDS)
     else:
         prior = top.text("prior", "model-mean", PRIOR_KINDS)
-    truth_t = _Table(raw.get("truth"), "truth", {"time", "sampling", "start"})
+    truth_t = _Table(raw.get("truth"), "truth", TABLE_KEYS["truth"])
     truth = TruthConfig(
         time=truth_t.text("time", "last"),
         sampling=truth_t.text("sampling", "static", TRUTH_SAMPLING),
@@ -401,7 +414,7 @@ def _mission_from_dict(raw: dict[str, Any], source: str, base_dir: Path | None) 
     )
     truth.time_posix_s()
     truth.start_posix_s()
-    sensor_t = _Table(raw.get("sensor"), "sensor", {"sample_interval_s", "noise_sd_c"})
+    sensor_t = _Table(raw.get("sensor"), "sensor", TABLE_KEYS["sensor"])
     sensor = SensorConfig(
         sample_interval_s=sensor_t.number("sample_interval_s", 1.0, positive=True),
         noise_sd_c=sensor_t.number("noise_sd_c", 0.0, minimum=0.0),
@@ -417,24 +430,17 @@ def _mission_from_dict(raw: dict[str, Any], source: str, base_dir: Path | None) 
         PlannerConfig.from_dict(dict(planner_table))
     except ValueError as exc:
         raise ConfigError(str(exc)) from exc
-    comm_t = _Table(
-        raw.get("communication"), "communication",
-        {"mode", "loss_probability", "latency_s", "range_m", "bytes_per_s",
-         "surfacing_interval_s", "bytes_per_cell"},
-    )
+    comm_t = _Table(raw.get("communication"), "communication", TABLE_KEYS["communication"])
     comm = CommunicationConfig(
         mode=comm_t.text("mode", "perfect", COMM_MODES),
         loss_probability=comm_t.number("loss_probability", 0.0, minimum=0.0, maximum=1.0),
         latency_s=comm_t.number("latency_s", 0.0, minimum=0.0),
-        range_m=comm_t.number("range_m", math.inf, positive=True),
-        bytes_per_s=comm_t.number("bytes_per_s", math.inf, positive=True),
+        range_m=comm_t.number("range_m", math.inf, positive=True, allow_inf=True),
+        bytes_per_s=comm_t.number("bytes_per_s", math.inf, positive=True, allow_inf=True),
         surfacing_interval_s=comm_t.number("surfacing_interval_s", 0.0, minimum=0.0),
         bytes_per_cell=comm_t.integer("bytes_per_cell", 8, minimum=1),
     )
-    out_t = _Table(
-        raw.get("output"), "output",
-        {"metrics_interval_s", "snapshot_interval_s", "track_interval_s"},
-    )
+    out_t = _Table(raw.get("output"), "output", TABLE_KEYS["output"])
     output = OutputConfig(
         metrics_interval_s=out_t.number("metrics_interval_s", 600.0, positive=True),
         snapshot_interval_s=out_t.number("snapshot_interval_s", 1800.0, positive=True),

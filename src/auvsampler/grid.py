@@ -21,6 +21,9 @@ import numpy as np
 
 Cell = tuple[int, int]
 
+MAX_SIDE_CELLS = 1000
+"""Most cells along one side of a mission grid (a million cells in all)."""
+
 WGS84_A_M = 6_378_137.0
 WGS84_E2 = 6.694_379_990_14e-3
 

@@ -162,8 +162,8 @@ class RunWriter:
         if self.path.is_dir() and any(self.path.iterdir()) and not append:
             if not overwrite:
                 raise RunFolderError(
-                    f"run folder {self.path} is not empty; choose another folder, overwrite it "
-                    "or append to it"
+                    f"run folder {self.path} is not empty; choose another folder, or replace "
+                    "it (sim: --overwrite)"
                 )
             for name in RUN_FILES:
                 (self.path / name).unlink(missing_ok=True)

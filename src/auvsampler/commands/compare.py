@@ -7,6 +7,8 @@ import json
 import sys
 from pathlib import Path
 
+from auvsampler.commands._paths import input_dir, output_file
+
 NAME = "compare"
 HELP = "compare run folders: a table of cells sampled, MAE, RMSE and hotspot error"
 
@@ -15,7 +17,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("run_dirs", type=Path, nargs="+", metavar="RUN_DIR",
                         help="run folders to compare")
     parser.add_argument("--plot", type=Path, metavar="FILE",
-                        help="also write a figure of MAE against mission time (PNG)")
+                        help="also write a figure of MAE against mission time (PNG, or another "
+                        "type by its suffix: .pdf, .svg, ...; .png is added to a name without one)")
     parser.add_argument("--json", type=Path, metavar="FILE",
                         help="also write the table rows as JSON")
 
@@ -29,18 +32,26 @@ def _labels(paths: list[Path]) -> list[str]:
     return out
 
 
+def _figure_types() -> set[str]:
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    return {f".{ext}" for ext in FigureCanvasBase.get_supported_filetypes()}
+
+
 def run(args: argparse.Namespace) -> int:
     from auvsampler.analysis.cli_support import open_run
     from auvsampler.analysis.compare import comparison_row, fig_compare, format_table, json_rows
-    from auvsampler.analysis.runfolder import RunFolderError
 
-    runs = []
     for path in args.run_dirs:
-        try:
-            runs.append(open_run(path))
-        except RunFolderError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 1
+        input_dir(path, "RUN_DIR")
+    plot = args.plot
+    if plot is not None:
+        if not plot.suffix and not plot.is_dir():
+            plot = plot.with_name(plot.name + ".png")
+        plot = output_file(plot, "--plot", "mae.png", suffixes=_figure_types())
+    if args.json is not None:
+        output_file(args.json, "--json", "compare.json")
+    runs = [open_run(path) for path in args.run_dirs]
     labels = _labels(list(args.run_dirs))
     rows = [comparison_row(r, label) for r, label in zip(runs, labels, strict=True)]
     print(format_table(rows))
@@ -49,8 +60,8 @@ def run(args: argparse.Namespace) -> int:
         args.json.write_text(json.dumps(json_rows(rows), indent=2, allow_nan=False) + "\n",
                              encoding="utf-8")
         print(f"wrote {args.json}", file=sys.stderr)
-    if args.plot is not None:
-        args.plot.parent.mkdir(parents=True, exist_ok=True)
-        fig_compare(runs, labels).savefig(args.plot, dpi=130)
-        print(f"wrote {args.plot}", file=sys.stderr)
+    if plot is not None:
+        plot.parent.mkdir(parents=True, exist_ok=True)
+        fig_compare(runs, labels).savefig(plot, dpi=130)
+        print(f"wrote {plot}", file=sys.stderr)
     return 0

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
+
+from auvsampler.commands._errors import RunError, UsageError
+from auvsampler.commands._paths import input_dir, output_dir
+from auvsampler.commands._types import int_range, positive_float
 
 NAME = "plot"
 HELP = "draw the figures of a run folder as PNG files (and optionally an animation)"
@@ -18,36 +21,38 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also write an animation of the mission from its GP snapshots")
     parser.add_argument("--format", choices=("gif", "mp4"), default=None,
                         help="animation format (default gif; mp4 needs ffmpeg)")
-    parser.add_argument("--fps", type=float, default=4.0,
-                        help="animation frames per second (default 4)")
-    parser.add_argument("--dpi", type=int, default=130, help="figure resolution (default 130)")
+    parser.add_argument("--fps", type=positive_float, default=4.0,
+                        help="animation frames per second, > 0 (default 4)")
+    parser.add_argument("--dpi", type=int_range(20, 600), default=130,
+                        help="figure resolution, 20..600 (default 130)")
 
 
 def run(args: argparse.Namespace) -> int:
-    from auvsampler.analysis.animate import animate_run, check_format
+    import sys
+
+    from auvsampler.analysis.animate import animate_run, animation_model, check_format
     from auvsampler.analysis.cli_support import open_run
     from auvsampler.analysis.plots import NothingToPlotError, save_figures
-    from auvsampler.analysis.runfolder import RunFolderError
 
     if args.format is not None and not args.animate:
-        print("error: --format applies to --animate only", file=sys.stderr)
-        return 2
-    if args.dpi < 20 or args.dpi > 600:
-        print(f"error: --dpi {args.dpi} is outside 20..600", file=sys.stderr)
-        return 2
+        raise UsageError("--format applies to --animate only; add --animate or drop --format")
     fmt = args.format or "gif"
     if args.animate:
         try:
             check_format(fmt)
-        except (RuntimeError, ValueError) as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 1
-    try:
-        run_folder = open_run(args.run_dir)
-    except RunFolderError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
-    out_dir = args.out if args.out is not None else args.run_dir / "figures"
+        except ValueError as exc:
+            raise UsageError(f"--format {fmt}: {exc}") from None
+        except RuntimeError as exc:  # the format is fine, a tool is missing here
+            raise RunError(f"--format {fmt}: {exc}") from None
+    input_dir(args.run_dir, "RUN_DIR")
+    out_dir = output_dir(args.out if args.out is not None else args.run_dir / "figures",
+                         "--out" if args.out is not None else "RUN_DIR/figures")
+    run_folder = open_run(args.run_dir)
+    if args.animate:
+        try:
+            animation_model(run_folder)
+        except NothingToPlotError as exc:
+            raise UsageError(f"--animate: {exc}; plot without --animate") from None
     result = save_figures(run_folder, out_dir, dpi=args.dpi)
     for path in result.written.values():
         print(path)
@@ -56,8 +61,7 @@ def run(args: argparse.Namespace) -> int:
     if args.animate:
         try:
             path = animate_run(run_folder, out_dir / f"mission.{fmt}", fmt=fmt, fps=args.fps)
-        except (NothingToPlotError, RuntimeError, ValueError) as exc:
-            print(f"error: animation: {exc}", file=sys.stderr)
-            return 1
+        except (NothingToPlotError, RuntimeError) as exc:
+            raise RunError(f"animation: {exc}") from None
         print(path)
     return 0

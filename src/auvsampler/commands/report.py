@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
+
+from auvsampler.commands._paths import input_dir, output_file
+from auvsampler.commands._types import int_range
 
 NAME = "report"
 HELP = "write a self-contained HTML report (config, summary, figures) of a run folder"
@@ -14,23 +16,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a mission's run folder")
     parser.add_argument("--out", type=Path, metavar="FILE",
                         help="the HTML file to write (default: RUN_DIR/report.html)")
-    parser.add_argument("--dpi", type=int, default=100,
-                        help="resolution of the inlined figures (default 100)")
+    parser.add_argument("--dpi", type=int_range(20, 600), default=100,
+                        help="resolution of the inlined figures, 20..600 (default 100)")
 
 
 def run(args: argparse.Namespace) -> int:
     from auvsampler.analysis.cli_support import open_run
     from auvsampler.analysis.report import write_report
-    from auvsampler.analysis.runfolder import RunFolderError
 
-    if args.dpi < 20 or args.dpi > 600:
-        print(f"error: --dpi {args.dpi} is outside 20..600", file=sys.stderr)
-        return 2
-    try:
-        run_folder = open_run(args.run_dir)
-    except RunFolderError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
-    out = args.out if args.out is not None else args.run_dir / "report.html"
+    input_dir(args.run_dir, "RUN_DIR")
+    if args.out is not None:
+        out = output_file(args.out, "--out", "report.html")
+    else:
+        out = output_file(args.run_dir / "report.html", "RUN_DIR/report.html", "report.html")
+    run_folder = open_run(args.run_dir)
     print(write_report(run_folder, out, dpi=args.dpi))
     return 0

@@ -6,6 +6,10 @@ import argparse
 import sys
 from pathlib import Path
 
+from auvsampler.commands._errors import Interrupted, UsageError
+from auvsampler.commands._paths import data_file, output_dir
+from auvsampler.commands._types import non_negative_int, positive_float
+
 NAME = "sim"
 HELP = "simulate a mission far faster than real time and write a run folder"
 
@@ -16,8 +20,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "TOML file (default: default)")
     parser.add_argument("--data", metavar="FILE", help="SINMOD netCDF file (default: the "
                         "scenario's, normally the embedded field)")
-    parser.add_argument("--hours", type=float, help="mission duration in hours")
-    parser.add_argument("--seed", type=int, help="random seed (sensor noise, link losses)")
+    parser.add_argument("--hours", type=positive_float, help="mission duration in hours")
+    parser.add_argument("--seed", type=non_negative_int,
+                        help="random seed, a whole number >= 0: it draws the sensor noise and "
+                        "link losses, so it changes nothing in a mission without either")
     parser.add_argument("--out", metavar="DIR", help="run folder (default: runs/SCENARIO-seedN, "
                         "with a number added if it exists)")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing run folder")
@@ -36,18 +42,28 @@ def _default_out(scenario: str, seed: int) -> Path:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from auvsampler.config import ConfigError
     from auvsampler.sim.engine import run_mission
     from auvsampler.sim.report import format_summary
-    from auvsampler.sim.scenarios import load_scenario
+    from auvsampler.sim.scenarios import load_scenario, seed_matters
 
-    try:
-        mission = load_scenario(args.scenario).with_overrides(
-            data_file=args.data, duration_h=args.hours, seed=args.seed)
-    except ConfigError as exc:
-        print(f"auvsampler sim: {exc}", file=sys.stderr)
-        return 2
-    out = Path(args.out) if args.out else _default_out(mission.name, mission.seed)
+    if args.data is not None:
+        data_file(args.data, "--data")
+    mission = load_scenario(args.scenario).with_overrides(
+        data_file=args.data, duration_h=args.hours, seed=args.seed)
+    if args.data is None:
+        data_file(mission.data_path(), f"{mission.source or mission.name}: data.file")
+    if args.out:
+        out = output_dir(args.out, "--out")
+        if out.is_dir() and any(out.iterdir()) and not args.overwrite:
+            raise UsageError(f"--out {args.out} is not empty; choose another --out, or add "
+                             "--overwrite to replace the run in it")
+    else:
+        out = _default_out(mission.name, mission.seed)
+    if args.seed is not None and not seed_matters(mission):
+        print(f"note: {mission.name} has no sensor noise and no lossy link, so --seed "
+              f"{args.seed} gives the same run as any other seed (set sensor.noise_sd_c or "
+              "communication.loss_probability in a mission file, or use `auvsampler sweep`)",
+              file=sys.stderr)
     bar = None
     if not args.no_progress:
         bar = tqdm(total=round(mission.duration_h, 2), unit="h", desc=f"sim {mission.name}",
@@ -60,9 +76,13 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         result = run_mission(mission, out, overwrite=args.overwrite, progress=progress)
-    except (ConfigError, ValueError, OSError) as exc:
-        print(f"auvsampler sim: {exc}", file=sys.stderr)
-        return 2
+    except KeyboardInterrupt:
+        if bar is not None:
+            bar.close()
+            bar = None
+        kept = (f"{out} holds the partial run (no summary.json); rerun with --out {out} "
+                "--overwrite to replace it") if out.is_dir() else "nothing was written"
+        raise Interrupted(f"stopped by Ctrl-C; {kept}") from None
     finally:
         if bar is not None:
             bar.close()

@@ -318,6 +318,7 @@ class Simulation:
     # -- the run ----------------------------------------------------------------------------
     def run(self) -> SimulationResult:
         wall0 = time.perf_counter()
+        self._build_vehicles()  # before the run folder exists: a bad set-up leaves nothing
         if self.out_dir is not None:
             self.writer = RunWriter(self.out_dir, overwrite=self.overwrite)
         try:
@@ -338,7 +339,6 @@ class Simulation:
             self.writer.write_config(mission_to_toml(mission))
             self.writer.write_fields(self.grid, self.fields.prior_c, self.fields.truth_c,
                                      self.fields.truth_time_posix_s)
-        self._build_vehicles()
         end_s = self.duration_s
         events: list[tuple[float, int]] = []
         for i, veh in enumerate(self.vehicles):

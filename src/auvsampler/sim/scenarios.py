@@ -39,3 +39,10 @@ def load_scenario(name_or_path: str) -> MissionConfig:
     if candidate.suffix == ".toml" or candidate.is_file() or "/" in name_or_path:
         return load_mission(candidate)
     return load_mission(scenario_path(name_or_path))
+
+
+def seed_matters(mission: MissionConfig) -> bool:
+    """Whether the seed changes the run: only sensor noise and a lossy link draw random numbers
+    (planners and launch cells are deterministic)."""
+    comm = mission.communication
+    return mission.sensor.noise_sd_c > 0 or (comm.mode == "link" and comm.loss_probability > 0)
