@@ -161,6 +161,6 @@ def test_fit_command_on_a_run_folder(tmp_path, capsys):
 
 def test_fit_command_errors(tmp_path, capsys):
     rc = main(["fit", "--data", str(tmp_path / "missing.nc")])
-    assert rc == 1
+    assert rc == 2
     assert "error:" in capsys.readouterr().err
-    assert main(["fit", "--run", str(tmp_path)]) == 1
+    assert main(["fit", "--run", str(tmp_path)]) == 2

@@ -121,7 +121,7 @@ def test_command_prints_mae_and_writes_files(tmp_path, capsys) -> None:
     assert "start       a at cell [1, 1]" in text
     assert set(meta["starts"]) == {"a", "b"}
     assert "MET Norway" in meta["credit"]
-    assert cli_main(["premission", "--out", str(out), "--truth-time", "soon"]) == 1
+    assert cli_main(["premission", "--out", str(out), "--truth-time", "soon"]) == 2
     assert "not an ISO-8601" in capsys.readouterr().err
 
 

@@ -9,8 +9,13 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from auvsampler import default_data_file
+from auvsampler.commands._errors import UsageError
 from auvsampler.commands._grid_options import add_grid_arguments
+from auvsampler.commands._paths import data_file, input_dir, output_file
+from auvsampler.commands._types import int_range, non_negative_int
 from auvsampler.gp.config import SEED_NOISE_VAR_C2, SEED_RANGE_M, SEED_VARIANCE_C2
 from auvsampler.gp.fit import FitResult, fit_from_observations, fit_from_time_steps
 from auvsampler.gp.kernels import KERNELS
@@ -33,9 +38,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="time-step data: 'anomalies' (steps around their time mean, the "
                         "prior's error), 'trend' (time-mean field around a quadratic trend) "
                         "or both (default)")
-    parser.add_argument("--max-points", type=int, default=500,
-                        help="cells used in the likelihood, a fixed random subset (default 500)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the cell subset")
+    parser.add_argument("--max-points", type=int_range(10), default=500,
+                        help="cells used in the likelihood, a fixed random subset, at least 10 "
+                        "(default 500)")
+    parser.add_argument("--seed", type=non_negative_int, default=0,
+                        help="seed of the cell subset, a whole number >= 0")
     parser.add_argument("--json", metavar="FILE", default=None,
                         help="also write the results as JSON")
 
@@ -44,19 +51,25 @@ def _fit_time_steps(args: argparse.Namespace, kernels: list[str]) -> tuple[str, 
     from auvsampler.premission import mission_grid, temperature_steps_c
     from oceanserver.sinmod import SinmodField
 
-    data = args.data or default_data_file()
+    data = data_file(args.data, "--data") if args.data else default_data_file()
     field = SinmodField.open(data)
     try:
         grid = mission_grid(field, args.nx, args.ny, args.cell_size_m, args.centre, args.depth_m)
         steps = temperature_steps_c(field, grid, args.depth_m)
+    except ValueError as exc:
+        raise UsageError(f"{exc} (see --centre, --nx, --ny, --cell-size-m, --depth-m)") from None
     finally:
         field.close()
+    if not grid.ocean.any():
+        raise UsageError(f"the {grid.nx} x {grid.ny} grid has no sea cell at {args.depth_m:g} m "
+                         "(see --centre, --nx, --ny, --cell-size-m, --depth-m)")
     methods = list(METHODS) if args.method == "both" else [args.method]
     if steps.shape[0] < 2 and "anomalies" in methods:
         methods.remove("anomalies")
         print("note: the file has one time step; anomalies need two or more", file=sys.stderr)
         if not methods:
-            raise ValueError("the file has one time step: use --method trend")
+            raise UsageError(f"--method anomalies: {data} has one time step; use --method "
+                             "trend")
     results = [
         fit_from_time_steps(grid, steps, k, m, max_points=args.max_points, seed=args.seed)
         for m in methods
@@ -71,10 +84,16 @@ def _fit_time_steps(args: argparse.Namespace, kernels: list[str]) -> tuple[str, 
 
 
 def _fit_run(args: argparse.Namespace, kernels: list[str]) -> tuple[str, list[FitResult]]:
-    from auvsampler.analysis.runfolder import RunFolder
+    from auvsampler.analysis.runfolder import FIELDS_FILE, RunFolder
 
     run = RunFolder.load(args.run)
+    if run.prior_c is None or not np.isfinite(run.prior_c[run.grid.ocean]).all():
+        raise UsageError(f"--run {args.run} has no prior ({FIELDS_FILE} is missing or holds no "
+                         "prior); give a run folder written by `auvsampler sim` or `run`")
     c = run.cells
+    if len(c["ix"]) == 0:
+        raise UsageError(f"--run {args.run} holds no observations (cells.csv is empty); give "
+                         "the folder of a run that sampled")
     obs = [
         Observation((int(ix), int(iy)), float(v), float(r), str(sid), float(t))
         for ix, iy, v, r, sid, t in zip(
@@ -113,15 +132,12 @@ def _table(results: list[FitResult]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     kernels = [args.kernel] if args.kernel else sorted(KERNELS)
-    if args.max_points < 10:
-        print("error: --max-points must be at least 10", file=sys.stderr)
-        return 2
+    if args.run is not None:
+        input_dir(args.run, "--run")
+    if args.json:
+        output_file(args.json, "--json", "fit.json")
     t0 = time.perf_counter()
-    try:
-        header, results = (_fit_run if args.run else _fit_time_steps)(args, kernels)
-    except (OSError, ValueError) as exc:  # SinmodFormatError and RunFolderError included
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
+    header, results = (_fit_run if args.run else _fit_time_steps)(args, kernels)
     elapsed = time.perf_counter() - t0
     print(header)
     print(_table(results))
@@ -136,5 +152,6 @@ def run(args: argparse.Namespace) -> int:
                "results": [r.as_dict() for r in results],
                "seed_defaults": {"kernel": "exponential", "variance_c2": SEED_VARIANCE_C2,
                                  "range_m": SEED_RANGE_M, "noise_var_c2": SEED_NOISE_VAR_C2}}
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(out, indent=1, default=str) + "\n")
     return 0

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from collections.abc import Sequence
 
 import numpy as np
 
 from auvsampler import default_data_file
+from auvsampler.commands._errors import UsageError
 from auvsampler.commands._grid_options import add_grid_arguments
+from auvsampler.commands._paths import data_file, output_dir
 from auvsampler.grid import Cell
 from auvsampler.premission import (
     MISSION_JSON,
@@ -22,7 +23,7 @@ from auvsampler.premission import (
     write_mission,
 )
 from oceanserver.protocol import iso_time
-from oceanserver.sinmod import SinmodField, SinmodFormatError
+from oceanserver.sinmod import SinmodField
 
 NAME = "premission"
 HELP = "prepare a mission: grid and land mask on a SINMOD field, prior and truth maps"
@@ -32,9 +33,13 @@ def _start(text: str) -> tuple[str, Cell]:
     try:
         name, cell = text.split("=")
         ix, iy = cell.split(",")
-        return name.strip(), (int(ix), int(iy))
+        start = name.strip(), (int(ix), int(iy))
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected NAME=IX,IY, got {text!r}") from None
+    if not start[0] or min(start[1]) < 0:
+        raise argparse.ArgumentTypeError(f"expected NAME=IX,IY with a name and cell indices "
+                                         f">= 0, got {text!r}")
+    return start
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -51,22 +56,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    data = args.data or default_data_file()
+    data = data_file(args.data, "--data") if args.data else default_data_file()
+    output_dir(args.out, "--out")
     try:
         truth_time = None if args.truth_time is None else parse_time_posix_s(args.truth_time)
-        field = SinmodField.open(data)
-    except (SinmodFormatError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
+    except ValueError as exc:
+        raise UsageError(f"--truth-time: {exc}; e.g. 2016-01-14T01:00:00Z") from None
+    field = SinmodField.open(data)
     try:
         fields = build_mission_fields(field, args.nx, args.ny, args.cell_size_m, args.centre,
                                       args.depth_m, args.prior, truth_time)
-        grid = fields.grid
-        starts = dict(args.start) if args.start else default_starts(grid)
-        write_mission(fields, args.out, starts, data_file=data, credit=data_credit(field))
     except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
+        raise UsageError(f"{exc} (see --centre, --nx, --ny, --cell-size-m, --depth-m)") from None
+    grid = fields.grid
+    starts = dict(args.start) if args.start else default_starts(grid)
+    try:
+        write_mission(fields, args.out, starts, data_file=data, credit=data_credit(field))
+    except ValueError as exc:  # the start cells are checked before anything is written
+        raise UsageError(f"--start: {exc}") from None
     ocean = grid.ocean
     flat_mae = float(np.mean(np.abs(np.nanmean(fields.steps_c[:, ocean]) - fields.truth_c[ocean])))
     print(f"data        {data}")
@@ -90,6 +97,8 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Stand-alone entry point (``scripts/pre_mission.py``)."""
-    parser = argparse.ArgumentParser(prog="pre_mission", description=HELP)
-    add_arguments(parser)
-    return run(parser.parse_args(argv))
+    import sys
+
+    from auvsampler.cli import run_single
+
+    return run_single(sys.modules[__name__], argv, prog="pre_mission")
