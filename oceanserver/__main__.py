@@ -5,15 +5,21 @@ from __future__ import annotations
 import argparse
 import sys
 
-from oceanserver.server import add_server_arguments, run_server
+from oceanserver.server import ServerSetupError, add_server_arguments, run_server
+
+PROG = "python -m oceanserver"
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m oceanserver",
+        prog=PROG,
         description="Serve a SINMOD ocean field over TCP (line and JSON-lines protocols).")
     add_server_arguments(parser)
-    return run_server(parser.parse_args(argv))
+    try:
+        return run_server(parser.parse_args(argv))
+    except ServerSetupError as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return exc.exit_status
 
 
 if __name__ == "__main__":

@@ -13,7 +13,9 @@ Line protocol (the seed lineage's), ASCII::
 defaults to 0. Values have 4 decimals. A point without value, or a bad request, is answered
 ``error: <reason>`` (``error: land``, ``error: outside domain``, ``error: below bottom``,
 ``error: unknown variable 'x'; known: ...``). Times outside the model's time axis are clamped
-to its nearest step; the JSON protocol reports that per point.
+to its nearest step, and the reply says so after the values:
+``7.3835,34.4871 time_clamped=2016-01-14T02:00:00Z`` (the step used); the JSON protocol
+reports it per point. An empty line is answered ``error: empty request ...``.
 
 JSON-lines protocol: a line starting with ``{``::
 
@@ -130,7 +132,8 @@ def handle_text_request(field: SinmodField, text: str) -> str:
     """Answer one line-protocol request (without its newline); returns the reply text."""
     parts = text.split()
     if not parts:
-        raise RequestError("bad_request", "empty request")
+        raise RequestError("bad_request", "empty request; expected e.g. 'listvar' or "
+                           "'temperature lat=63.47 lon=7.52 date=20160114 time=0130 depth=0.5'")
     if parts[0] == "listvar" and len(parts) == 1:
         return ",".join(field.variables)
     names = [n for n in parts[0].split(",")]
@@ -159,7 +162,12 @@ def handle_text_request(field: SinmodField, text: str) -> str:
     status = res.status[0]
     if status is not None:
         raise RequestError("no_value", str(status))
-    return ",".join(f"{float(res.values[n][0]):.{LINE_DECIMALS}f}" for n in names)
+    reply = ",".join(f"{float(res.values[n][0]):.{LINE_DECIMALS}f}" for n in names)
+    if bool(np.asarray(res.time_clamped).ravel()[0]):
+        steps = field.time_posix_s
+        used = min(max(time_s, float(steps[0])), float(steps[-1]))
+        reply += f" time_clamped={iso_time(used)}"
+    return reply
 
 
 # ---------------------------------------------------------------------------------------------

@@ -39,6 +39,15 @@ def _default_data_file() -> str:
     return str(default_data_file())
 
 
+class ServerSetupError(Exception):
+    """The server cannot start: one line for the user and the exit status (2: bad option or
+    data file, 1: the address cannot be used)."""
+
+    def __init__(self, message: str, exit_status: int) -> None:
+        super().__init__(message)
+        self.exit_status = exit_status
+
+
 class OceanServer:
     """TCP server over one :class:`SinmodField`; use ``await start()`` then ``await close()``."""
 
@@ -168,10 +177,8 @@ class OceanServer:
                     line = piece
                 if len(line) > self.max_line_bytes:
                     writer.write(self._too_long(line[:64]))
-                elif line.strip():
+                else:  # a blank line gets its error reply too: one reply per line
                     writer.write(await self._answer(line))
-                else:
-                    continue
                 await writer.drain()
 
 
@@ -248,37 +255,37 @@ async def _serve(server: OceanServer) -> None:
 
 
 def run_server(args: argparse.Namespace) -> int:
-    """Open the field, listen, serve until SIGINT/SIGTERM; returns the exit code."""
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
-                        format="%(asctime)s oceanserver %(levelname)s: %(message)s",
-                        stream=sys.stderr)
+    """Open the field, listen, serve until SIGINT/SIGTERM; returns the exit code.
+
+    Raises :class:`ServerSetupError` when an option or the data file is unusable, or the
+    address cannot be listened on.
+    """
     if not 0 <= args.port <= 65535:
-        print(f"error: --port {args.port} is not a TCP port (0-65535)", file=sys.stderr)
-        return 2
+        raise ServerSetupError(f"--port {args.port}: expected a TCP port 0..65535", 2)
+    if args.max_line_bytes < 64:
+        raise ServerSetupError(f"--max-line-bytes {args.max_line_bytes}: expected at least 64",
+                               2)
     data = args.data or _default_data_file()
     try:
         field = SinmodField.open(data)
     except SinmodFormatError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
-    try:
-        server = OceanServer(field, args.host, args.port, max_line_bytes=args.max_line_bytes)
-    except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+        raise ServerSetupError(f"--data: {exc}", 2) from None
+    server = OceanServer(field, args.host, args.port, max_line_bytes=args.max_line_bytes)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
+                        format="%(asctime)s oceanserver %(levelname)s: %(message)s",
+                        stream=sys.stderr)
 
     async def main() -> int:
         try:
             host, port = await server.start()
         except OSError as exc:
             if exc.errno == errno.EADDRINUSE:
-                print(f"error: port {args.port} on {args.host} is already in use (another ocean "
-                      "server?); choose another with --port, or --port 0 for any free port",
-                      file=sys.stderr)
-            else:
-                print(f"error: cannot listen on {args.host}:{args.port}: {exc.strerror or exc}",
-                      file=sys.stderr)
-            return 1
+                raise ServerSetupError(
+                    f"port {args.port} on {args.host} is already in use (another ocean "
+                    "server?); choose another with --port, or --port 0 for any free port",
+                    1) from None
+            raise ServerSetupError(
+                f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}", 1) from None
         lat, lon = field.centre_latlon_deg()
         log.info("pid %d; data %s: %s; %d steps; centre %.4f N %.4f E", os.getpid(), field.path,
                  ",".join(field.variables), field.time_posix_s.size, lat, lon)

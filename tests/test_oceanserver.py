@@ -89,6 +89,22 @@ def test_line_protocol_values_and_reasons(field, conn) -> None:
                     .encode()) == b"error: land"
 
 
+def test_line_protocol_flags_a_clamped_time(field, conn) -> None:
+    last = field.time_posix_s[-1]  # 2016-01-14 02:00 UTC, the last step
+    ref = field.sample(["temperature"], 63.47, 7.52, 0.5, float(last))
+    reply = conn.ask(b"temperature lat=63.47 lon=7.52 date=20160115 time=0000 depth=0.5")
+    assert reply.decode() == (f"{ref.values['temperature'][0]:.4f} "
+                              "time_clamped=2016-01-14T02:00:00Z")
+    inside = conn.ask(b"temperature lat=63.47 lon=7.52 date=20160114 time=0100 depth=0.5")
+    assert b"clamped" not in inside
+
+
+def test_every_line_gets_a_reply_even_a_blank_one(conn) -> None:
+    assert conn.ask(b"").startswith(b"error: empty request")
+    assert conn.ask(b"  \r").startswith(b"error: empty request")
+    assert conn.ask(b"listvar").startswith(b"temperature")  # still in step
+
+
 @pytest.mark.parametrize("line,fragment", [
     (b"temprature lat=63.47 lon=7.52 date=20160114 time=0130", b"unknown variable"),
     (b"temperature lat=63.47 date=20160114 time=0130", b"missing lon"),
@@ -300,7 +316,9 @@ def test_twenty_concurrent_clients_agree_with_the_reader(field, server) -> None:
                     if one.status[0] is None:
                         exp = ",".join(f"{one.values[n][0]:.4f}" for n in ("temperature",
                                                                              "salinity"))
-                        assert reply == exp
+                        values, _, flag = reply.partition(" ")
+                        assert values == exp
+                        assert flag.startswith("time_clamped=") == bool(one.time_clamped[0])
                     else:
                         assert reply == f"error: {one.status[0]}"
             c.close()
@@ -346,4 +364,5 @@ def test_command_line_port_zero_port_taken_and_bad_file(tmp_path) -> None:
     bad.write_text("nope")
     res = subprocess.run([sys.executable, "-m", "oceanserver", "--data", str(bad), "--port", "0"],
                          capture_output=True, text=True, timeout=60)
-    assert res.returncode == 1 and "bad.nc" in res.stderr
+    assert res.returncode == 2 and "bad.nc" in res.stderr
+    assert res.stderr.startswith("python -m oceanserver: error: ") and res.stderr.count("\n") == 1

@@ -191,6 +191,7 @@ class MissionActor(VehicleLink):
         self._good_position: tuple[float, float] | None = None
         self._rate_hint = 1.0
         self._signal_count = 0
+        self._loaded: tuple[list[dict[str, Any]], ResumeState | None] = ([], None)
         self.add_periodic(self._tick, settings.tick_s, "mission-tick")
 
     # ----------------------------------------------------------------- files
@@ -273,6 +274,7 @@ class MissionActor(VehicleLink):
     # ----------------------------------------------------------------- the mission
     async def run_mission(self) -> dict[str, Any] | None:
         """Run the mission to its end; returns the summary (None if it never began)."""
+        self._load()  # data, grid and log first: a bad mission leaves no file behind
         self._check_out_dir()
         await self.start()
         self._mission_task = asyncio.current_task()
@@ -330,7 +332,8 @@ class MissionActor(VehicleLink):
                 self.recorder.writer.close()
 
     # ----------------------------------------------------------------- set-up (worker)
-    def _prepare(self) -> None:
+    def _load(self) -> None:
+        """Read the log (when resuming) and lay out the mission; writes nothing."""
         s = self.settings
         records = read_log(self.log_path) if s.resume else []
         if s.resume and not records:
@@ -341,8 +344,14 @@ class MissionActor(VehicleLink):
             logger.warning("%s: the logged mission had ended; carrying on", self.system_name)
         duration = s.duration_s if s.duration_s is not None else (
             state.duration_s if state is not None else None)
-        vm = prepare_vehicle_mission(s.mission, self.name, duration)
-        self.vm = vm
+        self.vm = prepare_vehicle_mission(s.mission, self.name, duration)
+        self._loaded = (records, state)
+
+    def _prepare(self) -> None:
+        s = self.settings
+        records, state = self._loaded
+        vm = self.vm
+        assert vm is not None
         index = vm.index
         self._rng = np.random.default_rng([vm.mission.seed, index, 7])
         links = LinkModel(vm.mission.communication,
@@ -432,12 +441,16 @@ class MissionActor(VehicleLink):
 
     async def _wait_vehicle(self) -> bool:
         """Wait (as long as it takes) for the vehicle; False when finishing was asked first."""
-        t_log = time.monotonic()
+        t_log = time.monotonic() - 12.0  # the first note after 3 s, then every 15 s
         while not self.connected:
             if self._finish_requested():
                 return False
             if time.monotonic() - t_log > 15.0:
-                logger.warning("%s: still waiting for vehicle %r", self.system_name, self.name)
+                logger.warning(
+                    "%s: waiting for vehicle %r; listening on %s, IMC port %s, discovery port "
+                    "%s: start DUNE's %s (./dune -c %s -p Simulation) or `auvsampler "
+                    "vehicle-sim --name %s`", self.system_name, self.name, self.config.host,
+                    self.imc_port, self.discovery_port, self.name, self.name, self.name)
                 t_log = time.monotonic()
             await asyncio.sleep(0.05)
         logger.info("%s: vehicle %s found", self.system_name, self.name)

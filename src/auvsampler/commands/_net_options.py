@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import ipaddress
 
 
 def port(text: str) -> int:
@@ -10,9 +11,9 @@ def port(text: str) -> int:
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"not a port number: {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected a port number 0..65535, got {text!r}") from None
     if not 0 <= value <= 65535:
-        raise argparse.ArgumentTypeError(f"port {value} outside 0..65535")
+        raise argparse.ArgumentTypeError(f"expected a port number 0..65535, got {text!r}")
     return value
 
 
@@ -24,12 +25,18 @@ def host_port(text: str) -> tuple[str, int]:
     return host or "127.0.0.1", port(number)
 
 
-def positive(text: str) -> float:
-    """A number greater than zero."""
+def _is_loopback(host: str) -> bool:
     try:
-        value = float(text)
+        return ipaddress.ip_address(host).is_loopback
     except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
-    return value
+        return host == "localhost"
+
+
+def loopback_host_port(text: str) -> tuple[str, int]:
+    """``[HOST:]PORT`` on this machine: HOST is 127.x.x.x, ::1 or localhost."""
+    host, number = host_port(text)
+    if not _is_loopback(host):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not on this machine; only loopback addresses are used (127.0.0.1, "
+            "localhost), e.g. 127.0.0.1:30100 or just the port")
+    return host, number

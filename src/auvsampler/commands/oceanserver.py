@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from oceanserver.server import add_server_arguments, run_server
+from auvsampler.commands._errors import RunError, UsageError
+from auvsampler.commands._paths import data_file
+from oceanserver.server import ServerSetupError, add_server_arguments, run_server
 
 NAME = "oceanserver"
 HELP = "serve a SINMOD ocean field over TCP (line protocol and JSON lines), loopback by default"
@@ -15,4 +17,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    return run_server(args)
+    if args.data is not None:
+        data_file(args.data, "--data")
+    try:
+        return run_server(args)
+    except ServerSetupError as exc:
+        raise (UsageError if exc.exit_status == 2 else RunError)(str(exc)) from None

@@ -8,8 +8,15 @@ import logging
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from auvsampler.commands._net_options import host_port, port
+from auvsampler.commands._errors import Interrupted, RunError, UsageError
+from auvsampler.commands._net_options import host_port, loopback_host_port, port
+from auvsampler.commands._paths import data_file, output_dir
+from auvsampler.commands._types import positive_float
+
+if TYPE_CHECKING:
+    from auvsampler.config import MissionConfig
 
 NAME = "run"
 HELP = ("drive one vehicle (DUNE or vehicle-sim) over IMC: sample the ocean server, plan, share "
@@ -42,7 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--place", action="store_true",
                         help="place a simulated vehicle at its start cell first (GpsFix "
                              "MANUAL_INPUT)")
-    parser.add_argument("--hours", type=_hours, default=None, metavar="H",
+    parser.add_argument("--hours", type=positive_float, default=None, metavar="H",
                         help="mission duration in hours of vehicle time (default: the "
                              "mission's)")
     parser.add_argument("--out", metavar="DIR", default=None,
@@ -58,21 +65,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--discovery-port", type=port, default=None,
                         help="UDP port to hear Announces on (default: first free of "
                              "30100-30104)")
-    parser.add_argument("--announce-to", type=host_port, action="append", default=[],
+    parser.add_argument("--announce-to", type=loopback_host_port, action="append", default=[],
                         metavar="[HOST:]PORT",
                         help="also unicast the Announce here (repeatable; loopback only)")
     parser.add_argument("--no-lsf", action="store_true", help="do not log IMC traffic as LSF")
     parser.add_argument("-v", "--verbose", action="store_true", help="log plan events")
-
-
-def _hours(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number of hours: {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"--hours must be > 0, got {text}")
-    return value
 
 
 def _newest_run(vehicle: str) -> Path | None:
@@ -82,30 +79,48 @@ def _newest_run(vehicle: str) -> Path | None:
     return max(runs, key=lambda p: log_file(p, vehicle).stat().st_mtime) if runs else None
 
 
-def run(args: argparse.Namespace) -> int:
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    from auvsampler.agent.actor import ActorSettings, MissionActor, actor_system_name, log_file
-    from auvsampler.agent.imc_link import LinkConfig
-    from auvsampler.config import ConfigError, load_mission
-    from auvsampler.sim.report import format_summary
+def _mission_and_out(args: argparse.Namespace) -> tuple[MissionConfig, Path]:
+    """The mission to run and its run folder, checked before anything is created."""
+    from auvsampler.agent.actor import log_file
+    from auvsampler.config import load_mission
     from auvsampler.sim.scenarios import load_scenario
 
+    if args.data is not None:
+        data_file(args.data, "--data")
+    if args.resume:
+        out = Path(args.out) if args.out else _newest_run(args.vehicle)
+        if out is None:
+            raise UsageError(f"--resume: no runs/{args.vehicle}-* folder holds a log; give "
+                             "--out DIR")
+        if not log_file(out, args.vehicle).exists():
+            raise UsageError(f"--resume: {log_file(out, args.vehicle)} does not exist; give "
+                             "the --out folder of an earlier run of this vehicle")
+        mission = load_mission(out / "config.toml")
+    else:
+        out = Path(args.out) if args.out else Path("runs") / (
+            f"{args.vehicle}-{time.strftime('%Y%m%d-%H%M%S')}")
+        output_dir(out, "--out")
+        if out.is_dir() and any(out.iterdir()):
+            raise UsageError(f"--out {out} is not empty; choose another --out, or add --resume "
+                             "to carry on the mission logged there")
+        mission = load_scenario(args.config)
+    mission = mission.with_overrides(data_file=args.data)
+    if args.data is None:
+        data_file(mission.data_path(), f"{mission.source or mission.name}: data.file")
+    mission.vehicle(args.vehicle)  # names the mission's vehicles when it is not one of them
+    return mission, out
+
+
+def run(args: argparse.Namespace) -> int:
+    from auvsampler.agent.actor import ActorSettings, MissionActor, actor_system_name
+    from auvsampler.agent.imc_link import LinkConfig
+    from auvsampler.config import ConfigError
+    from auvsampler.sim.report import format_summary
+
+    mission, out = _mission_and_out(args)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
     try:
-        if args.resume:
-            out = Path(args.out) if args.out else _newest_run(args.vehicle)
-            if out is None:
-                raise ConfigError(f"nothing to resume: no runs/{args.vehicle}-* folder with a "
-                                  "log; give --out")
-            if not log_file(out, args.vehicle).exists():
-                raise ConfigError(f"nothing to resume: {log_file(out, args.vehicle)} does not "
-                                  "exist")
-            mission = load_mission(out / "config.toml")
-        else:
-            out = Path(args.out) if args.out else Path("runs") / (
-                f"{args.vehicle}-{time.strftime('%Y%m%d-%H%M%S')}")
-            mission = load_scenario(args.config)
-        mission = mission.with_overrides(data_file=args.data)
         settings = ActorSettings(
             mission=mission, vehicle=args.vehicle, out_dir=out, ocean_host=args.ocean[0],
             ocean_port=args.ocean[1], peers=args.peers, place=args.place,
@@ -115,25 +130,25 @@ def run(args: argparse.Namespace) -> int:
                           discovery_port=args.discovery_port,
                           announce_to=tuple(args.announce_to))
         actor = MissionActor(settings, link)
-    except (ConfigError, ValueError) as exc:
-        print(f"auvsampler run: {exc}", file=sys.stderr)
-        return 2
+    except ValueError as exc:  # ConfigError included
+        raise UsageError(str(exc)) from None
     print(f"auvsampler run: {actor.system_name} (IMC 0x{actor.imc_id:04X}) drives "
           f"{args.vehicle}; run folder {out}", file=sys.stderr, flush=True)
     try:
         summary = asyncio.run(actor.run_mission())
     except ConfigError as exc:
-        print(f"auvsampler run: {exc}", file=sys.stderr)
-        return 2
+        raise UsageError(str(exc)) from None
     except asyncio.CancelledError:
-        print(f"auvsampler run: aborted; resume with --resume --out {out}", file=sys.stderr)
-        return 130
+        raise Interrupted(f"aborted; resume with --resume --out {out}") from None
     except (RuntimeError, OSError, ValueError) as exc:
-        print(f"auvsampler run: {exc}", file=sys.stderr)
-        return 1
+        raise RunError(str(exc)) from None
     if summary is None:
-        print("auvsampler run: the mission never began", file=sys.stderr)
-        return 1
+        again = f"to try again, add --resume --out {out}"
+        if (actor.stop_reason or "").startswith("interrupted"):
+            raise Interrupted(f"stopped before the mission began; {again}")
+        raise RunError(f"the mission never began (the vehicle never answered); start DUNE's "
+                       f"{args.vehicle} or `auvsampler vehicle-sim --name {args.vehicle}`, then "
+                       f"{again}")
     print(format_summary(summary))
     pv = summary["per_vehicle"][args.vehicle]
     print(f"waypoints reached {pv['waypoints_reached']}, peer cells received "

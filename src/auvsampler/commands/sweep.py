@@ -11,6 +11,15 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from auvsampler.commands._errors import Interrupted, RunError, UsageError
+from auvsampler.commands._paths import data_file, input_dir, output_dir
+from auvsampler.commands._types import (
+    non_negative_float,
+    non_negative_int,
+    positive_float,
+    positive_int,
+)
+
 if TYPE_CHECKING:
     from auvsampler.sweep.plan import SweepPlan
 
@@ -26,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="built-in scenario names or mission TOML files")
     parser.add_argument("--thesis", action="store_true",
                         help="the seed thesis's study: default, its 12 scenarios and the baselines")
-    parser.add_argument("--seeds", type=int, default=10,
+    parser.add_argument("--seeds", type=positive_int, default=10,
                         help="replicates per case: seeds 0..N-1 (default: 10)")
     parser.add_argument("--vary", action="append", default=[], metavar="KEY=V1,V2",
                         help="run every value of a mission-file key (TOML scalars), e.g. "
@@ -34,21 +43,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "grid of combinations")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="set a mission-file key for every run, e.g. grid.nx=30")
-    parser.add_argument("--hours", type=float, help="mission duration in hours (default: each "
-                        "scenario's)")
+    parser.add_argument("--hours", type=positive_float,
+                        help="mission duration in hours (default: each scenario's)")
     parser.add_argument("--data", metavar="FILE", help="SINMOD netCDF file for every run")
-    parser.add_argument("--noise-sd-c", type=float, metavar="X",
+    parser.add_argument("--noise-sd-c", type=non_negative_float, metavar="X",
                         help="sensor noise sd in C for every run (0: none; default: "
                         f"{DEFAULT_NOISE_SD_C} where a scenario has none, else the scenario's)")
-    parser.add_argument("--start-jitter-cells", type=int, default=DEFAULT_START_JITTER_CELLS,
+    parser.add_argument("--start-jitter-cells", type=non_negative_int,
+                        default=DEFAULT_START_JITTER_CELLS,
                         metavar="R", help="move each launch cell by a seeded offset of up to R "
                         f"cells in x and y (0: the scenario's cells; default: "
                         f"{DEFAULT_START_JITTER_CELLS})")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="use a running Dask scheduler, e.g. tcp://127.0.0.1:8786 "
                         "(default: a local cluster)")
-    parser.add_argument("--workers", type=int, help="worker processes of the local cluster "
-                        "(default: the number of cores)")
+    parser.add_argument("--workers", type=positive_int,
+                        help="worker processes of the local cluster (default: the number of cores)")
     parser.add_argument("--out", metavar="DIR", help="sweep folder (runs resume in it)")
     parser.add_argument("--rerun-changed", action="store_true",
                         help="rerun finished runs whose settings differ from this sweep's")
@@ -57,17 +67,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def _fail(message: str) -> int:
-    print(f"auvsampler sweep: {message}", file=sys.stderr)
-    return 2
-
-
 def summarise(out_dir: Path, only: list[tuple[str, int]] | None = None) -> int:
     """Print the table and write aggregate.json and the figure; returns the number of runs."""
     from auvsampler.sweep.aggregate import aggregate_dir, format_table, write_aggregate
     from auvsampler.sweep.figure import FIGURE_FILE, plot_mae_over_time
 
-    table, records, unfinished = aggregate_dir(out_dir, only)
+    try:
+        table, records, unfinished = aggregate_dir(out_dir, only)
+    except FileNotFoundError:  # no run has written its folder yet
+        table, records, unfinished = {}, [], []
     if not records:
         print(f"no finished runs in {out_dir}")
         return 0
@@ -85,15 +93,15 @@ def summarise(out_dir: Path, only: list[tuple[str, int]] | None = None) -> int:
 
 def _deterministic_cases(plan: SweepPlan) -> list[str]:
     """Cases with nothing random in them (their seeds would all give the same run)."""
+    from auvsampler.sim.scenarios import seed_matters
+
     cases: list[str] = []
     seen: set[str] = set()
     for spec in plan.runs:
-        m = spec.mission
-        random_links = m.communication.mode == "link" and m.communication.loss_probability > 0
         if spec.case in seen:
             continue
         seen.add(spec.case)
-        if m.sensor.noise_sd_c == 0 and not random_links:
+        if not seed_matters(spec.mission):
             cases.append(spec.case)
     return cases
 
@@ -116,35 +124,38 @@ def _terminate_as_interrupt() -> Iterator[None]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from auvsampler.config import ConfigError
     from auvsampler.sim.scenarios import BASELINES, THESIS
     from auvsampler.sweep.execute import execute, open_client, survey, write_manifest
     from auvsampler.sweep.plan import build_plan, parse_set, parse_vary
 
     if args.aggregate_only:
         if args.scenarios or args.thesis:
-            return _fail("--aggregate-only takes a sweep folder and no scenarios")
-        try:
-            n = summarise(Path(args.aggregate_only).expanduser())
-        except FileNotFoundError as exc:
-            return _fail(str(exc))
+            raise UsageError("--aggregate-only takes a sweep folder and no scenarios")
+        folder = input_dir(args.aggregate_only, "--aggregate-only", "a sweep folder")
+        if not (folder / "runs").is_dir():
+            raise UsageError(f"--aggregate-only {args.aggregate_only} is not a sweep folder "
+                             "(it has no runs/ folder); give the --out folder of a sweep")
+        n = summarise(folder)
         return 0 if n else 1
     scenarios = list(args.scenarios)
     if args.thesis:
         scenarios = list(dict.fromkeys(["default", *THESIS, *BASELINES, *scenarios]))
     if not scenarios:
-        return _fail("name at least one scenario, or --thesis, or --aggregate-only DIR")
+        raise UsageError("name at least one scenario, or --thesis, or --aggregate-only DIR")
     if not args.out:
-        return _fail("--out DIR is required")
-    try:
-        plan = build_plan(
-            scenarios, args.seeds, args.out,
-            vary=[parse_vary(v) for v in args.vary], fixed=[parse_set(s) for s in args.set],
-            hours=args.hours, data_file=args.data, noise_sd_c=args.noise_sd_c,
-            start_jitter_cells=args.start_jitter_cells,
-        )
-    except ConfigError as exc:
-        return _fail(str(exc))
+        raise UsageError("--out DIR is required: the sweep folder (runs resume in it)")
+    output_dir(args.out, "--out")
+    if args.data is not None:
+        data_file(args.data, "--data")
+    plan = build_plan(
+        scenarios, args.seeds, args.out,
+        vary=[parse_vary(v) for v in args.vary], fixed=[parse_set(s) for s in args.set],
+        hours=args.hours, data_file=args.data, noise_sd_c=args.noise_sd_c,
+        start_jitter_cells=args.start_jitter_cells,
+    )
+    if args.data is None:  # every scenario's own file, checked before a cluster starts
+        for path, spec in {s.mission.data_path(): s for s in plan.runs}.items():
+            data_file(path, f"{spec.mission.source or spec.case}: data.file")
     if args.seeds > 1 and args.start_jitter_cells == 0:
         same = _deterministic_cases(plan)
         if same:
@@ -154,7 +165,7 @@ def run(args: argparse.Namespace) -> int:
     state = survey(plan, rerun_changed=args.rerun_changed)
     if state.changed and not args.rerun_changed:
         spec, diffs = state.changed[0]
-        return _fail(
+        raise UsageError(
             f"{len(state.changed)} finished run(s) in {plan.out_dir} were made with other "
             f"settings, e.g. {spec.run_dir} ({'; '.join(diffs)}); use another --out, or "
             "--rerun-changed to replace them")
@@ -164,7 +175,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         write_manifest(plan)
     except OSError as exc:
-        return _fail(f"cannot write to {plan.out_dir}: {exc}")
+        raise RunError(f"cannot write to {plan.out_dir}: {exc.strerror or exc}") from None
     failed = []
     if state.todo:
         try:
@@ -172,11 +183,9 @@ def run(args: argparse.Namespace) -> int:
                 outcome = execute(state.todo, client, plan.out_dir,
                                   progress=not args.no_progress)
         except KeyboardInterrupt:
-            print("interrupted: finished runs are kept; run the same command to resume",
-                  file=sys.stderr)
-            return 130
+            raise Interrupted("finished runs are kept; run the same command to resume") from None
         except (OSError, TimeoutError, ValueError) as exc:
-            return _fail(f"cannot run on Dask: {exc}")
+            raise RunError(f"cannot run on Dask: {exc}") from None
         failed = outcome.failed
     summarise(plan.out_dir, [(s.case, s.seed) for s in plan.runs])
     if failed:

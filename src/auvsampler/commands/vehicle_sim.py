@@ -5,9 +5,12 @@ from __future__ import annotations
 import argparse
 import asyncio
 import logging
-import sys
 
-from auvsampler.commands._net_options import host_port, port, positive
+from auvsampler.commands._errors import RunError, UsageError
+from auvsampler.commands._net_options import loopback_host_port, port
+from auvsampler.commands._paths import output_file
+from auvsampler.commands._types import latitude_deg, longitude_deg
+from auvsampler.commands._types import positive_float as positive
 from auvsampler.sim.imc_kinematics import VehicleLimits
 from auvsampler.sim.imc_vehicle import DUNE_DEFAULT_POSITION_DEG, VehicleSim, VehicleSimConfig
 
@@ -32,10 +35,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--imc-id", type=_imc_id, default=None,
                         help="IMC address, e.g. 0x00D1 (default: DUNE's id for "
                              "lauv-simulator-1, otherwise one derived from the name)")
-    parser.add_argument("--lat", type=float, default=DUNE_DEFAULT_POSITION_DEG[0],
-                        help="start latitude in degrees (default: DUNE's 41.1850)")
-    parser.add_argument("--lon", type=float, default=DUNE_DEFAULT_POSITION_DEG[1],
-                        help="start longitude in degrees (default: DUNE's -8.7062)")
+    parser.add_argument("--lat", type=latitude_deg, default=None,
+                        help="start latitude in degrees, with --lon (default: DUNE's 41.1850)")
+    parser.add_argument("--lon", type=longitude_deg, default=None,
+                        help="start longitude in degrees, with --lat (default: DUNE's -8.7062)")
     parser.add_argument("--speed-factor", type=positive, default=1.0, metavar="K",
                         help="run the simulated clock K times faster than real time: positions "
                              "advance K x, the FollowReference timeout counts simulated "
@@ -44,7 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="IMC UDP port on 127.0.0.1 (default: first free from 6002, as DUNE)")
     parser.add_argument("--discovery-port", type=port, default=None,
                         help="UDP port for Announces (default: first free of 30100-30104)")
-    parser.add_argument("--announce-to", type=host_port, action="append", default=[],
+    parser.add_argument("--announce-to", type=loopback_host_port, action="append", default=[],
                         metavar="[HOST:]PORT",
                         help="also unicast the Announce here (repeatable; loopback only)")
     parser.add_argument("--max-speed", type=positive, default=VehicleLimits().max_speed_m_s,
@@ -60,11 +63,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if (args.lat is None) != (args.lon is None):
+        given, missing = ("--lat", "--lon") if args.lon is None else ("--lon", "--lat")
+        raise UsageError(f"{given} needs {missing} too: give the start position as both "
+                         "--lat DEG and --lon DEG (or neither, for DUNE's default)")
+    lat, lon = DUNE_DEFAULT_POSITION_DEG if args.lat is None else (args.lat, args.lon)
+    if not args.name or any(c.isspace() for c in args.name):
+        raise UsageError(f"--name must be an IMC system name without spaces, got {args.name!r}")
+    if args.lsf is not None:
+        output_file(args.lsf, "--lsf", f"{args.name}.lsf", suffixes=(".lsf", ".gz"))
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")
     try:
         config = VehicleSimConfig(
-            name=args.name, imc_id=args.imc_id, lat_deg=args.lat, lon_deg=args.lon,
+            name=args.name, imc_id=args.imc_id, lat_deg=lat, lon_deg=lon,
             speed_factor=args.speed_factor, imc_port=args.port,
             discovery_port=args.discovery_port, announce_to=tuple(args.announce_to),
             require_announce=not args.accept_unannounced, lsf_path=args.lsf,
@@ -72,8 +84,7 @@ def run(args: argparse.Namespace) -> int:
         )
         sim = VehicleSim(config)
     except ValueError as exc:
-        print(f"vehicle-sim: {exc}", file=sys.stderr)
-        return 2
+        raise UsageError(str(exc)) from None
 
     def ready() -> None:
         print(f"vehicle-sim {config.name} (IMC 0x{sim.imc_id:04X}) on 127.0.0.1: "
@@ -85,6 +96,5 @@ def run(args: argparse.Namespace) -> int:
     try:
         asyncio.run(sim.serve_forever(ready))
     except RuntimeError as exc:
-        print(f"vehicle-sim: {exc}", file=sys.stderr)
-        return 1
+        raise RunError(str(exc)) from None
     return 0
