@@ -545,6 +545,6 @@ def mission_to_dict(mission: MissionConfig) -> dict[str, Any]:
 
 def mission_to_toml(mission: MissionConfig) -> str:
     """The resolved mission as TOML text; :func:`load_mission` reads it back."""
-    import tomli_w
+    from auvsampler.toml_text import dumps
 
-    return tomli_w.dumps(mission_to_dict(mission))
+    return dumps(mission_to_dict(mission))

@@ -29,6 +29,7 @@ from auvsampler.analysis.style import (
     draw_map,
     format_hours,
     format_latlon,
+    latlon_axes,
     model_colour,
     spread_cmap,
     temperature_cmap,
@@ -117,10 +118,17 @@ def _map_figure(run: RunFolder, n_panels: int, panel_width_in: float = 4.0) -> F
 
 
 def _label_axes(axes: list[Axes], cols: int) -> None:
+    """Axis labels on the outer panels only; latitude ticks on the last column only."""
     n = len(axes)
     for k, ax in enumerate(axes):
         ax.set_xlabel("km east of grid centre" if k >= n - cols else "")
         ax.set_ylabel("km north of grid centre" if k % cols == 0 else "")
+        geo = latlon_axes(ax)
+        last_column = k % cols == cols - 1 or k == n - 1
+        if "latitude axis" in geo and not last_column:
+            geo["latitude axis"].set_visible(False)
+        if "longitude axis" in geo and k >= cols:
+            geo["longitude axis"].set_xlabel("")
 
 
 def _colorbar(fig: Figure, mappable: object, axes: Axes | list[Axes], label: str) -> None:
@@ -201,8 +209,11 @@ def fig_tracks(run: RunFolder, norm: Normalize | None = None) -> Figure:
         if len(cells):
             uniq = np.unique(np.column_stack([cells["ix"], cells["iy"]]), axis=0)
             inset = 0.04 + 0.32 * k / n_veh
-            ax.add_collection(cell_outlines(run.grid, uniq[:, 0], uniq[:, 1],
-                                            colour=vehicle_colour(vehicles, v), inset=inset))
+            outlines = cell_outlines(run.grid, uniq[:, 0], uniq[:, 1],
+                                     colour=vehicle_colour(vehicles, v), inset=inset)
+            outlines.set_zorder(4.5)  # above the tracks (4), below the start/end markers (5)
+            outlines.set_linewidth(1.1)
+            ax.add_collection(outlines)
     lines = _draw_tracks(ax, run)
     handles.extend(lines)
     handles.append(Line2D([], [], marker="o", linestyle="", color="0.3", label="start"))
@@ -220,7 +231,8 @@ def fig_tracks(run: RunFolder, norm: Normalize | None = None) -> Figure:
 
 
 def fig_samples(run: RunFolder, norm: Normalize | None = None) -> Figure:
-    """Every raw sample at its position, coloured by the measured temperature."""
+    """Every raw sample at its position, coloured by the measured temperature, over a thin line
+    per vehicle in its colour, with its start and end marked."""
     samples = run.samples
     if len(samples) == 0:
         raise NothingToPlotError("samples.csv holds no samples")
@@ -230,14 +242,35 @@ def fig_samples(run: RunFolder, norm: Normalize | None = None) -> Figure:
     draw_map(ax, run.grid, None, cmap=temperature_cmap(), norm=norm)
     ax.set_facecolor("#e8eef2")
     step = max(1, -(-len(samples) // MAX_SCATTER_POINTS))
-    order = np.argsort(samples["time_s"], kind="stable")[::step]
-    sc = ax.scatter(samples["east_m"][order] / 1000.0, samples["north_m"][order] / 1000.0,
-                    c=samples["value_c"][order], cmap=temperature_cmap(), norm=norm, s=9,
-                    linewidths=0, zorder=3)
+    vehicles = sorted(set(samples["vehicle"].tolist()), key=lambda v: (
+        run.vehicles.index(v) if v in run.vehicles else len(run.vehicles), v))
+    handles: list = []
+    sc = None
+    for v in vehicles:
+        rows = np.flatnonzero(samples["vehicle"] == v)
+        rows = rows[np.argsort(samples["time_s"][rows], kind="stable")]
+        east, north = samples["east_m"][rows] / 1000.0, samples["north_m"][rows] / 1000.0
+        colour = vehicle_colour(run.vehicles, v)
+        (line,) = ax.plot(east, north, color=colour, linewidth=4.5, alpha=0.6, zorder=2.5,
+                          solid_capstyle="round", label=v)
+        shown = rows[::step]
+        sc = ax.scatter(samples["east_m"][shown] / 1000.0, samples["north_m"][shown] / 1000.0,
+                        c=samples["value_c"][shown], cmap=temperature_cmap(), norm=norm, s=6,
+                        linewidths=0, zorder=3)
+        ax.plot(east[0], north[0], "o", color=colour, markeredgecolor="white", markersize=8,
+                zorder=5)
+        ax.plot(east[-1], north[-1], "^", color=colour, markeredgecolor="white", markersize=9,
+                zorder=5)
+        handles.append(line)
+    handles.append(Line2D([], [], marker="o", linestyle="", color="0.3", label="start"))
+    handles.append(Line2D([], [], marker="^", linestyle="", color="0.3", label="end"))
     _colorbar(fig, sc, ax, f"measured temperature [{DEGREE_C}]")
-    note = f", every {step}th shown" if step > 1 else ""
+    fig.legend(handles=handles, loc="outside lower center", ncol=min(6, len(handles)),
+               fontsize="small", frameon=False)
+    note = f", 1 in {step} drawn" if step > 1 else ""
     ax.set_title(f"{_title_prefix(run)}: measured temperature, {len(samples)} samples from "
-                 f"{len(run.vehicles)} vehicle(s){note}", fontsize="medium")
+                 f"{len(vehicles)} vehicle{'s' if len(vehicles) != 1 else ''}{note}",
+                 fontsize="medium")
     return fig
 
 

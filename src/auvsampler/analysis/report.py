@@ -57,6 +57,8 @@ def format_value(key: str, value: Any) -> str:
     if isinstance(value, float):
         if not math.isfinite(value):
             return "-"
+        if key == "speedup_vs_real_time":
+            return f"{value:,.0f} x"
         if key.startswith(("mae", "rmse", "mean_sd")) or key.endswith("_c"):
             return f"{value:.5f}"
         if key.endswith("_m"):
@@ -108,19 +110,51 @@ LABELS = {
     "waypoints_reached": "waypoints reached",
     "peer_cells_received": "peer cells received",
     "stop_reason": "stop reason",
+    "truth_time_clamped": "truth time outside the data's time axis (nearest step used)",
+    "sampling_time_clamped": "sampling times outside the data's time axis (nearest step used)",
+    "gp.kernel": "GP kernel",
+    "gp.variance_c2": "GP variance [\N{DEGREE SIGN}C\N{SUPERSCRIPT TWO}]",
+    "gp.range_m": "GP practical range [m]",
+    "gp.noise_var_c2": "GP noise variance [\N{DEGREE SIGN}C\N{SUPERSCRIPT TWO}]",
+    "gp.fitted": "GP hyperparameters fitted to the data",
+    "resumes": "resumes after a restart",
+    "plan_restarts": "plan restarts",
+    "ocean_samples_missing": "ocean samples missed",
 }
+_UNITS = {"_c2": " [\N{DEGREE SIGN}C\N{SUPERSCRIPT TWO}]", "_c": " [\N{DEGREE SIGN}C]",
+          "_m": " [m]", "_s": " [s]", "_m_s": " [m/s]"}
+
+
+def human_label(key: str) -> str:
+    """The label a reader sees for a summary key: from LABELS, else the key in words with its
+    unit suffix as a unit (``peer_latency_s`` -> ``peer latency [s]``)."""
+    if key in LABELS:
+        return LABELS[key]
+    words = key.replace(".", " ")
+    for suffix in sorted(_UNITS, key=len, reverse=True):
+        if words.endswith(suffix):
+            return words[: -len(suffix)].replace("_", " ") + _UNITS[suffix]
+    return words.replace("_", " ")
 
 
 def _label(key: str) -> str:
-    label = LABELS.get(key)
-    if label is None:
-        return f"<th>{html.escape(key)}</th>"
-    return f'<th title="{html.escape(key)}">{html.escape(label)}</th>'
+    return f'<th title="{html.escape(key)}">{html.escape(human_label(key))}</th>'
+
+
+def _flat_items(summary: dict[str, Any]) -> list[tuple[str, Any]]:
+    """Summary items with one level of tables spread into rows (``gp`` -> ``gp.kernel``, ...)."""
+    out: list[tuple[str, Any]] = []
+    for key, value in summary.items():
+        if isinstance(value, dict):
+            out.extend((f"{key}.{sub}", v) for sub, v in value.items())
+        else:
+            out.append((key, value))
+    return out
 
 
 def _summary_table(summary: dict[str, Any]) -> str:
     rows = [f"<tr>{_label(k)}{_td(k, v)}</tr>"
-            for k, v in summary.items() if k != "per_vehicle"]
+            for k, v in _flat_items({k: v for k, v in summary.items() if k != "per_vehicle"})]
     if not rows:
         return '<p class="note">summary.json is missing or empty.</p>'
     return "<table>" + "".join(rows) + "</table>"
@@ -180,6 +214,21 @@ def _contents_table(run: RunFolder) -> str:
     return "<table>" + "".join(rows) + "</table>"
 
 
+def _config_text(text: str | None) -> str:
+    """config.toml as a mission file reads: arrays on one line, no empty table headers (the
+    file as it is when it does not parse)."""
+    if not text:
+        return "(no config.toml)"
+    import tomllib
+
+    from auvsampler.toml_text import dumps
+
+    try:
+        return dumps(tomllib.loads(text))
+    except (tomllib.TOMLDecodeError, TypeError):
+        return text
+
+
 def build_report(run: RunFolder, *, dpi: int = 100) -> str:
     """The HTML text of the report page."""
     title = f"auvsampler run: {run.scenario}"
@@ -217,7 +266,7 @@ def build_report(run: RunFolder, *, dpi: int = 100) -> str:
         "<h2>Run folder contents</h2>",
         _contents_table(run),
         "<h2>Configuration (config.toml)</h2>",
-        f"<pre>{html.escape(run.config_text) if run.config_text else '(no config.toml)'}</pre>",
+        f"<pre>{html.escape(_config_text(run.config_text))}</pre>",
         "</body></html>",
     ]
     return "\n".join(parts) + "\n"

@@ -18,6 +18,7 @@ from matplotlib.collections import PatchCollection
 from matplotlib.colors import Colormap, ListedColormap, Normalize
 from matplotlib.image import AxesImage
 from matplotlib.patches import Rectangle
+from matplotlib.ticker import FuncFormatter, MaxNLocator
 
 from auvsampler.grid import MissionGrid
 
@@ -118,9 +119,54 @@ def draw_map(
     if labels:
         ax.set_xlabel("km east of grid centre")
         ax.set_ylabel("km north of grid centre")
+    add_latlon_axes(ax, grid, labels=labels)
     if title:
         ax.set_title(title, fontsize="medium")
     return image
+
+
+LONGITUDE_AXIS = "longitude axis"
+LATITUDE_AXIS = "latitude axis"
+
+
+def add_latlon_axes(ax: Axes, grid: MissionGrid, *, labels: bool = True) -> None:
+    """Longitude on a top axis and latitude on a right axis of a km east/north map (through
+    the grid centre; the grid is small enough for the lines of the other to be straight)."""
+
+    def east_to_lon(x_km: np.ndarray) -> np.ndarray:
+        return np.asarray(grid.east_north_m_to_latlon(np.asarray(x_km) * 1000.0, 0.0)[1], float)
+
+    def lon_to_east(lon_deg: np.ndarray) -> np.ndarray:
+        return grid.latlon_to_east_north_m(grid.centre_lat_deg, lon_deg)[0] / 1000.0
+
+    def north_to_lat(y_km: np.ndarray) -> np.ndarray:
+        return np.asarray(grid.east_north_m_to_latlon(0.0, np.asarray(y_km) * 1000.0)[0], float)
+
+    def lat_to_north(lat_deg: np.ndarray) -> np.ndarray:
+        return grid.latlon_to_east_north_m(lat_deg, grid.centre_lon_deg)[1] / 1000.0
+
+    top = ax.secondary_xaxis("top", functions=(east_to_lon, lon_to_east))
+    right = ax.secondary_yaxis("right", functions=(north_to_lat, lat_to_north))
+    top.set_label(LONGITUDE_AXIS)
+    right.set_label(LATITUDE_AXIS)
+    top.xaxis.set_major_formatter(FuncFormatter(lambda v, _: _degrees(v, "E", "W")))
+    right.yaxis.set_major_formatter(FuncFormatter(lambda v, _: _degrees(v, "N", "S")))
+    top.xaxis.set_major_locator(MaxNLocator(4))
+    top.tick_params(labelsize="small")
+    right.tick_params(labelsize="small")
+    if labels:
+        top.set_xlabel("longitude", fontsize="small")
+        right.set_ylabel("latitude", fontsize="small")
+
+
+def _degrees(value: float, positive: str, negative: str) -> str:
+    return f"{abs(value):.2f}\N{DEGREE SIGN}{positive if value >= 0 else negative}"
+
+
+def latlon_axes(ax: Axes) -> dict[str, Axes]:
+    """The longitude and latitude axes :func:`add_latlon_axes` put on a map, by label."""
+    return {child.get_label(): child for child in ax.child_axes
+            if child.get_label() in (LONGITUDE_AXIS, LATITUDE_AXIS)}
 
 
 def draw_land(ax: Axes, grid: MissionGrid) -> None:
