@@ -361,8 +361,8 @@ def test_cli_runs_for_a_while_and_reports_ports(capsys):
     assert "vehicle-sim lauv-simulator-1 (IMC 0x00D1) on 127.0.0.1" in out
     assert cli.main(["vehicle-sim", "--lat", "120"]) == 2
     assert "latitude" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        cli.main(["vehicle-sim", "--speed-factor", "-1"])
+    assert cli.main(["vehicle-sim", "--speed-factor", "-1"]) == 2
+    assert "--speed-factor" in capsys.readouterr().err
 
 
 def test_run_in_a_thread_and_stop_from_another():

@@ -69,16 +69,14 @@ def world(tmp_path):
 
 
 def test_bad_arguments_are_named(tmp_path, capsys):
-    with pytest.raises(SystemExit):
-        cli.main(["run"])
+    assert cli.main(["run"]) == 2
     assert "--vehicle" in capsys.readouterr().err
     assert cli.main(["run", "--vehicle", "nobody", "--out", str(tmp_path / "a")]) == 2
     assert "no vehicle 'nobody'" in capsys.readouterr().err
     assert cli.main(["run", "--vehicle", NAME, "--resume", "--out", str(tmp_path / "b")]) == 2
     assert "nothing to resume" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        cli.main(["run", "--vehicle", NAME, "--hours", "-1"])
-    assert "--hours must be > 0" in capsys.readouterr().err
+    assert cli.main(["run", "--vehicle", NAME, "--hours", "-1"]) == 2
+    assert "--hours: expected a finite number > 0" in capsys.readouterr().err
     taken = tmp_path / "taken"
     taken.mkdir()
     (taken / "x.txt").write_text("x")

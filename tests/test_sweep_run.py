@@ -125,16 +125,23 @@ def test_sweep_aggregates_resumes_and_reruns_incomplete(scheduler, small, tmp_pa
 
 
 def test_a_failing_run_is_reported_and_the_others_finish(scheduler, small, tmp_path, capsys):
-    broken = tmp_path / "broken.toml"
-    broken.write_text(SMALL.format(name="broken") + '\n[data]\nfile = "missing-field.nc"\n',
-                      encoding="utf-8")
+    missing = tmp_path / "missing.toml"
+    missing.write_text(SMALL.format(name="missing") + '\n[data]\nfile = "missing-field.nc"\n',
+                       encoding="utf-8")
     out = tmp_path / "sweep"
+    code = _sweep(scheduler, str(small), str(missing), "--seeds", "2", "--out", str(out))
+    assert code == 2 and not out.exists()  # a missing data file is refused before any run
+    assert "missing-field.nc" in capsys.readouterr().err
+    broken = tmp_path / "broken.toml"  # 2 km cells: the launch cell (0, 0) is on land
+    broken.write_text(SMALL.format(name="broken").replace("cell_size_m = 200.0",
+                                                          "cell_size_m = 2000.0"),
+                      encoding="utf-8")
     code = _sweep(scheduler, str(small), str(broken), "--seeds", "2", "--hours", "0.05",
-                  "--out", str(out))
+                  "--start-jitter-cells", "0", "--out", str(out))
     assert code == 1
     failed = json.loads((out / "failed.json").read_text())
     assert sorted((f["case"], f["seed"]) for f in failed) == [("broken", 0), ("broken", 1)]
-    assert all("missing-field.nc" in f["error"] for f in failed)
+    assert all("land" in f["error"] for f in failed)
     assert json.loads((out / "aggregate.json").read_text())["cases"]["small"]["n"] == 2
     assert "2 run(s) failed" in capsys.readouterr().err
 
@@ -160,4 +167,4 @@ def test_command_line_errors_are_clear(tmp_path, capsys):
                  str(tmp_path)]) == 2
     assert "KEY=VALUE" in capsys.readouterr().err
     assert main(["sweep", "--aggregate-only", str(tmp_path / "none")]) == 2
-    assert "not a sweep folder" in capsys.readouterr().err
+    assert "does not exist" in capsys.readouterr().err

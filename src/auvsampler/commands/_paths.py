@@ -37,7 +37,7 @@ def input_file(path: str | os.PathLike[str], option: str, what: str = "a file") 
     p = Path(path).expanduser()
     label = _label(option, path)
     if not p.exists():
-        raise UsageError(f"{label}: no such file; give {what}")
+        raise UsageError(f"{label} does not exist; give {what}")
     if p.is_dir():
         raise UsageError(f"{label} is a folder; give {what}")
     if not os.access(p, os.R_OK):
@@ -50,7 +50,7 @@ def input_dir(path: str | os.PathLike[str], option: str, what: str = "a run fold
     p = Path(path).expanduser()
     label = _label(option, path)
     if not p.exists():
-        raise UsageError(f"{label}: no such folder; give {what}")
+        raise UsageError(f"{label} does not exist; give {what}")
     if not p.is_dir():
         raise UsageError(f"{label} is a file, not a folder; give {what}")
     return p

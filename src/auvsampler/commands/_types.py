@@ -54,9 +54,9 @@ def int_range(low: int, high: int | None = None) -> Callable[[str], int]:
     return parse
 
 
-def float_range(low: float, high: float) -> Callable[[str], float]:
+def float_range(low: float, high: float, what: str = "a number") -> Callable[[str], float]:
     """A finite number in ``low..high``."""
-    what = f"a number in {low:g}..{high:g}"
+    what = f"{what} in {low:g}..{high:g}"
 
     def parse(text: str) -> float:
         value = _float(text, what)
@@ -70,5 +70,5 @@ def float_range(low: float, high: float) -> Callable[[str], float]:
 
 non_negative_int = int_range(0)
 positive_int = int_range(1)
-latitude_deg = float_range(-90.0, 90.0)
-longitude_deg = float_range(-180.0, 360.0)
+latitude_deg = float_range(-90.0, 90.0, "a latitude in degrees")
+longitude_deg = float_range(-180.0, 360.0, "a longitude in degrees")

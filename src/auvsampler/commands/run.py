@@ -90,11 +90,11 @@ def _mission_and_out(args: argparse.Namespace) -> tuple[MissionConfig, Path]:
     if args.resume:
         out = Path(args.out) if args.out else _newest_run(args.vehicle)
         if out is None:
-            raise UsageError(f"--resume: no runs/{args.vehicle}-* folder holds a log; give "
-                             "--out DIR")
+            raise UsageError(f"--resume: nothing to resume, no runs/{args.vehicle}-* folder "
+                             "holds a log; give --out DIR")
         if not log_file(out, args.vehicle).exists():
-            raise UsageError(f"--resume: {log_file(out, args.vehicle)} does not exist; give "
-                             "the --out folder of an earlier run of this vehicle")
+            raise UsageError(f"--resume: nothing to resume, {log_file(out, args.vehicle)} does "
+                             "not exist; give the --out folder of an earlier run of this vehicle")
         mission = load_mission(out / "config.toml")
     else:
         out = Path(args.out) if args.out else Path("runs") / (

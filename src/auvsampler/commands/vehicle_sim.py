@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import logging
+from pathlib import Path
 
 from auvsampler.commands._errors import RunError, UsageError
 from auvsampler.commands._net_options import loopback_host_port, port
@@ -86,7 +87,12 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise UsageError(str(exc)) from None
 
+    fresh_lsf = args.lsf is not None and not Path(args.lsf).exists()
+    started = False
+
     def ready() -> None:
+        nonlocal started
+        started = True
         print(f"vehicle-sim {config.name} (IMC 0x{sim.imc_id:04X}) on 127.0.0.1: "
               f"IMC port {sim.imc_port}, discovery port {sim.discovery_port}, "
               f"speed factor {config.speed_factor:g}", flush=True)
@@ -96,5 +102,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         asyncio.run(sim.serve_forever(ready))
     except RuntimeError as exc:
+        if fresh_lsf and not started:  # nothing was logged: leave nothing behind
+            Path(args.lsf).unlink(missing_ok=True)
         raise RunError(str(exc)) from None
     return 0
