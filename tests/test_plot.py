@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from PIL import Image
 
 from auvsampler.analysis import plots
@@ -131,3 +132,30 @@ def test_seed_style_script_wrapper_defaults_to_run_dir_figures(tmp_path, capsys)
     assert module.main([str(run_dir), "--dpi", "40"]) == 0
     assert {p.stem for p in (run_dir / "figures").glob("*.png")} == ALL_FIGURES
     assert str(run_dir / "figures" / "fields.png") in capsys.readouterr().out
+
+
+def test_tracks_show_sampled_cells_above_the_lines_and_maps_carry_lat_lon(run_dir):
+    run = RunFolder.load(run_dir)
+    fig = plots.fig_tracks(run)
+    ax = fig.axes[0]
+    track_z = max(line.get_zorder() for line in ax.get_lines() if line.get_label() in run.vehicles)
+    outlines = [c for c in ax.collections if c.get_facecolor().size == 0
+                or not c.get_facecolor()[:, 3].any()]
+    assert outlines and min(c.get_zorder() for c in outlines) > track_z
+    axes = {child.get_label() for child in ax.child_axes}
+    assert {"longitude axis", "latitude axis"} <= axes
+    top = next(c for c in ax.child_axes if c.get_label() == "longitude axis")
+    FigureCanvasAgg(fig).draw()  # secondary axes take their limits when drawn
+    west_deg, east_deg = top.get_xlim()  # the top axis counts degrees of longitude
+    assert west_deg < run.grid.centre_lon_deg < east_deg
+    assert east_deg - west_deg == pytest.approx(
+        run.grid.nx * run.grid.cell_size_m / (111_320 * np.cos(np.radians(63.95))), rel=0.01)
+
+
+def test_samples_have_a_legend_per_vehicle_with_start_and_end(run_dir):
+    run = RunFolder.load(run_dir)
+    fig = plots.fig_samples(run)
+    labels = [t.get_text() for legend in fig.legends for t in legend.get_texts()]
+    assert labels == [*run.vehicles, "start", "end"]
+    markers = [line.get_marker() for line in fig.axes[0].get_lines()]
+    assert markers.count("o") == len(run.vehicles) and markers.count("^") == len(run.vehicles)

@@ -11,6 +11,7 @@ import pytest
 from PIL import Image
 
 from auvsampler.analysis.demo import write_demo_run
+from auvsampler.analysis.report import format_value
 from auvsampler.analysis.runfolder import RunFolder
 from auvsampler.cli import main
 
@@ -61,3 +62,17 @@ def test_report_out_option_and_bad_folder(tmp_path, capsys):
     (tmp_path / "empty").mkdir()
     assert main(["report", str(tmp_path / "empty")]) == 2
     assert "grid.json is missing" in capsys.readouterr().err
+
+
+def test_report_speaks_in_words_and_shows_a_compact_config(report):
+    _, page = report
+    headers = re.findall(r"<th[^>]*>([^<]*)</th>", page)
+    raw = [h for h in headers if re.fullmatch(r"[a-z0-9]+(_[a-z0-9]+)+", h)]
+    assert not raw, raw  # no key_names_as_labels
+    assert format_value("speedup_vs_real_time", 5237.2) == "5,237 x"  # a factor, as in sim
+    config = page.split("<h2>Configuration (config.toml)</h2>", 1)[1]
+    assert not re.search(r"=\s*\[\s*$", config, flags=re.M)  # arrays on one line
+    lines = config.splitlines()
+    for k, line in enumerate(lines[:-1]):
+        if line.startswith("[") and not line.startswith("[["):
+            assert lines[k + 1].strip() and not lines[k + 1].startswith("["), line  # no empty
