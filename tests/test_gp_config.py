@@ -52,7 +52,7 @@ def test_from_toml_table_and_build():
         ({"variance_c2": "big"}, "gp.variance_c2 must be a number, got 'big'"),
         ({"noise_var_c2": float("nan")}, "gp.noise_var_c2 must be finite"),
         ({"noise_var_c2": True}, "gp.noise_var_c2 must be a number"),
-        ({"kernel": "gaussian"}, "gp.kernel must be one of exponential, matern32, got 'gaussian'"),
+        ({"kernel": "gaussian"}, "gp.kernel must be one of exponential, matern32, matern52, got 'gaussian'"),
         ({"backend": "gpu"}, "gp.backend must be one of auto, dense, factor, got 'gpu'"),
         ({"ageing_rate_c2_per_s": -1e-9}, "gp.ageing_rate_c2_per_s must be >= 0"),
         ({"fit": "yes"}, "gp.fit must be true or false, got 'yes'"),
