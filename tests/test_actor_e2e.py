@@ -7,6 +7,7 @@ event loop; each actor runs in its own thread with its own loop, as separate pro
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import faulthandler
 import math
 import socket
@@ -253,6 +254,22 @@ def test_two_actors_drive_sample_share_and_write_run_folders(tmp_path, mission, 
         assert theirs and theirs <= set(model_ids(actors[a].actor))
         assert len(set(model_ids(actors[a].actor))) == len(model_ids(actors[a].actor))
         assert summaries[a]["per_vehicle"][a]["peer_cells_received"] >= len(theirs)
+
+
+def test_a_late_vehicle_waits_for_its_start_time(tmp_path, mission, ocean, sims):
+    name = "lauv-simulator-1"
+    v0 = dataclasses.replace(mission.vehicle(name), start_time_s=600.0)
+    mission = dataclasses.replace(mission, vehicles=[v0, *mission.vehicles[1:]])
+    fleet = sims([name], speed_factor=100.0)
+    out = tmp_path / "runs"
+    at = start_actors(mission, [name], out, fleet, ocean.address[1], duration_s=0.3 * 3600)[name]
+    summary = at.join()
+    assert at.error is None, at.error
+    sample_t = [r["t"] for r in records(out, name, "sample")]
+    first_set = [r["t"] for r in records(out, name, "waypoint") if r["event"] == "set"][0]
+    assert sample_t and min(sample_t) >= 600.0 and first_set >= 600.0
+    # the budget is the speed over the time left after the start, as in the simulator
+    assert summary["per_vehicle"][name]["distance_m"] <= v0.speed_m_s * 480.0 + 30.0
 
 
 def test_ocean_server_away_and_back(tmp_path, mission, field, sims):

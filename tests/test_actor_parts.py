@@ -10,7 +10,7 @@ import pytest
 
 from auvsampler.agent.actor_record import ActorRecorder
 from auvsampler.agent.actor_resume import restore_core, resume_state
-from auvsampler.agent.actor_setup import OceanTime, build_core, prepare_vehicle_mission
+from auvsampler.agent.actor_setup import build_core, prepare_vehicle_mission
 from auvsampler.agent.actor_timing import MissionClock, SampleTimer
 from auvsampler.agent.peer_codec import (
     PeerStatus,
@@ -25,6 +25,7 @@ from auvsampler.agent.sample_log import SampleLog, SampleLogError, read_log
 from auvsampler.analysis.runfolder import RunWriter
 from auvsampler.config import mission_from_dict
 from auvsampler.grid import MissionGrid
+from auvsampler.mission.ocean_time import OceanTime
 from auvsampler.model import Observation
 
 GRID = MissionGrid(63.47, 7.52, 20, 20, 100.0)

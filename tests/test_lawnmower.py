@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from auvsampler.grid import MissionGrid
-from auvsampler.sim.lawnmower import lawnmower_route, route_length_m
+from auvsampler.mission.lawnmower import lawnmower_route, route_length_m
 
 GRID = MissionGrid(63.47, 7.52, 50, 50, 200.0)
 BUDGET_13H_M = 1.6 * 13 * 3600

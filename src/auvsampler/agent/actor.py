@@ -51,7 +51,6 @@ from auvsampler.agent.actor_ocean import OceanSampler
 from auvsampler.agent.actor_record import ActorRecorder, read_snapshots
 from auvsampler.agent.actor_resume import ResumeState, restore_core, resume_state
 from auvsampler.agent.actor_setup import (
-    OceanTime,
     VehicleMission,
     build_core,
     metrics_row,
@@ -67,12 +66,13 @@ from auvsampler.agent.peer_sharing import PeerSharing
 from auvsampler.agent.sample_log import SampleLog, read_log
 from auvsampler.analysis.runfolder import RunWriter
 from auvsampler.config import ConfigError, MissionConfig, mission_to_toml
+from auvsampler.mission.assembly import STOP_MISSION_END, stream_rng
+from auvsampler.mission.ocean_time import OceanTime
 from auvsampler.model import Observation
 from auvsampler.sim.links import LinkModel
 
 logger = logging.getLogger("auvsampler.actor")
 
-STOP_MISSION_END = "mission time over"
 LSF_RECEIVED = (
     "Announce", "Heartbeat", "EntityList", "EstimatedState", "FollowRefState", "VehicleState",
     "PlanControl", "PlanControlState", "PathControlState", "GpsFix", "HistoricData",
@@ -352,10 +352,8 @@ class MissionActor(VehicleLink):
         records, state = self._loaded
         vm = self.vm
         assert vm is not None
-        index = vm.index
-        self._rng = np.random.default_rng([vm.mission.seed, index, 7])
-        links = LinkModel(vm.mission.communication,
-                          np.random.default_rng([vm.mission.seed, index, 11]))
+        self._rng = stream_rng(vm.settings.sensor_seed)
+        links = LinkModel(vm.mission.communication, stream_rng(vm.settings.link_seed))
         self.sharing = PeerSharing(self.name, self.peer_names, vm.grid, self.imc_id,
                                    self.vconfig.depth_m, vm.mission.gp.noise_var_c2, links,
                                    self._deliver_later, resend_after_s=s.resend_after_s,
@@ -423,6 +421,9 @@ class MissionActor(VehicleLink):
         if self._finish_requested():
             return
         self._begin_mission()
+        await self._wait_start()
+        if self._finish_requested():
+            return
         t0 = self.mission_time_s
         wp, target, outbox, from_route = await self.run_blocking(self._core_start, t0)
         self._take_cells(outbox)
@@ -435,6 +436,13 @@ class MissionActor(VehicleLink):
         self._share_all(t0)
         assert self._finish_event is not None
         await self._finish_event.wait()
+
+    async def _wait_start(self) -> None:
+        """Hold the vehicle until its start time (mission seconds), as the simulator does."""
+        assert self.vm is not None
+        start_s = self.vm.settings.start_time_s
+        while self.mission_time_s < start_s and not self._finish_requested():
+            await asyncio.sleep(0.05)
 
     def _finish_requested(self) -> bool:
         return self._finish_event is not None and self._finish_event.is_set()
@@ -509,7 +517,7 @@ class MissionActor(VehicleLink):
             self._next_snapshot_s = 0.0 if not snaps else (math.floor(max(snaps) / st) + 1) * st
         t = self.mission_clock.mission_s(vehicle_now)
         interval = vm.mission.sensor.sample_interval_s
-        next_sample = None
+        next_sample = vm.settings.start_time_s if vm.settings.start_time_s > 0 else None
         if state is not None and state.samples:
             next_sample = float(state.samples[-1]["t"]) + interval
         self._timer = SampleTimer(interval, max_speed_m_s=max(5.0, 3 * self.vconfig.speed_m_s),
@@ -765,6 +773,8 @@ class MissionActor(VehicleLink):
         assert self.vm is not None and self._timer is not None and self.recorder is not None
         t = self.mission_clock.mission_s(position.time_s)
         if self.stop_reason is not None:  # the vehicle is done (or the mission ends)
+            return
+        if t < self.vm.settings.start_time_s:  # not yet set off: no samples, no track
             return
         points = self._timer.fix(t, position.lat_deg, position.lon_deg)
         if points and self._ocean is not None and not self._finishing:

@@ -17,12 +17,11 @@ _PLANNERS = {"greedy": GreedyPlanner, "lookahead": LookaheadPlanner,
 
 
 def build_planner(config: PlannerConfig, grid: MissionGrid, vehicle_index: int,
-                  n_vehicles: int, rng_seed: int = 0) -> Planner:
+                  n_vehicles: int) -> Planner:
     """The planner of vehicle ``vehicle_index`` (0-based) of ``n_vehicles``.
 
     Checks the parts of the configuration that depend on the grid or the fleet (opening cell,
-    region part) and raises ValueError naming the key. Planners are deterministic; ``rng_seed``
-    is accepted for planners that randomise and currently unused.
+    region part) and raises ValueError naming the key. Planners are deterministic.
     """
     if n_vehicles < 1:
         raise ValueError(f"n_vehicles must be at least 1, got {n_vehicles}")

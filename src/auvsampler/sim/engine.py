@@ -19,7 +19,7 @@ import math
 import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -28,18 +28,20 @@ from threadpoolctl import threadpool_limits
 
 from auvsampler.agent.aggregation import ClosedCell
 from auvsampler.agent.core import DecisionCore
-from auvsampler.analysis.metrics import field_metrics, mae_c, rmse_c, time_mean
+from auvsampler.analysis.metrics import mae_c, rmse_c
 from auvsampler.analysis.runfolder import COMBINED_MODEL, SUMMARY_FILE, RunWriter
 from auvsampler.config import MissionConfig, mission_to_toml
+from auvsampler.mission.assembly import STOP_MISSION_END, MissionSetup, build_core, open_mission
+from auvsampler.mission.ocean_time import OceanTime
+from auvsampler.mission.summary import (
+    metrics_row,
+    metrics_summary,
+    model_metrics,
+    own_cells,
+    vehicle_summary,
+)
 from auvsampler.model import Observation
-from auvsampler.planner import build_planner
-from auvsampler.premission import MissionFields, build_mission_fields
-from auvsampler.sim.lawnmower import lawnmower_route
 from auvsampler.sim.links import LinkModel
-from oceanserver import OceanField, open_field
-
-STOP_MISSION_END = "mission time over"
-#: A fitted noise variance is kept at least this large (C^2) so repeated cells stay well posed.
 
 
 @dataclass
@@ -99,22 +101,17 @@ class SimulationResult:
 class _Sampler:
     """Temperature at vehicle positions from the truth field (static) or the evolving model."""
 
-    def __init__(self, field: OceanField, mission: MissionConfig, fields: MissionFields,
-                 rng: np.random.Generator) -> None:
-        self.field = field
+    def __init__(self, setup: MissionSetup, rng: np.random.Generator) -> None:
+        self.field = setup.field
         self.rng = rng
-        self.noise_sd_c = mission.sensor.noise_sd_c
-        self.evolving = mission.truth.sampling == "evolving"
-        self.truth_time_s = fields.truth_time_posix_s
-        start = mission.truth.start_posix_s()
-        self.start_posix_s = float(field.time_posix_s[0]) if start is None else start
+        self.noise_sd_c = setup.mission.sensor.noise_sd_c
+        self.ocean_time = OceanTime(setup)
         self.clamped = False
 
     def __call__(self, times_s: np.ndarray, lat: np.ndarray, lon: np.ndarray, depth_m: float
                  ) -> np.ndarray:
-        when = self.start_posix_s + times_s if self.evolving else self.truth_time_s
-        sample = self.field.sample(["temperature"], lat, lon, depth_m, when)
-        if self.evolving and bool(np.any(sample.time_clamped)):
+        sample = self.field.sample(["temperature"], lat, lon, depth_m, self.ocean_time(times_s))
+        if self.ocean_time.evolving and bool(np.any(sample.time_clamped)):
             self.clamped = True
         values = np.asarray(sample.values["temperature"], float)
         if self.noise_sd_c > 0:
@@ -133,23 +130,12 @@ class Simulation:
         self.overwrite = overwrite
         self.progress = progress
         self.rng = np.random.default_rng(mission.seed)
-        self.field = open_field(mission.data_path())
-        g = mission.grid
-        self.fields = build_mission_fields(
-            self.field, nx=g.nx, ny=g.ny, cell_size_m=g.cell_size_m,
-            centre_latlon_deg=g.centre_latlon_deg, depth_m=g.depth_m, prior=mission.prior,
-            truth_time_posix_s=mission.truth.time_posix_s(),
-        )
+        self.setup = open_mission(mission)
+        self.mission = mission = self.setup.mission
+        self.field, self.fields, self.fit = self.setup.field, self.setup.fields, self.setup.fit
         self.grid = self.fields.grid
-        gp, self.fit = mission.gp.resolved(self.grid, self.fields.steps_c, mission.prior)
-        if self.fit is not None:
-            mission = replace(mission, gp=gp)
-            self.mission = mission
-        for v in mission.vehicles:
-            if self.grid.land[v.start_cell]:
-                raise ValueError(f"vehicle {v.name!r} starts on land at cell {list(v.start_cell)}")
-        self.sampler = _Sampler(self.field, mission, self.fields, self.rng)
-        self.duration_s = mission.duration_h * 3600.0
+        self.sampler = _Sampler(self.setup, self.rng)
+        self.duration_s = self.setup.duration_s
         self.links = LinkModel(mission.communication, self.rng)
         self.shared_model = mission.communication.mode == "perfect"
         self.writer: RunWriter | None = None
@@ -160,31 +146,15 @@ class Simulation:
 
     # -- set-up -----------------------------------------------------------------------------
     def _build_vehicles(self) -> None:
-        mission, grid = self.mission, self.grid
-        prior = self.fields.prior_c
-        n = len(mission.vehicles)
-        new_model = mission.gp.model_builder(grid, prior, self.fields.steps_c)
+        grid = self.grid
+        new_model = self.setup.model_builder()
         shared = new_model() if self.shared_model else None
         self.combined = shared if shared is not None else new_model()
         self.vehicles: list[_Vehicle] = []
-        for i, v in enumerate(mission.vehicles):
-            budget_m = v.speed_m_s * max(0.0, self.duration_s - v.start_time_s)
-            planner = route = None
-            if v.preplanned == "lawnmower":
-                half = grid.ny // n
-                rows = (i * half, grid.ny - 1 if i == n - 1 else (i + 1) * half - 1)
-                route = lawnmower_route(grid, v.start_cell, rows, budget_m)
-            else:
-                planner = build_planner(mission.planner_config(v), grid, i, n,
-                                        rng_seed=mission.seed * 1000 + i)
-            core = DecisionCore(
-                name=v.name, grid=grid,
-                model=shared if shared is not None else new_model(),
-                planner=planner, depth_m=v.depth_m, speed_m_s=v.speed_m_s,
-                noise_var_c2=mission.gp.noise_var_c2, start_cell=v.start_cell,
-                first_waypoint=v.first_waypoint, distance_budget_m=budget_m, route=route,
-                on_cell=self._cell_recorder(v.name), on_decision=self._decision_recorder,
-            )
+        for v in self.setup.vehicles:
+            core = build_core(self.setup, v, model=shared,
+                              on_cell=self._cell_recorder(v.name),
+                              on_decision=self._decision_recorder)
             east, north = grid.cell_east_north_m(*v.start_cell)
             pos = np.array([float(east), float(north)])
             self.vehicles.append(_Vehicle(
@@ -279,7 +249,6 @@ class Simulation:
         if self._combined_pending:
             self.combined.assimilate(self._combined_pending)
             self._combined_pending = []
-        truth, land = self.fields.truth_c, self.grid.land
         models: list[tuple[str, Any, int, float]] = []
         sampled_all = np.zeros(self.grid.shape, bool)
         for v in self.vehicles:
@@ -292,11 +261,9 @@ class Simulation:
         cache: dict[int, tuple[np.ndarray, np.ndarray, dict[str, float]]] = {}
         for name, model, cells, distance in models:
             if id(model) not in cache:
-                mean, sd = model.mean_grid(), model.sd_grid()
-                cache[id(model)] = (mean, sd, field_metrics(truth, mean, sd, land=land))
+                cache[id(model)] = model_metrics(self.fields, model)
             mean, sd, m = cache[id(model)]
-            row = {"time_s": t_s, "model": name, **m, "cells_sampled": cells,
-                   "distance_m": distance}
+            row = metrics_row(t_s, name, m, cells, distance)
             self.metrics_rows.append(row)
             if self.writer is not None:
                 self.writer.add_metrics(**row)
@@ -385,41 +352,12 @@ class Simulation:
 
     def _summary(self, wall_s: float) -> dict[str, Any]:
         rows = self.metrics_rows
-
-        def series(model: str, key: str) -> tuple[np.ndarray, np.ndarray]:
-            sel = [r for r in rows if r["model"] == model]
-            return (np.array([r["time_s"] for r in sel]), np.array([r[key] for r in sel]))
-
-        def metrics_of(model: str) -> dict[str, float]:
-            final = [r for r in rows if r["model"] == model][-1]
-            t, mae = series(model, "mae_c")
-            return {
-                "mae_final": final["mae_c"],
-                "rmse_final": final["rmse_c"],
-                "mae_hotspot_final": final["mae_hotspot_c"],
-                "mean_sd_final": final["mean_sd_c"],
-                "mae_time_mean": time_mean(t, mae),
-            }
-
         truth, prior, land = self.fields.truth_c, self.fields.prior_c, self.grid.land
-        per_vehicle = {}
+        per_vehicle = {v.name: vehicle_summary(v.core, rows, v.stop_reason)
+                       for v in self.vehicles}
+        sampled: set[tuple[int, int]] = set()
         for v in self.vehicles:
-            s = v.core.stats
-            per_vehicle[v.name] = {
-                **metrics_of(v.name),
-                "distance_m": round(s.distance_m, 1),
-                "cells_sampled": len(self._own_cells(v)),
-                "observations": s.own_cells,
-                "samples": s.samples,
-                "waypoints_reached": s.waypoints_reached,
-                "decisions": s.decisions,
-                "peer_cells_received": s.peer_cells_received,
-                "planning_time_s": round(s.planning_time_s, 3),
-                "stop_reason": v.stop_reason,
-            }
-        sampled = set()
-        for v in self.vehicles:
-            sampled |= self._own_cells(v)
+            sampled |= own_cells(v.core)
         return {
             "scenario": self.mission.name,
             "description": self.mission.description,
@@ -434,7 +372,7 @@ class Simulation:
             "distance_m": round(sum(v.core.stats.distance_m for v in self.vehicles), 1),
             "mae_prior": mae_c(truth, prior, land),
             "rmse_prior": rmse_c(truth, prior, land),
-            **metrics_of(COMBINED_MODEL),
+            **metrics_summary(rows, COMBINED_MODEL),
             "gp": {"kernel": self.mission.gp.kernel, "variance_c2": self.mission.gp.variance_c2,
                    "range_m": self.mission.gp.range_m,
                    "noise_var_c2": self.mission.gp.noise_var_c2, "fitted": self.fit is not None},
@@ -444,9 +382,6 @@ class Simulation:
             "messages_lost": self.links.lost,
             "per_vehicle": per_vehicle,
         }
-
-    def _own_cells(self, v: _Vehicle) -> set[tuple[int, int]]:
-        return {o.cell for o in v.core.model.observations if o.source == v.name}
 
 
 def _write_json_atomic(path: Path, data: dict[str, Any]) -> None:

@@ -1,0 +1,174 @@
+"""A mission laid out once, for whichever vehicles drive it.
+
+:func:`open_mission` opens the ocean field, lays the grid, prior and truth, applies the
+pre-mission GP fit and resolves every vehicle's settings (planner configuration or pre-planned
+route, distance budget, start time, seed streams). :func:`build_core` turns one vehicle's
+settings into its decision core. The fast simulator and the IMC actor both start here, so a
+mission decides alike whichever vehicles move it.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from auvsampler.agent.aggregation import ClosedCell
+from auvsampler.agent.core import DecisionCore
+from auvsampler.config import ConfigError, MissionConfig
+from auvsampler.grid import Cell, MissionGrid
+from auvsampler.mission.lawnmower import lawnmower_route
+from auvsampler.planner import build_planner
+from auvsampler.planner.config import PlannerConfig
+from auvsampler.premission import MissionFields, build_mission_fields
+from oceanserver import OceanField, open_field
+
+STOP_MISSION_END = "mission time over"
+"""The stop reason of a vehicle still under way when the mission time is over."""
+SENSOR_STREAM = 7
+"""Seed-stream tag of a vehicle's sensor noise."""
+LINK_STREAM = 11
+"""Seed-stream tag of the losses on what a vehicle sends."""
+_KEEP = object()
+_NETCDF_LOCK = threading.Lock()
+"""HDF5 (under netCDF4) crashes when two threads open files at once: missions opened in one
+process (actors in tests) take turns."""
+
+
+def stream_seed(seed: int, vehicle_index: int, stream: int) -> tuple[int, int, int]:
+    """The seed of one of a vehicle's random streams (the same on every transport)."""
+    return (int(seed), int(vehicle_index), int(stream))
+
+
+def stream_rng(seed: tuple[int, int, int]) -> np.random.Generator:
+    """A generator for a seed from :func:`stream_seed`."""
+    return np.random.default_rng(list(seed))
+
+
+@dataclass(frozen=True)
+class VehicleSettings:
+    """Everything one vehicle's decision core is built from."""
+
+    name: str
+    index: int
+    start_cell: Cell
+    first_waypoint: Cell | None
+    depth_m: float
+    speed_m_s: float
+    start_time_s: float
+    """Mission seconds before the vehicle sets off (it neither samples nor moves before)."""
+    budget_m: float
+    """Distance budget: speed times the mission time left after the start."""
+    planner: PlannerConfig | None
+    """The planner configuration; None for a vehicle on a pre-planned route."""
+    route: tuple[Cell, ...] | None
+    """The pre-planned route (lawnmower); None for a planning vehicle."""
+    sensor_seed: tuple[int, int, int]
+    link_seed: tuple[int, int, int]
+
+
+def resolve_vehicles(mission: MissionConfig, grid: MissionGrid, duration_s: float
+                     ) -> list[VehicleSettings]:
+    """Each vehicle's settings, in the mission's vehicle order."""
+    n = len(mission.vehicles)
+    out = []
+    for i, v in enumerate(mission.vehicles):
+        budget_m = v.speed_m_s * max(0.0, duration_s - v.start_time_s)
+        planner = route = None
+        if v.preplanned == "lawnmower":
+            half = grid.ny // n
+            rows = (i * half, grid.ny - 1 if i == n - 1 else (i + 1) * half - 1)
+            route = tuple(lawnmower_route(grid, v.start_cell, rows, budget_m))
+        else:
+            planner = mission.planner_config(v)
+        out.append(VehicleSettings(
+            name=v.name, index=i, start_cell=v.start_cell, first_waypoint=v.first_waypoint,
+            depth_m=v.depth_m, speed_m_s=v.speed_m_s, start_time_s=v.start_time_s,
+            budget_m=budget_m, planner=planner, route=route,
+            sensor_seed=stream_seed(mission.seed, i, SENSOR_STREAM),
+            link_seed=stream_seed(mission.seed, i, LINK_STREAM),
+        ))
+    return out
+
+
+@dataclass
+class MissionSetup:
+    """A mission with its fields opened and its vehicles resolved."""
+
+    mission: MissionConfig
+    """The mission with the pre-mission GP fit (if any) applied."""
+    field: OceanField
+    fields: MissionFields
+    fit: Any
+    """The pre-mission fit result; None without ``[gp] fit = true``."""
+    duration_s: float
+    vehicles: list[VehicleSettings]
+
+    @property
+    def grid(self) -> MissionGrid:
+        return self.fields.grid
+
+    def vehicle(self, name: str) -> VehicleSettings:
+        for v in self.vehicles:
+            if v.name == name:
+                return v
+        raise ConfigError(f"no vehicle {name!r} in mission {self.mission.name!r}")
+
+    def model_builder(self) -> Callable[[], Any]:
+        """Makes a fresh GP on the mission prior (one per vehicle, one for the combined map)."""
+        return self.mission.gp.model_builder(self.grid, self.fields.prior_c, self.fields.steps_c)
+
+
+def open_mission(mission: MissionConfig, duration_s: float | None = None) -> MissionSetup:
+    """Open the mission's field, lay its grid, prior and truth, fit the GP (``[gp] fit``) and
+    resolve its vehicles; a vehicle starting on land or a non-positive duration is refused."""
+    with _NETCDF_LOCK:
+        field = open_field(mission.data_path())
+    g = mission.grid
+    fields = build_mission_fields(
+        field, nx=g.nx, ny=g.ny, cell_size_m=g.cell_size_m,
+        centre_latlon_deg=g.centre_latlon_deg, depth_m=g.depth_m, prior=mission.prior,
+        truth_time_posix_s=mission.truth.time_posix_s(),
+    )
+    gp, fit = mission.gp.resolved(fields.grid, fields.steps_c, mission.prior)
+    mission = replace(mission, gp=gp)
+    for v in mission.vehicles:
+        if fields.grid.land[v.start_cell]:
+            raise ConfigError(f"vehicle {v.name!r} starts on land at cell {list(v.start_cell)}")
+    duration = mission.duration_h * 3600.0 if duration_s is None else float(duration_s)
+    if not duration > 0:
+        raise ConfigError(f"mission duration must be positive, got {duration} s")
+    vehicles = resolve_vehicles(mission, fields.grid, duration)
+    return MissionSetup(mission, field, fields, fit, duration, vehicles)
+
+
+def build_core(setup: MissionSetup, vehicle: VehicleSettings, *, model: Any = None,
+               on_cell: Callable[[ClosedCell], None] | None = None,
+               on_decision: Callable[[dict[str, Any]], None] | None = None,
+               start_cell: Cell | None = None, first_waypoint: Any = _KEEP,
+               route_offset: int = 0, first_sequence: int = 0) -> DecisionCore:
+    """The vehicle's decision core with its planner (or route) and a GP (a fresh one on the
+    mission prior unless ``model`` is given: vehicles on a perfect link share one).
+
+    ``start_cell``/``first_waypoint`` default to the vehicle's; a resumed vehicle passes where
+    it is and the waypoint it was driving to. ``route_offset`` skips route steps already taken.
+    """
+    grid, v = setup.grid, vehicle
+    planner = route = None
+    if v.route is not None:
+        route = list(v.route[route_offset:])
+    else:
+        assert v.planner is not None
+        planner = build_planner(v.planner, grid, v.index, len(setup.vehicles))
+    return DecisionCore(
+        name=v.name, grid=grid, model=setup.model_builder()() if model is None else model,
+        planner=planner, depth_m=v.depth_m, speed_m_s=v.speed_m_s,
+        noise_var_c2=setup.mission.gp.noise_var_c2,
+        start_cell=v.start_cell if start_cell is None else start_cell,
+        first_waypoint=v.first_waypoint if first_waypoint is _KEEP else first_waypoint,
+        distance_budget_m=v.budget_m, route=route, on_cell=on_cell, on_decision=on_decision,
+        first_sequence=first_sequence,
+    )

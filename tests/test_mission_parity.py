@@ -1,0 +1,56 @@
+"""Both transports resolve a mission into the same per-vehicle decision cores."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from auvsampler.agent.actor_setup import build_core, prepare_vehicle_mission
+from auvsampler.sim.engine import Simulation
+from auvsampler.sim.scenarios import load_scenario, scenario_names
+
+
+def _core_settings(core) -> dict:
+    planner = core.planner
+    model = core.model
+    kernel = getattr(model, "kernel", None)
+    return {
+        "type": type(planner).__name__,
+        "planner": dataclasses.asdict(planner.config) if planner is not None else None,
+        "route": core.route,
+        "budget_m": core.distance_budget_m,
+        "start_cell": core.start_cell,
+        "first_waypoint": core.first_waypoint,
+        "speed_m_s": core.speed_m_s,
+        "depth_m": core.depth_m,
+        "model": type(model).__name__,
+        "kernel": None if kernel is None or isinstance(kernel, str)
+        else (type(kernel).__name__, kernel.variance_c2, kernel.range_m),
+    }
+
+
+@pytest.mark.parametrize("name", scenario_names())
+def test_simulator_and_actor_build_the_same_cores(name: str) -> None:
+    mission = load_scenario(name).with_overrides(duration_h=2.0)
+    sim = Simulation(mission)
+    sim._build_vehicles()
+    for veh in sim.vehicles:
+        vm = prepare_vehicle_mission(mission, veh.name)
+        assert vm.mission.gp == sim.mission.gp
+        assert vm.settings == sim.setup.vehicle(veh.name)
+        assert _core_settings(build_core(vm)) == _core_settings(veh.core)
+
+
+def test_start_time_delays_the_start_and_shortens_the_budget() -> None:
+    mission = load_scenario("default").with_overrides(duration_h=1.0)
+    v0 = dataclasses.replace(mission.vehicles[0], start_time_s=1200.0)
+    mission = dataclasses.replace(mission, vehicles=[v0, *mission.vehicles[1:]])
+    vm = prepare_vehicle_mission(mission, v0.name)
+    assert vm.settings.start_time_s == 1200.0
+    assert vm.settings.budget_m == pytest.approx(v0.speed_m_s * 2400.0)
+    result = Simulation(mission).run()
+    late = result.summary["per_vehicle"][v0.name]
+    other = result.summary["per_vehicle"][mission.vehicles[1].name]
+    assert late["samples"] < other["samples"]
+    assert late["distance_m"] <= v0.speed_m_s * 2400.0 + 1.0
