@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
 import pytest
 
 from auvsampler.agent.actor_setup import build_core, prepare_vehicle_mission
+from auvsampler.mission.assembly import stream_rng
 from auvsampler.sim.engine import Simulation
 from auvsampler.sim.scenarios import load_scenario, scenario_names
 
@@ -40,6 +42,12 @@ def test_simulator_and_actor_build_the_same_cores(name: str) -> None:
         assert vm.mission.gp == sim.mission.gp
         assert vm.settings == sim.setup.vehicle(veh.name)
         assert _core_settings(build_core(vm)) == _core_settings(veh.core)
+        # the simulator draws a vehicle's noise and losses from the streams the actor uses
+        draws = stream_rng(vm.settings.sensor_seed).random(4)
+        assert np.array_equal(sim.sensor_rng[veh.name].random(4), draws)
+        assert np.array_equal(sim.links[veh.name].rng.random(4),
+                              stream_rng(vm.settings.link_seed).random(4))
+    assert len({v.sensor_seed for v in sim.setup.vehicles}) == len(sim.vehicles)
 
 
 def test_start_time_delays_the_start_and_shortens_the_budget() -> None:

@@ -31,7 +31,13 @@ from auvsampler.agent.core import DecisionCore
 from auvsampler.analysis.metrics import mae_c, rmse_c
 from auvsampler.analysis.runfolder import COMBINED_MODEL, SUMMARY_FILE, RunWriter
 from auvsampler.config import MissionConfig, mission_to_toml
-from auvsampler.mission.assembly import STOP_MISSION_END, MissionSetup, build_core, open_mission
+from auvsampler.mission.assembly import (
+    STOP_MISSION_END,
+    MissionSetup,
+    build_core,
+    open_mission,
+    stream_rng,
+)
 from auvsampler.mission.ocean_time import OceanTime
 from auvsampler.mission.summary import (
     metrics_row,
@@ -101,21 +107,20 @@ class SimulationResult:
 class _Sampler:
     """Temperature at vehicle positions from the truth field (static) or the evolving model."""
 
-    def __init__(self, setup: MissionSetup, rng: np.random.Generator) -> None:
+    def __init__(self, setup: MissionSetup) -> None:
         self.field = setup.field
-        self.rng = rng
         self.noise_sd_c = setup.mission.sensor.noise_sd_c
         self.ocean_time = OceanTime(setup)
         self.clamped = False
 
-    def __call__(self, times_s: np.ndarray, lat: np.ndarray, lon: np.ndarray, depth_m: float
-                 ) -> np.ndarray:
+    def __call__(self, times_s: np.ndarray, lat: np.ndarray, lon: np.ndarray, depth_m: float,
+                 rng: np.random.Generator) -> np.ndarray:
         sample = self.field.sample(["temperature"], lat, lon, depth_m, self.ocean_time(times_s))
         if self.ocean_time.evolving and bool(np.any(sample.time_clamped)):
             self.clamped = True
         values = np.asarray(sample.values["temperature"], float)
         if self.noise_sd_c > 0:
-            values = values + self.rng.normal(0.0, self.noise_sd_c, values.shape)
+            values = values + rng.normal(0.0, self.noise_sd_c, values.shape)
         return values
 
 
@@ -129,14 +134,16 @@ class Simulation:
         self.out_dir = None if out_dir is None else Path(out_dir)
         self.overwrite = overwrite
         self.progress = progress
-        self.rng = np.random.default_rng(mission.seed)
         self.setup = open_mission(mission)
         self.mission = mission = self.setup.mission
         self.field, self.fields, self.fit = self.setup.field, self.setup.fields, self.setup.fit
         self.grid = self.fields.grid
-        self.sampler = _Sampler(self.setup, self.rng)
+        self.sampler = _Sampler(self.setup)
         self.duration_s = self.setup.duration_s
-        self.links = LinkModel(mission.communication, self.rng)
+        # each vehicle's sensor noise and the losses on what it sends: the actor's streams
+        self.sensor_rng = {v.name: stream_rng(v.sensor_seed) for v in self.setup.vehicles}
+        self.links = {v.name: LinkModel(mission.communication, stream_rng(v.link_seed))
+                      for v in self.setup.vehicles}
         self.shared_model = mission.communication.mode == "perfect"
         self.writer: RunWriter | None = None
         self._messages: list[_Message] = []
@@ -195,7 +202,7 @@ class Simulation:
             veh.next_sample_s = float(times[-1] + dt)
             pts = veh.positions_at(times)
             lat, lon = self.grid.east_north_m_to_latlon(pts[:, 0], pts[:, 1])
-            values = self.sampler(times, lat, lon, veh.depth_m)
+            values = self.sampler(times, lat, lon, veh.depth_m, self.sensor_rng[veh.name])
             veh.core.add_samples(times, lat, lon, values)
             if self.writer is not None:
                 ix, iy = self.grid.cell_of_east_north(pts[:, 0], pts[:, 1])
@@ -227,7 +234,8 @@ class Simulation:
             if other is veh:
                 continue
             distance = float(np.hypot(*(other.position_at(t_s) - veh.pos_m)))
-            when = self.links.delivery_time_s(veh.name, other.name, t_s, size, distance)
+            when = self.links[veh.name].delivery_time_s(veh.name, other.name, t_s, size,
+                                                        distance)
             if when is None:
                 continue
             self._msg_seq += 1
@@ -378,8 +386,8 @@ class Simulation:
                    "noise_var_c2": self.mission.gp.noise_var_c2, "fitted": self.fit is not None},
             "truth_time_clamped": bool(self.fields.truth_time_clamped),
             "sampling_time_clamped": bool(self.sampler.clamped),
-            "messages_sent": self.links.sent,
-            "messages_lost": self.links.lost,
+            "messages_sent": sum(link.sent for link in self.links.values()),
+            "messages_lost": sum(link.lost for link in self.links.values()),
             "per_vehicle": per_vehicle,
         }
 
