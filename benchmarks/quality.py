@@ -24,8 +24,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from auvsampler.config import ConfigError, MissionConfig
-from auvsampler.sim.scenarios import load_scenario
+from auvsampler.mission.config import ConfigError, MissionConfig
+from auvsampler.mission.scenarios import load_scenario
 from auvsampler.sweep.aggregate import aggregate_dir, collect_runs, write_aggregate
 from auvsampler.sweep.execute import FAILED_FILE, execute, open_client, survey, write_manifest
 from auvsampler.sweep.fields import Area, PreparedArea, file_case

@@ -20,7 +20,7 @@ import sys
 import numpy as np
 
 from auvsampler.field_suite import SUITE_AREAS, measure_area, norkyst_subset_path
-from auvsampler.premission import build_mission_fields
+from auvsampler.mission.premission import build_mission_fields
 from oceanserver import OceanField, open_field
 
 EMBEDDED_NODES = ((369, 401), (46, 78))   # (X range, Y range) of the embedded field's cut

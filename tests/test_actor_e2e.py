@@ -22,14 +22,14 @@ import numpy as np
 import pytest
 
 from auvsampler import default_data_file
-from auvsampler.agent.actor import ActorSettings, MissionActor, actor_system_name, log_file
-from auvsampler.agent.imc_link import LinkConfig
-from auvsampler.agent.imc_lsf import read_lsf
-from auvsampler.agent.sample_log import read_log
-from auvsampler.analysis.runfolder import RunFolder
-from auvsampler.config import CommunicationConfig, load_mission
-from auvsampler.sim.imc_vehicle import VehicleSim, VehicleSimConfig
-from auvsampler.sim.links import LinkModel
+from auvsampler.imc.link import LinkConfig
+from auvsampler.imc.lsf import read_lsf
+from auvsampler.imc.vehicle_sim import VehicleSim, VehicleSimConfig
+from auvsampler.mission.config import CommunicationConfig, load_mission
+from auvsampler.mission.links import LinkModel
+from auvsampler.runs.reader import RunFolder
+from auvsampler.runs.sample_log import read_log
+from auvsampler.vehicles.imc.actor import ActorSettings, MissionActor, actor_system_name, log_file
 from oceanserver.server import ServerThread
 from oceanserver.sinmod import SinmodField
 

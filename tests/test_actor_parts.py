@@ -8,25 +8,23 @@ import imcpy
 import numpy as np
 import pytest
 
-from auvsampler.agent.actor_record import ActorRecorder
-from auvsampler.agent.actor_resume import restore_core, resume_state
-from auvsampler.agent.actor_setup import build_core, prepare_vehicle_mission
-from auvsampler.agent.actor_timing import MissionClock, SampleTimer
-from auvsampler.agent.peer_codec import (
-    PeerStatus,
-    SharedCell,
+from auvsampler.agent.peer_exchange import PeerExchange, PeerStatus, SharedCell
+from auvsampler.grid import MissionGrid
+from auvsampler.imc.peer_codec import (
     ShareFormatError,
     decode_share,
     encode_share,
     message_size_bytes,
 )
-from auvsampler.agent.peer_exchange import PeerExchange
-from auvsampler.agent.sample_log import SampleLog, SampleLogError, read_log
-from auvsampler.analysis.runfolder import RunWriter
-from auvsampler.config import mission_from_dict
-from auvsampler.grid import MissionGrid
+from auvsampler.mission.config import mission_from_dict
 from auvsampler.mission.ocean_time import OceanTime
 from auvsampler.model import Observation
+from auvsampler.runs.sample_log import SampleLog, SampleLogError, read_log
+from auvsampler.runs.writer import RunWriter
+from auvsampler.vehicles.imc.record import ActorRecorder
+from auvsampler.vehicles.imc.resume import restore_core, resume_state
+from auvsampler.vehicles.imc.setup import build_core, prepare_vehicle_mission
+from auvsampler.vehicles.imc.timing import MissionClock, SampleTimer
 
 GRID = MissionGrid(63.47, 7.52, 20, 20, 100.0)
 T0 = 1_797_000_123.4
@@ -281,7 +279,7 @@ def test_resume_rebuilds_the_core_from_its_log(tmp_path):
 
 
 def test_state_messages_keep_within_a_thin_link(tmp_path):
-    from auvsampler.agent.actor import ActorSettings, MissionActor
+    from auvsampler.vehicles.imc.actor import ActorSettings, MissionActor
 
     def period(comm: dict) -> float:
         mission = _mission(communication=comm)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from auvsampler.analysis.metrics import (
+from auvsampler.mission.metrics import (
     field_metrics,
     hotspot_mask,
     mae_c,

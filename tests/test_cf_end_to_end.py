@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from auvsampler.analysis.runfolder import RunFolder
 from auvsampler.cli import main
+from auvsampler.runs.reader import RunFolder
 from oceanserver import open_field
 from oceanserver.server import ServerThread
 

@@ -18,10 +18,10 @@ import warnings
 from pathlib import Path
 
 import pytest
+from demo_run import write_demo_run
 
-from auvsampler.analysis.demo import write_demo_run
-from auvsampler.analysis.runfolder import FIELDS_FILE
 from auvsampler.cli import build_parser, command_modules, main
+from auvsampler.runs.layout import FIELDS_FILE
 
 ROOT = Path(__file__).resolve().parents[1]
 NAMES = [m.NAME for m in command_modules()]

@@ -7,13 +7,14 @@ import math
 from pathlib import Path
 
 import pytest
+from demo_run import write_demo_run
 from PIL import Image
 
 from auvsampler.analysis.compare import comparison_row, format_table
-from auvsampler.analysis.demo import write_demo_run
-from auvsampler.analysis.metrics import time_mean
-from auvsampler.analysis.runfolder import SUMMARY_FILE, RunFolder
 from auvsampler.cli import main
+from auvsampler.mission.metrics import time_mean
+from auvsampler.runs.layout import SUMMARY_FILE
+from auvsampler.runs.reader import RunFolder
 
 SUMMARY_KEYS = {
     "mae_prior_c": "mae_prior",

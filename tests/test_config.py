@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from auvsampler.config import ConfigError, load_mission, mission_to_toml
-from auvsampler.sim.scenarios import load_scenario, scenario_names
+from auvsampler.mission.config import ConfigError, load_mission, mission_to_toml
+from auvsampler.mission.scenarios import load_scenario, scenario_names
 
 TOP = 'name = "mini"\n'
 VEHICLE = '''

@@ -14,9 +14,9 @@ import pytest
 from auvsampler import default_data_file
 from auvsampler import field_suite as fs
 from auvsampler.grid import MissionGrid
-from auvsampler.premission import mission_grid
-from auvsampler.sim.engine import run_mission
-from auvsampler.sim.scenarios import load_scenario
+from auvsampler.mission.premission import mission_grid
+from auvsampler.mission.scenarios import load_scenario
+from auvsampler.vehicles.kinematic import run_mission
 from oceanserver import open_field
 
 CUT = Path(__file__).parent / "data" / "norkyst_cut.nc"

@@ -7,7 +7,6 @@ import json
 import numpy as np
 import pytest
 
-from auvsampler.analysis.runfolder import RunWriter
 from auvsampler.cli import main
 from auvsampler.gp import ExponentialKernel, GridGP
 from auvsampler.gp.cells import OceanCells
@@ -22,6 +21,7 @@ from auvsampler.gp.fit import (
 from auvsampler.gp.kernels import make_kernel
 from auvsampler.grid import MissionGrid
 from auvsampler.model import Observation
+from auvsampler.runs.writer import RunWriter
 
 GRID = MissionGrid(63.45, 7.5, 24, 24, 200.0)
 TRUE_VAR, TRUE_RANGE, TRUE_NOISE = 0.02, 2_000.0, 4e-3

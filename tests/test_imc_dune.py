@@ -26,8 +26,8 @@ import ifaddr
 import imcpy
 import pytest
 
-from auvsampler.agent.imc_link import LinkConfig, SessionPhase, VehicleLink
-from auvsampler.agent.imc_messages import displace_deg, distance_m, wants_next_reference
+from auvsampler.imc.link import LinkConfig, SessionPhase, VehicleLink
+from auvsampler.imc.messages import displace_deg, distance_m, wants_next_reference
 
 LAT0, LON0 = 63.43, 7.60
 OVERRIDES = """
@@ -209,10 +209,10 @@ def test_actor_drives_dune_for_a_few_waypoints(dune, tmp_path):
     import threading
 
     from auvsampler import default_data_file
-    from auvsampler.agent.actor import ActorSettings, MissionActor
-    from auvsampler.agent.imc_lsf import read_lsf
-    from auvsampler.agent.sample_log import read_log
-    from auvsampler.config import load_mission
+    from auvsampler.imc.lsf import read_lsf
+    from auvsampler.mission.config import load_mission
+    from auvsampler.runs.sample_log import read_log
+    from auvsampler.vehicles.imc.actor import ActorSettings, MissionActor
     from oceanserver.server import ServerThread
     from oceanserver.sinmod import SinmodField
 

@@ -8,14 +8,14 @@ import time
 import imcpy
 import pytest
 
-from auvsampler.agent.imc_messages import build_reference, displace_deg, distance_m
-from auvsampler.sim.imc_followref import (
+from auvsampler.imc.followref import (
     PATH_ERROR,
     TIMEOUT_ERROR,
     FollowReferenceManeuver,
     FollowRefParams,
 )
-from auvsampler.sim.imc_kinematics import Kinematics, MotionCommand, SimClock, VehicleLimits
+from auvsampler.imc.kinematics import Kinematics, MotionCommand, SimClock, VehicleLimits
+from auvsampler.imc.messages import build_reference, displace_deg, distance_m
 
 ST = imcpy.FollowRefState.StateEnum
 PX = imcpy.FollowRefState.ProximityBits

@@ -8,8 +8,8 @@ import math
 import imcpy
 import pytest
 
-from auvsampler.agent.imc_lsf import LsfWriter, read_lsf
-from auvsampler.agent.imc_messages import (
+from auvsampler.imc.lsf import LsfWriter, read_lsf
+from auvsampler.imc.messages import (
     CCU_ID_RANGE,
     IMCPY_DEFAULT_ID,
     build_follow_reference_start,

@@ -15,16 +15,16 @@ import pytest
 from imcpy.decorators import Subscribe
 
 from auvsampler import cli
-from auvsampler.agent.imc_link import LinkConfig, SessionPhase, VehicleLink
-from auvsampler.agent.imc_lsf import read_lsf
-from auvsampler.agent.imc_messages import (
+from auvsampler.imc.link import LinkConfig, SessionPhase, VehicleLink
+from auvsampler.imc.lsf import read_lsf
+from auvsampler.imc.messages import (
     build_follow_reference_start,
     build_gps_fix,
     displace_deg,
     distance_m,
     wants_next_reference,
 )
-from auvsampler.sim.imc_vehicle import VehicleSim, VehicleSimConfig
+from auvsampler.imc.vehicle_sim import VehicleSim, VehicleSimConfig
 
 ST = imcpy.FollowRefState.StateEnum
 PX = imcpy.FollowRefState.ProximityBits

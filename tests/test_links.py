@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from auvsampler.config import CommunicationConfig
-from auvsampler.sim.links import LinkModel
+from auvsampler.mission.config import CommunicationConfig
+from auvsampler.mission.links import LinkModel
 
 
 def link(**kw: float | str) -> LinkModel:

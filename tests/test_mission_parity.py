@@ -7,10 +7,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from auvsampler.agent.actor_setup import build_core, prepare_vehicle_mission
 from auvsampler.mission.assembly import stream_rng
-from auvsampler.sim.engine import Simulation
-from auvsampler.sim.scenarios import load_scenario, scenario_names
+from auvsampler.mission.scenarios import load_scenario, scenario_names
+from auvsampler.vehicles.imc.setup import build_core, prepare_vehicle_mission
+from auvsampler.vehicles.kinematic import Simulation
 
 
 def _core_settings(core) -> dict:

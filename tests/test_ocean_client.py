@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from auvsampler import default_data_file
-from auvsampler.ocean_client import OceanClient, OceanServerError, OceanServerUnavailable
+from oceanserver.client import OceanClient, OceanServerError, OceanServerUnavailable
 from oceanserver.server import ServerThread
 from oceanserver.sinmod import SinmodField
 

@@ -8,15 +8,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from demo_run import write_demo_run
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from PIL import Image
 
 from auvsampler.analysis import plots
 from auvsampler.analysis.animate import animate_run
-from auvsampler.analysis.demo import write_demo_run
-from auvsampler.analysis.runfolder import FIELDS_FILE, SNAPSHOTS_FILE, RunFolder
 from auvsampler.analysis.style import temperature_cmap
 from auvsampler.cli import main
+from auvsampler.runs.layout import FIELDS_FILE, SNAPSHOTS_FILE
+from auvsampler.runs.reader import RunFolder
 
 ROOT = Path(__file__).resolve().parents[1]
 ALL_FIGURES = {"fields", "samples", "tracks", "prediction", "sd", "error", "metrics"}

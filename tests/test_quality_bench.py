@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from auvsampler import default_data_file
-from auvsampler.config import ConfigError
+from auvsampler.mission.config import ConfigError
 from auvsampler.sweep.aggregate import RunRecord
 from auvsampler.sweep.fields import FieldCase, file_case
 from auvsampler.sweep.paired import area_report, overall

@@ -8,12 +8,12 @@ import re
 from pathlib import Path
 
 import pytest
+from demo_run import write_demo_run
 from PIL import Image
 
-from auvsampler.analysis.demo import write_demo_run
 from auvsampler.analysis.report import format_value
-from auvsampler.analysis.runfolder import RunFolder
 from auvsampler.cli import main
+from auvsampler.runs.reader import RunFolder
 
 
 @pytest.fixture(scope="module")

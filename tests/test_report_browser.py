@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from demo_run import write_demo_run
 from PIL import Image
 
-from auvsampler.analysis.demo import write_demo_run
 from auvsampler.cli import main
 
 WIDTH_PX, HEIGHT_PX = 1280, 2000

@@ -13,9 +13,9 @@ import time
 import pytest
 
 from auvsampler import cli, default_data_file
-from auvsampler.agent.sample_log import read_log
-from auvsampler.analysis.runfolder import RunFolder
-from auvsampler.sim.imc_vehicle import VehicleSim, VehicleSimConfig
+from auvsampler.imc.vehicle_sim import VehicleSim, VehicleSimConfig
+from auvsampler.runs.reader import RunFolder
+from auvsampler.runs.sample_log import read_log
 from oceanserver.server import ServerThread
 from oceanserver.sinmod import SinmodField
 

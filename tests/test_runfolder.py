@@ -8,13 +8,10 @@ import warnings
 import numpy as np
 import pytest
 
-from auvsampler.analysis.runfolder import (
-    SAMPLES_FILE,
-    RunFolder,
-    RunFolderError,
-    RunWriter,
-)
 from auvsampler.grid import MissionGrid
+from auvsampler.runs.layout import SAMPLES_FILE, RunFolderError
+from auvsampler.runs.reader import RunFolder
+from auvsampler.runs.writer import RunWriter
 
 
 def _grid() -> MissionGrid:

@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from auvsampler.analysis.runfolder import RunFolder
 from auvsampler.cli import main
-from auvsampler.sim.engine import run_mission
-from auvsampler.sim.scenarios import load_scenario, scenario_names
+from auvsampler.mission.scenarios import load_scenario, scenario_names
+from auvsampler.runs.reader import RunFolder
+from auvsampler.vehicles.kinematic import run_mission
 
 SUMMARY_KEYS = {
     "scenario", "data_file", "seed", "vehicles", "sim_seconds", "wall_seconds", "cells_sampled",

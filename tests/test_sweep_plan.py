@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from auvsampler.config import ConfigError, mission_to_toml
+from auvsampler.mission.config import ConfigError, mission_to_toml
 from auvsampler.sweep.aggregate import (
     aggregate_dir,
     collect_runs,

@@ -7,9 +7,9 @@ import tomllib
 
 import pytest
 
-from auvsampler.config import load_mission, mission_to_dict, mission_to_toml
-from auvsampler.sim.scenarios import load_scenario, scenario_names
-from auvsampler.toml_text import dumps
+from auvsampler.mission.config import load_mission, mission_to_dict, mission_to_toml
+from auvsampler.mission.scenarios import load_scenario, scenario_names
+from auvsampler.mission.toml_text import dumps
 
 
 @pytest.mark.parametrize("name", scenario_names())

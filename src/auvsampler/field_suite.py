@@ -33,9 +33,9 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
-from auvsampler.config import MissionConfig, mission_from_dict
 from auvsampler.grid import Cell, MissionGrid
-from auvsampler.premission import build_mission_fields, mission_grid
+from auvsampler.mission.config import MissionConfig, mission_from_dict
+from auvsampler.mission.premission import build_mission_fields, mission_grid
 from oceanserver import FieldFormatError, OceanField, open_field
 
 OPENDRIFT_SDIST = "opendrift==1.14.12"

@@ -1,1 +1,2 @@
-"""Vehicle agents: per-cell aggregation, the decision core, peer sharing and the IMC actor."""
+"""A vehicle's brain: per-cell aggregation, the decision core and the peer-exchange policy
+(what each peer still lacks, acknowledgements, resends, silence); it knows no transport."""

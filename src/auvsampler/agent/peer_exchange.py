@@ -15,7 +15,43 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
-from auvsampler.agent.peer_codec import PeerStatus, SharedCell
+from auvsampler.grid import Cell
+
+
+@dataclass(frozen=True)
+class SharedCell:
+    """One per-cell aggregate as it travels between actors."""
+
+    source: str
+    sequence: int
+    cell: Cell
+    value_c: float
+    time_posix_s: float
+
+    @property
+    def sample_id(self) -> str:
+        return f"{self.source}/{self.sequence}"
+
+
+@dataclass(frozen=True)
+class PeerStatus:
+    """A sender's state: where its vehicle is and goes, and which cells it holds."""
+
+    vehicle: str
+    time_posix_s: float
+    lat_deg: float | None = None
+    lon_deg: float | None = None
+    depth_m: float = 0.0
+    destination: Cell | None = None
+    acks: dict[str, int] = field(default_factory=dict)
+
+
+def parse_sample_id(sample_id: str) -> tuple[str, int]:
+    """``"source/sequence"`` -> (source, sequence); ValueError for another form."""
+    source, sep, seq = str(sample_id).rpartition("/")
+    if not sep or not source or not seq.isdigit():
+        raise ValueError(f"sample id {sample_id!r} is not of the form SOURCE/SEQUENCE")
+    return source, int(seq)
 
 
 @dataclass

@@ -21,7 +21,6 @@ from auvsampler.analysis.plots import (
     positions,
     temperature_scale,
 )
-from auvsampler.analysis.runfolder import COMBINED_MODEL, RunFolder
 from auvsampler.analysis.style import (
     DEGREE_C,
     draw_map,
@@ -31,6 +30,8 @@ from auvsampler.analysis.style import (
     to_image,
     vehicle_colour,
 )
+from auvsampler.runs.layout import COMBINED_MODEL
+from auvsampler.runs.reader import RunFolder
 
 FORMATS = ("gif", "mp4")
 

@@ -9,9 +9,10 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from auvsampler.analysis.metrics import mae_c, time_mean
-from auvsampler.analysis.runfolder import COMBINED_MODEL, RunFolder
 from auvsampler.analysis.style import DEGREE_C
+from auvsampler.mission.metrics import mae_c, time_mean
+from auvsampler.runs.layout import COMBINED_MODEL
+from auvsampler.runs.reader import RunFolder
 
 # (row key, column header, format) in table order
 COLUMNS: tuple[tuple[str, str, str], ...] = (

@@ -20,8 +20,6 @@ from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from auvsampler.analysis.metrics import mae_c
-from auvsampler.analysis.runfolder import COMBINED_MODEL, RunFolder, Table
 from auvsampler.analysis.style import (
     DEGREE_C,
     cell_outlines,
@@ -36,6 +34,9 @@ from auvsampler.analysis.style import (
     temperature_norm,
     vehicle_colour,
 )
+from auvsampler.mission.metrics import mae_c
+from auvsampler.runs.layout import COMBINED_MODEL
+from auvsampler.runs.reader import RunFolder, Table
 
 MAX_SCATTER_POINTS = 60_000
 TRACK_OUTLINE = [patheffects.Stroke(linewidth=3.2, foreground="white"), patheffects.Normal()]

@@ -16,7 +16,7 @@ import numpy as np
 
 from auvsampler import __version__
 from auvsampler.analysis.plots import figure_png, render_figures
-from auvsampler.analysis.runfolder import RunFolder
+from auvsampler.runs.reader import RunFolder
 
 CAPTIONS = {
     "fields": "Prior (the model mean the vehicles start from) and the true field used for "
@@ -221,7 +221,7 @@ def _config_text(text: str | None) -> str:
         return "(no config.toml)"
     import tomllib
 
-    from auvsampler.toml_text import dumps
+    from auvsampler.mission.toml_text import dumps
 
     try:
         return dumps(tomllib.loads(text))

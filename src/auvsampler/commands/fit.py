@@ -48,7 +48,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _fit_time_steps(args: argparse.Namespace, kernels: list[str]) -> tuple[str, list[FitResult]]:
-    from auvsampler.premission import mission_grid, temperature_steps_c
+    from auvsampler.mission.premission import mission_grid, temperature_steps_c
     from oceanserver import open_field
 
     data = data_file(args.data, "--data") if args.data else default_data_file()
@@ -84,7 +84,8 @@ def _fit_time_steps(args: argparse.Namespace, kernels: list[str]) -> tuple[str, 
 
 
 def _fit_run(args: argparse.Namespace, kernels: list[str]) -> tuple[str, list[FitResult]]:
-    from auvsampler.analysis.runfolder import FIELDS_FILE, RunFolder
+    from auvsampler.runs.layout import FIELDS_FILE
+    from auvsampler.runs.reader import RunFolder
 
     run = RunFolder.load(args.run)
     if run.prior_c is None or not np.isfinite(run.prior_c[run.grid.ocean]).all():

@@ -12,7 +12,7 @@ from auvsampler.commands._errors import UsageError
 from auvsampler.commands._grid_options import add_grid_arguments
 from auvsampler.commands._paths import data_file, output_dir
 from auvsampler.grid import Cell
-from auvsampler.premission import (
+from auvsampler.mission.premission import (
     MISSION_JSON,
     MISSION_NC,
     PRIORS,

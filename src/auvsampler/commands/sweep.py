@@ -94,7 +94,7 @@ def summarise(out_dir: Path, only: list[tuple[str, int]] | None = None) -> int:
 
 def _deterministic_cases(plan: SweepPlan) -> list[str]:
     """Cases with nothing random in them (their seeds would all give the same run)."""
-    from auvsampler.sim.scenarios import seed_matters
+    from auvsampler.mission.scenarios import seed_matters
 
     cases: list[str] = []
     seen: set[str] = set()
@@ -125,7 +125,7 @@ def _terminate_as_interrupt() -> Iterator[None]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from auvsampler.sim.scenarios import BASELINES, THESIS
+    from auvsampler.mission.scenarios import BASELINES, THESIS
     from auvsampler.sweep.execute import execute, open_client, survey, write_manifest
     from auvsampler.sweep.plan import build_plan, parse_set, parse_vary
 

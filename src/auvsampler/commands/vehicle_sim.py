@@ -12,8 +12,8 @@ from auvsampler.commands._net_options import loopback_host_port, port
 from auvsampler.commands._paths import output_file
 from auvsampler.commands._types import latitude_deg, longitude_deg
 from auvsampler.commands._types import positive_float as positive
-from auvsampler.sim.imc_kinematics import VehicleLimits
-from auvsampler.sim.imc_vehicle import DUNE_DEFAULT_POSITION_DEG, VehicleSim, VehicleSimConfig
+from auvsampler.imc.kinematics import VehicleLimits
+from auvsampler.imc.vehicle_sim import DUNE_DEFAULT_POSITION_DEG, VehicleSim, VehicleSimConfig
 
 NAME = "vehicle-sim"
 HELP = ("run a simulated IMC vehicle on loopback that behaves like DUNE's lauv-simulator-1 "

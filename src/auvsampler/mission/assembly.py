@@ -18,12 +18,12 @@ import numpy as np
 
 from auvsampler.agent.aggregation import ClosedCell
 from auvsampler.agent.core import DecisionCore
-from auvsampler.config import ConfigError, MissionConfig
 from auvsampler.grid import Cell, MissionGrid
+from auvsampler.mission.config import ConfigError, MissionConfig
 from auvsampler.mission.lawnmower import lawnmower_route
+from auvsampler.mission.premission import MissionFields, build_mission_fields
 from auvsampler.planner import build_planner
 from auvsampler.planner.config import PlannerConfig
-from auvsampler.premission import MissionFields, build_mission_fields
 from oceanserver import OceanField, open_field
 
 STOP_MISSION_END = "mission time over"

@@ -6,8 +6,8 @@ from typing import Protocol
 
 import numpy as np
 
-from auvsampler.config import MissionConfig
-from auvsampler.premission import MissionFields
+from auvsampler.mission.config import MissionConfig
+from auvsampler.mission.premission import MissionFields
 from oceanserver import OceanField
 
 

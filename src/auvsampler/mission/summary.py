@@ -8,8 +8,8 @@ from typing import Any
 import numpy as np
 
 from auvsampler.agent.core import DecisionCore
-from auvsampler.analysis.metrics import field_metrics, time_mean
-from auvsampler.premission import MissionFields
+from auvsampler.mission.metrics import field_metrics, time_mean
+from auvsampler.mission.premission import MissionFields
 
 SUMMARY_METRICS = ("mae_final", "rmse_final", "mae_hotspot_final", "mean_sd_final",
                    "mae_time_mean")

@@ -20,8 +20,8 @@ from typing import Protocol
 
 import numpy as np
 
-from auvsampler.config import ConfigError, GridConfig, MissionConfig, mission_from_dict
 from auvsampler.grid import Cell
+from auvsampler.mission.config import ConfigError, GridConfig, MissionConfig, mission_from_dict
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9._+-]")
 

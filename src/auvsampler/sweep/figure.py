@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from auvsampler.analysis.runfolder import COMBINED_MODEL, METRICS_FILE
 from auvsampler.analysis.style import DEGREE_C
+from auvsampler.runs.layout import COMBINED_MODEL, METRICS_FILE
 from auvsampler.sweep.aggregate import CONFIDENCE, RunRecord
 
 FIGURE_FILE = "mae_over_time.png"

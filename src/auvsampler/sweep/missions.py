@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from auvsampler.config import ConfigError, GridConfig, MissionConfig
-from auvsampler.sim.scenarios import load_scenario
+from auvsampler.mission.config import ConfigError, GridConfig, MissionConfig
+from auvsampler.mission.scenarios import load_scenario
 
 DEFAULT_NOISE_SD_C = 0.005
 DEFAULT_START_JITTER_CELLS = 2
@@ -58,7 +58,7 @@ def jitter_start_cells(mission: MissionConfig, seed: int, radius_cells: int,
 
 def grid_land(path: Path, g: GridConfig) -> np.ndarray:
     """The ``(nx, ny)`` land mask of a mission grid on a data file (True: land)."""
-    from auvsampler.premission import mission_grid
+    from auvsampler.mission.premission import mission_grid
     from oceanserver import open_field
 
     try:

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from auvsampler.config import ConfigError, MissionConfig, mission_to_toml
+from auvsampler.mission.config import ConfigError, MissionConfig, mission_to_toml
 from auvsampler.sweep.missions import (
     DEFAULT_NOISE_SD_C,
     DEFAULT_START_JITTER_CELLS,
@@ -262,7 +262,7 @@ FINISHED, INCOMPLETE, MISSING = "finished", "incomplete", "missing"
 
 def run_status(path: Path) -> str:
     """``finished`` (summary.json parses as an object), ``incomplete`` or ``missing``."""
-    from auvsampler.analysis.runfolder import SUMMARY_FILE
+    from auvsampler.runs.layout import SUMMARY_FILE
 
     if not path.is_dir() or not any(path.iterdir()):
         return MISSING
@@ -295,7 +295,7 @@ def config_differences(path: Path, mission: MissionConfig, limit: int = 3) -> li
     The data file's path is not compared for the embedded field (it depends on where the
     package is installed on the worker).
     """
-    from auvsampler.analysis.runfolder import CONFIG_FILE
+    from auvsampler.runs.layout import CONFIG_FILE
 
     try:
         stored = _flatten(tomllib.loads((path / CONFIG_FILE).read_text(encoding="utf-8")))

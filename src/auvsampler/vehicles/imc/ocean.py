@@ -3,7 +3,7 @@
 Points queue up while a request is in flight and go together in the next one. When the server
 does not answer within ``timeout_s`` the points of that request are dropped (a sample missed is
 just missing, as with a sensor that hiccups) and the next request tries again: the
-:class:`~auvsampler.ocean_client.OceanClient` reconnects with backoff by itself.
+:class:`~oceanserver.client.OceanClient` reconnects with backoff by itself.
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from auvsampler.agent.actor_timing import SamplePoint
-from auvsampler.ocean_client import OceanClient, OceanServerError, OceanServerUnavailable
+from auvsampler.vehicles.imc.timing import SamplePoint
+from oceanserver.client import OceanClient, OceanServerError, OceanServerUnavailable
 
 logger = logging.getLogger("auvsampler.actor")
 

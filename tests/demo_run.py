@@ -12,9 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-from auvsampler.analysis.metrics import field_metrics, mae_c, time_mean, track_length_m
-from auvsampler.analysis.runfolder import COMBINED_MODEL, RunWriter
 from auvsampler.grid import MissionGrid
+from auvsampler.mission.metrics import field_metrics, mae_c, time_mean, track_length_m
+from auvsampler.runs.layout import COMBINED_MODEL
+from auvsampler.runs.writer import RunWriter
 
 
 def _blend(

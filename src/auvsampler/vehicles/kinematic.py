@@ -28,9 +28,6 @@ from threadpoolctl import threadpool_limits
 
 from auvsampler.agent.aggregation import ClosedCell
 from auvsampler.agent.core import DecisionCore
-from auvsampler.analysis.metrics import mae_c, rmse_c
-from auvsampler.analysis.runfolder import COMBINED_MODEL, SUMMARY_FILE, RunWriter
-from auvsampler.config import MissionConfig, mission_to_toml
 from auvsampler.mission.assembly import (
     STOP_MISSION_END,
     MissionSetup,
@@ -38,6 +35,9 @@ from auvsampler.mission.assembly import (
     open_mission,
     stream_rng,
 )
+from auvsampler.mission.config import MissionConfig, mission_to_toml
+from auvsampler.mission.links import LinkModel
+from auvsampler.mission.metrics import mae_c, rmse_c
 from auvsampler.mission.ocean_time import OceanTime
 from auvsampler.mission.summary import (
     metrics_row,
@@ -47,7 +47,8 @@ from auvsampler.mission.summary import (
     vehicle_summary,
 )
 from auvsampler.model import Observation
-from auvsampler.sim.links import LinkModel
+from auvsampler.runs.layout import COMBINED_MODEL, SUMMARY_FILE
+from auvsampler.runs.writer import RunWriter
 
 
 @dataclass

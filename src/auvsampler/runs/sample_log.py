@@ -23,7 +23,8 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from auvsampler.analysis.runfolder import json_ready, read_json_lines
+from auvsampler.runs.layout import json_ready
+from auvsampler.runs.reader import read_json_lines
 
 LOG_VERSION = 1
 

@@ -1,9 +1,9 @@
 """Sharing with peers, between the decision core and the IMC sockets.
 
 :class:`PeerSharing` turns the vehicle's new cells and state into HistoricData messages for
-each peer (:mod:`~auvsampler.agent.peer_codec`), decides what each peer still lacks
+each peer (:mod:`~auvsampler.imc.peer_codec`), decides what each peer still lacks
 (:mod:`~auvsampler.agent.peer_exchange`) and passes every message through the mission's link
-model (:class:`~auvsampler.sim.links.LinkModel`: loss, latency, range, bandwidth), handing the
+model (:class:`~auvsampler.mission.links.LinkModel`: loss, latency, range, bandwidth), handing the
 survivors to ``deliver(peer, message, delay_s)``. Incoming messages come back as observations
 for the core. Times are mission seconds; on the wire they are POSIX vehicle time
 (``start_posix_s + t``).
@@ -17,19 +17,12 @@ from dataclasses import dataclass
 
 import imcpy
 
-from auvsampler.agent.imc_messages import distance_m
-from auvsampler.agent.peer_codec import (
-    PeerStatus,
-    SharedCell,
-    decode_share,
-    encode_share,
-    message_size_bytes,
-    parse_sample_id,
-)
-from auvsampler.agent.peer_exchange import PeerExchange
+from auvsampler.agent.peer_exchange import PeerExchange, PeerStatus, SharedCell, parse_sample_id
 from auvsampler.grid import Cell, MissionGrid
+from auvsampler.imc.messages import distance_m
+from auvsampler.imc.peer_codec import decode_share, encode_share, message_size_bytes
+from auvsampler.mission.links import LinkModel
 from auvsampler.model import Observation
-from auvsampler.sim.links import LinkModel
 
 logger = logging.getLogger("auvsampler.actor")
 

@@ -44,8 +44,8 @@ from imcpy.decorators import Periodic, RunOnce, Subscribe
 from imcpy.exception import AmbiguousKeyError
 from imcpy.node import IMCNode
 
-from auvsampler.agent.imc_lsf import LsfWriter
-from auvsampler.agent.imc_messages import (
+from auvsampler.imc.lsf import LsfWriter
+from auvsampler.imc.messages import (
     ANY_ENTITY,
     BROADCAST_ID,
     Position,

@@ -19,7 +19,7 @@ from typing import Any
 
 from auvsampler.gp import GPConfig
 from auvsampler.grid import MAX_SIDE_CELLS, Cell
-from auvsampler.mission_keys import (
+from auvsampler.mission.keys import (
     TABLE_KEYS,
     TOP_KEYS,
     VEHICLE_KEYS,
@@ -545,6 +545,6 @@ def mission_to_dict(mission: MissionConfig) -> dict[str, Any]:
 
 def mission_to_toml(mission: MissionConfig) -> str:
     """The resolved mission as TOML text; :func:`load_mission` reads it back."""
-    from auvsampler.toml_text import dumps
+    from auvsampler.mission.toml_text import dumps
 
     return dumps(mission_to_dict(mission))

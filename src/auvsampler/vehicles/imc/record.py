@@ -1,8 +1,8 @@
 """Everything an actor records, written twice: to its durable log and to its run folder.
 
-The log (``agent-<vehicle>.log``, :class:`~auvsampler.agent.sample_log.SampleLog`) comes
+The log (``agent-<vehicle>.log``, :class:`~auvsampler.runs.sample_log.SampleLog`) comes
 first and is the one a resume reads; the run folder (the layout of
-:mod:`auvsampler.analysis.runfolder`, as ``auvsampler sim`` writes it) follows at once. On
+:mod:`auvsampler.runs.reader`, as ``auvsampler sim`` writes it) follows at once. On
 resume the run folder's tables are written again from the log, so they hold every record even
 when the crash came between the two writes; the GP snapshots already written are kept.
 Thread-safe: the actor's event loop and its worker thread both record.
@@ -17,10 +17,11 @@ from typing import Any
 import numpy as np
 
 from auvsampler.agent.aggregation import ClosedCell
-from auvsampler.agent.sample_log import SampleLog
-from auvsampler.analysis.runfolder import SNAPSHOTS_FILE, RunWriter
 from auvsampler.grid import MissionGrid
 from auvsampler.model import Observation
+from auvsampler.runs.layout import SNAPSHOTS_FILE
+from auvsampler.runs.sample_log import SampleLog
+from auvsampler.runs.writer import RunWriter
 
 
 def read_snapshots(out_dir: Path) -> list[tuple[float, str, np.ndarray, np.ndarray]]:

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from auvsampler.agent.imc_messages import distance_m
+from auvsampler.imc.messages import distance_m
 
 
 class MissionClock:

@@ -9,13 +9,13 @@ from typing import Any
 
 from auvsampler.agent.aggregation import ClosedCell
 from auvsampler.agent.core import DecisionCore
-from auvsampler.analysis.metrics import mae_c, rmse_c
-from auvsampler.config import MissionConfig, VehicleConfig
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.mission import assembly
 from auvsampler.mission.assembly import MissionSetup, VehicleSettings, open_mission
+from auvsampler.mission.config import MissionConfig, VehicleConfig
+from auvsampler.mission.metrics import mae_c, rmse_c
+from auvsampler.mission.premission import MissionFields
 from auvsampler.mission.summary import metrics_summary, model_metrics, vehicle_summary
-from auvsampler.premission import MissionFields
 from oceanserver import OceanField
 
 _KEEP = object()

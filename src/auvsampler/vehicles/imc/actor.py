@@ -2,7 +2,7 @@
 
 One actor per vehicle (``auvsampler run --vehicle NAME``). It is an imcpy actor on loopback
 with its own IMC id and name (``auvsampler-<vehicle>``), announcing itself and sending
-Heartbeats, bound to its vehicle by name (:class:`~auvsampler.agent.imc_link.VehicleLink`).
+Heartbeats, bound to its vehicle by name (:class:`~auvsampler.imc.link.VehicleLink`).
 
 What it does, all from one event loop that never blocks (the decision core, its GP and planner
 run in the actor's single worker thread, in order):
@@ -13,11 +13,11 @@ run in the actor's single worker thread, in order):
   core plans that next waypoint as soon as the vehicle sets off (plan-ahead);
 - samples the ocean server at the EstimatedState position once a second of vehicle time and
   feeds the core; shares its cells, destination and position with its peers over IMC
-  (:mod:`~auvsampler.agent.peer_codec`), through the mission's link model;
+  (:mod:`~auvsampler.imc.peer_codec`), through the mission's link model;
 - recovers by itself: a failed or timed-out plan is restarted from where the vehicle is, a
   vehicle that went away is waited for (and re-placed if it came back elsewhere), an ocean
   server that went away is retried while driving on, a silent peer is done without;
-- logs every sample, cell and decision as it happens (:mod:`~auvsampler.agent.sample_log`,
+- logs every sample, cell and decision as it happens (:mod:`~auvsampler.runs.sample_log`,
   the file ``agent-<vehicle>.log`` in the run folder) and all IMC traffic as LSF; a killed
   actor resumes from its log (``resume=True``);
 - at the end (mission time = vehicle time reaches the duration, or SIGINT/SIGTERM) sends a
@@ -47,29 +47,30 @@ import imcpy
 import numpy as np
 from imcpy.decorators import Subscribe
 
-from auvsampler.agent.actor_ocean import OceanSampler
-from auvsampler.agent.actor_record import ActorRecorder, read_snapshots
-from auvsampler.agent.actor_resume import ResumeState, restore_core, resume_state
-from auvsampler.agent.actor_setup import (
+from auvsampler.agent.core import DecisionCore, Waypoint
+from auvsampler.agent.peer_exchange import PeerStatus
+from auvsampler.imc.link import LinkConfig, SessionPhase, VehicleLink
+from auvsampler.imc.messages import BROADCAST_ID, distance_m, wants_next_reference
+from auvsampler.imc.peer_codec import ShareFormatError
+from auvsampler.imc.peer_sharing import PeerSharing
+from auvsampler.mission.assembly import STOP_MISSION_END, stream_rng
+from auvsampler.mission.config import ConfigError, MissionConfig, mission_to_toml
+from auvsampler.mission.links import LinkModel
+from auvsampler.mission.ocean_time import OceanTime
+from auvsampler.model import Observation
+from auvsampler.runs.sample_log import SampleLog, read_log
+from auvsampler.runs.writer import RunWriter
+from auvsampler.vehicles.imc.ocean import OceanSampler
+from auvsampler.vehicles.imc.record import ActorRecorder, read_snapshots
+from auvsampler.vehicles.imc.resume import ResumeState, restore_core, resume_state
+from auvsampler.vehicles.imc.setup import (
     VehicleMission,
     build_core,
     metrics_row,
     mission_summary,
     prepare_vehicle_mission,
 )
-from auvsampler.agent.actor_timing import MissionClock, SamplePoint, SampleTimer
-from auvsampler.agent.core import DecisionCore, Waypoint
-from auvsampler.agent.imc_link import LinkConfig, SessionPhase, VehicleLink
-from auvsampler.agent.imc_messages import BROADCAST_ID, distance_m, wants_next_reference
-from auvsampler.agent.peer_codec import PeerStatus, ShareFormatError
-from auvsampler.agent.peer_sharing import PeerSharing
-from auvsampler.agent.sample_log import SampleLog, read_log
-from auvsampler.analysis.runfolder import RunWriter
-from auvsampler.config import ConfigError, MissionConfig, mission_to_toml
-from auvsampler.mission.assembly import STOP_MISSION_END, stream_rng
-from auvsampler.mission.ocean_time import OceanTime
-from auvsampler.model import Observation
-from auvsampler.sim.links import LinkModel
+from auvsampler.vehicles.imc.timing import MissionClock, SamplePoint, SampleTimer
 
 logger = logging.getLogger("auvsampler.actor")
 

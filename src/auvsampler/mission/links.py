@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from auvsampler.config import CommunicationConfig
+from auvsampler.mission.config import CommunicationConfig
 
 
 class LinkModel:

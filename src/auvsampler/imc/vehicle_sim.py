@@ -24,26 +24,26 @@ import imcpy
 from imcpy.decorators import Subscribe
 from imcpy.node import IMCNode
 
-from auvsampler.agent.imc_link import (
-    DUNE_DISCOVERY_PORTS,
-    ENTITY_DAEMON,
-    LinkConfig,
-    LoopbackActor,
-)
-from auvsampler.agent.imc_messages import (
-    BROADCAST_ID,
-    check_lat_lon,
-    format_entity_list,
-    vehicle_imc_id,
-)
-from auvsampler.sim.imc_followref import (
+from auvsampler.imc.followref import (
     MANDONE_INFO,
     PATH_ERROR,
     FollowReferenceManeuver,
     FollowRefParams,
     ManeuverEvent,
 )
-from auvsampler.sim.imc_kinematics import Kinematics, MotionCommand, SimClock, VehicleLimits
+from auvsampler.imc.kinematics import Kinematics, MotionCommand, SimClock, VehicleLimits
+from auvsampler.imc.link import (
+    DUNE_DISCOVERY_PORTS,
+    ENTITY_DAEMON,
+    LinkConfig,
+    LoopbackActor,
+)
+from auvsampler.imc.messages import (
+    BROADCAST_ID,
+    check_lat_lon,
+    format_entity_list,
+    vehicle_imc_id,
+)
 
 logger = logging.getLogger("auvsampler.vehicle_sim")
 

@@ -1,0 +1,123 @@
+"""The run folder: everything one mission (simulated or real) leaves behind.
+
+A run folder fully describes a mission, so it can be plotted, reported or compared later without
+re-running anything. :class:`RunWriter` writes it while the mission runs; :class:`RunFolder`
+reads it back as numpy arrays.
+
+Layout (all times ``time_s`` are mission seconds; temperatures in degrees Celsius)::
+
+    config.toml       the resolved mission configuration, verbatim text given by the caller
+    grid.json         MissionGrid.to_dict()
+    fields.npz        prior_c, truth_c (nx, ny) float, NaN on land; land (nx, ny) bool;
+                      optional truth_time_posix_s (scalar, POSIX seconds of the truth field)
+    samples.csv       time_s,vehicle,lat_deg,lon_deg,depth_m,east_m,north_m,ix,iy,value_c
+                      every raw sample (ix = iy = -1 may mark a sample outside the grid)
+    cells.csv         time_s,vehicle,sample_id,ix,iy,value_c,noise_var_c2,n_samples
+                      the per-cell observations assimilated; vehicle is who measured it
+    tracks.csv        time_s,vehicle,lat_deg,lon_deg,east_m,north_m,depth_m   (position fixes)
+    decisions.jsonl   one JSON object per line: time_s, vehicle, iteration, cell [ix, iy],
+                      waypoint [ix, iy] or null, target, stop_reason, planning_time_s, extras
+    metrics.csv       time_s,model,mae_c,rmse_c,mae_hotspot_c,mean_sd_c,cells_sampled,distance_m
+                      model is a vehicle name (its onboard model) or "combined"
+    snapshots.npz     times_s (k,); per model M: "mean_c/M" and "sd_c/M" (k, nx, ny) float32,
+                      NaN where a model has no snapshot at that time
+    summary.json      the caller's summary dict (scenario, seed, mae_final, per_vehicle, ...)
+
+CSV files start with a header row, are appended one row at a time and flushed at least every
+``flush_interval_s`` seconds, so a crash loses only the last few seconds; a reader drops a last
+line cut short by such a crash, and ``RunWriter(..., append=True)`` resumes such a folder.
+Snapshots are kept in memory and written at close (and, atomically, every
+``snapshot_interval_s`` seconds of wall time while running).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+CONFIG_FILE = "config.toml"
+GRID_FILE = "grid.json"
+FIELDS_FILE = "fields.npz"
+SAMPLES_FILE = "samples.csv"
+CELLS_FILE = "cells.csv"
+TRACKS_FILE = "tracks.csv"
+DECISIONS_FILE = "decisions.jsonl"
+METRICS_FILE = "metrics.csv"
+SNAPSHOTS_FILE = "snapshots.npz"
+SUMMARY_FILE = "summary.json"
+
+COMBINED_MODEL = "combined"
+
+# Column name -> type ("f" float, "i" int, "s" string), in file order.
+SAMPLE_COLUMNS: dict[str, str] = {
+    "time_s": "f", "vehicle": "s", "lat_deg": "f", "lon_deg": "f", "depth_m": "f",
+    "east_m": "f", "north_m": "f", "ix": "i", "iy": "i", "value_c": "f",
+}
+CELL_COLUMNS: dict[str, str] = {
+    "time_s": "f", "vehicle": "s", "sample_id": "s", "ix": "i", "iy": "i", "value_c": "f",
+    "noise_var_c2": "f", "n_samples": "i",
+}
+TRACK_COLUMNS: dict[str, str] = {
+    "time_s": "f", "vehicle": "s", "lat_deg": "f", "lon_deg": "f", "east_m": "f",
+    "north_m": "f", "depth_m": "f",
+}
+METRIC_COLUMNS: dict[str, str] = {
+    "time_s": "f", "model": "s", "mae_c": "f", "rmse_c": "f", "mae_hotspot_c": "f",
+    "mean_sd_c": "f", "cells_sampled": "i", "distance_m": "f",
+}
+TABLE_FILES: dict[str, dict[str, str]] = {
+    SAMPLES_FILE: SAMPLE_COLUMNS,
+    CELLS_FILE: CELL_COLUMNS,
+    TRACKS_FILE: TRACK_COLUMNS,
+    METRICS_FILE: METRIC_COLUMNS,
+}
+RUN_FILES = (
+    CONFIG_FILE, GRID_FILE, FIELDS_FILE, SAMPLES_FILE, CELLS_FILE, TRACKS_FILE,
+    DECISIONS_FILE, METRICS_FILE, SNAPSHOTS_FILE, SUMMARY_FILE,
+)
+
+
+class RunFolderError(ValueError):
+    """A run folder (or one file in it) is missing, corrupt or inconsistent."""
+
+
+# --------------------------------------------------------------------------------------------
+# JSON helpers
+# --------------------------------------------------------------------------------------------
+def json_ready(value: Any) -> Any:
+    """Plain-Python, strict-JSON version of a value (numpy scalars/arrays, tuples, NaN -> null)."""
+    if isinstance(value, Mapping):
+        return {str(k): json_ready(v) for k, v in value.items()}
+    if isinstance(value, np.ndarray):
+        return json_ready(value.tolist())
+    if isinstance(value, list | tuple | set | frozenset):
+        return [json_ready(v) for v in value]
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    if isinstance(value, int | np.integer):
+        return int(value)
+    if isinstance(value, float | np.floating):
+        x = float(value)
+        return x if math.isfinite(x) else None
+    if isinstance(value, Path):
+        return str(value)
+    if value is None or isinstance(value, str):
+        return value
+    raise TypeError(f"cannot store {type(value).__name__} value {value!r} as JSON")
+
+
+def _dumps(value: Any, **kwargs: Any) -> str:
+    return json.dumps(json_ready(value), allow_nan=False, **kwargs)
+
+
+def _atomic_write_bytes(path: Path, data: bytes) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+    os.replace(tmp, path)

@@ -1,0 +1,408 @@
+"""Reads a run folder back as numpy arrays (the layout: :mod:`auvsampler.runs.layout`)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import tomllib
+import warnings
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from auvsampler.grid import MissionGrid
+from auvsampler.runs.layout import (
+    CELL_COLUMNS,
+    CELLS_FILE,
+    COMBINED_MODEL,
+    CONFIG_FILE,
+    DECISIONS_FILE,
+    FIELDS_FILE,
+    GRID_FILE,
+    METRIC_COLUMNS,
+    METRICS_FILE,
+    RUN_FILES,
+    SAMPLE_COLUMNS,
+    SAMPLES_FILE,
+    SNAPSHOTS_FILE,
+    SUMMARY_FILE,
+    TRACK_COLUMNS,
+    TRACKS_FILE,
+    RunFolderError,
+)
+
+
+@dataclass
+class Table:
+    """Columns of one CSV file as numpy arrays of equal length (strings as ``str`` arrays)."""
+
+    columns: dict[str, np.ndarray]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.columns[name]
+        except KeyError:
+            raise KeyError(f"no column {name!r}; columns are {list(self.columns)}") from None
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        columns = self.__dict__.get("columns", {})
+        if name in columns:
+            return columns[name]
+        raise AttributeError(name)
+
+    def __len__(self) -> int:
+        return len(next(iter(self.columns.values()))) if self.columns else 0
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.columns)
+
+    def where(self, mask: np.ndarray) -> Table:
+        """The rows where a boolean mask is true."""
+        return Table({k: v[mask] for k, v in self.columns.items()})
+
+    def select(self, column: str, value: str) -> Table:
+        """The rows whose ``column`` equals ``value`` (e.g. one vehicle), in time order."""
+        sub = self.where(self[column] == value)
+        if "time_s" in sub.columns and len(sub):
+            sub = sub.where(np.argsort(sub["time_s"], kind="stable"))
+        return sub
+
+
+@dataclass
+class Snapshots:
+    """GP snapshots: ``times_s`` (k,) and per model ``mean_c[model]``, ``sd_c[model]`` (k,nx,ny)."""
+
+    times_s: np.ndarray
+    mean_c: dict[str, np.ndarray] = field(default_factory=dict)
+    sd_c: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def models(self) -> list[str]:
+        return _order_models(self.mean_c)
+
+    def __len__(self) -> int:
+        return len(self.times_s)
+
+    def last(self, model: str) -> tuple[float, np.ndarray, np.ndarray] | None:
+        """The latest snapshot of ``model`` that holds data: (time_s, mean_c, sd_c), or None."""
+        if model not in self.mean_c:
+            return None
+        mean = self.mean_c[model]
+        for k in range(len(self.times_s) - 1, -1, -1):
+            if np.isfinite(mean[k]).any():
+                return float(self.times_s[k]), mean[k], self.sd_c[model][k]
+        return None
+
+
+def _order_models(names: Any) -> list[str]:
+    """Model names with "combined" first, then the vehicles alphabetically."""
+    names = set(names)
+    return ([COMBINED_MODEL] if COMBINED_MODEL in names else []) + sorted(
+        names - {COMBINED_MODEL}
+    )
+
+
+def _empty_table(columns: Mapping[str, str]) -> Table:
+    dtypes = {"f": float, "i": int, "s": str}
+    return Table({k: np.array([], dtypes[t]) for k, t in columns.items()})
+
+
+def _read_table(path: Path, columns: Mapping[str, str]) -> Table:
+    """Parse one run CSV file, dropping a last line cut short by a crash (with a warning)."""
+    if not path.exists():
+        return _empty_table(columns)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise RunFolderError(f"{path}: cannot read ({exc})") from exc
+    if not text:
+        return _empty_table(columns)
+    truncated = not text.endswith("\n")
+    if truncated:
+        cut = text.rfind("\n")
+        warnings.warn(
+            f"{path}: dropping an incomplete last line {text[cut + 1:][:60]!r}",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+        text = text[: cut + 1] if cut >= 0 else ""
+        if not text:
+            return _empty_table(columns)
+    rows = list(csv.reader(io.StringIO(text)))
+    header = rows[0]
+    missing = [c for c in columns if c not in header]
+    if missing:
+        raise RunFolderError(f"{path}: header lacks column(s) {', '.join(missing)}")
+    width = len(header)
+    body = rows[1:]
+    if body and len(body[-1]) != width:
+        warnings.warn(f"{path}: dropping a malformed last line", RuntimeWarning, stacklevel=3)
+        body = body[:-1]
+    for lineno, row in enumerate(body, start=2):
+        if len(row) != width:
+            raise RunFolderError(
+                f"{path}: line {lineno} has {len(row)} fields, the header has {width}"
+            )
+    out: dict[str, np.ndarray] = {}
+    for col, kind in columns.items():
+        j = header.index(col)
+        values = [row[j] for row in body]
+        try:
+            if kind == "f":
+                out[col] = np.array(values, dtype=float) if values else np.array([], float)
+            elif kind == "i":
+                out[col] = np.array(values, dtype=np.int64) if values else np.array([], int)
+            else:
+                out[col] = np.array(values, dtype=str) if values else np.array([], str)
+        except ValueError as exc:
+            bad = next(i for i, v in enumerate(values) if not _parses(v, kind))
+            raise RunFolderError(
+                f"{path}: line {bad + 2}, column {col}: {values[bad]!r} is not "
+                f"{'a number' if kind == 'f' else 'an integer'}"
+            ) from exc
+    return Table(out)
+
+
+def _parses(value: str, kind: str) -> bool:
+    try:
+        (float if kind == "f" else int)(value)
+    except ValueError:
+        return False
+    return True
+
+
+def read_json_lines(path: Path, error: type[Exception] = ValueError) -> list[dict[str, Any]]:
+    """The JSON objects of a JSON-lines file, in order.
+
+    A last line cut short by a crash (no final newline) is dropped with a warning; any other bad
+    line raises ``error`` naming the file and line.
+    """
+    try:
+        lines = path.read_text(encoding="utf-8").split("\n")
+    except FileNotFoundError:
+        raise error(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error(f"{path}: cannot read ({exc})") from exc
+    # A file written completely ends with "\n", so the final element is empty.
+    tail = lines.pop()
+    if tail.strip():
+        warnings.warn(f"{path}: dropping an incomplete last line", RuntimeWarning, stacklevel=3)
+    out = []
+    for lineno, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            obj = json.loads(line)
+        except json.JSONDecodeError as exc:
+            raise error(f"{path}: line {lineno} is not JSON ({exc.msg})") from exc
+        if not isinstance(obj, dict):
+            raise error(f"{path}: line {lineno} is not a JSON object")
+        out.append(obj)
+    return out
+
+
+def _read_jsonl(path: Path) -> list[dict[str, Any]]:
+    if not path.exists():
+        return []
+    return read_json_lines(path, RunFolderError)
+
+
+def _read_json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise RunFolderError(f"{path}: not readable JSON ({exc})") from exc
+
+
+def _read_npz(path: Path) -> dict[str, np.ndarray]:
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {k: data[k] for k in data.files}
+    except Exception as exc:  # zipfile, pickle and value errors all mean "corrupt"
+        raise RunFolderError(f"{path}: not a readable .npz archive ({exc})") from exc
+
+
+@dataclass
+class RunFolder:
+    """One run folder read back into memory (see the module docstring for the layout)."""
+
+    path: Path
+    config_text: str
+    grid: MissionGrid
+    prior_c: np.ndarray
+    truth_c: np.ndarray
+    land: np.ndarray
+    truth_time_posix_s: float | None
+    samples: Table
+    cells: Table
+    tracks: Table
+    decisions: list[dict[str, Any]]
+    metrics: Table
+    snapshots: Snapshots
+    summary: dict[str, Any]
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> RunFolder:
+        """Read a run folder; raises :class:`RunFolderError` naming the file at fault."""
+        root = Path(path)
+        if not root.exists():
+            raise RunFolderError(f"run folder {root} does not exist")
+        if not root.is_dir():
+            raise RunFolderError(f"{root} is not a directory (a run folder is expected)")
+        if not (root / GRID_FILE).exists():
+            present = [n for n in RUN_FILES if (root / n).exists()]
+            what = "is not a run folder" if not present else "is incomplete"
+            raise RunFolderError(f"{root} {what}: {GRID_FILE} is missing")
+        grid_dict = _read_json(root / GRID_FILE)
+        try:
+            grid = MissionGrid.from_dict(grid_dict)
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            raise RunFolderError(f"{root / GRID_FILE}: not a mission grid ({exc})") from exc
+
+        fields = _read_npz(root / FIELDS_FILE) if (root / FIELDS_FILE).exists() else {}
+        nan_grid = np.full(grid.shape, np.nan)
+        prior = np.asarray(fields.get("prior_c", nan_grid), float)
+        truth = np.asarray(fields.get("truth_c", nan_grid), float)
+        land = np.asarray(fields.get("land", grid.land), bool)
+        for name, arr in (("prior_c", prior), ("truth_c", truth), ("land", land)):
+            if arr.shape != grid.shape:
+                raise RunFolderError(
+                    f"{root / FIELDS_FILE}: {name} has shape {arr.shape}, grid is {grid.shape}"
+                )
+        if not np.array_equal(land, grid.land):
+            grid = grid.with_land(land)
+        tt = fields.get("truth_time_posix_s")
+        truth_time = float(tt) if tt is not None else None
+
+        config_path = root / CONFIG_FILE
+        try:
+            config_text = config_path.read_text(encoding="utf-8") if config_path.exists() else ""
+        except (OSError, UnicodeDecodeError) as exc:
+            raise RunFolderError(f"{config_path}: cannot read ({exc})") from exc
+        summary_path = root / SUMMARY_FILE
+        summary = _read_json(summary_path) if summary_path.exists() else {}
+        if not isinstance(summary, dict):
+            raise RunFolderError(f"{summary_path}: expected a JSON object")
+
+        snapshots = Snapshots(np.array([], float))
+        if (root / SNAPSHOTS_FILE).exists():
+            data = _read_npz(root / SNAPSHOTS_FILE)
+            times = np.asarray(data.get("times_s", np.array([], float)), float)
+            snapshots = Snapshots(times)
+            for key, arr in data.items():
+                kind, _, model = key.partition("/")
+                if kind not in ("mean_c", "sd_c") or not model:
+                    continue
+                if arr.shape != (len(times), *grid.shape):
+                    raise RunFolderError(
+                        f"{root / SNAPSHOTS_FILE}: {key} has shape {arr.shape}, expected "
+                        f"{(len(times), *grid.shape)}"
+                    )
+                getattr(snapshots, kind)[model] = arr.astype(float)
+            if set(snapshots.mean_c) != set(snapshots.sd_c):
+                raise RunFolderError(f"{root / SNAPSHOTS_FILE}: mean_c and sd_c models differ")
+
+        return cls(
+            path=root,
+            config_text=config_text,
+            grid=grid,
+            prior_c=prior,
+            truth_c=truth,
+            land=land,
+            truth_time_posix_s=truth_time,
+            samples=_read_table(root / SAMPLES_FILE, SAMPLE_COLUMNS),
+            cells=_read_table(root / CELLS_FILE, CELL_COLUMNS),
+            tracks=_read_table(root / TRACKS_FILE, TRACK_COLUMNS),
+            decisions=_read_jsonl(root / DECISIONS_FILE),
+            metrics=_read_table(root / METRICS_FILE, METRIC_COLUMNS),
+            snapshots=snapshots,
+            summary=summary,
+        )
+
+    # -- derived views ----------------------------------------------------------------------
+    @property
+    def config(self) -> dict[str, Any]:
+        """config.toml parsed; an empty dict (with a warning) if it is missing or not TOML."""
+        if not self.config_text.strip():
+            return {}
+        try:
+            return tomllib.loads(self.config_text)
+        except tomllib.TOMLDecodeError as exc:
+            warnings.warn(f"{self.path / CONFIG_FILE}: not valid TOML ({exc})", stacklevel=2)
+            return {}
+
+    @property
+    def vehicles(self) -> list[str]:
+        """Vehicle names: the summary's list, else every name seen in samples/tracks/cells."""
+        listed = self.summary.get("vehicles")
+        if isinstance(listed, list) and listed and all(isinstance(v, str) for v in listed):
+            return list(listed)
+        if isinstance(listed, dict) and listed:
+            return [str(v) for v in listed]
+        seen: set[str] = set()
+        for table in (self.samples, self.tracks, self.cells):
+            seen.update(str(v) for v in np.unique(table["vehicle"]))
+        per_vehicle = self.summary.get("per_vehicle")
+        if isinstance(per_vehicle, dict):
+            seen.update(str(v) for v in per_vehicle)
+        return sorted(seen)
+
+    @property
+    def models(self) -> list[str]:
+        """Model names found in metrics or snapshots, "combined" first."""
+        return _order_models(set(np.unique(self.metrics["model"]).tolist()) | set(
+            self.snapshots.mean_c
+        ))
+
+    @property
+    def scenario(self) -> str:
+        """The scenario name from the summary, else the config, else the folder name."""
+        name = self.summary.get("scenario")
+        if isinstance(name, str) and name:
+            return name
+        cfg = self.config
+        for key in ("scenario", "name"):
+            if isinstance(cfg.get(key), str) and cfg[key]:
+                return cfg[key]
+        mission = cfg.get("mission")
+        if isinstance(mission, dict) and isinstance(mission.get("name"), str):
+            return mission["name"]
+        return self.path.resolve().name
+
+    @property
+    def communication_mode(self) -> str:
+        """The config's ``[communication] mode`` ("none", "perfect", "link"), else the summary's
+        ``communication``, else "unknown"."""
+        comm = self.config.get("communication")
+        if isinstance(comm, dict):
+            mode = comm.get("mode")
+            if isinstance(mode, str) and mode.strip():
+                return mode.strip().lower()
+        if isinstance(comm, str) and comm.strip():
+            return comm.strip().lower()
+        mode = self.summary.get("communication")
+        if isinstance(mode, str) and mode.strip():
+            return mode.strip().lower()
+        return "unknown"
+
+    def metrics_for(self, model: str) -> Table:
+        """The metrics rows of one model, in time order."""
+        return self.metrics.select("model", model)
+
+    @property
+    def duration_s(self) -> float:
+        """Mission length: the summary's sim_seconds, else the last time stamp seen."""
+        value = self.summary.get("sim_seconds")
+        if isinstance(value, int | float) and math.isfinite(value):
+            return float(value)
+        ends = [float(t["time_s"].max()) for t in (self.samples, self.tracks, self.metrics)
+                if len(t)]
+        if len(self.snapshots):
+            ends.append(float(self.snapshots.times_s.max()))
+        return max(ends) if ends else 0.0

@@ -1,0 +1,355 @@
+"""Writes a run folder while the mission runs (the layout: :mod:`auvsampler.runs.layout`)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import threading
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from auvsampler.grid import MissionGrid
+from auvsampler.runs.layout import (
+    CELLS_FILE,
+    CONFIG_FILE,
+    DECISIONS_FILE,
+    FIELDS_FILE,
+    GRID_FILE,
+    METRICS_FILE,
+    RUN_FILES,
+    SAMPLES_FILE,
+    SNAPSHOTS_FILE,
+    SUMMARY_FILE,
+    TABLE_FILES,
+    TRACKS_FILE,
+    RunFolderError,
+    _atomic_write_bytes,
+    _dumps,
+)
+from auvsampler.runs.reader import _read_npz
+
+
+class RunWriter:
+    """Writes one run folder while a mission runs. Thread-safe; use as a context manager.
+
+    ``overwrite=False`` refuses a folder that already holds files; ``overwrite=True`` removes
+    the run files listed in this module's layout (and nothing else) before writing.
+    ``append=True`` resumes a folder left by an earlier (perhaps crashed) writer of the same
+    mission: rows are added after the existing ones (a last line cut short is removed first) and
+    the existing snapshots are kept.
+    """
+
+    def __init__(
+        self,
+        out_dir: str | os.PathLike[str],
+        *,
+        overwrite: bool = False,
+        append: bool = False,
+        flush_interval_s: float = 2.0,
+        snapshot_interval_s: float = 60.0,
+    ) -> None:
+        if overwrite and append:
+            raise ValueError("choose overwrite or append, not both")
+        self.path = Path(out_dir)
+        if self.path.exists() and not self.path.is_dir():
+            raise RunFolderError(f"run folder {self.path} exists and is not a directory")
+        if self.path.is_dir() and any(self.path.iterdir()) and not append:
+            if not overwrite:
+                raise RunFolderError(
+                    f"run folder {self.path} is not empty; choose another folder, or replace "
+                    "it (sim: --overwrite)"
+                )
+            for name in RUN_FILES:
+                (self.path / name).unlink(missing_ok=True)
+        self.path.mkdir(parents=True, exist_ok=True)
+        self.flush_interval_s = float(flush_interval_s)
+        self.snapshot_interval_s = float(snapshot_interval_s)
+        self._lock = threading.RLock()
+        self._closed = False
+        self._files: dict[str, Any] = {}
+        self._writers: dict[str, Any] = {}
+        for name, columns in TABLE_FILES.items():
+            fresh = not append or _prepare_append(self.path / name, list(columns))
+            fh = open(self.path / name, "w" if fresh else "a",  # noqa: SIM115
+                      newline="", encoding="utf-8")
+            writer = csv.writer(fh, lineterminator="\n")
+            if fresh:
+                writer.writerow(list(columns))
+            self._files[name] = fh
+            self._writers[name] = writer
+        if append:
+            _prepare_append(self.path / DECISIONS_FILE, None)
+        self._decisions = open(self.path / DECISIONS_FILE, "a" if append else "w",  # noqa: SIM115
+                               encoding="utf-8")
+        self._files[DECISIONS_FILE] = self._decisions
+        self._shape: tuple[int, int] | None = None
+        self._snapshots: dict[float, dict[str, tuple[np.ndarray, np.ndarray]]] = {}
+        self._snapshots_dirty = False
+        self._last_snapshot: dict[str, tuple[float, np.ndarray, np.ndarray]] = {}
+        self._last_flush = time.monotonic()
+        self._last_snapshot_write = time.monotonic()
+        self.rows_written: dict[str, int] = {name: 0 for name in TABLE_FILES}
+        if append and (self.path / SNAPSHOTS_FILE).exists():
+            self._resume_snapshots()
+
+    def _resume_snapshots(self) -> None:
+        data = _read_npz(self.path / SNAPSHOTS_FILE)
+        times = np.asarray(data.get("times_s", []), float)
+        for key, arr in data.items():
+            kind, _, model = key.partition("/")
+            if kind != "mean_c" or f"sd_c/{model}" not in data:
+                continue
+            sd = data[f"sd_c/{model}"]
+            self._shape = tuple(arr.shape[1:])  # type: ignore[assignment]
+            for k, t in enumerate(times):
+                if np.isfinite(arr[k]).any():
+                    pair = (arr[k].astype(np.float32), sd[k].astype(np.float32))
+                    self._snapshots.setdefault(float(t), {})[model] = pair
+                    self._last_snapshot[model] = (float(t), *pair)
+
+    # -- context manager --------------------------------------------------------------------
+    def __enter__(self) -> RunWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- whole files ------------------------------------------------------------------------
+    def write_config(self, text: str) -> None:
+        """Store the resolved mission configuration (TOML text) as config.toml."""
+        if not isinstance(text, str):
+            raise TypeError(f"config text must be str, got {type(text).__name__}")
+        _atomic_write_bytes(self.path / CONFIG_FILE, text.encode("utf-8"))
+
+    def write_fields(
+        self,
+        grid: MissionGrid,
+        prior_c: np.ndarray,
+        truth_c: np.ndarray,
+        truth_time_posix_s: float | None = None,
+    ) -> None:
+        """Store the grid (grid.json) and the prior and true temperature fields (fields.npz)."""
+        prior = np.asarray(prior_c, float)
+        truth = np.asarray(truth_c, float)
+        for name, arr in (("prior_c", prior), ("truth_c", truth)):
+            if arr.shape != grid.shape:
+                raise ValueError(f"{name} has shape {arr.shape}, grid is {grid.shape}")
+        prior = np.where(grid.land, np.nan, prior)
+        truth = np.where(grid.land, np.nan, truth)
+        arrays: dict[str, np.ndarray] = {"prior_c": prior, "truth_c": truth, "land": grid.land}
+        if truth_time_posix_s is not None:
+            arrays["truth_time_posix_s"] = np.asarray(float(truth_time_posix_s))
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **arrays)
+        with self._lock:
+            self._shape = grid.shape
+            _atomic_write_bytes(self.path / GRID_FILE, _dumps(grid.to_dict(), indent=1).encode())
+            _atomic_write_bytes(self.path / FIELDS_FILE, buf.getvalue())
+
+    def write_summary(self, summary: Mapping[str, Any]) -> None:
+        """Store the mission summary (summary.json); may be called again to replace it."""
+        if not isinstance(summary, Mapping):
+            raise TypeError(f"summary must be a mapping, got {type(summary).__name__}")
+        text = _dumps(summary, indent=2, sort_keys=False) + "\n"
+        _atomic_write_bytes(self.path / SUMMARY_FILE, text.encode("utf-8"))
+
+    # -- rows -------------------------------------------------------------------------------
+    def _row(self, name: str, row: list[Any]) -> None:
+        with self._lock:
+            if self._closed:
+                raise RunFolderError(f"run writer for {self.path} is closed")
+            self._writers[name].writerow(row)
+            self.rows_written[name] += 1
+            self._maybe_flush()
+
+    def add_sample(
+        self,
+        time_s: float,
+        vehicle: str,
+        lat_deg: float,
+        lon_deg: float,
+        depth_m: float,
+        east_m: float,
+        north_m: float,
+        ix: int,
+        iy: int,
+        value_c: float,
+    ) -> None:
+        """Append one raw sample to samples.csv."""
+        self._row(SAMPLES_FILE, [
+            float(time_s), str(vehicle), float(lat_deg), float(lon_deg), float(depth_m),
+            float(east_m), float(north_m), int(ix), int(iy), float(value_c),
+        ])
+
+    def add_cell(
+        self,
+        time_s: float,
+        vehicle: str,
+        sample_id: str,
+        ix: int,
+        iy: int,
+        value_c: float,
+        noise_var_c2: float,
+        n_samples: int,
+    ) -> None:
+        """Append one assimilated per-cell observation to cells.csv."""
+        self._row(CELLS_FILE, [
+            float(time_s), str(vehicle), str(sample_id), int(ix), int(iy), float(value_c),
+            float(noise_var_c2), int(n_samples),
+        ])
+
+    def add_track(
+        self,
+        time_s: float,
+        vehicle: str,
+        lat_deg: float,
+        lon_deg: float,
+        east_m: float,
+        north_m: float,
+        depth_m: float,
+    ) -> None:
+        """Append one position fix to tracks.csv."""
+        self._row(TRACKS_FILE, [
+            float(time_s), str(vehicle), float(lat_deg), float(lon_deg), float(east_m),
+            float(north_m), float(depth_m),
+        ])
+
+    def add_metrics(
+        self,
+        time_s: float,
+        model: str,
+        mae_c: float,
+        rmse_c: float,
+        mae_hotspot_c: float,
+        mean_sd_c: float,
+        cells_sampled: int,
+        distance_m: float,
+    ) -> None:
+        """Append one metrics row for a model (a vehicle name or "combined")."""
+        self._row(METRICS_FILE, [
+            float(time_s), str(model), float(mae_c), float(rmse_c), float(mae_hotspot_c),
+            float(mean_sd_c), int(cells_sampled), float(distance_m),
+        ])
+
+    def add_decision(self, decision: Mapping[str, Any]) -> None:
+        """Append one planner decision (needs at least ``time_s`` and ``vehicle``)."""
+        if not isinstance(decision, Mapping):
+            raise TypeError(f"a decision must be a mapping, got {type(decision).__name__}")
+        missing = [k for k in ("time_s", "vehicle") if k not in decision]
+        if missing:
+            raise ValueError(f"decision lacks {', '.join(missing)}: {dict(decision)!r}")
+        line = _dumps(decision) + "\n"
+        with self._lock:
+            if self._closed:
+                raise RunFolderError(f"run writer for {self.path} is closed")
+            self._decisions.write(line)
+            self._maybe_flush()
+
+    def add_snapshot(
+        self, time_s: float, model: str, mean_c: np.ndarray, sd_c: np.ndarray
+    ) -> None:
+        """Keep a GP snapshot (posterior mean and sd grids) of one model at one time."""
+        mean = np.array(mean_c, np.float32)
+        sd = np.array(sd_c, np.float32)
+        if mean.ndim != 2 or mean.shape != sd.shape:
+            raise ValueError(f"snapshot grids must be 2-D and alike, got {mean.shape}, {sd.shape}")
+        if "/" in str(model):
+            raise ValueError(f"model name {model!r} may not contain '/'")
+        with self._lock:
+            if self._closed:
+                raise RunFolderError(f"run writer for {self.path} is closed")
+            if self._shape is None:
+                self._shape = mean.shape
+            elif mean.shape != self._shape:
+                raise ValueError(
+                    f"snapshot has shape {mean.shape}, the run's grid is {self._shape}"
+                )
+            self._snapshots.setdefault(float(time_s), {})[str(model)] = (mean, sd)
+            self._last_snapshot[str(model)] = (float(time_s), mean, sd)
+            self._snapshots_dirty = True
+            self._maybe_flush()
+
+    def last_snapshot(self, model: str) -> tuple[float, np.ndarray, np.ndarray] | None:
+        """The latest (time_s, mean_c, sd_c) given for a model, or None."""
+        with self._lock:
+            return self._last_snapshot.get(model)
+
+    # -- flushing ---------------------------------------------------------------------------
+    def _maybe_flush(self) -> None:
+        now = time.monotonic()
+        if now - self._last_flush >= self.flush_interval_s:
+            self._flush_files()
+        if self._snapshots_dirty and now - self._last_snapshot_write >= self.snapshot_interval_s:
+            self._write_snapshots()
+
+    def _flush_files(self) -> None:
+        for fh in self._files.values():
+            fh.flush()
+        self._last_flush = time.monotonic()
+
+    def _write_snapshots(self) -> None:
+        times = sorted(self._snapshots)
+        arrays: dict[str, np.ndarray] = {"times_s": np.asarray(times, float)}
+        if times and self._shape is not None:
+            models = sorted({m for per_time in self._snapshots.values() for m in per_time})
+            for model in models:
+                mean = np.full((len(times), *self._shape), np.nan, np.float32)
+                sd = np.full_like(mean, np.nan)
+                for k, t in enumerate(times):
+                    if model in self._snapshots[t]:
+                        mean[k], sd[k] = self._snapshots[t][model]
+                arrays[f"mean_c/{model}"] = mean
+                arrays[f"sd_c/{model}"] = sd
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **arrays)
+        _atomic_write_bytes(self.path / SNAPSHOTS_FILE, buf.getvalue())
+        self._snapshots_dirty = False
+        self._last_snapshot_write = time.monotonic()
+
+    def flush(self) -> None:
+        """Push every buffered row to disk now (snapshots are written at close)."""
+        with self._lock:
+            if not self._closed:
+                self._flush_files()
+
+    def close(self) -> None:
+        """Flush and close every file and write snapshots.npz; calling it twice is harmless."""
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            for fh in self._files.values():
+                fh.close()
+            self._write_snapshots()
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+
+def _prepare_append(path: Path, header: list[str] | None) -> bool:
+    """Make a file ready for appending; True when it must be started afresh (with a header).
+
+    A last line without its newline (a crash mid-write) is cut off; a CSV whose header differs
+    from ``header`` is refused rather than mixed.
+    """
+    if not path.exists() or path.stat().st_size == 0:
+        return True
+    with open(path, "rb+") as fh:
+        data = fh.read()
+        if not data.endswith(b"\n"):
+            cut = data.rfind(b"\n") + 1
+            fh.truncate(cut)
+            data = data[:cut]
+    if not data:
+        return True
+    if header is not None:
+        first = next(csv.reader([data.split(b"\n", 1)[0].decode("utf-8")]))
+        if first != header:
+            raise RunFolderError(f"{path}: cannot append, its header {first} is not {header}")
+    return False

@@ -1,1 +1,0 @@
-"""Simulation: the fast kinematic simulator, link models, scenarios and the IMC vehicle."""
