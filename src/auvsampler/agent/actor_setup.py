@@ -105,7 +105,8 @@ def build_core(vm: VehicleMission, *,
         route = full[route_offset:]
     else:
         planner = build_planner(mission.planner_config(v), grid, vm.index, vm.n_vehicles,
-                                rng_seed=mission.seed * 1000 + vm.index)
+                                rng_seed=mission.seed * 1000 + vm.index,
+                                steps_c=vm.fields.steps_c)
     return DecisionCore(
         name=v.name, grid=grid,
         model=mission.gp.model_builder(grid, vm.fields.prior_c, vm.fields.steps_c)(),

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from auvsampler.grid import MissionGrid
 from auvsampler.planner.config import PlannerConfig
 from auvsampler.planner.greedy import GreedyPlanner
@@ -17,7 +19,8 @@ _PLANNERS = {"greedy": GreedyPlanner, "lookahead": LookaheadPlanner,
 
 
 def build_planner(config: PlannerConfig, grid: MissionGrid, vehicle_index: int,
-                  n_vehicles: int, rng_seed: int = 0) -> Planner:
+                  n_vehicles: int, rng_seed: int = 0, steps_c: np.ndarray | None = None
+                  ) -> Planner:
     """The planner of vehicle ``vehicle_index`` (0-based) of ``n_vehicles``.
 
     Checks the parts of the configuration that depend on the grid or the fleet (opening cell,
@@ -50,4 +53,8 @@ def build_planner(config: PlannerConfig, grid: MissionGrid, vehicle_index: int,
         noise_var_c2=config.noise_var_c2,
         mix=config.mix,
     )
+    if config.planner == "sweep":
+        return SweepPlanner(config, grid, objective, region, steps_c=steps_c)
+    if config.transect_axis == "auto":
+        raise ValueError("planner.transect_axis = 'auto' needs planner = 'sweep'")
     return _PLANNERS[config.planner](config, grid, objective, region)

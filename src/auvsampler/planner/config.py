@@ -67,7 +67,7 @@ PARTITIONS = ("none", "halves_ns", "halves_ew", "quadrants", "strips_ns", "strip
 PEER_EXCLUSIONS = ("none", "quadrant", "radius")
 PATH_SEARCHES = ("astar", "dijkstra")
 LEG_DIRECTIONS = ("all", "axes")
-TRANSECT_AXES = ("ns", "ew")
+TRANSECT_AXES = ("ns", "ew", "auto")
 SEEKS = ("max", "min")
 
 

@@ -1,8 +1,10 @@
 """Adaptive sweep: a lawnmower that re-plans its lines from the budget and the model.
 
-The vehicle sweeps its region with straight lines (north-south columns, or east-west rows with
-``transect_axis = "ew"``) from the side it starts on to the other, like a lawnmower, but where
-the next line goes is decided at each line end from the current model:
+The vehicle sweeps its region with straight lines (north-south columns, east-west rows with
+``transect_axis = "ew"``, or with ``"auto"`` the direction in which the ocean model's own
+variability would be reconstructed best, see :mod:`auvsampler.planner.orientation`) from the
+side it starts on to the other, like a lawnmower, but where the next line goes is decided at
+each line end from the current model:
 
 * the remaining budget fixes how many lines are left (each line costs its length, and the
   transit to the far side of the region is paid once);
@@ -32,6 +34,7 @@ import numpy as np
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.planner.config import PlannerConfig
 from auvsampler.planner.objectives import Objective
+from auvsampler.planner.orientation import choose_line_axis
 from auvsampler.planner.paths import AStar, MoveGraph, path_length_m
 from auvsampler.planner.selection import (
     DecisionContext,
@@ -51,15 +54,23 @@ class SweepPlanner:
     plans_ahead = False
 
     def __init__(self, config: PlannerConfig, grid: MissionGrid, objective: Objective,
-                 region: np.ndarray | None = None) -> None:
+                 region: np.ndarray | None = None, steps_c: np.ndarray | None = None) -> None:
         self.config = config
         self.grid = grid
         self.objective = objective
         self.region = np.ones(grid.shape, bool) if region is None else region
         self.graph = MoveGraph(grid)
         self.astar = AStar()
-        self.axis = config.transect_axis
-        self.segments = line_segments(grid, self.region, self.axis)
+        self.steps_c = steps_c
+        self.axis = "ns"
+        self.segments: list[list[Cell]] = []
+        self.lines: list[int] = []
+        if config.transect_axis != "auto":
+            self._lay_lines(config.transect_axis)
+
+    def _lay_lines(self, axis: str) -> None:
+        self.axis = axis
+        self.segments = line_segments(self.grid, self.region, axis)
         self.lines = sorted({self._line(s) for s in self.segments})
         self._direction: int | None = None
         self._current: int | None = None  # the line being driven (or the start's)
@@ -76,6 +87,9 @@ class SweepPlanner:
     # -- decisions --------------------------------------------------------------------------
     def decide(self, state: PlannerState) -> Decision:
         ctx = build_context(state, self.config, self.grid, self.graph, self.astar, self.region)
+        if not self.segments:  # "auto": the direction is chosen with the first budget
+            self._lay_lines(choose_line_axis(self.grid, self.region, self.steps_c, ctx.budget_m))
+            ctx.notes.append(f"lines run {'north-south' if self.axis == 'ns' else 'east-west'}")
         if budget_spent(ctx) or not self.lines:
             return stop(ctx, STOP_BUDGET)
         rest = self._continue(ctx)
@@ -132,7 +146,7 @@ class SweepPlanner:
         cell_m = self.grid.cell_size_m
         first, last = self.lines[0], self.lines[-1]
         transit_m = 2.0 * (last - first) * cell_m
-        line_m = sum(len(s) for s in self.segments) * cell_m / len(self.lines)
+        line_m = sum(len(s) - 1 for s in self.segments) * cell_m / len(self.lines)
         n = int((budget - transit_m) // max(line_m, cell_m))
         if n < 3:
             return set()
@@ -203,7 +217,7 @@ class SweepPlanner:
         if not gaps:
             return []
         cell_m = self.grid.cell_size_m
-        line_m = float(np.mean([len(s) for s in self.segments])) * cell_m
+        line_m = float(np.mean([len(s) - 1 for s in self.segments])) * cell_m
         budget = ctx.budget_m if ctx.budget_m is not None else math.inf
         n_lines = max(0, int((budget - abs(edge - here) * cell_m) // max(line_m, cell_m)))
         w = self.gap_weights(state.model, gaps)
@@ -269,7 +283,7 @@ class SweepPlanner:
         cell_m = self.grid.cell_size_m
         far = ahead[-1] if self._direction > 0 else ahead[0]
         transit_m = abs(far - here) * cell_m
-        lengths = {ln: sum(len(s) for s in segments if self._line(s) == ln) * cell_m
+        lengths = {ln: sum(len(s) - 1 for s in segments if self._line(s) == ln) * cell_m
                    for ln in ahead}
         mean_line_m = float(np.mean(list(lengths.values())))
         budget = ctx.budget_m if ctx.budget_m is not None else math.inf

@@ -176,7 +176,8 @@ class Simulation:
                 route = lawnmower_route(grid, v.start_cell, rows, budget_m)
             else:
                 planner = build_planner(mission.planner_config(v), grid, i, n,
-                                        rng_seed=mission.seed * 1000 + i)
+                                        rng_seed=mission.seed * 1000 + i,
+                                        steps_c=self.fields.steps_c)
             core = DecisionCore(
                 name=v.name, grid=grid,
                 model=shared if shared is not None else new_model(),

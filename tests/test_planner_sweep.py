@@ -1,0 +1,130 @@
+"""The adaptive sweep and transect planners, and the choice of the line direction."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from auvsampler.gp import GridGP, Matern32Kernel
+from auvsampler.grid import Cell, MissionGrid
+from auvsampler.model import Observation
+from auvsampler.planner import PlannerConfig, PlannerState, build_planner
+from auvsampler.planner.orientation import choose_line_axis, line_axis_errors
+from auvsampler.planner.paths import path_length_m
+
+
+def grid_of(nx: int, ny: int, land: np.ndarray | None = None) -> MissionGrid:
+    return MissionGrid(63.45, 7.5, nx, ny, 200.0, land)
+
+
+def leg_cells(a: Cell, b: Cell) -> list[Cell]:
+    """Cells of the straight leg from a (exclusive) to b (inclusive), on the 8-neighbour grid."""
+    n = max(abs(b[0] - a[0]), abs(b[1] - a[1]))
+    return [(a[0] + round(k * (b[0] - a[0]) / n), a[1] + round(k * (b[1] - a[1]) / n))
+            for k in range(1, n + 1)]
+
+
+def drive(planner, grid: MissionGrid, start: Cell, budget_m: float, max_decisions: int = 500
+          ) -> tuple[list[Cell], float, list]:
+    """Drive a planner's waypoints, observing every cell crossed into a GP; returns the
+    waypoints, the distance and the decisions."""
+    model = GridGP(grid, 7.0, Matern32Kernel(0.01, 2000.0))
+    visited = np.zeros(grid.shape, bool)
+    visited[start] = True
+    cell, used, waypoints, decisions = start, 0.0, [], []
+    for k in range(max_decisions):
+        d = planner.decide(PlannerState(cell, model, visited.copy(), k,
+                                        distance_left_m=budget_m - used))
+        decisions.append(d)
+        if d.waypoint is None:
+            break
+        cells = leg_cells(cell, d.waypoint)
+        used += path_length_m(cell, cells, grid.cell_size_m)
+        model.assimilate([Observation(c, 7.0, 1e-4, f"s{k}/{j}", float(k))
+                          for j, c in enumerate(cells) if grid.is_ocean(c)])
+        for c in cells:
+            visited[c] = True
+        cell = d.waypoint
+        waypoints.append(cell)
+    return waypoints, used, decisions
+
+
+def sweep_config(**kw) -> PlannerConfig:
+    return PlannerConfig(planner="sweep", spacing_exponent=0.0, step_cells=0, **kw)
+
+
+def test_even_sweep_spreads_lines_evenly_and_spends_the_budget():
+    grid = grid_of(30, 12)
+    budget = 30 * 200.0 + 8 * 11 * 200.0  # the width once plus eight lines of 11 cells
+    planner = build_planner(sweep_config(), grid, 0, 1)
+    waypoints, used, decisions = drive(planner, grid, (0, 0), budget)
+    assert used == pytest.approx(budget, abs=200.0 * math.sqrt(2))
+    lines = sorted({c[0] for a, c in zip([(0, 0), *waypoints], waypoints, strict=False)
+                    if a[0] == c[0] and a[1] != c[1]})
+    gaps = np.diff(lines[:-1])  # the last line takes what is left of the budget
+    assert len(lines) >= 8 and gaps.max() - gaps.min() <= 1   # even spacing
+    assert lines == sorted(lines) and lines[0] == 0           # swept from the start side
+    assert decisions[-1].stop_reason is not None
+
+
+def test_sweep_drives_around_land_and_does_not_stop_early():
+    land = np.zeros((30, 20), bool)
+    land[10:16, 5:14] = True  # an island across several lines
+    grid = grid_of(30, 20, land)
+    budget = 40_000.0
+    planner = build_planner(sweep_config(), grid, 0, 1)
+    waypoints, used, _ = drive(planner, grid, (0, 0), budget)
+    assert used >= 0.95 * budget
+    assert not any(land[c] for c in waypoints)
+    assert len(set(waypoints)) > 10
+
+
+def test_two_passes_drive_every_other_line_first_then_the_gaps_on_the_way_back():
+    grid = grid_of(40, 10)
+    budget = 2 * 40 * 200.0 + 14 * 9 * 200.0
+    planner = build_planner(sweep_config(sweep_passes=2), grid, 0, 1)
+    waypoints, used, _ = drive(planner, grid, (0, 0), budget)
+    columns = [c[0] for a, c in zip([(0, 0), *waypoints], waypoints, strict=False)
+               if a[0] == c[0] and a[1] != c[1]]
+    turn = int(np.argmax(columns))
+    first, second = columns[:turn + 1], columns[turn + 1:]
+    assert first == sorted(first) and second == sorted(second, reverse=True)
+    assert len(second) >= 3
+    # the second pass fills the gaps: each of its lines lies between two first-pass lines
+    for ln in second:
+        assert ln not in first and min(first) < ln < max(first) or ln > max(first)
+
+
+def test_line_direction_follows_the_way_the_model_varies():
+    grid = grid_of(50, 25)
+    region = np.ones(grid.shape, bool)
+    ix, iy = np.indices(grid.shape)
+    # a front whose position moves between the steps: east-west in one, north-south in other
+    moving_in_x = np.stack([np.tanh((ix - 20 - 3 * k) / 3.0) for k in range(3)])
+    moving_in_y = np.stack([np.tanh((iy - 10 - 3 * k) / 3.0) for k in range(3)])
+    budget = 75_000.0
+    assert choose_line_axis(grid, region, moving_in_x, budget) == "ew"
+    assert choose_line_axis(grid, region, moving_in_y, budget) == "ns"
+    errors = line_axis_errors(grid, region, moving_in_x, budget)
+    assert errors["ew"] < errors["ns"]
+    assert choose_line_axis(grid, region, None, budget) == "ns"  # nothing to judge by
+
+
+def test_auto_direction_needs_the_sweep_planner():
+    grid = grid_of(10, 10)
+    with pytest.raises(ValueError, match="needs planner = 'sweep'"):
+        build_planner(PlannerConfig(planner="transects", transect_axis="auto"), grid, 0, 1)
+    with pytest.raises(ValueError, match="sweep_passes must be 1 or 2"):
+        PlannerConfig(planner="sweep", sweep_passes=3)
+
+
+def test_transects_fly_a_pilot_then_keep_going_until_the_budget_is_spent():
+    grid = grid_of(30, 12)
+    budget = 30_000.0
+    planner = build_planner(PlannerConfig(planner="transects", step_cells=0), grid, 0, 1)
+    waypoints, used, decisions = drive(planner, grid, (0, 0), budget)
+    assert used >= 0.95 * budget
+    pilot = [d for d in decisions if "pilot survey line" in d.notes]
+    assert pilot and decisions.index(pilot[-1]) < len(decisions) - 3
