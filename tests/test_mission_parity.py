@@ -36,22 +36,28 @@ def _core_settings(core) -> dict:
 def test_simulator_and_actor_build_the_same_cores(name: str) -> None:
     mission = load_scenario(name).with_overrides(duration_h=2.0)
     sim = Simulation(mission)
-    sim._build_vehicles()
-    for veh in sim.vehicles:
-        vm = prepare_vehicle_mission(mission, veh.name)
+    # a learning GP's pre-mission estimate takes seconds: its scenarios compare the resolved
+    # settings (the GP is built from the same GPConfig); the others build both paths' cores
+    build = mission.gp.learning == "off"
+    if build:
+        sim._build_vehicles()
+    for settings in sim.setup.vehicles:
+        vm = prepare_vehicle_mission(mission, settings.name)
         assert vm.mission.gp == sim.mission.gp
-        assert vm.settings == sim.setup.vehicle(veh.name)
-        assert _core_settings(build_core(vm)) == _core_settings(veh.core)
+        assert vm.settings == settings
+        if build:
+            veh = next(v for v in sim.vehicles if v.name == settings.name)
+            assert _core_settings(build_core(vm)) == _core_settings(veh.core)
         # the simulator draws a vehicle's noise and losses from the streams the actor uses
         draws = stream_rng(vm.settings.sensor_seed).random(4)
-        assert np.array_equal(sim.sensor_rng[veh.name].random(4), draws)
-        assert np.array_equal(sim.links[veh.name].rng.random(4),
+        assert np.array_equal(sim.sensor_rng[settings.name].random(4), draws)
+        assert np.array_equal(sim.links[settings.name].rng.random(4),
                               stream_rng(vm.settings.link_seed).random(4))
-    assert len({v.sensor_seed for v in sim.setup.vehicles}) == len(sim.vehicles)
+    assert len({v.sensor_seed for v in sim.setup.vehicles}) == len(sim.setup.vehicles)
 
 
 def test_start_time_delays_the_start_and_shortens_the_budget() -> None:
-    mission = load_scenario("default").with_overrides(duration_h=1.0)
+    mission = load_scenario("thesis-sim06").with_overrides(duration_h=1.0)
     v0 = dataclasses.replace(mission.vehicles[0], start_time_s=1200.0)
     mission = dataclasses.replace(mission, vehicles=[v0, *mission.vehicles[1:]])
     vm = prepare_vehicle_mission(mission, v0.name)

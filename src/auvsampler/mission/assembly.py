@@ -162,7 +162,8 @@ def build_core(setup: MissionSetup, vehicle: VehicleSettings, *, model: Any = No
         route = list(v.route[route_offset:])
     else:
         assert v.planner is not None
-        planner = build_planner(v.planner, grid, v.index, len(setup.vehicles))
+        planner = build_planner(v.planner, grid, v.index, len(setup.vehicles),
+                                steps_c=setup.fields.steps_c)
     return DecisionCore(
         name=v.name, grid=grid, model=setup.model_builder()() if model is None else model,
         planner=planner, depth_m=v.depth_m, speed_m_s=v.speed_m_s,
