@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from auvsampler.agent.aggregation import CellAggregator
-from auvsampler.agent.core import STOP_ROUTE_DONE, DecisionCore
+from auvsampler.agent.core import STOP_ROUTE_DONE, CoreStats, DecisionCore
 from auvsampler.gp import ExponentialKernel, GridGP
 from auvsampler.grid import MissionGrid
 from auvsampler.model import Observation
@@ -148,3 +148,23 @@ def test_samples_on_land_or_off_grid_are_not_assimilated() -> None:
     core.add_sample(2.0, lat, lon, float("nan"))
     assert core.close_cell() is None
     assert core.model.n_observations == 0
+
+
+def test_restore_puts_a_fresh_core_where_the_log_left_it() -> None:
+    grid = small_grid()
+    core = make_core(grid)
+    own = [Observation((1, 1), 10.2, 1e-4, "auv1/0", 5.0, "auv1")]
+    peer = [Observation((3, 3), 10.5, 1e-4, "auv2/0", 6.0, "auv2")]
+    lat, lon = grid.cell_centre_latlon((1, 1))
+    stats = CoreStats(samples=40, own_cells=1, peer_cells_received=1, waypoints_reached=2,
+                      decisions=3, distance_m=250.0, planning_time_s=0.5)
+    core.restore(own=own, peer_cells={"auv2": peer}, stats=stats, last_fix_latlon=(lat, lon))
+    assert {o.sample_id for o in core.model.observations} == {"auv1/0", "auv2/0"}
+    assert core.visited[1, 1] and core.visited[3, 3]
+    assert core.stats == stats and core.stats is not stats
+    # the restored fix is where distance counts on from; a moved vehicle adds none
+    lat2, lon2 = grid.cell_centre_latlon((1, 2))
+    core.add_position(10.0, lat2, lon2)
+    assert core.stats.distance_m == pytest.approx(250.0 + grid.cell_size_m, rel=1e-3)
+    core.add_position(11.0, lat, lon, travelled=False)
+    assert core.stats.distance_m == pytest.approx(250.0 + grid.cell_size_m, rel=1e-3)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -112,12 +112,34 @@ class DecisionCore:
         self._on_cell = on_cell
         self._on_decision = on_decision
 
+    # -- resume -------------------------------------------------------------------------------
+    def restore(self, *, own: Sequence[Observation],
+                peer_cells: dict[str, Sequence[Observation]], stats: CoreStats,
+                last_fix_latlon: tuple[float, float] | None = None,
+                open_samples: tuple[Sequence[float], Sequence[float], Sequence[float],
+                                    Sequence[float]] | None = None) -> None:
+        """Put a fresh core (built with the logged ``first_sequence``) back where a logged
+        mission left it: its own and its peers' cells held, its counters as logged, its last
+        position fix, and the samples of its open cell fed again (that cell may close now)."""
+        self.merge_peer_observations(own)
+        for source, cells in peer_cells.items():
+            self.merge_peer_observations(cells, peer=source)
+        self.stats = replace(stats)
+        if last_fix_latlon is not None:
+            east, north = self.grid.latlon_to_east_north_m(*last_fix_latlon)
+            self._last_fix = (float(east), float(north))
+        if open_samples is not None and len(open_samples[0]):
+            self.add_samples(*(np.asarray(x, float) for x in open_samples))
+        self.stats.samples = stats.samples
+
     # -- inputs -------------------------------------------------------------------------------
-    def add_position(self, time_s: float, lat_deg: float, lon_deg: float) -> None:
-        """A position fix; accumulates the distance travelled."""
+    def add_position(self, time_s: float, lat_deg: float, lon_deg: float, *,
+                     travelled: bool = True) -> None:
+        """A position fix; accumulates the distance travelled since the last fix
+        (``travelled=False``: the vehicle was moved, placed or rebooted, and did not travel)."""
         east, north = self.grid.latlon_to_east_north_m(lat_deg, lon_deg)
         fix = (float(east), float(north))
-        if self._last_fix is not None:
+        if self._last_fix is not None and travelled:
             self.stats.distance_m += math.hypot(fix[0] - self._last_fix[0],
                                                 fix[1] - self._last_fix[1])
         self._last_fix = fix

@@ -128,7 +128,32 @@ class ActorSettings:
     """Wall seconds between status records in the log."""
 
 
-class MissionActor(VehicleLink):
+class _ActorLink(VehicleLink):
+    """The vehicle link of one actor: hands the vehicle's events and the peers' messages to the
+    actor, which uses the link (and does not extend it)."""
+
+    def __init__(self, actor: MissionActor, config: LinkConfig, vehicle: str) -> None:
+        super().__init__(config, vehicle, reference_resend_s=1.0, start_retry_s=3.0)
+        self._actor = actor
+
+    def on_position(self, position: Any) -> None:
+        self._actor.on_position(position)
+
+    def on_plan_ended(self, session: Any) -> None:
+        self._actor.on_plan_ended(session)
+
+    def on_follow_ref_state(self, msg: imcpy.FollowRefState) -> None:
+        self._actor.on_follow_ref_state(msg)
+
+    def on_plan_control(self, msg: imcpy.PlanControl) -> None:
+        self._actor.on_plan_control(msg)
+
+    @Subscribe(imcpy.HistoricData)
+    def _recv_historic_data(self, msg: imcpy.HistoricData) -> None:
+        self._actor.on_historic_data(msg)
+
+
+class MissionActor:
     """The actor of one vehicle. ``await run_mission()`` runs a whole mission."""
 
     def __init__(self, settings: ActorSettings, link: LinkConfig | None = None) -> None:
@@ -148,7 +173,7 @@ class MissionActor(VehicleLink):
             link = replace(link, lsf_path=str(self._lsf_path(settings)))
         if link.lsf_received is None:
             link = replace(link, lsf_received=LSF_RECEIVED)
-        super().__init__(link, settings.vehicle, reference_resend_s=1.0, start_retry_s=3.0)
+        self.link = _ActorLink(self, link, settings.vehicle)
         self.name = settings.vehicle
         self.vm: VehicleMission | None = None
         self.core: DecisionCore | None = None
@@ -193,7 +218,24 @@ class MissionActor(VehicleLink):
         self._rate_hint = 1.0
         self._signal_count = 0
         self._loaded: tuple[list[dict[str, Any]], ResumeState | None] = ([], None)
-        self.add_periodic(self._tick, settings.tick_s, "mission-tick")
+        self.link.add_periodic(self._tick, settings.tick_s, "mission-tick")
+
+    # ----------------------------------------------------------------- identity
+    @property
+    def config(self) -> LinkConfig:
+        return self.link.config
+
+    @property
+    def system_name(self) -> str:
+        return self.link.system_name
+
+    @property
+    def imc_id(self) -> int:
+        return self.link.imc_id
+
+    @property
+    def discovery_port(self) -> int | None:
+        return self.link.discovery_port
 
     # ----------------------------------------------------------------- files
     @staticmethod
@@ -232,8 +274,8 @@ class MissionActor(VehicleLink):
 
     def request_finish(self, reason: str = "stopped") -> None:
         """End the mission cleanly (thread-safe), as SIGINT does."""
-        loop = self._loop
-        if loop is None or self._closed:
+        loop = self.link._loop
+        if loop is None or self.link._closed:
             return
 
         def _set() -> None:
@@ -259,7 +301,7 @@ class MissionActor(VehicleLink):
             if self.sharing is not None:
                 self.sharing.set_link_model(model)
 
-        loop = self._loop
+        loop = self.link._loop
         if loop is None or threading.current_thread() is self._loop_thread:
             _swap()
         else:
@@ -267,7 +309,7 @@ class MissionActor(VehicleLink):
 
     def abort(self) -> None:
         """Stop at once without the clean end (thread-safe): as if the process died."""
-        loop, task = self._loop, self._mission_task
+        loop, task = self.link._loop, self._mission_task
         if loop is None or task is None:
             return
         loop.call_soon_threadsafe(task.cancel)
@@ -277,7 +319,7 @@ class MissionActor(VehicleLink):
         """Run the mission to its end; returns the summary (None if it never began)."""
         self._load()  # data, grid and log first: a bad mission leaves no file behind
         self._check_out_dir()
-        await self.start()
+        await self.link.start()
         self._mission_task = asyncio.current_task()
         self._loop_thread = threading.current_thread()
         self._finish_event = asyncio.Event()
@@ -285,7 +327,7 @@ class MissionActor(VehicleLink):
         installed = self._install_signals()
         clean = False
         try:
-            await self.run_blocking(self._prepare)
+            await self.link.run_blocking(self._prepare)
             await self._drive()
             summary = await self._finish()
             clean = True
@@ -296,7 +338,7 @@ class MissionActor(VehicleLink):
                 loop.remove_signal_handler(sig)
             if not clean:
                 self._die()
-            await self.close()
+            await self.link.close()
 
     def _install_signals(self) -> list[int]:
         installed: list[int] = []
@@ -406,7 +448,7 @@ class MissionActor(VehicleLink):
         s = self.settings
         if not await self._wait_vehicle():
             return
-        assert self.vm is not None and self.position is not None
+        assert self.vm is not None and self.link.position is not None
         if s.place:
             if self.resumed is None:
                 lat, lon = self.vm.grid.cell_centre_latlon(self.vconfig.start_cell)
@@ -414,7 +456,7 @@ class MissionActor(VehicleLink):
             else:
                 await self._place_back_if_moved()
         try:
-            await self.wait_until(lambda: self.vehicle_clock_rate is not None, 5.0,
+            await self.link.wait_until(lambda: self.link.vehicle_clock_rate is not None, 5.0,
                                   what="vehicle clock rate")
         except TimeoutError:
             logger.warning("%s: cannot tell the vehicle's clock rate; assuming real time",
@@ -426,13 +468,13 @@ class MissionActor(VehicleLink):
         if self._finish_requested():
             return
         t0 = self.mission_time_s
-        wp, target, outbox, from_route = await self.run_blocking(self._core_start, t0)
+        wp, target, outbox, from_route = await self.link.run_blocking(self._core_start, t0)
         self._take_cells(outbox)
         if wp is None:
             self._vehicle_done(self.core.stop_reason if self.core else "no waypoint")
         else:
             self._set_waypoint(wp, target, t0, from_route)
-            self._spawn(self._plan_ahead(t0), "plan-ahead")
+            self.link._spawn(self._plan_ahead(t0), "plan-ahead")
             self._begin_session()
         self._share_all(t0)
         assert self._finish_event is not None
@@ -451,15 +493,15 @@ class MissionActor(VehicleLink):
     async def _wait_vehicle(self) -> bool:
         """Wait (as long as it takes) for the vehicle; False when finishing was asked first."""
         t_log = time.monotonic() - 12.0  # the first note after 3 s, then every 15 s
-        while not self.connected:
+        while not self.link.connected:
             if self._finish_requested():
                 return False
             if time.monotonic() - t_log > 15.0:
                 logger.warning(
                     "%s: waiting for vehicle %r; listening on %s, IMC port %s, discovery port "
                     "%s: start DUNE's %s (./dune -c %s -p Simulation) or `auvsampler "
-                    "vehicle-sim --name %s`", self.system_name, self.name, self.config.host,
-                    self.imc_port, self.discovery_port, self.name, self.name, self.name)
+                    "vehicle-sim --name %s`", self.system_name, self.name, self.link.config.host,
+                    self.link.imc_port, self.link.discovery_port, self.name, self.name, self.name)
                 t_log = time.monotonic()
             await asyncio.sleep(0.05)
         logger.info("%s: vehicle %s found", self.system_name, self.name)
@@ -470,11 +512,11 @@ class MissionActor(VehicleLink):
         s = self.settings
         deadline = time.monotonic() + s.place_timeout_s
         while time.monotonic() < deadline and not self._finish_requested():
-            if self.vehicle is not None:
-                self.place_vehicle(lat_deg, lon_deg)
+            if self.link.vehicle is not None:
+                self.link.place_vehicle(lat_deg, lon_deg)
             t_sent = time.monotonic()
             while time.monotonic() - t_sent < 5.0:
-                pos = self.position
+                pos = self.link.position
                 if pos is not None and distance_m(pos.lat_deg, pos.lon_deg, lat_deg,
                                                   lon_deg) < s.place_tolerance_m:
                     self._good_position = (lat_deg, lon_deg)
@@ -486,7 +528,7 @@ class MissionActor(VehicleLink):
         return False
 
     async def _place_back_if_moved(self) -> None:
-        pos, good = self.position, self._good_position
+        pos, good = self.link.position, self._good_position
         if pos is None or good is None:
             return
         if distance_m(pos.lat_deg, pos.lon_deg, *good) > REPLACE_DISTANCE_M:
@@ -495,9 +537,9 @@ class MissionActor(VehicleLink):
             await self._place(*good)
 
     def _begin_mission(self) -> None:
-        assert self.vm is not None and self.position is not None and self.recorder is not None
+        assert self.vm is not None and self.link.position is not None and self.recorder is not None
         vm, state = self.vm, self.resumed
-        vehicle_now = self.position.time_s
+        vehicle_now = self.link.position.time_s
         if state is None:
             self.mission_clock = MissionClock(vehicle_now)
             self.recorder.log.write(
@@ -538,7 +580,7 @@ class MissionActor(VehicleLink):
                                    self._on_ocean_values,
                                    timeout_s=self.settings.ocean_timeout_s,
                                    on_state=self._on_ocean_state)
-        self._spawn(self._ocean.run(), "ocean")
+        self.link._spawn(self._ocean.run(), "ocean")
         self._active = True
         logger.info("%s: mission %s %s at mission time %.0f s (duration %.0f s)",
                     self.system_name, vm.mission.name,
@@ -550,7 +592,7 @@ class MissionActor(VehicleLink):
 
     # ----------------------------------------------------------------- plan sessions
     def _timeout_s(self) -> float:
-        rate = self.vehicle_clock_rate
+        rate = self.link.vehicle_clock_rate
         if rate is not None and rate >= 1.0:
             self._rate_hint = rate
         return max(self.settings.followref_timeout_s,
@@ -559,13 +601,13 @@ class MissionActor(VehicleLink):
     def _begin_session(self) -> None:
         self._session_ref_sent = None
         try:
-            self.start_follow_reference(f"auvsampler-{self.name}", timeout_s=self._timeout_s())
+            self.link.start_follow_reference(f"auvsampler-{self.name}", timeout_s=self._timeout_s())
         except RuntimeError as exc:  # the vehicle vanished meanwhile
             logger.warning("%s: cannot start the plan: %s", self.system_name, exc)
             self._restart_at = time.monotonic() + self.settings.restart_delay_s
 
     def on_plan_ended(self, session: Any) -> None:
-        if (not self._active or self._finishing or session is not self.session
+        if (not self._active or self._finishing or session is not self.link.session
                 or self.stop_reason is not None):  # ended by us: the vehicle is done
             return
         self._event("plan_ended", outcome=session.outcome, info=session.info)
@@ -593,14 +635,15 @@ class MissionActor(VehicleLink):
         self._restarting = True
         try:
             self._restart_at = None
-            while not self.connected:
+            while not self.link.connected:
                 if self._finish_requested() or self._finishing:
                     return
                 await asyncio.sleep(0.05)
-            count = self.estimated_states_received
+            count = self.link.estimated_states_received
             with contextlib.suppress(TimeoutError):
-                await self.wait_until(lambda: self.estimated_states_received > count, 10.0,
-                                      what="a fresh EstimatedState")
+                await self.link.wait_until(
+                    lambda: self.link.estimated_states_received > count, 10.0,
+                    what="a fresh EstimatedState")
             if self.settings.place:
                 await self._place_back_if_moved()
             if self._finishing or self._held:
@@ -618,12 +661,12 @@ class MissionActor(VehicleLink):
         if wp is None:
             return
         try:
-            self.send_reference(wp.lat_deg, wp.lon_deg, wp.depth_m, wp.speed_m_s)
+            self.link.send_reference(wp.lat_deg, wp.lon_deg, wp.depth_m, wp.speed_m_s)
         except RuntimeError as exc:
             logger.debug("%s: reference not sent: %s", self.system_name, exc)
 
     def on_follow_ref_state(self, msg: imcpy.FollowRefState) -> None:
-        s = self.session
+        s = self.link.session
         if (not self._active or self._finishing or s is None
                 or s.phase is not SessionPhase.FOLLOWING or msg.control_src != self.imc_id):
             return
@@ -638,13 +681,13 @@ class MissionActor(VehicleLink):
                 and math.isclose(ref.lon, math.radians(wp.lon_deg), abs_tol=1e-9)):
             return
         self._advancing = True
-        self._spawn(self._arrive(), "arrive")
+        self.link._spawn(self._arrive(), "arrive")
 
     async def _arrive(self) -> None:
         t = self.mission_time_s
         try:
             assert self.current is not None
-            pos = self.position
+            pos = self.link.position
             extra = {}
             if pos is not None:
                 extra = {"lat_deg": pos.lat_deg, "lon_deg": pos.lon_deg,
@@ -653,7 +696,7 @@ class MissionActor(VehicleLink):
                                                         self.current.lon_deg), 2)}
             self._log_waypoint("reached", self.current.cell, t, **extra)
             self.waypoints_reached += 1
-            wp, target, outbox, from_route = await self.run_blocking(self._core_reached, t)
+            wp, target, outbox, from_route = await self.link.run_blocking(self._core_reached, t)
             self._take_cells(outbox)
             if self._finishing:
                 return
@@ -677,11 +720,11 @@ class MissionActor(VehicleLink):
         self._event("vehicle_done", reason=reason)
         logger.warning("%s: the vehicle is done (%s); waiting for the mission to end",
                        self.system_name, reason)
-        self._spawn(self._end_plan(), "end-plan")
+        self.link._spawn(self._end_plan(), "end-plan")
 
     async def _plan_ahead(self, t: float) -> None:
         assert self.core is not None
-        await self.run_blocking(self.core.plan_ahead, t)
+        await self.link.run_blocking(self.core.plan_ahead, t)
 
     def _set_waypoint(self, wp: Waypoint, target: Any, t: float, from_route: bool) -> None:
         self.current = wp
@@ -717,10 +760,7 @@ class MissionActor(VehicleLink):
     def _core_track(self, t: float, lat: float, lon: float, jumped: bool) -> float:
         core = self.core
         assert core is not None
-        before = core.stats.distance_m
-        core.add_position(t, lat, lon)
-        if jumped:  # a vehicle that was moved (placed, rebooted) did not travel
-            core.stats.distance_m = before
+        core.add_position(t, lat, lon, travelled=not jumped)
         return core.stats.distance_m
 
     def _core_merge(self, peer: str, observations: list[Observation],
@@ -757,7 +797,7 @@ class MissionActor(VehicleLink):
 
         async def job() -> None:
             try:
-                result = await self.run_blocking(fn, *args)
+                result = await self.link.run_blocking(fn, *args)
             except Exception:
                 logger.exception("%s: %s failed", self.system_name,
                                  getattr(fn, "__name__", fn))
@@ -765,7 +805,7 @@ class MissionActor(VehicleLink):
             if then is not None:
                 then(result)
 
-        self._spawn(job(), getattr(fn, "__name__", "work"))
+        self.link._spawn(job(), getattr(fn, "__name__", "work"))
 
     # ----------------------------------------------------------------- positions, samples
     def on_position(self, position: Any) -> None:
@@ -828,7 +868,7 @@ class MissionActor(VehicleLink):
 
     def _status(self, t: float) -> PeerStatus:
         assert self.sharing is not None
-        pos = self.position
+        pos = self.link.position
         if pos is None:
             return self.sharing.status(t, None, None, 0.0, self.target)
         return self.sharing.status(t, pos.lat_deg, pos.lon_deg, pos.depth_m, self.target)
@@ -839,32 +879,31 @@ class MissionActor(VehicleLink):
             self.sharing.share(t, self._status(t))
 
     def _deliver_later(self, peer: str, msg: imcpy.HistoricData, delay_s: float) -> None:
-        rate = max(self.vehicle_clock_rate or self._rate_hint, 1e-3)
+        rate = max(self.link.vehicle_clock_rate or self._rate_hint, 1e-3)
         delay_wall_s = delay_s / rate
-        if delay_wall_s <= 1e-3 or self._loop is None:
+        if delay_wall_s <= 1e-3 or self.link._loop is None:
             self._deliver(peer, msg)
         else:
-            self._loop.call_later(delay_wall_s, self._deliver, peer, msg)
+            self.link._loop.call_later(delay_wall_s, self._deliver, peer, msg)
 
     def _deliver(self, peer: str, msg: imcpy.HistoricData) -> None:
-        if self._closed:
+        if self.link._closed:
             return
-        node = self.find_node(actor_system_name(peer))
+        node = self.link.find_node(actor_system_name(peer))
         if node is None:
             self.undeliverable += 1
             return
-        self.send_to_system(node, msg)
+        self.link.send_to_system(node, msg)
 
     def _peer_of(self, src: int) -> str | None:
-        for (node_id, sys_name) in list(self._nodes):
+        for (node_id, sys_name) in list(self.link._nodes):
             if node_id == src:
                 for p in self.peer_names:
                     if actor_system_name(p) == sys_name:
                         return p
         return None
 
-    @Subscribe(imcpy.HistoricData)
-    def _recv_historic_data(self, msg: imcpy.HistoricData) -> None:
+    def on_historic_data(self, msg: imcpy.HistoricData) -> None:
         if not self._active or self.sharing is None or self.recorder is None:
             return
         peer = self._peer_of(msg.src)
@@ -892,7 +931,7 @@ class MissionActor(VehicleLink):
         if (self._restart_at is not None and time.monotonic() >= self._restart_at
                 and not self._finishing and not self._held and not self._restarting):
             self._restart_at = None
-            self._spawn(self._restart_plan(), "restart-plan")
+            self.link._spawn(self._restart_plan(), "restart-plan")
         if self._finishing:
             return
         if now >= self._next_share_s:
@@ -972,13 +1011,13 @@ class MissionActor(VehicleLink):
         assert recorder is not None
         reason = self.stop_reason or STOP_MISSION_END
         t_end = min(self.mission_time_s, vm.duration_s)
-        self._take_cells(await self.run_blocking(self._core_close))
+        self._take_cells(await self.link.run_blocking(self._core_close))
         self._share_all(t_end)
         await self._end_plan()
-        row, snap = await self.run_blocking(self._core_metrics, t_end, True)
+        row, snap = await self.link.run_blocking(self._core_metrics, t_end, True)
         self.metrics_rows.append(row)
         recorder.metrics(row, snap)
-        summary = await self.run_blocking(self._summary, t_end, reason)
+        summary = await self.link.run_blocking(self._summary, t_end, reason)
         recorder.writer.write_summary(summary)
         self._write_status(t_end)
         recorder.log.write("end", t=round(t_end, 3), reason=reason)
@@ -992,20 +1031,20 @@ class MissionActor(VehicleLink):
 
     async def _end_plan(self) -> None:
         """A final Reference with MANDONE, then PlanControl STOP (each answered or not)."""
-        s, pos = self.session, self.position
-        if self.vehicle is None:
+        s, pos = self.link.session, self.link.position
+        if self.link.vehicle is None:
             return
         if s is not None and s.phase is SessionPhase.FOLLOWING and pos is not None:
             try:
-                self.send_reference(pos.lat_deg, pos.lon_deg, self.vconfig.depth_m,
+                self.link.send_reference(pos.lat_deg, pos.lon_deg, self.vconfig.depth_m,
                                     self.vconfig.speed_m_s, final=True)
-                await self.wait_until(lambda: s.phase is SessionPhase.ENDED, 5.0,
+                await self.link.wait_until(lambda: s.phase is SessionPhase.ENDED, 5.0,
                                       what="plan end after MANDONE")
             except (RuntimeError, TimeoutError) as exc:
                 logger.warning("%s: %s", self.system_name, exc)
         try:
-            req = self.stop_plan()
-            await self.wait_for(imcpy.PlanControl, lambda m: m.request_id == req, 3.0)
+            req = self.link.stop_plan()
+            await self.link.wait_for(imcpy.PlanControl, lambda m: m.request_id == req, 3.0)
         except (RuntimeError, TimeoutError) as exc:
             logger.warning("%s: plan stop: %s", self.system_name, exc)
 

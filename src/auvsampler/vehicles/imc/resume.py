@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from auvsampler.agent.core import DecisionCore
+from auvsampler.agent.core import CoreStats, DecisionCore
 from auvsampler.agent.peer_exchange import parse_sample_id
 from auvsampler.grid import Cell
 from auvsampler.model import Observation
@@ -140,26 +140,20 @@ def resume_state(records: list[dict[str, Any]], vehicle: str) -> ResumeState:
 def restore_core(core: DecisionCore, state: ResumeState) -> list[dict[str, Any]]:
     """Put a fresh core (built with ``first_sequence=state.next_sequence``) back where the log
     left it. Returns the open-cell samples it fed again (their cells may close now)."""
-    own = state.own_cells
-    # merge_peer_observations assimilates by id, marks the cells visited and remembers the ids;
-    # its counters are put right below (these are the vehicle's own cells)
-    core.merge_peer_observations(own)
-    for source, cells in state.peer_cells.items():
-        core.merge_peer_observations(cells, peer=source)
-    s = core.stats
-    s.own_cells = len(own)
-    s.peer_cells_received = sum(len(c) for c in state.peer_cells.values())
-    s.waypoints_reached = state.waypoints_reached
-    s.decisions = sum(1 for d in state.decisions if not d.get("planned_first"))
-    s.planning_time_s = float(sum(d.get("planning_time_s") or 0.0 for d in state.decisions))
-    s.distance_m = state.distance_m
-    if state.tracks:
-        last = state.tracks[-1]
-        core.add_position(float(last["t"]), float(last["lat_deg"]), float(last["lon_deg"]))
-        s.distance_m = state.distance_m
     reopen = state.open_samples()
-    if reopen:
-        core.add_samples([r["t"] for r in reopen], [r["lat_deg"] for r in reopen],
-                         [r["lon_deg"] for r in reopen], [r["value_c"] for r in reopen])
-    s.samples = len(state.samples)
+    core.restore(
+        own=state.own_cells, peer_cells=state.peer_cells,
+        stats=CoreStats(
+            samples=len(state.samples), own_cells=len(state.own_cells),
+            peer_cells_received=sum(len(c) for c in state.peer_cells.values()),
+            waypoints_reached=state.waypoints_reached,
+            decisions=sum(1 for d in state.decisions if not d.get("planned_first")),
+            distance_m=state.distance_m,
+            planning_time_s=float(sum(d.get("planning_time_s") or 0.0
+                                      for d in state.decisions))),
+        last_fix_latlon=((float(state.tracks[-1]["lat_deg"]), float(state.tracks[-1]["lon_deg"]))
+                         if state.tracks else None),
+        open_samples=(([r["t"] for r in reopen], [r["lat_deg"] for r in reopen],
+                       [r["lon_deg"] for r in reopen], [r["value_c"] for r in reopen])
+                      if reopen else None))
     return reopen
