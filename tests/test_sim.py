@@ -99,7 +99,8 @@ def test_communication_shares_cells_between_vehicles() -> None:
 
 
 def test_lossy_latent_link_delivers_some_later() -> None:
-    s = run_mission(small("default", 0.5, communication__mode="link",
+    # short legs, many waypoint events: many messages to lose or delay
+    s = run_mission(small("variance-lookahead", 0.5, communication__mode="link",
                           communication__loss_probability=0.5,
                           communication__latency_s=30.0)).summary
     assert 0 < s["messages_lost"] < s["messages_sent"]
