@@ -22,6 +22,7 @@ observations in the same order give the same model.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Iterable
 from dataclasses import dataclass, replace
 from typing import Any
@@ -50,10 +51,24 @@ MAX_RANGE_DIAGONALS = 2.0
 
 @dataclass(frozen=True)
 class Refit:
-    """One refit: when (observations held) and the result."""
+    """One refit: when (observations held), the result and its cost (fit and rebuild)."""
 
     n_observations: int
     parameters: Hyperparameters
+    seconds: float = 0.0
+
+
+def learned_summary(model: object) -> dict[str, Any]:
+    """For a run's summary: the learning model's start, final values and refits (or {})."""
+    if not isinstance(model, LearningGP):
+        return {}
+    return {
+        "learning": "online",
+        "premission": model.start_parameters.as_dict(),
+        "learned": model.parameters.as_dict(),
+        "refits": [{"observations": r.n_observations, "seconds": round(r.seconds, 4),
+                    **r.parameters.as_dict()} for r in model.refits],
+    }
 
 
 def premission_hyperparameters(grid: MissionGrid, steps_c: np.ndarray, kernel: str,
@@ -139,6 +154,11 @@ class LearningGP:
     def kernel(self) -> Any:
         return self._gp.kernel
 
+    @property
+    def start_parameters(self) -> Hyperparameters:
+        """The pre-mission estimate the model started from (and its prior's centre)."""
+        return self._start
+
     # -- observations ------------------------------------------------------------------------
     @property
     def n_observations(self) -> int:
@@ -179,6 +199,7 @@ class LearningGP:
         obs = self._obs
         if len(obs) < 5:
             return self.parameters
+        t0 = time.perf_counter()
         step = max(1, math.ceil(len(obs) / self.max_fit_points))
         chosen = obs[::step]
         ix = np.array([o.cell[0] for o in chosen])
@@ -201,10 +222,10 @@ class LearningGP:
                             max_iterations=self.max_iterations)
         new = replace(new, noise_var_c2=max(new.noise_var_c2, self.noise_floor_var_c2))
         self.parameters = new
-        self.refits.append(Refit(len(obs), new))
         gp = self._build(new)
         gp.assimilate(self._for_model(obs))
         self._gp = gp
+        self.refits.append(Refit(len(obs), new, time.perf_counter() - t0))
         return new
 
     # -- copies -------------------------------------------------------------------------------

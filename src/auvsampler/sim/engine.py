@@ -31,6 +31,7 @@ from auvsampler.agent.core import DecisionCore
 from auvsampler.analysis.metrics import field_metrics, mae_c, rmse_c, time_mean
 from auvsampler.analysis.runfolder import COMBINED_MODEL, SUMMARY_FILE, RunWriter
 from auvsampler.config import MissionConfig, mission_to_toml
+from auvsampler.gp.online import learned_summary
 from auvsampler.model import Observation
 from auvsampler.planner import build_planner
 from auvsampler.premission import MissionFields, build_mission_fields
@@ -438,7 +439,8 @@ class Simulation:
             **metrics_of(COMBINED_MODEL),
             "gp": {"kernel": self.mission.gp.kernel, "variance_c2": self.mission.gp.variance_c2,
                    "range_m": self.mission.gp.range_m,
-                   "noise_var_c2": self.mission.gp.noise_var_c2, "fitted": self.fit is not None},
+                   "noise_var_c2": self.mission.gp.noise_var_c2, "fitted": self.fit is not None,
+                   **learned_summary(self.combined)},
             "truth_time_clamped": bool(self.fields.truth_time_clamped),
             "sampling_time_clamped": bool(self.sampler.clamped),
             "messages_sent": self.links.sent,
