@@ -355,17 +355,24 @@ class GridGP:
             out[idx] = (sd[None, :] - left).sum(axis=1)
         return out
 
-    def path_sd_reduction(self, cells: Sequence[Cell], noise_var_c2: float) -> float:
-        """Summed posterior sd (C) removed by observing every cell of ``cells`` jointly with
-        this noise variance: ``sum_k sd_k - sqrt(sd_k^2 - [S_kP (S_PP + R)^-1 S_Pk])``. The
-        model is not changed."""
+    def _path_rows(self, cells: Sequence[Cell], noise_var_c2: float
+                   ) -> tuple[float, np.ndarray, np.ndarray]:
+        """Checked noise, state indices of ``cells`` and their posterior covariance rows."""
         r = _finite("noise_var_c2", noise_var_c2)
         if r <= 0:
             raise ValueError(f"noise_var_c2 must be > 0, got {r}")
         idx = self._cells.state_indices(cells)
         if idx.size == 0:
+            return r, idx, np.empty((0, self._cells.n))
+        return r, idx, self._state.cov_rows(idx)
+
+    def path_sd_reduction(self, cells: Sequence[Cell], noise_var_c2: float) -> float:
+        """Summed posterior sd (C) removed by observing every cell of ``cells`` jointly with
+        this noise variance: ``sum_k sd_k - sqrt(sd_k^2 - [S_kP (S_PP + R)^-1 S_Pk])``. The
+        model is not changed."""
+        r, idx, s_p = self._path_rows(cells, noise_var_c2)
+        if idx.size == 0:
             return 0.0
-        s_p = self._state.cov_rows(idx)
         chol = observation_cholesky(s_p[:, idx], np.full(idx.size, r))
         w = solve_triangular(chol, s_p, lower=True, check_finite=False)
         var = np.maximum(self._state.var, 0.0)
@@ -376,13 +383,9 @@ class GridGP:
         """Total variance (C^2) removed by observing every cell of ``cells`` (repeats count
         again) with this noise variance, jointly: ``tr((S_PP + R)^-1 S_P: S_:P)``. The model is
         not changed."""
-        r = _finite("noise_var_c2", noise_var_c2)
-        if r <= 0:
-            raise ValueError(f"noise_var_c2 must be > 0, got {r}")
-        idx = self._cells.state_indices(cells)
+        r, idx, s_p = self._path_rows(cells, noise_var_c2)
         if idx.size == 0:
             return 0.0
-        s_p = self._state.cov_rows(idx)
         a = s_p[:, idx]
         a.flat[:: idx.size + 1] += r
         try:

@@ -126,9 +126,12 @@ class DirectionalGradientObjective(Objective):
 
 
 @dataclass
-class _VarianceReductionField(ScoredField):
+class _JointReductionField(ScoredField):
+    """Path gain = a model's joint reduction over the new candidate cells (``reduce(cells,
+    noise)``: its ``path_variance_reduction`` or ``path_sd_reduction``)."""
+
     scores: np.ndarray
-    model: FieldModel
+    reduce: Callable[[Sequence[Cell], float], float]
     noise_var_c2: float
 
     def path_gain(self, candidates: np.ndarray) -> PathGain:
@@ -139,7 +142,7 @@ class _VarianceReductionField(ScoredField):
             chosen = [c for c in dict.fromkeys(cells) if usable[c]]
             if not chosen:
                 return 0.0
-            return max(0.0, float(self.model.path_variance_reduction(chosen, self.noise_var_c2)))
+            return max(0.0, float(self.reduce(chosen, self.noise_var_c2)))
 
         return PathGain(gain, scale)
 
@@ -162,26 +165,8 @@ class VarianceReductionObjective(Objective):
         return np.asarray(model.variance_reduction_grid(self.noise_var_c2), float)
 
     def evaluate(self, model: FieldModel, visited: np.ndarray) -> ScoredField:
-        return _VarianceReductionField(self.score_grid(model, visited), model, self.noise_var_c2)
-
-
-@dataclass
-class _SdReductionField(ScoredField):
-    scores: np.ndarray
-    model: FieldModel
-    noise_var_c2: float
-
-    def path_gain(self, candidates: np.ndarray) -> PathGain:
-        usable = candidates & np.isfinite(self.scores)
-        scale = float(self.scores[usable].max()) if usable.any() else 0.0
-
-        def gain(cells: Sequence[Cell]) -> float:
-            chosen = [c for c in dict.fromkeys(cells) if usable[c]]
-            if not chosen:
-                return 0.0
-            return max(0.0, float(self.model.path_sd_reduction(chosen, self.noise_var_c2)))
-
-        return PathGain(gain, scale)
+        return _JointReductionField(self.score_grid(model, visited),
+                                    model.path_variance_reduction, self.noise_var_c2)
 
 
 class SdReductionObjective(Objective):
@@ -203,7 +188,9 @@ class SdReductionObjective(Objective):
         return np.asarray(model.sd_reduction_grid(self.noise_var_c2), float)
 
     def evaluate(self, model: FieldModel, visited: np.ndarray) -> ScoredField:
-        return _SdReductionField(self.score_grid(model, visited), model, self.noise_var_c2)
+        return _JointReductionField(self.score_grid(model, visited),
+                                    model.path_sd_reduction,  # type: ignore[attr-defined]
+                                    self.noise_var_c2)
 
 
 class UCBObjective(Objective):
