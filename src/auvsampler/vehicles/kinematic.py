@@ -28,6 +28,7 @@ from threadpoolctl import threadpool_limits
 
 from auvsampler.agent.aggregation import ClosedCell
 from auvsampler.agent.core import DecisionCore
+from auvsampler.gp.online import learned_summary
 from auvsampler.mission.assembly import (
     STOP_MISSION_END,
     MissionSetup,
@@ -384,7 +385,8 @@ class Simulation:
             **metrics_summary(rows, COMBINED_MODEL),
             "gp": {"kernel": self.mission.gp.kernel, "variance_c2": self.mission.gp.variance_c2,
                    "range_m": self.mission.gp.range_m,
-                   "noise_var_c2": self.mission.gp.noise_var_c2, "fitted": self.fit is not None},
+                   "noise_var_c2": self.mission.gp.noise_var_c2, "fitted": self.fit is not None,
+                   **learned_summary(self.combined)},
             "truth_time_clamped": bool(self.fields.truth_time_clamped),
             "sampling_time_clamped": bool(self.sampler.clamped),
             "messages_sent": sum(link.sent for link in self.links.values()),
