@@ -174,18 +174,15 @@ class LearningGP:
 
     def assimilate(self, observations: Iterable[Observation]) -> int:
         """Condition on new observations (repeats skipped); refit when the schedule says so."""
-        if isinstance(observations, Observation):
-            observations = [observations]
-        fresh: list[Observation] = []
-        seen: set[str] = set()
-        for o in observations:
-            if o.sample_id in self._ids or o.sample_id in seen:
-                continue
-            seen.add(o.sample_id)
-            fresh.append(o)
-        if not fresh:
+        given = [observations] if isinstance(observations, Observation) else list(observations)
+        before = self._gp.n_observations
+        n = self._gp.assimilate(self._for_model(given))  # validates; raises leaving all as was
+        if not n:
             return 0
-        n = self._gp.assimilate(self._for_model(fresh))  # validates; raises leaving all as was
+        first: dict[str, Observation] = {}
+        for o in given:
+            first.setdefault(o.sample_id, o)
+        fresh = [first[o.sample_id] for o in self._gp.observations[before:]]
         self._obs.extend(fresh)
         self._ids.update(o.sample_id for o in fresh)
         if len(self._obs) >= self._next_refit:
