@@ -13,6 +13,7 @@ import time
 import pytest
 
 from auvsampler import cli, default_data_file
+from auvsampler.gp.online import FIRST_REFIT_CELLS
 from auvsampler.imc.vehicle_sim import VehicleSim, VehicleSimConfig
 from auvsampler.runs.reader import RunFolder
 from auvsampler.runs.sample_log import read_log
@@ -109,6 +110,36 @@ def test_a_short_mission_then_more_of_it_resumed(world, tmp_path, capsys):
     run = RunFolder.load(out)
     assert len(run.samples) == pv2["samples"]
     assert run.metrics_for(NAME)["time_s"].max() == 1080.0
+
+
+LEARNING_SWEEP = MISSION.replace("[output]", """[gp]
+kernel = "matern32"
+learning = "online"
+amplitude = "model-spread"
+[planner]
+planner = "sweep"
+transect_axis = "auto"
+spacing_exponent = 0.0
+step_cells = 0
+[output]""")
+
+
+def test_the_default_method_drives_a_real_vehicle_link(world, tmp_path, capsys):
+    """The learning GP and the sweep planner of the default, beside the built-in IMC vehicle."""
+    mission = tmp_path / "learning-sweep.toml"
+    mission.write_text(LEARNING_SWEEP)
+    args = list(world)
+    args[args.index("--config") + 1] = str(mission)
+    out = tmp_path / "run"
+    assert cli.main([*args, "--hours", "0.7", "--out", str(out)]) == 0
+    capsys.readouterr()
+    summary = json.loads((out / "summary.json").read_text())
+    vehicle = summary["per_vehicle"][NAME]
+    # the budget (0.7 h at the vehicle's speed) pays for about 30 cells: enough for a refit
+    assert vehicle["waypoints_reached"] >= 3 and vehicle["observations"] >= FIRST_REFIT_CELLS
+    assert summary["gp"]["learning"] == "online" and summary["gp"]["refits"]
+    assert summary["mae_final"] < summary["mae_prior"]
+    assert vehicle["plan_restarts"] == 0
 
 
 def test_ctrl_c_ends_the_mission_cleanly(world, tmp_path, capsys):

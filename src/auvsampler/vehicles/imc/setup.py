@@ -9,6 +9,7 @@ from typing import Any
 
 from auvsampler.agent.aggregation import ClosedCell
 from auvsampler.agent.core import DecisionCore
+from auvsampler.gp.online import learned_summary
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.mission import assembly
 from auvsampler.mission.assembly import MissionSetup, VehicleSettings, open_mission
@@ -118,6 +119,7 @@ def mission_summary(vm: VehicleMission, core: DecisionCore, metrics_rows: Sequen
         "mae_prior": mae_c(truth, prior, land),
         "rmse_prior": rmse_c(truth, prior, land),
         **metrics_summary(metrics_rows, name),
+        "gp": {"kernel": vm.mission.gp.kernel, **learned_summary(core.model)},
         "truth_time_clamped": bool(vm.fields.truth_time_clamped),
         "sampling_time_clamped": bool(sampling_time_clamped),
         "messages_sent": counters["messages_sent"],
