@@ -115,14 +115,16 @@ class GPConfig:
     def make_kernel(self) -> Kernel:
         return make_kernel(self.kernel, self.variance_c2, self.range_m)
 
-    def build(self, grid: MissionGrid, prior_mean_c: np.ndarray | float) -> GridGP:
-        """A fresh :class:`GridGP` on ``grid`` with these settings."""
+    def build(self, grid: MissionGrid, prior_mean_c: np.ndarray | float,
+              amplitude: np.ndarray | None = None) -> GridGP:
+        """A fresh :class:`GridGP` on ``grid`` with these (fixed) settings."""
         return GridGP(
             grid,
             prior_mean_c,
             self.make_kernel(),
             backend=self.backend,
             ageing_rate_c2_per_s=self.ageing_rate_c2_per_s,
+            amplitude=amplitude,
         )
 
     def model_builder(self, grid: MissionGrid, prior_mean_c: np.ndarray,
@@ -135,9 +137,7 @@ class GPConfig:
         if self.learning == "off":
             amplitude = (None if covariate is None
                          else amplitude_from_covariate(covariate, 1.0, grid.ocean))
-            return lambda: GridGP(grid, prior_mean_c, self.make_kernel(), backend=self.backend,
-                                  ageing_rate_c2_per_s=self.ageing_rate_c2_per_s,
-                                  amplitude=amplitude)
+            return lambda: self.build(grid, prior_mean_c, amplitude)
         from auvsampler.gp.online import LearningGP, premission_hyperparameters
 
         if steps_c is None:

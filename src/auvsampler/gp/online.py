@@ -124,7 +124,6 @@ class LearningGP:
         self.refits: list[Refit] = []
         self._next_refit = FIRST_REFIT_CELLS
         self._obs: list[Observation] = []
-        self._ids: set[str] = set()
         diag_m = math.hypot(grid.nx, grid.ny) * grid.cell_size_m
         self._bounds = FitBounds(range_m=(2.0 * grid.cell_size_m, MAX_RANGE_DIAGONALS * diag_m))
         east, north = grid.cell_east_north_m(*np.indices(grid.shape))
@@ -170,7 +169,7 @@ class LearningGP:
         return list(self._obs)
 
     def has(self, sample_id: str) -> bool:
-        return sample_id in self._ids
+        return self._gp.has(sample_id)
 
     def assimilate(self, observations: Iterable[Observation]) -> int:
         """Condition on new observations (repeats skipped); refit when the schedule says so."""
@@ -184,7 +183,6 @@ class LearningGP:
             first.setdefault(o.sample_id, o)
         fresh = [first[o.sample_id] for o in self._gp.observations[before:]]
         self._obs.extend(fresh)
-        self._ids.update(o.sample_id for o in fresh)
         if len(self._obs) >= self._next_refit:
             self.refit()
             while self._next_refit <= len(self._obs):
@@ -232,7 +230,6 @@ class LearningGP:
         new.__dict__.update(self.__dict__)
         new._gp = self._gp.copy()
         new._obs = list(self._obs)
-        new._ids = set(self._ids)
         new.refits = list(self.refits)
         return new
 
