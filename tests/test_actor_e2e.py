@@ -29,7 +29,7 @@ from auvsampler.mission.config import CommunicationConfig, load_mission
 from auvsampler.mission.links import LinkModel
 from auvsampler.runs.reader import RunFolder
 from auvsampler.runs.sample_log import read_log
-from auvsampler.vehicles.imc.actor import ActorSettings, MissionActor, actor_system_name, log_file
+from auvsampler.drive.actor import ActorSettings, MissionActor, actor_system_name, log_file
 from oceanserver.server import ServerThread
 from oceanserver.sinmod import SinmodField
 
@@ -385,7 +385,7 @@ def test_a_killed_actor_resumes_from_its_log(tmp_path, mission, ocean, sims):
     assert sorted(model_ids(again.actor)) == sorted(ids)
     seqs = [int(i.rpartition("/")[2]) for i in ids]
     assert seqs == list(range(len(seqs)))  # the numbering went on where it stopped
-    grid = again.actor.vm.grid
+    grid = again.actor.setup.grid
     in_grid = [r for r in after if r["k"] == "sample" and r["ix"] >= 0
                and not grid.land[r["ix"], r["iy"]]]
     assert sum(r["n"] for r in cells) == len(in_grid)  # every sample in exactly one cell

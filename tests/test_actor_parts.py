@@ -21,9 +21,10 @@ from auvsampler.mission.ocean_time import OceanTime
 from auvsampler.model import Observation
 from auvsampler.runs.sample_log import SampleLog, SampleLogError, read_log
 from auvsampler.runs.writer import RunWriter
-from auvsampler.vehicles.imc.record import ActorRecorder
-from auvsampler.vehicles.imc.resume import restore_core, resume_state
-from auvsampler.vehicles.imc.setup import build_core, prepare_vehicle_mission
+from auvsampler.agent.sharing import share_period_s
+from auvsampler.mission.assembly import build_core, open_mission
+from auvsampler.runs.recorder import RunRecorder
+from auvsampler.runs.resume import restore_core, resume_state
 from auvsampler.vehicles.imc.timing import MissionClock, SampleTimer
 
 GRID = MissionGrid(63.47, 7.52, 20, 20, 100.0)
@@ -214,12 +215,12 @@ def _mission(**top):
 
 
 def test_ocean_time_follows_the_truth_config():
-    vm = prepare_vehicle_mission(_mission(), "v1")
+    vm = open_mission(_mission())
     ot = OceanTime(vm)
     t0 = float(vm.field.time_posix_s[0])
     assert ot(np.array([0.0, 600.0])).tolist() == [t0, t0 + 600.0]
     assert not ot.clamped(3600.0) and ot.clamped(3 * 3600.0)
-    static = OceanTime(prepare_vehicle_mission(_mission(truth={"time": "last"}), "v1"))
+    static = OceanTime(open_mission(_mission(truth={"time": "last"})))
     assert static(np.array([0.0, 5000.0])).tolist() == [static.truth_time_posix_s] * 2
 
 
@@ -234,11 +235,11 @@ def _drive(grid, start_s: float, n: int, cells) -> list[tuple]:
 
 
 def test_resume_rebuilds_the_core_from_its_log(tmp_path):
-    vm = prepare_vehicle_mission(_mission(), "v1")
+    vm = open_mission(_mission())
     log = SampleLog(tmp_path / "agent-v1.log")
     writer = RunWriter(tmp_path / "run")
-    rec = ActorRecorder(log, writer, vm.grid, "v1", 0.5)
-    core = build_core(vm, on_cell=rec.own_cell, on_decision=rec.decision)
+    rec = RunRecorder(writer, vm.grid, "v1", 0.5, log)
+    core = build_core(vm, vm.vehicle("v1"), on_cell=rec.own_cell, on_decision=rec.decision)
     log.write("mission", vehicle="v1", mission_start_posix_s=T0, duration_s=3600.0)
     wp = core.start(0.0)
     log.write("waypoint", t=0.0, event="set", cell=list(wp.cell))
@@ -260,7 +261,8 @@ def test_resume_rebuilds_the_core_from_its_log(tmp_path):
     assert state.pending_waypoint == wp.cell
     assert state.next_sequence == core.aggregator.next_sequence
     cells_before = []
-    core2 = build_core(vm, on_cell=cells_before.append, first_waypoint=state.pending_waypoint,
+    core2 = build_core(vm, vm.vehicle("v1"), on_cell=cells_before.append,
+                       first_waypoint=state.pending_waypoint,
                        first_sequence=state.next_sequence)
     reopened = restore_core(core2, state)
     assert len(reopened) == 30 and not cells_before  # the open cell: 30 samples, still open
@@ -278,14 +280,10 @@ def test_resume_rebuilds_the_core_from_its_log(tmp_path):
     assert math.isfinite(state.last_time_s) and state.last_time_s == 189.0
 
 
-def test_state_messages_keep_within_a_thin_link(tmp_path):
-    from auvsampler.vehicles.imc.actor import ActorSettings, MissionActor
-
+def test_state_messages_keep_within_a_thin_link():
     def period(comm: dict) -> float:
-        mission = _mission(communication=comm)
-        actor = MissionActor(ActorSettings(mission=mission, vehicle="v1", out_dir=tmp_path))
-        actor.vm = prepare_vehicle_mission(mission, "v1")
-        return actor._share_period_s()
+        c = _mission(communication=comm).communication
+        return share_period_s(c.mode, c.surfacing_interval_s, c.bytes_per_s)
 
     assert period({"mode": "perfect"}) == 5.0
     assert period({"mode": "link", "surfacing_interval_s": 900.0}) == 900.0

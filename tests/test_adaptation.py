@@ -12,7 +12,7 @@ import numpy as np
 
 from auvsampler.mission.config import mission_from_dict
 from auvsampler.mission.scenarios import load_scenario
-from auvsampler.vehicles.kinematic import run_mission
+from auvsampler.drive.simulated import run_mission
 
 LATS = 63.40 + 0.002 * np.arange(30)   # about 220 m apart
 LONS = 8.00 + 0.0045 * np.arange(30)   # about 225 m apart

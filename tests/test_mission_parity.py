@@ -9,8 +9,8 @@ import pytest
 
 from auvsampler.mission.assembly import stream_rng
 from auvsampler.mission.scenarios import load_scenario, scenario_names
-from auvsampler.vehicles.imc.setup import build_core, prepare_vehicle_mission
-from auvsampler.vehicles.kinematic import Simulation
+from auvsampler.mission.assembly import build_core, open_mission
+from auvsampler.drive.simulated import Simulation
 
 
 def _core_settings(core) -> dict:
@@ -39,20 +39,19 @@ def test_simulator_and_actor_build_the_same_cores(name: str) -> None:
     # a learning GP's pre-mission estimate takes seconds: its scenarios compare the resolved
     # settings (the GP is built from the same GPConfig); the others build both paths' cores
     build = mission.gp.learning == "off"
-    if build:
-        sim._build_vehicles()
+    sim._assemble()
     for settings in sim.setup.vehicles:
-        vm = prepare_vehicle_mission(mission, settings.name)
-        assert vm.mission.gp == sim.mission.gp
-        assert vm.settings == settings
+        alone = open_mission(mission)  # as an actor opens it, for its one vehicle
+        assert alone.mission.gp == sim.mission.gp
+        assert alone.vehicle(settings.name) == settings
+        runner = sim.runner.runners[settings.name]
         if build:
-            veh = next(v for v in sim.vehicles if v.name == settings.name)
-            assert _core_settings(build_core(vm)) == _core_settings(veh.core)
+            assert _core_settings(build_core(alone, settings)) == _core_settings(runner.core)
         # the simulator draws a vehicle's noise and losses from the streams the actor uses
-        draws = stream_rng(vm.settings.sensor_seed).random(4)
-        assert np.array_equal(sim.sensor_rng[settings.name].random(4), draws)
-        assert np.array_equal(sim.links[settings.name].rng.random(4),
-                              stream_rng(vm.settings.link_seed).random(4))
+        draws = stream_rng(settings.sensor_seed).random(4)
+        assert np.array_equal(runner.rng.random(4), draws)
+        assert np.array_equal(runner.sharing.links.rng.random(4),
+                              stream_rng(settings.link_seed).random(4))
     assert len({v.sensor_seed for v in sim.setup.vehicles}) == len(sim.setup.vehicles)
 
 
@@ -60,9 +59,9 @@ def test_start_time_delays_the_start_and_shortens_the_budget() -> None:
     mission = load_scenario("thesis-sim06").with_overrides(duration_h=1.0)
     v0 = dataclasses.replace(mission.vehicles[0], start_time_s=1200.0)
     mission = dataclasses.replace(mission, vehicles=[v0, *mission.vehicles[1:]])
-    vm = prepare_vehicle_mission(mission, v0.name)
-    assert vm.settings.start_time_s == 1200.0
-    assert vm.settings.budget_m == pytest.approx(v0.speed_m_s * 2400.0)
+    settings = open_mission(mission).vehicle(v0.name)
+    assert settings.start_time_s == 1200.0
+    assert settings.budget_m == pytest.approx(v0.speed_m_s * 2400.0)
     result = Simulation(mission).run()
     late = result.summary["per_vehicle"][v0.name]
     other = result.summary["per_vehicle"][mission.vehicles[1].name]

@@ -11,7 +11,7 @@ import pytest
 from auvsampler.cli import main
 from auvsampler.mission.scenarios import load_scenario, scenario_names
 from auvsampler.runs.reader import RunFolder
-from auvsampler.vehicles.kinematic import run_mission
+from auvsampler.drive.simulated import run_mission
 
 SUMMARY_KEYS = {
     "scenario", "data_file", "seed", "vehicles", "sim_seconds", "wall_seconds", "cells_sampled",

@@ -89,7 +89,8 @@ class DecisionCore:
             raise ValueError(f"start cell {list(start_cell)} is outside the grid")
         self.name = name
         self.grid = grid
-        self.model = model
+        self._model = model
+        self._unassimilated: list[Observation] = []
         self.planner = planner
         self.depth_m = float(depth_m)
         self.speed_m_s = float(speed_m_s)
@@ -111,6 +112,15 @@ class DecisionCore:
         self._last_fix: tuple[float, float] | None = None
         self._on_cell = on_cell
         self._on_decision = on_decision
+
+    @property
+    def model(self) -> Any:
+        """The vehicle's map, holding every cell given so far (cells are assimilated in blocks,
+        when the map is next read: one block update costs about what one cell does)."""
+        if self._unassimilated:
+            pending, self._unassimilated = self._unassimilated, []
+            self._model.assimilate(pending)
+        return self._model
 
     # -- resume -------------------------------------------------------------------------------
     def restore(self, *, own: Sequence[Observation],
@@ -193,7 +203,8 @@ class DecisionCore:
         """Take cells a peer sent; repeats are ignored. Returns how many were new to this vehicle.
 
         Several vehicles may share one model object (a perfect link makes their knowledge
-        equal); a cell the model already holds then only marks the cell visited.
+        equal); a cell the model already holds then only marks the cell visited (the model
+        ignores repeats).
         """
         fresh = [
             o for o in observations
@@ -202,7 +213,7 @@ class DecisionCore:
         for o in fresh:
             self._known_ids.add(o.sample_id)
             self.visited[o.cell] = True
-        self.model.assimilate([o for o in fresh if not self.model.has(o.sample_id)])
+        self._unassimilated.extend(fresh)
         n = len(fresh)
         self.stats.peer_cells_received += n
         if peer:
@@ -272,7 +283,7 @@ class DecisionCore:
         """Assimilate own cell observations (several at once as one block update)."""
         if not closed:
             return
-        self.model.assimilate([c.observation for c in closed])
+        self._unassimilated.extend(c.observation for c in closed)
         for c in closed:
             self._known_ids.add(c.observation.sample_id)
             self.visited[c.observation.cell] = True

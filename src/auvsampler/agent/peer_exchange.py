@@ -46,6 +46,20 @@ class PeerStatus:
     acks: dict[str, int] = field(default_factory=dict)
 
 
+class ShareFormatError(ValueError):
+    """A message that is not (well-formed) auvsampler sharing."""
+
+
+@dataclass
+class SharePacket:
+    """What one sharing message holds: the sender's state and/or cells."""
+
+    status: PeerStatus | None = None
+    cells: list[SharedCell] = field(default_factory=list)
+    skipped: int = 0
+    """Items that were not ours or lay outside the grid (ignored)."""
+
+
 def parse_sample_id(sample_id: str) -> tuple[str, int]:
     """``"source/sequence"`` -> (source, sequence); ValueError for another form."""
     source, sep, seq = str(sample_id).rpartition("/")

@@ -73,7 +73,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _newest_run(vehicle: str) -> Path | None:
-    from auvsampler.vehicles.imc.actor import log_file
+    from auvsampler.drive.actor import log_file
 
     runs = [p for p in Path("runs").glob(f"{vehicle}-*") if log_file(p, vehicle).exists()]
     return max(runs, key=lambda p: log_file(p, vehicle).stat().st_mtime) if runs else None
@@ -83,7 +83,7 @@ def _mission_and_out(args: argparse.Namespace) -> tuple[MissionConfig, Path]:
     """The mission to run and its run folder, checked before anything is created."""
     from auvsampler.mission.config import load_mission
     from auvsampler.mission.scenarios import load_scenario
-    from auvsampler.vehicles.imc.actor import log_file
+    from auvsampler.drive.actor import log_file
 
     if args.data is not None:
         data_file(args.data, "--data")
@@ -115,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
     from auvsampler.imc.link import LinkConfig
     from auvsampler.mission.config import ConfigError
     from auvsampler.mission.report import format_summary
-    from auvsampler.vehicles.imc.actor import ActorSettings, MissionActor, actor_system_name
+    from auvsampler.drive.actor import ActorSettings, MissionActor, actor_system_name
 
     mission, out = _mission_and_out(args)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,

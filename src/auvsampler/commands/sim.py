@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
 
     from auvsampler.mission.report import format_summary
     from auvsampler.mission.scenarios import load_scenario, seed_matters
-    from auvsampler.vehicles.kinematic import run_mission
+    from auvsampler.drive.simulated import run_mission
 
     if args.data is not None:
         data_file(args.data, "--data")

@@ -30,12 +30,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
+from typing import Any
 
 import imcpy
 import numpy as np
 
-from auvsampler.agent.peer_exchange import PeerStatus, SharedCell
+from auvsampler.agent.peer_exchange import PeerStatus, ShareFormatError, SharedCell, SharePacket
 from auvsampler.grid import Cell, MissionGrid
 
 CELLS_TAG = "auvsampler-cells"
@@ -47,20 +47,6 @@ MAX_ITEMS_PER_MESSAGE = 120
 """About 2.4 kB: one UDP datagram, well inside IMC's 64 kB message limit."""
 
 _INFO = imcpy.HistoricEvent.EventTypeEnum.INFO
-
-
-class ShareFormatError(ValueError):
-    """A HistoricData message that is not (well-formed) auvsampler sharing."""
-
-
-@dataclass
-class SharePacket:
-    """The decoded content of one HistoricData."""
-
-    status: PeerStatus | None = None
-    cells: list[SharedCell] = field(default_factory=list)
-    skipped: int = 0
-    """Items that were not ours or lay outside the grid (ignored)."""
 
 
 def _check_name(name: str, what: str) -> None:
@@ -304,3 +290,27 @@ def cells_of_sources(cells: Sequence[SharedCell]) -> dict[str, list[int]]:
     for c in cells:
         out.setdefault(c.source, []).append(c.sequence)
     return out
+
+
+class HistoricDataCodec:
+    """The sharing wire format of one mission's vehicle: HistoricData (see the module docstring).
+
+    ``sys_id`` is the IMC id the sender's cells are stamped with and ``depth_m`` the depth they
+    carry. Both transports use it, so a simulated link carries the bytes the actor sends.
+    """
+
+    def __init__(self, grid: MissionGrid, sys_id: int, depth_m: float) -> None:
+        self.grid = grid
+        self.sys_id = int(sys_id)
+        self.depth_m = float(depth_m)
+
+    def encode(self, status: PeerStatus | None, cells: Sequence[SharedCell]
+               ) -> list[imcpy.HistoricData]:
+        return encode_share(self.grid, self.sys_id, status=status, cells=cells,
+                            depth_m=self.depth_m)
+
+    def size_bytes(self, message: Any) -> int:
+        return message_size_bytes(message)
+
+    def decode(self, message: Any) -> SharePacket:
+        return decode_share(message, self.grid)

@@ -8,8 +8,11 @@ from typing import Any
 import numpy as np
 
 from auvsampler.agent.core import DecisionCore
-from auvsampler.mission.metrics import field_metrics, time_mean
+from auvsampler.gp.online import learned_summary
+from auvsampler.mission.assembly import MissionSetup
+from auvsampler.mission.metrics import field_metrics, mae_c, rmse_c, time_mean
 from auvsampler.mission.premission import MissionFields
+from auvsampler.runs.layout import COMBINED_MODEL
 
 SUMMARY_METRICS = ("mae_final", "rmse_final", "mae_hotspot_final", "mean_sd_final",
                    "mae_time_mean")
@@ -66,4 +69,100 @@ def vehicle_summary(core: DecisionCore, rows: Sequence[dict[str, Any]], stop_rea
         "peer_cells_received": s.peer_cells_received,
         "planning_time_s": round(s.planning_time_s, 3),
         "stop_reason": stop_reason,
+    }
+
+
+def _gp_block(setup: MissionSetup, model: Any) -> dict[str, Any]:
+    gp = setup.mission.gp
+    return {"kernel": gp.kernel, "variance_c2": gp.variance_c2, "range_m": gp.range_m,
+            "noise_var_c2": gp.noise_var_c2, "fitted": setup.fit is not None,
+            **learned_summary(model)}
+
+
+def _mission_block(setup: MissionSetup) -> dict[str, Any]:
+    m = setup.mission
+    return {"scenario": m.name, "description": m.description, "data_file": str(m.data_path()),
+            "seed": m.seed}
+
+
+def fleet_summary(setup: MissionSetup, runner: Any, wall_s: float, *,
+                  sampling_time_clamped: bool) -> dict[str, Any]:
+    """summary.json of a mission whose every vehicle ran in one process (``auvsampler sim``):
+    top-level metrics describe the combined map."""
+    rows = runner.metrics_rows
+    cores = [r.core for r in runner.runners.values()]
+    truth, prior, land = setup.fields.truth_c, setup.fields.prior_c, setup.grid.land
+    sampled: set[tuple[int, int]] = set()
+    for c in cores:
+        sampled |= own_cells(c)
+    combined = runner.combined if runner.combined is not None else cores[0].model
+    duration = setup.duration_s
+    return {
+        **_mission_block(setup),
+        "vehicles": [c.name for c in cores],
+        "communication": setup.mission.communication.mode,
+        "sim_seconds": duration,
+        "wall_seconds": round(wall_s, 3),
+        "speedup_vs_real_time": round(duration / max(wall_s, 1e-9), 1),
+        "cells_sampled": len(sampled),
+        "distance_m": round(sum(c.stats.distance_m for c in cores), 1),
+        "mae_prior": mae_c(truth, prior, land),
+        "rmse_prior": rmse_c(truth, prior, land),
+        **metrics_summary(rows, COMBINED_MODEL if runner.combined is not None
+                          else cores[0].name),
+        "gp": _gp_block(setup, combined),
+        "truth_time_clamped": bool(setup.fields.truth_time_clamped),
+        "sampling_time_clamped": bool(sampling_time_clamped),
+        "messages_sent": runner.messages_sent,
+        "messages_lost": runner.messages_lost,
+        "message_bytes_sent": runner.bytes_sent,
+        "per_vehicle": {r.name: vehicle_summary(r.core, rows, r.stop_reason)
+                        for r in runner.runners.values()},
+    }
+
+
+def vehicle_mission_summary(setup: MissionSetup, core: DecisionCore,
+                            metrics_rows: Sequence[dict[str, Any]], t_end_s: float,
+                            stop_reason: str, counters: dict[str, Any],
+                            sampling_time_clamped: bool, **extra: Any) -> dict[str, Any]:
+    """summary.json of one vehicle's mission (``auvsampler run``), with the keys
+    :func:`fleet_summary` writes.
+
+    Top-level metrics describe the vehicle's onboard model (its own and its peers' cells: the
+    map as this vehicle knows it); ``per_vehicle`` adds ``plan_restarts``; ``extra`` keys are
+    appended.
+    """
+    name = core.name
+    observations = core.model.observations
+    by_source: dict[str, int] = {}
+    for o in observations:
+        if o.source != name:
+            by_source[o.source] = by_source.get(o.source, 0) + 1
+    truth, prior, land = setup.fields.truth_c, setup.fields.prior_c, setup.grid.land
+    wall = float(counters["wall_seconds"])
+    return {
+        **_mission_block(setup),
+        "vehicles": [name],
+        "communication": setup.mission.communication.mode,
+        "sim_seconds": t_end_s,
+        "wall_seconds": wall,
+        "speedup_vs_real_time": round(t_end_s / max(wall, 1e-9), 1),
+        "cells_sampled": len({o.cell for o in observations}),
+        "distance_m": round(core.stats.distance_m, 1),
+        "mae_prior": mae_c(truth, prior, land),
+        "rmse_prior": rmse_c(truth, prior, land),
+        **metrics_summary(metrics_rows, name),
+        "gp": _gp_block(setup, core.model),
+        "truth_time_clamped": bool(setup.fields.truth_time_clamped),
+        "sampling_time_clamped": bool(sampling_time_clamped),
+        "messages_sent": counters["messages_sent"],
+        "messages_lost": counters["messages_lost"],
+        "message_bytes_sent": counters.get("message_bytes_sent", 0),
+        "per_vehicle": {name: {
+            **vehicle_summary(core, metrics_rows, stop_reason),
+            "plan_restarts": counters.get("plan_restarts", 0),
+        }},
+        "peer_cells_by_source": by_source,
+        "ocean_samples_missing": counters.get("ocean_samples_missing", 0),
+        **extra,
     }

@@ -1,11 +1,11 @@
-"""Everything an actor records, written twice: to its durable log and to its run folder.
+"""Everything a vehicle records: to its run folder and, for an actor, first to its log.
 
 The log (``agent-<vehicle>.log``, :class:`~auvsampler.runs.sample_log.SampleLog`) comes
 first and is the one a resume reads; the run folder (the layout of
-:mod:`auvsampler.runs.reader`, as ``auvsampler sim`` writes it) follows at once. On
-resume the run folder's tables are written again from the log, so they hold every record even
-when the crash came between the two writes; the GP snapshots already written are kept.
-Thread-safe: the actor's event loop and its worker thread both record.
+:mod:`auvsampler.runs.layout`) follows at once. On resume the run folder's tables are written
+again from the log, so they hold every record even when the crash came between the two writes;
+the GP snapshots already written are kept. Without a log (the fast simulator) only the run
+folder is written, and waypoint and event records are not kept. Thread-safe.
 """
 
 from __future__ import annotations
@@ -47,11 +47,11 @@ def read_snapshots(out_dir: Path) -> list[tuple[float, str, np.ndarray, np.ndarr
     return out
 
 
-class ActorRecorder:
-    """Writes log records and run-folder rows for one vehicle."""
+class RunRecorder:
+    """Writes run-folder rows (and log records, with a log) for one vehicle."""
 
-    def __init__(self, log: SampleLog, writer: RunWriter, grid: MissionGrid, vehicle: str,
-                 depth_m: float) -> None:
+    def __init__(self, writer: RunWriter | None, grid: MissionGrid, vehicle: str,
+                 depth_m: float, log: SampleLog | None = None) -> None:
         self.log = log
         self.writer = writer
         self.grid = grid
@@ -63,6 +63,9 @@ class ActorRecorder:
                 values_c: np.ndarray) -> None:
         east, north = self.grid.latlon_to_east_north_m(lat_deg, lon_deg)
         ix, iy = self.grid.cell_of_east_north(east, north)
+        if self.log is None:
+            self._sample_rows(times_s, lat_deg, lon_deg, east, north, ix, iy, values_c)
+            return
         recs = []
         for k in range(len(times_s)):
             cell = (int(ix[k]), int(iy[k]))
@@ -77,11 +80,23 @@ class ActorRecorder:
         for r in recs:
             self._sample_row(r)
 
+    def _sample_rows(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
+                     east: np.ndarray, north: np.ndarray, ix: np.ndarray, iy: np.ndarray,
+                     values_c: np.ndarray) -> None:
+        if self.writer is None or self.writer.closed:
+            return
+        inside = (ix >= 0) & (ix < self.grid.nx) & (iy >= 0) & (iy < self.grid.ny)
+        ix = np.where(inside, ix, -1)
+        iy = np.where(inside, iy, -1)
+        for k in range(len(times_s)):
+            self.writer.add_sample(times_s[k], self.vehicle, lat_deg[k], lon_deg[k],
+                                   self.depth_m, east[k], north[k], ix[k], iy[k], values_c[k])
+
     def own_cell(self, closed: ClosedCell) -> None:
         o = closed.observation
         rec = {"k": "cell", "t": o.time_s, "id": o.sample_id, "ix": o.cell[0], "iy": o.cell[1],
                "value_c": o.value_c, "noise_var_c2": o.noise_var_c2, "n": closed.n_samples}
-        self.log.write_many([rec])
+        self._write([rec])
         self._cell_row(rec, self.vehicle)
 
     def peer_cells(self, observations: Sequence[Observation], received_s: float) -> None:
@@ -89,13 +104,13 @@ class ActorRecorder:
                  "id": o.sample_id, "source": o.source, "ix": o.cell[0], "iy": o.cell[1],
                  "value_c": o.value_c, "noise_var_c2": o.noise_var_c2}
                 for o in observations]
-        self.log.write_many(recs)
+        self._write(recs)
         for r in recs:
             self._cell_row(r, r["source"])
 
     def decision(self, record: dict[str, Any]) -> None:
-        self.log.write("decision", t=record.get("time_s"), record=record)
-        if not self.writer.closed:
+        self._write([{"k": "decision", "t": record.get("time_s"), "record": record}])
+        if self.writer is not None and not self.writer.closed:
             self.writer.add_decision(record)
 
     def track(self, time_s: float, lat_deg: float, lon_deg: float, distance_m: float) -> None:
@@ -103,36 +118,45 @@ class ActorRecorder:
         rec = {"k": "track", "t": round(float(time_s), 3), "lat_deg": float(lat_deg),
                "lon_deg": float(lon_deg), "east_m": round(float(east), 3),
                "north_m": round(float(north), 3), "distance_m": round(float(distance_m), 3)}
-        self.log.write_many([rec])
+        self._write([rec])
         self._track_row(rec)
 
     def metrics(self, row: dict[str, Any], snapshot: tuple[np.ndarray, np.ndarray] | None
                 ) -> None:
-        self.log.write("metrics", t=row["time_s"], row=row, snapshot=snapshot is not None)
-        if self.writer.closed:
+        self._write([{"k": "metrics", "t": row["time_s"], "row": row,
+                      "snapshot": snapshot is not None}])
+        if self.writer is None or self.writer.closed:
             return
         self.writer.add_metrics(**row)
         if snapshot is not None:
             self.writer.add_snapshot(row["time_s"], row["model"], *snapshot)
 
+    def waypoint(self, event: str, cell: tuple[int, int], time_s: float, **info: Any) -> None:
+        self._write([{"k": "waypoint", "t": round(float(time_s), 3), "event": event,
+                      "cell": list(cell), **info}])
+
     def event(self, time_s: float | None, what: str, **info: Any) -> None:
-        self.log.write("event", t=time_s, what=what, **info)
+        self._write([{"k": "event", "t": time_s, "what": what, **info}])
+
+    def _write(self, records: list[dict[str, Any]]) -> None:
+        if self.log is not None and not self.log.closed:
+            self.log.write_many(records)
 
     # -- run folder rows --------------------------------------------------------------------
     def _sample_row(self, r: dict[str, Any]) -> None:
-        if self.writer.closed:  # after the end (or a crash) nothing more is written
+        if self.writer is None or self.writer.closed:  # after the end nothing more is written
             return
         self.writer.add_sample(r["t"], self.vehicle, r["lat_deg"], r["lon_deg"], r["depth_m"],
                                r["east_m"], r["north_m"], r["ix"], r["iy"], r["value_c"])
 
     def _cell_row(self, r: dict[str, Any], who: str) -> None:
-        if self.writer.closed:
+        if self.writer is None or self.writer.closed:
             return
         self.writer.add_cell(r["t"], who, r["id"], r["ix"], r["iy"], r["value_c"],
                              r["noise_var_c2"], int(r.get("n", 0)))
 
     def _track_row(self, r: dict[str, Any]) -> None:
-        if self.writer.closed:
+        if self.writer is None or self.writer.closed:
             return
         self.writer.add_track(r["t"], self.vehicle, r["lat_deg"], r["lon_deg"], r["east_m"],
                               r["north_m"], self.depth_m)

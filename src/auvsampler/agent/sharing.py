@@ -1,33 +1,80 @@
-"""Sharing with peers, between the decision core and the IMC sockets.
+"""Sharing with peers: what a vehicle sends each peer and when, whatever carries it.
 
-:class:`PeerSharing` turns the vehicle's new cells and state into HistoricData messages for
-each peer (:mod:`~auvsampler.imc.peer_codec`), decides what each peer still lacks
-(:mod:`~auvsampler.agent.peer_exchange`) and passes every message through the mission's link
-model (:class:`~auvsampler.mission.links.LinkModel`: loss, latency, range, bandwidth), handing the
-survivors to ``deliver(peer, message, delay_s)``. Incoming messages come back as observations
-for the core. Times are mission seconds; on the wire they are POSIX vehicle time
-(``start_posix_s + t``).
+:class:`PeerSharing` is the policy both transports use. It turns the vehicle's new cells and
+its state into messages through a :class:`ShareCodec` (the mission's wire format), decides what
+each peer still lacks (:class:`~auvsampler.agent.peer_exchange.PeerExchange`: acknowledgements
+and resends), passes every message through the mission's link model (loss, latency, range,
+bandwidth: ``links.delivery_time_s``) and hands the survivors to a carrier,
+``send(peer, message, delay_s)``: the in-process one of the fast simulator or IMC over UDP.
+The vehicle's state goes out every :func:`share_period_s`; new cells as soon as they close.
+Times are mission seconds; in messages they are POSIX vehicle time (``start_posix_s + t``).
 """
 
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any, Protocol
 
-import imcpy
-
-from auvsampler.agent.peer_exchange import PeerExchange, PeerStatus, SharedCell, parse_sample_id
+from auvsampler.agent.peer_exchange import (
+    PeerExchange,
+    PeerStatus,
+    SharedCell,
+    SharePacket,
+    parse_sample_id,
+)
 from auvsampler.grid import Cell, MissionGrid
-from auvsampler.imc.messages import distance_m
-from auvsampler.imc.peer_codec import decode_share, encode_share, message_size_bytes
-from auvsampler.mission.links import LinkModel
 from auvsampler.model import Observation
 
-logger = logging.getLogger("auvsampler.actor")
+logger = logging.getLogger("auvsampler.sharing")
 
-Deliver = Callable[[str, imcpy.HistoricData, float], None]
-"""deliver(peer, message, delay_s): send now (delay 0) or after ``delay_s`` mission seconds."""
+SHARE_PERIOD_S = 5.0
+"""Mission seconds between state messages to each peer on a fast link."""
+STATE_MESSAGE_BYTES = 130
+"""About the size of a message holding only a vehicle's state."""
+
+Send = Callable[[str, Any, float], None]
+"""send(peer, message, delay_s): the carrier delivers ``message`` after ``delay_s`` mission s."""
+
+
+class ShareCodec(Protocol):
+    """A wire format for sharing messages."""
+
+    def encode(self, status: PeerStatus | None, cells: Sequence[SharedCell]) -> list[Any]:
+        """The messages carrying a state and/or cells (usually one)."""
+        ...
+
+    def size_bytes(self, message: Any) -> int:
+        """Bytes of one message on the wire."""
+        ...
+
+    def decode(self, message: Any) -> SharePacket:
+        """A message's content; raises ShareFormatError when it is malformed."""
+        ...
+
+
+class LinkTiming(Protocol):
+    """The mission's link model as the policy uses it."""
+
+    sent: int
+    lost: int
+
+    def delivery_time_s(self, sender: str, receiver: str, send_time_s: float, size_bytes: int,
+                        distance_m: float) -> float | None: ...
+
+
+def share_period_s(mode: str, surfacing_interval_s: float, bytes_per_s: float,
+                   base_s: float = SHARE_PERIOD_S) -> float:
+    """Mission seconds between state messages: ``base_s``, but no more often than the vehicles
+    surface, and at most a quarter of a thin link's bandwidth."""
+    period = float(base_s)
+    if mode == "link":
+        period = max(period, surfacing_interval_s)
+        if math.isfinite(bytes_per_s):
+            period = max(period, 4.0 * STATE_MESSAGE_BYTES / bytes_per_s)
+    return period
 
 
 @dataclass
@@ -43,23 +90,24 @@ class Received:
 class PeerSharing:
     """One vehicle's side of sharing cells, destination and position with its peers."""
 
-    def __init__(self, vehicle: str, peers: Sequence[str], grid: MissionGrid, sys_id: int,
-                 depth_m: float, noise_var_c2: float, links: LinkModel, deliver: Deliver, *,
+    def __init__(self, vehicle: str, peers: Sequence[str], grid: MissionGrid,
+                 noise_var_c2: float, links: LinkTiming, codec: ShareCodec, send: Send, *,
                  resend_after_s: float = 30.0, silence_s: float = 60.0) -> None:
         self.vehicle = vehicle
         self.peers = tuple(peers)
         self.grid = grid
-        self.sys_id = sys_id
-        self.depth_m = float(depth_m)
         self.noise_var_c2 = float(noise_var_c2)
         self.links = links
-        self.deliver = deliver
+        self.codec = codec
+        self.send = send
         self.exchange = PeerExchange(vehicle, self.peers, resend_after_s=resend_after_s,
                                      silence_s=silence_s)
         self.start_posix_s = 0.0
         self.prior_sent = 0
         self.prior_lost = 0
+        self.bytes_sent = 0
         self.encode_errors = 0
+        self._positions: dict[tuple[float, float], tuple[float, float]] = {}
 
     # -- counters and the link model --------------------------------------------------------
     @property
@@ -70,7 +118,7 @@ class PeerSharing:
     def messages_lost(self) -> int:
         return self.prior_lost + self.links.lost
 
-    def set_link_model(self, links: LinkModel) -> None:
+    def set_link_model(self, links: LinkTiming) -> None:
         """Use another link model from now on (message counts carry over)."""
         self.prior_sent += self.links.sent
         self.prior_lost += self.links.lost
@@ -107,28 +155,41 @@ class PeerSharing:
 
     def _send(self, peer: str, t: float, status: PeerStatus, cells: list[SharedCell]) -> None:
         try:
-            msgs = encode_share(self.grid, self.sys_id, status=status, cells=cells,
-                                depth_m=self.depth_m)
+            msgs = self.codec.encode(status, cells)
         except ValueError as exc:
             self.encode_errors += 1
             logger.warning("%s: cannot encode cells for %s: %s", self.vehicle, peer, exc)
             return
         distance = 0.0
         theirs = self.exchange.peers[peer].status
-        if (theirs is not None and theirs.lat_deg is not None and status.lat_deg is not None
-                and status.lon_deg is not None and theirs.lon_deg is not None):
-            distance = distance_m(status.lat_deg, status.lon_deg, theirs.lat_deg,
-                                  theirs.lon_deg)
+        if theirs is not None:
+            here, there = self._east_north(status), self._east_north(theirs)
+            if here is not None and there is not None:
+                distance = math.hypot(there[0] - here[0], there[1] - here[1])
         for msg in msgs:
-            when = self.links.delivery_time_s(self.vehicle, peer, t, message_size_bytes(msg),
-                                              distance)
+            size = self.codec.size_bytes(msg)
+            when = self.links.delivery_time_s(self.vehicle, peer, t, size, distance)
             if when is not None:
-                self.deliver(peer, msg, max(0.0, when - t))
+                self.bytes_sent += size
+                self.send(peer, msg, max(0.0, when - t))
+
+    def _east_north(self, status: PeerStatus) -> tuple[float, float] | None:
+        """A state's position on the grid (the last few kept: states are sent many times)."""
+        if status.lat_deg is None or status.lon_deg is None:
+            return None
+        key = (status.lat_deg, status.lon_deg)
+        found = self._positions.get(key)
+        if found is None:
+            e, n = self.grid.latlon_to_east_north_m(status.lat_deg, status.lon_deg)
+            if len(self._positions) > 64:
+                self._positions.clear()
+            found = self._positions[key] = (float(e), float(n))
+        return found
 
     # -- receiving --------------------------------------------------------------------------
-    def receive(self, peer: str, msg: imcpy.HistoricData, t: float) -> Received:
+    def receive(self, peer: str, msg: Any, t: float) -> Received:
         """A message from ``peer``; raises ShareFormatError when it is malformed."""
-        packet = decode_share(msg, self.grid)
+        packet = self.codec.decode(msg)
         heard_again = False
         if packet.status is not None:
             heard_again = self.exchange.on_status(peer, packet.status, t)

@@ -1,0 +1,2 @@
+"""Missions driven end to end: the fast simulator and the IMC actor, each a mission runner
+given its vehicles, sensor, clock and carrier."""

@@ -1,0 +1,149 @@
+"""The fast simulator: the mission runner with kinematic vehicles on a simulated clock.
+
+Every vehicle of the mission is driven in this process: kinematic vehicles
+(:mod:`auvsampler.vehicles.kinematic`), the ocean field read in process, sharing messages in
+the actor's wire format carried on the clock through the mission's link model. With a perfect
+link every vehicle knows the same at the same time, so the vehicles share one GP (exactly
+equivalent to one each, and that GP is the combined map); otherwise a separate combined GP
+holds every vehicle's cells.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from threadpoolctl import threadpool_limits
+
+from auvsampler.imc.peer_codec import HistoricDataCodec
+from auvsampler.mission.assembly import MissionSetup, VehicleSettings, open_mission
+from auvsampler.mission.config import MissionConfig, mission_to_toml
+from auvsampler.mission.ocean_time import OceanTime
+from auvsampler.mission.runner import MissionRunner
+from auvsampler.mission.summary import fleet_summary
+from auvsampler.runs.layout import SUMMARY_FILE
+from auvsampler.runs.recorder import RunRecorder
+from auvsampler.runs.writer import RunWriter
+from auvsampler.vehicles.kinematic import FieldSensor, InProcessCarrier, KinematicVehicle, SimClock
+
+SIM_IMC_ID_BASE = 0x4100
+"""IMC ids stamped on simulated vehicles' cells (the wire format needs one; sizes match)."""
+
+
+@dataclass
+class SimulationResult:
+    """What a simulated mission produced."""
+
+    summary: dict[str, Any]
+    out_dir: Path | None
+    metrics: list[dict[str, Any]] = field(default_factory=list)
+
+
+class Simulation:
+    """One simulated mission; :meth:`run` executes it and writes the run folder."""
+
+    def __init__(self, mission: MissionConfig, out_dir: str | Path | None = None, *,
+                 overwrite: bool = False,
+                 progress: Callable[[float, float], None] | None = None) -> None:
+        self.out_dir = None if out_dir is None else Path(out_dir)
+        self.overwrite = overwrite
+        self.progress = progress
+        self.setup: MissionSetup = open_mission(mission)
+        self.mission = self.setup.mission
+        self.writer: RunWriter | None = None
+        self.runner: MissionRunner | None = None
+
+    def _assemble(self) -> None:
+        setup, out = self.setup, self.setup.mission.output
+        self.clock = SimClock(self._advance)
+        self.sensor = FieldSensor(setup.field, OceanTime(setup))
+        self.carrier = InProcessCarrier(self.clock)
+        self.vehicles: dict[str, KinematicVehicle] = {}
+        recorders = {}
+        for v in setup.vehicles:
+            east, north = setup.grid.cell_east_north_m(*v.start_cell)
+            self.vehicles[v.name] = KinematicVehicle(
+                v.name, setup.grid, (float(east), float(north)), v.depth_m, v.speed_m_s,
+                v.start_time_s, self.clock, setup.mission.sensor.sample_interval_s,
+                out.track_interval_s, prefetch=self.sensor.prefetch)
+            recorders[v.name] = RunRecorder(self.writer, setup.grid, v.name, v.depth_m)
+        self.runner = MissionRunner(
+            setup, [v.name for v in setup.vehicles], vehicles=self.vehicles,
+            sensor=self.sensor, clock=self.clock, carrier=self.carrier, recorders=recorders,
+            codec=_codec(setup), metrics_sink=self._metrics_sink, combined_map=True)
+        self.carrier.receive = self.runner.received
+        for vehicle in self.vehicles.values():
+            vehicle.reports = self.runner
+
+    def _advance(self, names: Sequence[str], t_s: float) -> None:
+        for name in names:
+            self.vehicles[name].advance(t_s)
+
+    def _metrics_sink(self, row: dict[str, Any], snapshot: Any) -> None:
+        if self.writer is not None:
+            self.writer.add_metrics(**row)
+            if snapshot is not None:
+                self.writer.add_snapshot(row["time_s"], row["model"], *snapshot)
+
+    def run(self) -> SimulationResult:
+        wall0 = time.perf_counter()
+        self._assemble()  # before the run folder exists: a bad set-up leaves nothing
+        if self.out_dir is not None:
+            self.writer = RunWriter(self.out_dir, overwrite=self.overwrite)
+            for runner in self.runner.runners.values():
+                runner.recorder.writer = self.writer  # type: ignore[attr-defined]
+        try:
+            # The GP's products are small; BLAS threads only contend with each other there.
+            with threadpool_limits(limits=1):
+                summary = self._run(wall0)
+        finally:
+            if self.writer is not None:
+                self.writer.close()
+        if self.writer is not None:
+            # Last, so a folder with a summary is a finished run.
+            _write_json_atomic(self.writer.path / SUMMARY_FILE, summary)
+        return SimulationResult(summary, self.out_dir, self.runner.metrics_rows)
+
+    def _run(self, wall0: float) -> dict[str, Any]:
+        setup, runner = self.setup, self.runner
+        assert runner is not None
+        if self.writer is not None:
+            self.writer.write_config(mission_to_toml(setup.mission))
+            self.writer.write_fields(setup.grid, setup.fields.prior_c, setup.fields.truth_c,
+                                     setup.fields.truth_time_posix_s)
+        end_s = setup.duration_s
+        progress = None if self.progress is None else (lambda t: self.progress(t, end_s))
+        runner.begin(0.0)
+        self.clock.run_until(end_s, progress)
+        self._advance(list(self.vehicles), end_s)
+        runner.finish(end_s)
+        self.clock.run_due()
+        runner.record_metrics(end_s, snapshot=True)
+        if self.progress is not None:
+            self.progress(end_s, end_s)
+        return fleet_summary(setup, runner, time.perf_counter() - wall0,
+                             sampling_time_clamped=self.sensor.time_clamped)
+
+
+def _codec(setup: MissionSetup) -> Callable[[VehicleSettings], HistoricDataCodec]:
+    def codec(v: VehicleSettings) -> HistoricDataCodec:
+        return HistoricDataCodec(setup.grid, SIM_IMC_ID_BASE + v.index, v.depth_m)
+    return codec
+
+
+def _write_json_atomic(path: Path, data: dict[str, Any]) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def run_mission(mission: MissionConfig, out_dir: str | Path | None = None, *,
+                overwrite: bool = False,
+                progress: Callable[[float, float], None] | None = None) -> SimulationResult:
+    """Simulate one mission and (when ``out_dir`` is given) write its run folder."""
+    return Simulation(mission, out_dir, overwrite=overwrite, progress=progress).run()

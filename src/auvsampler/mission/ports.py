@@ -1,0 +1,84 @@
+"""What the mission runner needs from the world around it.
+
+A mission is driven by vehicles (they are sent waypoints and report positions, sample points
+and arrivals back to the runner), read by a sensor, timed by a clock that the vehicle side
+keeps, carried between vehicles by a carrier and written down by a recorder. The fast
+simulator and the IMC actor each implement these once (:mod:`auvsampler.vehicles`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any, Protocol
+
+import numpy as np
+
+from auvsampler.agent.aggregation import ClosedCell
+from auvsampler.agent.core import Waypoint
+from auvsampler.model import Observation
+
+
+class Vehicle(Protocol):
+    """A vehicle as the runner drives it."""
+
+    def go_to(self, waypoint: Waypoint, time_s: float) -> None:
+        """Drive to ``waypoint`` from now (a new one replaces the current one)."""
+        ...
+
+    def stop(self, time_s: float) -> None:
+        """No more waypoints: end the plan and stay."""
+        ...
+
+
+SensorAnswer = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
+"""answer(times_s, lat_deg, lon_deg, values_c): values of the points asked (NaN: none)."""
+
+
+class Sensor(Protocol):
+    """Temperature at vehicle positions: the field in process or the ocean server."""
+
+    def request(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
+                depth_m: float, answer: SensorAnswer) -> None:
+        """Ask for values at mission times and positions; ``answer`` is called once they are
+        known (at once in process, later over the network, never for points it lost)."""
+        ...
+
+
+class Clock(Protocol):
+    """Mission time as the vehicle side keeps it."""
+
+    @property
+    def now_s(self) -> float: ...
+
+    def call_at(self, time_s: float, fn: Callable[[], None], vehicle: str | None = None
+                ) -> None:
+        """Run ``fn`` at mission time ``time_s`` (``vehicle``: the one it concerns, None: all)."""
+        ...
+
+
+Carrier = Callable[[str, str, Any, float], None]
+"""carrier(sender, receiver, message, delay_s): move one sharing message between vehicles."""
+
+
+class Recorder(Protocol):
+    """Where a vehicle's records go (the run folder, and the actor's durable log)."""
+
+    def samples(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
+                values_c: np.ndarray) -> None: ...
+
+    def own_cell(self, closed: ClosedCell) -> None: ...
+
+    def peer_cells(self, observations: Sequence[Observation], received_s: float) -> None: ...
+
+    def decision(self, record: dict[str, Any]) -> None: ...
+
+    def track(self, time_s: float, lat_deg: float, lon_deg: float, distance_m: float
+              ) -> None: ...
+
+    def waypoint(self, event: str, cell: tuple[int, int], time_s: float, **info: Any
+                 ) -> None: ...
+
+    def event(self, time_s: float | None, what: str, **info: Any) -> None: ...
+
+    def metrics(self, row: dict[str, Any], snapshot: tuple[np.ndarray, np.ndarray] | None
+                ) -> None: ...

@@ -1,0 +1,214 @@
+"""One vehicle's part of a mission, the same whichever vehicle, sensor and carrier serve it.
+
+:class:`VehicleRunner` holds the vehicle's decision core and its peer-sharing policy and turns
+what the vehicle side reports (position fixes, sample points, arrival, messages from peers,
+share ticks) into waypoints for the vehicle, requests to the sensor, messages for the carrier
+and records. Every input goes through here, in the order the vehicle side gives it, so one
+mission decides alike in the fast simulator and over IMC, and a logged mission can be fed
+again. Not thread-safe: an actor calls it from one worker thread only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from auvsampler.agent.core import DecisionCore, Waypoint
+from auvsampler.agent.peer_exchange import PeerStatus, ShareFormatError
+from auvsampler.agent.sharing import PeerSharing, Received
+from auvsampler.mission.assembly import MissionSetup, VehicleSettings, stream_rng
+from auvsampler.mission.ports import Recorder, Sensor, Vehicle
+from auvsampler.model import Observation
+
+JUMP_SLACK_M = 50.0
+"""A fix further than 3x the distance the vehicle can cover since the last one, plus this, is a
+jump (the vehicle was placed or rebooted): no distance travelled is counted for it."""
+
+
+@dataclass
+class Position:
+    """The vehicle's last reported position."""
+
+    time_s: float
+    lat_deg: float
+    lon_deg: float
+    depth_m: float
+
+
+class VehicleRunner:
+    """Drives one vehicle's decision core from its vehicle, sensor and peers."""
+
+    def __init__(self, setup: MissionSetup, settings: VehicleSettings, core: DecisionCore,
+                 sharing: PeerSharing | None, vehicle: Vehicle, sensor: Sensor,
+                 recorder: Recorder) -> None:
+        self.setup = setup
+        self.settings = settings
+        self.name = settings.name
+        self.core = core
+        self.sharing = sharing
+        self.vehicle = vehicle
+        self.sensor = sensor
+        self.recorder = recorder
+        self.noise_sd_c = setup.mission.sensor.noise_sd_c
+        self.rng = stream_rng(settings.sensor_seed)
+        self.track_interval_s = setup.mission.output.track_interval_s
+        self.position: Position | None = None
+        self.good_position: tuple[float, float] | None = None
+        """The last fix on the grid that was not a jump (where a vehicle is placed back)."""
+        self.stop_reason: str | None = None
+        self.started = False
+        self.current: Waypoint | None = None
+        self.bad_messages = 0
+        self._next_track_s = -math.inf
+        self._last_track: tuple[float, float, float] | None = None
+
+    # -- the vehicle's reports ----------------------------------------------------------------
+    def start(self, t: float) -> Waypoint | None:
+        """The vehicle sets off: its first waypoint (None: it has nothing to do)."""
+        self.started = True
+        core = self.core
+        from_route = core.route is not None and core.first_waypoint is None
+        return self._drive_on(core.start(t), t, from_route=from_route)
+
+    def arrived(self, t: float) -> Waypoint | None:
+        """The vehicle reached its current waypoint: the next one (None: it is done)."""
+        if self.current is None:
+            return None
+        extra: dict[str, Any] = {}
+        if self.position is not None:
+            p = self.position
+            east, north = self.setup.grid.latlon_to_east_north_m(p.lat_deg, p.lon_deg)
+            ce, cn = self.setup.grid.cell_east_north_m(*self.current.cell)
+            extra = {"lat_deg": p.lat_deg, "lon_deg": p.lon_deg,
+                     "distance_m": round(math.hypot(float(east) - float(ce),
+                                                    float(north) - float(cn)), 2)}
+        self.recorder.waypoint("reached", self.current.cell, t, **extra)
+        return self._drive_on(self.core.waypoint_reached(t), t,
+                              from_route=self.core.route is not None)
+
+    def fix(self, t: float, lat_deg: float, lon_deg: float, depth_m: float) -> None:
+        """A position fix; every ``track_interval_s`` it becomes a track point (distance)."""
+        self.position = Position(t, lat_deg, lon_deg, depth_m)
+        if (t < self.settings.start_time_s - 1e-9 or self.stop_reason is not None
+                or t + 1e-9 < self._next_track_s):
+            return
+        dt = self.track_interval_s
+        jumped = False
+        e1, n1 = self.setup.grid.latlon_to_east_north_m(lat_deg, lon_deg)
+        if self._last_track is not None:
+            t0, e0, n0 = self._last_track
+            moved = math.hypot(float(e1) - e0, float(n1) - n0)
+            limit = 3.0 * max(t - t0, dt) * max(self.settings.speed_m_s, 1.0) + JUMP_SLACK_M
+            jumped = moved > limit
+        self._last_track = (t, float(e1), float(n1))
+        if not jumped and self.setup.grid.cell_of_latlon(lat_deg, lon_deg) is not None:
+            self.good_position = (lat_deg, lon_deg)
+        self._next_track_s = (math.floor(t / dt + 1e-9) + 1) * dt
+        self.core.add_position(t, lat_deg, lon_deg, travelled=not jumped)
+        self.recorder.track(t, lat_deg, lon_deg, self.core.stats.distance_m)
+
+    def sample_points(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray
+                      ) -> None:
+        """Points where the vehicle is due to sample: asked of the sensor."""
+        if len(times_s) and self.stop_reason is None:
+            self.sensor.request(times_s, lat_deg, lon_deg, self.settings.depth_m, self.measured)
+
+    def measured(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
+                 values_c: np.ndarray) -> None:
+        """The sensor's values (sensor noise is added here, from the vehicle's stream)."""
+        values = np.asarray(values_c, float)
+        if self.noise_sd_c > 0:
+            values = values + self.rng.normal(0.0, self.noise_sd_c, values.shape)
+        ok = np.isfinite(values)
+        if not ok.any() or self.stop_reason is not None:
+            return
+        times, lat, lon, values = (np.asarray(times_s, float)[ok], np.asarray(lat_deg)[ok],
+                                   np.asarray(lon_deg)[ok], values[ok])
+        self.recorder.samples(times, lat, lon, values)
+        self.core.add_samples(times, lat, lon, values)
+        self._share(float(times[-1]), cells_only=True)
+
+    def received(self, peer: str, message: Any, t: float) -> Received | None:
+        """A sharing message from ``peer``: its cells and state go to the core."""
+        if self.sharing is None:
+            return None
+        try:
+            got = self.sharing.receive(peer, message, t)
+        except ShareFormatError as exc:
+            self.bad_messages += 1
+            self.recorder.event(t, "bad_message", peer=peer, error=str(exc))
+            return None
+        if got.heard_again:
+            self.recorder.event(t, "peer_heard", peer=peer)
+        if got.observations:
+            self.recorder.peer_cells(got.observations, t)
+            self.core.merge_peer_observations(got.observations, peer=peer)
+        if got.status is not None:
+            self._peer_state(peer, got.status, t)
+        return got
+
+    def share_tick(self, t: float) -> list[str]:
+        """Send every peer its due cells and this vehicle's state; returns peers newly
+        silent."""
+        self._share(t)
+        if self.sharing is None:
+            return []
+        silent = self.sharing.newly_silent(t)
+        for peer in silent:
+            self.recorder.event(t, "peer_silent", peer=peer)
+        return silent
+
+    def plan_ahead(self, t: float) -> None:
+        """Plan the waypoint after the current one while the vehicle drives."""
+        self.core.plan_ahead(t)
+
+    def finish(self, t: float) -> None:
+        """The mission ends: close the open cell and share what is new."""
+        self.core.close_cell()
+        self._share(t)
+
+    def stopped(self, reason: str) -> None:
+        """The mission stopped this vehicle (the mission time is over, or an operator)."""
+        if self.stop_reason is None:
+            self.stop_reason = reason
+
+    # -- internals ----------------------------------------------------------------------------
+    def _drive_on(self, wp: Waypoint | None, t: float, from_route: bool) -> Waypoint | None:
+        self.current = wp
+        if wp is None:
+            self.stop_reason = self.core.stop_reason or "no waypoint"
+            self.recorder.event(t, "vehicle_done", reason=self.stop_reason)
+            self.vehicle.stop(t)
+        else:
+            self.recorder.waypoint("set", wp.cell, t, from_route=from_route)
+            self.vehicle.go_to(wp, t)
+        self._share(t)
+        return wp
+
+    def _status(self, t: float) -> PeerStatus:
+        assert self.sharing is not None
+        p = self.position
+        if p is None:
+            return self.sharing.status(t, None, None, 0.0, self.core.target)
+        return self.sharing.status(t, p.lat_deg, p.lon_deg, p.depth_m, self.core.target)
+
+    def _share(self, t: float, cells_only: bool = False) -> None:
+        outbox: list[Observation] = self.core.take_outbox()
+        if self.sharing is None:
+            return
+        if outbox:
+            self.sharing.add_own(outbox)
+        elif cells_only:
+            return
+        if self.sharing.peers:
+            self.sharing.share(t, self._status(t), cells_only=cells_only)
+
+    def _peer_state(self, peer: str, status: PeerStatus, t: float) -> None:
+        position = None
+        if status.lat_deg is not None and status.lon_deg is not None:
+            e, n = self.setup.grid.latlon_to_east_north_m(status.lat_deg, status.lon_deg)
+            position = (float(e), float(n))
+        self.core.set_peer_state(peer, t, destination=status.destination, position_m=position)

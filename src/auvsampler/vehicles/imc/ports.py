@@ -1,0 +1,81 @@
+"""The IMC side's clock and sensor as the mission runner sees them.
+
+The runner lives in the actor's worker thread; the IMC link in its event loop. These adapters
+cross between the two: :class:`VehicleClock` keeps the runner's timed calls until the vehicle's
+mission time reaches them (the actor's tick polls :meth:`VehicleClock.due`), and
+:class:`OceanServerSensor` hands sample points to the ocean-server client on the loop and
+passes the values back to whoever asked.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import heapq
+import itertools
+import threading
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from auvsampler.vehicles.imc.ocean import OceanSampler
+from auvsampler.vehicles.imc.timing import SamplePoint
+
+Answer = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
+
+
+class VehicleClock:
+    """Mission time of the vehicle (``now`` reads it) and the runner's timed calls."""
+
+    def __init__(self, now: Callable[[], float]) -> None:
+        self._now = now
+        self._lock = threading.Lock()
+        self._calls: list[tuple[float, int, Callable[[], None]]] = []
+        self._seq = itertools.count()
+
+    @property
+    def now_s(self) -> float:
+        return self._now()
+
+    def call_at(self, time_s: float, fn: Callable[[], None], advance: Sequence[str] = ()
+                ) -> None:
+        """Keep ``fn`` until mission time ``time_s`` (thread-safe; ``advance`` is for clocks
+        that move the vehicles themselves)."""
+        with self._lock:
+            heapq.heappush(self._calls, (float(time_s), next(self._seq), fn))
+
+    def due(self) -> list[Callable[[], None]]:
+        """The calls whose time has come, in time order (removed)."""
+        now = self._now()
+        out = []
+        with self._lock:
+            while self._calls and self._calls[0][0] <= now:
+                out.append(heapq.heappop(self._calls)[2])
+        return out
+
+
+class OceanServerSensor:
+    """Sample points to the ocean server (through :class:`OceanSampler`), values back through
+    ``deliver(answer, times, lat, lon, values)`` (the actor queues them for its worker)."""
+
+    def __init__(self, sampler: OceanSampler, loop: asyncio.AbstractEventLoop,
+                 deliver: Callable[..., None]) -> None:
+        self.sampler = sampler
+        self.loop = loop
+        self.deliver = deliver
+        self._answer: Answer | None = None
+        sampler.on_values = self._on_values
+
+    def request(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
+                depth_m: float, answer: Answer) -> None:
+        self._answer = answer
+        points = [SamplePoint(float(t), float(a), float(b))
+                  for t, a, b in zip(times_s, lat_deg, lon_deg, strict=True)]
+        self.loop.call_soon_threadsafe(self.sampler.submit, points)
+
+    def _on_values(self, points: Sequence[SamplePoint], values: np.ndarray) -> None:
+        if self._answer is None or not points:
+            return
+        times = np.array([p.time_s for p in points])
+        lat = np.array([p.lat_deg for p in points])
+        lon = np.array([p.lon_deg for p in points])
+        self.deliver(self._answer, times, lat, lon, np.asarray(values, float))
