@@ -25,7 +25,8 @@ from auvsampler import default_data_file
 from auvsampler.imc.link import LinkConfig
 from auvsampler.imc.lsf import read_lsf
 from auvsampler.imc.vehicle_sim import VehicleSim, VehicleSimConfig
-from auvsampler.mission.config import CommunicationConfig, load_mission
+from auvsampler.mission.config import CommunicationConfig
+from auvsampler.mission.config_parse import load_mission
 from auvsampler.mission.links import LinkModel
 from auvsampler.runs.reader import RunFolder
 from auvsampler.runs.sample_log import read_log

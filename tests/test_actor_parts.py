@@ -16,7 +16,7 @@ from auvsampler.imc.peer_codec import (
     encode_share,
     message_size_bytes,
 )
-from auvsampler.mission.config import mission_from_dict
+from auvsampler.mission.config_parse import mission_from_dict
 from auvsampler.mission.ocean_time import OceanTime
 from auvsampler.model import Observation
 from auvsampler.runs.sample_log import SampleLog, SampleLogError, read_log

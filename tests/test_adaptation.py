@@ -10,7 +10,7 @@ from pathlib import Path
 import netCDF4
 import numpy as np
 
-from auvsampler.mission.config import mission_from_dict
+from auvsampler.mission.config_parse import mission_from_dict
 from auvsampler.mission.scenarios import load_scenario
 from auvsampler.vehicles.kinematic import run_mission
 

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from auvsampler.mission.config import ConfigError, load_mission, mission_to_toml
+from auvsampler.mission.config import ConfigError, mission_to_toml
+from auvsampler.mission.config_parse import load_mission
 from auvsampler.mission.scenarios import load_scenario, scenario_names
 
 TOP = 'name = "mini"\n'

@@ -210,7 +210,7 @@ def test_actor_drives_dune_for_a_few_waypoints(dune, tmp_path):
 
     from auvsampler import default_data_file
     from auvsampler.imc.lsf import read_lsf
-    from auvsampler.mission.config import load_mission
+    from auvsampler.mission.config_parse import load_mission
     from auvsampler.runs.sample_log import read_log
     from auvsampler.vehicles.imc.actor import ActorSettings, MissionActor
     from oceanserver.server import ServerThread

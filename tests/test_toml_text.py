@@ -7,7 +7,8 @@ import tomllib
 
 import pytest
 
-from auvsampler.mission.config import load_mission, mission_to_dict, mission_to_toml
+from auvsampler.mission.config import mission_to_dict, mission_to_toml
+from auvsampler.mission.config_parse import load_mission
 from auvsampler.mission.scenarios import load_scenario, scenario_names
 from auvsampler.mission.toml_text import dumps
 

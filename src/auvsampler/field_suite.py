@@ -34,7 +34,8 @@ import numpy as np
 from scipy import ndimage
 
 from auvsampler.grid import Cell, MissionGrid
-from auvsampler.mission.config import MissionConfig, mission_from_dict
+from auvsampler.mission.config import MissionConfig
+from auvsampler.mission.config_parse import mission_from_dict
 from auvsampler.mission.premission import build_mission_fields, mission_grid
 from oceanserver import FieldFormatError, OceanField, open_field
 

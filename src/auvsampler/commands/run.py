@@ -81,7 +81,7 @@ def _newest_run(vehicle: str) -> Path | None:
 
 def _mission_and_out(args: argparse.Namespace) -> tuple[MissionConfig, Path]:
     """The mission to run and its run folder, checked before anything is created."""
-    from auvsampler.mission.config import load_mission
+    from auvsampler.mission.config_parse import load_mission
     from auvsampler.mission.scenarios import load_scenario
     from auvsampler.vehicles.imc.actor import log_file
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 from importlib.resources import files
 from pathlib import Path
 
-from auvsampler.mission.config import ConfigError, MissionConfig, load_mission
+from auvsampler.mission.config import ConfigError, MissionConfig
+from auvsampler.mission.config_parse import load_mission
 
 BASELINES = ("lawnmower", "one-vehicle", "no-comms")
 THESIS = tuple(f"thesis-sim{k:02d}" for k in range(1, 13))
