@@ -1,4 +1,4 @@
-"""The run-folder format: layout, writer, reader, and the append-only vehicle log."""
+"""The run-folder format: layout, writer, file readers, reader, and the append-only vehicle log."""
 
 from auvsampler.runs.layout import COMBINED_MODEL, RunFolderError
 from auvsampler.runs.reader import RunFolder

@@ -1,15 +1,12 @@
-"""Reads a run folder back as numpy arrays (the layout: :mod:`auvsampler.runs.layout`)."""
+"""Reads a run folder back into one object of numpy arrays (the layout:
+:mod:`auvsampler.runs.layout`; each file's format: :mod:`auvsampler.runs.files`)."""
 
 from __future__ import annotations
 
-import csv
-import io
-import json
 import math
 import os
 import tomllib
 import warnings
-from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from auvsampler.grid import MissionGrid
+from auvsampler.runs.files import Table, read_json, read_json_lines, read_npz, read_table
 from auvsampler.runs.layout import (
     CELL_COLUMNS,
     CELLS_FILE,
@@ -36,42 +34,6 @@ from auvsampler.runs.layout import (
     TRACKS_FILE,
     RunFolderError,
 )
-
-
-@dataclass
-class Table:
-    """Columns of one CSV file as numpy arrays of equal length (strings as ``str`` arrays)."""
-
-    columns: dict[str, np.ndarray]
-
-    def __getitem__(self, name: str) -> np.ndarray:
-        try:
-            return self.columns[name]
-        except KeyError:
-            raise KeyError(f"no column {name!r}; columns are {list(self.columns)}") from None
-
-    def __getattr__(self, name: str) -> np.ndarray:
-        columns = self.__dict__.get("columns", {})
-        if name in columns:
-            return columns[name]
-        raise AttributeError(name)
-
-    def __len__(self) -> int:
-        return len(next(iter(self.columns.values()))) if self.columns else 0
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self.columns)
-
-    def where(self, mask: np.ndarray) -> Table:
-        """The rows where a boolean mask is true."""
-        return Table({k: v[mask] for k, v in self.columns.items()})
-
-    def select(self, column: str, value: str) -> Table:
-        """The rows whose ``column`` equals ``value`` (e.g. one vehicle), in time order."""
-        sub = self.where(self[column] == value)
-        if "time_s" in sub.columns and len(sub):
-            sub = sub.where(np.argsort(sub["time_s"], kind="stable"))
-        return sub
 
 
 @dataclass
@@ -108,124 +70,10 @@ def _order_models(names: Any) -> list[str]:
     )
 
 
-def _empty_table(columns: Mapping[str, str]) -> Table:
-    dtypes = {"f": float, "i": int, "s": str}
-    return Table({k: np.array([], dtypes[t]) for k, t in columns.items()})
-
-
-def _read_table(path: Path, columns: Mapping[str, str]) -> Table:
-    """Parse one run CSV file, dropping a last line cut short by a crash (with a warning)."""
-    if not path.exists():
-        return _empty_table(columns)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise RunFolderError(f"{path}: cannot read ({exc})") from exc
-    if not text:
-        return _empty_table(columns)
-    truncated = not text.endswith("\n")
-    if truncated:
-        cut = text.rfind("\n")
-        warnings.warn(
-            f"{path}: dropping an incomplete last line {text[cut + 1:][:60]!r}",
-            RuntimeWarning,
-            stacklevel=3,
-        )
-        text = text[: cut + 1] if cut >= 0 else ""
-        if not text:
-            return _empty_table(columns)
-    rows = list(csv.reader(io.StringIO(text)))
-    header = rows[0]
-    missing = [c for c in columns if c not in header]
-    if missing:
-        raise RunFolderError(f"{path}: header lacks column(s) {', '.join(missing)}")
-    width = len(header)
-    body = rows[1:]
-    if body and len(body[-1]) != width:
-        warnings.warn(f"{path}: dropping a malformed last line", RuntimeWarning, stacklevel=3)
-        body = body[:-1]
-    for lineno, row in enumerate(body, start=2):
-        if len(row) != width:
-            raise RunFolderError(
-                f"{path}: line {lineno} has {len(row)} fields, the header has {width}"
-            )
-    out: dict[str, np.ndarray] = {}
-    for col, kind in columns.items():
-        j = header.index(col)
-        values = [row[j] for row in body]
-        try:
-            if kind == "f":
-                out[col] = np.array(values, dtype=float) if values else np.array([], float)
-            elif kind == "i":
-                out[col] = np.array(values, dtype=np.int64) if values else np.array([], int)
-            else:
-                out[col] = np.array(values, dtype=str) if values else np.array([], str)
-        except ValueError as exc:
-            bad = next(i for i, v in enumerate(values) if not _parses(v, kind))
-            raise RunFolderError(
-                f"{path}: line {bad + 2}, column {col}: {values[bad]!r} is not "
-                f"{'a number' if kind == 'f' else 'an integer'}"
-            ) from exc
-    return Table(out)
-
-
-def _parses(value: str, kind: str) -> bool:
-    try:
-        (float if kind == "f" else int)(value)
-    except ValueError:
-        return False
-    return True
-
-
-def read_json_lines(path: Path, error: type[Exception] = ValueError) -> list[dict[str, Any]]:
-    """The JSON objects of a JSON-lines file, in order.
-
-    A last line cut short by a crash (no final newline) is dropped with a warning; any other bad
-    line raises ``error`` naming the file and line.
-    """
-    try:
-        lines = path.read_text(encoding="utf-8").split("\n")
-    except FileNotFoundError:
-        raise error(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise error(f"{path}: cannot read ({exc})") from exc
-    # A file written completely ends with "\n", so the final element is empty.
-    tail = lines.pop()
-    if tail.strip():
-        warnings.warn(f"{path}: dropping an incomplete last line", RuntimeWarning, stacklevel=3)
-    out = []
-    for lineno, line in enumerate(lines, start=1):
-        if not line.strip():
-            continue
-        try:
-            obj = json.loads(line)
-        except json.JSONDecodeError as exc:
-            raise error(f"{path}: line {lineno} is not JSON ({exc.msg})") from exc
-        if not isinstance(obj, dict):
-            raise error(f"{path}: line {lineno} is not a JSON object")
-        out.append(obj)
-    return out
-
-
 def _read_jsonl(path: Path) -> list[dict[str, Any]]:
     if not path.exists():
         return []
     return read_json_lines(path, RunFolderError)
-
-
-def _read_json(path: Path) -> Any:
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise RunFolderError(f"{path}: not readable JSON ({exc})") from exc
-
-
-def _read_npz(path: Path) -> dict[str, np.ndarray]:
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            return {k: data[k] for k in data.files}
-    except Exception as exc:  # zipfile, pickle and value errors all mean "corrupt"
-        raise RunFolderError(f"{path}: not a readable .npz archive ({exc})") from exc
 
 
 @dataclass
@@ -259,13 +107,13 @@ class RunFolder:
             present = [n for n in RUN_FILES if (root / n).exists()]
             what = "is not a run folder" if not present else "is incomplete"
             raise RunFolderError(f"{root} {what}: {GRID_FILE} is missing")
-        grid_dict = _read_json(root / GRID_FILE)
+        grid_dict = read_json(root / GRID_FILE)
         try:
             grid = MissionGrid.from_dict(grid_dict)
         except (KeyError, TypeError, ValueError, IndexError) as exc:
             raise RunFolderError(f"{root / GRID_FILE}: not a mission grid ({exc})") from exc
 
-        fields = _read_npz(root / FIELDS_FILE) if (root / FIELDS_FILE).exists() else {}
+        fields = read_npz(root / FIELDS_FILE) if (root / FIELDS_FILE).exists() else {}
         nan_grid = np.full(grid.shape, np.nan)
         prior = np.asarray(fields.get("prior_c", nan_grid), float)
         truth = np.asarray(fields.get("truth_c", nan_grid), float)
@@ -286,13 +134,13 @@ class RunFolder:
         except (OSError, UnicodeDecodeError) as exc:
             raise RunFolderError(f"{config_path}: cannot read ({exc})") from exc
         summary_path = root / SUMMARY_FILE
-        summary = _read_json(summary_path) if summary_path.exists() else {}
+        summary = read_json(summary_path) if summary_path.exists() else {}
         if not isinstance(summary, dict):
             raise RunFolderError(f"{summary_path}: expected a JSON object")
 
         snapshots = Snapshots(np.array([], float))
         if (root / SNAPSHOTS_FILE).exists():
-            data = _read_npz(root / SNAPSHOTS_FILE)
+            data = read_npz(root / SNAPSHOTS_FILE)
             times = np.asarray(data.get("times_s", np.array([], float)), float)
             snapshots = Snapshots(times)
             for key, arr in data.items():
@@ -316,11 +164,11 @@ class RunFolder:
             truth_c=truth,
             land=land,
             truth_time_posix_s=truth_time,
-            samples=_read_table(root / SAMPLES_FILE, SAMPLE_COLUMNS),
-            cells=_read_table(root / CELLS_FILE, CELL_COLUMNS),
-            tracks=_read_table(root / TRACKS_FILE, TRACK_COLUMNS),
+            samples=read_table(root / SAMPLES_FILE, SAMPLE_COLUMNS),
+            cells=read_table(root / CELLS_FILE, CELL_COLUMNS),
+            tracks=read_table(root / TRACKS_FILE, TRACK_COLUMNS),
             decisions=_read_jsonl(root / DECISIONS_FILE),
-            metrics=_read_table(root / METRICS_FILE, METRIC_COLUMNS),
+            metrics=read_table(root / METRICS_FILE, METRIC_COLUMNS),
             snapshots=snapshots,
             summary=summary,
         )

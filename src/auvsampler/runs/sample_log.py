@@ -23,8 +23,8 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
+from auvsampler.runs.files import read_json_lines
 from auvsampler.runs.layout import json_ready
-from auvsampler.runs.reader import read_json_lines
 
 LOG_VERSION = 1
 

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from auvsampler.grid import MissionGrid
+from auvsampler.runs.files import read_npz
 from auvsampler.runs.layout import (
     CELLS_FILE,
     CONFIG_FILE,
@@ -31,7 +32,6 @@ from auvsampler.runs.layout import (
     _atomic_write_bytes,
     _dumps,
 )
-from auvsampler.runs.reader import _read_npz
 
 
 class RunWriter:
@@ -98,7 +98,7 @@ class RunWriter:
             self._resume_snapshots()
 
     def _resume_snapshots(self) -> None:
-        data = _read_npz(self.path / SNAPSHOTS_FILE)
+        data = read_npz(self.path / SNAPSHOTS_FILE)
         times = np.asarray(data.get("times_s", []), float)
         for key, arr in data.items():
             kind, _, model = key.partition("/")
