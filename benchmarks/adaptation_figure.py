@@ -26,7 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT))
 
-from auvsampler.analysis.plots import positions  # noqa: E402
+from auvsampler.analysis.plot_data import positions  # noqa: E402
 from auvsampler.field_suite import SUITE_AREAS, area_mission  # noqa: E402
 from auvsampler.mission.scenarios import load_scenario  # noqa: E402
 from auvsampler.runs.reader import RunFolder  # noqa: E402

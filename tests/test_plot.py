@@ -12,7 +12,7 @@ from demo_run import write_demo_run
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from PIL import Image
 
-from auvsampler.analysis import plots
+from auvsampler.analysis import field_maps, metrics_figure, plots, track_maps
 from auvsampler.analysis.animate import animate_run
 from auvsampler.analysis.style import temperature_cmap
 from auvsampler.cli import main
@@ -60,7 +60,7 @@ def test_plot_command_writes_the_animation(plotted):
 def test_temperature_maps_share_one_colour_scale(run_dir):
     run = RunFolder.load(run_dir)
     limits = set()
-    for make in (plots.fig_fields, plots.fig_prediction, plots.fig_tracks):
+    for make in (field_maps.fig_fields, field_maps.fig_prediction, track_maps.fig_tracks):
         fig = make(run)
         for ax in fig.axes:
             for im in ax.images:
@@ -73,14 +73,14 @@ def test_temperature_maps_share_one_colour_scale(run_dir):
 
 
 def test_error_map_is_centred_on_zero(run_dir):
-    fig = plots.fig_error(RunFolder.load(run_dir))
+    fig = field_maps.fig_error(RunFolder.load(run_dir))
     norm = fig.axes[0].images[0].norm
     assert norm.vmin == pytest.approx(-norm.vmax) and norm.vmax > 0
 
 
 def test_metrics_figure_has_a_line_per_model(run_dir):
     run = RunFolder.load(run_dir)
-    fig = plots.fig_metrics(run)
+    fig = metrics_figure.fig_metrics(run)
     labels = [line.get_label() for line in fig.axes[0].get_lines()]
     assert "combined (all vehicles)" in labels
     assert {f"onboard {v}" for v in run.vehicles} <= set(labels)
@@ -137,7 +137,7 @@ def test_seed_style_script_wrapper_defaults_to_run_dir_figures(tmp_path, capsys)
 
 def test_tracks_show_sampled_cells_above_the_lines_and_maps_carry_lat_lon(run_dir):
     run = RunFolder.load(run_dir)
-    fig = plots.fig_tracks(run)
+    fig = track_maps.fig_tracks(run)
     ax = fig.axes[0]
     track_z = max(line.get_zorder() for line in ax.get_lines() if line.get_label() in run.vehicles)
     outlines = [c for c in ax.collections if c.get_facecolor().size == 0
@@ -155,7 +155,7 @@ def test_tracks_show_sampled_cells_above_the_lines_and_maps_carry_lat_lon(run_di
 
 def test_samples_have_a_legend_per_vehicle_with_start_and_end(run_dir):
     run = RunFolder.load(run_dir)
-    fig = plots.fig_samples(run)
+    fig = track_maps.fig_samples(run)
     labels = [t.get_text() for legend in fig.legends for t in legend.get_texts()]
     assert labels == [*run.vehicles, "start", "end"]
     markers = [line.get_marker() for line in fig.axes[0].get_lines()]

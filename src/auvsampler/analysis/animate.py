@@ -15,12 +15,7 @@ from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 from tqdm import tqdm
 
-from auvsampler.analysis.plots import (
-    TRACK_OUTLINE,
-    NothingToPlotError,
-    positions,
-    temperature_scale,
-)
+from auvsampler.analysis.plot_data import NothingToPlotError, positions, temperature_scale
 from auvsampler.analysis.style import (
     DEGREE_C,
     draw_map,
@@ -30,6 +25,7 @@ from auvsampler.analysis.style import (
     to_image,
     vehicle_colour,
 )
+from auvsampler.analysis.track_maps import TRACK_OUTLINE
 from auvsampler.runs.layout import COMBINED_MODEL
 from auvsampler.runs.reader import RunFolder
 
