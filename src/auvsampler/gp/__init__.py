@@ -8,7 +8,8 @@ from auvsampler.gp.fit import (
     fit_from_time_steps,
     fit_hyperparameters,
 )
-from auvsampler.gp.gridgp import AUTO_DENSE_MAX_CELLS, GridGP, masked_gradient
+from auvsampler.gp.gradient import masked_gradient
+from auvsampler.gp.gridgp import AUTO_DENSE_MAX_CELLS, GridGP
 from auvsampler.gp.kernels import ExponentialKernel, Kernel, Matern32Kernel, make_kernel
 
 __all__ = [

@@ -26,11 +26,12 @@ import numbers
 from collections.abc import Iterable, Sequence
 
 import numpy as np
-from scipy.linalg import solve_triangular
 
+from auvsampler.gp import reductions
 from auvsampler.gp.cells import OceanCells
-from auvsampler.gp.dense import DenseBackend, observation_cholesky
+from auvsampler.gp.dense import DenseBackend
 from auvsampler.gp.factor import FactorBackend
+from auvsampler.gp.gradient import masked_gradient
 from auvsampler.gp.kernels import Kernel
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.model import Observation
@@ -53,34 +54,6 @@ def _finite(name: str, value: object) -> float:
     if not math.isfinite(v):
         raise ValueError(f"{name} must be finite, got {v}")
     return v
-
-
-def masked_gradient(values: np.ndarray, spacing_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """``numpy.gradient`` of a field with NaN on land, along both index axes, per metre.
-
-    Central differences where both neighbours along an axis are sea, one-sided where only one
-    is, 0 where neither is; NaN on land. Identical to ``numpy.gradient`` on an all-sea grid.
-    """
-    sea = np.isfinite(values)
-    out = []
-    for axis in (0, 1):
-        f = np.moveaxis(values, axis, 0)
-        nan_row = np.full((1, f.shape[1]), np.nan)
-        nxt = np.concatenate([f[1:], nan_row])
-        prv = np.concatenate([nan_row, f[:-1]])
-        with np.errstate(invalid="ignore"):
-            central = (nxt - prv) / (2.0 * spacing_m)
-            forward = (nxt - f) / spacing_m
-            backward = (f - prv) / spacing_m
-        g = np.where(
-            np.isfinite(central),
-            central,
-            np.where(np.isfinite(forward), forward, np.where(np.isfinite(backward), backward, 0.0)),
-        )
-        g = np.moveaxis(g, 0, axis).copy()
-        g[~sea] = np.nan
-        out.append(g)
-    return out[0], out[1]
 
 
 class GridGP:
@@ -324,11 +297,7 @@ class GridGP:
         r = _finite("noise_var_c2", noise_var_c2)
         if r < 0:
             raise ValueError(f"noise_var_c2 must be >= 0, got {r}")
-        q = self._state.sq_colsum()
-        denom = np.maximum(self._state.var, 0.0) + r
-        with np.errstate(divide="ignore", invalid="ignore"):
-            red = np.where(denom > 0, q / denom, 0.0)
-        return self._cells.to_grid(red)
+        return self._cells.to_grid(reductions.cell_variance_reduction(self._state, r))
 
     def sd_reduction_grid(self, noise_var_c2: float, chunk_rows: int = 256) -> np.ndarray:
         """Per cell: summed posterior sd (C, over sea cells) one observation there with this
@@ -339,61 +308,29 @@ class GridGP:
         if r < 0:
             raise ValueError(f"noise_var_c2 must be >= 0, got {r}")
         return self._cached(f"sdred{r!r}", lambda: self._cells.to_grid(
-            self._sd_reduction(r, chunk_rows))).copy()
+            reductions.cell_sd_reduction(self._state, r, chunk_rows))).copy()
 
-    def _sd_reduction(self, noise_var_c2: float, chunk_rows: int) -> np.ndarray:
-        var = np.maximum(self._state.var, 0.0)
-        sd = np.sqrt(var)
-        out = np.empty(self._cells.n)
-        for start in range(0, self._cells.n, chunk_rows):
-            idx = np.arange(start, min(start + chunk_rows, self._cells.n))
-            rows = self._state.cov_rows(idx)  # (k, n): S_ik
-            denom = var[idx] + noise_var_c2
-            with np.errstate(divide="ignore", invalid="ignore"):
-                drop = np.where(denom[:, None] > 0, rows * rows / denom[:, None], 0.0)
-            left = np.sqrt(np.maximum(var[None, :] - drop, 0.0))
-            out[idx] = (sd[None, :] - left).sum(axis=1)
-        return out
-
-    def _path_rows(self, cells: Sequence[Cell], noise_var_c2: float
-                   ) -> tuple[float, np.ndarray, np.ndarray]:
-        """Checked noise, state indices of ``cells`` and their posterior covariance rows."""
+    def _path_indices(self, cells: Sequence[Cell], noise_var_c2: float
+                      ) -> tuple[float, np.ndarray]:
+        """Checked noise and the state indices of ``cells``."""
         r = _finite("noise_var_c2", noise_var_c2)
         if r <= 0:
             raise ValueError(f"noise_var_c2 must be > 0, got {r}")
-        idx = self._cells.state_indices(cells)
-        if idx.size == 0:
-            return r, idx, np.empty((0, self._cells.n))
-        return r, idx, self._state.cov_rows(idx)
+        return r, self._cells.state_indices(cells)
 
     def path_sd_reduction(self, cells: Sequence[Cell], noise_var_c2: float) -> float:
         """Summed posterior sd (C) removed by observing every cell of ``cells`` jointly with
         this noise variance: ``sum_k sd_k - sqrt(sd_k^2 - [S_kP (S_PP + R)^-1 S_Pk])``. The
         model is not changed."""
-        r, idx, s_p = self._path_rows(cells, noise_var_c2)
-        if idx.size == 0:
-            return 0.0
-        chol = observation_cholesky(s_p[:, idx], np.full(idx.size, r))
-        w = solve_triangular(chol, s_p, lower=True, check_finite=False)
-        var = np.maximum(self._state.var, 0.0)
-        left = np.sqrt(np.maximum(var - np.einsum("ij,ij->j", w, w), 0.0))
-        return float(np.sqrt(var).sum() - left.sum())
+        r, idx = self._path_indices(cells, noise_var_c2)
+        return reductions.path_sd_reduction(self._state, idx, r)
 
     def path_variance_reduction(self, cells: Sequence[Cell], noise_var_c2: float) -> float:
         """Total variance (C^2) removed by observing every cell of ``cells`` (repeats count
         again) with this noise variance, jointly: ``tr((S_PP + R)^-1 S_P: S_:P)``. The model is
         not changed."""
-        r, idx, s_p = self._path_rows(cells, noise_var_c2)
-        if idx.size == 0:
-            return 0.0
-        a = s_p[:, idx]
-        a.flat[:: idx.size + 1] += r
-        try:
-            np.linalg.cholesky(a)
-        except np.linalg.LinAlgError:
-            observation_cholesky(s_p[:, idx], np.full(idx.size, r))  # raises, naming the reason
-        gram = s_p @ s_p.T
-        return float(np.trace(np.linalg.solve(a, gram)))
+        r, idx = self._path_indices(cells, noise_var_c2)
+        return reductions.path_variance_reduction(self._state, idx, r)
 
     def log_marginal_likelihood(self) -> float:
         """Log density of the held observations under the prior GP (with their current noise)."""
