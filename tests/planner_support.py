@@ -1,4 +1,4 @@
-"""Small field models for the planner tests (both implement ``auvsampler.model.FieldModel``).
+"""Small field models for the planner tests (the parts of ``auvsampler.model.FieldModel`` they use).
 
 - :class:`TableModel`: mean and sd given as arrays; the gradient is ``numpy.gradient`` of the
   mean per metre; the variance reduction of a cell is its variance (cells independent). Known

@@ -1,12 +1,14 @@
-"""What the planner may ask of a vehicle's field model, and what an observation is.
+"""What an observation is, and the contract of a vehicle's map of the field.
 
-The grid GP (``auvsampler.gp``) implements :class:`FieldModel`; planners depend only on this
-protocol, so they never know how the model is computed.
+:class:`FieldModel` is what the planners' objectives read of a map; :class:`MapModel` adds what
+the decision core and the metrics use to feed and query it. The grid GPs of ``auvsampler.gp``
+(``GridGP`` and ``LearningGP``) implement both; callers depend only on these protocols, so
+they never know how the map is computed.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -33,9 +35,11 @@ class Observation:
 
 @runtime_checkable
 class FieldModel(Protocol):
-    """A probabilistic temperature map over a mission grid (per-cell arrays of shape (nx, ny))."""
+    """What a planner reads of a probabilistic temperature map over a mission grid (per-cell
+    arrays of shape (nx, ny))."""
 
     grid: MissionGrid
+    """The mission grid the map covers."""
 
     def mean_grid(self) -> np.ndarray:
         """Posterior mean in degrees Celsius; NaN on land."""
@@ -57,7 +61,37 @@ class FieldModel(Protocol):
         observation there with this noise variance would remove. NaN on land."""
         ...
 
+    def sd_reduction_grid(self, noise_var_c2: float) -> np.ndarray:
+        """For each cell: summed posterior standard deviation (over all sea cells, in C) that
+        one observation there with this noise variance would remove. NaN on land."""
+        ...
+
     def path_variance_reduction(self, cells: Sequence[Cell], noise_var_c2: float) -> float:
         """Total posterior variance (C^2) removed by observing every cell of ``cells`` jointly,
         without changing the model."""
+        ...
+
+    def path_sd_reduction(self, cells: Sequence[Cell], noise_var_c2: float) -> float:
+        """Summed posterior standard deviation (C) removed by observing every cell of ``cells``
+        jointly, without changing the model."""
+        ...
+
+
+@runtime_checkable
+class MapModel(FieldModel, Protocol):
+    """A vehicle's map: a :class:`FieldModel` conditioned on the observations it is given."""
+
+    def assimilate(self, observations: Iterable[Observation]) -> int:
+        """Condition on observations; returns how many were new. One whose ``sample_id`` is
+        held already is skipped; an invalid one (land, off the grid, non-finite value,
+        non-positive noise) raises ValueError and leaves the map unchanged."""
+        ...
+
+    def has(self, sample_id: str) -> bool:
+        """Whether an observation with this id is held."""
+        ...
+
+    @property
+    def observations(self) -> Sequence[Observation]:
+        """The observations held, in assimilation order, as they were given."""
         ...

@@ -1,4 +1,4 @@
-"""The grid Gaussian process each vehicle carries (implements ``auvsampler.model.FieldModel``).
+"""The grid Gaussian process each vehicle carries (implements ``auvsampler.model.MapModel``).
 
 The model is a GP over the sea cells of a :class:`~auvsampler.grid.MissionGrid` with a prior
 mean per cell and a stationary kernel of distance in metres. Land cells are not part of it:

@@ -103,8 +103,8 @@ def premission_hyperparameters(grid: MissionGrid, steps_c: np.ndarray, kernel: s
 class LearningGP:
     """Grid GP whose hyperparameters are re-estimated online (see the module docstring).
 
-    It answers every call of the model contract (``FieldModel`` plus ``assimilate``, ``has``,
-    ``observations``, ``copy``) by delegating to the current :class:`GridGP`.
+    It implements :class:`~auvsampler.model.MapModel` (and ``copy``), delegating the map's
+    queries to the current :class:`GridGP`.
     """
 
     def __init__(self, grid: MissionGrid, prior_mean_c: np.ndarray, kernel: str,

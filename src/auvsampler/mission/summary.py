@@ -10,12 +10,13 @@ import numpy as np
 from auvsampler.agent.core import DecisionCore
 from auvsampler.mission.metrics import field_metrics, time_mean
 from auvsampler.mission.premission import MissionFields
+from auvsampler.model import FieldModel
 
 SUMMARY_METRICS = ("mae_final", "rmse_final", "mae_hotspot_final", "mean_sd_final",
                    "mae_time_mean")
 
 
-def model_metrics(fields: MissionFields, model: Any
+def model_metrics(fields: MissionFields, model: FieldModel
                   ) -> tuple[np.ndarray, np.ndarray, dict[str, float]]:
     """A model's mean and sd grids and its field metrics against the truth."""
     mean, sd = model.mean_grid(), model.sd_grid()

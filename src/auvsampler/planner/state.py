@@ -8,7 +8,7 @@ from typing import Protocol
 import numpy as np
 
 from auvsampler.grid import Cell
-from auvsampler.model import FieldModel
+from auvsampler.model import MapModel
 
 STOP_NOTHING_LEFT = "nothing left worth sampling"
 STOP_NO_PATH = "no path to any cell worth sampling"
@@ -28,7 +28,7 @@ class PlannerState:
     """
 
     cell: Cell
-    model: FieldModel
+    model: MapModel
     visited: np.ndarray
     iteration: int
     peer_destinations: dict[str, Cell] = field(default_factory=dict)

@@ -32,6 +32,7 @@ import math
 import numpy as np
 
 from auvsampler.grid import Cell, MissionGrid
+from auvsampler.model import FieldModel
 from auvsampler.planner.config import PlannerConfig
 from auvsampler.planner.objectives import Objective
 from auvsampler.planner.orientation import choose_line_axis
@@ -166,14 +167,14 @@ class SweepPlanner:
     def _surveyed_lines(self, ctx: DecisionContext) -> list[int]:
         return sorted({self._line(s) for s in self.segments if self._surveyed(ctx, s)})
 
-    def gap_weights(self, model: object, gaps: list[tuple[int, int, bool]]) -> np.ndarray:
+    def gap_weights(self, model: FieldModel, gaps: list[tuple[int, int, bool]]) -> np.ndarray:
         """How much each gap between surveyed lines needs infill: its width, times (with
         ``spacing_exponent`` > 0) how much the mapped field differs across it, relative to
         the other gaps: a gradient between two lines asks for lines between them."""
         widths = np.array([(b - a) * (2.0 if edge else 1.0) for a, b, edge in gaps], float)
         if self.config.spacing_exponent == 0:
             return widths
-        mean = np.asarray(model.mean_grid(), float)  # type: ignore[attr-defined]
+        mean = np.asarray(model.mean_grid(), float)
         sea = self.region & self.grid.ocean & np.isfinite(mean)
 
         def profile(line: int) -> np.ndarray:
@@ -257,9 +258,9 @@ class SweepPlanner:
         seen = sum(1 for c in segment if ctx.visited[c])
         return seen >= SURVEYED_FRACTION * len(segment)
 
-    def line_weights(self, model: object, ahead: list[int]) -> np.ndarray:
+    def line_weights(self, model: FieldModel, ahead: list[int]) -> np.ndarray:
         """``sd ** spacing_exponent`` of each line ahead (its sea cells' mean posterior sd)."""
-        sd = np.asarray(model.sd_grid(), float)  # type: ignore[attr-defined]
+        sd = np.asarray(model.sd_grid(), float)
         sea = self.region & self.grid.ocean & np.isfinite(sd)
         weights = []
         for line in ahead:
