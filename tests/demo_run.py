@@ -1,8 +1,8 @@
 """A small synthetic run folder, for trying ``plot``, ``report`` and ``compare`` without a mission.
 
-The field and the vehicles' straight-leg paths are synthetic, and the snapshots come from a
-minimal kriging of the sampled cells around the prior (not the package's GP): enough to give
-figures, metrics and summaries the shape a real run has.
+The field and the vehicles' straight-leg paths are synthetic, and the snapshots are the
+package's grid GP given the sampled cells: enough to give figures, metrics and summaries the
+shape a real run has.
 """
 
 from __future__ import annotations
@@ -12,40 +12,22 @@ from pathlib import Path
 
 import numpy as np
 
+from auvsampler.gp import GridGP
+from auvsampler.gp.kernels import Matern52Kernel
 from auvsampler.grid import MissionGrid
 from auvsampler.mission.metrics import field_metrics, mae_c, time_mean, track_length_m
+from auvsampler.model import Observation
 from auvsampler.runs.layout import COMBINED_MODEL
 from auvsampler.runs.writer import RunWriter
 
 
-def _blend(
-    grid: MissionGrid, prior_c: np.ndarray, cells: dict[tuple[int, int], float], length_m: float
+def _map(
+    grid: MissionGrid, prior_c: np.ndarray, cells: dict[tuple[int, int], float], range_m: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Simple kriging of the cell anomalies (squared-exponential kernel) around the prior."""
-    var_c2, noise_c2 = 0.01, 1e-4
-    coords = grid.cell_coords_m()
-    mean = prior_c.ravel().copy()
-    var = np.full(grid.n_cells, var_c2)
-    if cells:
-        idx = np.array([grid.flat_index(c) for c in cells])
-        resid = np.array([v - prior_c[c] for c, v in cells.items()])
-
-        def kernel(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-            d2 = ((a[:, None, :] - b[None, :, :]) ** 2).sum(-1)
-            return var_c2 * np.exp(-0.5 * d2 / length_m**2)
-
-        k_oo = kernel(coords[idx], coords[idx]) + noise_c2 * np.eye(idx.size)
-        k_so = kernel(coords, coords[idx])
-        chol = np.linalg.cholesky(k_oo)
-        alpha = np.linalg.solve(chol.T, np.linalg.solve(chol, resid))
-        mean += k_so @ alpha
-        v = np.linalg.solve(chol, k_so.T)
-        var = np.clip(var_c2 - (v * v).sum(0), 0.0, None)
-    out_mean = mean.reshape(grid.shape)
-    out_sd = np.sqrt(var).reshape(grid.shape)
-    out_mean[grid.land] = np.nan
-    out_sd[grid.land] = np.nan
-    return out_mean, out_sd
+    """Mean and sd of the package's GP (Matern 5/2) given the cells' values, around the prior."""
+    gp = GridGP(grid, prior_c, Matern52Kernel(0.01, range_m))
+    gp.assimilate(Observation(c, v, 1e-4, f"demo/{c[0]},{c[1]}", 0.0) for c, v in cells.items())
+    return gp.mean_grid(), gp.sd_grid()
 
 
 def write_demo_run(
@@ -131,7 +113,7 @@ def write_demo_run(
                                           if t_c <= t_s - peer_delay_s})
                 models[v] = known
             for model, cells in models.items():
-                mean, sd = _blend(grid, prior, cells, 1.5 * cell_size_m)
+                mean, sd = _map(grid, prior, cells, 3.7 * cell_size_m)
                 w.add_snapshot(t_s, model, mean, sd)
                 row = field_metrics(truth, mean, sd)
                 dist = sum(_distance(paths[v], t_s) for v in

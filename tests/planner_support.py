@@ -31,7 +31,6 @@ class TableModel:
         self.sd = np.where(grid.land, np.nan, np.broadcast_to(np.asarray(sd_c, float),
                                                                grid.shape))
         self.gradient = gradient
-        self.path_calls = 0
 
     def mean_grid(self) -> np.ndarray:
         return self.mean.copy()
@@ -50,7 +49,6 @@ class TableModel:
         return var * var / (var + noise_var_c2)
 
     def path_variance_reduction(self, cells: Sequence[Cell], noise_var_c2: float) -> float:
-        self.path_calls += 1
         vr = self.variance_reduction_grid(noise_var_c2)
         return float(sum(vr[c] for c in set(cells)))
 

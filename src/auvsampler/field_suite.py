@@ -43,7 +43,6 @@ NORKYST_MEMBER = ("tests/test_data/14Jan2016_NorKyst_z_3d/"
                   "NorKyst-800m_ZDEPTHS_his_00_3Dsubset.nc")
 NORKYST_FILE = Path(NORKYST_MEMBER).name
 CACHE_ENV = "AUVSAMPLER_CACHE"
-NORKYST_CREDIT = "Data from The Norwegian Meteorological Institute (MET Norway), NorKyst-800m"
 
 
 class SuiteDataError(RuntimeError):

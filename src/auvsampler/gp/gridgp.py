@@ -257,10 +257,6 @@ class GridGP:
             self._cache[key] = make()
         return self._cache[key]  # type: ignore[return-value]
 
-    def prior_mean_grid(self) -> np.ndarray:
-        """The prior mean, C, NaN on land."""
-        return self._cells.to_grid(self._prior_mean)
-
     def mean_grid(self) -> np.ndarray:
         """Posterior mean in C, shape (nx, ny), NaN on land."""
         return self._cached("mean", lambda: self._cells.to_grid(self._state.mean)).copy()

@@ -126,8 +126,6 @@ class LearningGP:
         self._obs: list[Observation] = []
         diag_m = math.hypot(grid.nx, grid.ny) * grid.cell_size_m
         self._bounds = FitBounds(range_m=(2.0 * grid.cell_size_m, MAX_RANGE_DIAGONALS * diag_m))
-        east, north = grid.cell_east_north_m(*np.indices(grid.shape))
-        self._east_km, self._north_km = np.asarray(east) / 1e3, np.asarray(north) / 1e3
         self._gp = self._build(start)
 
     # -- the current model ------------------------------------------------------------------

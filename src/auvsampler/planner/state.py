@@ -55,10 +55,6 @@ class Decision:
     planning_time_s: float = 0.0
     notes: tuple[str, ...] = ()
 
-    @property
-    def stopped(self) -> bool:
-        return self.stop_reason is not None
-
 
 class Planner(Protocol):
     """Chooses the next waypoint of one vehicle."""

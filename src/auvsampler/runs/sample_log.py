@@ -26,8 +26,6 @@ from typing import Any
 from auvsampler.runs.layout import json_ready
 from auvsampler.runs.reader import read_json_lines
 
-LOG_VERSION = 1
-
 
 class SampleLogError(ValueError):
     """A log that cannot be read (names the file and line)."""
@@ -52,7 +50,6 @@ class SampleLog:
         self._synced = threading.Event()
         self._closed = False
         self.fsync_interval_s = float(fsync_interval_s)
-        self.records_written = 0
         self._syncer = threading.Thread(target=self._sync_loop, name=f"fsync-{self.path.name}",
                                         daemon=True)
         self._syncer.start()
@@ -76,7 +73,6 @@ class SampleLog:
                 return
             self._fh.write(text)
             self._fh.flush()
-            self.records_written += text.count("\n")
         self._dirty.set()
 
     def _sync_loop(self) -> None:
