@@ -22,7 +22,7 @@ import numpy as np
 
 from auvsampler.agent.aggregation import CellAggregator, ClosedCell
 from auvsampler.grid import Cell, MissionGrid
-from auvsampler.model import Observation
+from auvsampler.model import MapModel, Observation
 from auvsampler.planner import Decision, Planner, PlannerState
 
 STOP_ROUTE_DONE = "pre-planned route finished"
@@ -70,7 +70,7 @@ class DecisionCore:
         *,
         name: str,
         grid: MissionGrid,
-        model: Any,
+        model: MapModel,
         planner: Planner | None,
         depth_m: float,
         speed_m_s: float,
@@ -114,7 +114,7 @@ class DecisionCore:
         self._on_decision = on_decision
 
     @property
-    def model(self) -> Any:
+    def model(self) -> MapModel:
         """The vehicle's map, holding every cell given so far (cells are assimilated in blocks,
         when the map is next read: one block update costs about what one cell does)."""
         if self._unassimilated:
