@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from auvsampler import default_data_file
+from auvsampler.drive.actor import ActorSettings, MissionActor, actor_system_name, log_file
 from auvsampler.imc.link import LinkConfig
 from auvsampler.imc.lsf import read_lsf
 from auvsampler.imc.vehicle_sim import VehicleSim, VehicleSimConfig
@@ -30,7 +31,6 @@ from auvsampler.mission.config_parse import load_mission
 from auvsampler.mission.links import LinkModel
 from auvsampler.runs.reader import RunFolder
 from auvsampler.runs.sample_log import read_log
-from auvsampler.drive.actor import ActorSettings, MissionActor, actor_system_name, log_file
 from oceanserver.server import ServerThread
 from oceanserver.sinmod import SinmodField
 

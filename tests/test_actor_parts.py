@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from auvsampler.agent.peer_exchange import PeerExchange, PeerStatus, SharedCell
+from auvsampler.agent.sharing import share_period_s
 from auvsampler.grid import MissionGrid
 from auvsampler.imc.peer_codec import (
     ShareFormatError,
@@ -16,15 +17,14 @@ from auvsampler.imc.peer_codec import (
     encode_share,
     message_size_bytes,
 )
+from auvsampler.mission.assembly import build_core, open_mission
 from auvsampler.mission.config_parse import mission_from_dict
 from auvsampler.mission.ocean_time import OceanTime
 from auvsampler.model import Observation
-from auvsampler.runs.sample_log import SampleLog, SampleLogError, read_log
-from auvsampler.runs.writer import RunWriter
-from auvsampler.agent.sharing import share_period_s
-from auvsampler.mission.assembly import build_core, open_mission
 from auvsampler.runs.recorder import RunRecorder
 from auvsampler.runs.resume import restore_core, resume_state
+from auvsampler.runs.sample_log import SampleLog, SampleLogError, read_log
+from auvsampler.runs.writer import RunWriter
 from auvsampler.vehicles.imc.timing import MissionClock, SampleTimer
 
 GRID = MissionGrid(63.47, 7.52, 20, 20, 100.0)

@@ -10,9 +10,9 @@ from pathlib import Path
 import netCDF4
 import numpy as np
 
+from auvsampler.drive.simulated import run_mission
 from auvsampler.mission.config_parse import mission_from_dict
 from auvsampler.mission.scenarios import load_scenario
-from auvsampler.drive.simulated import run_mission
 
 LATS = 63.40 + 0.002 * np.arange(30)   # about 220 m apart
 LONS = 8.00 + 0.0045 * np.arange(30)   # about 225 m apart

@@ -13,10 +13,10 @@ import pytest
 
 from auvsampler import default_data_file
 from auvsampler import field_suite as fs
+from auvsampler.drive.simulated import run_mission
 from auvsampler.grid import MissionGrid
 from auvsampler.mission.premission import mission_grid
 from auvsampler.mission.scenarios import load_scenario
-from auvsampler.drive.simulated import run_mission
 from oceanserver import open_field
 
 CUT = Path(__file__).parent / "data" / "norkyst_cut.nc"

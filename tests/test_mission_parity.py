@@ -7,10 +7,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from auvsampler.mission.assembly import stream_rng
-from auvsampler.mission.scenarios import load_scenario, scenario_names
-from auvsampler.mission.assembly import build_core, open_mission
 from auvsampler.drive.simulated import Simulation
+from auvsampler.mission.assembly import build_core, open_mission, stream_rng
+from auvsampler.mission.scenarios import load_scenario, scenario_names
 
 
 def _core_settings(core) -> dict:

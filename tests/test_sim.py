@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from auvsampler.cli import main
+from auvsampler.drive.simulated import run_mission
 from auvsampler.mission.scenarios import load_scenario, scenario_names
 from auvsampler.runs.reader import RunFolder
-from auvsampler.drive.simulated import run_mission
 
 SUMMARY_KEYS = {
     "scenario", "data_file", "seed", "vehicles", "sim_seconds", "wall_seconds", "cells_sampled",

@@ -81,9 +81,9 @@ def _newest_run(vehicle: str) -> Path | None:
 
 def _mission_and_out(args: argparse.Namespace) -> tuple[MissionConfig, Path]:
     """The mission to run and its run folder, checked before anything is created."""
+    from auvsampler.drive.actor import log_file
     from auvsampler.mission.config_parse import load_mission
     from auvsampler.mission.scenarios import load_scenario
-    from auvsampler.drive.actor import log_file
 
     if args.data is not None:
         data_file(args.data, "--data")
@@ -112,10 +112,10 @@ def _mission_and_out(args: argparse.Namespace) -> tuple[MissionConfig, Path]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from auvsampler.drive.actor import ActorSettings, MissionActor, actor_system_name
     from auvsampler.imc.link import LinkConfig
     from auvsampler.mission.config import ConfigError
     from auvsampler.mission.report import format_summary
-    from auvsampler.drive.actor import ActorSettings, MissionActor, actor_system_name
 
     mission, out = _mission_and_out(args)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,

@@ -42,9 +42,9 @@ def _default_out(scenario: str, seed: int) -> Path:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    from auvsampler.drive.simulated import run_mission
     from auvsampler.mission.report import format_summary
     from auvsampler.mission.scenarios import load_scenario, seed_matters
-    from auvsampler.drive.simulated import run_mission
 
     if args.data is not None:
         data_file(args.data, "--data")

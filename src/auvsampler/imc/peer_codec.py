@@ -35,7 +35,7 @@ from typing import Any
 import imcpy
 import numpy as np
 
-from auvsampler.agent.peer_exchange import PeerStatus, ShareFormatError, SharedCell, SharePacket
+from auvsampler.agent.peer_exchange import PeerStatus, SharedCell, ShareFormatError, SharePacket
 from auvsampler.grid import Cell, MissionGrid
 
 CELLS_TAG = "auvsampler-cells"
