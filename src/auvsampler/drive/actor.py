@@ -315,7 +315,7 @@ class MissionActor:
         installed = self._install_signals()
         clean = False
         try:
-            await self.link.run_blocking(self._prepare)
+            await self.link.run_blocking(self._prepare, asyncio.get_running_loop())
             await self._drive()
             summary = await self._finish()
             clean = True
@@ -391,7 +391,9 @@ class MissionActor:
         self.vsettings = self.setup.vehicle(self.name)
         self._loaded = (records, state)
 
-    def _prepare(self) -> None:
+    def _prepare(self, loop: asyncio.AbstractEventLoop) -> None:
+        """Open the log and the run folder and build the runner (its models take seconds:
+        before the mission clock starts)."""
         records, state = self._loaded
         setup = self.setup
         assert setup is not None
@@ -415,6 +417,7 @@ class MissionActor:
             if state.tracks:
                 last = state.tracks[-1]
                 self.vehicle.good_position = (float(last["lat_deg"]), float(last["lon_deg"]))
+        self._build_runner(loop)
 
     def _build_runner(self, loop: asyncio.AbstractEventLoop) -> None:
         setup, recorder, s = self.setup, self.recorder, self.settings
@@ -515,8 +518,6 @@ class MissionActor:
             next_sample = float(state.samples[-1]["t"]) + interval
         self._timer = SampleTimer(interval, max_speed_m_s=max(5.0, 3 * self.vconfig.speed_m_s),
                                   next_s=next_sample)
-        loop = asyncio.get_running_loop()
-        await self.link.run_blocking(self._build_runner, loop)
         assert self.runner is not None and self._ocean is not None
         self.link._spawn(self._ocean.run(), "ocean")
         self._active = True
