@@ -65,18 +65,30 @@ def _z_dm(depth_m: float) -> int:
     return int(max(-INT16_MAX, min(INT16_MAX, round(-10.0 * float(depth_m)))))
 
 
+_BASES: dict[int, tuple[MissionGrid, tuple[float, float, tuple[float, float]]]] = {}
+
+
+def _base(grid: MissionGrid) -> tuple[float, float, tuple[float, float]]:
+    """The message base of a grid: its centre as fp32 radians, and that point on the grid."""
+    known = _BASES.get(id(grid))
+    if known is not None and known[0] is grid:
+        return known[1]
+    lat_rad = float(np.float32(math.radians(grid.centre_lat_deg)))
+    lon_rad = float(np.float32(math.radians(grid.centre_lon_deg)))
+    e, n = grid.latlon_to_east_north_m(math.degrees(lat_rad), math.degrees(lon_rad))
+    if len(_BASES) > 32:
+        _BASES.clear()
+    _BASES[id(grid)] = (grid, (lat_rad, lon_rad, (float(e), float(n))))
+    return lat_rad, lon_rad, (float(e), float(n))
+
+
 class _Builder:
     """Turns one group of items into a HistoricData message."""
 
     def __init__(self, grid: MissionGrid, sys_id: int) -> None:
         self.grid = grid
         self.sys_id = sys_id
-        lat, lon = grid.centre_lat_deg, grid.centre_lon_deg
-        self.base_lat_rad = float(np.float32(math.radians(lat)))
-        self.base_lon_rad = float(np.float32(math.radians(lon)))
-        e, n = grid.latlon_to_east_north_m(math.degrees(self.base_lat_rad),
-                                           math.degrees(self.base_lon_rad))
-        self.base_en = (float(e), float(n))
+        self.base_lat_rad, self.base_lon_rad, self.base_en = _base(grid)
         self._msg = imcpy.HistoricData()
         self._base_time = 0.0
 
@@ -235,8 +247,12 @@ def decode_share(msg: imcpy.HistoricData, grid: MissionGrid) -> SharePacket:
     for name in ("base_lat", "base_lon", "base_time"):
         if not math.isfinite(getattr(msg, name)):
             raise ShareFormatError(f"HistoricData.{name} is not finite")
-    base_e, base_n = grid.latlon_to_east_north_m(math.degrees(msg.base_lat),
-                                                 math.degrees(msg.base_lon))
+    lat_rad, lon_rad, own_base = _base(grid)
+    if msg.base_lat == lat_rad and msg.base_lon == lon_rad:
+        base_e, base_n = own_base
+    else:
+        base_e, base_n = grid.latlon_to_east_north_m(math.degrees(msg.base_lat),
+                                                     math.degrees(msg.base_lon))
     base_time = float(msg.base_time)
     packet = SharePacket()
     run: tuple[str, int] | None = None

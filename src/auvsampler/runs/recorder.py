@@ -61,6 +61,8 @@ class RunRecorder:
     # -- live records -----------------------------------------------------------------------
     def samples(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
                 values_c: np.ndarray) -> None:
+        if self.log is None and self.writer is None:
+            return
         east, north = self.grid.latlon_to_east_north_m(lat_deg, lon_deg)
         ix, iy = self.grid.cell_of_east_north(east, north)
         if self.log is None:
