@@ -27,10 +27,10 @@ sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT))
 
 from auvsampler.analysis.plot_data import positions  # noqa: E402
+from auvsampler.drive.simulated import run_mission  # noqa: E402
 from auvsampler.field_suite import SUITE_AREAS, area_mission  # noqa: E402
 from auvsampler.mission.scenarios import load_scenario  # noqa: E402
 from auvsampler.runs.reader import RunFolder  # noqa: E402
-from auvsampler.vehicles.kinematic import run_mission  # noqa: E402
 
 METHODS = {
     "default (lines across the front, even spacing)": {},

@@ -29,8 +29,8 @@ COMMS = ("default", "no-comms", "one-vehicle")
 
 
 def run_one(job: tuple[str, int, float, int]) -> dict[str, Any]:
+    from auvsampler.drive.simulated import run_mission
     from auvsampler.sweep.plan import build_mission
-    from auvsampler.vehicles.kinematic import run_mission
 
     name, seed, noise, jitter = job
     mission = build_mission(name, seed, noise_sd_c=noise, start_jitter_cells=jitter)

@@ -21,10 +21,10 @@ import tempfile
 import time
 from pathlib import Path
 
+from auvsampler.drive.simulated import run_mission
 from auvsampler.mission.scenarios import THESIS
 from auvsampler.sweep.execute import execute, open_client
 from auvsampler.sweep.plan import build_plan, run_dir
-from auvsampler.vehicles.kinematic import run_mission
 
 VOLATILE = {"wall_seconds", "speedup_vs_real_time", "per_vehicle"}
 
