@@ -26,8 +26,8 @@ import ifaddr
 import imcpy
 import pytest
 
-from auvsampler.imc.link import LinkConfig, SessionPhase, VehicleLink
 from auvsampler.imc.messages import displace_deg, distance_m, wants_next_reference
+from auvsampler.imc.node import LinkConfig, SessionPhase, VehicleLink
 
 LAT0, LON0 = 63.43, 7.60
 OVERRIDES = """

@@ -15,7 +15,6 @@ import pytest
 from imcpy.decorators import Subscribe
 
 from auvsampler import cli
-from auvsampler.imc.link import LinkConfig, SessionPhase, VehicleLink
 from auvsampler.imc.lsf import read_lsf
 from auvsampler.imc.messages import (
     build_follow_reference_start,
@@ -24,6 +23,7 @@ from auvsampler.imc.messages import (
     distance_m,
     wants_next_reference,
 )
+from auvsampler.imc.node import LinkConfig, SessionPhase, VehicleLink
 from auvsampler.imc.vehicle_sim import VehicleSim, VehicleSimConfig
 
 ST = imcpy.FollowRefState.StateEnum
