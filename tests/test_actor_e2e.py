@@ -22,8 +22,8 @@ import numpy as np
 import pytest
 
 from auvsampler import default_data_file
+from auvsampler.imc.link_config import LinkConfig
 from auvsampler.imc.lsf import read_lsf
-from auvsampler.imc.node import LinkConfig
 from auvsampler.imc.vehicle_sim import VehicleSim, VehicleSimConfig
 from auvsampler.mission.config import CommunicationConfig, load_mission
 from auvsampler.mission.links import LinkModel

@@ -26,8 +26,10 @@ import ifaddr
 import imcpy
 import pytest
 
+from auvsampler.imc.followref_session import SessionPhase
+from auvsampler.imc.link_config import LinkConfig
 from auvsampler.imc.messages import displace_deg, distance_m, wants_next_reference
-from auvsampler.imc.node import LinkConfig, SessionPhase, VehicleLink
+from auvsampler.imc.vehicle_link import VehicleLink
 
 LAT0, LON0 = 63.43, 7.60
 OVERRIDES = """

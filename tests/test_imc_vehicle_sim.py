@@ -15,6 +15,8 @@ import pytest
 from imcpy.decorators import Subscribe
 
 from auvsampler import cli
+from auvsampler.imc.followref_session import SessionPhase
+from auvsampler.imc.link_config import LinkConfig
 from auvsampler.imc.lsf import read_lsf
 from auvsampler.imc.messages import (
     build_follow_reference_start,
@@ -23,7 +25,7 @@ from auvsampler.imc.messages import (
     distance_m,
     wants_next_reference,
 )
-from auvsampler.imc.node import LinkConfig, SessionPhase, VehicleLink
+from auvsampler.imc.vehicle_link import VehicleLink
 from auvsampler.imc.vehicle_sim import VehicleSim, VehicleSimConfig
 
 ST = imcpy.FollowRefState.StateEnum

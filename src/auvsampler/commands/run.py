@@ -112,7 +112,7 @@ def _mission_and_out(args: argparse.Namespace) -> tuple[MissionConfig, Path]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from auvsampler.imc.node import LinkConfig
+    from auvsampler.imc.link_config import LinkConfig
     from auvsampler.mission.config import ConfigError
     from auvsampler.mission.report import format_summary
     from auvsampler.vehicles.imc.actor import ActorSettings, MissionActor, actor_system_name

@@ -32,18 +32,14 @@ from auvsampler.imc.followref import (
     ManeuverEvent,
 )
 from auvsampler.imc.kinematics import Kinematics, MotionCommand, SimClock, VehicleLimits
+from auvsampler.imc.link_config import DUNE_DISCOVERY_PORTS, ENTITY_DAEMON, LinkConfig
 from auvsampler.imc.messages import (
     BROADCAST_ID,
     check_lat_lon,
     format_entity_list,
     vehicle_imc_id,
 )
-from auvsampler.imc.node import (
-    DUNE_DISCOVERY_PORTS,
-    ENTITY_DAEMON,
-    LinkConfig,
-    LoopbackActor,
-)
+from auvsampler.imc.node import LoopbackActor
 
 logger = logging.getLogger("auvsampler.vehicle_sim")
 
