@@ -1,10 +1,10 @@
 """A small IMC vehicle that behaves on the wire like DUNE's simulated LAUV (lauv-simulator-1).
 
-It announces itself (type UUV), sends Heartbeats, EntityList, EstimatedState (reference
-lat/lon plus x/y/z offsets, 2 Hz of simulated time), VehicleState (SERVICE / MANEUVER),
-PlanControlState (READY / INITIALIZING / EXECUTING, last outcome) and answers PlanControl
-requests with SUCCESS/FAILURE replies echoing request_id, as DUNE's Plan.Engine and
-Vehicle Supervisor do. It runs FollowReference plans (see `imc_followref`), and a GpsFix of
+`VehicleSim` announces itself (type UUV), sends Heartbeats, EntityList and EstimatedState
+(reference lat/lon plus x/y/z offsets, 2 Hz of simulated time), VehicleState and
+PlanControlState, and hands PlanControl requests and References to its `PlanEngine`
+(`auvsampler.imc.vehicle_sim_plan`), which answers and runs FollowReference plans
+(`auvsampler.imc.followref`) as DUNE's Plan.Engine and Vehicle Supervisor do. A GpsFix of
 type MANUAL_INPUT moves it, like DUNE's simulator.
 
 Its clock runs `speed_factor` times faster than the wall clock: positions advance K times
@@ -24,14 +24,8 @@ import imcpy
 from imcpy.decorators import Subscribe
 from imcpy.node import IMCNode
 
-from auvsampler.imc.followref import (
-    MANDONE_INFO,
-    PATH_ERROR,
-    FollowReferenceManeuver,
-    FollowRefParams,
-    ManeuverEvent,
-)
-from auvsampler.imc.kinematics import Kinematics, MotionCommand, SimClock, VehicleLimits
+from auvsampler.imc.followref import FollowRefParams
+from auvsampler.imc.kinematics import Kinematics, SimClock, VehicleLimits
 from auvsampler.imc.link_config import DUNE_DISCOVERY_PORTS, ENTITY_DAEMON, LinkConfig
 from auvsampler.imc.messages import (
     BROADCAST_ID,
@@ -40,13 +34,11 @@ from auvsampler.imc.messages import (
     vehicle_imc_id,
 )
 from auvsampler.imc.node import LoopbackActor
+from auvsampler.imc.vehicle_sim_plan import PlanEngine
 
 logger = logging.getLogger("auvsampler.vehicle_sim")
 
 _PC = imcpy.PlanControl
-_PCS = imcpy.PlanControlState
-_VS = imcpy.VehicleState
-NO_MANEUVER = 0xFFFF
 
 DUNE_DEFAULT_POSITION_DEG = (41.1850, -8.7062)
 """Where DUNE's lauv-simulator-1 starts ('Initial Position' of its GPS simulator)."""
@@ -108,15 +100,6 @@ class VehicleSimConfig:
                           announce_period_s=self.announce_period_s, lsf_path=self.lsf_path)
 
 
-@dataclass
-class _Request:
-    src: int
-    src_ent: int
-    request_id: int
-    op: int
-    plan_id: str
-
-
 class VehicleSim(LoopbackActor):
     """The built-in IMC vehicle. `await start()` in a running loop, or `run()`."""
 
@@ -127,19 +110,8 @@ class VehicleSim(LoopbackActor):
         self.sim_clock = SimClock(self.sim_config.speed_factor)
         self.kinematics = Kinematics(self.sim_config.lat_deg, self.sim_config.lon_deg,
                                      self.sim_config.limits)
-        self.maneuver: FollowReferenceManeuver | None = None
-        self.plan_spec: imcpy.PlanSpecification | None = None
-        self.plan_state = _PCS.StateEnum.READY
-        self.plan_id = ""
-        self.man_id = ""
-        self.last_outcome = _PCS.LastPlanOutcomeEnum.NONE
-        self.op_mode = _VS.OperationModeEnum.SERVICE
-        self.maneuver_stime = -1.0
-        self.maneuver_done = False
-        self.last_error = ""
-        self.last_error_time = -1.0
-        self._request: _Request | None = None
-        self._statistics: imcpy.PlanStatistics | None = None
+        self.plans = PlanEngine(self.system_name, self.sim_clock, self.kinematics,
+                                self.sim_config.followref, self._emit)
         self._heard: dict[int, float] = {}
         self._t_sim_last = self.sim_clock.now()
         self._t_next_es = self._t_next_vs = self._t_next_pcs = self._t_sim_last
@@ -209,17 +181,16 @@ class VehicleSim(LoopbackActor):
 
     def _tick(self) -> None:
         now = self._advance()
-        if self.maneuver is not None:
-            self._handle_event(self.maneuver.tick(now, self.kinematics))
+        self.plans.tick(now)
         if now >= self._t_next_es:
             self._t_next_es = max(self._t_next_es + self.sim_config.estimated_state_period_s, now)
             self._emit(self.estimated_state(), "Navigation")
         if now >= self._t_next_vs:
             self._t_next_vs = max(self._t_next_vs + self.sim_config.vehicle_state_period_s, now)
-            self._send_vehicle_state()
+            self.plans.send_vehicle_state()
         if now >= self._t_next_pcs:
             self._t_next_pcs = max(self._t_next_pcs + self.sim_config.plan_state_period_s, now)
-            self._send_plan_state()
+            self.plans.send_plan_state()
 
     def estimated_state(self) -> imcpy.EstimatedState:
         k = self.kinematics
@@ -232,34 +203,6 @@ class VehicleSim(LoopbackActor):
         es.u = k.speed_m_s
         es.vx, es.vy, es.vz = k.vn_m_s, k.ve_m_s, k.vd_m_s
         return es
-
-    def _send_vehicle_state(self, error_entities: str = "") -> None:
-        vs = imcpy.VehicleState()
-        vs.op_mode = self.op_mode
-        vs.error_count = 1 if error_entities else 0
-        vs.error_ents = error_entities
-        maneuvering = self.op_mode == _VS.OperationModeEnum.MANEUVER
-        vs.maneuver_type = imcpy.FollowReference().msg_id if maneuvering else NO_MANEUVER
-        vs.maneuver_stime = self.maneuver_stime if maneuvering else -1.0
-        vs.maneuver_eta = 0 if (maneuvering and self.maneuver_done) else 0xFFFF
-        vs.control_loops = 0
-        vs.flags = _VS.FlagsBits.MANEUVER_DONE if (maneuvering and self.maneuver_done) else 0
-        vs.last_error = self.last_error
-        vs.last_error_time = self.last_error_time
-        self._emit(vs, "Vehicle Supervisor")
-
-    def _send_plan_state(self) -> None:
-        pcs = imcpy.PlanControlState()
-        pcs.state = self.plan_state
-        pcs.plan_id = self.plan_id
-        pcs.plan_eta = 0
-        pcs.plan_progress = -1.0
-        executing = self.plan_state == _PCS.StateEnum.EXECUTING
-        pcs.man_id = self.man_id if executing else ""
-        pcs.man_type = imcpy.FollowReference().msg_id if executing else NO_MANEUVER
-        pcs.man_eta = 0xFFFF if executing else 0
-        pcs.last_outcome = self.last_outcome
-        self._emit(pcs, "Plan Engine")
 
     # ----------------------------------------------------------------- GpsFix
     @Subscribe(imcpy.GpsFix)
@@ -281,182 +224,14 @@ class VehicleSim(LoopbackActor):
     # ----------------------------------------------------------------- References
     @Subscribe(imcpy.Reference)
     def _recv_reference(self, msg: imcpy.Reference) -> None:
-        if msg.dst not in (self.imc_id, BROADCAST_ID) or self.maneuver is None:
+        if msg.dst not in (self.imc_id, BROADCAST_ID) or self.plans.maneuver is None:
             return
         self.references_received += 1
-        now = self._advance()
-        event = self.maneuver.on_reference(msg, msg.src, msg.src_ent, now, self.kinematics)
-        self._handle_event(event)
-
-    def _handle_event(self, event: ManeuverEvent) -> None:
-        if event.follow_ref_state is not None:
-            self._emit(event.follow_ref_state, "Follow Reference Maneuver")
-        if event.done:
-            self._plan_completed()
-        elif event.error == PATH_ERROR:
-            self._entity_error("Path Control", PATH_ERROR)
-        elif event.error:
-            self._maneuver_error(event.error)
+        self.plans.on_reference(msg, self._advance())
 
     # ----------------------------------------------------------------- plan engine
     @Subscribe(imcpy.PlanControl)
     def _recv_plan_control(self, msg: imcpy.PlanControl) -> None:
         if msg.type != _PC.TypeEnum.REQUEST or msg.dst not in (self.imc_id, BROADCAST_ID):
             return
-        req = _Request(msg.src, msg.src_ent, msg.request_id, msg.op, msg.plan_id)
-        if msg.op == _PC.OperationEnum.START:
-            self._start_plan(req, msg.arg)
-        elif msg.op == _PC.OperationEnum.STOP:
-            self._stop_plan(req)
-        elif msg.op == _PC.OperationEnum.GET:
-            if self.plan_state == _PCS.StateEnum.EXECUTING and self.plan_spec is not None:
-                self._reply(req, _PC.TypeEnum.SUCCESS, "OK", arg=self.plan_spec)
-            else:
-                self._reply(req, _PC.TypeEnum.FAILURE, "no plan is running")
-        else:
-            self._reply(req, _PC.TypeEnum.FAILURE, "plan control operation not supported")
-
-    def _reply(self, req: _Request, kind: int, info: str) -> None:
-        pc = imcpy.PlanControl()
-        pc.type = kind
-        pc.op = req.op
-        pc.request_id = req.request_id
-        pc.plan_id = req.plan_id
-        pc.info = info
-        if self._statistics is not None:
-            pc.arg = self._statistics  # DUNE keeps the last PlanStatistics in every reply
-        self._emit(pc, "Plan Engine", dst=req.src, dst_ent=req.src_ent)
-        failed = kind == _PC.TypeEnum.FAILURE
-        (logger.warning if failed else logger.info)(
-            "%s: reply %s (%s) -- %s", self.system_name, "FAILURE" if failed else "SUCCESS",
-            pc.plan_id, info)
-
-    def _parse_plan(self, req: _Request, arg: imcpy.Message | None
-                    ) -> tuple[imcpy.PlanSpecification, str, imcpy.FollowReference] | str:
-        """The plan, its start maneuver id and FollowReference; or an error text."""
-        if arg is None:
-            return "undefined plan"  # DUNE looks the id up in its plan database
-        if isinstance(arg, imcpy.FollowReference):
-            spec = imcpy.PlanSpecification()
-            spec.plan_id = req.plan_id
-            man = imcpy.PlanManeuver()
-            man.maneuver_id = "FollowReference"
-            man.data = arg
-            spec.maneuvers.append(man)
-            spec.start_man_id = man.maneuver_id
-            return spec, man.maneuver_id, arg
-        if not isinstance(arg, imcpy.PlanSpecification):
-            return (f"{arg.msg_name} maneuvers are not supported by vehicle-sim "
-                    "(FollowReference only)")
-        start = [m for m in arg.maneuvers if m.maneuver_id == arg.start_man_id]
-        if not start:
-            return f"plan parse failed: start maneuver {arg.start_man_id!r} not found"
-        data = start[0].data
-        if not isinstance(data, imcpy.FollowReference):
-            name = data.msg_name if data is not None else "empty"
-            return (f"plan parse failed: {name} maneuvers are not supported by vehicle-sim "
-                    "(FollowReference only)")
-        return arg, start[0].maneuver_id, data
-
-    def _start_plan(self, req: _Request, arg: imcpy.Message | None) -> None:
-        # as DUNE: INITIALIZING (still naming the previous plan), "plan loaded",
-        # VehicleState MANEUVER, FollowRefState WAIT, EXECUTING, "...: executing maneuver"
-        if self.plan_state == _PCS.StateEnum.EXECUTING:
-            self.last_outcome = _PCS.LastPlanOutcomeEnum.FAILURE  # superseded
-        self.maneuver = None
-        self.kinematics.command = MotionCommand(mode="idle")
-        self.plan_state = _PCS.StateEnum.INITIALIZING
-        self._send_plan_state()
-        parsed = self._parse_plan(req, arg)
-        if isinstance(parsed, str):
-            self.last_outcome = _PCS.LastPlanOutcomeEnum.FAILURE
-            self._reply(req, _PC.TypeEnum.FAILURE, parsed)
-            self.op_mode = _VS.OperationModeEnum.SERVICE
-            self._send_vehicle_state()
-            self._to_ready()
-            return
-        spec, man_id, follow = parsed
-        self._request = req
-        self.plan_spec = spec
-        self.plan_id = req.plan_id
-        self._statistics = imcpy.PlanStatistics()
-        self._statistics.plan_id = req.plan_id
-        self._reply(req, _PC.TypeEnum.SUCCESS, "plan loaded")
-        now = self.sim_clock.now()
-        self.op_mode = _VS.OperationModeEnum.MANEUVER
-        self.maneuver_stime = now
-        self.maneuver_done = False
-        self.last_error, self.last_error_time = "", -1.0
-        self._send_vehicle_state()
-        self.maneuver = FollowReferenceManeuver(follow, self.sim_config.followref, now)
-        self._handle_event(self.maneuver.start_event())
-        self.plan_state = _PCS.StateEnum.EXECUTING
-        self.man_id = man_id
-        self._send_plan_state()
-        self._reply(req, _PC.TypeEnum.SUCCESS, f"{man_id}: executing maneuver")
-
-    def _to_ready(self) -> None:
-        self.plan_state = _PCS.StateEnum.READY
-        self.man_id = ""
-        self._send_plan_state()
-
-    def _halt(self) -> None:
-        self.maneuver = None
-        self.maneuver_done = False
-        self.kinematics.command = MotionCommand(mode="idle")
-
-    def _stop_plan(self, req: _Request) -> None:
-        if self.plan_state not in (_PCS.StateEnum.EXECUTING, _PCS.StateEnum.INITIALIZING):
-            self._reply(req, _PC.TypeEnum.FAILURE, "no plan is running, request ignored")
-            return
-        # DUNE: VehicleState SERVICE, "OK", READY (a stopped plan counts as a failure)
-        self._halt()
-        self.op_mode = _VS.OperationModeEnum.SERVICE
-        self._send_vehicle_state()
-        self.last_outcome = _PCS.LastPlanOutcomeEnum.FAILURE
-        self._reply(req, _PC.TypeEnum.SUCCESS, "OK")
-        logger.info("%s: plan stopped", self.system_name)
-        self._to_ready()
-
-    def _plan_completed(self) -> None:
-        # DUNE: VehicleState MANEUVER+DONE, "plan completed", READY/SUCCESS, SERVICE
-        logger.info("%s: %s", self.system_name, MANDONE_INFO)
-        self.maneuver_done = True
-        self._send_vehicle_state()
-        self._halt()
-        self.last_outcome = _PCS.LastPlanOutcomeEnum.SUCCESS
-        if self._request is not None:
-            self._reply(self._request, _PC.TypeEnum.SUCCESS, "plan completed")
-        self._to_ready()
-        self.op_mode = _VS.OperationModeEnum.SERVICE
-        self._send_vehicle_state()
-
-    def _maneuver_error(self, error: str) -> None:
-        # DUNE: VehicleState SERVICE with last_error, FAILURE reply, READY/FAILURE
-        self._halt()
-        self.last_error = f"FollowReference maneuver error: {error}"
-        self.last_error_time = self.sim_clock.now()
-        self.op_mode = _VS.OperationModeEnum.SERVICE
-        self._send_vehicle_state()
-        self.last_outcome = _PCS.LastPlanOutcomeEnum.FAILURE
-        if self._request is not None:
-            self._reply(self._request, _PC.TypeEnum.FAILURE, self.last_error)
-        self._to_ready()
-
-    def _entity_error(self, entity: str, error: str) -> None:
-        # DUNE: VehicleState ERROR naming the entity, FAILURE reply, BLOCKED, then the
-        # entity recovers: SERVICE (last_error kept) and READY
-        self._halt()
-        self.last_error = f"{entity}: {error}"
-        self.last_error_time = self.sim_clock.now()
-        self.op_mode = _VS.OperationModeEnum.ERROR
-        self._send_vehicle_state(error_entities=entity)
-        self.last_outcome = _PCS.LastPlanOutcomeEnum.FAILURE
-        if self._request is not None:
-            self._reply(self._request, _PC.TypeEnum.FAILURE, self.last_error)
-        self.plan_state = _PCS.StateEnum.BLOCKED
-        self.man_id = ""
-        self._send_plan_state()
-        self.op_mode = _VS.OperationModeEnum.SERVICE
-        self._send_vehicle_state()
-        self._to_ready()
+        self.plans.on_request(msg)
