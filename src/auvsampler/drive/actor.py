@@ -2,8 +2,8 @@
 
 One actor per vehicle (``auvsampler run --vehicle NAME``). It is an imcpy actor on loopback
 with its own IMC id and name (``auvsampler-<vehicle>``), announcing itself and sending
-Heartbeats, bound to its vehicle by name (:class:`~auvsampler.imc.link.VehicleLink`). It hands
-the mission runner (:class:`~auvsampler.mission.runner.MissionRunner`, the one the fast
+Heartbeats, bound to its vehicle by name
+(:class:`~auvsampler.imc.vehicle_link.VehicleLink`). It hands the mission runner (:class:`~auvsampler.mission.runner.MissionRunner`, the one the fast
 simulator uses) its IMC vehicle port (:class:`~auvsampler.vehicles.imc.vehicle.ImcVehicle`:
 the FollowReference plan), the ocean server as its sensor, the vehicle's clock and HistoricData
 over UDP as the carrier to its peers.
@@ -37,8 +37,9 @@ import imcpy
 import numpy as np
 from imcpy.decorators import Subscribe
 
-from auvsampler.imc.link import LinkConfig, VehicleLink
+from auvsampler.imc.link_config import LinkConfig
 from auvsampler.imc.peer_codec import HistoricDataCodec
+from auvsampler.imc.vehicle_link import VehicleLink
 from auvsampler.mission.assembly import (
     STOP_MISSION_END,
     MissionSetup,

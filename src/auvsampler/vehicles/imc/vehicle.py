@@ -23,8 +23,9 @@ from typing import Any
 import imcpy
 
 from auvsampler.agent.core import Waypoint
-from auvsampler.imc.link import SessionPhase, VehicleLink
+from auvsampler.imc.followref_session import SessionPhase
 from auvsampler.imc.messages import BROADCAST_ID, distance_m, wants_next_reference
+from auvsampler.imc.vehicle_link import VehicleLink
 
 logger = logging.getLogger("auvsampler.actor")
 
