@@ -3,8 +3,8 @@
 One actor per vehicle (``auvsampler run --vehicle NAME``). It is an imcpy actor on loopback
 with its own IMC id and name (``auvsampler-<vehicle>``), announcing itself and sending
 Heartbeats, bound to its vehicle by name
-(:class:`~auvsampler.imc.vehicle_link.VehicleLink`). It hands the mission runner (:class:`~auvsampler.mission.runner.MissionRunner`, the one the fast
-simulator uses) its IMC vehicle port (:class:`~auvsampler.vehicles.imc.vehicle.ImcVehicle`:
+(:class:`~auvsampler.imc.vehicle_link.VehicleLink`). It hands the mission runner
+(:class:`~auvsampler.mission.runner.MissionRunner`, the one the fast simulator uses) its IMC vehicle port (:class:`~auvsampler.vehicles.imc.vehicle.ImcVehicle`:
 the FollowReference plan), the ocean server as its sensor, the vehicle's clock and HistoricData
 over UDP as the carrier to its peers.
 
