@@ -4,8 +4,8 @@ One actor per vehicle (``auvsampler run --vehicle NAME``). It is an imcpy actor 
 with its own IMC id and name (``auvsampler-<vehicle>``), announcing itself and sending
 Heartbeats, bound to its vehicle by name
 (:class:`~auvsampler.imc.vehicle_link.VehicleLink`). It hands the mission runner
-(:class:`~auvsampler.mission.runner.MissionRunner`, the one the fast simulator uses) its IMC vehicle port (:class:`~auvsampler.vehicles.imc.vehicle.ImcVehicle`:
-the FollowReference plan), the ocean server as its sensor, the vehicle's clock and HistoricData
+(:class:`~auvsampler.mission.runner.MissionRunner`, the one the fast simulator uses) its IMC
+vehicle port (:class:`~auvsampler.vehicles.imc.vehicle.ImcVehicle`: the FollowReference plan), the ocean server as its sensor, the vehicle's clock and HistoricData
 over UDP as the carrier to its peers.
 
 All from one event loop that never blocks: the runner (decision core, GP, planner, sharing

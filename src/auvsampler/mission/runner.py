@@ -125,17 +125,19 @@ class MissionRunner:
     def _starter(self, name: str, t_s: float) -> Callable[[], None]:
         def start() -> None:
             runner = self.runners[name]
-            if runner.stop_reason is None and runner.start(t_s) is not None:
-                runner.plan_ahead(t_s)
+            t = max(t_s, self.clock.now_s)
+            if runner.stop_reason is None and runner.start(t) is not None:
+                runner.plan_ahead(t)
         return start
 
     def _ticker(self, name: str, t_s: float) -> Callable[[], None]:
         def tick() -> None:
             runner = self.runners[name]
-            if t_s >= self.setup.duration_s:
+            t = max(t_s, self.clock.now_s)  # a clock kept by a vehicle may run on meanwhile
+            if t >= self.setup.duration_s:
                 return
-            runner.share_tick(t_s)
-            nxt = t_s + self.share_period_s
+            runner.share_tick(t)
+            nxt = t + self.share_period_s
             if nxt < self.setup.duration_s:
                 self.clock.call_at(nxt, self._ticker(name, nxt), (name,))
         return tick
