@@ -5,8 +5,9 @@ with its own IMC id and name (``auvsampler-<vehicle>``), announcing itself and s
 Heartbeats, bound to its vehicle by name
 (:class:`~auvsampler.imc.vehicle_link.VehicleLink`). It hands the mission runner
 (:class:`~auvsampler.mission.runner.MissionRunner`, the one the fast simulator uses) its IMC
-vehicle port (:class:`~auvsampler.vehicles.imc.vehicle.ImcVehicle`: the FollowReference plan), the ocean server as its sensor, the vehicle's clock and HistoricData
-over UDP as the carrier to its peers.
+vehicle port (:class:`~auvsampler.vehicles.imc.vehicle.ImcVehicle`: the FollowReference
+plan), the ocean server as its sensor, the vehicle's clock and HistoricData over UDP as the
+carrier to its peers.
 
 All from one event loop that never blocks: the runner (decision core, GP, planner, sharing
 policy) runs in the actor's single worker thread, every input in the order it came. Samples
