@@ -111,9 +111,9 @@ def test_shared_model_counts_peer_cells_per_vehicle() -> None:
     a.add_sample(0.0, lat, lon, 8.0)
     a.close_cell()
     sent = a.take_outbox()
-    assert len(sent) == 1 and model.n_observations == 1
+    assert len(sent) == 1 and a.model.n_observations == 1
     assert b.merge_peer_observations(sent, peer="a") == 1
-    assert model.n_observations == 1 and b.visited[2, 2]
+    assert b.model is model and model.n_observations == 1 and b.visited[2, 2]
 
 
 def test_plan_ahead_gives_the_next_waypoint_without_waiting() -> None:

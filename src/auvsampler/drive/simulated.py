@@ -80,9 +80,9 @@ class Simulation:
         for vehicle in self.vehicles.values():
             vehicle.reports = self.runner
 
-    def _advance(self, names: Sequence[str], t_s: float) -> None:
+    def _advance(self, names: Sequence[str], t_s: float, exact: bool = True) -> None:
         for name in names:
-            self.vehicles[name].advance(t_s)
+            self.vehicles[name].advance(t_s, exact)
 
     def _metrics_sink(self, row: dict[str, Any], snapshot: Any) -> None:
         if self.writer is not None:

@@ -50,9 +50,11 @@ class Clock(Protocol):
     @property
     def now_s(self) -> float: ...
 
-    def call_at(self, time_s: float, fn: Callable[[], None], vehicle: str | None = None
-                ) -> None:
-        """Run ``fn`` at mission time ``time_s`` (``vehicle``: the one it concerns, None: all)."""
+    def call_at(self, time_s: float, fn: Callable[[], None], advance: Sequence[str] = (),
+                exact: bool = True) -> None:
+        """Run ``fn`` at mission time ``time_s``. ``advance``: the vehicles whose reports must be
+        up to that time first (a clock that moves the vehicles itself does it); ``exact=False``:
+        up to the last cell each has left is enough."""
         ...
 
 

@@ -139,7 +139,7 @@ class MissionRunner:
             runner.share_tick(t)
             nxt = t + self.share_period_s
             if nxt < self.setup.duration_s:
-                self.clock.call_at(nxt, self._ticker(name, nxt), (name,))
+                self.clock.call_at(nxt, self._ticker(name, nxt), (name,), exact=False)
         return tick
 
     def _metrics_tick(self) -> None:

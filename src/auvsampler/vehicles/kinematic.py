@@ -42,13 +42,15 @@ class _Event:
     seq: int
     fn: Callable[[], None] = field(compare=False)
     advance: tuple[str, ...] = field(compare=False)
+    exact: bool = field(compare=False, default=True)
 
 
 class SimClock:
     """Mission time that jumps from event to event. Before an event runs, the vehicles it
-    concerns are advanced to its time (``advance(names, t)``)."""
+    concerns are advanced to its time (``advance(names, t, exact)``)."""
 
-    def __init__(self, advance: Callable[[Sequence[str], float], None] | None = None) -> None:
+    def __init__(self, advance: Callable[[Sequence[str], float, bool], None] | None = None
+                 ) -> None:
         self.advance = advance
         self._now_s = 0.0
         self._events: list[_Event] = []
@@ -58,11 +60,11 @@ class SimClock:
     def now_s(self) -> float:
         return self._now_s
 
-    def call_at(self, time_s: float, fn: Callable[[], None], advance: Sequence[str] = ()
-                ) -> None:
+    def call_at(self, time_s: float, fn: Callable[[], None], advance: Sequence[str] = (),
+                exact: bool = True) -> None:
         self._seq += 1
         heapq.heappush(self._events, _Event(max(float(time_s), self._now_s), self._seq, fn,
-                                            tuple(advance)))
+                                            tuple(advance), exact))
 
     def run_until(self, end_s: float, progress: Callable[[float], None] | None = None) -> None:
         """Run every event before ``end_s``; the clock then stands at ``end_s``."""
@@ -70,7 +72,7 @@ class SimClock:
             event = heapq.heappop(self._events)
             self._now_s = event.time_s
             if event.advance and self.advance is not None:
-                self.advance(event.advance, event.time_s)
+                self.advance(event.advance, event.time_s, event.exact)
             if progress is not None:
                 progress(event.time_s)
             event.fn()
@@ -148,12 +150,24 @@ class KinematicVehicle:
         self.leg_start_s = self.leg_end_s = time_s
 
     # -- moving -------------------------------------------------------------------------------
-    def advance(self, t_end_s: float) -> None:
-        """Move to ``t_end_s``, reporting sample points, track fixes and a fix at the end."""
+    def advance(self, t_end_s: float, exact: bool = True) -> None:
+        """Move to ``t_end_s``, reporting sample points, track fixes and a fix at the end.
+
+        ``exact=False`` holds the reports back while the vehicle is still in the cell it was in
+        at the last advance (nothing it reports there changes anything until it leaves the
+        cell) and reports only a fix where it is now.
+        """
         if t_end_s < self.advanced_to_s or self.reports is None:
             return
-        self.advanced_to_s = t_end_s
         reports, grid = self.reports, self.grid
+        if not exact:
+            here = self.positions_at(np.array([t_end_s]))[0]
+            if grid.cell_of_east_north(here[0], here[1]) == grid.cell_of_east_north(
+                    self.pos_m[0], self.pos_m[1]):
+                lat_now, lon_now = grid.east_north_m_to_latlon(here[0], here[1])
+                reports.fix(self.name, t_end_s, float(lat_now), float(lon_now), self.depth_m)
+                return
+        self.advanced_to_s = t_end_s
         if not self.stopped:
             dt = self.sample_interval_s
             n = int(math.floor((t_end_s - self.next_sample_s) / dt + 1e-9)) + 1

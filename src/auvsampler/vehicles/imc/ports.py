@@ -36,10 +36,10 @@ class VehicleClock:
     def now_s(self) -> float:
         return self._now()
 
-    def call_at(self, time_s: float, fn: Callable[[], None], advance: Sequence[str] = ()
-                ) -> None:
-        """Keep ``fn`` until mission time ``time_s`` (thread-safe; ``advance`` is for clocks
-        that move the vehicles themselves)."""
+    def call_at(self, time_s: float, fn: Callable[[], None], advance: Sequence[str] = (),
+                exact: bool = True) -> None:
+        """Keep ``fn`` until mission time ``time_s`` (thread-safe; ``advance`` and ``exact``
+        are for clocks that move the vehicles themselves)."""
         with self._lock:
             heapq.heappush(self._calls, (float(time_s), next(self._seq), fn))
 
