@@ -23,6 +23,7 @@ import pytest
 
 from auvsampler import default_data_file
 from auvsampler.drive.actor import ActorSettings, MissionActor, actor_system_name, log_file
+from auvsampler.drive.replay import logged_decisions, replay_decisions
 from auvsampler.imc.link_config import LinkConfig
 from auvsampler.imc.lsf import read_lsf
 from auvsampler.imc.vehicle_sim import VehicleSim, VehicleSimConfig
@@ -233,6 +234,11 @@ def test_two_actors_drive_sample_share_and_write_run_folders(tmp_path, mission, 
         assert pv["samples"] >= 900 and pv["observations"] >= 10
         assert pv["plan_restarts"] == 0
         assert_no_plan_trouble(out, name)
+        # the logged inputs, fed to a core built as the fast simulator builds it, give the
+        # decisions the actor made (peers' cells and states included)
+        logged = logged_decisions(log_file(out / name, name))
+        assert len(logged) >= 6 and records(out, name, "peer_state")
+        assert replay_decisions(mission, log_file(out / name, name), name) == logged
         # the vehicle was at each planned waypoint when it was reported reached
         wps = records(out, name, "waypoint")
         set_cells = [tuple(r["cell"]) for r in wps if r["event"] == "set"]

@@ -108,7 +108,7 @@ class VehicleRunner:
             self.good_position = (lat_deg, lon_deg)
         self._next_track_s = (math.floor(t / dt + 1e-9) + 1) * dt
         self.core.add_position(t, lat_deg, lon_deg, travelled=not jumped)
-        self.recorder.track(t, lat_deg, lon_deg, self.core.stats.distance_m)
+        self.recorder.track(t, lat_deg, lon_deg, self.core.stats.distance_m, jumped=jumped)
 
     def sample_points(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray
                       ) -> None:
@@ -163,6 +163,7 @@ class VehicleRunner:
 
     def plan_ahead(self, t: float) -> None:
         """Plan the waypoint after the current one while the vehicle drives."""
+        self.recorder.given("plan_ahead", t)
         self.core.plan_ahead(t)
 
     def finish(self, t: float) -> None:
@@ -211,4 +212,8 @@ class VehicleRunner:
         if status.lat_deg is not None and status.lon_deg is not None:
             e, n = self.setup.grid.latlon_to_east_north_m(status.lat_deg, status.lon_deg)
             position = (float(e), float(n))
+        self.recorder.given("peer_state", t, peer=peer,
+                            destination=None if status.destination is None
+                            else list(status.destination),
+                            position_m=None if position is None else list(position))
         self.core.set_peer_state(peer, t, destination=status.destination, position_m=position)

@@ -115,11 +115,14 @@ class RunRecorder:
         if self.writer is not None and not self.writer.closed:
             self.writer.add_decision(record)
 
-    def track(self, time_s: float, lat_deg: float, lon_deg: float, distance_m: float) -> None:
+    def track(self, time_s: float, lat_deg: float, lon_deg: float, distance_m: float,
+              jumped: bool = False) -> None:
         east, north = self.grid.latlon_to_east_north_m(lat_deg, lon_deg)
         rec = {"k": "track", "t": round(float(time_s), 3), "lat_deg": float(lat_deg),
                "lon_deg": float(lon_deg), "east_m": round(float(east), 3),
                "north_m": round(float(north), 3), "distance_m": round(float(distance_m), 3)}
+        if jumped:
+            rec["jumped"] = True
         self._write([rec])
         self._track_row(rec)
 
@@ -139,6 +142,11 @@ class RunRecorder:
 
     def event(self, time_s: float | None, what: str, **info: Any) -> None:
         self._write([{"k": "event", "t": time_s, "what": what, **info}])
+
+    def given(self, kind: str, time_s: float, **info: Any) -> None:
+        """A log-only record of something the decision core was given that no run-folder table
+        holds (a plan-ahead call, a peer's state), so a log can be fed to a core again."""
+        self._write([{"k": kind, "t": float(time_s), **info}])
 
     def _write(self, records: list[dict[str, Any]]) -> None:
         if self.log is not None and not self.log.closed:
