@@ -259,7 +259,7 @@ def test_resume_rebuilds_the_core_from_its_log(tmp_path):
 
     state = resume_state(read_log(tmp_path / "agent-v1.log"), "v1")
     assert state.pending_waypoint == wp.cell
-    assert state.next_sequence == core.aggregator.next_sequence
+    assert state.next_sequence == core.next_sequence
     cells_before = []
     core2 = build_core(vm, vm.vehicle("v1"), on_cell=cells_before.append,
                        first_waypoint=state.pending_waypoint,

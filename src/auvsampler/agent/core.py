@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, replace
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -99,10 +100,10 @@ class DecisionCore:
         self.distance_budget_m = distance_budget_m
         self.route = list(route) if route is not None else None
         self._route_index = 0
-        self.aggregator = CellAggregator(name, noise_var_c2, first_sequence)
-        self.visited = np.zeros(grid.shape, bool)
-        self.peers: dict[str, PeerState] = {}
-        self.stats = CoreStats()
+        self._aggregator = CellAggregator(name, noise_var_c2, first_sequence)
+        self._visited = np.zeros(grid.shape, bool)
+        self._peers: dict[str, PeerState] = {}
+        self._stats = CoreStats()
         self.current: Waypoint | None = None
         self.target: Cell | None = None
         self.stop_reason: str | None = None
@@ -112,6 +113,33 @@ class DecisionCore:
         self._last_fix: tuple[float, float] | None = None
         self._on_cell = on_cell
         self._on_decision = on_decision
+
+    @property
+    def visited(self) -> np.ndarray:
+        """Cells this vehicle knows to be sampled (own and peers'), read-only."""
+        view = self._visited.view()
+        view.flags.writeable = False
+        return view
+
+    @property
+    def stats(self) -> CoreStats:
+        """The counters of the summary (a copy)."""
+        return replace(self._stats)
+
+    @property
+    def distance_m(self) -> float:
+        """Distance travelled, from the position fixes."""
+        return self._stats.distance_m
+
+    @property
+    def peers(self) -> Mapping[str, PeerState]:
+        """What this vehicle last heard from each peer (read-only)."""
+        return MappingProxyType(self._peers)
+
+    @property
+    def next_sequence(self) -> int:
+        """The sequence number of the vehicle's next own cell."""
+        return self._aggregator.next_sequence
 
     @property
     def model(self) -> MapModel:
@@ -134,13 +162,13 @@ class DecisionCore:
         self.merge_peer_observations(own)
         for source, cells in peer_cells.items():
             self.merge_peer_observations(cells, peer=source)
-        self.stats = replace(stats)
+        self._stats = replace(stats)
         if last_fix_latlon is not None:
             east, north = self.grid.latlon_to_east_north_m(*last_fix_latlon)
             self._last_fix = (float(east), float(north))
         if open_samples is not None and len(open_samples[0]):
             self.add_samples(*(np.asarray(x, float) for x in open_samples))
-        self.stats.samples = stats.samples
+        self._stats.samples = stats.samples
 
     # -- inputs -------------------------------------------------------------------------------
     def add_position(self, time_s: float, lat_deg: float, lon_deg: float, *,
@@ -150,7 +178,7 @@ class DecisionCore:
         east, north = self.grid.latlon_to_east_north_m(lat_deg, lon_deg)
         fix = (float(east), float(north))
         if self._last_fix is not None and travelled:
-            self.stats.distance_m += math.hypot(fix[0] - self._last_fix[0],
+            self._stats.distance_m += math.hypot(fix[0] - self._last_fix[0],
                                                 fix[1] - self._last_fix[1])
         self._last_fix = fix
 
@@ -162,8 +190,8 @@ class DecisionCore:
         cell = self.grid.cell_of_latlon(lat_deg, lon_deg)
         if cell is not None and self.grid.land[cell]:
             cell = None
-        self.stats.samples += 1
-        closed = self.aggregator.add(time_s, cell, value_c)
+        self._stats.samples += 1
+        closed = self._aggregator.add(time_s, cell, value_c)
         if closed is not None:
             self._assimilate_own(closed)
         return closed
@@ -181,11 +209,11 @@ class DecisionCore:
         sea[inside] = ~self.grid.land[ix[inside], iy[inside]]
         values_c = np.asarray(values_c, float)
         usable = np.isfinite(values_c)
-        self.stats.samples += int(usable.sum())
+        self._stats.samples += int(usable.sum())
         closed_all = []
         for k in np.flatnonzero(usable):
             cell = (int(ix[k]), int(iy[k])) if sea[k] else None
-            closed = self.aggregator.add(times_s[k], cell, values_c[k])
+            closed = self._aggregator.add(times_s[k], cell, values_c[k])
             if closed is not None:
                 closed_all.append(closed)
         self._assimilate_own(*closed_all)
@@ -193,7 +221,7 @@ class DecisionCore:
 
     def close_cell(self) -> ClosedCell | None:
         """Close the cell being sampled (at a waypoint) and assimilate it."""
-        closed = self.aggregator.close()
+        closed = self._aggregator.close()
         if closed is not None:
             self._assimilate_own(closed)
         return closed
@@ -212,18 +240,18 @@ class DecisionCore:
         ]
         for o in fresh:
             self._known_ids.add(o.sample_id)
-            self.visited[o.cell] = True
+            self._visited[o.cell] = True
         self._unassimilated.extend(fresh)
         n = len(fresh)
-        self.stats.peer_cells_received += n
+        self._stats.peer_cells_received += n
         if peer:
-            self.peers.setdefault(peer, PeerState()).cells_received += n
+            self._peers.setdefault(peer, PeerState()).cells_received += n
         return n
 
     def set_peer_state(self, peer: str, time_s: float, destination: Cell | None = None,
                        position_m: tuple[float, float] | None = None) -> None:
         """A peer's current destination and position as last heard."""
-        state = self.peers.setdefault(peer, PeerState())
+        state = self._peers.setdefault(peer, PeerState())
         if destination is not None:
             state.destination = destination
         if position_m is not None:
@@ -262,7 +290,7 @@ class DecisionCore:
         """
         if self.current is None:
             return None
-        self.stats.waypoints_reached += 1
+        self._stats.waypoints_reached += 1
         self.close_cell()
         decision = self._planned
         self._planned = None
@@ -276,7 +304,7 @@ class DecisionCore:
     def distance_left_m(self) -> float | None:
         if self.distance_budget_m is None:
             return None
-        return max(0.0, self.distance_budget_m - self.stats.distance_m)
+        return max(0.0, self.distance_budget_m - self._stats.distance_m)
 
     # -- internals ----------------------------------------------------------------------------
     def _assimilate_own(self, *closed: ClosedCell) -> None:
@@ -286,8 +314,8 @@ class DecisionCore:
         self._unassimilated.extend(c.observation for c in closed)
         for c in closed:
             self._known_ids.add(c.observation.sample_id)
-            self.visited[c.observation.cell] = True
-            self.stats.own_cells += 1
+            self._visited[c.observation.cell] = True
+            self._stats.own_cells += 1
             self._outbox.append(c.observation)
             if self._on_cell is not None:
                 self._on_cell(c)
@@ -297,7 +325,7 @@ class DecisionCore:
         assert decision.waypoint is not None
         if self.current is not None and decision.waypoint == self.current.cell:
             return False
-        return not (self.visited[decision.waypoint] and decision.waypoint == decision.target)
+        return not (self._visited[decision.waypoint] and decision.waypoint == decision.target)
 
     def _leg_cells(self) -> list[Cell]:
         """Cells the vehicle will cross from its last fix to the current waypoint (inclusive):
@@ -333,26 +361,26 @@ class DecisionCore:
         else:
             assert self.planner is not None
             left = self.distance_left_m()
-            visited = self.visited.copy()
+            visited = self._visited.copy()
             for c in extra_visited:
                 visited[c] = True
             state = PlannerState(
                 cell=cell,
                 model=self.model,
                 visited=visited,
-                iteration=self.stats.decisions,
+                iteration=self._stats.decisions,
                 peer_destinations={
-                    p: s.destination for p, s in self.peers.items() if s.destination is not None
+                    p: s.destination for p, s in self._peers.items() if s.destination is not None
                 },
                 peer_positions_m={
-                    p: s.position_m for p, s in self.peers.items() if s.position_m is not None
+                    p: s.position_m for p, s in self._peers.items() if s.position_m is not None
                 },
                 distance_left_m=None if left is None else max(0.0, left - ahead_m),
             )
             decision = self.planner.decide(state)
         elapsed = time.perf_counter() - t0
-        self.stats.decisions += 1
-        self.stats.planning_time_s += elapsed
+        self._stats.decisions += 1
+        self._stats.planning_time_s += elapsed
         self._log(time_s, cell, decision, planning_time_s=elapsed)
         return decision
 
@@ -383,7 +411,7 @@ class DecisionCore:
         record: dict[str, Any] = {
             "time_s": round(float(time_s), 3),
             "vehicle": self.name,
-            "iteration": self.stats.decisions,
+            "iteration": self._stats.decisions,
             "cell": list(cell),
         }
         if decision is None:

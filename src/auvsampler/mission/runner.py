@@ -185,9 +185,9 @@ class MissionRunner:
             for c in cores:
                 sampled |= c.visited
             models.append((COMBINED_MODEL, self.combined, int(sampled.sum()),
-                           float(sum(c.stats.distance_m for c in cores))))
+                           float(sum(c.distance_m for c in cores))))
         for c in cores:
-            models.append((c.name, c.model, int(c.visited.sum()), c.stats.distance_m))
+            models.append((c.name, c.model, int(c.visited.sum()), c.distance_m))
         cache: dict[int, tuple[np.ndarray, np.ndarray, dict[str, float]]] = {}
         for name, model, cells, distance in models:
             if id(model) not in cache:

@@ -108,7 +108,7 @@ class VehicleRunner:
             self.good_position = (lat_deg, lon_deg)
         self._next_track_s = (math.floor(t / dt + 1e-9) + 1) * dt
         self.core.add_position(t, lat_deg, lon_deg, travelled=not jumped)
-        self.recorder.track(t, lat_deg, lon_deg, self.core.stats.distance_m, jumped=jumped)
+        self.recorder.track(t, lat_deg, lon_deg, self.core.distance_m, jumped=jumped)
 
     def sample_points(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray
                       ) -> None:
