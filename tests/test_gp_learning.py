@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from auvsampler.agent.core import DecisionCore
 from auvsampler.gp import GridGP, Matern32Kernel
 from auvsampler.gp.amplitude import amplitude_from_covariate, spread_covariate
 from auvsampler.gp.config import GPConfig
@@ -180,3 +181,34 @@ def test_gp_config_builds_a_learning_model_from_the_steps():
         cfg.model_builder(grid, prior, None)
     with pytest.raises(ValueError, match="gp.learning must be one of"):
         GPConfig(learning="sometimes")
+
+
+def test_ageing_reaches_the_learning_model_and_the_core_ages_its_map_at_each_decision():
+    """``[gp] ageing_rate_c2_per_s`` is applied by the model every mission builds: the core sets
+    the map's time at each decision, so old cells count less than new ones."""
+    grid = MissionGrid(63.4, 7.5, 12, 10, 200.0)
+    rng = np.random.default_rng(3)
+    ix, iy = np.meshgrid(np.arange(grid.nx), np.arange(grid.ny), indexing="ij")
+    steps = np.stack([7.0 + 0.3 * np.sin((ix + k) / 3.0) + 0.2 * np.cos((iy - k) / 4.0)
+                      + 0.001 * rng.standard_normal(grid.shape) for k in range(6)])
+    prior = steps.mean(axis=0)
+
+    def core_with(rate):
+        config = GPConfig(kernel="matern32", learning="online", ageing_rate_c2_per_s=rate)
+        model = config.model_builder(grid, prior, steps)()
+        core = DecisionCore(name="v", grid=grid, model=model, planner=None, depth_m=0.5,
+                            speed_m_s=1.5, noise_var_c2=1e-4, start_cell=(0, 0),
+                            route=[(1, 0), (2, 0), (3, 0)])
+        for k, cell in enumerate([(0, 0), (1, 0)]):
+            lat, lon = grid.cell_centre_latlon(cell)
+            core.add_sample(100.0 * k, lat, lon, 7.3)
+        core.close_cell()
+        core.start(50_000.0)
+        return core
+
+    aged, fresh = core_with(1e-6), core_with(None)
+    assert aged.model.time_s == 50_000.0 and fresh.model.time_s == 50_000.0
+    assert aged.model.sd_grid()[0, 0] > 1.5 * fresh.model.sd_grid()[0, 0]
+    # exactly the noise variance grown by the rate times the age at the decision
+    noise = aged.model.effective_noise_var_c2()
+    assert noise[0] - aged.model.parameters.noise_var_c2 == pytest.approx(1e-6 * 50_000.0)

@@ -95,3 +95,8 @@ class MapModel(FieldModel, Protocol):
     def observations(self) -> Sequence[Observation]:
         """The observations held, in assimilation order, as they were given."""
         ...
+
+    def set_time(self, time_s: float) -> None:
+        """The mission time the map is read at: with ageing on (``[gp]
+        ageing_rate_c2_per_s``), older observations count with more noise variance."""
+        ...

@@ -356,6 +356,7 @@ class DecisionCore:
     def _decide(self, cell: Cell, time_s: float, extra_visited: Sequence[Cell] = (),
                 ahead_m: float = 0.0) -> Decision:
         t0 = time.perf_counter()
+        self.model.set_time(time_s)  # the map as it stands now (ageing, when on)
         if self.route is not None:
             decision = self._route_step()
         else:

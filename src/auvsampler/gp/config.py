@@ -146,7 +146,8 @@ class GPConfig:
                                            noise_floor_var_c2=MIN_FITTED_NOISE_VAR_C2)
         return lambda: LearningGP(grid, prior_mean_c, self.kernel, start, covariate,
                                   backend=self.backend,
-                                  noise_floor_var_c2=MIN_FITTED_NOISE_VAR_C2)
+                                  noise_floor_var_c2=MIN_FITTED_NOISE_VAR_C2,
+                                  ageing_rate_c2_per_s=self.ageing_rate_c2_per_s)
 
     def resolved(self, grid: MissionGrid, steps_c: np.ndarray, prior: str
                  ) -> tuple[GPConfig, Any]:

@@ -110,8 +110,10 @@ class LearningGP:
     def __init__(self, grid: MissionGrid, prior_mean_c: np.ndarray, kernel: str,
                  start: Hyperparameters, covariate: np.ndarray | None = None, *,
                  backend: str = "auto", max_fit_points: int = 300,
-                 max_iterations: int = 25, noise_floor_var_c2: float = 1e-8) -> None:
+                 max_iterations: int = 25, noise_floor_var_c2: float = 1e-8,
+                 ageing_rate_c2_per_s: float | None = None) -> None:
         self.grid = grid
+        self.ageing_rate_c2_per_s = ageing_rate_c2_per_s
         self.kernel_name = kernel
         self.backend_requested = backend
         self.covariate = covariate
@@ -134,9 +136,14 @@ class LearningGP:
         if self.covariate is not None and p.beta != 0.0:
             amplitude = amplitude_from_covariate(self.covariate, p.beta, self.grid.ocean)
         prior = self._base_prior + p.trend_c
-        return GridGP(self.grid, np.where(self.grid.land, 0.0, prior),
-                      make_kernel(self.kernel_name, p.variance_c2, p.range_m),
-                      backend=self.backend_requested, amplitude=amplitude)
+        gp = GridGP(self.grid, np.where(self.grid.land, 0.0, prior),
+                    make_kernel(self.kernel_name, p.variance_c2, p.range_m),
+                    backend=self.backend_requested, amplitude=amplitude,
+                    ageing_rate_c2_per_s=self.ageing_rate_c2_per_s)
+        held = getattr(self, "_gp", None)
+        if held is not None and held.time_s is not None:
+            gp.set_time(held.time_s)  # a rebuilt model ages its data from the same time
+        return gp
 
     def _for_model(self, observations: list[Observation]) -> list[Observation]:
         noise = self.parameters.noise_var_c2

@@ -191,6 +191,7 @@ class MissionRunner:
         cache: dict[int, tuple[np.ndarray, np.ndarray, dict[str, float]]] = {}
         for name, model, cells, distance in models:
             if id(model) not in cache:
+                model.set_time(t_s)  # the map as it stands at the row's time (ageing)
                 cache[id(model)] = model_metrics(self.setup.fields, model)
             mean, sd, m = cache[id(model)]
             row = metrics_row(t_s, name, m, cells, distance)
