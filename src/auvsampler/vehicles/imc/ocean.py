@@ -10,17 +10,16 @@ from __future__ import annotations
 
 import asyncio
 import logging
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 
 import numpy as np
 
-from auvsampler.vehicles.imc.timing import SamplePoint
 from oceanserver.client import OceanClient, OceanServerError, OceanServerUnavailable
 
 logger = logging.getLogger("auvsampler.actor")
 
-SampleHandler = Callable[[Sequence[SamplePoint], np.ndarray], None]
-"""Called on the loop with the points and their values in degrees C (NaN: no value there)."""
+SampleHandler = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
+"""on_values(times_s, lat_deg, lon_deg, values_c), on the loop (NaN: no value there)."""
 
 
 class OceanSampler:
@@ -37,7 +36,8 @@ class OceanSampler:
         self.on_values = on_values
         self.on_state = on_state
         self.max_pending = int(max_pending)
-        self._pending: list[SamplePoint] = []
+        self._pending = np.empty((0, 3))
+        """Rows of (mission time s, lat deg, lon deg) waiting for the next request."""
         self._wake = asyncio.Event()
         self._stopped = False
         self.available = True
@@ -45,21 +45,23 @@ class OceanSampler:
         self.answered = 0
         self.missing = 0
 
-    def submit(self, points: Sequence[SamplePoint]) -> None:
+    def submit(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray) -> None:
         """Queue points (the oldest are dropped beyond ``max_pending``)."""
-        self._pending.extend(points)
+        rows = np.column_stack([np.asarray(times_s, float), np.asarray(lat_deg, float),
+                                np.asarray(lon_deg, float)])
+        self._pending = np.concatenate([self._pending, rows])
         overflow = len(self._pending) - self.max_pending
         if overflow > 0:
-            del self._pending[:overflow]
+            self._pending = self._pending[overflow:]
             self.missing += overflow
-        if self._pending:
+        if len(self._pending):
             self._wake.set()
 
     def stop(self) -> None:
         """End :meth:`run` (also when a cancellation got lost: Python 3.11's wait_for, used by
         the client, can swallow one that coincides with an answer)."""
         self._stopped = True
-        self._pending = []
+        self._pending = np.empty((0, 3))
         self._wake.set()
 
     async def run(self) -> None:
@@ -68,17 +70,16 @@ class OceanSampler:
             while not self._stopped:
                 await self._wake.wait()
                 self._wake.clear()
-                batch, self._pending = self._pending, []
-                if batch and not self._stopped:
+                batch, self._pending = self._pending, np.empty((0, 3))
+                if len(batch) and not self._stopped:
                     await self._request(batch)
         finally:
             await self.client.close()
 
-    async def _request(self, batch: list[SamplePoint]) -> None:
-        times = np.array([p.time_s for p in batch], float)
-        points = np.column_stack([
-            [p.lat_deg for p in batch], [p.lon_deg for p in batch],
-            np.full(len(batch), self.depth_m), self.time_of(times)])
+    async def _request(self, batch: np.ndarray) -> None:
+        times, lat, lon = batch[:, 0], batch[:, 1], batch[:, 2]
+        points = np.column_stack([lat, lon, np.full(len(batch), self.depth_m),
+                                  self.time_of(times)])
         self.requested += len(batch)
         try:
             res = await self.client.sample(["temperature"], points)
@@ -97,4 +98,4 @@ class OceanSampler:
                 self.on_state(True, "")
         values = np.asarray(res.values["temperature"], float)
         self.answered += int(np.isfinite(values).sum())
-        self.on_values(batch, values)
+        self.on_values(times, lat, lon, values)

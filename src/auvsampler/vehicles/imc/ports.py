@@ -18,7 +18,6 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from auvsampler.vehicles.imc.ocean import OceanSampler
-from auvsampler.vehicles.imc.timing import SamplePoint
 
 Answer = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
 
@@ -68,14 +67,9 @@ class OceanServerSensor:
     def request(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
                 depth_m: float, answer: Answer) -> None:
         self._answer = answer
-        points = [SamplePoint(float(t), float(a), float(b))
-                  for t, a, b in zip(times_s, lat_deg, lon_deg, strict=True)]
-        self.loop.call_soon_threadsafe(self.sampler.submit, points)
+        self.loop.call_soon_threadsafe(self.sampler.submit, times_s, lat_deg, lon_deg)
 
-    def _on_values(self, points: Sequence[SamplePoint], values: np.ndarray) -> None:
-        if self._answer is None or not points:
-            return
-        times = np.array([p.time_s for p in points])
-        lat = np.array([p.lat_deg for p in points])
-        lon = np.array([p.lon_deg for p in points])
-        self.deliver(self._answer, times, lat, lon, np.asarray(values, float))
+    def _on_values(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
+                   values_c: np.ndarray) -> None:
+        if self._answer is not None and len(times_s):
+            self.deliver(self._answer, times_s, lat_deg, lon_deg, values_c)
