@@ -22,7 +22,8 @@ import numpy as np
 import pytest
 
 from auvsampler import default_data_file
-from auvsampler.drive.actor import ActorSettings, MissionActor, actor_system_name, log_file
+from auvsampler.drive.actor import MissionActor
+from auvsampler.drive.actor_settings import ActorSettings, actor_system_name, log_file
 from auvsampler.imc.link_config import LinkConfig
 from auvsampler.imc.lsf import read_lsf
 from auvsampler.imc.vehicle_sim import VehicleSim, VehicleSimConfig

@@ -211,7 +211,8 @@ def test_actor_drives_dune_for_a_few_waypoints(dune, tmp_path):
     import threading
 
     from auvsampler import default_data_file
-    from auvsampler.drive.actor import ActorSettings, MissionActor
+    from auvsampler.drive.actor import MissionActor
+    from auvsampler.drive.actor_settings import ActorSettings
     from auvsampler.imc.lsf import read_lsf
     from auvsampler.mission.config_parse import load_mission
     from auvsampler.runs.sample_log import read_log

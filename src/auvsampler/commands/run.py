@@ -73,7 +73,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _newest_run(vehicle: str) -> Path | None:
-    from auvsampler.drive.actor import log_file
+    from auvsampler.drive.actor_settings import log_file
 
     runs = [p for p in Path("runs").glob(f"{vehicle}-*") if log_file(p, vehicle).exists()]
     return max(runs, key=lambda p: log_file(p, vehicle).stat().st_mtime) if runs else None
@@ -81,7 +81,7 @@ def _newest_run(vehicle: str) -> Path | None:
 
 def _mission_and_out(args: argparse.Namespace) -> tuple[MissionConfig, Path]:
     """The mission to run and its run folder, checked before anything is created."""
-    from auvsampler.drive.actor import log_file
+    from auvsampler.drive.actor_settings import log_file
     from auvsampler.mission.config_parse import load_mission
     from auvsampler.mission.scenarios import load_scenario
 
@@ -112,7 +112,8 @@ def _mission_and_out(args: argparse.Namespace) -> tuple[MissionConfig, Path]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from auvsampler.drive.actor import ActorSettings, MissionActor, actor_system_name
+    from auvsampler.drive.actor import MissionActor
+    from auvsampler.drive.actor_settings import ActorSettings, actor_system_name
     from auvsampler.imc.link_config import LinkConfig
     from auvsampler.mission.config import ConfigError
     from auvsampler.mission.report import format_summary

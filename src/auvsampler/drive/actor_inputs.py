@@ -1,0 +1,163 @@
+"""What comes in to an IMC actor while its mission runs, handed to the mission runner.
+
+The runner (decision core, GP, planner, sharing policy) runs in the actor's single worker
+thread, every call in the order it came, while the event loop keeps serving messages.
+:class:`ActorInputs` queues the runner's calls (:meth:`~ActorInputs.work`) and turns what the
+vehicle side reports into them: a position into a fix and the sample points due (once a second
+of vehicle time, at the EstimatedState position), an arrival, a peer's HistoricData, the ocean
+server's values. Reports count only while the mission runs (``accepting``). They come in over
+:class:`ActorLink`, which also hands the vehicle's plan events to its
+:class:`~auvsampler.vehicles.imc.vehicle.ImcVehicle`.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from typing import Any
+
+import imcpy
+import numpy as np
+from imcpy.decorators import Subscribe
+
+from auvsampler.imc.followref_session import FollowRefSession
+from auvsampler.imc.link_config import LinkConfig
+from auvsampler.imc.messages import Position
+from auvsampler.imc.vehicle_link import VehicleLink
+from auvsampler.mission.links import LinkModel
+from auvsampler.mission.runner import MissionRunner
+from auvsampler.vehicles.imc.carrier import ImcCarrier
+from auvsampler.vehicles.imc.timing import MissionClock, SampleTimer
+from auvsampler.vehicles.imc.vehicle import ImcVehicle
+
+logger = logging.getLogger("auvsampler.actor")
+
+
+class ActorInputs:
+    """The runner's calls of vehicle ``name`` over ``link`` (see the module); ``stopped``
+    tells when the vehicle takes no more fixes (it is done, or the mission ends)."""
+
+    def __init__(self, link: VehicleLink, name: str, carrier: ImcCarrier,
+                 accepting: Callable[[], bool], stopped: Callable[[], bool]) -> None:
+        self.link = link
+        self.name = name
+        self.carrier = carrier
+        self.accepting = accepting
+        self.stopped = stopped
+        self.runner: MissionRunner | None = None
+        """The runner the reports go to (set once it is built)."""
+        self.clock: MissionClock | None = None
+        self.timer: SampleTimer | None = None
+        self.start_time_s = 0.0
+
+    def begin(self, clock: MissionClock, timer: SampleTimer, start_time_s: float) -> None:
+        """The mission (re)starts on ``clock``: fixes and samples from ``start_time_s`` on."""
+        self.clock, self.timer, self.start_time_s = clock, timer, start_time_s
+
+    def work(self, fn: Callable[..., Any], *args: Any,
+             then: Callable[[Any], None] | None = None) -> None:
+        """Queue a runner call in the worker (in order) and hand its result to ``then``."""
+
+        async def job() -> None:
+            try:
+                result = await self.link.run_blocking(fn, *args)
+            except Exception:
+                logger.exception("%s: %s failed", self.link.system_name,
+                                 getattr(fn, "__name__", fn))
+                result = None
+            if then is not None:
+                then(result)
+
+        self.link._spawn(job(), getattr(fn, "__name__", "work"))
+
+    def set_link_model(self, model: LinkModel) -> None:
+        """Apply another link model to what the vehicle sends from now on (thread-safe)."""
+
+        def _swap() -> None:
+            if self.runner is not None:
+                sharing = self.runner.runners[self.name].sharing
+                if sharing is not None:
+                    sharing.set_link_model(model)
+
+        loop = self.link._loop
+        if loop is None:
+            _swap()
+        else:
+            loop.call_soon_threadsafe(self.work, _swap)
+
+    # -- the vehicle side's reports -----------------------------------------------------------
+    def answer(self, answer: Callable[..., None], *args: Any) -> None:
+        """The ocean server's values (``answer`` hands them to the runner)."""
+        if self.accepting():
+            self.work(answer, *args)
+
+    def arrived(self, t_s: float, then: Callable[[Any], None]) -> None:
+        assert self.runner is not None
+        self.work(self.runner.arrived, self.name, t_s, then=then)
+
+    def position(self, position: Position) -> None:
+        if not self.accepting() or self.clock is None:
+            return
+        assert self.timer is not None and self.runner is not None
+        t = self.clock.mission_s(position.time_s)
+        if self.stopped():
+            return
+        if t < self.start_time_s:  # not yet set off: no samples, no track
+            return
+        points = self.timer.fix(t, position.lat_deg, position.lon_deg)
+        if not points:
+            return
+        runner = self.runner
+        lat, lon, depth = position.lat_deg, position.lon_deg, position.depth_m
+        times = np.array([p.time_s for p in points])
+        plat = np.array([p.lat_deg for p in points])
+        plon = np.array([p.lon_deg for p in points])
+
+        def report() -> None:
+            runner.fix(self.name, t, lat, lon, depth)
+            runner.sample_points(self.name, times, plat, plon)
+
+        self.work(report)
+
+    def historic_data(self, msg: imcpy.HistoricData) -> None:
+        if not self.accepting() or self.runner is None:
+            return
+        peer = self.carrier.peer_of(msg.src)
+        if peer is not None:
+            t = self.clock.now_s if self.clock is not None else 0.0
+            self.work(self.runner.received, self.name, peer, msg, t)
+
+
+class ActorLink(VehicleLink):
+    """The vehicle link of an actor: positions and the peers' HistoricData go to its
+    :class:`ActorInputs`, the vehicle's plan events to its vehicle port (both attached before
+    the link starts)."""
+
+    def __init__(self, config: LinkConfig, vehicle_name: str) -> None:
+        super().__init__(config, vehicle_name, reference_resend_s=1.0, start_retry_s=3.0)
+        self.port: ImcVehicle | None = None
+        self.inputs: ActorInputs | None = None
+
+    def attach(self, port: ImcVehicle, inputs: ActorInputs) -> None:
+        self.port, self.inputs = port, inputs
+
+    def on_position(self, position: Position) -> None:
+        if self.inputs is not None:
+            self.inputs.position(position)
+
+    def on_plan_ended(self, session: FollowRefSession) -> None:
+        if self.port is not None:
+            self.port.on_plan_ended(session)
+
+    def on_follow_ref_state(self, msg: imcpy.FollowRefState) -> None:
+        if self.port is not None:
+            self.port.on_follow_ref_state(msg)
+
+    def on_plan_control(self, msg: imcpy.PlanControl) -> None:
+        if self.port is not None:
+            self.port.on_plan_control(msg)
+
+    @Subscribe(imcpy.HistoricData)
+    def _recv_historic_data(self, msg: imcpy.HistoricData) -> None:
+        if self.inputs is not None:
+            self.inputs.historic_data(msg)
