@@ -26,8 +26,9 @@ class OceanSampler:
     """One request at a time to the ocean server; results go to ``on_values``."""
 
     def __init__(self, host: str, port: int, depth_m: float,
-                 time_of: Callable[[np.ndarray], np.ndarray], on_values: SampleHandler, *,
-                 timeout_s: float = 2.0, max_pending: int = 2000,
+                 time_of: Callable[[np.ndarray], np.ndarray], *,
+                 on_values: SampleHandler | None = None, timeout_s: float = 2.0,
+                 max_pending: int = 2000,
                  on_state: Callable[[bool, str], None] | None = None) -> None:
         self.client = OceanClient(host, port, timeout_s=timeout_s,
                                   connect_timeout_s=min(1.0, timeout_s))
@@ -98,4 +99,5 @@ class OceanSampler:
                 self.on_state(True, "")
         values = np.asarray(res.values["temperature"], float)
         self.answered += int(np.isfinite(values).sum())
-        self.on_values(times, lat, lon, values)
+        if self.on_values is not None:
+            self.on_values(times, lat, lon, values)
