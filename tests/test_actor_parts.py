@@ -41,7 +41,7 @@ def test_cells_and_state_survive_the_wire_with_their_ids():
     cells = _cells("lauv-simulator-1", [0, 1, 2, 5, 6, 9]) + _cells("other", [3])
     status = PeerStatus("lauv-simulator-1", T0 + 400.0, 63.4712, 7.5189, 0.5, (4, 7),
                         {"lauv-simulator-2": 12, "x": 0})
-    msgs = encode_share(GRID, 0x4123, status=status, cells=cells, depth_m=0.5)
+    msgs = encode_share(GRID, 0x4123, status=status, cells=cells)
     assert len(msgs) == 1
     wire = imcpy.Packet.deserialize(imcpy.Packet.serialize(msgs[0]))
     packet = decode_share(wire, GRID)

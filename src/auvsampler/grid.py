@@ -8,6 +8,10 @@ of a cell is ``ix * ny + iy`` (``numpy.ravel_multi_index`` on that shape).
 
 Positions are converted with a local tangent plane at the grid's centre using the WGS84 radii of
 curvature there; over a mission area of tens of kilometres its error is far below a cell.
+
+A grid maps one or more depth layers (``depths_m``, shallowest first); a cell observed at one
+depth is ``(ix, iy)`` with a layer index into ``depths_m``. A mission of one depth is the
+one-layer grid, layer 0.
 """
 
 from __future__ import annotations
@@ -23,6 +27,9 @@ Cell = tuple[int, int]
 
 MAX_SIDE_CELLS = 1000
 """Most cells along one side of a mission grid (a million cells in all)."""
+
+DEFAULT_DEPTH_M = 0.5
+"""The depth of a grid built without one (the mission configuration's default depth)."""
 
 WGS84_A_M = 6_378_137.0
 WGS84_E2 = 6.694_379_990_14e-3
@@ -41,9 +48,21 @@ def _radii_of_curvature_m(lat_deg: float) -> tuple[float, float]:
     return meridional, prime_vertical
 
 
+def _checked_depths(depths_m: Any) -> tuple[float, ...]:
+    depths = tuple(float(d) for d in depths_m)
+    if not depths:
+        raise ValueError("a grid needs at least one depth layer")
+    if not all(math.isfinite(d) and d >= 0 for d in depths):
+        raise ValueError(f"layer depths {list(depths)} must be finite depths in metres >= 0")
+    if any(b <= a for a, b in zip(depths, depths[1:], strict=False)):
+        raise ValueError(f"layer depths {list(depths)} must increase strictly")
+    return depths
+
+
 @dataclass(frozen=True, eq=False)
 class MissionGrid:
-    """A rectangle of ``nx`` x ``ny`` square cells centred on (centre_lat_deg, centre_lon_deg)."""
+    """A rectangle of ``nx`` x ``ny`` square cells centred on (centre_lat_deg, centre_lon_deg),
+    mapped at the depths ``depths_m`` (metres, positive down, shallowest first)."""
 
     centre_lat_deg: float
     centre_lon_deg: float
@@ -51,6 +70,7 @@ class MissionGrid:
     ny: int
     cell_size_m: float
     land: np.ndarray = field(default=None)  # type: ignore[assignment]
+    depths_m: tuple[float, ...] = (DEFAULT_DEPTH_M,)
 
     def __post_init__(self) -> None:
         if self.nx < 1 or self.ny < 1:
@@ -65,6 +85,7 @@ class MissionGrid:
         land = land.copy()
         land.setflags(write=False)
         object.__setattr__(self, "land", land)
+        object.__setattr__(self, "depths_m", _checked_depths(self.depths_m))
 
     # -- shape ------------------------------------------------------------------------------
     @property
@@ -89,8 +110,50 @@ class MissionGrid:
     def with_land(self, land: np.ndarray) -> MissionGrid:
         """The same grid with another land mask."""
         return MissionGrid(
-            self.centre_lat_deg, self.centre_lon_deg, self.nx, self.ny, self.cell_size_m, land
+            self.centre_lat_deg, self.centre_lon_deg, self.nx, self.ny, self.cell_size_m, land,
+            self.depths_m,
         )
+
+    # -- depth layers -------------------------------------------------------------------------
+    @property
+    def n_layers(self) -> int:
+        return len(self.depths_m)
+
+    def layer_of_depth(self, depth_m: float) -> int:
+        """The layer nearest a depth (the shallower one at a tie).
+
+        With one layer every depth maps to it (a vehicle may hold its own depth while the map
+        is at the grid's). With several, a depth between two layers is always within half their
+        spacing of one; a depth above the first layer or below the last by more than half the
+        spacing next to it is refused.
+        """
+        d = float(depth_m)
+        if not math.isfinite(d):
+            raise ValueError(f"depth {depth_m!r} m is not a finite depth")
+        depths = self.depths_m
+        if len(depths) == 1:
+            return 0
+        top_m = depths[0] - (depths[1] - depths[0]) / 2.0
+        bottom_m = depths[-1] + (depths[-1] - depths[-2]) / 2.0
+        if not top_m <= d <= bottom_m:
+            raise ValueError(f"depth {d:g} m lies on no layer of the grid (layer depths "
+                             f"{', '.join(f'{x:g}' for x in depths)} m)")
+        return min(range(len(depths)), key=lambda j: abs(depths[j] - d))
+
+    def check_layers(self, layers: Any) -> None:
+        """Raise ValueError unless every layer index given is one of this grid's layers."""
+        if type(layers) is int and 0 <= layers < self.n_layers:
+            return
+        arr = np.asarray(layers)
+        if arr.size == 0:
+            return
+        if not np.issubdtype(arr.dtype, np.integer):
+            raise ValueError(f"depth layers must be integers, got {arr.dtype} {arr.ravel()[:3]}")
+        bad = arr[(arr < 0) | (arr >= self.n_layers)]
+        if bad.size:
+            raise ValueError(f"depth layer {int(bad.ravel()[0])} is not a layer of the grid: it "
+                             f"has {self.n_layers} (layer depths "
+                             f"{', '.join(f'{x:g}' for x in self.depths_m)} m)")
 
     def contains(self, cell: Cell) -> bool:
         ix, iy = cell
@@ -185,13 +248,16 @@ class MissionGrid:
             "nx": self.nx,
             "ny": self.ny,
             "cell_size_m": self.cell_size_m,
+            "depths_m": list(self.depths_m),
             "cell_convention": "cell (ix, iy): ix counts west from the east edge, iy north from "
             "the south edge; (0, 0) is the south-east corner",
             "land_cells": [list(map(int, c)) for c in np.argwhere(self.land)],
         }
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> MissionGrid:
+    def from_dict(cls, data: dict[str, Any], depth_m: float = DEFAULT_DEPTH_M) -> MissionGrid:
+        """The grid of :meth:`to_dict`; one written without ``depths_m`` maps one layer at
+        ``depth_m``."""
         nx, ny = int(data["nx"]), int(data["ny"])
         land = np.zeros((nx, ny), bool)
         for ix, iy in data.get("land_cells", []):
@@ -203,4 +269,5 @@ class MissionGrid:
             ny,
             float(data["cell_size_m"]),
             land,
+            tuple(data.get("depths_m", (depth_m,))),
         )

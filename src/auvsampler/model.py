@@ -23,6 +23,8 @@ class Observation:
 
     ``sample_id`` is globally unique (e.g. ``"lauv-simulator-1/42"``); a model that already holds
     an observation with the same id ignores it, so data received twice from a peer is harmless.
+    ``layer`` is the depth layer of the cell (an index into the grid's ``depths_m``; 0 on a
+    one-layer grid).
     """
 
     cell: Cell
@@ -31,6 +33,7 @@ class Observation:
     sample_id: str
     time_s: float
     source: str = ""
+    layer: int = 0
 
 
 @runtime_checkable
@@ -83,8 +86,9 @@ class MapModel(FieldModel, Protocol):
 
     def assimilate(self, observations: Iterable[Observation]) -> int:
         """Condition on observations; returns how many were new. One whose ``sample_id`` is
-        held already is skipped; an invalid one (land, off the grid, non-finite value,
-        non-positive noise) raises ValueError and leaves the map unchanged."""
+        held already is skipped; an invalid one (land, off the grid, a depth layer the map
+        does not hold, non-finite value, non-positive noise) raises ValueError and leaves the
+        map unchanged."""
         ...
 
     def has(self, sample_id: str) -> bool:

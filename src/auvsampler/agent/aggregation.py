@@ -1,8 +1,9 @@
 """Per-cell aggregation of raw samples into observations the GP assimilates.
 
-A vehicle samples about once a second; the samples taken while it is inside one cell are averaged
-into one :class:`~auvsampler.model.Observation`, closed when the vehicle leaves the cell (or when
-the caller closes it, e.g. at a waypoint). Every sample counts for exactly one observation.
+A vehicle samples about once a second; the samples taken while it is inside one cell of one
+depth layer are averaged into one :class:`~auvsampler.model.Observation`, closed when the vehicle
+leaves the cell or the layer (or when the caller closes it, e.g. at a waypoint). Every sample
+counts for exactly one observation.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from auvsampler.model import Observation
 @dataclass
 class _OpenCell:
     cell: Cell
+    layer: int = 0
     total_c: float = 0.0
     n_samples: int = 0
     last_time_s: float = 0.0
@@ -27,6 +29,11 @@ class ClosedCell:
 
     observation: Observation
     n_samples: int
+
+    @property
+    def layer(self) -> int:
+        """The depth layer of the observation."""
+        return self.observation.layer
 
 
 class CellAggregator:
@@ -45,18 +52,21 @@ class CellAggregator:
         """The cell whose samples are being collected now, if any."""
         return None if self._open is None else self._open.cell
 
-    def add(self, time_s: float, cell: Cell | None, value_c: float) -> ClosedCell | None:
-        """Add one sample taken in ``cell`` (None: outside the grid or on land, not counted).
+    def add(self, time_s: float, cell: Cell | None, value_c: float, layer: int = 0
+            ) -> ClosedCell | None:
+        """Add one sample taken in ``cell`` of depth ``layer`` (cell None: outside the grid or
+        on land, not counted).
 
-        Returns the observation of the previous cell when this sample starts a new one.
+        Returns the observation of the previous cell when this sample starts a new one (another
+        cell, or the same cell in another layer).
         """
         closed = None
-        if self._open is not None and self._open.cell != cell:
+        if self._open is not None and (self._open.cell != cell or self._open.layer != layer):
             closed = self.close()
         if cell is None:
             return closed
         if self._open is None:
-            self._open = _OpenCell(cell)
+            self._open = _OpenCell(cell, layer)
         self._open.total_c += float(value_c)
         self._open.n_samples += 1
         self._open.last_time_s = float(time_s)
@@ -74,6 +84,7 @@ class CellAggregator:
             sample_id=f"{self.source}/{self.next_sequence}",
             time_s=current.last_time_s,
             source=self.source,
+            layer=current.layer,
         )
         self.next_sequence += 1
         return ClosedCell(obs, current.n_samples)

@@ -127,10 +127,12 @@ class DecisionCore:
                 peer_cells: dict[str, Sequence[Observation]], stats: CoreStats,
                 last_fix_latlon: tuple[float, float] | None = None,
                 open_samples: tuple[Sequence[float], Sequence[float], Sequence[float],
-                                    Sequence[float]] | None = None) -> None:
+                                    Sequence[float]] | None = None,
+                open_layers: int | Sequence[int] = 0) -> None:
         """Put a fresh core (built with the logged ``first_sequence``) back where a logged
         mission left it: its own and its peers' cells held, its counters as logged, its last
-        position fix, and the samples of its open cell fed again (that cell may close now)."""
+        position fix, and the samples of its open cell (of depth layers ``open_layers``) fed
+        again (that cell may close now)."""
         self.merge_peer_observations(own)
         for source, cells in peer_cells.items():
             self.merge_peer_observations(cells, peer=source)
@@ -139,7 +141,7 @@ class DecisionCore:
             east, north = self.grid.latlon_to_east_north_m(*last_fix_latlon)
             self._last_fix = (float(east), float(north))
         if open_samples is not None and len(open_samples[0]):
-            self.add_samples(*(np.asarray(x, float) for x in open_samples))
+            self.add_samples(*(np.asarray(x, float) for x in open_samples), layers=open_layers)
         self.stats.samples = stats.samples
 
     # -- inputs -------------------------------------------------------------------------------
@@ -154,26 +156,31 @@ class DecisionCore:
                                                 fix[1] - self._last_fix[1])
         self._last_fix = fix
 
-    def add_sample(self, time_s: float, lat_deg: float, lon_deg: float, value_c: float
-                   ) -> ClosedCell | None:
-        """One measurement at a position; returns the cell observation it closed, if any."""
+    def add_sample(self, time_s: float, lat_deg: float, lon_deg: float, value_c: float,
+                   layer: int = 0) -> ClosedCell | None:
+        """One measurement at a position in depth ``layer``; returns the cell observation it
+        closed, if any. A layer the grid does not have raises ValueError."""
+        self.grid.check_layers(layer)
         if not math.isfinite(value_c):
             return None
         cell = self.grid.cell_of_latlon(lat_deg, lon_deg)
         if cell is not None and self.grid.land[cell]:
             cell = None
         self.stats.samples += 1
-        closed = self.aggregator.add(time_s, cell, value_c)
+        closed = self.aggregator.add(time_s, cell, value_c, layer)
         if closed is not None:
             self._assimilate_own(closed)
         return closed
 
     def add_samples(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
-                    values_c: np.ndarray) -> list[ClosedCell]:
-        """Many measurements in time order (as :meth:`add_sample`, computed in one pass)."""
+                    values_c: np.ndarray, layers: int | np.ndarray = 0) -> list[ClosedCell]:
+        """Many measurements in time order, in depth ``layers`` (one for all, or one each), as
+        :meth:`add_sample` computed in one pass; a layer the grid lacks refuses them all."""
         times_s = np.asarray(times_s, float)
         if times_s.size == 0:
             return []
+        self.grid.check_layers(layers)
+        layer_of = np.broadcast_to(np.asarray(layers, int), times_s.shape).tolist()
         east, north = self.grid.latlon_to_east_north_m(lat_deg, lon_deg)
         ix, iy = self.grid.cell_of_east_north(east, north)
         inside = (ix >= 0) & (ix < self.grid.nx) & (iy >= 0) & (iy < self.grid.ny)
@@ -185,7 +192,7 @@ class DecisionCore:
         closed_all = []
         for k in np.flatnonzero(usable):
             cell = (int(ix[k]), int(iy[k])) if sea[k] else None
-            closed = self.aggregator.add(times_s[k], cell, values_c[k])
+            closed = self.aggregator.add(times_s[k], cell, values_c[k], layer_of[k])
             if closed is not None:
                 closed_all.append(closed)
         self._assimilate_own(*closed_all)
@@ -209,6 +216,7 @@ class DecisionCore:
         fresh = [
             o for o in observations
             if o.sample_id not in self._known_ids and self.grid.is_ocean(o.cell)
+            and 0 <= o.layer < self.grid.n_layers
         ]
         for o in fresh:
             self._known_ids.add(o.sample_id)

@@ -20,13 +20,14 @@ from auvsampler.grid import Cell
 
 @dataclass(frozen=True)
 class SharedCell:
-    """One per-cell aggregate as it travels between actors."""
+    """One per-cell aggregate as it travels between actors (``layer``: its depth layer)."""
 
     source: str
     sequence: int
     cell: Cell
     value_c: float
     time_posix_s: float
+    layer: int = 0
 
     @property
     def sample_id(self) -> str:

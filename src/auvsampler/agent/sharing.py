@@ -127,7 +127,7 @@ class PeerSharing:
     # -- own cells --------------------------------------------------------------------------
     def shared_cell(self, o: Observation) -> SharedCell:
         return SharedCell(self.vehicle, parse_sample_id(o.sample_id)[1], o.cell, o.value_c,
-                          self.start_posix_s + o.time_s)
+                          self.start_posix_s + o.time_s, o.layer)
 
     def add_own(self, observations: Sequence[Observation]) -> None:
         self.exchange.add_own([self.shared_cell(o) for o in observations])
@@ -135,7 +135,7 @@ class PeerSharing:
     def add_received(self, source: str, observations: Sequence[Observation]) -> None:
         """Cells of ``source`` already held (a resumed log): acknowledged, never merged again."""
         self.exchange.receive(source, [
-            SharedCell(source, parse_sample_id(o.sample_id)[1], o.cell, o.value_c, 0.0)
+            SharedCell(source, parse_sample_id(o.sample_id)[1], o.cell, o.value_c, 0.0, o.layer)
             for o in observations])
 
     # -- sending ----------------------------------------------------------------------------
@@ -197,7 +197,7 @@ class PeerSharing:
         obs = [Observation(cell=c.cell, value_c=c.value_c, noise_var_c2=self.noise_var_c2,
                            sample_id=c.sample_id,
                            time_s=min(max(c.time_posix_s - self.start_posix_s, 0.0), t),
-                           source=c.source) for c in fresh]
+                           source=c.source, layer=c.layer) for c in fresh]
         return Received(obs, packet.status, heard_again)
 
     def newly_silent(self, t: float) -> list[str]:

@@ -1,5 +1,6 @@
 """What the post-mission figures take from a run folder: final predictions, vehicle positions,
-the shared temperature scale and titles; :class:`NothingToPlotError` when the run lacks it."""
+the rows of one depth layer, the shared temperature scale and titles;
+:class:`NothingToPlotError` when the run lacks it."""
 
 from __future__ import annotations
 
@@ -38,6 +39,20 @@ def positions(run: RunFolder, vehicle: str) -> tuple[np.ndarray, np.ndarray, np.
     if len(table) == 0:
         table = run.samples.select("vehicle", vehicle)
     return table["time_s"], table["east_m"], table["north_m"]
+
+
+def layer_rows(run: RunFolder, table: Table, layer: int) -> Table:
+    """The rows of a samples or cells table in one depth layer of the run's grid (a map draws
+    one layer, so depths are never drawn over each other); ValueError for a layer it lacks."""
+    run.grid.check_layers(layer)
+    return table.where(table["layer"] == layer)
+
+
+def layer_note(run: RunFolder, layer: int) -> str:
+    """What a title says of the layer drawn: its depth when the grid has several, else ""."""
+    if run.grid.n_layers == 1:
+        return ""
+    return f" at {run.grid.depths_m[layer]:g} m"
 
 
 def temperature_scale(run: RunFolder) -> Normalize:

@@ -1,5 +1,6 @@
 """Maps of where the vehicles went: their tracks with the cells they sampled, and every raw
-sample coloured by the measured temperature."""
+sample coloured by the measured temperature; each map shows the cells and samples of one depth
+layer of the grid (``layer``, default 0: the only one of a one-layer mission)."""
 
 from __future__ import annotations
 
@@ -14,6 +15,8 @@ from auvsampler.analysis.map_layout import add_colorbar
 from auvsampler.analysis.plot_data import (
     NothingToPlotError,
     has_truth,
+    layer_note,
+    layer_rows,
     positions,
     temperature_scale,
     title_prefix,
@@ -56,8 +59,9 @@ def draw_tracks(ax: Axes, run: RunFolder, until_s: float | None = None) -> list[
     return lines
 
 
-def fig_tracks(run: RunFolder, norm: Normalize | None = None) -> Figure:
-    """Every vehicle's track over the truth (or prior), with the cells it sampled outlined."""
+def fig_tracks(run: RunFolder, norm: Normalize | None = None, layer: int = 0) -> Figure:
+    """Every vehicle's track over the truth (or prior), with the cells it sampled in ``layer``
+    outlined."""
     norm = norm or temperature_scale(run)
     vehicles = run.vehicles
     if not vehicles:
@@ -69,8 +73,9 @@ def fig_tracks(run: RunFolder, norm: Normalize | None = None) -> Figure:
     image = draw_map(ax, run.grid, background, cmap=temperature_cmap(), norm=norm)
     handles: list = []
     n_veh = max(1, len(vehicles))
+    layer_cells = layer_rows(run, run.cells, layer)
     for k, v in enumerate(vehicles):
-        cells = run.cells.select("vehicle", v)
+        cells = layer_cells.select("vehicle", v)
         if len(cells):
             uniq = np.unique(np.column_stack([cells["ix"], cells["iy"]]), axis=0)
             inset = 0.04 + 0.32 * k / n_veh
@@ -88,19 +93,21 @@ def fig_tracks(run: RunFolder, norm: Normalize | None = None) -> Figure:
     add_colorbar(fig, image, ax, f"temperature [{DEGREE_C}]")
     fig.legend(handles=handles, loc="outside lower center", ncol=min(6, len(handles)),
                fontsize="small", frameon=False)
-    n_cells = len({(int(a), int(b)) for a, b in zip(run.cells["ix"], run.cells["iy"],
+    n_cells = len({(int(a), int(b)) for a, b in zip(layer_cells["ix"], layer_cells["iy"],
                                                       strict=True)})
     ax.set_title(f"{title_prefix(run)}: tracks over the {what.split(' (')[0]}, "
-                 f"{format_hours(run.duration_s)}, {n_cells} cells sampled", fontsize="medium")
+                 f"{format_hours(run.duration_s)}, {n_cells} cells sampled"
+                 f"{layer_note(run, layer)}", fontsize="medium")
     return fig
 
 
-def fig_samples(run: RunFolder, norm: Normalize | None = None) -> Figure:
-    """Every raw sample at its position, coloured by the measured temperature, over a thin line
-    per vehicle in its colour, with its start and end marked."""
-    samples = run.samples
+def fig_samples(run: RunFolder, norm: Normalize | None = None, layer: int = 0) -> Figure:
+    """Every raw sample of ``layer`` at its position, coloured by the measured temperature, over
+    a thin line per vehicle in its colour, with its start and end marked."""
+    samples = layer_rows(run, run.samples, layer)
     if len(samples) == 0:
-        raise NothingToPlotError("samples.csv holds no samples")
+        raise NothingToPlotError("samples.csv holds no samples" + (
+            f" in layer {layer}" if len(run.samples) else ""))
     norm = norm or temperature_scale(run)
     fig = Figure(figsize=(7.6, 6.2), layout="constrained")
     ax = fig.subplots()
@@ -133,7 +140,8 @@ def fig_samples(run: RunFolder, norm: Normalize | None = None) -> Figure:
     fig.legend(handles=handles, loc="outside lower center", ncol=min(6, len(handles)),
                fontsize="small", frameon=False)
     note = f", 1 in {step} drawn" if step > 1 else ""
-    ax.set_title(f"{title_prefix(run)}: measured temperature, {len(samples)} samples from "
+    ax.set_title(f"{title_prefix(run)}: measured temperature{layer_note(run, layer)}, "
+                 f"{len(samples)} samples from "
                  f"{len(vehicles)} vehicle{'s' if len(vehicles) != 1 else ''}{note}",
                  fontsize="medium")
     return fig

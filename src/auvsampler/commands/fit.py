@@ -91,7 +91,7 @@ def _fit_run(args: argparse.Namespace, kernels: list[str]) -> tuple[str, list[Fi
     if run.prior_c is None or not np.isfinite(run.prior_c[run.grid.ocean]).all():
         raise UsageError(f"--run {args.run} has no prior ({FIELDS_FILE} is missing or holds no "
                          "prior); give a run folder written by `auvsampler sim` or `run`")
-    c = run.cells
+    c = run.cells.where(run.cells["layer"] == 0)  # the layer a one-layer map holds
     if len(c["ix"]) == 0:
         raise UsageError(f"--run {args.run} holds no observations (cells.csv is empty); give "
                          "the folder of a run that sampled")

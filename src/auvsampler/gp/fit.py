@@ -306,10 +306,14 @@ def fit_from_observations(
     kernel: str = "exponential",
     **kwargs: object,
 ) -> FitResult:
-    """Fit on observations' residuals from the prior mean (the data collected so far)."""
+    """Fit on observations' residuals from the prior mean (the data collected so far), all of
+    depth layer 0 (the layer a one-layer map holds)."""
     prior = np.broadcast_to(np.asarray(prior_mean_c, dtype=float), grid.shape)
     cells, resid = [], []
     for obs in observations:
+        if obs.layer != 0:
+            raise ValueError(f"this fit is of one depth layer; observation {obs.sample_id!r} is "
+                             f"of layer {obs.layer}")
         if not grid.is_ocean(tuple(obs.cell)):
             raise ValueError(f"observation {obs.sample_id!r} at {obs.cell} is not a sea cell")
         cells.append(obs.cell)

@@ -2,7 +2,8 @@
 
 The model is a GP over the sea cells of a :class:`~auvsampler.grid.MissionGrid` with a prior
 mean per cell and a stationary kernel of distance in metres. Land cells are not part of it:
-every per-cell output is NaN there and observing one is an error.
+every per-cell output is NaN there and observing one is an error. It maps one depth layer, the
+grid's first (layer 0): an observation of another layer is refused, so depths never mix.
 
 Observations are assimilated sequentially (exact block updates of the posterior); the result
 equals the batch posterior of the thesis (eqs. 2.2-2.3) on the same data. Each observation's
@@ -168,6 +169,9 @@ class GridGP:
             idx = self._cells.state_index(obs.cell)
         except ValueError as exc:
             raise ValueError(f"observation {sid!r}: {exc}") from None
+        if obs.layer != 0:
+            raise ValueError(f"this map has one depth layer; observation {sid!r} is of layer "
+                             f"{obs.layer!r} (layer 0 is at {self.grid.depths_m[0]:g} m)")
         _finite(f"observation {sid!r} value_c", obs.value_c)
         _finite(f"observation {sid!r} time_s", obs.time_s)
         noise = _finite(f"observation {sid!r} noise_var_c2", obs.noise_var_c2)
@@ -204,8 +208,8 @@ class GridGP:
 
         Observations whose ``sample_id`` is already held (or repeated within the call) are
         skipped. Every observation is validated before any is assimilated: an observation on
-        land, off the grid, or with a non-finite value or non-positive noise raises ValueError
-        and leaves the model unchanged.
+        land, off the grid, of another depth layer than 0, or with a non-finite value or
+        non-positive noise raises ValueError and leaves the model unchanged.
         """
         if isinstance(observations, Observation):
             observations = [observations]

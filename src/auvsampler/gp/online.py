@@ -170,7 +170,10 @@ class LearningGP:
         return self._gp.has(sample_id)
 
     def assimilate(self, observations: Iterable[Observation]) -> int:
-        """Condition on new observations (repeats skipped); refit when the schedule says so."""
+        """Condition on new observations (repeats skipped); refit when the schedule says so.
+
+        Like :meth:`GridGP.assimilate` it maps depth layer 0 only: an observation of another
+        layer raises ValueError and changes nothing."""
         given = [observations] if isinstance(observations, Observation) else list(observations)
         before = self._gp.n_observations
         n = self._gp.assimilate(self._for_model(given))  # validates; raises leaving all as was

@@ -7,9 +7,10 @@ one ``HistoricData``: ``base_lat``/``base_lon`` are the mission grid's centre (r
 (exact in the message's 32-bit float). Its ``data`` holds ``HistoricSample`` items:
 
 - a cell: ``sys_id`` = IMC id of the actor that measured it, ``x``/``y`` = north/east offset
-  (m) of the cell centre from the base, ``z`` = -depth (dm, the sign DUNE's DataStore uses),
-  ``t`` = observation time - base_time (s), ``priority`` 0, ``sample`` = ``Temperature`` (the
-  cell mean, degrees C). A cell costs 19 bytes on the wire.
+  (m) of the cell centre from the base, ``z`` = -depth of the cell's layer (dm, the sign DUNE's
+  DataStore uses; a receiver takes the grid layer nearest it), ``t`` = observation time -
+  base_time (s), ``priority`` 0, ``sample`` = ``Temperature`` (the cell mean, degrees C). A cell
+  costs 19 bytes on the wire.
 - a run marker before each run of one source's cells with consecutive sequence numbers: its
   ``sample`` is a ``HistoricEvent`` with the text ``auvsampler-cells SOURCE FIRST``; the k-th
   cell after it has ``sample_id`` ``SOURCE/(FIRST + k)``. Ids therefore survive the trip
@@ -137,8 +138,7 @@ def _state_text(status: PeerStatus, has_position: bool) -> str:
 
 
 def encode_share(grid: MissionGrid, sys_id: int, *, status: PeerStatus | None = None,
-                 cells: Iterable[SharedCell] = (), depth_m: float = 0.0
-                 ) -> list[imcpy.HistoricData]:
+                 cells: Iterable[SharedCell] = ()) -> list[imcpy.HistoricData]:
     """The HistoricData messages carrying a state and/or cells (see the module docstring).
 
     Usually one message results; more when the items span more than ~9 h or number more than
@@ -151,6 +151,7 @@ def encode_share(grid: MissionGrid, sys_id: int, *, status: PeerStatus | None = 
         _check_name(c.source, "source")
         if not grid.contains(c.cell):
             raise ValueError(f"cell {list(c.cell)} of {c.sample_id} is outside the grid")
+        grid.check_layers(c.layer)
         if not (math.isfinite(c.value_c) and math.isfinite(c.time_posix_s)):
             raise ValueError(f"cell {c.sample_id} has no finite value or time")
     state_text = ""
@@ -193,6 +194,7 @@ def encode_share(grid: MissionGrid, sys_id: int, *, status: PeerStatus | None = 
         for c in sorted((it for it in group if it is not None),
                         key=lambda c: (c.source, c.sequence)):
             east, north = grid.cell_east_north_m(*c.cell)
+            depth_m = grid.depths_m[c.layer]
             if not (previous is not None and previous.source == c.source
                     and c.sequence == previous.sequence + 1):
                 b.add(float(east), float(north), depth_m, c.time_posix_s,
@@ -238,7 +240,8 @@ def _parse_state(text: str, time_posix_s: float, lat: float, lon: float, depth_m
 
 
 def decode_share(msg: imcpy.HistoricData, grid: MissionGrid) -> SharePacket:
-    """Read a HistoricData written by :func:`encode_share` (items of other kinds are skipped).
+    """Read a HistoricData written by :func:`encode_share` (items of other kinds, and cells
+    outside the grid or at a depth on none of its layers, are skipped).
 
     Raises :class:`ShareFormatError` naming the problem for a malformed auvsampler item.
     """
@@ -291,7 +294,12 @@ def decode_share(msg: imcpy.HistoricData, grid: MissionGrid) -> SharePacket:
         if not grid.contains(cell) or not math.isfinite(value):
             packet.skipped += 1
             continue
-        packet.cells.append(SharedCell(source, seq, cell, value, when))
+        try:
+            layer = grid.layer_of_depth(-item.z / 10.0)
+        except ValueError:
+            packet.skipped += 1
+            continue
+        packet.cells.append(SharedCell(source, seq, cell, value, when, layer))
     return packet
 
 
@@ -311,19 +319,18 @@ def cells_of_sources(cells: Sequence[SharedCell]) -> dict[str, list[int]]:
 class HistoricDataCodec:
     """The sharing wire format of one mission's vehicle: HistoricData (see the module docstring).
 
-    ``sys_id`` is the IMC id the sender's cells are stamped with and ``depth_m`` the depth they
-    carry. Both transports use it, so a simulated link carries the bytes the actor sends.
+    ``sys_id`` is the IMC id the sender's cells are stamped with. Each cell carries the depth
+    of its layer, so the sender vehicle's ``depth_m`` is not needed (and not used). Both
+    transports use it, so a simulated link carries the bytes the actor sends.
     """
 
-    def __init__(self, grid: MissionGrid, sys_id: int, depth_m: float) -> None:
+    def __init__(self, grid: MissionGrid, sys_id: int, depth_m: float | None = None) -> None:
         self.grid = grid
         self.sys_id = int(sys_id)
-        self.depth_m = float(depth_m)
 
     def encode(self, status: PeerStatus | None, cells: Sequence[SharedCell]
                ) -> list[imcpy.HistoricData]:
-        return encode_share(self.grid, self.sys_id, status=status, cells=cells,
-                            depth_m=self.depth_m)
+        return encode_share(self.grid, self.sys_id, status=status, cells=cells)
 
     def size_bytes(self, message: Any) -> int:
         return message_size_bytes(message)

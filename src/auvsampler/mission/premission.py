@@ -60,11 +60,12 @@ def _temperature_at(field: OceanField, grid: MissionGrid, depth_m: float,
 def mission_grid(field: OceanField, nx: int = 50, ny: int = 50, cell_size_m: float = 200.0,
                  centre_latlon_deg: tuple[float, float] | None = None,
                  depth_m: float = 0.5) -> MissionGrid:
-    """The mission grid with its land mask (cells without temperature at the first step)."""
+    """The mission grid, one layer at ``depth_m``, with its land mask (cells without
+    temperature at the first step)."""
     if centre_latlon_deg is None:
         centre_latlon_deg = field.centre_latlon_deg()
     grid = MissionGrid(float(centre_latlon_deg[0]), float(centre_latlon_deg[1]), int(nx),
-                       int(ny), float(cell_size_m))
+                       int(ny), float(cell_size_m), depths_m=(float(depth_m),))
     temp, _ = _temperature_at(field, grid, depth_m, field.time_posix_s[:1])
     return grid.with_land(np.isnan(temp[0]))
 
@@ -211,7 +212,7 @@ def read_mission(out_dir: str | Path) -> tuple[MissionFields, dict]:
         raise FileNotFoundError(f"{out}: no {MISSION_JSON}; run 'auvsampler premission'") from None
     except ValueError as exc:
         raise ValueError(f"{out / MISSION_JSON}: not valid JSON ({exc})") from exc
-    grid = MissionGrid.from_dict(meta["grid"])
+    grid = MissionGrid.from_dict(meta["grid"], float(meta["depth_m"]))
     try:
         with netCDF4.Dataset(out / meta.get("arrays", MISSION_NC)) as ds:
             steps = np.asarray(ds["temperature_steps"][:].filled(np.nan), float)

@@ -53,13 +53,21 @@ class Table:
         return sub
 
 
+_DTYPES: dict[str, type] = {"f": float, "i": int, "s": str}
+
+
 def _empty_table(columns: Mapping[str, str]) -> Table:
-    dtypes = {"f": float, "i": int, "s": str}
-    return Table({k: np.array([], dtypes[t]) for k, t in columns.items()})
+    return Table({k: np.array([], _DTYPES[t]) for k, t in columns.items()})
 
 
-def read_table(path: Path, columns: Mapping[str, str]) -> Table:
-    """Parse one run CSV file, dropping a last line cut short by a crash (with a warning)."""
+def read_table(path: Path, columns: Mapping[str, str],
+               defaults: Mapping[str, Any] | None = None) -> Table:
+    """Parse one run CSV file, dropping a last line cut short by a crash (with a warning).
+
+    A column of ``defaults`` the header lacks (a file written before it existed) reads as its
+    default value in every row; any other missing column is an error.
+    """
+    defaults = defaults or {}
     if not path.exists():
         return _empty_table(columns)
     try:
@@ -81,7 +89,7 @@ def read_table(path: Path, columns: Mapping[str, str]) -> Table:
             return _empty_table(columns)
     rows = list(csv.reader(io.StringIO(text)))
     header = rows[0]
-    missing = [c for c in columns if c not in header]
+    missing = [c for c in columns if c not in header and c not in defaults]
     if missing:
         raise RunFolderError(f"{path}: header lacks column(s) {', '.join(missing)}")
     width = len(header)
@@ -96,6 +104,9 @@ def read_table(path: Path, columns: Mapping[str, str]) -> Table:
             )
     out: dict[str, np.ndarray] = {}
     for col, kind in columns.items():
+        if col not in header:
+            out[col] = np.full(len(body), defaults[col], dtype=_DTYPES[kind])
+            continue
         j = header.index(col)
         values = [row[j] for row in body]
         try:

@@ -7,12 +7,13 @@ reads it back as numpy arrays.
 Layout (all times ``time_s`` are mission seconds; temperatures in degrees Celsius)::
 
     config.toml       the resolved mission configuration, verbatim text given by the caller
-    grid.json         MissionGrid.to_dict()
+    grid.json         MissionGrid.to_dict() (with depths_m, the depth of each layer)
     fields.npz        prior_c, truth_c (nx, ny) float, NaN on land; land (nx, ny) bool;
                       optional truth_time_posix_s (scalar, POSIX seconds of the truth field)
-    samples.csv       time_s,vehicle,lat_deg,lon_deg,depth_m,east_m,north_m,ix,iy,value_c
-                      every raw sample (ix = iy = -1 may mark a sample outside the grid)
-    cells.csv         time_s,vehicle,sample_id,ix,iy,value_c,noise_var_c2,n_samples
+    samples.csv       time_s,vehicle,lat_deg,lon_deg,depth_m,east_m,north_m,ix,iy,layer,value_c
+                      every raw sample (ix = iy = -1 may mark a sample outside the grid;
+                      layer: the grid's depth layer of depth_m)
+    cells.csv         time_s,vehicle,sample_id,ix,iy,layer,value_c,noise_var_c2,n_samples
                       the per-cell observations assimilated; vehicle is who measured it
     tracks.csv        time_s,vehicle,lat_deg,lon_deg,east_m,north_m,depth_m   (position fixes)
     decisions.jsonl   one JSON object per line: time_s, vehicle, iteration, cell [ix, iy],
@@ -22,6 +23,10 @@ Layout (all times ``time_s`` are mission seconds; temperatures in degrees Celsiu
     snapshots.npz     times_s (k,); per model M: "mean_c/M" and "sd_c/M" (k, nx, ny) float32,
                       NaN where a model has no snapshot at that time
     summary.json      the caller's summary dict (scenario, seed, mae_final, per_vehicle, ...)
+
+``layer`` indexes grid.json's ``depths_m`` (0 for a one-layer grid); folders written before the
+column existed read as layer 0. The fields and snapshots are 2-D: the map of the grid's one
+layer (a map of several layers will store them per layer).
 
 CSV files start with a header row, are appended one row at a time and flushed at least every
 ``flush_interval_s`` seconds, so a crash loses only the last few seconds; a reader drops a last
@@ -57,11 +62,11 @@ COMBINED_MODEL = "combined"
 # Column name -> type ("f" float, "i" int, "s" string), in file order.
 SAMPLE_COLUMNS: dict[str, str] = {
     "time_s": "f", "vehicle": "s", "lat_deg": "f", "lon_deg": "f", "depth_m": "f",
-    "east_m": "f", "north_m": "f", "ix": "i", "iy": "i", "value_c": "f",
+    "east_m": "f", "north_m": "f", "ix": "i", "iy": "i", "layer": "i", "value_c": "f",
 }
 CELL_COLUMNS: dict[str, str] = {
-    "time_s": "f", "vehicle": "s", "sample_id": "s", "ix": "i", "iy": "i", "value_c": "f",
-    "noise_var_c2": "f", "n_samples": "i",
+    "time_s": "f", "vehicle": "s", "sample_id": "s", "ix": "i", "iy": "i", "layer": "i",
+    "value_c": "f", "noise_var_c2": "f", "n_samples": "i",
 }
 TRACK_COLUMNS: dict[str, str] = {
     "time_s": "f", "vehicle": "s", "lat_deg": "f", "lon_deg": "f", "east_m": "f",
@@ -71,6 +76,8 @@ METRIC_COLUMNS: dict[str, str] = {
     "time_s": "f", "model": "s", "mae_c": "f", "rmse_c": "f", "mae_hotspot_c": "f",
     "mean_sd_c": "f", "cells_sampled": "i", "distance_m": "f",
 }
+COLUMN_DEFAULTS: dict[str, Any] = {"layer": 0}
+"""Columns a folder written before they existed lacks, and the value such a folder reads as."""
 TABLE_FILES: dict[str, dict[str, str]] = {
     SAMPLES_FILE: SAMPLE_COLUMNS,
     CELLS_FILE: CELL_COLUMNS,

@@ -18,6 +18,7 @@ from auvsampler.runs.files import Table, read_json, read_json_lines, read_npz, r
 from auvsampler.runs.layout import (
     CELL_COLUMNS,
     CELLS_FILE,
+    COLUMN_DEFAULTS,
     COMBINED_MODEL,
     CONFIG_FILE,
     DECISIONS_FILE,
@@ -164,8 +165,8 @@ class RunFolder:
             truth_c=truth,
             land=land,
             truth_time_posix_s=truth_time,
-            samples=read_table(root / SAMPLES_FILE, SAMPLE_COLUMNS),
-            cells=read_table(root / CELLS_FILE, CELL_COLUMNS),
+            samples=read_table(root / SAMPLES_FILE, SAMPLE_COLUMNS, COLUMN_DEFAULTS),
+            cells=read_table(root / CELLS_FILE, CELL_COLUMNS, COLUMN_DEFAULTS),
             tracks=read_table(root / TRACKS_FILE, TRACK_COLUMNS),
             decisions=_read_jsonl(root / DECISIONS_FILE),
             metrics=read_table(root / METRICS_FILE, METRIC_COLUMNS),

@@ -6,6 +6,9 @@ first and is the one a resume reads; the run folder (the layout of
 again from the log, so they hold every record even when the crash came between the two writes;
 the GP snapshots already written are kept. Without a log (the fast simulator) only the run
 folder is written, and waypoint and event records are not kept. Thread-safe.
+
+Samples are of the grid's depth layer nearest the vehicle's depth; cells carry their own layer.
+In the log both say ``layer`` (a log written before it existed has none: layer 0).
 """
 
 from __future__ import annotations
@@ -48,7 +51,7 @@ def read_snapshots(out_dir: Path) -> list[tuple[float, str, np.ndarray, np.ndarr
 
 
 class RunRecorder:
-    """Writes run-folder rows (and log records, with a log) for one vehicle."""
+    """Writes run-folder rows (and log records, with a log) for one vehicle at ``depth_m``."""
 
     def __init__(self, writer: RunWriter | None, grid: MissionGrid, vehicle: str,
                  depth_m: float, log: SampleLog | None = None) -> None:
@@ -57,6 +60,7 @@ class RunRecorder:
         self.grid = grid
         self.vehicle = vehicle
         self.depth_m = float(depth_m)
+        self.layer = grid.layer_of_depth(self.depth_m)
 
     # -- live records -----------------------------------------------------------------------
     def samples(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
@@ -77,7 +81,7 @@ class RunRecorder:
                          "lat_deg": float(lat_deg[k]), "lon_deg": float(lon_deg[k]),
                          "depth_m": self.depth_m, "east_m": round(float(east[k]), 3),
                          "north_m": round(float(north[k]), 3), "ix": cell[0], "iy": cell[1],
-                         "value_c": float(values_c[k])})
+                         "layer": self.layer, "value_c": float(values_c[k])})
         self.log.write_many(recs)
         for r in recs:
             self._sample_row(r)
@@ -92,19 +96,21 @@ class RunRecorder:
         iy = np.where(inside, iy, -1)
         for k in range(len(times_s)):
             self.writer.add_sample(times_s[k], self.vehicle, lat_deg[k], lon_deg[k],
-                                   self.depth_m, east[k], north[k], ix[k], iy[k], values_c[k])
+                                   self.depth_m, east[k], north[k], ix[k], iy[k], values_c[k],
+                                   self.layer)
 
     def own_cell(self, closed: ClosedCell) -> None:
         o = closed.observation
         rec = {"k": "cell", "t": o.time_s, "id": o.sample_id, "ix": o.cell[0], "iy": o.cell[1],
-               "value_c": o.value_c, "noise_var_c2": o.noise_var_c2, "n": closed.n_samples}
+               "layer": o.layer, "value_c": o.value_c, "noise_var_c2": o.noise_var_c2,
+               "n": closed.n_samples}
         self._write([rec])
         self._cell_row(rec, self.vehicle)
 
     def peer_cells(self, observations: Sequence[Observation], received_s: float) -> None:
         recs = [{"k": "peer_cell", "t": o.time_s, "recv_t": round(received_s, 3),
                  "id": o.sample_id, "source": o.source, "ix": o.cell[0], "iy": o.cell[1],
-                 "value_c": o.value_c, "noise_var_c2": o.noise_var_c2}
+                 "layer": o.layer, "value_c": o.value_c, "noise_var_c2": o.noise_var_c2}
                 for o in observations]
         self._write(recs)
         for r in recs:
@@ -149,13 +155,14 @@ class RunRecorder:
         if self.writer is None or self.writer.closed:  # after the end nothing more is written
             return
         self.writer.add_sample(r["t"], self.vehicle, r["lat_deg"], r["lon_deg"], r["depth_m"],
-                               r["east_m"], r["north_m"], r["ix"], r["iy"], r["value_c"])
+                               r["east_m"], r["north_m"], r["ix"], r["iy"], r["value_c"],
+                               int(r.get("layer", 0)))
 
     def _cell_row(self, r: dict[str, Any], who: str) -> None:
         if self.writer is None or self.writer.closed:
             return
         self.writer.add_cell(r["t"], who, r["id"], r["ix"], r["iy"], r["value_c"],
-                             r["noise_var_c2"], int(r.get("n", 0)))
+                             r["noise_var_c2"], int(r.get("n", 0)), int(r.get("layer", 0)))
 
     def _track_row(self, r: dict[str, Any]) -> None:
         if self.writer is None or self.writer.closed:

@@ -75,9 +75,10 @@ class ResumeState:
 
 
 def _observation(rec: dict[str, Any], source: str) -> Observation:
+    """A logged cell (a record without ``layer``, from before layers were logged: layer 0)."""
     return Observation(cell=(int(rec["ix"]), int(rec["iy"])), value_c=float(rec["value_c"]),
                        noise_var_c2=float(rec["noise_var_c2"]), sample_id=str(rec["id"]),
-                       time_s=float(rec["t"]), source=source)
+                       time_s=float(rec["t"]), source=source, layer=int(rec.get("layer", 0)))
 
 
 def resume_state(records: list[dict[str, Any]], vehicle: str) -> ResumeState:
@@ -155,5 +156,6 @@ def restore_core(core: DecisionCore, state: ResumeState) -> list[dict[str, Any]]
                          if state.tracks else None),
         open_samples=(([r["t"] for r in reopen], [r["lat_deg"] for r in reopen],
                        [r["lon_deg"] for r in reopen], [r["value_c"] for r in reopen])
-                      if reopen else None))
+                      if reopen else None),
+        open_layers=[int(r.get("layer", 0)) for r in reopen])
     return reopen

@@ -179,11 +179,12 @@ class RunWriter:
         ix: int,
         iy: int,
         value_c: float,
+        layer: int = 0,
     ) -> None:
-        """Append one raw sample to samples.csv."""
+        """Append one raw sample (of depth ``layer``) to samples.csv."""
         self._row(SAMPLES_FILE, [
             float(time_s), str(vehicle), float(lat_deg), float(lon_deg), float(depth_m),
-            float(east_m), float(north_m), int(ix), int(iy), float(value_c),
+            float(east_m), float(north_m), int(ix), int(iy), int(layer), float(value_c),
         ])
 
     def add_cell(
@@ -196,11 +197,12 @@ class RunWriter:
         value_c: float,
         noise_var_c2: float,
         n_samples: int,
+        layer: int = 0,
     ) -> None:
-        """Append one assimilated per-cell observation to cells.csv."""
+        """Append one assimilated per-cell observation (of depth ``layer``) to cells.csv."""
         self._row(CELLS_FILE, [
-            float(time_s), str(vehicle), str(sample_id), int(ix), int(iy), float(value_c),
-            float(noise_var_c2), int(n_samples),
+            float(time_s), str(vehicle), str(sample_id), int(ix), int(iy), int(layer),
+            float(value_c), float(noise_var_c2), int(n_samples),
         ])
 
     def add_track(
