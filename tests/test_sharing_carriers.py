@@ -49,7 +49,7 @@ def _study(carrier_kind: str) -> dict:
 
         policies[name] = PeerSharing(name, [peer], GRID, 2.5e-5,
                                      LinkModel(LINK, np.random.default_rng([7, k])),
-                                     HistoricDataCodec(GRID, 0x4100 + k, 0.5), send)
+                                     HistoricDataCodec(GRID, 0x4100 + k), send)
         policies[name].start_posix_s = 1.8e9
     for step in range(240):
         t = 5.0 * step
@@ -84,7 +84,7 @@ def test_a_link_study_counts_the_messages_and_bytes_the_wire_carries():
 
 
 def test_the_size_the_policy_counts_is_the_serialised_message():
-    codec = HistoricDataCodec(GRID, 0x4100, 0.5)
+    codec = HistoricDataCodec(GRID, 0x4100)
     status = PeerStatus("a", 1.8e9, 63.47, 7.52, 0.5, (3, 4), {"b": 12})
     cells = [SharedCell("a", 5 + i, (i, 2), 7.1, 1.8e9 + i) for i in range(3)]
     (message,) = codec.encode(status, cells)

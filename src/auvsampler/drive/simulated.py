@@ -132,7 +132,7 @@ class Simulation:
 
 def _codec(setup: MissionSetup) -> Callable[[VehicleSettings], HistoricDataCodec]:
     def codec(v: VehicleSettings) -> HistoricDataCodec:
-        return HistoricDataCodec(setup.grid, SIM_IMC_ID_BASE + v.index, v.depth_m)
+        return HistoricDataCodec(setup.grid, SIM_IMC_ID_BASE + v.index)
     return codec
 
 

@@ -55,6 +55,8 @@ class VehicleRunner:
         self.noise_sd_c = setup.mission.sensor.noise_sd_c
         self.rng = stream_rng(settings.sensor_seed)
         self.track_interval_s = setup.mission.output.track_interval_s
+        self.layer = setup.grid.layer_of_depth(settings.depth_m)
+        """The depth layer the vehicle samples (it holds one depth)."""
         self.position: Position | None = None
         self.good_position: tuple[float, float] | None = None
         """The last fix on the grid that was not a jump (where a vehicle is placed back)."""
@@ -128,7 +130,7 @@ class VehicleRunner:
         times, lat, lon, values = (np.asarray(times_s, float)[ok], np.asarray(lat_deg)[ok],
                                    np.asarray(lon_deg)[ok], values[ok])
         self.recorder.samples(times, lat, lon, values)
-        self.core.add_samples(times, lat, lon, values)
+        self.core.add_samples(times, lat, lon, values, layers=self.layer)
         self._share(float(times[-1]), cells_only=True)
 
     def received(self, peer: str, message: Any, t: float) -> Received | None:
