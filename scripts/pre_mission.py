@@ -1,9 +1,9 @@
-#!/usr/bin/env python3
 """Prepare a mission (same as ``auvsampler premission``): grid, land mask, prior and truth."""
 
 import sys
 
-from auvsampler.commands.premission import main
+from auvsampler.cli import run_single
+from auvsampler.commands import premission
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_single(premission, prog="pre_mission"))

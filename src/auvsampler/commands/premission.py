@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
 
 import numpy as np
 
@@ -93,12 +92,3 @@ def run(args: argparse.Namespace) -> int:
         print(f"start       {name} at cell {list(cell)}: {lat:.6f} N {lon:.6f} E")
     print(f"wrote       {args.out}/{MISSION_NC}, {args.out}/{MISSION_JSON}")
     return 0
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Stand-alone entry point (``scripts/pre_mission.py``)."""
-    import sys
-
-    from auvsampler.cli import run_single
-
-    return run_single(sys.modules[__name__], argv, prog="pre_mission")
