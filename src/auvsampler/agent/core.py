@@ -15,52 +15,19 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
 from auvsampler.agent.aggregation import CellAggregator, ClosedCell
+from auvsampler.agent.core_state import CoreStats, PeerState, Waypoint, decision_record
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.model import MapModel, Observation
 from auvsampler.planner import Decision, Planner, PlannerState
 
 STOP_ROUTE_DONE = "pre-planned route finished"
-
-
-@dataclass(frozen=True)
-class Waypoint:
-    """Where to drive next: a cell centre with the depth and speed to hold."""
-
-    cell: Cell
-    lat_deg: float
-    lon_deg: float
-    depth_m: float
-    speed_m_s: float
-
-
-@dataclass
-class PeerState:
-    """What this vehicle last heard from one peer."""
-
-    destination: Cell | None = None
-    position_m: tuple[float, float] | None = None
-    heard_time_s: float = -math.inf
-    cells_received: int = 0
-
-
-@dataclass
-class CoreStats:
-    """Counters reported in a run's summary."""
-
-    samples: int = 0
-    own_cells: int = 0
-    peer_cells_received: int = 0
-    waypoints_reached: int = 0
-    decisions: int = 0
-    distance_m: float = 0.0
-    planning_time_s: float = 0.0
 
 
 class DecisionCore:
@@ -415,25 +382,7 @@ class DecisionCore:
         return Waypoint(cell, lat, lon, self.depth_m, self.speed_m_s)
 
     def _log(self, time_s: float, cell: Cell, decision: Decision | None, **extra: Any) -> None:
-        if self._on_decision is None:
-            return
-        record: dict[str, Any] = {
-            "time_s": round(float(time_s), 3),
-            "vehicle": self.name,
-            "iteration": self._stats.decisions,
-            "cell": list(cell),
-        }
-        if decision is None:
-            record.update(waypoint=list(self.first_waypoint or cell), target=None,
-                          stop_reason=None)
-        else:
-            record.update(
-                waypoint=None if decision.waypoint is None else list(decision.waypoint),
-                target=None if decision.target is None else list(decision.target),
-                stop_reason=decision.stop_reason,
-                score=decision.score,
-                notes=list(decision.notes),
-            )
-        record.update(extra)
-        self._on_decision(record)
-
+        if self._on_decision is not None:
+            self._on_decision(decision_record(
+                time_s, self.name, self._stats.decisions, cell, decision,
+                self.first_waypoint or cell, **extra))

@@ -16,7 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from auvsampler.agent.core import DecisionCore, Waypoint
+from auvsampler.agent.core import DecisionCore
+from auvsampler.agent.core_state import Waypoint
 from auvsampler.agent.peer_exchange import PeerStatus, ShareFormatError
 from auvsampler.agent.sharing import PeerSharing, Received
 from auvsampler.mission.assembly import MissionSetup, VehicleSettings, stream_rng

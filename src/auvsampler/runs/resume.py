@@ -14,7 +14,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from auvsampler.agent.core import CoreStats, DecisionCore
+from auvsampler.agent.core import DecisionCore
+from auvsampler.agent.core_state import CoreStats
 from auvsampler.agent.peer_exchange import parse_sample_id
 from auvsampler.grid import Cell
 from auvsampler.model import Observation

@@ -19,7 +19,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from auvsampler.agent.core import Waypoint
+from auvsampler.agent.core_state import Waypoint
 from auvsampler.grid import MissionGrid
 from oceanserver import OceanField
 

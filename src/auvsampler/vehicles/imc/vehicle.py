@@ -22,7 +22,7 @@ from typing import Any
 
 import imcpy
 
-from auvsampler.agent.core import Waypoint
+from auvsampler.agent.core_state import Waypoint
 from auvsampler.imc.followref_session import SessionPhase
 from auvsampler.imc.messages import BROADCAST_ID, distance_m, wants_next_reference
 from auvsampler.imc.vehicle_link import VehicleLink
