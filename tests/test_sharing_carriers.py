@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import imcpy
 import numpy as np
+import pytest
 
 from auvsampler.agent.peer_exchange import PeerStatus, SharedCell
-from auvsampler.agent.sharing import PeerSharing
+from auvsampler.agent.sharing import PeerSharing, ShareCodec
 from auvsampler.grid import MissionGrid
 from auvsampler.imc.peer_codec import HistoricDataCodec
+from auvsampler.imc.share_packets import PacketCodec
 from auvsampler.mission.config import CommunicationConfig
 from auvsampler.mission.links import LinkModel
 from auvsampler.model import Observation
@@ -20,7 +24,8 @@ LINK = CommunicationConfig(mode="link", loss_probability=0.3, latency_s=2.0,
 NAMES = ("a", "b")
 
 
-def _study(carrier_kind: str) -> dict:
+def _study(carrier_kind: str,
+           codec: Callable[[MissionGrid, int], ShareCodec] = HistoricDataCodec) -> dict:
     """Both vehicles measure a cell every 20 s and share every 5 s for 20 minutes."""
     clock = SimClock()
     carried: list[int] = []
@@ -49,7 +54,7 @@ def _study(carrier_kind: str) -> dict:
 
         policies[name] = PeerSharing(name, [peer], GRID, 2.5e-5,
                                      LinkModel(LINK, np.random.default_rng([7, k])),
-                                     HistoricDataCodec(GRID, 0x4100 + k), send)
+                                     codec(GRID, 0x4100 + k), send)
         policies[name].start_posix_s = 1.8e9
     for step in range(240):
         t = 5.0 * step
@@ -70,8 +75,10 @@ def _study(carrier_kind: str) -> dict:
             "received": received, "carried": carried}
 
 
-def test_a_link_study_counts_the_messages_and_bytes_the_wire_carries():
-    sim, wire = _study("in-process"), _study("wire")
+@pytest.mark.parametrize("codec", [PacketCodec, HistoricDataCodec])
+def test_a_link_study_counts_the_messages_and_bytes_the_wire_carries(codec):
+    # the fast simulator's carrier with its codec (or the actor's) against the actor's wire
+    sim, wire = _study("in-process", codec), _study("wire")
     assert sim["sent"] == wire["sent"] and sim["lost"] == wire["lost"]
     assert sim["bytes"] == wire["bytes"]
     # the policy's byte count is what went over the wire, message by message

@@ -1,8 +1,9 @@
 """The fast simulator: the mission runner with kinematic vehicles on a simulated clock.
 
 Every vehicle of the mission is driven in this process: kinematic vehicles
-(:mod:`auvsampler.vehicles.kinematic`), the ocean field read in process, sharing messages in
-the actor's wire format carried on the clock through the mission's link model. With a perfect
+(:mod:`auvsampler.vehicles.kinematic`), the ocean field read in process, sharing messages
+carried on the clock through the mission's link model: the actor's messages, with their sizes
+and content, as light objects (:mod:`auvsampler.imc.share_packets`). With a perfect
 link every vehicle knows the same at the same time, so the vehicles share one GP (exactly
 equivalent to one each, and that GP is the combined map); otherwise a separate combined GP
 holds every vehicle's cells.
@@ -20,7 +21,7 @@ from typing import Any
 
 from threadpoolctl import threadpool_limits
 
-from auvsampler.imc.peer_codec import HistoricDataCodec
+from auvsampler.imc.share_packets import PacketCodec
 from auvsampler.mission.assembly import MissionSetup, VehicleSettings, open_mission
 from auvsampler.mission.config import MissionConfig, mission_to_toml
 from auvsampler.mission.ocean_time import OceanTime
@@ -130,9 +131,9 @@ class Simulation:
                              sampling_time_clamped=self.sensor.time_clamped)
 
 
-def _codec(setup: MissionSetup) -> Callable[[VehicleSettings], HistoricDataCodec]:
-    def codec(v: VehicleSettings) -> HistoricDataCodec:
-        return HistoricDataCodec(setup.grid, SIM_IMC_ID_BASE + v.index)
+def _codec(setup: MissionSetup) -> Callable[[VehicleSettings], PacketCodec]:
+    def codec(v: VehicleSettings) -> PacketCodec:
+        return PacketCodec(setup.grid, SIM_IMC_ID_BASE + v.index)
     return codec
 
 

@@ -66,6 +66,11 @@ def _z_dm(depth_m: float) -> int:
     return int(max(-INT16_MAX, min(INT16_MAX, round(-10.0 * float(depth_m)))))
 
 
+def base_time_s(first_time_posix_s: float) -> float:
+    """The base_time of a message whose earliest item is at ``first_time_posix_s``."""
+    return math.floor(first_time_posix_s / BASE_TIME_STEP_S) * BASE_TIME_STEP_S
+
+
 _BASES: dict[int, tuple[MissionGrid, tuple[float, float, tuple[float, float]]]] = {}
 
 
@@ -97,7 +102,7 @@ class _Builder:
         msg = imcpy.HistoricData()
         msg.base_lat = self.base_lat_rad
         msg.base_lon = self.base_lon_rad
-        self._base_time = math.floor(first_time_posix_s / BASE_TIME_STEP_S) * BASE_TIME_STEP_S
+        self._base_time = base_time_s(first_time_posix_s)
         msg.base_time = self._base_time
         self._msg = msg
         return msg
@@ -146,42 +151,10 @@ def encode_share(grid: MissionGrid, sys_id: int, *, status: PeerStatus | None = 
     (source, sequence) order with a marker before each run.
     """
     b = _Builder(grid, sys_id)
-    cell_list = list(cells)
-    for c in cell_list:
-        _check_name(c.source, "source")
-        if not grid.contains(c.cell):
-            raise ValueError(f"cell {list(c.cell)} of {c.sample_id} is outside the grid")
-        grid.check_layers(c.layer)
-        if not (math.isfinite(c.value_c) and math.isfinite(c.time_posix_s)):
-            raise ValueError(f"cell {c.sample_id} has no finite value or time")
-    state_text = ""
-    state_en = b.base_en
-    state_depth = 0.0
-    if status is not None:
-        _check_name(status.vehicle, "vehicle")
-        has_position = status.lat_deg is not None and status.lon_deg is not None
-        if has_position:
-            e, n = grid.latlon_to_east_north_m(status.lat_deg, status.lon_deg)
-            if max(abs(float(e) - b.base_en[0]), abs(float(n) - b.base_en[1])) > INT16_MAX:
-                has_position = False
-            else:
-                state_en, state_depth = (float(e), float(n)), status.depth_m
-        state_text = _state_text(status, has_position)
-    # group items in time order so that every time offset fits its message's base
-    items: list[tuple[float, int, SharedCell | None]] = [
-        (c.time_posix_s, k, c) for k, c in enumerate(cell_list)]
-    if status is not None:
-        items.append((status.time_posix_s, -1, None))
-    items.sort(key=lambda it: (it[0], it[1]))
-    groups: list[list[SharedCell | None]] = []
-    group_start = 0.0
-    for when, _, item in items:
-        base = math.floor(group_start / BASE_TIME_STEP_S) * BASE_TIME_STEP_S
-        if (not groups or len(groups[-1]) >= MAX_ITEMS_PER_MESSAGE // 2
-                or round(when - base) > INT16_MAX):
-            groups.append([])
-            group_start = when
-        groups[-1].append(item)
+    cell_list = checked_cells(grid, cells)
+    state_text, state_en, state_depth = ("", b.base_en, 0.0) if status is None else \
+        state_item(grid, status)
+    groups = share_groups(status, cell_list)
     messages = []
     for group in groups:
         times = [status.time_posix_s if it is None else it.time_posix_s  # type: ignore[union-attr]
@@ -205,6 +178,60 @@ def encode_share(grid: MissionGrid, sys_id: int, *, status: PeerStatus | None = 
             previous = c
         messages.append(msg)
     return messages
+
+
+def checked_cells(grid: MissionGrid, cells: Iterable[SharedCell]) -> list[SharedCell]:
+    """The cells as a list; ValueError for one that cannot be sent."""
+    cell_list = list(cells)
+    for c in cell_list:
+        _check_name(c.source, "source")
+        if not grid.contains(c.cell):
+            raise ValueError(f"cell {list(c.cell)} of {c.sample_id} is outside the grid")
+        grid.check_layers(c.layer)
+        if not (math.isfinite(c.value_c) and math.isfinite(c.time_posix_s)):
+            raise ValueError(f"cell {c.sample_id} has no finite value or time")
+    return cell_list
+
+
+def state_item(grid: MissionGrid, status: PeerStatus
+               ) -> tuple[str, tuple[float, float], float]:
+    """The state's text and where it is placed: (east, north) on the grid (m) and depth (m).
+
+    A state without a position, or one too far from the base for HistoricSample, is placed at
+    the base with ``pos=none``.
+    """
+    _check_name(status.vehicle, "vehicle")
+    base_en = _base(grid)[2]
+    state_en, state_depth = base_en, 0.0
+    has_position = status.lat_deg is not None and status.lon_deg is not None
+    if has_position:
+        e, n = grid.latlon_to_east_north_m(status.lat_deg, status.lon_deg)
+        if max(abs(float(e) - base_en[0]), abs(float(n) - base_en[1])) > INT16_MAX:
+            has_position = False
+        else:
+            state_en, state_depth = (float(e), float(n)), status.depth_m
+    return _state_text(status, has_position), state_en, state_depth
+
+
+def share_groups(status: PeerStatus | None, cells: Sequence[SharedCell]
+                 ) -> list[list[SharedCell | None]]:
+    """The items of each message (None stands for the state), grouped in time order so that
+    every time offset fits its message's base and no message holds too many items."""
+    items: list[tuple[float, int, SharedCell | None]] = [
+        (c.time_posix_s, k, c) for k, c in enumerate(cells)]
+    if status is not None:
+        items.append((status.time_posix_s, -1, None))
+    items.sort(key=lambda it: (it[0], it[1]))
+    groups: list[list[SharedCell | None]] = []
+    group_start = 0.0
+    for when, _, item in items:
+        base = base_time_s(group_start)
+        if (not groups or len(groups[-1]) >= MAX_ITEMS_PER_MESSAGE // 2
+                or round(when - base) > INT16_MAX):
+            groups.append([])
+            group_start = when
+        groups[-1].append(item)
+    return groups
 
 
 def _parse_state(text: str, time_posix_s: float, lat: float, lon: float, depth_m: float
@@ -320,7 +347,9 @@ class HistoricDataCodec:
     """The sharing wire format of one mission's vehicle: HistoricData (see the module docstring).
 
     ``sys_id`` is the IMC id the sender's cells are stamped with; each cell carries the depth of
-    its layer. Both transports use it, so a simulated link carries the bytes the actor sends.
+    its layer. The actor sends these; the fast simulator carries the same messages as light
+    objects (:class:`~auvsampler.imc.share_packets.PacketCodec`), so its link studies count the
+    bytes the actor sends.
     """
 
     def __init__(self, grid: MissionGrid, sys_id: int) -> None:

@@ -1,0 +1,189 @@
+"""The sharing wire format without IMC objects: for a carrier that never leaves the process.
+
+:class:`PacketCodec` makes the messages :func:`~auvsampler.imc.peer_codec.encode_share` makes
+(same grouping into messages, same items in the same order) as light :class:`PacketMessage`
+objects holding each ``HistoricData`` field as the wire holds it: fp32 base and temperatures,
+whole-second time offsets from the 1024-s time base, whole-metre offsets from the grid-centre
+base, depths (a cell's: its layer's) in decimetres. Decoding one gives bit for bit what
+decoding the serialised ``HistoricData`` gives, and :meth:`PacketCodec.size_bytes` is its
+serialised size, computed from the IMC layout. The fast simulator carries these: its link
+studies count the actor's bytes without building and serialising imcpy messages.
+"""
+
+from __future__ import annotations
+
+import math
+from array import array
+from collections.abc import Sequence
+from typing import Any, NamedTuple
+
+from auvsampler.agent.peer_exchange import PeerStatus, SharedCell, ShareFormatError, SharePacket
+from auvsampler.grid import MissionGrid
+from auvsampler.imc.peer_codec import (
+    CELLS_TAG,
+    STATE_TAG,
+    _base,
+    _offset_m,
+    _parse_state,
+    _z_dm,
+    base_time_s,
+    checked_cells,
+    share_groups,
+    state_item,
+)
+
+HISTORIC_DATA_BYTES = 36
+"""A HistoricData without items: IMC header 20, base_lat/base_lon/base_time 3 x 4, the item
+count 2, footer (CRC) 2."""
+TEMPERATURE_SAMPLE_BYTES = 19
+"""One HistoricSample holding a Temperature: message id 2, sys_id 2, priority 1, x/y/z/t 4 x 2,
+the inline message's id 2 and its value 4."""
+EVENT_SAMPLE_BYTES = 18
+"""One HistoricSample holding a HistoricEvent, without its text: as a Temperature sample but
+for the event's text length 2 and type 1 in place of the value."""
+
+
+def _fp32(value: float) -> float:
+    """``value`` as IMC's fp32 field holds it (out of range: infinite, as imcpy stores it)."""
+    return array("f", (value,))[0]
+
+
+class PacketSample(NamedTuple):
+    """One HistoricSample: offsets from the message's base and a temperature or an event."""
+
+    x_m: int
+    """North offset from the base (m)."""
+    y_m: int
+    """East offset from the base (m)."""
+    z_dm: int
+    """-depth (dm)."""
+    t_s: int
+    """Time offset from ``base_time_s`` (s)."""
+    text: str | None = None
+    """The HistoricEvent's text; None for a Temperature."""
+    value_c: float = 0.0
+    """The Temperature's value (fp32)."""
+
+
+class PacketMessage(NamedTuple):
+    """One HistoricData: its base (fp32 radians, fp32 POSIX s) and its samples."""
+
+    base_lat_rad: float
+    base_lon_rad: float
+    base_time_s: float
+    sys_id: int
+    samples: tuple[PacketSample, ...]
+
+
+def packet_size_bytes(message: PacketMessage) -> int:
+    """Bytes of the serialised HistoricData (header, fields and footer)."""
+    size = HISTORIC_DATA_BYTES
+    for s in message.samples:
+        size += TEMPERATURE_SAMPLE_BYTES if s.text is None else \
+            EVENT_SAMPLE_BYTES + len(s.text.encode("utf-8"))
+    return size
+
+
+class PacketCodec:
+    """The sharing wire format as :class:`PacketMessage` objects (see the module docstring).
+
+    ``sys_id`` as for :class:`~auvsampler.imc.peer_codec.HistoricDataCodec`.
+    """
+
+    def __init__(self, grid: MissionGrid, sys_id: int) -> None:
+        self.grid = grid
+        self.sys_id = int(sys_id)
+        self._layers_z_dm = tuple(_z_dm(d) for d in grid.depths_m)
+
+    def encode(self, status: PeerStatus | None, cells: Sequence[SharedCell]
+               ) -> list[PacketMessage]:
+        grid = self.grid
+        lat_rad, lon_rad, (base_e, base_n) = _base(grid)
+        cell_list = checked_cells(grid, cells)
+        state_text, state_en, state_depth = ("", (base_e, base_n), 0.0) if status is None \
+            else state_item(grid, status)
+        state_z = _z_dm(state_depth)
+        messages = []
+        for group in share_groups(status, cell_list):
+            base_t = base_time_s(min(
+                status.time_posix_s if it is None else it.time_posix_s  # type: ignore[union-attr]
+                for it in group))
+            samples = []
+            if status is not None and any(it is None for it in group):
+                samples.append(PacketSample(
+                    _offset_m(state_en[1] - base_n, "north"),
+                    _offset_m(state_en[0] - base_e, "east"), state_z,
+                    int(round(status.time_posix_s - base_t)), state_text))
+            previous: SharedCell | None = None
+            for c in sorted((it for it in group if it is not None),
+                            key=lambda c: (c.source, c.sequence)):
+                east, north = grid.cell_east_north_m(*c.cell)
+                x = _offset_m(float(north) - base_n, "north")
+                y = _offset_m(float(east) - base_e, "east")
+                z = self._layers_z_dm[c.layer]
+                t = int(round(c.time_posix_s - base_t))
+                if not (previous is not None and previous.source == c.source
+                        and c.sequence == previous.sequence + 1):
+                    samples.append(PacketSample(x, y, z, t,
+                                                f"{CELLS_TAG} {c.source} {int(c.sequence)}"))
+                samples.append(PacketSample(x, y, z, t, None, _fp32(float(c.value_c))))
+                previous = c
+            messages.append(PacketMessage(lat_rad, lon_rad, _fp32(base_t), self.sys_id,
+                                          tuple(samples)))
+        return messages
+
+    def size_bytes(self, message: Any) -> int:
+        return packet_size_bytes(message)
+
+    def decode(self, message: Any) -> SharePacket:
+        """What :func:`~auvsampler.imc.peer_codec.decode_share` reads from the same message."""
+        if not isinstance(message, PacketMessage):
+            raise ShareFormatError(f"expected PacketMessage, got {type(message).__name__}")
+        for name in ("base_lat_rad", "base_lon_rad", "base_time_s"):
+            if not math.isfinite(getattr(message, name)):
+                raise ShareFormatError(f"PacketMessage.{name} is not finite")
+        grid = self.grid
+        lat_rad, lon_rad, own_base = _base(grid)
+        if message.base_lat_rad == lat_rad and message.base_lon_rad == lon_rad:
+            base_e, base_n = own_base
+        else:
+            base_e, base_n = grid.latlon_to_east_north_m(math.degrees(message.base_lat_rad),
+                                                         math.degrees(message.base_lon_rad))
+        packet = SharePacket()
+        run: tuple[str, int] | None = None
+        for s in message.samples:
+            east = float(base_e) + s.y_m
+            north = float(base_n) + s.x_m
+            when = message.base_time_s + s.t_s
+            if s.text is not None:
+                if s.text.startswith(CELLS_TAG + " "):
+                    parts = s.text.split()
+                    if len(parts) != 3 or not parts[2].isdigit():
+                        raise ShareFormatError(f"cell run marker {s.text!r} is malformed")
+                    run = (parts[1], int(parts[2]))
+                elif s.text.startswith(STATE_TAG + " "):
+                    lat, lon = grid.east_north_m_to_latlon(east, north)
+                    packet.status = _parse_state(s.text, when, float(lat), float(lon),
+                                                 -s.z_dm / 10.0)
+                    run = None
+                else:
+                    packet.skipped += 1
+                    run = None
+                continue
+            if run is None:
+                packet.skipped += 1
+                continue
+            source, seq = run
+            run = (source, seq + 1)
+            ix, iy = grid.cell_of_east_north(east, north)
+            cell = (int(ix), int(iy))
+            if not grid.contains(cell) or not math.isfinite(s.value_c):
+                packet.skipped += 1
+                continue
+            try:
+                layer = grid.layer_of_depth(-s.z_dm / 10.0)
+            except ValueError:
+                packet.skipped += 1
+                continue
+            packet.cells.append(SharedCell(source, seq, cell, s.value_c, when, layer))
+        return packet
