@@ -80,6 +80,9 @@ def test_bad_vehicle_entries_are_named(tmp_path: Path) -> None:
         load_mission(write(tmp_path, '[[vehicles]]\nname = "a"\n'))
     with pytest.raises(ConfigError, match="repeated"):
         load_mission(write(tmp_path, MINIMAL + VEHICLE))
+    for bad in ("b\u00e5t", "a,b", "a/b"):  # names travel over IMC in ASCII state messages
+        with pytest.raises(ConfigError, match=r"vehicles\[0\]\.name must be"):
+            load_mission(write(tmp_path, f'[[vehicles]]\nname = "{bad}"\nstart_cell = [0, 0]\n'))
     with pytest.raises(ConfigError, match="planner"):
         load_mission(write(tmp_path, MINIMAL + "[vehicles.planner]\nkappa = 'x'\n"))
 

@@ -144,8 +144,10 @@ def _vehicle(table: Any, index: int, grid: GridConfig) -> VehicleConfig:
     if "name" not in t.table:
         raise ConfigError(f"{prefix}.name is missing")
     name = t.text("name", "")
-    if not name or any(c.isspace() for c in name):
-        raise ConfigError(f"{prefix}.name must be a non-empty name without spaces, got {name!r}")
+    if (not name or any(c.isspace() for c in name) or not name.isascii()
+            or any(c in name for c in ",:=/")):
+        raise ConfigError(f"{prefix}.name must be a non-empty ASCII name without spaces or "
+                          f"',', ':', '=', '/' (it names the vehicle over IMC), got {name!r}")
     if "start_cell" not in t.table:
         raise ConfigError(f"{prefix}.start_cell is missing")
     start = t.cell("start_cell", None)
