@@ -86,18 +86,15 @@ class ActorTasks:
         loop = asyncio.get_running_loop()
         while True:
             t0 = loop.time()
-            try:
-                result = fn()
-                if inspect.isawaitable(result):
-                    await result
-            except asyncio.CancelledError:
-                raise
-            except Exception as exc:  # a failing handler must not kill the actor
-                self.on_exception(loc=getattr(fn, "__qualname__", repr(fn)), exc=exc)
+            await self._call(fn)
             await asyncio.sleep(max(0.0, period_s - (loop.time() - t0)))
 
     async def _run_once(self, fn: Callable[[], Any], delay_s: float) -> None:
         await asyncio.sleep(delay_s)
+        await self._call(fn)
+
+    async def _call(self, fn: Callable[[], Any]) -> None:
+        """Run a handler (awaiting what it returns); a failing one must not kill the actor."""
         try:
             result = fn()
             if inspect.isawaitable(result):

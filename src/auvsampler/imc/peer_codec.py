@@ -277,25 +277,44 @@ def decode_share(msg: imcpy.HistoricData, grid: MissionGrid) -> SharePacket:
     for name in ("base_lat", "base_lon", "base_time"):
         if not math.isfinite(getattr(msg, name)):
             raise ShareFormatError(f"HistoricData.{name} is not finite")
+    return read_share_items(grid, msg.base_lat, msg.base_lon, float(msg.base_time),
+                            (_share_item(hs) for hs in msg.data))
+
+
+ShareItem = tuple[float, float, float, float, "str | None", "float | None"]
+"""One item of a sharing message: north and east offsets from the base (m), z (dm, minus the
+depth), seconds after the base time, and an event's text or a temperature (C)."""
+
+
+def _share_item(item: Any) -> ShareItem | None:
+    if not isinstance(item, imcpy.HistoricSample):
+        return None
+    sample = item.sample
+    if isinstance(sample, imcpy.HistoricEvent):
+        return (item.x, item.y, item.z, item.t, sample.text, None)
+    if isinstance(sample, imcpy.Temperature):
+        return (item.x, item.y, item.z, item.t, None, float(sample.value))
+    return None
+
+
+def read_share_items(grid: MissionGrid, base_lat_rad: float, base_lon_rad: float,
+                     base_time_s: float, items: Iterable[ShareItem | None]) -> SharePacket:
+    """The content of a sharing message's items (None: an item of another kind, skipped)."""
     lat_rad, lon_rad, own_base = _base(grid)
-    if msg.base_lat == lat_rad and msg.base_lon == lon_rad:
+    if base_lat_rad == lat_rad and base_lon_rad == lon_rad:
         base_e, base_n = own_base
     else:
-        base_e, base_n = grid.latlon_to_east_north_m(math.degrees(msg.base_lat),
-                                                     math.degrees(msg.base_lon))
-    base_time = float(msg.base_time)
+        base_e, base_n = grid.latlon_to_east_north_m(math.degrees(base_lat_rad),
+                                                     math.degrees(base_lon_rad))
     packet = SharePacket()
     run: tuple[str, int] | None = None
-    for item in msg.data:
-        if not isinstance(item, imcpy.HistoricSample):
+    for item in items:
+        if item is None:
             packet.skipped += 1
             continue
-        sample = item.sample
-        east = float(base_e) + item.y
-        north = float(base_n) + item.x
-        when = base_time + item.t
-        if isinstance(sample, imcpy.HistoricEvent):
-            text = sample.text
+        x, y, z, t, text, value = item
+        east, north, when = float(base_e) + y, float(base_n) + x, base_time_s + t
+        if text is not None:
             if text.startswith(CELLS_TAG + " "):
                 parts = text.split()
                 if len(parts) != 3 or not parts[2].isdigit():
@@ -303,26 +322,24 @@ def decode_share(msg: imcpy.HistoricData, grid: MissionGrid) -> SharePacket:
                 run = (parts[1], int(parts[2]))
             elif text.startswith(STATE_TAG + " "):
                 lat, lon = grid.east_north_m_to_latlon(east, north)
-                packet.status = _parse_state(text, when, float(lat), float(lon),
-                                             -item.z / 10.0)
+                packet.status = _parse_state(text, when, float(lat), float(lon), -z / 10.0)
                 run = None
             else:
                 packet.skipped += 1
                 run = None
             continue
-        if not isinstance(sample, imcpy.Temperature) or run is None:
+        if run is None or value is None:
             packet.skipped += 1
             continue
         source, seq = run
         run = (source, seq + 1)
         ix, iy = grid.cell_of_east_north(east, north)
         cell = (int(ix), int(iy))
-        value = float(sample.value)
         if not grid.contains(cell) or not math.isfinite(value):
             packet.skipped += 1
             continue
         try:
-            layer = grid.layer_of_depth(-item.z / 10.0)
+            layer = grid.layer_of_depth(-z / 10.0)
         except ValueError:
             packet.skipped += 1
             continue

@@ -21,13 +21,12 @@ from auvsampler.agent.peer_exchange import PeerStatus, SharedCell, ShareFormatEr
 from auvsampler.grid import MissionGrid
 from auvsampler.imc.peer_codec import (
     CELLS_TAG,
-    STATE_TAG,
     _base,
     _offset_m,
-    _parse_state,
     _z_dm,
     base_time_s,
     checked_cells,
+    read_share_items,
     share_groups,
     state_item,
 )
@@ -142,48 +141,7 @@ class PacketCodec:
         for name in ("base_lat_rad", "base_lon_rad", "base_time_s"):
             if not math.isfinite(getattr(message, name)):
                 raise ShareFormatError(f"PacketMessage.{name} is not finite")
-        grid = self.grid
-        lat_rad, lon_rad, own_base = _base(grid)
-        if message.base_lat_rad == lat_rad and message.base_lon_rad == lon_rad:
-            base_e, base_n = own_base
-        else:
-            base_e, base_n = grid.latlon_to_east_north_m(math.degrees(message.base_lat_rad),
-                                                         math.degrees(message.base_lon_rad))
-        packet = SharePacket()
-        run: tuple[str, int] | None = None
-        for s in message.samples:
-            east = float(base_e) + s.y_m
-            north = float(base_n) + s.x_m
-            when = message.base_time_s + s.t_s
-            if s.text is not None:
-                if s.text.startswith(CELLS_TAG + " "):
-                    parts = s.text.split()
-                    if len(parts) != 3 or not parts[2].isdigit():
-                        raise ShareFormatError(f"cell run marker {s.text!r} is malformed")
-                    run = (parts[1], int(parts[2]))
-                elif s.text.startswith(STATE_TAG + " "):
-                    lat, lon = grid.east_north_m_to_latlon(east, north)
-                    packet.status = _parse_state(s.text, when, float(lat), float(lon),
-                                                 -s.z_dm / 10.0)
-                    run = None
-                else:
-                    packet.skipped += 1
-                    run = None
-                continue
-            if run is None:
-                packet.skipped += 1
-                continue
-            source, seq = run
-            run = (source, seq + 1)
-            ix, iy = grid.cell_of_east_north(east, north)
-            cell = (int(ix), int(iy))
-            if not grid.contains(cell) or not math.isfinite(s.value_c):
-                packet.skipped += 1
-                continue
-            try:
-                layer = grid.layer_of_depth(-s.z_dm / 10.0)
-            except ValueError:
-                packet.skipped += 1
-                continue
-            packet.cells.append(SharedCell(source, seq, cell, s.value_c, when, layer))
-        return packet
+        return read_share_items(
+            self.grid, message.base_lat_rad, message.base_lon_rad, message.base_time_s,
+            ((m.x_m, m.y_m, m.z_dm, m.t_s, m.text, m.value_c if m.text is None else None)
+             for m in message.samples))
