@@ -170,6 +170,7 @@ def test_sharing_passes_layers_both_ways():
 
     class Link:
         sent = lost = 0
+        uses_distance = False
 
         def delivery_time_s(self, *args) -> float:
             return 0.0

@@ -61,6 +61,11 @@ class LinkTiming(Protocol):
     sent: int
     lost: int
 
+    @property
+    def uses_distance(self) -> bool:
+        """Whether delivery depends on the distance between the vehicles."""
+        ...
+
     def delivery_time_s(self, sender: str, receiver: str, send_time_s: float, size_bytes: int,
                         distance_m: float) -> float | None: ...
 
@@ -162,7 +167,7 @@ class PeerSharing:
             return
         distance = 0.0
         theirs = self.exchange.peers[peer].status
-        if theirs is not None:
+        if theirs is not None and self.links.uses_distance:
             here, there = self._east_north(status), self._east_north(theirs)
             if here is not None and there is not None:
                 distance = math.hypot(there[0] - here[0], there[1] - here[1])

@@ -31,6 +31,11 @@ class LinkModel:
         self.lost = 0
 
     @property
+    def uses_distance(self) -> bool:
+        """Whether the distance between the vehicles can change what happens to a message."""
+        return self.config.mode == "link" and math.isfinite(self.config.range_m)
+
+    @property
     def connected(self) -> bool:
         """False when nothing can ever be delivered."""
         return self.config.mode != "none" and self.config.loss_probability < 1.0

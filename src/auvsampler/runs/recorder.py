@@ -152,7 +152,8 @@ class RunRecorder:
     def given(self, kind: str, time_s: float, **info: Any) -> None:
         """A log-only record of something the decision core was given that no run-folder table
         holds (a plan-ahead call, a peer's state), so a log can be fed to a core again."""
-        self._write([{"k": kind, "t": float(time_s), **info}])
+        if self.log is not None:
+            self._write([{"k": kind, "t": float(time_s), **info}])
 
     def _write(self, records: list[dict[str, Any]]) -> None:
         if self.log is not None and not self.log.closed:

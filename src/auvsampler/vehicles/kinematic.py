@@ -119,6 +119,15 @@ class KinematicVehicle:
         f = np.clip((times_s - self.leg_start_s) / (self.leg_end_s - self.leg_start_s), 0, 1)
         return self.leg_from_m + f[:, None] * (self.leg_to_m - self.leg_from_m)
 
+    def _position_at(self, t_s: float) -> tuple[float, float]:
+        """East/north at one time on the current leg (as :meth:`positions_at`, for one)."""
+        start, end = self.leg_start_s, self.leg_end_s
+        if end <= start:
+            return float(self.leg_to_m[0]), float(self.leg_to_m[1])
+        f = min(max((t_s - start) / (end - start), 0.0), 1.0)
+        a, b = self.leg_from_m, self.leg_to_m
+        return float(a[0] + f * (b[0] - a[0])), float(a[1] + f * (b[1] - a[1]))
+
     # -- the runner's vehicle port ------------------------------------------------------------
     def go_to(self, waypoint: Waypoint, time_s: float) -> None:
         east, north = self.grid.cell_east_north_m(*waypoint.cell)
@@ -161,10 +170,10 @@ class KinematicVehicle:
             return
         reports, grid = self.reports, self.grid
         if not exact:
-            here = self.positions_at(np.array([t_end_s]))[0]
-            if grid.cell_of_east_north(here[0], here[1]) == grid.cell_of_east_north(
-                    self.pos_m[0], self.pos_m[1]):
-                lat_now, lon_now = grid.east_north_m_to_latlon(here[0], here[1])
+            east, north = self._position_at(t_end_s)
+            if _cell(grid, east, north) == _cell(grid, float(self.pos_m[0]),
+                                                 float(self.pos_m[1])):
+                lat_now, lon_now = grid.east_north_m_to_latlon(east, north)
                 reports.fix(self.name, t_end_s, float(lat_now), float(lon_now), self.depth_m)
                 return
         self.advanced_to_s = t_end_s
@@ -190,6 +199,12 @@ class KinematicVehicle:
         self.pos_m = self.positions_at(np.array([t_end_s]))[0]
         lat_now, lon_now = grid.east_north_m_to_latlon(self.pos_m[0], self.pos_m[1])
         reports.fix(self.name, t_end_s, float(lat_now), float(lon_now), self.depth_m)
+
+
+def _cell(grid: MissionGrid, east_m: float, north_m: float) -> tuple[int, int]:
+    """The cell of one position, as :meth:`MissionGrid.cell_of_east_north` computes it."""
+    size = grid.cell_size_m
+    return (math.floor(grid.nx / 2.0 - east_m / size), math.floor(north_m / size + grid.ny / 2.0))
 
 
 class FieldSensor:
