@@ -47,11 +47,6 @@ class CellAggregator:
         self.next_sequence = int(first_sequence)
         self._open: _OpenCell | None = None
 
-    @property
-    def open_cell(self) -> Cell | None:
-        """The cell whose samples are being collected now, if any."""
-        return None if self._open is None else self._open.cell
-
     def add(self, time_s: float, cell: Cell | None, value_c: float, layer: int = 0
             ) -> ClosedCell | None:
         """Add one sample taken in ``cell`` of depth ``layer`` (cell None: outside the grid or

@@ -152,10 +152,6 @@ class PeerExchange:
             self.peers[peer].cells_received += len(fresh)
         return fresh
 
-    def holds(self, sample_id_source: str, sequence: int) -> bool:
-        r = self._received.get(sample_id_source)
-        return r is not None and sequence in r.seqs
-
     def acks(self) -> dict[str, int]:
         """Per source, the number of its first cells all held (what a state message says)."""
         return {src: r.prefix for src, r in self._received.items()}

@@ -111,7 +111,6 @@ class PeerSharing:
         self.prior_sent = 0
         self.prior_lost = 0
         self.bytes_sent = 0
-        self.encode_errors = 0
         self._positions: dict[tuple[float, float], tuple[float, float]] = {}
 
     # -- counters and the link model --------------------------------------------------------
@@ -162,7 +161,6 @@ class PeerSharing:
         try:
             msgs = self.codec.encode(status, cells)
         except ValueError as exc:
-            self.encode_errors += 1
             logger.warning("%s: cannot encode cells for %s: %s", self.vehicle, peer, exc)
             return
         distance = 0.0

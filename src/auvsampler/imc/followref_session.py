@@ -47,7 +47,6 @@ class FollowRefSession:
     last_reference: imcpy.Reference | None = None
     t_reference_sent: float = 0.0
     references_sent: int = 0
-    last_follow_ref_state: imcpy.FollowRefState | None = None
     timed_out: bool = False
     stop_requested: bool = False
     outcome: str = ""
@@ -66,7 +65,6 @@ class FollowRefSession:
         """Take a FollowRefState naming our control; True when it made the plan active."""
         if self.phase is SessionPhase.ENDED:
             return False
-        self.last_follow_ref_state = msg
         activated = self.phase is SessionPhase.STARTING
         if activated:
             self.phase = SessionPhase.FOLLOWING

@@ -76,7 +76,6 @@ class Kinematics:
         self.vn_m_s = 0.0
         self.ve_m_s = 0.0
         self.vd_m_s = 0.0
-        self.distance_travelled_m = 0.0
         self.command = MotionCommand()
         self.reset_origin(math.radians(lat_deg), math.radians(lon_deg), 0.0)
 
@@ -142,7 +141,6 @@ class Kinematics:
         frac = min(1.0, step_m / dist)
         self.north_m += dn * frac
         self.east_m += de * frac
-        self.distance_travelled_m += dist * frac
 
     def _loiter(self, center: tuple[float, float], radius_m: float, clockwise: bool,
                 step_m: float) -> None:

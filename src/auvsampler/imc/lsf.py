@@ -37,7 +37,6 @@ class LsfWriter:
             self._fh = gzip.open(self.path, "wb")  # type: ignore[assignment]  # noqa: SIM115
         else:
             self._fh = open(self.path, "wb")  # noqa: SIM115 - closed in close()
-        self.packets_written = 0
         name = log_name or time.strftime("%Y%m%d/%H%M%S", time.gmtime())
         self._control(imcpy.LoggingControl.ControlOperationEnum.STARTED, name)
         self._name = name
@@ -60,7 +59,6 @@ class LsfWriter:
             if self._fh is None:
                 return
             self._fh.write(packet)
-            self.packets_written += 1
             now = time.monotonic()
             if now - self._last_flush >= self._flush_period_s:
                 self._fh.flush()

@@ -231,13 +231,6 @@ def build_reference(lat_deg: float, lon_deg: float, depth_m: float, speed_m_s: f
     return ref
 
 
-def follow_ref_state_name(state: int) -> str:
-    """Name of a FollowRefState.state value (WAIT, GOTO, LOITER, HOVER, ELEVATOR, TIMEOUT)."""
-    names = {_FRS.WAIT: "WAIT", _FRS.GOTO: "GOTO", _FRS.LOITER: "LOITER", _FRS.HOVER: "HOVER",
-             _FRS.ELEVATOR: "ELEVATOR", _FRS.TIMEOUT: "TIMEOUT"}
-    return names.get(int(state), f"UNKNOWN({int(state)})")
-
-
 def proximity_names(proximity: int) -> list[str]:
     """Names of the proximity bits set in a FollowRefState (FAR, XY_NEAR, Z_NEAR, ...)."""
     bits = [("FAR", _PROX.FAR), ("XY_NEAR", _PROX.XY_NEAR), ("Z_NEAR", _PROX.Z_NEAR),

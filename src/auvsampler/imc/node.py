@@ -89,9 +89,6 @@ class LoopbackActor(NodeDiscovery, IMCBase):
         self._closed = False
         self._lsf: LsfWriter | None = None
         self._port_discovery: int | None = None
-        self.packets_in = 0
-        self.packets_out = 0
-        self.bad_packets = 0
 
     # ----------------------------------------------------------------- identity, clock
     @property
@@ -259,12 +256,6 @@ class LoopbackActor(NodeDiscovery, IMCBase):
             raise RuntimeError("actor not started")
         return await self._tasks.run_blocking(self._loop, functools.partial(fn, *args, **kwargs))
 
-    def call_threadsafe(self, fn: Callable[..., Any], *args: Any) -> None:
-        """Schedule fn(*args) on the actor's loop from any thread."""
-        if self._loop is None:
-            raise RuntimeError("actor not started")
-        self._loop.call_soon_threadsafe(fn, *args)
-
     # ----------------------------------------------------------------- receiving
     def accept_message(self, msg: imcpy.Message, addr: tuple[str, int]) -> bool:
         """Filter hook for incoming messages (after decoding); default: accept all."""
@@ -278,11 +269,9 @@ class LoopbackActor(NodeDiscovery, IMCBase):
         try:
             msg = imcpy.Packet.deserialize(data)
         except RuntimeError as exc:
-            self.bad_packets += 1
             logger.debug("%s: undecodable packet from %s: %s", self.system_name, addr, exc)
             return
         if msg is None:
-            self.bad_packets += 1
             return
         if msg.src == self.imc_id:
             if isinstance(msg, imcpy.Announce) and msg.sys_name != self.system_name:
@@ -291,7 +280,6 @@ class LoopbackActor(NodeDiscovery, IMCBase):
             return
         if channel == "discovery" and not isinstance(msg, imcpy.Announce):
             return
-        self.packets_in += 1
         if self._lsf is not None and (self.config.lsf_received is None
                                       or msg.msg_name in self.config.lsf_received):
             self._lsf.write_packet(data)
@@ -353,10 +341,8 @@ class LoopbackActor(NodeDiscovery, IMCBase):
                 sent = True
             except OSError as exc:
                 logger.debug("%s: send to %s failed: %s", self.system_name, addr, exc)
-        if sent:
-            self.packets_out += 1
-            if self._lsf is not None:
-                self._lsf.write_packet(data)
+        if sent and self._lsf is not None:
+            self._lsf.write_packet(data)
         return sent
 
     def send(self, node_id: Any, msg: imcpy.Message, set_timestamp: bool = True,
@@ -376,14 +362,6 @@ class LoopbackActor(NodeDiscovery, IMCBase):
             return self.send(node_id, msg)
         except (KeyError, AmbiguousKeyError):
             return False
-
-    def send_to_address(self, msg: imcpy.Message, host: str, port: int,
-                        dst: int = BROADCAST_ID) -> bool:
-        """Send to a raw UDP address (loopback unless allow_remote)."""
-        if not self.config.allow_remote and not is_loopback(host):
-            raise ValueError(f"{host} is not a loopback address (allow_remote is off)")
-        self._stamp(msg, dst, None, True)
-        return self._sendto(imcpy.Packet.serialize(msg), [(host, port)])
 
     def on_exception(self, loc: str, exc: Exception) -> None:
         logger.error("%s: uncaught %s in %s: %s", self.system_name, type(exc).__name__, loc, exc,

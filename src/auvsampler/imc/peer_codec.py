@@ -107,9 +107,6 @@ class _Builder:
         self._msg = msg
         return msg
 
-    def fits(self, time_posix_s: float) -> bool:
-        return 0 <= round(time_posix_s - self._base_time) <= INT16_MAX
-
     def add(self, east_m: float, north_m: float, depth_m: float, time_posix_s: float,
             sample: imcpy.Message) -> None:
         hs = imcpy.HistoricSample()
@@ -350,14 +347,6 @@ def read_share_items(grid: MissionGrid, base_lat_rad: float, base_lon_rad: float
 def message_size_bytes(msg: imcpy.Message) -> int:
     """Size of a message on the wire (header, fields and footer)."""
     return len(imcpy.Packet.serialize(msg))
-
-
-def cells_of_sources(cells: Sequence[SharedCell]) -> dict[str, list[int]]:
-    """Sequence numbers per source (a helper for logs and tests)."""
-    out: dict[str, list[int]] = {}
-    for c in cells:
-        out.setdefault(c.source, []).append(c.sequence)
-    return out
 
 
 class HistoricDataCodec:

@@ -6,7 +6,7 @@ commands a FollowReference mission needs: GpsFix placement, plan start with retr
 References re-sent so the maneuver never times out, MANDONE, plan stop. The plan's own
 bookkeeping is a `FollowRefSession` (`auvsampler.imc.followref_session`).
 
-Every method runs on the actor's event-loop thread; from another thread use `call_threadsafe`.
+Every method runs on the actor's event-loop thread.
 """
 
 from __future__ import annotations
@@ -61,7 +61,6 @@ class VehicleLink(LoopbackActor):
         self.follow_ref_state: imcpy.FollowRefState | None = None
         self.vehicle_state: imcpy.VehicleState | None = None
         self.plan_control_state: imcpy.PlanControlState | None = None
-        self.last_plan_control: imcpy.PlanControl | None = None
         self.session: FollowRefSession | None = None
         self.estimated_states_received = 0
         self._request_counter = int(time.time()) & 0xFFF
@@ -192,7 +191,6 @@ class VehicleLink(LoopbackActor):
     def _recv_plan_control(self, msg: imcpy.PlanControl) -> None:
         if not self._from_vehicle(msg) or msg.type == _PC.TypeEnum.REQUEST:
             return
-        self.last_plan_control = msg
         s = self.session
         if s is not None and msg.dst in (self.imc_id, BROADCAST_ID) and s.on_reply(msg):
             self._end_session("rejected", msg.info)

@@ -64,7 +64,6 @@ class VehicleRunner:
         self.stop_reason: str | None = None
         self.started = False
         self.current: Waypoint | None = None
-        self.bad_messages = 0
         self._next_track_s = -math.inf
         self._last_track: tuple[float, float, float] | None = None
 
@@ -141,7 +140,6 @@ class VehicleRunner:
         try:
             got = self.sharing.receive(peer, message, t)
         except ShareFormatError as exc:
-            self.bad_messages += 1
             self.recorder.event(t, "bad_message", peer=peer, error=str(exc))
             return None
         if got.heard_again:

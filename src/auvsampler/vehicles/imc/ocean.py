@@ -42,8 +42,6 @@ class OceanSampler:
         self._wake = asyncio.Event()
         self._stopped = False
         self.available = True
-        self.requested = 0
-        self.answered = 0
         self.missing = 0
 
     def submit(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray) -> None:
@@ -81,7 +79,6 @@ class OceanSampler:
         times, lat, lon = batch[:, 0], batch[:, 1], batch[:, 2]
         points = np.column_stack([lat, lon, np.full(len(batch), self.depth_m),
                                   self.time_of(times)])
-        self.requested += len(batch)
         try:
             res = await self.client.sample(["temperature"], points)
         except (OceanServerUnavailable, OceanServerError, OSError, ValueError) as exc:
@@ -98,6 +95,5 @@ class OceanSampler:
             if self.on_state is not None:
                 self.on_state(True, "")
         values = np.asarray(res.values["temperature"], float)
-        self.answered += int(np.isfinite(values).sum())
         if self.on_values is not None:
             self.on_values(times, lat, lon, values)

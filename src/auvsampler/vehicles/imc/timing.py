@@ -28,14 +28,12 @@ class MissionClock:
         self.floor_s = float(floor_s)
         self.tolerance_s = float(jump_back_tolerance_s)
         self._last_vehicle_s: float | None = None
-        self.jumps = 0
 
     def mission_s(self, vehicle_s: float) -> float:
         """Mission time of a vehicle timestamp (never below the last one returned)."""
         raw = vehicle_s - self.start_posix_s + self.offset_s
         last = self._last_vehicle_s
         if last is not None and vehicle_s < last - self.tolerance_s:
-            self.jumps += 1
             self.offset_s += self.floor_s - raw
             raw = self.floor_s
         elif raw < self.floor_s:
