@@ -111,7 +111,6 @@ class PeerSharing:
         self.prior_sent = 0
         self.prior_lost = 0
         self.bytes_sent = 0
-        self._positions: dict[tuple[float, float], tuple[float, float]] = {}
 
     # -- counters and the link model --------------------------------------------------------
     @property
@@ -177,17 +176,11 @@ class PeerSharing:
                 self.send(peer, msg, max(0.0, when - t))
 
     def _east_north(self, status: PeerStatus) -> tuple[float, float] | None:
-        """A state's position on the grid (the last few kept: states are sent many times)."""
+        """A state's position on the grid (None without one)."""
         if status.lat_deg is None or status.lon_deg is None:
             return None
-        key = (status.lat_deg, status.lon_deg)
-        found = self._positions.get(key)
-        if found is None:
-            e, n = self.grid.latlon_to_east_north_m(status.lat_deg, status.lon_deg)
-            if len(self._positions) > 64:
-                self._positions.clear()
-            found = self._positions[key] = (float(e), float(n))
-        return found
+        e, n = self.grid.latlon_to_east_north_m(status.lat_deg, status.lon_deg)
+        return float(e), float(n)
 
     # -- receiving --------------------------------------------------------------------------
     def receive(self, peer: str, msg: Any, t: float) -> Received:

@@ -65,7 +65,8 @@ class Simulation:
         self.sensor = FieldSensor(setup.field, OceanTime(setup))
         self.carrier = InProcessCarrier(self.clock)
         self.vehicles: dict[str, KinematicVehicle] = {}
-        recorders = {}
+        self.recorders: dict[str, RunRecorder] = {}
+        recorders = self.recorders
         for v in setup.vehicles:
             east, north = setup.grid.cell_east_north_m(*v.start_cell)
             self.vehicles[v.name] = KinematicVehicle(
@@ -96,8 +97,8 @@ class Simulation:
         self._assemble()  # before the run folder exists: a bad set-up leaves nothing
         if self.out_dir is not None:
             self.writer = RunWriter(self.out_dir, overwrite=self.overwrite)
-            for runner in self.runner.runners.values():
-                runner.recorder.writer = self.writer  # type: ignore[attr-defined]
+            for recorder in self.recorders.values():
+                recorder.writer = self.writer
         try:
             # The GP's products are small; BLAS threads only contend with each other there.
             with threadpool_limits(limits=1):

@@ -136,14 +136,10 @@ class LearningGP:
         if self.covariate is not None and p.beta != 0.0:
             amplitude = amplitude_from_covariate(self.covariate, p.beta, self.grid.ocean)
         prior = self._base_prior + p.trend_c
-        gp = GridGP(self.grid, np.where(self.grid.land, 0.0, prior),
-                    make_kernel(self.kernel_name, p.variance_c2, p.range_m),
-                    backend=self.backend_requested, amplitude=amplitude,
-                    ageing_rate_c2_per_s=self.ageing_rate_c2_per_s)
-        held = getattr(self, "_gp", None)
-        if held is not None and held.time_s is not None:
-            gp.set_time(held.time_s)  # a rebuilt model ages its data from the same time
-        return gp
+        return GridGP(self.grid, np.where(self.grid.land, 0.0, prior),
+                      make_kernel(self.kernel_name, p.variance_c2, p.range_m),
+                      backend=self.backend_requested, amplitude=amplitude,
+                      ageing_rate_c2_per_s=self.ageing_rate_c2_per_s)
 
     def _for_model(self, observations: list[Observation]) -> list[Observation]:
         noise = self.parameters.noise_var_c2
@@ -226,6 +222,8 @@ class LearningGP:
         new = replace(new, noise_var_c2=max(new.noise_var_c2, self.noise_floor_var_c2))
         self.parameters = new
         gp = self._build(new)
+        if self._gp.time_s is not None:
+            gp.set_time(self._gp.time_s)  # the rebuilt model ages its data from the same time
         gp.assimilate(self._for_model(obs))
         self._gp = gp
         self.refits.append(Refit(len(obs), new, time.perf_counter() - t0))

@@ -29,6 +29,7 @@ cell are not sent: peers fly the same mission and use its ``gp.noise_var_c2``.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Iterable, Sequence
 from typing import Any
@@ -71,20 +72,19 @@ def base_time_s(first_time_posix_s: float) -> float:
     return math.floor(first_time_posix_s / BASE_TIME_STEP_S) * BASE_TIME_STEP_S
 
 
-_BASES: dict[int, tuple[MissionGrid, tuple[float, float, tuple[float, float]]]] = {}
-
-
 def _base(grid: MissionGrid) -> tuple[float, float, tuple[float, float]]:
     """The message base of a grid: its centre as fp32 radians, and that point on the grid."""
-    known = _BASES.get(id(grid))
-    if known is not None and known[0] is grid:
-        return known[1]
-    lat_rad = float(np.float32(math.radians(grid.centre_lat_deg)))
-    lon_rad = float(np.float32(math.radians(grid.centre_lon_deg)))
-    e, n = grid.latlon_to_east_north_m(math.degrees(lat_rad), math.degrees(lon_rad))
-    if len(_BASES) > 32:
-        _BASES.clear()
-    _BASES[id(grid)] = (grid, (lat_rad, lon_rad, (float(e), float(n))))
+    return _base_at(grid.centre_lat_deg, grid.centre_lon_deg)
+
+
+@functools.lru_cache(maxsize=32)
+def _base_at(centre_lat_deg: float, centre_lon_deg: float
+             ) -> tuple[float, float, tuple[float, float]]:
+    lat_rad = float(np.float32(math.radians(centre_lat_deg)))
+    lon_rad = float(np.float32(math.radians(centre_lon_deg)))
+    # the grid's plane depends on its centre alone
+    e, n = MissionGrid(centre_lat_deg, centre_lon_deg, 1, 1, 1.0).latlon_to_east_north_m(
+        math.degrees(lat_rad), math.degrees(lon_rad))
     return lat_rad, lon_rad, (float(e), float(n))
 
 

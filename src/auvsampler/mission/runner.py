@@ -235,9 +235,4 @@ def _resume(runner: VehicleRunner, state: ResumeState) -> None:
             sharing.add_received(source, cells)
     if state.tracks:
         last = state.tracks[-1]
-        runner.good_position = (float(last["lat_deg"]), float(last["lon_deg"]))
-        east, north = runner.setup.grid.latlon_to_east_north_m(float(last["lat_deg"]),
-                                                               float(last["lon_deg"]))
-        runner._last_track = (float(last["t"]), float(east), float(north))
-        dt = runner.track_interval_s
-        runner._next_track_s = float(last["t"]) + dt
+        runner.resume_track(float(last["t"]), float(last["lat_deg"]), float(last["lon_deg"]))

@@ -112,6 +112,13 @@ class VehicleRunner:
         self.core.add_position(t, lat_deg, lon_deg, travelled=not jumped)
         self.recorder.track(t, lat_deg, lon_deg, self.core.distance_m, jumped=jumped)
 
+    def resume_track(self, t: float, lat_deg: float, lon_deg: float) -> None:
+        """Carry the track on from a logged last track point (a resumed mission)."""
+        east, north = self.setup.grid.latlon_to_east_north_m(lat_deg, lon_deg)
+        self._last_track = (t, float(east), float(north))
+        self._next_track_s = t + self.track_interval_s
+        self.good_position = (lat_deg, lon_deg)
+
     def sample_points(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray
                       ) -> None:
         """Points where the vehicle is due to sample: asked of the sensor."""

@@ -65,39 +65,25 @@ class RunRecorder:
     # -- live records -----------------------------------------------------------------------
     def samples(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
                 values_c: np.ndarray) -> None:
+        """Samples as the log and samples.csv keep them (times and positions to the mm)."""
         if self.log is None and self.writer is None:
             return
         east, north = self.grid.latlon_to_east_north_m(lat_deg, lon_deg)
         ix, iy = self.grid.cell_of_east_north(east, north)
-        if self.log is None:
-            self._sample_rows(times_s, lat_deg, lon_deg, east, north, ix, iy, values_c)
-            return
-        recs = []
-        for k in range(len(times_s)):
-            cell = (int(ix[k]), int(iy[k]))
-            if not self.grid.contains(cell):
-                cell = (-1, -1)
-            recs.append({"k": "sample", "t": round(float(times_s[k]), 3),
-                         "lat_deg": float(lat_deg[k]), "lon_deg": float(lon_deg[k]),
-                         "depth_m": self.depth_m, "east_m": round(float(east[k]), 3),
-                         "north_m": round(float(north[k]), 3), "ix": cell[0], "iy": cell[1],
-                         "layer": self.layer, "value_c": float(values_c[k])})
-        self.log.write_many(recs)
+        inside = (ix >= 0) & (ix < self.grid.nx) & (iy >= 0) & (iy < self.grid.ny)
+        cols = {"t": np.round(np.asarray(times_s, float), 3).tolist(),
+                "lat_deg": np.asarray(lat_deg, float).tolist(),
+                "lon_deg": np.asarray(lon_deg, float).tolist(),
+                "east_m": np.round(east, 3).tolist(), "north_m": np.round(north, 3).tolist(),
+                "ix": np.where(inside, ix, -1).tolist(), "iy": np.where(inside, iy, -1).tolist(),
+                "value_c": np.asarray(values_c, float).tolist()}
+        recs = [{"k": "sample", "t": t, "lat_deg": la, "lon_deg": lo, "depth_m": self.depth_m,
+                 "east_m": e, "north_m": n, "ix": i, "iy": j, "layer": self.layer,
+                 "value_c": v}
+                for t, la, lo, e, n, i, j, v in zip(*cols.values(), strict=True)]
+        self._write(recs)
         for r in recs:
             self._sample_row(r)
-
-    def _sample_rows(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
-                     east: np.ndarray, north: np.ndarray, ix: np.ndarray, iy: np.ndarray,
-                     values_c: np.ndarray) -> None:
-        if self.writer is None or self.writer.closed:
-            return
-        inside = (ix >= 0) & (ix < self.grid.nx) & (iy >= 0) & (iy < self.grid.ny)
-        ix = np.where(inside, ix, -1)
-        iy = np.where(inside, iy, -1)
-        for k in range(len(times_s)):
-            self.writer.add_sample(times_s[k], self.vehicle, lat_deg[k], lon_deg[k],
-                                   self.depth_m, east[k], north[k], ix[k], iy[k], values_c[k],
-                                   self.layer)
 
     def own_cell(self, closed: ClosedCell) -> None:
         o = closed.observation
