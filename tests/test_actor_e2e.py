@@ -302,15 +302,16 @@ def test_ocean_server_away_and_back(tmp_path, mission, field, sims):
     assert at.error is None, at.error
     pv = summary["per_vehicle"][name]
     assert pv["plan_restarts"] == 0
-    assert summary["ocean_samples_missing"] > 0
     assert events(out, name, "ocean_lost") and events(out, name, "ocean_back")
     reached = [r["t"] for r in records(out, name, "waypoint") if r["event"] == "reached"]
     assert any(t_down + 30 < t < t_up for t in reached), "no waypoint reached while it was away"
     sample_t = np.array([r["t"] for r in records(out, name, "sample")])
     assert (sample_t > t_up + 100).sum() > 50, "no samples after the server came back"
-    # requests are retried for a while (a late answer still counts), the rest went missing
+    # the points of the outage waited for the server and were answered when it came back
+    assert summary["ocean_samples_missing"] == 0
     during = np.concatenate([[t_down], sample_t[(sample_t > t_down) & (sample_t < t_up)], [t_up]])
-    assert np.diff(during).max() > 150.0
+    assert np.diff(during).max() < 30.0
+    assert len(set(sample_t.tolist())) == len(sample_t), "a point was sampled twice"
 
 
 def test_a_silent_peer_is_done_without_and_merged_later(tmp_path, mission, ocean, sims):

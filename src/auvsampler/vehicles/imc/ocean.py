@@ -1,9 +1,12 @@
 """Sampling the ocean server from inside the actor's event loop without ever blocking it.
 
-Points queue up while a request is in flight and go together in the next one. When the server
-does not answer within ``timeout_s`` the points of that request are dropped (a sample missed is
-just missing, as with a sensor that hiccups) and the next request tries again: the
-:class:`~oceanserver.client.OceanClient` reconnects with backoff by itself.
+Points queue up while a request is in flight and go together in the next one. The server
+stands in for the vehicle's sensor, and a point's value does not depend on when it is asked
+for: when the server cannot be reached within ``timeout_s`` the points go back to the head of
+the queue and are asked for again once it answers (the
+:class:`~oceanserver.client.OceanClient` reconnects with backoff by itself), so a restarted
+server loses nothing. Points are dropped (counted in ``missing``) only beyond ``max_pending``
+(the oldest first) or when the server answers a request with an error.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ class OceanSampler:
     def __init__(self, host: str, port: int, depth_m: float,
                  time_of: Callable[[np.ndarray], np.ndarray], *,
                  on_values: SampleHandler | None = None, timeout_s: float = 2.0,
-                 max_pending: int = 2000,
+                 max_pending: int = 2000, retry_s: float = 0.5,
                  on_state: Callable[[bool, str], None] | None = None) -> None:
         self.client = OceanClient(host, port, timeout_s=timeout_s,
                                   connect_timeout_s=min(1.0, timeout_s))
@@ -37,6 +40,8 @@ class OceanSampler:
         self.on_values = on_values
         self.on_state = on_state
         self.max_pending = int(max_pending)
+        self.retry_s = float(retry_s)
+        """Wall seconds between attempts while the server cannot be reached."""
         self._pending = np.empty((0, 3))
         """Rows of (mission time s, lat deg, lon deg) waiting for the next request."""
         self._wake = asyncio.Event()
@@ -48,7 +53,10 @@ class OceanSampler:
         """Queue points (the oldest are dropped beyond ``max_pending``)."""
         rows = np.column_stack([np.asarray(times_s, float), np.asarray(lat_deg, float),
                                 np.asarray(lon_deg, float)])
-        self._pending = np.concatenate([self._pending, rows])
+        self._queue(self._pending, rows)
+
+    def _queue(self, first: np.ndarray, then: np.ndarray) -> None:
+        self._pending = np.concatenate([first, then])
         overflow = len(self._pending) - self.max_pending
         if overflow > 0:
             self._pending = self._pending[overflow:]
@@ -81,13 +89,22 @@ class OceanSampler:
                                   self.time_of(times)])
         try:
             res = await self.client.sample(["temperature"], points)
-        except (OceanServerUnavailable, OceanServerError, OSError, ValueError) as exc:
+        except (OceanServerError, ValueError) as exc:
             self.missing += len(batch)
+            logger.warning("ocean server refused %d points, they are missed: %s",
+                           len(batch), exc)
+            return
+        except (OceanServerUnavailable, OSError) as exc:
+            if self._stopped:
+                return
+            self._queue(batch, self._pending)
+            self._wake.set()
             if self.available:
                 self.available = False
-                logger.warning("ocean server unavailable, samples are missed: %s", exc)
+                logger.warning("ocean server unavailable, samples wait for it: %s", exc)
                 if self.on_state is not None:
                     self.on_state(False, str(exc))
+            await asyncio.sleep(self.retry_s)
             return
         if not self.available:
             self.available = True
