@@ -202,3 +202,16 @@ def test_sim_clock_runs_k_times_faster():
     assert clock.wall_to_sim(2.0) == 80.0
     with pytest.raises(ValueError, match="speed factor"):
         SimClock(0.0)
+
+
+def test_anchored_sim_clocks_agree_and_a_restarted_one_carries_on():
+    anchor = time.time() - 10.0
+    first = SimClock(50.0, anchor_s=anchor)
+    time.sleep(0.05)
+    again = SimClock(50.0, anchor_s=anchor)  # a vehicle-sim started again
+    assert again.now() == pytest.approx(first.now(), abs=0.5)
+    assert first.now() == pytest.approx(anchor + 50.0 * (time.time() - anchor), abs=0.5)
+    with pytest.raises(ValueError, match="not a past POSIX time"):
+        SimClock(50.0, anchor_s=time.time() + 100.0)
+    with pytest.raises(ValueError, match="not both"):
+        SimClock(50.0, start_s=0.0, anchor_s=anchor)

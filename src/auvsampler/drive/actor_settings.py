@@ -45,7 +45,10 @@ class ActorSettings:
     lsf: bool = True
     followref_timeout_s: float = 30.0
     """FollowReference timeout in vehicle seconds (at least min_timeout_wall_s of wall time)."""
-    min_timeout_wall_s: float = 10.0
+    min_timeout_wall_s: float = 30.0
+    """Wall seconds a vehicle waits for References however fast its clock runs: long enough for
+    an actor killed and started again with --resume to hear the vehicle's announce (DUNE's
+    come every 10 s) and rebuild its model before the vehicle gives up the plan."""
     share_period_s: float = 5.0
     """Vehicle seconds between state messages to each peer (longer on thin links)."""
     resend_after_s: float = 30.0

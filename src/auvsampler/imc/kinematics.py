@@ -15,13 +15,26 @@ from imcpy.coordinates import WGS84
 
 
 class SimClock:
-    """Epoch seconds running `speed_factor` times faster than the wall clock."""
+    """Epoch seconds running `speed_factor` times faster than the wall clock.
 
-    def __init__(self, speed_factor: float = 1.0, start_s: float | None = None):
+    It starts at ``start_s`` (default: now). With ``anchor_s`` instead, it reads ``anchor_s`` at
+    POSIX wall time ``anchor_s`` and has run K times fast since: clocks given the same anchor
+    agree, and one started again later carries on where the first would be.
+    """
+
+    def __init__(self, speed_factor: float = 1.0, start_s: float | None = None,
+                 anchor_s: float | None = None):
         if not (math.isfinite(speed_factor) and speed_factor > 0):
             raise ValueError(f"speed factor must be > 0, got {speed_factor!r}")
+        if start_s is not None and anchor_s is not None:
+            raise ValueError("give a clock a start or an anchor, not both")
         self.speed_factor = float(speed_factor)
-        self._epoch0 = time.time() if start_s is None else float(start_s)
+        wall = time.time()
+        if anchor_s is not None:
+            if not (math.isfinite(anchor_s) and anchor_s <= wall):
+                raise ValueError(f"clock anchor {anchor_s!r} is not a past POSIX time")
+            start_s = anchor_s + self.speed_factor * (wall - anchor_s)
+        self._epoch0 = wall if start_s is None else float(start_s)
         self._mono0 = time.monotonic()
 
     def now(self) -> float:

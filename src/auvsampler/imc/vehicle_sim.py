@@ -62,6 +62,9 @@ class VehicleSimConfig:
     lat_deg: float = DUNE_DEFAULT_POSITION_DEG[0]
     lon_deg: float = DUNE_DEFAULT_POSITION_DEG[1]
     speed_factor: float = 1.0
+    clock_anchor_s: float | None = None
+    """POSIX time at which the simulated clock reads wall time (see SimClock); None: it starts
+    at the wall time the vehicle starts."""
     host: str = "127.0.0.1"
     imc_port: int | None = None
     """None: first free of 6002-6030 (DUNE's 'Local Port' and its fallback)."""
@@ -107,7 +110,8 @@ class VehicleSim(LoopbackActor):
         self.sim_config = config or VehicleSimConfig()
         super().__init__(self.sim_config.link_config())
         self.entities = dict(ENTITIES)
-        self.sim_clock = SimClock(self.sim_config.speed_factor)
+        self.sim_clock = SimClock(self.sim_config.speed_factor,
+                                  anchor_s=self.sim_config.clock_anchor_s)
         self.kinematics = Kinematics(self.sim_config.lat_deg, self.sim_config.lon_deg,
                                      self.sim_config.limits)
         self.plans = PlanEngine(self.system_name, self.sim_clock, self.kinematics,

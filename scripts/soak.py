@@ -1,0 +1,138 @@
+"""A long soak of two IMC actors against two built-in vehicles, with faults on a schedule.
+
+Starts an ocean server, two `auvsampler vehicle-sim`s (``--speed-factor``, default 50) and two
+`auvsampler run --place` actors of a two-vehicle mission (default: the default scenario, 13 h),
+each as its own process, and injects, at mission times read from the actors' logs:
+
+- the ocean server killed (SIGKILL) every hour and restarted ``--ocean-down-s`` later;
+- a peer silent for ``--silence-min`` minutes (the UDP between the two actors dropped by an
+  nftables rule; needs root, so the script runs itself in a private network namespace);
+- a vehicle rebooted (its vehicle-sim killed and started again where DUNE starts);
+- each actor killed with SIGKILL once and resumed (`auvsampler run --resume`).
+
+At the end it reads both run folders and logs and prints the checks: no sample lost or
+assimilated twice (samples, own and peers' cells unique by time and id, every cell of each
+vehicle held by the other, no ocean sample missing), no FollowReference timeout or path-control
+error on either vehicle, a complete run folder for each, plus the figures (wall time, messages,
+bytes, plan restarts, final MAE). It exits 1 when a check fails. All processes' output is kept in
+``--out``. Linux only; not a test (it runs for about 16 minutes at the default speed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from soak_checks import Fault, check_run, print_report  # noqa: E402
+from soak_processes import Fleet, mission_time_s  # noqa: E402
+
+NETNS_FLAG = "--in-netns"
+
+
+def _schedule(args: argparse.Namespace, hours: float) -> list[tuple[float, str, int]]:
+    """(mission s, fault, vehicle index) in time order."""
+    events: list[tuple[float, str, int]] = []
+    h = 0.25
+    while h < hours - 0.25:
+        events.append((h * 3600.0, "ocean_down", 0))
+        events.append((h * 3600.0 + args.ocean_down_s, "ocean_up", 0))
+        h += 1.0
+    if args.silence_min > 0:
+        events.append((args.silence_at_h * 3600.0, "silence_on", 0))
+        events.append((args.silence_at_h * 3600.0 + args.silence_min * 60.0, "silence_off", 0))
+    events.append((args.reboot_at_h * 3600.0, "vehicle_down", 1))
+    events.append((args.reboot_at_h * 3600.0 + args.reboot_s, "vehicle_up", 1))
+    for k, at_h in enumerate(args.kill_at_h):
+        events.append((at_h * 3600.0, "actor_kill", k % 2))
+    return sorted(events)
+
+
+def _run(args: argparse.Namespace) -> int:
+    out = Path(args.out).resolve()
+    if out.exists():
+        if not args.force:
+            print(f"soak: {out} exists; choose another --out or pass --force", file=sys.stderr)
+            return 2
+        shutil.rmtree(out)
+    out.mkdir(parents=True)
+    subprocess.run(["ip", "link", "set", "lo", "up"], check=False)
+    fleet = Fleet(out, args.config, args.speed_factor, args.hours)
+    events = _schedule(args, args.hours)
+    done: list[Fault] = []
+    t_wall0 = time.monotonic()
+    try:
+        fleet.start()
+        while not fleet.finished():
+            times = tuple(mission_time_s(fleet.log_of(k)) for k in (0, 1))
+            now = max(times)
+            while events and events[0][0] <= now:
+                _at, what, k = events.pop(0)
+                fleet.inject(what, k)
+                done.append(Fault(what, k, times))
+                print(f"  t = {now / 3600.0:6.3f} h  {what} {fleet.names[k]}", flush=True)
+            fleet.keep_alive()
+            time.sleep(0.2)
+        fleet.wait_actors(timeout_s=120.0)
+    except KeyboardInterrupt:
+        print("soak: interrupted; processes stopped, output kept in", out, file=sys.stderr)
+        return 130
+    finally:
+        fleet.stop_all()
+    wall_s = time.monotonic() - t_wall0
+    results = [check_run(fleet, k, done) for k in (0, 1)]
+    return print_report(results, done, wall_s, args.speed_factor, out)
+
+
+def _in_private_netns(argv: list[str]) -> None:
+    """Run this script again inside a new network namespace (root only)."""
+    if os.geteuid() != 0 or shutil.which("unshare") is None:
+        sys.exit("soak: the peer silence needs root and unshare(1) to run in a private network "
+                 "namespace; run as root or pass --silence-min 0")
+    if shutil.which("nft") is None:
+        sys.exit("soak: the peer silence needs nftables' nft (Debian package nftables); "
+                 "install it or pass --silence-min 0")
+    os.execvp("unshare", ["unshare", "-n", "--", sys.executable, os.path.abspath(__file__),
+                          NETNS_FLAG, *argv])
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default="default",
+                    help="two-vehicle scenario or mission TOML (default: default)")
+    ap.add_argument("--hours", type=float, default=13.0, help="mission hours (default 13)")
+    ap.add_argument("--speed-factor", type=float, default=50.0,
+                    help="vehicle-sim speed factor (default 50)")
+    ap.add_argument("--ocean-down-s", type=float, default=300.0,
+                    help="mission seconds the ocean server stays down each hour (default 300)")
+    ap.add_argument("--silence-at-h", type=float, default=3.0)
+    ap.add_argument("--silence-min", type=float, default=30.0,
+                    help="minutes of peer silence (0: none; otherwise root is needed)")
+    ap.add_argument("--reboot-at-h", type=float, default=5.0,
+                    help="mission hour the second vehicle reboots")
+    ap.add_argument("--reboot-s", type=float, default=120.0,
+                    help="mission seconds the rebooted vehicle is away (default 120)")
+    ap.add_argument("--kill-at-h", type=float, nargs="*", default=[7.0, 9.5],
+                    help="mission hours an actor is killed (alternating vehicles)")
+    ap.add_argument("--out", default="soak-out", help="output folder (default soak-out)")
+    ap.add_argument("--force", action="store_true", help="replace --out if it exists")
+    in_netns = NETNS_FLAG in argv
+    args = ap.parse_args([a for a in argv if a != NETNS_FLAG])
+    if args.speed_factor <= 0 or args.hours <= 0:
+        ap.error("--speed-factor and --hours must be positive")
+    if args.silence_min > 0 and not in_netns:
+        _in_private_netns(argv)
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    return _run(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,187 @@
+"""What a soak must show afterwards, read from the run folders, the actors' logs and the
+vehicles' output (see soak.py)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from soak_processes import Fleet
+
+from auvsampler.imc.followref import PATH_ERROR, TIMEOUT_ERROR
+from auvsampler.runs.reader import RunFolder
+from auvsampler.runs.sample_log import read_log
+
+SIGKILL_EXIT = -9
+LATE_CELL_S = 600.0
+"""A peer's cells closed in the mission's last this many seconds may not have arrived yet."""
+GAP_S = 5.0
+"""A pause between two samples longer than this is reported."""
+
+
+@dataclass(frozen=True)
+class Fault:
+    """One fault as injected: what, on which vehicle, at each actor's mission time."""
+
+    what: str
+    vehicle: int
+    times_s: tuple[float, float]
+
+
+STOP_REASONS = ("mission time over", "distance budget spent")
+"""The ends of a mission that ran to its end."""
+
+
+@dataclass
+class VehicleResult:
+    name: str
+    failures: list[str] = field(default_factory=list)
+    figures: dict[str, Any] = field(default_factory=dict)
+
+
+def _outage_windows(done: list[Fault], k: int) -> dict[str, list[tuple[float, float]]]:
+    """Windows of each fault (start, end) in the mission time of vehicle ``k``'s actor."""
+    windows: dict[str, list[tuple[float, float]]] = {"ocean": [], "vehicle": [], "actor": [],
+                                                     "silence": []}
+    opened: dict[str, float] = {}
+    for fault in done:
+        j, now = fault.vehicle, fault.times_s[k]
+        kind, _, edge = fault.what.partition("_")
+        if kind == "actor" and j == k:
+            windows["actor"].append((now, now))
+        elif kind in ("ocean", "silence") or (kind == "vehicle" and j == k):
+            if edge in ("down", "on"):
+                opened[kind] = now
+            elif kind in opened:
+                windows[kind].append((opened.pop(kind), now))
+    return windows
+
+
+def _sample_gaps(times: list[float], windows: dict[str, list[tuple[float, float]]]
+                 ) -> tuple[list[tuple[float, float]], list[tuple[float, float]]]:
+    """Pauses between samples: (explained by an actor restart or a reboot, unexplained)."""
+    explained, unexplained = [], []
+    for a, b in zip(times, times[1:], strict=False):
+        if b - a <= GAP_S:
+            continue
+        cause = [w for kind in ("actor", "vehicle") for w in windows[kind]
+                 if w[0] - GAP_S <= b and a <= w[1] + GAP_S * 60]
+        (explained if cause else unexplained).append((a, b))
+    return explained, unexplained
+
+
+def _clock_offset_s(done: list[Fault], k: int) -> float:
+    """How far the other actor's mission clock is ahead of vehicle ``k``'s (0 without a fault
+    to read it from; each actor's mission starts when it has placed its vehicle)."""
+    for f in done:
+        if f.what.startswith("ocean"):
+            return f.times_s[1 - k] - f.times_s[k]
+    return 0.0
+
+
+def _vehicle_errors(path: Path) -> tuple[int, int, list[str]]:
+    text = path.read_text(errors="replace") if path.exists() else ""
+    failures = [ln for ln in text.splitlines() if "reply FAILURE" in ln
+                and "no plan is running" not in ln]
+    return text.count(TIMEOUT_ERROR), text.count(PATH_ERROR), failures
+
+
+def check_run(fleet: Fleet, k: int, done: list[Fault]) -> VehicleResult:
+    """Every check of one vehicle's run."""
+    name, other = fleet.names[k], fleet.names[1 - k]
+    res = VehicleResult(name)
+    fail = res.failures.append
+    kills = sum(1 for f in done if f.what == "actor_kill" and f.vehicle == k)
+    exits = fleet.actor_exits[k]
+    if exits.count(SIGKILL_EXIT) != kills or not exits or exits[-1] != 0:
+        fail(f"actor exits {exits} (expected {kills} SIGKILL then 0)")
+    try:
+        run = RunFolder.load(fleet.run_dir(k))
+        summary = run.summary
+    except (OSError, ValueError, KeyError) as exc:
+        fail(f"run folder incomplete: {exc}")
+        return res
+    pv = summary.get("per_vehicle", {}).get(name, {})
+    if pv.get("stop_reason") not in STOP_REASONS:
+        fail(f"stop reason {pv.get('stop_reason')!r}")
+    if summary.get("resumes") != kills:
+        fail(f"{summary.get('resumes')} resumes recorded, {kills} kills")
+    if summary.get("ocean_samples_missing", 0) != 0:
+        fail(f"{summary['ocean_samples_missing']} ocean samples missing")
+    if not list(fleet.run_dir(k).glob("imc-*")):
+        fail("no IMC log in the run folder")
+    log = read_log(fleet.log_of(k))
+    sample_t = [r["t"] for r in log if r["k"] == "sample"]
+    own = [r["id"] for r in log if r["k"] == "cell"]
+    peer = [r["id"] for r in log if r["k"] == "peer_cell"]
+    if len(set(sample_t)) != len(sample_t):
+        fail(f"{len(sample_t) - len(set(sample_t))} samples logged twice")
+    if sorted(sample_t) != sample_t:
+        fail("samples out of time order")
+    seqs = sorted(int(i.rpartition("/")[2]) for i in own)
+    if seqs != list(range(len(seqs))):
+        fail(f"own cell numbering has gaps or repeats ({len(seqs)} cells, last {seqs[-1:]})")
+    if len(set(peer)) != len(peer):
+        fail(f"{len(peer) - len(set(peer))} peer cells assimilated twice")
+    csv_ids = list(run.cells["sample_id"])
+    if len(set(csv_ids)) != len(csv_ids):
+        fail("cells.csv holds a cell twice")
+    other_log = read_log(fleet.log_of(1 - k))
+    offset_s = _clock_offset_s(done, k)
+    end_t = min(max((r["t"] for r in other_log if "t" in r), default=0.0),
+                max((r["t"] for r in log if "t" in r), default=0.0) + offset_s)
+    theirs = {r["id"] for r in other_log if r["k"] == "cell" and r["t"] < end_t - LATE_CELL_S}
+    lacking = theirs - set(peer)
+    if lacking:
+        fail(f"{len(lacking)} cells of {other} never arrived (of {len(theirs)})")
+    windows = _outage_windows(done, k)
+    explained, unexplained = _sample_gaps(sample_t, windows)
+    if unexplained:
+        fail(f"{len(unexplained)} unexplained pauses in sampling, e.g. {unexplained[:3]}")
+    timeouts, path_errors, plan_failures = _vehicle_errors(fleet.vehicle_output(k))
+    if timeouts or path_errors:
+        fail(f"vehicle reported {timeouts} '{TIMEOUT_ERROR}' and {path_errors} "
+             f"'{PATH_ERROR}'")
+    recv = [r for r in log if r["k"] == "peer_cell"]
+    delays = sorted(r["recv_t"] - r["t"] for r in recv if "recv_t" in r)
+    res.figures = {
+        "samples": len(sample_t), "own cells": len(own), "peer cells": len(peer),
+        "peer cells lacking at end": len(lacking),
+        "pauses > 5 s (restart/reboot)": len(explained),
+        "longest pause s": round(max((b - a for a, b in explained + unexplained),
+                                     default=0.0), 1),
+        "plan restarts": pv.get("plan_restarts"), "plan failures": len(plan_failures),
+        "waypoints reached": pv.get("waypoints_reached"),
+        "messages sent": summary.get("messages_sent"),
+        "bytes sent": summary.get("message_bytes_sent"),
+        "peer cell delay median s": round(delays[len(delays) // 2], 1) if delays else None,
+        "final MAE C": pv.get("mae_final"), "distance km": round(pv.get("distance_m", 0) / 1e3,
+                                                                 1),
+    }
+    return res
+
+
+def print_report(results: list[VehicleResult], done: list[Fault], wall_s: float,
+                 speed_factor: float, out: Path) -> int:
+    """Print the faults, figures and checks; 0 when every check passed."""
+    print(f"\nsoak: {len(done)} faults injected, {wall_s / 60.0:.1f} min wall at speed factor "
+          f"{speed_factor:g}; output in {out}")
+    keys = list(results[0].figures)
+    print(f"{'':32s}" + "".join(f"{r.name:>20s}" for r in results))
+    for key in keys:
+        print(f"{key:32s}" + "".join(f"{r.figures.get(key)!s:>20s}" for r in results))
+    report = {"wall_s": round(wall_s, 1), "speed_factor": speed_factor,
+              "faults": [{"fault": f.what, "vehicle": results[f.vehicle].name,
+                          "mission_s": {r.name: round(t, 1) for r, t in zip(results, f.times_s,
+                                                                             strict=True)}}
+                         for f in done],
+              "vehicles": {r.name: {"figures": r.figures, "failures": r.failures}
+                           for r in results}}
+    (out / "soak.json").write_text(json.dumps(report, indent=2) + "\n")
+    failed = [f"{r.name}: {f}" for r in results for f in r.failures]
+    for f in failed:
+        print("FAIL", f)
+    print("soak: all checks passed" if not failed else f"soak: {len(failed)} checks failed")
+    return 1 if failed else 0
