@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import asyncio
 import math
+import os
+import sys
+import threading
 
 import imcpy
 import numpy as np
@@ -10,7 +14,9 @@ import pytest
 
 from auvsampler.agent.peer_exchange import PeerExchange, PeerStatus, SharedCell
 from auvsampler.agent.sharing import share_period_s
+from auvsampler.drive.actor_start import mission_start
 from auvsampler.grid import MissionGrid
+from auvsampler.imc.actor_tasks import WORKER_NICE, ActorTasks
 from auvsampler.imc.peer_codec import (
     ShareFormatError,
     decode_share,
@@ -204,6 +210,21 @@ def test_sample_timer_interpolates_between_sparse_fixes():
     assert [p.time_s for p in resumed.fix(51.5, 63.0, 7.0)] == [50.0, 51.0]
 
 
+def test_a_fast_vehicle_clock_keeps_every_sample_across_a_busy_second():
+    """At 50 x real time, a second without positions (the machine busy) is 50 s of vehicle
+    time: its samples are interpolated, not lost; a jump is still not bridged."""
+    setup = open_mission(_mission())
+    vsettings = setup.vehicle("v1")
+    timer = mission_start(setup, vsettings, None, 1000.0, 1.2, clock_rate=50.0).timer
+    assert [p.time_s for p in timer.fix(0.0, 63.0, 7.0)] == [0.0]
+    pts = timer.fix(60.0, 63.0006, 7.0)  # 60 s later, 67 m north
+    assert [p.time_s for p in pts] == [float(t) for t in range(1, 61)]
+    assert timer.fix(61.0, 64.0, 7.0) == [timer._last]
+    real_time = mission_start(setup, vsettings, None, 1000.0, 1.2).timer
+    real_time.fix(0.0, 63.0, 7.0)
+    assert len(real_time.fix(60.0, 63.0006, 7.0)) == 1
+
+
 # -- mission set-up and resume --------------------------------------------------------------
 def _mission(**top):
     raw = {"name": "unit", "duration_h": 1.0, "seed": 3,
@@ -288,3 +309,22 @@ def test_state_messages_keep_within_a_thin_link():
     assert period({"mode": "perfect"}) == 5.0
     assert period({"mode": "link", "surfacing_interval_s": 900.0}) == 900.0
     assert period({"mode": "link", "bytes_per_s": 10.0}) == pytest.approx(52.0)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="per-thread priority: Linux")
+def test_the_worker_thread_yields_to_the_event_loop():
+    tasks = ActorTasks("unit", on_exception=lambda **kw: None)
+
+    async def body():
+        loop = asyncio.get_running_loop()
+        here = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+        worker = await tasks.run_blocking(
+            loop, lambda: os.getpriority(os.PRIO_PROCESS, threading.get_native_id()))
+        assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) == here
+        return here, worker
+
+    try:
+        here, worker = asyncio.run(body())
+    finally:
+        tasks.shutdown_worker()
+    assert worker == min(here + WORKER_NICE, 19)

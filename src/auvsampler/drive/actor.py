@@ -258,7 +258,8 @@ class MissionActor:
         assert self.setup is not None and self.vsettings is not None
         assert self.link.position is not None
         setup, state, vehicle_now = self.setup, self.resumed, self.link.position.time_s
-        start = mission_start(setup, self.vsettings, state, vehicle_now, self.vconfig.speed_m_s)
+        start = mission_start(setup, self.vsettings, state, vehicle_now, self.vconfig.speed_m_s,
+                              self.link.vehicle_clock_rate or 1.0)
         self.mission_clock = start.clock
         self.records.write_start(setup, state, start.t_s, vehicle_now, self.system_name,
                                  self.imc_id)

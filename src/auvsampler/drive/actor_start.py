@@ -74,6 +74,11 @@ async def vehicle_ready(link: VehicleLink, vehicle: ImcVehicle, setup: MissionSe
     return not finish_requested()
 
 
+MAX_FIX_GAP_WALL_S = 10.0
+"""Positions late by this much wall time (a busy machine, a vehicle clock running fast) still
+give every sample between them, unless the vehicle moved faster than it can."""
+
+
 @dataclass(frozen=True)
 class MissionStart:
     """Where a mission (re)starts, in mission seconds."""
@@ -87,10 +92,13 @@ class MissionStart:
 
 
 def mission_start(setup: MissionSetup, vsettings: VehicleSettings, state: ResumeState | None,
-                  vehicle_now_s: float, speed_m_s: float) -> MissionStart:
+                  vehicle_now_s: float, speed_m_s: float, clock_rate: float = 1.0
+                  ) -> MissionStart:
     """The mission clock and schedule of a mission beginning now (vehicle time
     ``vehicle_now_s``), or resumed from ``state``: the next metrics and snapshot after the
-    logged ones, the next sample after the last logged one."""
+    logged ones, the next sample after the last logged one. Samples are interpolated across
+    a pause in the vehicle's positions of up to 30 s of its time or :data:`MAX_FIX_GAP_WALL_S`
+    of wall time (``clock_rate``: vehicle seconds per wall second), whichever is longer."""
     next_metrics = next_snapshot = 0.0
     if state is None:
         clock = MissionClock(vehicle_now_s)
@@ -107,5 +115,6 @@ def mission_start(setup: MissionSetup, vsettings: VehicleSettings, state: Resume
     next_sample = vsettings.start_time_s if vsettings.start_time_s > 0 else None
     if state is not None and state.samples:
         next_sample = float(state.samples[-1]["t"]) + interval
-    timer = SampleTimer(interval, max_speed_m_s=max(5.0, 3 * speed_m_s), next_s=next_sample)
+    timer = SampleTimer(interval, max_gap_s=max(30.0, clock_rate * MAX_FIX_GAP_WALL_S),
+                        max_speed_m_s=max(5.0, 3 * speed_m_s), next_s=next_sample)
     return MissionStart(clock, t, next_metrics, next_snapshot, timer)

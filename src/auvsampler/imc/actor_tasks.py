@@ -3,18 +3,27 @@
 Several actors (and their caller) can share one event loop: an actor cancels only the tasks
 it spawned here. A failing periodic or one-shot call is reported and does not end the task.
 Heavy calls run in one worker thread per actor, in order, so the loop keeps serving messages.
+Where the system allows it (Linux), the worker thread runs at a lower scheduling priority
+(``WORKER_NICE``): on a small or busy computer a GP refit then never delays the loop's
+References to the vehicle.
 """
 
 from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import contextlib
 import inspect
 import logging
+import os
+import threading
 from collections.abc import Awaitable, Callable
 from typing import Any
 
 logger = logging.getLogger("auvsampler.imc")
+
+WORKER_NICE = 10
+"""How much less the worker thread is scheduled than the event loop (nice increment)."""
 
 OnException = Callable[..., None]
 """Called as ``on_exception(loc=<where>, exc=<exception>)`` (imcpy's actor hook)."""
@@ -74,7 +83,8 @@ class ActorTasks:
         """Run `call()` in the actor's worker thread (started on first use) and await it."""
         if self._executor is None:
             self._executor = concurrent.futures.ThreadPoolExecutor(
-                max_workers=1, thread_name_prefix=f"{self.owner}-work")
+                max_workers=1, thread_name_prefix=f"{self.owner}-work",
+                initializer=lower_thread_priority)
         return await loop.run_in_executor(self._executor, call)
 
     def shutdown_worker(self) -> None:
@@ -103,3 +113,11 @@ class ActorTasks:
             raise
         except Exception as exc:
             self.on_exception(loc=getattr(fn, "__qualname__", repr(fn)), exc=exc)
+
+
+def lower_thread_priority(increment: int = WORKER_NICE) -> None:
+    """Lower the calling thread's scheduling priority (Linux schedules threads one by one;
+    elsewhere, or without permission, nothing changes)."""
+    tid = threading.get_native_id()
+    with contextlib.suppress(AttributeError, OSError):
+        os.setpriority(os.PRIO_PROCESS, tid, os.getpriority(os.PRIO_PROCESS, tid) + increment)
