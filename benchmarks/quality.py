@@ -43,7 +43,7 @@ SHORT = {"ratio_final_vs_lawnmower": "final/lawn", "ratio_time_mean_vs_lawnmower
 
 def _default_out(hours: float | None) -> Path:
     """``quality-<hours>h`` in the cache folder (hours: the default scenario's if None)."""
-    from auvsampler.field_suite import cache_dir
+    from auvsampler.cache import cache_dir
 
     if hours is None:
         hours = load_scenario(PRIMARY).duration_h

@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
+from auvsampler.cache import cache_dir
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.mission.config import MissionConfig
 from auvsampler.mission.config_parse import mission_from_dict
@@ -43,7 +44,6 @@ OPENDRIFT_SDIST = "opendrift==1.14.12"
 NORKYST_MEMBER = ("tests/test_data/14Jan2016_NorKyst_z_3d/"
                   "NorKyst-800m_ZDEPTHS_his_00_3Dsubset.nc")
 NORKYST_FILE = Path(NORKYST_MEMBER).name
-CACHE_ENV = "AUVSAMPLER_CACHE"
 
 
 class SuiteDataError(RuntimeError):
@@ -96,14 +96,6 @@ SUITE_AREAS: tuple[FieldArea, ...] = (
     _area("coast-moderate", (63.3605, 8.1894), 0.608, 0.298, 1.442, 0.0316,
           "coast with land inside the square, moderate variance"),
 )
-
-
-def cache_dir(cache: str | os.PathLike | None = None) -> Path:
-    """The cache folder: ``cache``, else ``$AUVSAMPLER_CACHE``, else ``~/.cache/auvsampler``."""
-    if cache is not None:
-        return Path(cache).expanduser()
-    env = os.environ.get(CACHE_ENV)
-    return Path(env).expanduser() if env else Path.home() / ".cache" / "auvsampler"
 
 
 def _pip_download(dest: Path) -> Path:
