@@ -23,9 +23,15 @@ import pytest
 
 from auvsampler import default_data_file
 from auvsampler.drive.actor import MissionActor
-from auvsampler.drive.actor_settings import ActorSettings, actor_system_name, log_file
+from auvsampler.drive.actor_settings import (
+    LSF_MESSAGES,
+    ActorSettings,
+    actor_system_name,
+    log_file,
+)
 from auvsampler.drive.replay import logged_decisions, replay_decisions
 from auvsampler.imc.link_config import LinkConfig
+from auvsampler.imc.log_folder import message_names
 from auvsampler.imc.lsf import read_lsf
 from auvsampler.imc.vehicle_sim import VehicleSim, VehicleSimConfig
 from auvsampler.mission.config import CommunicationConfig
@@ -208,7 +214,7 @@ def model_ids(actor: MissionActor) -> list[str]:
 def assert_no_plan_trouble(out: Path, name: str) -> None:
     assert events(out, name, "plan_ended") == []
     assert events(out, name, "plan_restart") == []
-    lsf = list(read_lsf(out / name / f"imc-{name}.lsf"))
+    lsf = list(read_lsf(out / name / f"imc-{name}" / "Data.lsf.gz"))
     frs = imcpy.FollowRefState.StateEnum
     assert not [m for m in lsf if isinstance(m, imcpy.FollowRefState) and m.state == frs.TIMEOUT]
     failures = [m.info for m in lsf if isinstance(m, imcpy.PlanControl)
@@ -253,9 +259,10 @@ def test_two_actors_drive_sample_share_and_write_run_folders(tmp_path, mission, 
         assert len(run.metrics_for(name)) >= 9 and len(run.snapshots) >= 4
         assert len(run.decisions) >= pv["decisions"]
         assert set(run.cells.select("vehicle", name).sample_id) == set(own_ids(out, name))
-        lsf_kinds = {type(m).__name__ for m in read_lsf(out / name / f"imc-{name}.lsf")}
+        lsf_kinds = message_names(read_lsf(out / name / f"imc-{name}"))
         assert {"Announce", "Heartbeat", "EstimatedState", "GpsFix", "PlanControl",
                 "Reference", "FollowRefState", "HistoricData"} <= lsf_kinds
+        assert lsf_kinds <= set(LSF_MESSAGES)  # the messages its IMC.xml is checked for
     # each model holds the other's cells (all but those closed at the very end)
     for a, b in (names, names[::-1]):
         theirs = set(own_ids(out, b)[:-2])

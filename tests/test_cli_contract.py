@@ -166,6 +166,7 @@ BASELINE = {  # (positionals, options) enough to start; the option under test is
     "run": ([], ["--vehicle", "lauv-simulator-1", "--hours", "0.001"]),
     "vehicle-sim": ([], ["--duration", "0.5"]),
     "oceanserver": ([], ["--port", "0"]),
+    "neptus-log": (["{run}"], []),
 }
 
 
@@ -288,6 +289,12 @@ CASES = [
     (["oceanserver", "--port", "70000"], "--port"),
     (["oceanserver", "--port", "-1"], "--port"),
     (["oceanserver", "--max-line-bytes", "10"], "--max-line-bytes"),
+    # neptus-log
+    (["neptus-log", "{missing}"], "does not exist"),
+    (["neptus-log", "{file}"], "is a file"),
+    (["neptus-log", "{run}"], "holds no IMC log folder"),
+    (["neptus-log", "{run}", "--imc-xml", "{missing}"], "--imc-xml"),
+    (["neptus-log", "{run}", "--imc-xml", "{dir}"], "is a folder"),
     # scenarios
     (["scenarios", "--paths", "extra"], "unrecognized arguments"),
 ]

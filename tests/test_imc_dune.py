@@ -258,7 +258,7 @@ def test_actor_drives_dune_for_a_few_waypoints(dune, tmp_path):
     reached = [r for r in records if r["k"] == "waypoint" and r["event"] == "reached"]
     assert max(r["distance_m"] for r in reached) < 20.0
     assert not [r for r in records if r["k"] == "event" and r["what"] == "plan_ended"]
-    lsf = list(read_lsf(out / f"imc-{name}.lsf"))
+    lsf = list(read_lsf(out / f"imc-{name}" / "Data.lsf.gz"))
     kinds = {type(m).__name__ for m in lsf}
     assert {"Announce", "Heartbeat", "EstimatedState", "GpsFix", "Reference",
             "FollowRefState", "PlanControl", "PlanControlState"} <= kinds

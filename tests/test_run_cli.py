@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import gzip
 import json
 import os
 import signal
@@ -13,7 +14,10 @@ import time
 import pytest
 
 from auvsampler import cli, default_data_file
+from auvsampler.cache import CACHE_ENV
 from auvsampler.gp.online import FIRST_REFIT_CELLS
+from auvsampler.imc.imc_spec import IMC_XML_ENV
+from auvsampler.imc.lsf import read_lsf
 from auvsampler.imc.vehicle_sim import VehicleSim, VehicleSimConfig
 from auvsampler.runs.reader import RunFolder
 from auvsampler.runs.sample_log import read_log
@@ -93,7 +97,14 @@ def test_a_short_mission_then_more_of_it_resumed(world, tmp_path, capsys):
     assert "run folder:" in printed and "plan restarts 0" in printed
     first = json.loads((out / "summary.json").read_text())
     assert first["sim_seconds"] == 180.0 and first["resumes"] == 0
-    assert (out / f"imc-{NAME}.lsf").stat().st_size > 0
+    # the IMC log folder in DUNE's layout: gzipped at the end, with its IMC.xml
+    imc = out / f"imc-{NAME}"
+    assert sorted(p.name for p in imc.iterdir()) == ["Data.lsf.gz", "IMC.xml.gz"]
+    assert len(list(read_lsf(imc / "Data.lsf.gz"))) > 10
+    # as if the actor had been killed: a plain Data.lsf, no IMC.xml; the resume completes it
+    (imc / "Data.lsf").write_bytes(gzip.decompress((imc / "Data.lsf.gz").read_bytes()))
+    (imc / "Data.lsf.gz").unlink()
+    (imc / "IMC.xml.gz").unlink()
     # carry on the same mission to 0.3 h (mission time is vehicle time: the seconds between
     # the two runs count, 100 a wall second here): numbering and counts go on
     assert cli.main([*world, "--resume", "--hours", "0.3", "--out", str(out)]) == 0
@@ -102,7 +113,8 @@ def test_a_short_mission_then_more_of_it_resumed(world, tmp_path, capsys):
     pv1, pv2 = first["per_vehicle"][NAME], second["per_vehicle"][NAME]
     assert pv2["samples"] > pv1["samples"] and pv2["observations"] > pv1["observations"]
     assert pv2["waypoints_reached"] >= pv1["waypoints_reached"]
-    assert (out / f"imc-{NAME}-resume1.lsf").exists()
+    for folder in (imc, out / f"imc-{NAME}-resume1"):
+        assert sorted(p.name for p in folder.iterdir()) == ["Data.lsf.gz", "IMC.xml.gz"]
     records = read_log(out / f"agent-{NAME}.log")
     assert [r["k"] for r in records].count("resume") == 1
     ids = [r["id"] for r in records if r["k"] == "cell"]
@@ -110,6 +122,24 @@ def test_a_short_mission_then_more_of_it_resumed(world, tmp_path, capsys):
     run = RunFolder.load(out)
     assert len(run.samples) == pv2["samples"]
     assert run.metrics_for(NAME)["time_s"].max() == 1080.0
+
+
+def test_offline_the_log_folder_waits_for_neptus_log(world, tmp_path, capsys, caplog,
+                                                    monkeypatch, stand_in_imc_xml):
+    """No IMC.xml to be had: the mission runs all the same, and a warning says how to add it."""
+    monkeypatch.delenv(IMC_XML_ENV)
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path / "cache"))
+    monkeypatch.setenv("PIP_INDEX_URL", "http://127.0.0.1:9/simple/")  # nothing listens there
+    out = tmp_path / "run"
+    assert cli.main([*world, "--hours", "0.05", "--out", str(out)]) == 0
+    imc = out / f"imc-{NAME}"
+    assert sorted(p.name for p in imc.iterdir()) == ["Data.lsf.gz"]
+    warnings = [r.getMessage() for r in caplog.records if "IMC.xml.gz" in r.getMessage()]
+    assert len(warnings) == 1 and f"auvsampler neptus-log {out}" in warnings[0], warnings
+    assert "cannot download" in warnings[0]
+    capsys.readouterr()
+    assert cli.main(["neptus-log", str(out), "--imc-xml", str(stand_in_imc_xml)]) == 0
+    assert sorted(p.name for p in imc.iterdir()) == ["Data.lsf.gz", "IMC.xml.gz"]
 
 
 LEARNING_SWEEP = MISSION.replace("[output]", """[gp]

@@ -13,7 +13,8 @@ policy) runs in the actor's single worker thread, every input in the order it ca
 (:mod:`~auvsampler.drive.actor_inputs`). It recovers by itself (a failed plan is restarted, a
 vehicle that went away is waited for, an ocean server that went away is retried, a silent peer
 is done without), logs everything as it happens (:mod:`~auvsampler.drive.actor_records`:
-``agent-<vehicle>.log``) and all IMC traffic as LSF, and resumes from its log
+``agent-<vehicle>.log``) and all IMC traffic in a log folder Neptus opens (``imc-<vehicle>/``:
+:mod:`~auvsampler.imc.log_folder`), and resumes from its log
 (``resume=True``). At the end (the mission time is over, or SIGINT or SIGTERM:
 :mod:`~auvsampler.drive.actor_control`) it ends the plan and completes the run folder with the
 keys ``auvsampler sim`` writes; cells received from peers appear under the peer's name, and its
@@ -33,10 +34,12 @@ from auvsampler.drive.actor_control import MissionControl
 from auvsampler.drive.actor_inputs import ActorInputs, ActorLink
 from auvsampler.drive.actor_records import ActorRecords
 from auvsampler.drive.actor_settings import (
+    LSF_MESSAGES,
     ActorSettings,
     actor_link_config,
     actor_system_name,
     log_file,
+    vehicle_log_folders,
 )
 from auvsampler.drive.actor_start import mission_start, vehicle_ready
 from auvsampler.imc.link_config import LinkConfig
@@ -128,6 +131,14 @@ class MissionActor:
         return self.link.discovery_port
 
     @property
+    def imc_log_folder(self) -> Path | None:
+        """The IMC log folder of this run (Data.lsf, IMC.xml.gz); None without an LSF log."""
+        cfg = self.config
+        if cfg.lsf_path is None or not cfg.lsf_compress_at_close:
+            return None
+        return Path(cfg.lsf_path).parent
+
+    @property
     def core(self) -> Any:
         return None if self.runner is None else self.runner.runners[self.name].core
 
@@ -178,6 +189,11 @@ class MissionActor:
         """Run the mission to its end; returns the summary (None if it never began)."""
         self._load()  # data, grid and log first: a bad mission leaves no file behind
         self.records.check_out_dir(self.settings.resume)
+        folder = self.imc_log_folder
+        if folder is not None:
+            earlier = vehicle_log_folders(self.out_dir, self.name)
+            await asyncio.to_thread(self.records.prepare_imc_log, folder, earlier, LSF_MESSAGES,
+                                    self.system_name)
         await self.link.start()
         self.control.begin()
         self.records.wall0 = time.monotonic()

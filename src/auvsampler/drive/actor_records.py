@@ -1,7 +1,8 @@
 """The run folder and log of one IMC actor.
 
 :class:`ActorRecords` checks the run folder and reads back the log of a mission it resumes
-(before anything is written), opens both before the mission clock starts (the config, the
+(before anything is written), lays out the IMC log folder (its IMC.xml), opens both before
+the mission clock starts (the config, the
 fields and the recorder every transport writes through; a resumed log is replayed into the run
 folder), writes status and event records as the mission goes, and closes both: at the end after
 the summary, the last status and the end record; after a crash where they are. Its counters
@@ -17,6 +18,13 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from auvsampler.imc.imc_spec import ImcSpecError, installed_imc_xml
+from auvsampler.imc.log_folder import (
+    IMC_XML_GZ,
+    LogFolderBusy,
+    compress_leftover,
+    write_imc_xml,
+)
 from auvsampler.mission.assembly import MissionSetup
 from auvsampler.mission.config import ConfigError, mission_to_toml
 from auvsampler.mission.runner import MissionRunner
@@ -57,6 +65,31 @@ class ActorRecords:
             raise ConfigError(f"run folder {out} is not empty; choose another --out, or "
                               "--resume the mission logged there")
         out.mkdir(parents=True, exist_ok=True)
+
+    def prepare_imc_log(self, folder: Path, earlier: list[Path], names: tuple[str, ...],
+                        system_name: str) -> None:
+        """Write IMC.xml.gz into this run's IMC log folder (fetched into the cache the first
+        time) and complete the ``earlier`` ones of the mission (a Data.lsf left plain is
+        gzipped). Without the IMC.xml (offline) the mission runs all the same: one warning
+        says how to add it later."""
+        try:
+            spec = installed_imc_xml(names)
+        except ImcSpecError as exc:
+            spec = None
+            logger.warning("%s: the IMC log folder %s has no %s (%s); add it later with "
+                           "`auvsampler neptus-log %s`", system_name, folder, IMC_XML_GZ, exc,
+                           self.out_dir)
+        for old in earlier:
+            try:
+                compress_leftover(old)
+            except (LogFolderBusy, OSError) as exc:
+                logger.warning("%s: %s left as it is: %s", system_name, old, exc)
+            if spec is not None and not (old / IMC_XML_GZ).exists():
+                write_imc_xml(old, spec)
+        if spec is not None:
+            write_imc_xml(folder, spec)
+            logger.info("%s: %s IMC %s (md5 %s) from %s", system_name, folder / IMC_XML_GZ,
+                        spec.version, spec.md5, spec.source)
 
     def read(self, resume: bool, system_name: str
              ) -> tuple[list[dict[str, Any]], ResumeState | None]:

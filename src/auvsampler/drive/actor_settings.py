@@ -7,6 +7,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from auvsampler.imc.link_config import LinkConfig
+from auvsampler.imc.log_folder import LOG_FOLDER_PREFIX
+from auvsampler.imc.lsf import DATA_LSF
 from auvsampler.mission.config import MissionConfig
 
 LSF_RECEIVED = (
@@ -15,6 +17,13 @@ LSF_RECEIVED = (
     "LogBookEntry",
 )
 """Received messages kept in the LSF log (DUNE's high-rate sensor traffic is left out)."""
+LSF_MESSAGES = (
+    *LSF_RECEIVED, "LoggingControl", "FollowReference", "PlanSpecification", "PlanManeuver",
+    "PlanStatistics", "Reference", "DesiredZ", "DesiredSpeed", "HistoricSample", "HistoricEvent",
+    "Temperature",
+)
+"""Every message type an actor's LSF log may hold: what it sends and keeps of what it receives,
+with the messages carried inside them. Its IMC.xml must match imcpy for all of them."""
 
 
 def actor_system_name(vehicle: str) -> str:
@@ -59,24 +68,37 @@ class ActorSettings:
     """Wall seconds between status records in the log."""
 
 
-def lsf_file(settings: ActorSettings) -> Path:
-    """Where the actor logs its IMC traffic: a new file for each resume."""
+def lsf_folder(settings: ActorSettings) -> Path:
+    """The log folder of the actor's IMC traffic (``imc-VEHICLE``): a new one for each
+    resume (``imc-VEHICLE-resumeK``)."""
     out = Path(settings.out_dir)
-    base = f"imc-{settings.vehicle}"
+    base = f"{LOG_FOLDER_PREFIX}{settings.vehicle}"
     if not settings.resume:
-        return out / f"{base}.lsf"
+        return out / base
     k = 1
-    while (out / f"{base}-resume{k}.lsf").exists():
+    while (out / f"{base}-resume{k}").exists():
         k += 1
-    return out / f"{base}-resume{k}.lsf"
+    return out / f"{base}-resume{k}"
+
+
+def vehicle_log_folders(out_dir: Path, vehicle: str) -> list[Path]:
+    """The log folders a vehicle's actor left in its run folder, the first one first."""
+    base = f"{LOG_FOLDER_PREFIX}{vehicle}"
+    resumes = [p for p in Path(out_dir).glob(f"{base}-resume*")
+               if p.is_dir() and p.name[len(base) + len("-resume"):].isdigit()]
+    first = Path(out_dir) / base
+    return ([first] if first.is_dir() else []) + sorted(
+        resumes, key=lambda p: int(p.name[len(base) + len("-resume"):]))
 
 
 def actor_link_config(settings: ActorSettings, link: LinkConfig | None = None) -> LinkConfig:
     """The actor's link configuration: ``link`` (default: the actor's system name on loopback)
-    with the LSF log the settings ask for, keeping :data:`LSF_RECEIVED` of what it receives."""
+    with the LSF log the settings ask for (Data.lsf in :func:`lsf_folder`, gzipped at close),
+    keeping :data:`LSF_RECEIVED` of what it receives."""
     link = link if link is not None else LinkConfig(actor_system_name(settings.vehicle))
     if settings.lsf and link.lsf_path is None:
-        link = replace(link, lsf_path=str(lsf_file(settings)))
+        link = replace(link, lsf_path=str(lsf_folder(settings) / DATA_LSF),
+                       lsf_compress_at_close=True)
     if link.lsf_received is None:
         link = replace(link, lsf_received=LSF_RECEIVED)
     return link

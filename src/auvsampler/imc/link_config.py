@@ -68,6 +68,9 @@ class LinkConfig:
     """Allow non-loopback addresses (a real vehicle on a network); off by default."""
     lsf_path: str | None = None
     """Write all IMC traffic of this actor to this LSF file (".gz" for gzip)."""
+    lsf_compress_at_close: bool = False
+    """Gzip the plain LSF file to ``lsf_path + ".gz"`` when the actor closes (DUNE's
+    Data.lsf.gz), so it is written plain and flushed while the actor runs."""
     lsf_received: tuple[str, ...] | None = None
     """Names of the received message types the LSF log keeps (None: all). Everything sent is
     kept. DUNE sends its contacts hundreds of sensor and actuator messages a second."""

@@ -2,28 +2,40 @@
 
 An LSF file is the concatenation of serialized IMC packets. The writer opens it with a
 LoggingControl(STARTED) and closes it with LoggingControl(STOPPED), as DUNE's logger does.
-A path ending in ".gz" is written gzip-compressed (DUNE writes Data.lsf.gz). `read_lsf`
-reads both (imcpy's own LSFReader needs pandas).
+A path ending in ".gz" is written gzip-compressed; a plain file can be gzipped when the writer
+closes (`compress_lsf`: DUNE's Data.lsf.gz). While open, the file is locked (`lsf_in_use`), so
+nothing compresses it under a running writer. `read_lsf` reads both, and a log folder
+(:mod:`auvsampler.imc.log_folder`); imcpy's own LSFReader cannot be imported without pandas.
 """
 
 from __future__ import annotations
 
+import fcntl
 import gzip
+import logging
 import os
 import struct
 import threading
 import time
 from collections.abc import Iterator
+from pathlib import Path
 from typing import BinaryIO
 
 import imcpy
 
+logger = logging.getLogger("auvsampler.imc")
+
+DATA_LSF = "Data.lsf"
+"""The LSF file of a log folder, as DUNE names it (``Data.lsf.gz`` once compressed)."""
+
 
 class LsfWriter:
-    """Append-only LSF log. Thread-safe; flushes every `flush_period_s` so a crash loses little."""
+    """Append-only LSF log. Thread-safe; flushes every `flush_period_s` so a crash loses little.
+
+    ``compress_at_close``: gzip a plain file to ``PATH.gz`` when closing (`compress_lsf`)."""
 
     def __init__(self, path: str | os.PathLike[str], src_id: int, log_name: str | None = None,
-                 flush_period_s: float = 2.0):
+                 flush_period_s: float = 2.0, compress_at_close: bool = False):
         self.path = os.fspath(path)
         parent = os.path.dirname(self.path)
         if parent:
@@ -32,11 +44,12 @@ class LsfWriter:
         self._lock = threading.Lock()
         self._flush_period_s = flush_period_s
         self._last_flush = time.monotonic()
-        self._fh: BinaryIO | None
+        self._compress = compress_at_close and not self.path.endswith(".gz")
+        self._raw: BinaryIO = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+        fcntl.flock(self._raw, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        self._fh: BinaryIO | None = self._raw
         if self.path.endswith(".gz"):
-            self._fh = gzip.open(self.path, "wb")  # type: ignore[assignment]  # noqa: SIM115
-        else:
-            self._fh = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+            self._fh = gzip.GzipFile(fileobj=self._raw, mode="wb")  # type: ignore[assignment]
         name = log_name or time.strftime("%Y%m%d/%H%M%S", time.gmtime())
         self._control(imcpy.LoggingControl.ControlOperationEnum.STARTED, name)
         self._name = name
@@ -69,13 +82,20 @@ class LsfWriter:
         self.write_packet(imcpy.Packet.serialize(msg))
 
     def close(self) -> None:
-        """Write LoggingControl(STOPPED) and close the file; further writes are ignored."""
+        """Write LoggingControl(STOPPED) and close the file (then gzip it, if asked); further
+        writes are ignored. A failed gzip leaves the plain file, which reads as well."""
         if self._fh is None:
             return
         self._control(imcpy.LoggingControl.ControlOperationEnum.STOPPED, self._name)
         with self._lock:
             fh, self._fh = self._fh, None
             fh.close()
+            self._raw.close()
+        if self._compress:
+            try:
+                compress_lsf(self.path)
+            except OSError as exc:
+                logger.warning("cannot gzip %s (%s); the plain file is kept", self.path, exc)
 
     def __enter__(self) -> LsfWriter:
         return self
@@ -89,10 +109,70 @@ _SYNC = 0xFE54
 _FOOTER_SIZE = 2
 
 
+def lsf_in_use(path: str | os.PathLike[str]) -> bool:
+    """Whether an `LsfWriter` (of any process) has ``path`` open."""
+    try:
+        with open(path, "rb") as fh:
+            fcntl.flock(fh, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    except FileNotFoundError:
+        return False
+    return False
+
+
+def _whole_packets_length(data: bytes) -> int:
+    """The length of ``data`` without a last packet cut short (a crash while logging). Data
+    that is no LSF at some point is kept whole: only a cut-short tail is ever left out."""
+    offset = 0
+    while offset < len(data):
+        if offset + _HEADER.size > len(data):
+            return offset
+        sync, _mgid, size, *_ = _HEADER.unpack_from(data, offset)
+        if sync != _SYNC:
+            return len(data)
+        end = offset + _HEADER.size + size + _FOOTER_SIZE
+        if end > len(data):
+            return offset
+        offset = end
+    return offset
+
+
+def write_gzip(target: Path, data: bytes, member: str) -> None:
+    """Write ``data`` gzipped (as ``member``) to ``target``, replacing it at once when complete:
+    a file cut short never has the target's name."""
+    part = target.with_name(f".{target.name}.{os.getpid()}.{threading.get_ident()}.part")
+    try:
+        with open(part, "wb") as raw:
+            with gzip.GzipFile(filename=member, fileobj=raw, mode="wb") as gz:
+                gz.write(data)
+            raw.flush()
+            os.fsync(raw.fileno())
+        os.replace(part, target)
+    except BaseException:
+        part.unlink(missing_ok=True)
+        raise
+
+
+def compress_lsf(path: str | os.PathLike[str]) -> int:
+    """Gzip the plain LSF file ``path`` to ``path.gz`` (replacing one that is there), then
+    remove ``path``: only once the gzip file is complete and in place. Returns the bytes of a
+    last packet cut short that were left out (0 for a log closed cleanly)."""
+    plain = Path(path)
+    data = plain.read_bytes()
+    keep = _whole_packets_length(data)
+    write_gzip(plain.with_name(plain.name + ".gz"), data[:keep], plain.name)
+    plain.unlink()
+    return len(data) - keep
+
+
 def read_lsf(path: str | os.PathLike[str]) -> Iterator[imcpy.Message]:
-    """Yield the messages of an LSF file (plain or gzip). Raises ValueError on a corrupt file,
-    naming the byte offset; a truncated last packet (a crash while logging) ends the read."""
+    """Yield the messages of an LSF file (plain or gzip), or of a log folder's Data.lsf[.gz].
+    Raises ValueError on a corrupt file, naming the byte offset; a truncated last packet (a
+    crash while logging) ends the read."""
     p = os.fspath(path)
+    if os.path.isdir(p):
+        p = os.fspath(folder_lsf(Path(p)))
     with open(p, "rb") as fh:
         gz = fh.read(2) == b"\x1f\x8b"
     opener = gzip.open if gz else open
@@ -113,3 +193,12 @@ def read_lsf(path: str | os.PathLike[str]) -> Iterator[imcpy.Message]:
         if msg is not None:
             yield msg
         offset = end
+
+
+def folder_lsf(folder: Path) -> Path:
+    """A log folder's LSF file: Data.lsf while (or if) it was left plain, else Data.lsf.gz.
+    Raises FileNotFoundError when it has neither."""
+    for name in (DATA_LSF, DATA_LSF + ".gz"):
+        if (folder / name).is_file():
+            return folder / name
+    raise FileNotFoundError(2, f"no {DATA_LSF} or {DATA_LSF}.gz in the log folder", str(folder))

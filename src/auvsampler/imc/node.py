@@ -8,7 +8,8 @@ It is an imcpy `IMCBase` that
   (`auvsampler.imc.node_discovery`),
 - runs inside an asyncio loop it does not own (`await start()` / `await close()`), or owns
   one with `run()`; `close()` cancels only its own tasks (`auvsampler.imc.actor_tasks`),
-- writes every packet it sends or receives to an LSF log when asked (`LinkConfig.lsf_path`),
+- writes every packet it sends or receives to an LSF log when asked (`LinkConfig.lsf_path`,
+  gzipped at close with `lsf_compress_at_close`),
 - offers `run_blocking()` so heavy work (GP, planning) runs in an executor thread, never in
   a handler, and `wait_for()` / `wait_until()` to await a message or a condition.
 
@@ -124,7 +125,8 @@ class LoopbackActor(NodeDiscovery, IMCBase):
         self.t_start = time.time()
         cfg = self.config
         if cfg.lsf_path:
-            self._lsf = LsfWriter(cfg.lsf_path, src_id=self.imc_id)
+            self._lsf = LsfWriter(cfg.lsf_path, src_id=self.imc_id,
+                                  compress_at_close=cfg.lsf_compress_at_close)
         self._collect_handlers()
         imc_sock = bind_udp(cfg.host, cfg.imc_port, cfg.imc_port_range)
         self._port_imc = imc_sock.getsockname()[1]
