@@ -203,7 +203,7 @@ def test_the_real_imc_xml_from_the_package_index(no_stand_in) -> None:
 
 # ----------------------------------------------------------------------------- the log folder
 def _write_log(path: Path, n: int, compress: bool = True) -> LsfWriter:
-    writer = LsfWriter(path, src_id=0x4001, compress_at_close=compress)
+    writer = LsfWriter(path, src_id=0x4001, compress_at_close=compress, flush_period_s=0.0)
     for k in range(n):
         msg = build_reference(63.4, 10.4 + k * 1e-4, 0.0, 1.0)
         msg.src = 0x4001
@@ -216,7 +216,8 @@ def test_written_plain_and_locked_while_open_gzipped_at_close(tmp_path) -> None:
     folder = tmp_path / "imc-v"
     writer = _write_log(folder / "Data.lsf", 5)
     assert lsf_in_use(folder / "Data.lsf")
-    writer._fh.flush()  # as its periodic flush does
+    with pytest.raises(RuntimeError, match="being written by another process"):
+        LsfWriter(folder / "Data.lsf", src_id=1)
     assert [type(m).__name__ for m in read_lsf(folder)][:2] == ["LoggingControl", "Reference"]
     writer.close()
     assert sorted(p.name for p in folder.iterdir()) == ["Data.lsf.gz"]

@@ -82,12 +82,18 @@ class ActorRecords:
         for old in earlier:
             try:
                 compress_leftover(old)
+                if spec is not None and not (old / IMC_XML_GZ).exists():
+                    write_imc_xml(old, spec)
             except (LogFolderBusy, OSError) as exc:
                 logger.warning("%s: %s left as it is: %s", system_name, old, exc)
-            if spec is not None and not (old / IMC_XML_GZ).exists():
-                write_imc_xml(old, spec)
         if spec is not None:
-            write_imc_xml(folder, spec)
+            try:
+                write_imc_xml(folder, spec)
+            except OSError as exc:
+                logger.warning("%s: cannot write %s (%s); add it later with `auvsampler "
+                               "neptus-log %s`", system_name, folder / IMC_XML_GZ, exc,
+                               self.out_dir)
+                return
             logger.info("%s: %s IMC %s (md5 %s) from %s", system_name, folder / IMC_XML_GZ,
                         spec.version, spec.md5, spec.source)
 

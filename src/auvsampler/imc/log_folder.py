@@ -36,7 +36,7 @@ def is_log_folder(path: Path) -> bool:
 
 def run_log_folders(run_dir: Path) -> list[Path]:
     """The log folders of a run folder (``imc-*``), or ``[run_dir]`` if it is one itself."""
-    if is_log_folder(run_dir):
+    if run_dir.name.startswith(LOG_FOLDER_PREFIX) and is_log_folder(run_dir):
         return [run_dir]
     return sorted(p for p in run_dir.glob(f"{LOG_FOLDER_PREFIX}*") if is_log_folder(p))
 

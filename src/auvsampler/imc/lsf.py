@@ -45,8 +45,13 @@ class LsfWriter:
         self._flush_period_s = flush_period_s
         self._last_flush = time.monotonic()
         self._compress = compress_at_close and not self.path.endswith(".gz")
-        self._raw: BinaryIO = open(self.path, "wb")  # noqa: SIM115 - closed in close()
-        fcntl.flock(self._raw, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        self._raw: BinaryIO = open(self.path, "ab")  # noqa: SIM115 - closed in close()
+        try:
+            fcntl.flock(self._raw, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self._raw.close()
+            raise RuntimeError(f"{self.path} is being written by another process") from None
+        self._raw.truncate(0)
         self._fh: BinaryIO | None = self._raw
         if self.path.endswith(".gz"):
             self._fh = gzip.GzipFile(fileobj=self._raw, mode="wb")  # type: ignore[assignment]
@@ -162,7 +167,7 @@ def compress_lsf(path: str | os.PathLike[str]) -> int:
     data = plain.read_bytes()
     keep = _whole_packets_length(data)
     write_gzip(plain.with_name(plain.name + ".gz"), data[:keep], plain.name)
-    plain.unlink()
+    plain.unlink(missing_ok=True)
     return len(data) - keep
 
 
