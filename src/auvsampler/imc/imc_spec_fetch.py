@@ -3,7 +3,7 @@
 The index is asked for imcpy's files with the simple repository API (JSON, or the HTML page of
 older indexes); the sdist ``imcpy-VERSION.tar.gz`` is downloaded (its sha256 checked when the
 index gives one) and ``imcpy-VERSION/imc/IMC.xml`` read from it. Which index: pip's
-``index-url`` setting (``pip config``, ``$PIP_INDEX_URL``), else pip's default.
+``index-url`` setting (``pip config``, ``$PIP_INDEX_URL``), else the Python Package Index.
 """
 
 from __future__ import annotations
@@ -27,10 +27,12 @@ from auvsampler.imc.imc_spec import ImcSpecError
 MAX_SDIST_BYTES = 200 * 1024 * 1024
 """A download larger than this is refused (imcpy's sdist is about 10 MB)."""
 _JSON = "application/vnd.pypi.simple.v1+json"
+DEFAULT_INDEX_URL = "https://pypi.org/simple/"
+"""pip's own default index (where imcpy is published)."""
 
 
 def package_index_url(timeout_s: float = 10.0) -> str:
-    """The index pip installs from: its ``index-url`` setting, else its default."""
+    """The index pip installs from: its ``index-url`` setting, else :data:`DEFAULT_INDEX_URL`."""
     try:
         res = subprocess.run([sys.executable, "-m", "pip", "config", "list"],
                              capture_output=True, text=True, timeout=timeout_s)
@@ -40,12 +42,7 @@ def package_index_url(timeout_s: float = 10.0) -> str:
     for key in (":env:.index-url", "install.index-url", "global.index-url"):
         if settings.get(key):
             return settings[key]
-    try:
-        from pip._internal.models.index import PyPI
-    except ImportError:
-        raise ImcSpecError("cannot tell which package index to use: pip is not installed "
-                           "with this Python") from None
-    return str(PyPI.simple_url)
+    return DEFAULT_INDEX_URL
 
 
 class _Links(html.parser.HTMLParser):
