@@ -91,6 +91,17 @@ def _run(args: argparse.Namespace) -> int:
     return print_report(results, done, wall_s, args.speed_factor, out)
 
 
+def _fetch_imc_xml() -> None:
+    """Have the IMC.xml for the actors' log folders in the cache before the network goes."""
+    from auvsampler.drive.actor_settings import LSF_MESSAGES
+    from auvsampler.imc.imc_spec import ImcSpecError, installed_imc_xml
+
+    try:
+        installed_imc_xml(LSF_MESSAGES)
+    except ImcSpecError as exc:
+        print(f"soak: warning: the log folders will lack IMC.xml.gz: {exc}", file=sys.stderr)
+
+
 def _in_private_netns(argv: list[str]) -> None:
     """Run this script again inside a new network namespace (root only)."""
     if os.geteuid() != 0 or shutil.which("unshare") is None:
@@ -99,6 +110,7 @@ def _in_private_netns(argv: list[str]) -> None:
     if shutil.which("nft") is None:
         sys.exit("soak: the peer silence needs nftables' nft (Debian package nftables); "
                  "install it or pass --silence-min 0")
+    _fetch_imc_xml()
     os.execvp("unshare", ["unshare", "-n", "--", sys.executable, os.path.abspath(__file__),
                           NETNS_FLAG, *argv])
 

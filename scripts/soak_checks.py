@@ -11,6 +11,7 @@ from typing import Any
 from soak_processes import Fleet
 
 from auvsampler.imc.followref import PATH_ERROR, TIMEOUT_ERROR
+from auvsampler.imc.lsf import read_lsf
 from auvsampler.runs.reader import RunFolder
 from auvsampler.runs.sample_log import read_log
 
@@ -110,8 +111,18 @@ def check_run(fleet: Fleet, k: int, done: list[Fault]) -> VehicleResult:
         fail(f"{summary.get('resumes')} resumes recorded, {kills} kills")
     if summary.get("ocean_samples_missing", 0) != 0:
         fail(f"{summary['ocean_samples_missing']} ocean samples missing")
-    if not list(fleet.run_dir(k).glob("imc-*")):
-        fail("no IMC log in the run folder")
+    folders = sorted(fleet.run_dir(k).glob("imc-*"))
+    if len(folders) != kills + 1:
+        fail(f"{len(folders)} IMC log folders, expected {kills + 1}")
+    for folder in folders:
+        missing = [n for n in ("Data.lsf.gz", "IMC.xml.gz") if not (folder / n).is_file()]
+        if missing:
+            fail(f"{folder.name} lacks {', '.join(missing)}")
+            continue
+        try:
+            sum(1 for _ in read_lsf(folder / "Data.lsf.gz"))
+        except ValueError as exc:
+            fail(f"{folder.name}: {exc}")
     log = read_log(fleet.log_of(k))
     sample_t = [r["t"] for r in log if r["k"] == "sample"]
     own = [r["id"] for r in log if r["k"] == "cell"]
