@@ -76,7 +76,7 @@ def _run(args: argparse.Namespace) -> int:
             while events and events[0][0] <= now:
                 _at, what, k = events.pop(0)
                 fleet.inject(what, k)
-                done.append(Fault(what, k, times))
+                done.append(Fault(what, k, times, time.time()))
                 print(f"  t = {now / 3600.0:6.3f} h  {what} {fleet.names[k]}", flush=True)
             fleet.keep_alive()
             time.sleep(0.2)

@@ -3,6 +3,7 @@ vehicles' output (see soak.py)."""
 
 from __future__ import annotations
 
+import datetime
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,6 +19,10 @@ from auvsampler.runs.sample_log import read_log
 SIGKILL_EXIT = -9
 LATE_CELL_S = 600.0
 """A peer's cells closed in the mission's last this many seconds may not have arrived yet."""
+DEAD_SOURCE_S = 60.0
+"""A vehicle that reaches its reference while its actor is dead fails the plan with the
+path-control error 5 s of its time later (as DUNE does); within this many wall seconds of a
+kill that is the fault injected, not the actor's."""
 GAP_S = 5.0
 """A pause between two samples longer than this is reported."""
 
@@ -29,6 +34,8 @@ class Fault:
     what: str
     vehicle: int
     times_s: tuple[float, float]
+    wall_s: float
+    """POSIX wall time of the injection."""
 
 
 STOP_REASONS = ("mission time over", "distance budget spent")
@@ -82,11 +89,27 @@ def _clock_offset_s(done: list[Fault], k: int) -> float:
     return 0.0
 
 
-def _vehicle_errors(path: Path) -> tuple[int, int, list[str]]:
+def _line_wall_s(line: str) -> float | None:
+    """The wall time a logging line begins with (``2026-12-18 10:22:48,352 ...``)."""
+    try:
+        stamp = datetime.datetime.strptime(line[:23], "%Y-%m-%d %H:%M:%S,%f")
+    except ValueError:
+        return None
+    return stamp.timestamp()
+
+
+def _vehicle_errors(path: Path, dead_wall_s: list[float]
+                    ) -> tuple[int, int, int, list[str]]:
+    """Reference timeouts, path-control errors while the actor ran, those within
+    :data:`DEAD_SOURCE_S` of its actor being killed, and every plan failure."""
     text = path.read_text(errors="replace") if path.exists() else ""
-    failures = [ln for ln in text.splitlines() if "reply FAILURE" in ln
-                and "no plan is running" not in ln]
-    return text.count(TIMEOUT_ERROR), text.count(PATH_ERROR), failures
+    lines = text.splitlines()
+    failures = [ln for ln in lines if "reply FAILURE" in ln and "no plan is running" not in ln]
+    path_errors = [_line_wall_s(ln) for ln in lines if PATH_ERROR in ln and "reply" in ln]
+    dead = sum(1 for t in path_errors
+               if t is not None and any(0 <= t - k <= DEAD_SOURCE_S for k in dead_wall_s))
+    timeouts = sum(1 for ln in lines if TIMEOUT_ERROR in ln and "reply" in ln)
+    return timeouts, len(path_errors) - dead, dead, failures
 
 
 def check_run(fleet: Fleet, k: int, done: list[Fault]) -> VehicleResult:
@@ -151,10 +174,12 @@ def check_run(fleet: Fleet, k: int, done: list[Fault]) -> VehicleResult:
     explained, unexplained = _sample_gaps(sample_t, windows)
     if unexplained:
         fail(f"{len(unexplained)} unexplained pauses in sampling, e.g. {unexplained[:3]}")
-    timeouts, path_errors, plan_failures = _vehicle_errors(fleet.vehicle_output(k))
+    kill_wall = [f.wall_s for f in done if f.what == "actor_kill" and f.vehicle == k]
+    timeouts, path_errors, dead_source, plan_failures = _vehicle_errors(
+        fleet.vehicle_output(k), kill_wall)
     if timeouts or path_errors:
         fail(f"vehicle reported {timeouts} '{TIMEOUT_ERROR}' and {path_errors} "
-             f"'{PATH_ERROR}'")
+             f"'{PATH_ERROR}' while its actor ran")
     recv = [r for r in log if r["k"] == "peer_cell"]
     delays = sorted(r["recv_t"] - r["t"] for r in recv if "recv_t" in r)
     res.figures = {
@@ -164,6 +189,7 @@ def check_run(fleet: Fleet, k: int, done: list[Fault]) -> VehicleResult:
         "longest pause s": round(max((b - a for a, b in explained + unexplained),
                                      default=0.0), 1),
         "plan restarts": pv.get("plan_restarts"), "plan failures": len(plan_failures),
+        "path errors, actor dead": dead_source,
         "waypoints reached": pv.get("waypoints_reached"),
         "messages sent": summary.get("messages_sent"),
         "bytes sent": summary.get("message_bytes_sent"),
