@@ -115,10 +115,8 @@ def test_foreign_items_are_skipped_and_malformed_ones_refused():
 def test_exchange_resends_what_is_not_acknowledged():
     ex = PeerExchange("a", ["b"], resend_after_s=30.0, max_cells=3)
     ex.add_own(_cells("a", range(5)))
-    assert [c.sequence for c in ex.due_cells("b", 0.0)] == [0, 1, 2]  # chunks of max_cells
-    assert [c.sequence for c in ex.due_cells("b", 1.0)] == [3, 4]
-    assert ex.due_cells("b", 2.0) == []
-    # first word from b: it holds 0 and 1; all it lacks is due at once
+    assert ex.due_cells("b", 0.0) == []  # never heard: it gets states only
+    # first word from b: it holds 0 and 1; all it lacks is due at once, in chunks of max_cells
     assert ex.on_status("b", PeerStatus("b", 0.0, acks={"a": 2}), 3.0)
     assert [c.sequence for c in ex.due_cells("b", 4.0)] == [2, 3, 4]
     assert ex.due_cells("b", 5.0) == []
@@ -126,17 +124,25 @@ def test_exchange_resends_what_is_not_acknowledged():
     assert ex.due_cells("b", 10.0) == []  # 4 went out 6 s ago
     assert [c.sequence for c in ex.due_cells("b", 40.0)] == [4]
     assert ex.unacknowledged("b") == 1
+    assert ex.peers["b"].last_sent_s == {("a", 4): 40.0}  # acknowledged times are forgotten
+    ex.add_own(_cells("a", range(5, 9)))
+    assert [c.sequence for c in ex.due_cells("b", 41.0)] == [5, 6, 7]
+    assert [c.sequence for c in ex.due_cells("b", 42.0)] == [8]
+    # silent: nothing more; heard again: everything it lacks at once
+    assert ex.newly_silent(67.0) == ["b"] and ex.due_cells("b", 80.0) == []
+    assert ex.on_status("b", PeerStatus("b", 0.0, acks={"a": 4}), 90.0)
+    assert [c.sequence for c in ex.due_cells("b", 90.0)] == [4, 5, 6]
     with pytest.raises(ValueError, match="not a cell of a"):
         ex.add_own(_cells("b", [0]))
 
 
 def test_exchange_acknowledges_the_gap_free_prefix_and_drops_repeats():
     ex = PeerExchange("a", ["b"])
-    fresh = ex.receive("b", _cells("b", [0, 1, 3]) + _cells("a", [0]))
+    fresh = ex.receive("b", _cells("b", [0, 1, 3]) + _cells("a", [0]), 0.0)
     assert [c.sample_id for c in fresh] == ["b/0", "b/1", "b/3"]
     assert ex.acks() == {"b": 2}
-    assert ex.receive("b", _cells("b", [3, 1])) == []
-    ex.receive("b", _cells("b", [2]))
+    assert ex.receive("b", _cells("b", [3, 1]), 1.0) == []
+    ex.receive("b", _cells("b", [2]), 2.0)
     assert ex.acks() == {"b": 4}
     assert ex.peers["b"].cells_received == 4
 

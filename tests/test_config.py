@@ -41,6 +41,7 @@ def test_minimal_file_gets_defaults(tmp_path: Path) -> None:
     m = load_mission(write(tmp_path, MINIMAL))
     assert m.duration_h == 13.0 and m.grid.nx == 50 and m.grid.cell_size_m == 200.0
     assert m.communication.mode == "perfect" and math.isinf(m.communication.range_m)
+    assert m.communication.relay and m.communication.relay_after_periods == 3.0
     assert m.vehicle("a").speed_m_s == 1.6
     assert m.planner_config(m.vehicle("a")).noise_var_c2 == m.gp.noise_var_c2
 
@@ -53,6 +54,8 @@ def test_resolved_config_round_trips(tmp_path: Path) -> None:
     for a, b in zip(m.vehicles, again.vehicles, strict=True):
         assert m.planner_config(a) == again.planner_config(b)
     assert again.gp == m.gp and again.communication == m.communication
+    quiet = m.with_setting("communication.relay", False)
+    assert not load_mission(write(tmp_path, mission_to_toml(quiet))).communication.relay
 
 
 @pytest.mark.parametrize(
@@ -60,6 +63,8 @@ def test_resolved_config_round_trips(tmp_path: Path) -> None:
     [
         ("[communication]\nmode = 'radio'\n", "communication.mode"),
         ("[communication]\nloss_probability = 1.5\n", "communication.loss_probability"),
+        ("[communication]\nrelay = 'yes'\n", "communication.relay"),
+        ("[communication]\nrelay_after_periods = 0\n", "communication.relay_after_periods"),
         ("[grid]\ncell_size_m = -5\n", "grid.cell_size_m"),
         ("[grid]\nnxx = 5\n", "grid.nxx"),
         ("colour = 'red'\n", "colour"),

@@ -202,3 +202,13 @@ def test_sim_clock_runs_k_times_faster():
     assert clock.wall_to_sim(2.0) == 80.0
     with pytest.raises(ValueError, match="speed factor"):
         SimClock(0.0)
+
+
+def test_sim_clocks_of_one_origin_read_the_same():
+    origin = time.time() - 10.0
+    first = SimClock(20.0, origin_s=origin)
+    time.sleep(0.1)  # started later, as the next vehicle-sim of a fleet
+    second = SimClock(20.0, origin_s=origin)
+    a, b = first.now(), second.now()
+    assert abs(a - b) < 0.05 and a == pytest.approx(origin + 20.0 * (time.time() - origin),
+                                                    abs=0.1)

@@ -175,12 +175,16 @@ def test_sharing_passes_layers_both_ways():
         def delivery_time_s(self, *args) -> float:
             return 0.0
 
+        def in_range(self, distance_m: float) -> bool:
+            return True
+
     a = PeerSharing("a", ["b"], LAYERED, 1e-4, Link(), HistoricDataCodec(LAYERED, 1),
                     lambda peer, msg, delay: sent.append(msg))
     b = PeerSharing("b", ["a"], LAYERED, 1e-4, Link(), HistoricDataCodec(LAYERED, 2),
                     lambda peer, msg, delay: None)
     a.add_own([Observation((1, 1), 7.0, 1e-4, "a/0", 5.0, "a", layer=2),
                Observation((1, 1), 7.1, 1e-4, "a/1", 6.0, "a", layer=0)])
+    a.exchange.on_status("b", b.status(9.0, None, None, 0.5, None), 9.0)  # b is heard
     a.share(10.0, a.status(10.0, None, None, 0.5, None))
     got = b.receive("a", _wire(sent[0]), 10.0)
     assert [(o.sample_id, o.layer) for o in got.observations] == [("a/0", 2), ("a/1", 0)]

@@ -2,12 +2,22 @@
 
 :class:`PeerSharing` is the policy both transports use. It turns the vehicle's new cells and
 its state into messages through a :class:`ShareCodec` (the mission's wire format), decides what
-each peer still lacks (:class:`~auvsampler.agent.peer_exchange.PeerExchange`: acknowledgements
-and resends), passes every message through the mission's link model (loss, latency, range,
-bandwidth: ``links.delivery_time_s``) and hands the survivors to a carrier,
-``send(peer, message, delay_s)``: the in-process one of the fast simulator or IMC over UDP.
-The vehicle's state goes out every :func:`share_period_s`; new cells as soon as they close.
-Times are mission seconds; in messages they are POSIX vehicle time (``start_posix_s + t``).
+each peer still lacks (:class:`~auvsampler.agent.peer_exchange.PeerExchange`: acknowledgements,
+resends and relay of other vehicles' cells), passes every message through the mission's link
+model (loss, latency, bandwidth, surfacing: ``links.delivery_time_s``) and hands the survivors
+to a carrier, ``send(peer, message, delay_s)``: the in-process one of the fast simulator or IMC
+over UDP. The vehicle's state goes out every :func:`share_period_s`; new cells as soon as they
+close. Times are mission seconds; in messages they are POSIX vehicle time
+(``start_posix_s + t``).
+
+Range is judged where a message arrives, from positions both ends know now: the sender's, as
+its message states it, and the receiver's last fix. (The sender knows the peer only where its
+last heard state put it, which goes stale as soon as the peer is out of range.) Cells of other
+vehicles are relayed (:func:`relay_after_s`); states are not: a relayed position or
+destination of a vehicle out of range would be as old as its path through the fleet, and the
+planners that use them (Voronoi regions, exclusion around a peer's destination) would share out
+the area by where the vehicle was, not where it is; a peer's last state directly heard ages
+the same way, but only while it is out of range.
 """
 
 from __future__ import annotations
@@ -66,8 +76,12 @@ class LinkTiming(Protocol):
         """Whether delivery depends on the distance between the vehicles."""
         ...
 
-    def delivery_time_s(self, sender: str, receiver: str, send_time_s: float, size_bytes: int,
-                        distance_m: float) -> float | None: ...
+    def in_range(self, distance_m: float) -> bool:
+        """Whether a message carries over ``distance_m``."""
+        ...
+
+    def delivery_time_s(self, sender: str, receiver: str, send_time_s: float, size_bytes: int
+                        ) -> float | None: ...
 
 
 def share_period_s(mode: str, surfacing_interval_s: float, bytes_per_s: float,
@@ -82,6 +96,15 @@ def share_period_s(mode: str, surfacing_interval_s: float, bytes_per_s: float,
     return period
 
 
+def relay_after_s(share_period_s: float, latency_s: float, periods: float) -> float:
+    """Mission seconds a peer's cell is held before it is relayed to a peer still lacking it:
+    ``periods`` share periods and the latency. A peer's state, and with it its
+    acknowledgement, leaves at most one share period after a cell reached it and takes
+    ``latency_s`` to come back, so after a few periods a peer in the source's range has had the
+    cell and said so (unless its states were lost)."""
+    return periods * share_period_s + latency_s
+
+
 @dataclass
 class Received:
     """What one message from a peer brought."""
@@ -93,11 +116,13 @@ class Received:
 
 
 class PeerSharing:
-    """One vehicle's side of sharing cells, destination and position with its peers."""
+    """One vehicle's side of sharing cells, destination and position with its peers
+    (``relay_after_s``: relay peers' cells held that long; None: send only own cells)."""
 
     def __init__(self, vehicle: str, peers: Sequence[str], grid: MissionGrid,
                  noise_var_c2: float, links: LinkTiming, codec: ShareCodec, send: Send, *,
-                 resend_after_s: float = 30.0, silence_s: float = 60.0) -> None:
+                 resend_after_s: float = 30.0, silence_s: float = 60.0,
+                 relay_after_s: float | None = None) -> None:
         self.vehicle = vehicle
         self.peers = tuple(peers)
         self.grid = grid
@@ -106,11 +131,13 @@ class PeerSharing:
         self.codec = codec
         self.send = send
         self.exchange = PeerExchange(vehicle, self.peers, resend_after_s=resend_after_s,
-                                     silence_s=silence_s)
+                                     silence_s=silence_s, relay_after_s=relay_after_s)
         self.start_posix_s = 0.0
         self.prior_sent = 0
         self.prior_lost = 0
         self.bytes_sent = 0
+        self.out_of_range = 0
+        """Messages that arrived from a sender out of range (not heard)."""
 
     # -- counters and the link model --------------------------------------------------------
     @property
@@ -136,10 +163,12 @@ class PeerSharing:
         self.exchange.add_own([self.shared_cell(o) for o in observations])
 
     def add_received(self, source: str, observations: Sequence[Observation]) -> None:
-        """Cells of ``source`` already held (a resumed log): acknowledged, never merged again."""
+        """Cells of ``source`` already held (a resumed log): acknowledged, never merged again,
+        relayed like any other."""
         self.exchange.receive(source, [
-            SharedCell(source, parse_sample_id(o.sample_id)[1], o.cell, o.value_c, 0.0, o.layer)
-            for o in observations])
+            SharedCell(source, parse_sample_id(o.sample_id)[1], o.cell, o.value_c,
+                       self.start_posix_s + o.time_s, o.layer) for o in observations],
+            -math.inf)
 
     # -- sending ----------------------------------------------------------------------------
     def status(self, t: float, lat_deg: float | None, lon_deg: float | None, depth_m: float,
@@ -162,39 +191,57 @@ class PeerSharing:
         except ValueError as exc:
             logger.warning("%s: cannot encode cells for %s: %s", self.vehicle, peer, exc)
             return
-        distance = 0.0
-        theirs = self.exchange.peers[peer].status
-        if theirs is not None and self.links.uses_distance:
-            here, there = self._east_north(status), self._east_north(theirs)
-            if here is not None and there is not None:
-                distance = math.hypot(there[0] - here[0], there[1] - here[1])
         for msg in msgs:
             size = self.codec.size_bytes(msg)
-            when = self.links.delivery_time_s(self.vehicle, peer, t, size, distance)
+            when = self.links.delivery_time_s(self.vehicle, peer, t, size)
             if when is not None:
                 self.bytes_sent += size
                 self.send(peer, msg, max(0.0, when - t))
 
-    def _east_north(self, status: PeerStatus) -> tuple[float, float] | None:
-        """A state's position on the grid (None without one)."""
-        if status.lat_deg is None or status.lon_deg is None:
+    def _east_north(self, lat_deg: float | None, lon_deg: float | None
+                    ) -> tuple[float, float] | None:
+        """A position on the grid (None without one)."""
+        if lat_deg is None or lon_deg is None:
             return None
-        e, n = self.grid.latlon_to_east_north_m(status.lat_deg, status.lon_deg)
+        e, n = self.grid.latlon_to_east_north_m(lat_deg, lon_deg)
         return float(e), float(n)
 
     # -- receiving --------------------------------------------------------------------------
-    def receive(self, peer: str, msg: Any, t: float) -> Received:
-        """A message from ``peer``; raises ShareFormatError when it is malformed."""
+    def receive(self, peer: str, msg: Any, t: float,
+                position: tuple[float, float] | None = None) -> Received:
+        """A message from ``peer`` arriving where this vehicle is (``position``: lat, lon;
+        None: unknown); nothing of it is heard when the sender is out of range. Raises
+        ShareFormatError when it is malformed."""
         packet = self.codec.decode(msg)
+        if not self._within_range(peer, packet.status, position):
+            self.out_of_range += 1
+            return Received([], None, False)
         heard_again = False
         if packet.status is not None:
             heard_again = self.exchange.on_status(peer, packet.status, t)
-        fresh = self.exchange.receive(peer, packet.cells)
+        fresh = self.exchange.receive(peer, packet.cells, t)
         obs = [Observation(cell=c.cell, value_c=c.value_c, noise_var_c2=self.noise_var_c2,
                            sample_id=c.sample_id,
                            time_s=min(max(c.time_posix_s - self.start_posix_s, 0.0), t),
                            source=c.source, layer=c.layer) for c in fresh]
         return Received(obs, packet.status, heard_again)
+
+    def _within_range(self, peer: str, status: PeerStatus | None,
+                      position: tuple[float, float] | None) -> bool:
+        """Whether the sender (where its message, else its last state, puts it) is within
+        range of ``position``; True when either position is unknown."""
+        if not self.links.uses_distance or position is None:
+            return True
+        if status is None:
+            rec = self.exchange.peers.get(peer)
+            status = None if rec is None else rec.status
+        if status is None:
+            return True
+        there = self._east_north(status.lat_deg, status.lon_deg)
+        here = self._east_north(*position)
+        if there is None or here is None:
+            return True
+        return self.links.in_range(math.hypot(there[0] - here[0], there[1] - here[1]))
 
     def newly_silent(self, t: float) -> list[str]:
         return self.exchange.newly_silent(t)

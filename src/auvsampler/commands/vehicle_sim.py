@@ -44,6 +44,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="run the simulated clock K times faster than real time: positions "
                              "advance K x, the FollowReference timeout counts simulated "
                              "seconds, messages carry simulated time (default 1)")
+    parser.add_argument("--clock-origin", type=float, default=None, metavar="POSIX_S",
+                        help="with --speed-factor: the POSIX time at which the simulated clock "
+                             "equals the wall clock (default: when it starts); vehicle-sims "
+                             "given the same origin keep one clock, as a fleet on GPS time")
     parser.add_argument("--port", type=port, default=None,
                         help="IMC UDP port on 127.0.0.1 (default: first free from 6002, as DUNE)")
     parser.add_argument("--discovery-port", type=port, default=None,
@@ -78,7 +82,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         config = VehicleSimConfig(
             name=args.name, imc_id=args.imc_id, lat_deg=lat, lon_deg=lon,
-            speed_factor=args.speed_factor, imc_port=args.port,
+            speed_factor=args.speed_factor, clock_origin_s=args.clock_origin,
+            imc_port=args.port,
             discovery_port=args.discovery_port, announce_to=tuple(args.announce_to),
             require_announce=not args.accept_unannounced, lsf_path=args.lsf,
             limits=VehicleLimits(max_speed_m_s=args.max_speed),

@@ -112,6 +112,7 @@ class ActorRecords:
             "messages_sent": runner.messages_sent if runner else 0,
             "messages_lost": runner.messages_lost if runner else 0,
             "message_bytes_sent": runner.bytes_sent if runner else 0,
+            "messages_out_of_range": runner.messages_out_of_range if runner else 0,
             "ocean_samples_missing": self.prior_missing + ocean_missing,
             "plan_restarts": plan_restarts,
         }

@@ -15,14 +15,22 @@ from imcpy.coordinates import WGS84
 
 
 class SimClock:
-    """Epoch seconds running `speed_factor` times faster than the wall clock."""
+    """Epoch seconds running `speed_factor` times faster than the wall clock, from `start_s`
+    now (default: the wall clock's time), or from `origin_s`: the time at which this clock and
+    the wall clock agree (clocks given one origin and factor read the same, as vehicles on GPS
+    time do)."""
 
-    def __init__(self, speed_factor: float = 1.0, start_s: float | None = None):
+    def __init__(self, speed_factor: float = 1.0, start_s: float | None = None,
+                 origin_s: float | None = None):
         if not (math.isfinite(speed_factor) and speed_factor > 0):
             raise ValueError(f"speed factor must be > 0, got {speed_factor!r}")
         self.speed_factor = float(speed_factor)
-        self._epoch0 = time.time() if start_s is None else float(start_s)
+        wall = time.time()
         self._mono0 = time.monotonic()
+        if origin_s is not None:
+            self._epoch0 = float(origin_s) + self.speed_factor * (wall - float(origin_s))
+        else:
+            self._epoch0 = wall if start_s is None else float(start_s)
 
     def now(self) -> float:
         return self._epoch0 + self.speed_factor * (time.monotonic() - self._mono0)

@@ -6,7 +6,8 @@ one ``HistoricData``: ``base_lat``/``base_lon`` are the mission grid's centre (r
 ``base_time`` a whole multiple of 1024 s of POSIX vehicle time at or before its earliest item
 (exact in the message's 32-bit float). Its ``data`` holds ``HistoricSample`` items:
 
-- a cell: ``sys_id`` = IMC id of the actor that measured it, ``x``/``y`` = north/east offset
+- a cell: ``sys_id`` = IMC id of the actor that sent it (its own cells and those it relays for
+  other vehicles; the run marker names each cell's source), ``x``/``y`` = north/east offset
   (m) of the cell centre from the base, ``z`` = -depth of the cell's layer (dm, the sign DUNE's
   DataStore uses; a receiver takes the grid layer nearest it), ``t`` = observation time -
   base_time (s), ``priority`` 0, ``sample`` = ``Temperature`` (the cell mean, degrees C). A cell
@@ -352,10 +353,10 @@ def message_size_bytes(msg: imcpy.Message) -> int:
 class HistoricDataCodec:
     """The sharing wire format of one mission's vehicle: HistoricData (see the module docstring).
 
-    ``sys_id`` is the IMC id the sender's cells are stamped with; each cell carries the depth of
-    its layer. The actor sends these; the fast simulator carries the same messages as light
-    objects (:class:`~auvsampler.imc.share_packets.PacketCodec`), so its link studies count the
-    bytes the actor sends.
+    ``sys_id`` is the IMC id stamped on every cell the sender sends (its own and relayed ones);
+    each cell carries the depth of its layer. The actor sends these; the fast simulator carries
+    the same messages as light objects (:class:`~auvsampler.imc.share_packets.PacketCodec`), so
+    its link studies count the bytes the actor sends.
     """
 
     def __init__(self, grid: MissionGrid, sys_id: int) -> None:

@@ -62,6 +62,8 @@ class VehicleSimConfig:
     lat_deg: float = DUNE_DEFAULT_POSITION_DEG[0]
     lon_deg: float = DUNE_DEFAULT_POSITION_DEG[1]
     speed_factor: float = 1.0
+    clock_origin_s: float | None = None
+    """POSIX time at which the simulated clock equals the wall clock (None: when it starts)."""
     host: str = "127.0.0.1"
     imc_port: int | None = None
     """None: first free of 6002-6030 (DUNE's 'Local Port' and its fallback)."""
@@ -107,7 +109,8 @@ class VehicleSim(LoopbackActor):
         self.sim_config = config or VehicleSimConfig()
         super().__init__(self.sim_config.link_config())
         self.entities = dict(ENTITIES)
-        self.sim_clock = SimClock(self.sim_config.speed_factor)
+        self.sim_clock = SimClock(self.sim_config.speed_factor,
+                                  origin_s=self.sim_config.clock_origin_s)
         self.kinematics = Kinematics(self.sim_config.lat_deg, self.sim_config.lon_deg,
                                      self.sim_config.limits)
         self.plans = PlanEngine(self.system_name, self.sim_clock, self.kinematics,

@@ -94,6 +94,10 @@ class CommunicationConfig:
     ``"link"``: each message is lost with ``loss_probability``, arrives after ``latency_s``, only
     within ``range_m``, takes ``size / bytes_per_s`` to send, and only when both ends are at the
     surface, which happens every ``surfacing_interval_s`` (0: always connected).
+
+    ``relay``: a vehicle also forwards the cells of other vehicles it holds to a peer that lacks
+    them, once it has held them ``relay_after_periods`` share periods (plus the latency), so
+    cells reach vehicles out of their source's range through others.
     """
 
     mode: str = "perfect"
@@ -103,6 +107,8 @@ class CommunicationConfig:
     bytes_per_s: float = math.inf
     surfacing_interval_s: float = 0.0
     bytes_per_cell: int = 8
+    relay: bool = True
+    relay_after_periods: float = 3.0
 
 
 @dataclass(frozen=True)

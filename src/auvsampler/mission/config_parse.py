@@ -88,6 +88,12 @@ class _Table:
             raise ConfigError(f"{self.name(key)} must be <= {maximum}, got {value}")
         return value
 
+    def flag(self, key: str, default: bool) -> bool:
+        value = self.table.get(key, default)
+        if not isinstance(value, bool):
+            raise ConfigError(f"{self.name(key)} must be true or false, got {value!r}")
+        return value
+
     def text(self, key: str, default: str, choices: tuple[str, ...] | None = None) -> str:
         value = self.table.get(key, default)
         if not isinstance(value, str):
@@ -232,6 +238,8 @@ def _mission_from_dict(raw: dict[str, Any], source: str, base_dir: Path | None) 
         bytes_per_s=comm_t.number("bytes_per_s", math.inf, positive=True, allow_inf=True),
         surfacing_interval_s=comm_t.number("surfacing_interval_s", 0.0, minimum=0.0),
         bytes_per_cell=comm_t.integer("bytes_per_cell", 8, minimum=1),
+        relay=comm_t.flag("relay", True),
+        relay_after_periods=comm_t.number("relay_after_periods", 3.0, positive=True),
     )
     out_t = _Table(raw.get("output"), "output", TABLE_KEYS["output"])
     output = OutputConfig(

@@ -16,7 +16,8 @@ TABLE_KEYS: dict[str, frozenset[str]] = {
     "truth": frozenset({"time", "sampling", "start"}),
     "sensor": frozenset({"sample_interval_s", "noise_sd_c"}),
     "communication": frozenset({"mode", "loss_probability", "latency_s", "range_m", "bytes_per_s",
-                                "surfacing_interval_s", "bytes_per_cell"}),
+                                "surfacing_interval_s", "bytes_per_cell", "relay",
+                                "relay_after_periods"}),
     "output": frozenset({"metrics_interval_s", "snapshot_interval_s", "track_interval_s"}),
 }
 VEHICLE_KEYS = frozenset({"name", "start_cell", "speed_m_s", "depth_m", "first_waypoint",

@@ -1,8 +1,8 @@
 """Communication between vehicles: when (and whether) a message arrives.
 
 The link model is shared by the fast simulator and, for what an actor sends, the IMC actor: given
-a message's send time, size and the distance between the vehicles it answers the time the peer
-receives it, or None when it is lost.
+a message's send time and size it answers the time the peer receives it, or None when it is
+lost; the receiver asks it whether the sender was in range (:meth:`LinkModel.in_range`).
 """
 
 from __future__ import annotations
@@ -40,9 +40,15 @@ class LinkModel:
         """False when nothing can ever be delivered."""
         return self.config.mode != "none" and self.config.loss_probability < 1.0
 
-    def delivery_time_s(self, sender: str, receiver: str, send_time_s: float, size_bytes: int,
-                        distance_m: float) -> float | None:
-        """When ``receiver`` gets a message ``sender`` sent, or None if it never arrives."""
+    def in_range(self, distance_m: float) -> bool:
+        """Whether a message carries over ``distance_m`` (the receiver judges it, knowing both
+        ends' positions as they are)."""
+        return not self.uses_distance or distance_m <= self.config.range_m
+
+    def delivery_time_s(self, sender: str, receiver: str, send_time_s: float, size_bytes: int
+                        ) -> float | None:
+        """When ``receiver`` gets a message ``sender`` sent (if it is in range), or None if it
+        never arrives."""
         self.sent += 1
         cfg = self.config
         if cfg.mode == "none":
@@ -50,9 +56,6 @@ class LinkModel:
             return None
         if cfg.mode == "perfect":
             return send_time_s
-        if distance_m > cfg.range_m:
-            self.lost += 1
-            return None
         if cfg.loss_probability > 0 and self.rng.random() < cfg.loss_probability:
             self.lost += 1
             return None

@@ -19,7 +19,13 @@ from typing import Any
 import numpy as np
 
 from auvsampler.agent.aggregation import ClosedCell
-from auvsampler.agent.sharing import SHARE_PERIOD_S, PeerSharing, ShareCodec, share_period_s
+from auvsampler.agent.sharing import (
+    SHARE_PERIOD_S,
+    PeerSharing,
+    ShareCodec,
+    relay_after_s,
+    share_period_s,
+)
 from auvsampler.mission.assembly import (
     STOP_MISSION_END,
     MissionSetup,
@@ -56,6 +62,8 @@ class MissionRunner:
         comm = setup.mission.communication
         self.share_period_s = share_period_s(comm.mode, comm.surfacing_interval_s,
                                              comm.bytes_per_s, share_base_s)
+        relay_s = relay_after_s(self.share_period_s, comm.latency_s,
+                                comm.relay_after_periods) if comm.relay else None
         resume = resume or {}
         everyone = [v.name for v in setup.vehicles]
         # vehicles that know the same at the same time share one model (it is the combined map)
@@ -77,7 +85,8 @@ class MissionRunner:
             sharing = PeerSharing(
                 name, own_peers, setup.grid, setup.mission.gp.noise_var_c2,
                 LinkModel(comm, stream_rng(settings.link_seed)), codec(settings),
-                _sender(carrier, name), resend_after_s=resend_after_s, silence_s=silence_s)
+                _sender(carrier, name), resend_after_s=resend_after_s, silence_s=silence_s,
+                relay_after_s=relay_s)
             runner = VehicleRunner(setup, settings, core, sharing, vehicles[name], sensor,
                                    recorder)
             if state is not None:
@@ -216,6 +225,11 @@ class MissionRunner:
     @property
     def bytes_sent(self) -> int:
         return sum(r.sharing.bytes_sent for r in self.runners.values() if r.sharing)
+
+    @property
+    def messages_out_of_range(self) -> int:
+        """Messages that reached a vehicle from a sender out of range (not heard)."""
+        return sum(r.sharing.out_of_range for r in self.runners.values() if r.sharing)
 
 
 def _sender(carrier: Carrier, name: str) -> Callable[[str, Any, float], None]:

@@ -117,9 +117,20 @@ def fleet_summary(setup: MissionSetup, runner: Any, wall_s: float, *,
         "messages_sent": runner.messages_sent,
         "messages_lost": runner.messages_lost,
         "message_bytes_sent": runner.bytes_sent,
-        "per_vehicle": {r.name: vehicle_summary(r.core, rows, r.stop_reason)
+        "messages_out_of_range": runner.messages_out_of_range,
+        "per_vehicle": {r.name: {**vehicle_summary(r.core, rows, r.stop_reason),
+                                 **_sharing_counts(r.sharing)}
                         for r in runner.runners.values()},
     }
+
+
+def _sharing_counts(sharing: Any) -> dict[str, int]:
+    """What one vehicle sent (messages and bytes) and how many messages it heard from a sender
+    out of range."""
+    if sharing is None:
+        return {}
+    return {"messages_sent": sharing.messages_sent, "message_bytes_sent": sharing.bytes_sent,
+            "messages_out_of_range": sharing.out_of_range}
 
 
 def vehicle_mission_summary(setup: MissionSetup, core: DecisionCore,
@@ -159,6 +170,7 @@ def vehicle_mission_summary(setup: MissionSetup, core: DecisionCore,
         "messages_sent": counters["messages_sent"],
         "messages_lost": counters["messages_lost"],
         "message_bytes_sent": counters.get("message_bytes_sent", 0),
+        "messages_out_of_range": counters.get("messages_out_of_range", 0),
         "per_vehicle": {name: {
             **vehicle_summary(core, metrics_rows, stop_reason),
             "plan_restarts": counters.get("plan_restarts", 0),

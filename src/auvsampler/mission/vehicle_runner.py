@@ -144,15 +144,17 @@ class VehicleRunner:
         """A sharing message from ``peer``: its cells and state go to the core."""
         if self.sharing is None:
             return None
+        here = None if self.position is None else (self.position.lat_deg,
+                                                    self.position.lon_deg)
         try:
-            got = self.sharing.receive(peer, message, t)
+            got = self.sharing.receive(peer, message, t, here)
         except ShareFormatError as exc:
             self.recorder.event(t, "bad_message", peer=peer, error=str(exc))
             return None
         if got.heard_again:
             self.recorder.event(t, "peer_heard", peer=peer)
         if got.observations:
-            self.recorder.peer_cells(got.observations, t)
+            self.recorder.peer_cells(got.observations, t, via=peer)
             self.core.merge_peer_observations(got.observations, peer=peer)
         if got.status is not None:
             self._peer_state(peer, got.status, t)

@@ -13,8 +13,12 @@ Layout (all times ``time_s`` are mission seconds; temperatures in degrees Celsiu
     samples.csv       time_s,vehicle,lat_deg,lon_deg,depth_m,east_m,north_m,ix,iy,layer,value_c
                       every raw sample (ix = iy = -1 may mark a sample outside the grid;
                       layer: the grid's depth layer of depth_m)
-    cells.csv         time_s,vehicle,sample_id,ix,iy,layer,value_c,noise_var_c2,n_samples
-                      the per-cell observations assimilated; vehicle is who measured it
+    cells.csv         time_s,vehicle,sample_id,ix,iy,layer,value_c,noise_var_c2,n_samples,
+                      holder,via,received_s
+                      the per-cell observations assimilated, one row per map holding one:
+                      vehicle is who measured it, holder whose map took it, via the vehicle it
+                      came from (the holder for its own cells, a relaying peer for another's),
+                      received_s when the holder got it (its own: when the cell closed)
     tracks.csv        time_s,vehicle,lat_deg,lon_deg,east_m,north_m,depth_m   (position fixes)
     decisions.jsonl   one JSON object per line: time_s, vehicle, iteration, cell [ix, iy],
                       waypoint [ix, iy] or null, target, stop_reason, planning_time_s, extras
@@ -25,8 +29,9 @@ Layout (all times ``time_s`` are mission seconds; temperatures in degrees Celsiu
     summary.json      the caller's summary dict (scenario, seed, mae_final, per_vehicle, ...)
 
 ``layer`` indexes grid.json's ``depths_m`` (0 for a one-layer grid); folders written before the
-column existed read as layer 0. The fields and snapshots are 2-D: the map of the grid's one
-layer (a map of several layers will store them per layer).
+column existed read as layer 0, and before ``holder``, ``via`` and ``received_s`` as "", "" and
+NaN. The fields and snapshots are 2-D: the map of the grid's one layer (a map of several layers
+will store them per layer).
 
 CSV files start with a header row, are appended one row at a time and flushed at least every
 ``flush_interval_s`` seconds, so a crash loses only the last few seconds; a reader drops a last
@@ -66,7 +71,8 @@ SAMPLE_COLUMNS: dict[str, str] = {
 }
 CELL_COLUMNS: dict[str, str] = {
     "time_s": "f", "vehicle": "s", "sample_id": "s", "ix": "i", "iy": "i", "layer": "i",
-    "value_c": "f", "noise_var_c2": "f", "n_samples": "i",
+    "value_c": "f", "noise_var_c2": "f", "n_samples": "i", "holder": "s", "via": "s",
+    "received_s": "f",
 }
 TRACK_COLUMNS: dict[str, str] = {
     "time_s": "f", "vehicle": "s", "lat_deg": "f", "lon_deg": "f", "east_m": "f",
@@ -76,7 +82,7 @@ METRIC_COLUMNS: dict[str, str] = {
     "time_s": "f", "model": "s", "mae_c": "f", "rmse_c": "f", "mae_hotspot_c": "f",
     "mean_sd_c": "f", "cells_sampled": "i", "distance_m": "f",
 }
-COLUMN_DEFAULTS: dict[str, Any] = {"layer": 0}
+COLUMN_DEFAULTS: dict[str, Any] = {"layer": 0, "holder": "", "via": "", "received_s": math.nan}
 """Columns a folder written before they existed lacks, and the value such a folder reads as."""
 TABLE_FILES: dict[str, dict[str, str]] = {
     SAMPLES_FILE: SAMPLE_COLUMNS,

@@ -93,10 +93,14 @@ class RunRecorder:
         self._write([rec])
         self._cell_row(rec, self.vehicle)
 
-    def peer_cells(self, observations: Sequence[Observation], received_s: float) -> None:
+    def peer_cells(self, observations: Sequence[Observation], received_s: float,
+                   via: str | None = None) -> None:
+        """Cells of other vehicles that arrived at ``received_s`` from peer ``via`` (None:
+        from their sources)."""
         recs = [{"k": "peer_cell", "t": o.time_s, "recv_t": round(received_s, 3),
-                 "id": o.sample_id, "source": o.source, "ix": o.cell[0], "iy": o.cell[1],
-                 "layer": o.layer, "value_c": o.value_c, "noise_var_c2": o.noise_var_c2}
+                 "id": o.sample_id, "source": o.source, "via": o.source if via is None else via,
+                 "ix": o.cell[0], "iy": o.cell[1], "layer": o.layer, "value_c": o.value_c,
+                 "noise_var_c2": o.noise_var_c2}
                 for o in observations]
         self._write(recs)
         for r in recs:
@@ -157,7 +161,9 @@ class RunRecorder:
         if self.writer is None or self.writer.closed:
             return
         self.writer.add_cell(r["t"], who, r["id"], r["ix"], r["iy"], r["value_c"],
-                             r["noise_var_c2"], int(r.get("n", 0)), int(r.get("layer", 0)))
+                             r["noise_var_c2"], int(r.get("n", 0)), int(r.get("layer", 0)),
+                             holder=self.vehicle, via=r.get("via", who),
+                             received_s=r.get("recv_t", r["t"]))
 
     def _track_row(self, r: dict[str, Any]) -> None:
         if self.writer is None or self.writer.closed:

@@ -198,11 +198,18 @@ class RunWriter:
         noise_var_c2: float,
         n_samples: int,
         layer: int = 0,
+        holder: str | None = None,
+        via: str | None = None,
+        received_s: float | None = None,
     ) -> None:
-        """Append one assimilated per-cell observation (of depth ``layer``) to cells.csv."""
+        """Append one assimilated per-cell observation (of depth ``layer``) to cells.csv: the
+        map of ``holder`` (default: ``vehicle``, who measured it) took it from ``via`` (default:
+        ``vehicle``) at ``received_s`` (default: ``time_s``)."""
         self._row(CELLS_FILE, [
             float(time_s), str(vehicle), str(sample_id), int(ix), int(iy), int(layer),
             float(value_c), float(noise_var_c2), int(n_samples),
+            str(vehicle if holder is None else holder), str(vehicle if via is None else via),
+            float(time_s if received_s is None else received_s),
         ])
 
     def add_track(
