@@ -220,6 +220,33 @@ def _mission(**top):
     return mission_from_dict(raw)
 
 
+def test_a_fleet_start_time_is_where_every_mission_clock_counts_from():
+    import asyncio
+    from types import SimpleNamespace
+
+    from auvsampler.drive.actor_start import mission_start, wait_for_start
+
+    vm = open_mission(_mission())
+    v1 = vm.vehicle("v1")
+    on_time = mission_start(vm, v1, None, 5000.0, 1.6, start_posix_s=5000.0)
+    late = mission_start(vm, v1, None, 5030.0, 1.6, start_posix_s=5000.0)
+    alone = mission_start(vm, v1, None, 5030.0, 1.6)
+    assert on_time.clock.start_posix_s == late.clock.start_posix_s == 5000.0
+    assert (on_time.t_s, late.t_s, alone.t_s) == (0.0, 30.0, 0.0)
+    link = SimpleNamespace(position=SimpleNamespace(time_s=4990.0))
+
+    async def clock_runs() -> None:
+        await asyncio.sleep(0.05)
+        link.position.time_s = 5001.0
+
+    async def both() -> tuple[bool, bool]:
+        waiting = asyncio.gather(wait_for_start(link, 5000.0, lambda: False), clock_runs())
+        started = (await waiting)[0]
+        return started, await wait_for_start(link, 6000.0, lambda: True)
+
+    assert asyncio.run(both()) == (True, False)
+
+
 def test_ocean_time_follows_the_truth_config():
     vm = open_mission(_mission())
     ot = OceanTime(vm)

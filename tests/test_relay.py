@@ -59,6 +59,9 @@ def test_relay_takes_turns_between_sources_within_the_budget():
     ex.receive("b", _cells("b", range(5)), 0.0)
     ex.on_status("e", PeerStatus("e", T0, acks={"a": 3}), 0.0)
     assert [c.sample_id for c in ex.due_cells("e", 1.0)] == ["a/3", "b/0", "a/4", "b/1"]
+    ex.receive("a", _cells("a", [10**12]), 2.0)  # a wild number costs no loop to it
+    assert [c.sample_id for c in ex.due_cells("e", 3.0)] == ["a/1000000000000", "b/2", "b/3",
+                                                            "b/4"]
 
 
 def test_a_cell_arriving_directly_and_by_relay_is_assimilated_once():

@@ -116,7 +116,12 @@ class _Held:
 
     def lacking(self, ack: int) -> Iterator[tuple[SharedCell, float]]:
         """Held cells numbered ``ack`` or above, in order."""
-        for seq in range(max(ack, 0), self.top + 1):
+        start = max(ack, 0)
+        if self.top + 1 - start <= 2 * len(self.cells):
+            seqs: Iterable[int] = range(start, self.top + 1)  # numbers are mostly dense
+        else:
+            seqs = sorted(s for s in self.cells if s >= start)
+        for seq in seqs:
             entry = self.cells.get(seq)
             if entry is not None:
                 yield entry
@@ -240,8 +245,3 @@ class PeerExchange:
         """Own cells ``peer`` has not acknowledged."""
         ack = self.peers[peer].acks.get(self.vehicle, 0)
         return sum(1 for _ in self._held[self.vehicle].lacking(ack))
-
-    def held(self, source: str) -> int:
-        """How many cells of ``source`` are held."""
-        h = self._held.get(source)
-        return 0 if h is None else len(h.cells)

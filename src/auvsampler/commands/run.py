@@ -52,6 +52,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--hours", type=positive_float, default=None, metavar="H",
                         help="mission duration in hours of vehicle time (default: the "
                              "mission's)")
+    parser.add_argument("--start-at", type=float, default=None, metavar="POSIX_S",
+                        help="begin the mission when the vehicle's clock reads this POSIX time "
+                             "(actors given the same time begin together; one ready later "
+                             "joins at the mission time it is then; default: when the vehicle "
+                             "is ready)")
     parser.add_argument("--out", metavar="DIR", default=None,
                         help="run folder (default runs/VEHICLE-YYYYmmdd-HHMMSS; with --resume "
                              "the newest runs/VEHICLE-* holding a log)")
@@ -126,6 +131,7 @@ def run(args: argparse.Namespace) -> int:
             mission=mission, vehicle=args.vehicle, out_dir=out, ocean_host=args.ocean[0],
             ocean_port=args.ocean[1], peers=args.peers, place=args.place,
             duration_s=None if args.hours is None else args.hours * 3600.0,
+            start_posix_s=args.start_at,
             resume=args.resume, lsf=not args.no_lsf)
         link = LinkConfig(actor_system_name(args.vehicle), imc_port=args.imc_port,
                           discovery_port=args.discovery_port,

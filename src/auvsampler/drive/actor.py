@@ -38,7 +38,7 @@ from auvsampler.drive.actor_settings import (
     actor_system_name,
     log_file,
 )
-from auvsampler.drive.actor_start import mission_start, vehicle_ready
+from auvsampler.drive.actor_start import mission_start, vehicle_ready, wait_for_start
 from auvsampler.imc.link_config import LinkConfig
 from auvsampler.imc.peer_codec import HistoricDataCodec
 from auvsampler.mission.assembly import (
@@ -251,6 +251,10 @@ class MissionActor:
                                    place=self.settings.place, resumed=self.resumed is not None,
                                    finish_requested=self.control.finish_requested):
             return
+        start = self.settings.start_posix_s
+        if start is not None and self.resumed is None and not await wait_for_start(
+                self.link, start, self.control.finish_requested):
+            return
         await self._begin_mission()
         await self.control.wait_finish()
 
@@ -258,10 +262,11 @@ class MissionActor:
         assert self.setup is not None and self.vsettings is not None
         assert self.link.position is not None
         setup, state, vehicle_now = self.setup, self.resumed, self.link.position.time_s
-        start = mission_start(setup, self.vsettings, state, vehicle_now, self.vconfig.speed_m_s)
+        start = mission_start(setup, self.vsettings, state, vehicle_now, self.vconfig.speed_m_s,
+                              self.settings.start_posix_s)
         self.mission_clock = start.clock
-        self.records.write_start(setup, state, start.t_s, vehicle_now, self.system_name,
-                                 self.imc_id)
+        self.records.write_start(setup, state, start.t_s, vehicle_now,
+                                 start.clock.start_posix_s, self.system_name, self.imc_id)
         self.inputs.begin(start.clock, start.timer, self.vsettings.start_time_s)
         assert self.runner is not None and self._ocean is not None
         self.link._spawn(self._ocean.run(), "ocean")

@@ -92,14 +92,16 @@ class ActorRecords:
 
     # -- as the mission goes ------------------------------------------------------------------
     def write_start(self, setup: MissionSetup, state: ResumeState | None, t_s: float,
-                    vehicle_now_s: float, system_name: str, imc_id: int) -> None:
-        """The first record of this run: the mission's (it begins at vehicle time
-        ``vehicle_now_s``), or a resume's (at mission time ``t_s``)."""
+                    vehicle_now_s: float, start_posix_s: float, system_name: str, imc_id: int
+                    ) -> None:
+        """The first record of this run: the mission's (its clock counts from vehicle time
+        ``start_posix_s``), or a resume's (at mission time ``t_s``, vehicle time
+        ``vehicle_now_s``)."""
         assert self.recorder is not None and self.recorder.log is not None
         log = self.recorder.log
         if state is None:
             log.write("mission", vehicle=self.name, system=system_name, imc_id=imc_id,
-                      mission=setup.mission.name, mission_start_posix_s=vehicle_now_s,
+                      mission=setup.mission.name, mission_start_posix_s=start_posix_s,
                       duration_s=setup.duration_s, version=1)
         else:
             log.write("resume", t=t_s, vehicle_posix_s=vehicle_now_s, resumes=state.resumes + 1)

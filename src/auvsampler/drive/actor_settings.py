@@ -41,6 +41,10 @@ class ActorSettings:
     place: bool = False
     duration_s: float | None = None
     """Mission duration in vehicle seconds; None: the mission's (or the resumed log's)."""
+    start_posix_s: float | None = None
+    """Vehicle time (POSIX s) the mission clock counts from, so that actors given one start
+    begin together: one ready earlier waits for it, one ready later begins at the mission time
+    it is then. None: when the vehicle is ready."""
     resume: bool = False
     lsf: bool = True
     followref_timeout_s: float = 30.0

@@ -86,14 +86,28 @@ class MissionStart:
     """When and where the samples are taken from here on."""
 
 
+async def wait_for_start(link: VehicleLink, start_posix_s: float,
+                         finish_requested: Callable[[], bool]) -> bool:
+    """Wait until the vehicle's clock reads ``start_posix_s``; False when finishing was asked
+    first."""
+    while link.position is None or link.position.time_s < start_posix_s:
+        if finish_requested():
+            return False
+        await asyncio.sleep(0.02)
+    return True
+
+
 def mission_start(setup: MissionSetup, vsettings: VehicleSettings, state: ResumeState | None,
-                  vehicle_now_s: float, speed_m_s: float) -> MissionStart:
+                  vehicle_now_s: float, speed_m_s: float, start_posix_s: float | None = None
+                  ) -> MissionStart:
     """The mission clock and schedule of a mission beginning now (vehicle time
-    ``vehicle_now_s``), or resumed from ``state``: the next metrics and snapshot after the
-    logged ones, the next sample after the last logged one."""
+    ``vehicle_now_s``; its clock counts from ``start_posix_s``, default now), or resumed from
+    ``state``: the next metrics and snapshot after the logged ones, the next sample after the
+    last logged one."""
     next_metrics = next_snapshot = 0.0
     if state is None:
-        clock = MissionClock(vehicle_now_s)
+        clock = MissionClock(vehicle_now_s if start_posix_s is None
+                             else min(start_posix_s, vehicle_now_s))
     else:
         clock = MissionClock(state.mission_start_posix_s, floor_s=state.last_time_s)
         out = setup.mission.output

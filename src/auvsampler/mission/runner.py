@@ -146,7 +146,9 @@ class MissionRunner:
             if t >= self.setup.duration_s:
                 return
             runner.share_tick(t)
-            nxt = t + self.share_period_s
+            # the next tick on the schedule, so that a tick run late does not delay the rest
+            period = self.share_period_s
+            nxt = t_s + period * (math.floor((t - t_s) / period + 1e-9) + 1)
             if nxt < self.setup.duration_s:
                 self.clock.call_at(nxt, self._ticker(name, nxt), (name,), exact=False)
         return tick
