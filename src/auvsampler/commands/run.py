@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 from auvsampler.commands._errors import Interrupted, RunError, UsageError
 from auvsampler.commands._net_options import host_port, loopback_host_port, port
 from auvsampler.commands._paths import data_file, output_dir
-from auvsampler.commands._types import positive_float
+from auvsampler.commands._types import non_negative_float, positive_float
 
 if TYPE_CHECKING:
     from auvsampler.mission.config import MissionConfig
@@ -52,7 +52,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--hours", type=positive_float, default=None, metavar="H",
                         help="mission duration in hours of vehicle time (default: the "
                              "mission's)")
-    parser.add_argument("--start-at", type=float, default=None, metavar="POSIX_S",
+    parser.add_argument("--start-at", type=non_negative_float, default=None, metavar="POSIX_S",
                         help="begin the mission when the vehicle's clock reads this POSIX time "
                              "(actors given the same time begin together; one ready later "
                              "joins at the mission time it is then; default: when the vehicle "

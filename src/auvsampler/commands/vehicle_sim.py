@@ -10,7 +10,7 @@ from pathlib import Path
 from auvsampler.commands._errors import RunError, UsageError
 from auvsampler.commands._net_options import loopback_host_port, port
 from auvsampler.commands._paths import output_file
-from auvsampler.commands._types import latitude_deg, longitude_deg
+from auvsampler.commands._types import latitude_deg, longitude_deg, non_negative_float
 from auvsampler.commands._types import positive_float as positive
 from auvsampler.imc.kinematics import VehicleLimits
 from auvsampler.imc.vehicle_sim import DUNE_DEFAULT_POSITION_DEG, VehicleSim, VehicleSimConfig
@@ -44,7 +44,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="run the simulated clock K times faster than real time: positions "
                              "advance K x, the FollowReference timeout counts simulated "
                              "seconds, messages carry simulated time (default 1)")
-    parser.add_argument("--clock-origin", type=float, default=None, metavar="POSIX_S",
+    parser.add_argument("--clock-origin", type=non_negative_float, default=None,
+                        metavar="POSIX_S",
                         help="with --speed-factor: the POSIX time at which the simulated clock "
                              "equals the wall clock (default: when it starts); vehicle-sims "
                              "given the same origin keep one clock, as a fleet on GPS time")
