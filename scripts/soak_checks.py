@@ -81,9 +81,10 @@ def _sample_gaps(times: list[float], windows: dict[str, list[tuple[float, float]
 
 
 def _clock_offset_s(done: list[Fault], k: int) -> float:
-    """How far the other actor's mission clock is ahead of vehicle ``k``'s (0 without a fault
-    to read it from; each actor's mission starts when it has placed its vehicle)."""
-    for f in done:
+    """How far the other actor's mission clock is ahead of vehicle ``k``'s at the last fault
+    (0 without one; each actor's mission starts when it has placed its vehicle, and a rebooted
+    vehicle's clock may come back elsewhere)."""
+    for f in reversed(done):
         if f.what.startswith("ocean"):
             return f.times_s[1 - k] - f.times_s[k]
     return 0.0
