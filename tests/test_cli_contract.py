@@ -290,6 +290,15 @@ CASES = [
     (["oceanserver", "--max-line-bytes", "10"], "--max-line-bytes"),
     # scenarios
     (["scenarios", "--paths", "extra"], "unrecognized arguments"),
+    # dune-config
+    (["dune-config"], "--dune PATH"),
+    (["dune-config", "--etc", "{dir}"], "not DUNE's etc folder"),
+    (["dune-config", "--etc", "{missing}"], "--etc"),
+    (["dune-config", "--dune", "{file}"], "no executable dune"),
+    (["dune-config", "--dune", "{missing}"], "--dune"),
+    (["dune-config", "--etc", "{dir}", "--out", "{file}"], "--out"),
+    (["dune-config", "--etc", "{dir}", "--imc-id", "0xFFFF"], "--imc-id"),
+    (["dune-config", "--etc", "{dir}", "--udp-port", "0"], "--udp-port"),
 ]
 
 

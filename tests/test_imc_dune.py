@@ -9,7 +9,7 @@ on every interface, so the test runs only where loopback is the sole network int
 
 (AUVSAMPLER_DUNE_ALLOW_NETWORK=1 runs it anyway). DUNE is started from a generated config that
 includes the chosen one and turns off its multicast/broadcast announces, network servers and
-simulated acoustic modem.
+simulated acoustic modem (`auvsampler.imc.dune_config`).
 """
 
 from __future__ import annotations
@@ -17,7 +17,6 @@ from __future__ import annotations
 import asyncio
 import math
 import os
-import re
 import subprocess
 import time
 from pathlib import Path
@@ -26,65 +25,38 @@ import ifaddr
 import imcpy
 import pytest
 
+from auvsampler.imc.dune_config import (
+    DEFAULT_BASE,
+    DuneConfigError,
+    dune_executable,
+    find_etc_dir,
+    is_etc_dir,
+    write_dune_config,
+)
 from auvsampler.imc.followref_session import SessionPhase
 from auvsampler.imc.link_config import LinkConfig
 from auvsampler.imc.messages import displace_deg, distance_m, wants_next_reference
 from auvsampler.imc.vehicle_link import VehicleLink
 
 LAT0, LON0 = 63.43, 7.60
-OVERRIDES = """
-[Transports.Announce]
-Enable Multicast = 0
-Enable Broadcast = 0
-Enable Loopback = 1
-
-[Transports.HTTP]
-Enabled = Never
-
-[Transports.FTP]
-Enabled = Never
-
-[Transports.TCP.Server/BackSeat]
-Enabled = Never
-
-[Transports.TCP.Server/SlaveCPU]
-Enabled = Never
-
-[Simulators.AcousticModem]
-Enabled = Never
-
-[Maneuver.VehicleFormation.Swarm]
-Enabled = Never
-
-[Transports.Logging]
-Enabled = Never
-"""
 
 
 def _executable() -> Path:
     where = os.environ.get("AUVSAMPLER_DUNE")
     if not where:
         pytest.skip("AUVSAMPLER_DUNE is not set (DUNE build directory or executable)")
-    path = Path(where)
-    exe = path / "dune" if path.is_dir() else path
-    if not (exe.is_file() and os.access(exe, os.X_OK)):
-        pytest.skip(f"AUVSAMPLER_DUNE={where}: no executable dune there")
-    return exe
+    try:
+        return dune_executable(where)
+    except DuneConfigError as exc:
+        pytest.skip(f"AUVSAMPLER_DUNE={exc}")
 
 
 def _etc_dir(exe: Path) -> Path:
     explicit = os.environ.get("AUVSAMPLER_DUNE_ETC")
-    candidates = [Path(explicit)] if explicit else []
-    cache = exe.parent / "CMakeCache.txt"
-    if cache.is_file():
-        m = re.search(r"^CMAKE_HOME_DIRECTORY:INTERNAL=(.+)$", cache.read_text(), re.M)
-        if m:
-            candidates.append(Path(m.group(1).strip()) / "etc")
-    candidates += [exe.parent.parent / "etc", exe.parent / "etc"]
-    for c in candidates:
-        if (c / "auv").is_dir():
-            return c
-    pytest.skip("cannot find DUNE's etc directory; set AUVSAMPLER_DUNE_ETC")
+    etc = Path(explicit) if explicit else find_etc_dir(exe)
+    if etc is None or not is_etc_dir(etc):
+        pytest.skip("cannot find DUNE's etc directory; set AUVSAMPLER_DUNE_ETC")
+    return etc
 
 
 def _only_loopback() -> bool:
@@ -96,32 +68,21 @@ def _only_loopback() -> bool:
     return True
 
 
-def _vehicle_name(ini: Path, config: str) -> str:
-    m = re.search(r"^\s*Vehicle\s*=\s*(\S+)", ini.read_text(), re.M)
-    return m.group(1) if m else config
-
-
 @pytest.fixture
 def dune(tmp_path):
     exe = _executable()
     if not _only_loopback() and os.environ.get("AUVSAMPLER_DUNE_ALLOW_NETWORK") != "1":
         pytest.skip("DUNE test needs a loopback-only network namespace (see module docstring)")
     etc = _etc_dir(exe)
-    config = os.environ.get("AUVSAMPLER_DUNE_CONFIG", "lauv-simulator-1")
-    ini = etc / f"{config}.ini"
-    if not ini.is_file():
-        pytest.skip(f"DUNE config {ini} not found")
-    cfg_dir = tmp_path / "etc"
-    cfg_dir.mkdir()
-    (cfg_dir / "dune-etc").symlink_to(etc)
-    (cfg_dir / "simulation").symlink_to(etc / "simulation")
-    (cfg_dir / "auvsampler-test.ini").write_text(f"[Require dune-etc/{config}.ini]\n{OVERRIDES}")
+    base = os.environ.get("AUVSAMPLER_DUNE_CONFIG", DEFAULT_BASE)
+    if not (etc / f"{base}.ini").is_file():
+        pytest.skip(f"DUNE config {etc / base}.ini not found")
+    config = write_dune_config(etc, tmp_path / "etc", base=base)
     log = open(tmp_path / "dune.log", "wb")  # noqa: SIM115 - closed below
-    proc = subprocess.Popen([str(exe), "-d", str(cfg_dir), "-c", "auvsampler-test",
-                             "-p", "Simulation"], cwd=tmp_path, stdout=log,
+    proc = subprocess.Popen(config.command(exe), cwd=tmp_path, stdout=log,
                             stderr=subprocess.STDOUT)
     try:
-        yield _vehicle_name(ini, config), proc, tmp_path / "dune.log"
+        yield config.vehicle, proc, tmp_path / "dune.log"
     finally:
         proc.terminate()
         try:

@@ -17,6 +17,17 @@ def port(text: str) -> int:
     return value
 
 
+def imc_address(text: str) -> int:
+    """An IMC address for a system of our own: 1..0xFFFE, decimal or 0x-hex."""
+    try:
+        value = int(text, 0)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer IMC id: {text!r} (e.g. 0x00D1)") from None
+    if not 0 < value < 0xFFFF:
+        raise argparse.ArgumentTypeError(f"IMC id {text} outside 1..0xFFFE")
+    return value
+
+
 def host_port(text: str) -> tuple[str, int]:
     """``[HOST:]PORT``; the host defaults to 127.0.0.1."""
     host, sep, number = text.rpartition(":")

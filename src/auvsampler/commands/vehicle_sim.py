@@ -8,9 +8,9 @@ import logging
 from pathlib import Path
 
 from auvsampler.commands._errors import RunError, UsageError
-from auvsampler.commands._net_options import loopback_host_port, port
+from auvsampler.commands._net_options import imc_address, loopback_host_port, port
 from auvsampler.commands._paths import output_file
-from auvsampler.commands._types import latitude_deg, longitude_deg
+from auvsampler.commands._types import latitude_deg, longitude_deg, non_negative_float
 from auvsampler.commands._types import positive_float as positive
 from auvsampler.imc.kinematics import VehicleLimits
 from auvsampler.imc.vehicle_sim import DUNE_DEFAULT_POSITION_DEG, VehicleSim, VehicleSimConfig
@@ -20,20 +20,10 @@ HELP = ("run a simulated IMC vehicle on loopback that behaves like DUNE's lauv-s
         "(announce, EstimatedState, PlanControl, FollowReference)")
 
 
-def _imc_id(text: str) -> int:
-    try:
-        value = int(text, 0)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer IMC id: {text!r} (e.g. 0x00D1)") from None
-    if not 0 < value < 0xFFFF:
-        raise argparse.ArgumentTypeError(f"IMC id {text} outside 1..0xFFFE")
-    return value
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--name", default="lauv-simulator-1",
                         help="IMC system name (default: lauv-simulator-1)")
-    parser.add_argument("--imc-id", type=_imc_id, default=None,
+    parser.add_argument("--imc-id", type=imc_address, default=None,
                         help="IMC address, e.g. 0x00D1 (default: DUNE's id for "
                              "lauv-simulator-1, otherwise one derived from the name)")
     parser.add_argument("--lat", type=latitude_deg, default=None,
@@ -44,7 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="run the simulated clock K times faster than real time: positions "
                              "advance K x, the FollowReference timeout counts simulated "
                              "seconds, messages carry simulated time (default 1)")
-    parser.add_argument("--clock-anchor", type=float, default=None, metavar="POSIX_S",
+    parser.add_argument("--clock-anchor", type=non_negative_float, default=None, metavar="POSIX_S",
                         help="with --speed-factor: the simulated clock equals the wall clock at "
                              "this POSIX time and has run K times fast since, so vehicles "
                              "given the same anchor share one clock and a vehicle-sim started "
