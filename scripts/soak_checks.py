@@ -1,5 +1,5 @@
-"""What a soak must show afterwards, read from the run folders, the actors' logs and the
-vehicles' output (see soak.py)."""
+"""What a soak must show afterwards, read from the run folders, the actors' logs and IMC logs,
+and the vehicles' output (see soak.py)."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from soak_lsf import IGNORED_STOP, lsf_figures
 from soak_processes import Fleet
 
 from auvsampler.imc.followref import PATH_ERROR, TIMEOUT_ERROR
@@ -19,6 +20,8 @@ LATE_CELL_S = 600.0
 """A peer's cells closed in the mission's last this many seconds may not have arrived yet."""
 GAP_S = 5.0
 """A pause between two samples longer than this is reported."""
+QUOTED_LINES = 20
+"""Lines of the vehicle's output with a FollowReference error quoted in the report, at most."""
 
 
 @dataclass(frozen=True)
@@ -39,6 +42,8 @@ class VehicleResult:
     name: str
     failures: list[str] = field(default_factory=list)
     figures: dict[str, Any] = field(default_factory=dict)
+    quotes: list[str] = field(default_factory=list)
+    """The vehicle's FollowReference error lines and its plan FAILURE replies, verbatim."""
 
 
 def _outage_windows(done: list[Fault], k: int) -> dict[str, list[tuple[float, float]]]:
@@ -81,15 +86,30 @@ def _clock_offset_s(done: list[Fault], k: int) -> float:
     return 0.0
 
 
-def _vehicle_errors(path: Path) -> tuple[int, int, list[str]]:
-    text = path.read_text(errors="replace") if path.exists() else ""
-    failures = [ln for ln in text.splitlines() if "reply FAILURE" in ln
-                and "no plan is running" not in ln]
-    return text.count(TIMEOUT_ERROR), text.count(PATH_ERROR), failures
+def _vehicle_errors(paths: list[Path]) -> tuple[int, int, list[str], list[str]]:
+    """Counts of the FollowReference errors in the vehicle's output files, its plan failures
+    (a vehicle-sim's "reply FAILURE" lines) and the error lines themselves."""
+    timeouts = path_errors = 0
+    failures: list[str] = []
+    lines: list[str] = []
+    for path in paths:
+        text = path.read_text(errors="replace") if path.exists() else ""
+        timeouts += text.count(TIMEOUT_ERROR)
+        path_errors += text.count(PATH_ERROR)
+        failures += [ln for ln in text.splitlines() if "reply FAILURE" in ln
+                     and IGNORED_STOP not in ln]
+        lines += [f"{path.name}: {ln.strip()}" for ln in text.splitlines()
+                  if TIMEOUT_ERROR in ln or PATH_ERROR in ln]
+    return timeouts, path_errors, failures, lines
 
 
-def check_run(fleet: Fleet, k: int, done: list[Fault]) -> VehicleResult:
-    """Every check of one vehicle's run."""
+def _median(values: list[float]) -> float | None:
+    ordered = sorted(values)
+    return round(ordered[len(ordered) // 2], 1) if ordered else None
+
+
+def check_run(fleet: Fleet, k: int, done: list[Fault], since_s: float = 0.0) -> VehicleResult:
+    """Every check of one vehicle's run (DUNE's own logs begun since POSIX ``since_s``)."""
     name, other = fleet.names[k], fleet.names[1 - k]
     res = VehicleResult(name)
     fail = res.failures.append
@@ -140,12 +160,19 @@ def check_run(fleet: Fleet, k: int, done: list[Fault]) -> VehicleResult:
     explained, unexplained = _sample_gaps(sample_t, windows)
     if unexplained:
         fail(f"{len(unexplained)} unexplained pauses in sampling, e.g. {unexplained[:3]}")
-    timeouts, path_errors, plan_failures = _vehicle_errors(fleet.vehicle_output(k))
-    if timeouts or path_errors:
+    dune_logs = fleet.dune_log_outputs(k, since_s)
+    timeouts, path_errors, plan_failures, lines = _vehicle_errors([fleet.vehicle_output(k)])
+    log_timeouts, log_path_errors, _, log_lines = _vehicle_errors(dune_logs)
+    if timeouts or path_errors or log_timeouts or log_path_errors:
         fail(f"vehicle reported {timeouts} '{TIMEOUT_ERROR}' and {path_errors} "
-             f"'{PATH_ERROR}'")
+             f"'{PATH_ERROR}' (its own log: {log_timeouts} and {log_path_errors})")
+    imc, replies = lsf_figures(fleet.run_dir(k), name)
+    res.quotes = (lines + log_lines)[:QUOTED_LINES] + [f"plan FAILURE reply: {r!r}"
+                                                       for r in replies[:QUOTED_LINES]]
     recv = [r for r in log if r["k"] == "peer_cell"]
     delays = sorted(r["recv_t"] - r["t"] for r in recv if "recv_t" in r)
+    reached_m = [r["distance_m"] for r in log if r["k"] == "waypoint"
+                 and r["event"] == "reached" and "distance_m" in r]
     res.figures = {
         "samples": len(sample_t), "own cells": len(own), "peer cells": len(peer),
         "peer cells lacking at end": len(lacking),
@@ -154,12 +181,19 @@ def check_run(fleet: Fleet, k: int, done: list[Fault]) -> VehicleResult:
                                      default=0.0), 1),
         "plan restarts": pv.get("plan_restarts"), "plan failures": len(plan_failures),
         "waypoints reached": pv.get("waypoints_reached"),
+        "reached at median m": _median(reached_m),
+        "reached at max m": round(max(reached_m), 1) if reached_m else None,
+        **imc,
+        f"'{TIMEOUT_ERROR}'": timeouts, f"'{PATH_ERROR}'": path_errors,
         "messages sent": summary.get("messages_sent"),
         "bytes sent": summary.get("message_bytes_sent"),
-        "peer cell delay median s": round(delays[len(delays) // 2], 1) if delays else None,
-        "final MAE C": pv.get("mae_final"), "distance km": round(pv.get("distance_m", 0) / 1e3,
-                                                                 1),
+        "peer cell delay median s": _median(delays),
+        "peer cell delay max s": round(delays[-1], 1) if delays else None,
+        "final MAE C": round(pv["mae_final"], 4) if pv.get("mae_final") is not None else None,
+        "distance km": round(pv.get("distance_m", 0) / 1e3, 1),
     }
+    if dune_logs:
+        res.figures["DUNE log files read"] = len(dune_logs)
     return res
 
 
@@ -168,17 +202,21 @@ def print_report(results: list[VehicleResult], done: list[Fault], wall_s: float,
     """Print the faults, figures and checks; 0 when every check passed."""
     print(f"\nsoak: {len(done)} faults injected, {wall_s / 60.0:.1f} min wall at speed factor "
           f"{speed_factor:g}; output in {out}")
-    keys = list(results[0].figures)
-    print(f"{'':32s}" + "".join(f"{r.name:>20s}" for r in results))
+    keys = list(dict.fromkeys(key for r in results for key in r.figures))
+    width = max(32, *(len(key) + 2 for key in keys))
+    print(f"{'':{width}s}" + "".join(f"{r.name:>20s}" for r in results))
     for key in keys:
-        print(f"{key:32s}" + "".join(f"{r.figures.get(key)!s:>20s}" for r in results))
+        print(f"{key:{width}s}" + "".join(f"{r.figures.get(key)!s:>20s}" for r in results))
+    for r in results:
+        for quote in r.quotes:
+            print(f"{r.name}: {quote}")
     report = {"wall_s": round(wall_s, 1), "speed_factor": speed_factor,
               "faults": [{"fault": f.what, "vehicle": results[f.vehicle].name,
                           "mission_s": {r.name: round(t, 1) for r, t in zip(results, f.times_s,
                                                                              strict=True)}}
                          for f in done],
-              "vehicles": {r.name: {"figures": r.figures, "failures": r.failures}
-                           for r in results}}
+              "vehicles": {r.name: {"figures": r.figures, "failures": r.failures,
+                                    "quotes": r.quotes} for r in results}}
     (out / "soak.json").write_text(json.dumps(report, indent=2) + "\n")
     failed = [f"{r.name}: {f}" for r in results for f in r.failures]
     for f in failed:

@@ -1,8 +1,10 @@
-"""The soak's processes: one ocean server, two vehicle-sims, two actors, and the faults on them.
+"""The soak's processes: one ocean server, two vehicles (vehicle-sims or DUNE simulators), two
+actors, and the faults on them.
 
 Every process writes its stdout and stderr to a file in the soak folder. Ports are fixed so a
 restarted process comes back where its peers expect it (the soak runs in a private network
-namespace, where they are free).
+namespace, where they are free). DUNE takes the first free of the discovery ports 30100-30104,
+so beside DUNE the actors hear on 30102 and 30103.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import time
 from pathlib import Path
 from typing import IO
 
+from auvsampler.imc.dune_config import find_etc_dir, write_dune_config
 from auvsampler.mission.scenarios import load_scenario
 
 OCEAN_PORT = 28813
@@ -47,9 +50,15 @@ def mission_time_s(log: Path) -> float:
 
 
 class Fleet:
-    """The soak's processes in ``out``: start, fault, restart, stop."""
+    """The soak's processes in ``out``: start, fault, restart, stop.
 
-    def __init__(self, out: Path, config: str, speed_factor: float, hours: float) -> None:
+    ``dune`` (DUNE's executable) runs DUNE's lauv simulator for each vehicle, from a
+    configuration written to ``out/dune-config`` (``dune_logging`` keeps DUNE's logger on),
+    instead of `auvsampler vehicle-sim`.
+    """
+
+    def __init__(self, out: Path, config: str, speed_factor: float, hours: float,
+                 dune: Path | None = None, dune_logging: bool = False) -> None:
         mission = load_scenario(config)
         if len(mission.vehicles) != 2:
             raise SystemExit(f"soak: the mission {config!r} has {len(mission.vehicles)} "
@@ -67,6 +76,17 @@ class Fleet:
         self.actor_exits: list[list[int]] = [[], []]
         self.starts = {"ocean": 0, "vehicle": [0, 0], "actor": [0, 0]}
         self._files: list[IO[bytes]] = []
+        self.dune = dune
+        self.dune_commands = self._dune_configs(dune, dune_logging) if dune else []
+        self.actor_discovery_ports = VEHICLE_DISCOVERY_PORTS if dune else DISCOVERY_PORTS
+
+    def _dune_configs(self, dune: Path, logging: bool) -> list[list[str]]:
+        etc = find_etc_dir(dune)
+        if etc is None:
+            raise SystemExit(f"soak: cannot find DUNE's etc folder for {dune}")
+        return [write_dune_config(etc, self.out / "dune-config", vehicle=name,
+                                  udp_port=VEHICLE_IMC_PORTS[k], logging=logging).command(dune)
+                for k, name in enumerate(self.names)]
 
     # -- paths ------------------------------------------------------------------------------
     def run_dir(self, k: int) -> Path:
@@ -76,12 +96,27 @@ class Fleet:
         return self.run_dir(k) / f"agent-{self.names[k]}.log"
 
     def vehicle_output(self, k: int) -> Path:
-        return self.out / f"vehicle-sim-{self.names[k]}.txt"
+        kind = "dune" if self.dune else "vehicle-sim"
+        return self.out / f"{kind}-{self.names[k]}.txt"
+
+    def dune_log_outputs(self, k: int, since_s: float) -> list[Path]:
+        """The Output.txt of DUNE's own logs of vehicle ``k`` begun since POSIX ``since_s``
+        (DUNE logs under its build folder's log/, an installed one under ../log)."""
+        if self.dune is None:
+            return []
+        found = []
+        for base in (self.dune.parent / "log", self.dune.parent.parent / "log"):
+            found += [p for p in (base / self.names[k]).glob("*/*/Output.txt")
+                      if p.stat().st_mtime >= since_s]
+        return sorted(found)
 
     # -- processes --------------------------------------------------------------------------
     def _spawn(self, args: list[str], output: str) -> subprocess.Popen[bytes]:
+        """Start `auvsampler ARGS`, or ARGS itself when it is an executable's path."""
         fh = open(self.out / output, "ab")  # noqa: SIM115 - closed in stop_all
         self._files.append(fh)
+        if Path(args[0]).is_absolute():
+            return subprocess.Popen(args, stdout=fh, stderr=subprocess.STDOUT, cwd=self.out)
         return subprocess.Popen([sys.executable, "-m", "auvsampler", *args], stdout=fh,
                                 stderr=subprocess.STDOUT)
 
@@ -91,6 +126,9 @@ class Fleet:
 
     def _start_vehicle(self, k: int) -> None:
         self.starts["vehicle"][k] += 1
+        if self.dune:
+            self.vehicles[k] = self._spawn(self.dune_commands[k], self.vehicle_output(k).name)
+            return
         self.vehicles[k] = self._spawn(
             ["vehicle-sim", "-v", "--name", self.names[k], "--speed-factor",
              str(self.speed_factor), "--clock-anchor", f"{self.clock_anchor_s:.3f}",
@@ -102,7 +140,7 @@ class Fleet:
         self.starts["actor"][k] += 1
         args = ["run", "--vehicle", self.names[k], "--place", "--out", str(self.run_dir(k)),
                 "--ocean", f"127.0.0.1:{OCEAN_PORT}", "--imc-port", str(ACTOR_IMC_PORTS[k]),
-                "--discovery-port", str(DISCOVERY_PORTS[k])]
+                "--discovery-port", str(self.actor_discovery_ports[k])]
         if resume:
             args.append("--resume")
         else:
@@ -113,7 +151,7 @@ class Fleet:
         self._start_ocean()
         for k in (0, 1):
             self._start_vehicle(k)
-        time.sleep(2.0)  # the server and the vehicles up before the actors look for them
+        time.sleep(5.0 if self.dune else 2.0)  # the server and vehicles up before the actors
         for k in (0, 1):
             self._start_actor(k, resume=False)
 
