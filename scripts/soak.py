@@ -42,6 +42,12 @@ from soak_processes import Fleet, mission_time_s  # noqa: E402
 from auvsampler.imc.dune_config import DuneConfigError, dune_executable  # noqa: E402
 
 NETNS_FLAG = "--in-netns"
+FAULT_DEFAULTS = {"ocean_down_s": 300.0, "silence_min": 30.0, "reboot_at_h": 5.0,
+                  "kill_at_h": [7.0, 9.5], "speed_factor": 50.0}
+"""The defaults of the options left out, beside the built-in vehicles."""
+DUNE_DEFAULTS = {"ocean_down_s": 0.0, "silence_min": 0.0, "reboot_at_h": None,
+                 "kill_at_h": [], "speed_factor": 1.0}
+"""Beside DUNE: every fault off, real time."""
 
 
 def _schedule(args: argparse.Namespace, hours: float) -> list[tuple[float, str, int]]:
@@ -61,13 +67,6 @@ def _schedule(args: argparse.Namespace, hours: float) -> list[tuple[float, str, 
     for k, at_h in enumerate(args.kill_at_h):
         events.append((at_h * 3600.0, "actor_kill", k % 2))
     return sorted(events)
-
-
-FAULT_DEFAULTS = {"ocean_down_s": 300.0, "silence_min": 30.0, "reboot_at_h": 5.0,
-                  "kill_at_h": [7.0, 9.5], "speed_factor": 50.0}
-"""Beside the built-in vehicles; beside DUNE every fault is off and the speed factor 1."""
-DUNE_DEFAULTS = {"ocean_down_s": 0.0, "silence_min": 0.0, "reboot_at_h": None,
-                 "kill_at_h": [], "speed_factor": 1.0}
 
 
 def _run(args: argparse.Namespace) -> int:
