@@ -297,6 +297,15 @@ CASES = [
     (["neptus-log", "{run}", "--imc-xml", "{dir}"], "is a folder"),
     # scenarios
     (["scenarios", "--paths", "extra"], "unrecognized arguments"),
+    # dune-config
+    (["dune-config"], "--dune PATH"),
+    (["dune-config", "--etc", "{dir}"], "not DUNE's etc folder"),
+    (["dune-config", "--etc", "{missing}"], "--etc"),
+    (["dune-config", "--dune", "{file}"], "no executable dune"),
+    (["dune-config", "--dune", "{missing}"], "--dune"),
+    (["dune-config", "--etc", "{dir}", "--out", "{file}"], "--out"),
+    (["dune-config", "--etc", "{dir}", "--imc-id", "0xFFFF"], "--imc-id"),
+    (["dune-config", "--etc", "{dir}", "--udp-port", "0"], "--udp-port"),
 ]
 
 
