@@ -131,6 +131,36 @@ def test_learning_gp_refits_on_a_doubling_schedule_and_keeps_every_observation()
     assert np.allclose(gp.sd_grid()[grid.ocean], ref.sd_grid()[grid.ocean], atol=1e-9)
 
 
+def test_a_refit_whose_rebuild_fails_leaves_the_model_as_it_was(monkeypatch):
+    """The refit frees the old model before building the new one; should the new one fail,
+    the model is rebuilt as it was (the hyperparameters before, every cell held)."""
+    grid = grid_with_land()
+    truth = 7.0 + smooth_field(grid, 3)
+    obs = line_observations(grid, truth, [5, 12], "v1")[:FIRST_REFIT_CELLS]
+    gp = make_learning(grid)
+    gp.assimilate(obs[:-1])
+    start = gp.parameters
+    assimilate, calls = GridGP.assimilate, []
+
+    def failing_rebuild(self, observations):
+        calls.append(self)
+        if len(calls) == 2:  # the current model takes the cell, then the rebuild fails
+            raise ValueError("not positive definite")
+        return assimilate(self, observations)
+
+    monkeypatch.setattr(GridGP, "assimilate", failing_rebuild)
+    with pytest.raises(ValueError, match="positive definite"):
+        gp.assimilate(obs[-1:])
+    monkeypatch.undo()
+    assert len(calls) == 3 and gp.parameters == start and not gp.refits
+    assert gp.n_observations == FIRST_REFIT_CELLS
+    ref = GridGP(grid, np.full(grid.shape, 7.0 + start.trend_c),
+                 Matern32Kernel(start.variance_c2, start.range_m))
+    ref.assimilate(obs)
+    assert np.allclose(gp.mean_grid()[grid.ocean], ref.mean_grid()[grid.ocean], atol=1e-12)
+    assert np.allclose(gp.sd_grid()[grid.ocean], ref.sd_grid()[grid.ocean], atol=1e-12)
+
+
 def test_learning_is_deterministic_and_copies_are_independent():
     grid = grid_with_land()
     truth = 7.0 + smooth_field(grid, 4)

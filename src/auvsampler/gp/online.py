@@ -220,14 +220,25 @@ class LearningGP:
                             learn_beta=self.covariate is not None,
                             max_iterations=self.max_iterations)
         new = replace(new, noise_var_c2=max(new.noise_var_c2, self.noise_floor_var_c2))
+        time_s = self._gp.time_s
+        del self._gp  # the old model's arrays are freed before the new model's are made
+        try:
+            self._gp = self._conditioned(new, time_s)
+        except ValueError:
+            self._gp = self._conditioned(self.parameters, time_s)  # the model as it was
+            raise
         self.parameters = new
-        gp = self._build(new)
-        if self._gp.time_s is not None:
-            gp.set_time(self._gp.time_s)  # the rebuilt model ages its data from the same time
-        gp.assimilate(self._for_model(obs))
-        self._gp = gp
         self.refits.append(Refit(len(obs), new, time.perf_counter() - t0))
         return new
+
+    def _conditioned(self, p: Hyperparameters, time_s: float | None) -> GridGP:
+        """A GP with ``p`` conditioned on every observation held, its data aged from
+        ``time_s`` (the map time of the model it replaces)."""
+        gp = self._build(p)
+        if time_s is not None:
+            gp.set_time(time_s)
+        gp.assimilate([replace(o, noise_var_c2=p.noise_var_c2) for o in self._obs])
+        return gp
 
     # -- copies -------------------------------------------------------------------------------
     def copy(self) -> LearningGP:
