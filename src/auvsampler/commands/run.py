@@ -113,12 +113,14 @@ def _mission_and_out(args: argparse.Namespace) -> tuple[MissionConfig, Path]:
 
 def run(args: argparse.Namespace) -> int:
     from auvsampler.drive.actor import MissionActor
+    from auvsampler.drive.actor_memory import fix_mmap_threshold
     from auvsampler.drive.actor_settings import ActorSettings, actor_system_name
     from auvsampler.imc.link_config import LinkConfig
     from auvsampler.mission.config import ConfigError
     from auvsampler.mission.report import format_summary
 
     mission, out = _mission_and_out(args)
+    fix_mmap_threshold()  # a long mission's freed arrays leave the resident set
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")
     try:
