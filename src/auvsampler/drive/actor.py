@@ -222,6 +222,7 @@ class MissionActor:
         assert setup is not None
         recorder = self.records.open(setup, self.vconfig.depth_m, records, state)
         self._ocean_time = OceanTime(setup)
+        setup.field.close()  # the ocean server answers the samples: its arrays are not needed here
         if state is not None:
             self.resumed = state
             self.waypoints_reached = state.waypoints_reached
