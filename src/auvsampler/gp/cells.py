@@ -19,6 +19,10 @@ import scipy.fft
 from auvsampler.gp.kernels import Kernel
 from auvsampler.grid import Cell, MissionGrid
 
+#: Rows of the prior covariance computed at once: each of the kernel's few temporaries is
+#: ``8 * KERNEL_CHUNK_ROWS * n`` bytes (0.6 MB at 2 500 cells).
+KERNEL_CHUNK_ROWS = 32
+
 
 class OceanCells:
     """Map between grid cells / flat indices and the GP's state index (sea cells only)."""
@@ -94,22 +98,25 @@ class OceanCells:
         d *= self.grid.cell_size_m
         return d
 
-    def kernel_rows(self, kernel: Kernel, rows: np.ndarray) -> np.ndarray:
-        """Prior covariance rows ``K[rows, :]`` (amplitude applied)."""
-        k = kernel(self.distances_m(rows))
-        if self.amplitude is not None:
-            a = self.amplitude
-            k *= a[np.asarray(rows, dtype=np.intp)][:, None]
-            k *= a[None, :]
-        return k
-
-    def kernel_matrix(self, kernel: Kernel, chunk_rows: int = 512) -> np.ndarray:
-        """The full ``(n, n)`` prior covariance, built in row chunks (no other n x n temporary)."""
-        out = np.empty((self.n, self.n))
-        for start in range(0, self.n, chunk_rows):
-            rows = np.arange(start, min(start + chunk_rows, self.n))
-            out[rows] = self.kernel_rows(kernel, rows)
+    def kernel_rows(self, kernel: Kernel, rows: np.ndarray, chunk_rows: int = KERNEL_CHUNK_ROWS
+                    ) -> np.ndarray:
+        """Prior covariance rows ``K[rows, :]`` (amplitude applied), ``chunk_rows`` at a time:
+        the distances and the kernel's temporaries never exceed a few chunks."""
+        rows = np.asarray(rows, dtype=np.intp)
+        out = np.empty((rows.size, self.n))
+        for start in range(0, rows.size, chunk_rows):
+            part = rows[start : start + chunk_rows]
+            k = kernel(self.distances_m(part))
+            if self.amplitude is not None:
+                a = self.amplitude
+                k *= a[part][:, None]
+                k *= a[None, :]
+            out[start : start + part.size] = k
         return out
+
+    def kernel_matrix(self, kernel: Kernel) -> np.ndarray:
+        """The full ``(n, n)`` prior covariance (no other n x n temporary)."""
+        return self.kernel_rows(kernel, np.arange(self.n))
 
 
 def _as_cell(cell: object) -> tuple[int, int]:
