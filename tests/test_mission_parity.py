@@ -66,3 +66,18 @@ def test_start_time_delays_the_start_and_shortens_the_budget() -> None:
     other = result.summary["per_vehicle"][mission.vehicles[1].name]
     assert late["samples"] < other["samples"]
     assert late["distance_m"] <= v0.speed_m_s * 2400.0 + 1.0
+
+
+def test_a_learning_gp_is_estimated_before_the_mission_once_per_mission(monkeypatch) -> None:
+    import auvsampler.gp.online as online
+
+    fits = []
+    estimate = online.premission_hyperparameters
+    monkeypatch.setattr(online, "premission_hyperparameters",
+                        lambda *a, **k: fits.append(1) or estimate(*a, **k))
+    setup = open_mission(load_scenario("no-comms").with_overrides(duration_h=1.0))
+    cores = [build_core(setup, v) for v in setup.vehicles]
+    combined = setup.model_builder()()
+    assert len(fits) == 1
+    assert cores[0].model is not cores[1].model is not combined
+    assert cores[0].model.start_parameters == cores[1].model.start_parameters

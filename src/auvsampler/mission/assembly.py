@@ -9,6 +9,7 @@ mission decides alike whichever vehicles move it.
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -106,6 +107,8 @@ class MissionSetup:
     """The pre-mission fit result; None without ``[gp] fit = true``."""
     duration_s: float
     vehicles: list[VehicleSettings]
+    _model_builder: Callable[[], Any] | None = dataclasses.field(
+        default=None, init=False, repr=False, compare=False)
 
     @property
     def grid(self) -> MissionGrid:
@@ -118,8 +121,12 @@ class MissionSetup:
         raise ConfigError(f"no vehicle {name!r} in mission {self.mission.name!r}")
 
     def model_builder(self) -> Callable[[], Any]:
-        """Makes a fresh GP on the mission prior (one per vehicle, one for the combined map)."""
-        return self.mission.gp.model_builder(self.grid, self.fields.prior_c, self.fields.steps_c)
+        """Makes a fresh GP on the mission prior (one per vehicle, one for the combined map);
+        made once per mission, so a learning GP's pre-mission estimate is fitted once."""
+        if self._model_builder is None:
+            self._model_builder = self.mission.gp.model_builder(
+                self.grid, self.fields.prior_c, self.fields.steps_c)
+        return self._model_builder
 
 
 def open_mission(mission: MissionConfig, duration_s: float | None = None) -> MissionSetup:
