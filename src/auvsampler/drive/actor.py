@@ -31,6 +31,7 @@ from typing import Any
 
 from auvsampler.drive.actor_control import MissionControl
 from auvsampler.drive.actor_inputs import ActorInputs, ActorLink
+from auvsampler.drive.actor_memory import release_free_heap
 from auvsampler.drive.actor_records import ActorRecords
 from auvsampler.drive.actor_settings import (
     ActorSettings,
@@ -244,6 +245,7 @@ class MissionActor:
         self.inputs.runner = self.runner
         own = self.runner.runners[self.name]
         self.vehicle.last_good = lambda: own.good_position or self.vehicle.good_position
+        release_free_heap()  # what the start-up freed (file decoding, pre-mission fit)
 
     # ----------------------------------------------------------------- driving
     async def _drive(self) -> None:
