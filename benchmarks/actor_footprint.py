@@ -4,9 +4,12 @@ Starts an ocean server (`auvsampler oceanserver`), the built-in vehicle (`auvsam
 vehicle-sim`, real time unless --speed-factor) and one actor (`auvsampler run --place`) of a
 mission (default: the default scenario, 50 x 50 cells, the learning GP and the sweep), each as
 its own process, and reads the actor's /proc entry every --period-s for the whole mission
-(--minutes of vehicle time; start-up included). Prints, and with --json writes, the peak
+(--minutes of wall time, start-up included; --minutes x --speed-factor of vehicle time). With
+--fleet every vehicle of the mission gets its vehicle and its actor, the actors sharing with one
+another, so each model holds its peers' cells too. Prints, and with --json writes, the peak
 resident set (`rss_mb_peak`, MB), the mean CPU over the run (`cpu_percent_mean`, % of one
-core) and the 99th percentile of the per-second CPU (`cpu_percent_p99_per_second`).
+core) and the 99th percentile of the per-second CPU (`cpu_percent_p99_per_second`): of the one
+actor, or with --fleet the largest over the actors (each actor's under `per_vehicle`).
 Linux only (/proc).
 """
 
@@ -22,6 +25,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 PAGE_MB = os.sysconf("SC_PAGE_SIZE") / 1e6
 TICKS_S = os.sysconf("SC_CLK_TCK")
@@ -50,44 +54,62 @@ def _percentile(values: list[float], q: float) -> float:
     return ordered[k]
 
 
-def measure(config: str, vehicle: str, minutes: float, speed_factor: float, period_s: float,
-            out_dir: Path) -> dict[str, float | int | str]:
-    """Run the three processes and watch the actor until its mission ends."""
+class _Watched:
+    """One actor's process and what has been read of it."""
+
+    def __init__(self, proc: subprocess.Popen, t0: float) -> None:
+        self.proc = proc
+        self.cpu_s = 0.0
+        self.rss_peak_mb = 0.0
+        self.per_second: list[float] = []
+        self.last = (t0, 0.0)
+
+    def read(self, now: float) -> None:
+        try:
+            cpu, rss = _cpu_s(self.proc.pid), _rss_mb(self.proc.pid)
+        except (FileNotFoundError, ProcessLookupError, IndexError):
+            return
+        self.rss_peak_mb = max(self.rss_peak_mb, rss)
+        if now - self.last[0] >= 1.0:
+            self.per_second.append(100.0 * (cpu - self.last[1]) / (now - self.last[0]))
+            self.last = (now, cpu)
+        self.cpu_s = cpu
+
+
+def measure(config: str, vehicles: list[str], minutes: float, speed_factor: float,
+            period_s: float, out_dir: Path) -> dict[str, Any]:
+    """Run the processes and watch the actors until their missions end."""
     ocean_port = _free_port(socket.SOCK_STREAM)
-    discovery = _free_port(socket.SOCK_DGRAM)
+    discovery = {v: _free_port(socket.SOCK_DGRAM) for v in vehicles}
     exe = [sys.executable, "-m", "auvsampler"]
     quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
-    procs = [
-        subprocess.Popen([*exe, "oceanserver", "--port", str(ocean_port)], **quiet),
-        subprocess.Popen([*exe, "vehicle-sim", "--name", vehicle, "--speed-factor",
-                          str(speed_factor), "--announce-to", f"127.0.0.1:{discovery}"],
-                         **quiet),
-    ]
+    procs = [subprocess.Popen([*exe, "oceanserver", "--port", str(ocean_port)], **quiet)]
+    procs += [subprocess.Popen([*exe, "vehicle-sim", "--name", v, "--speed-factor",
+                                str(speed_factor), "--announce-to", f"127.0.0.1:{discovery[v]}"],
+                               **quiet) for v in vehicles]
+    watched: dict[str, _Watched] = {}
     try:
-        time.sleep(2.0)  # the server and the vehicle up before the actor looks for them
+        time.sleep(2.0)  # the server and the vehicles up before the actors look for them
         hours = minutes * speed_factor / 60.0
-        actor = subprocess.Popen(
-            [*exe, "run", "--vehicle", vehicle, "--config", config, "--ocean",
-             f"127.0.0.1:{ocean_port}", "--discovery-port", str(discovery), "--place",
-             "--hours", f"{hours:.6f}", "--out", str(out_dir)], **quiet)
-        procs.append(actor)
-        t0, cpu0 = time.monotonic(), 0.0
-        rss_peak, per_second, last = 0.0, [], (t0, 0.0)
-        while actor.poll() is None:
-            try:
-                cpu, rss = _cpu_s(actor.pid), _rss_mb(actor.pid)
-            except (FileNotFoundError, ProcessLookupError, IndexError):
-                break
+        t0 = time.monotonic()
+        for v in vehicles:
+            peers = [a for o in vehicles if o != v for a in ("--announce-to",
+                                                             f"127.0.0.1:{discovery[o]}")]
+            actor = subprocess.Popen(
+                [*exe, "run", "--vehicle", v, "--config", config, "--ocean",
+                 f"127.0.0.1:{ocean_port}", "--discovery-port", str(discovery[v]), *peers,
+                 "--place", "--hours", f"{hours:.6f}", "--out", str(out_dir / v)], **quiet)
+            procs.append(actor)
+            watched[v] = _Watched(actor, t0)
+        while any(w.proc.poll() is None for w in watched.values()):
             now = time.monotonic()
-            rss_peak = max(rss_peak, rss)
-            if now - last[0] >= 1.0:
-                per_second.append(100.0 * (cpu - last[1]) / (now - last[0]))
-                last = (now, cpu)
-            cpu0 = cpu
+            for w in watched.values():
+                w.read(now)
             time.sleep(period_s)
         wall = time.monotonic() - t0
-        if actor.wait(30) != 0:
-            raise RuntimeError(f"auvsampler run ended with code {actor.returncode}")
+        for v, w in watched.items():
+            if w.proc.wait(30) != 0:
+                raise RuntimeError(f"auvsampler run of {v} ended with code {w.proc.returncode}")
     finally:
         for p in procs:
             if p.poll() is None:
@@ -97,31 +119,52 @@ def measure(config: str, vehicle: str, minutes: float, speed_factor: float, peri
                 p.wait(20)
             except subprocess.TimeoutExpired:
                 p.kill()
-    summary = json.loads((out_dir / "summary.json").read_text())
-    return {
-        "config": config, "vehicle": vehicle, "speed_factor": speed_factor,
-        "mission_minutes": minutes * speed_factor, "wall_s": round(wall, 1),
-        "rss_mb_peak": round(rss_peak, 1),
-        "cpu_percent_mean": round(100.0 * cpu0 / max(wall, 1e-9), 2),
-        "cpu_percent_p99_per_second": round(_percentile(per_second, 0.99), 1),
-        "waypoints_reached": summary["per_vehicle"][vehicle]["waypoints_reached"],
-        "samples": summary["per_vehicle"][vehicle]["samples"],
-    }
+    per_vehicle = {}
+    for v, w in watched.items():
+        summary = json.loads((out_dir / v / "summary.json").read_text())["per_vehicle"][v]
+        per_vehicle[v] = {
+            "rss_mb_peak": round(w.rss_peak_mb, 1),
+            "cpu_percent_mean": round(100.0 * w.cpu_s / max(wall, 1e-9), 2),
+            "cpu_percent_p99_per_second": round(_percentile(w.per_second, 0.99), 1),
+            "waypoints_reached": summary["waypoints_reached"],
+            "samples": summary["samples"],
+            "observations": summary["observations"],
+            "peer_cells_received": summary["peer_cells_received"],
+        }
+    worst = {k: max(f[k] for f in per_vehicle.values())
+             for k in ("rss_mb_peak", "cpu_percent_mean", "cpu_percent_p99_per_second")}
+    figures: dict[str, Any] = {
+        "config": config, "vehicle": ",".join(vehicles), "speed_factor": speed_factor,
+        "mission_minutes": minutes * speed_factor, "wall_s": round(wall, 1), **worst}
+    if len(vehicles) == 1:
+        figures.update({k: per_vehicle[vehicles[0]][k]
+                        for k in ("waypoints_reached", "samples", "observations",
+                                  "peer_cells_received")})
+    else:
+        figures["per_vehicle"] = per_vehicle
+    return figures
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="default", help="scenario name or mission TOML")
     ap.add_argument("--vehicle", default="lauv-simulator-1")
+    ap.add_argument("--fleet", action="store_true",
+                    help="every vehicle of the mission, sharing (instead of --vehicle alone)")
     ap.add_argument("--minutes", type=float, default=3.0, help="wall minutes of mission")
     ap.add_argument("--speed-factor", type=float, default=1.0,
                     help="vehicle-sim speed (mission minutes = minutes x this)")
     ap.add_argument("--period-s", type=float, default=0.2, help="sampling period of /proc")
     ap.add_argument("--json", metavar="FILE", help="write the figures as JSON")
     args = ap.parse_args()
+    vehicles = [args.vehicle]
+    if args.fleet:
+        from auvsampler.mission.scenarios import load_scenario
+
+        vehicles = [v.name for v in load_scenario(args.config).vehicles]
     with tempfile.TemporaryDirectory() as tmp:
-        figures = measure(args.config, args.vehicle, args.minutes, args.speed_factor,
-                          args.period_s, Path(tmp) / "run")
+        figures = measure(args.config, vehicles, args.minutes, args.speed_factor,
+                          args.period_s, Path(tmp))
     for key, value in figures.items():
         print(f"{key:28s} {value}")
     if args.json:
