@@ -33,8 +33,9 @@ from auvsampler.gp.cells import KernelConvolution, OceanCells
 from auvsampler.gp.dense import observation_cholesky, subtract_gram, whiten
 from auvsampler.gp.kernels import Kernel
 
-#: Target size of one block of V rows.
-BLOCK_BYTES = 32 * 2**20
+#: Target size of one block of V rows: small, so a partly filled block holds few unused rows
+#: (numpy backs arrays of 4 MiB and more with huge pages, resident 2 MiB at a time).
+BLOCK_BYTES = 2 * 2**20
 
 
 def _vec_mat(y: np.ndarray, a: np.ndarray) -> np.ndarray:
@@ -118,14 +119,19 @@ class FactorBackend:
         return out
 
     def times_v(self, y: np.ndarray, stop: int) -> np.ndarray:
-        """``y @ V[:stop]`` for ``y`` of shape ``(k, stop)`` -> ``(k, n)``."""
-        out = np.zeros((y.shape[0], self.cells.n))
+        """``y @ V[:stop]`` for ``y`` of shape ``(k, stop)`` -> ``(k, n)``, summed over the
+        blocks from the first block's product (no zero-filled ``(k, n)`` array to add it to)."""
+        out: np.ndarray | None = None
         for block, lo, hi, row in self._spans(0, stop):
             if y.shape[0] == 1:
-                out[0] += _vec_mat(y[0, row : row + hi - lo], block[lo:hi])
+                part = _vec_mat(y[0, row : row + hi - lo], block[lo:hi])[None, :]
             else:
-                out += y[:, row : row + hi - lo] @ block[lo:hi]
-        return out
+                part = y[:, row : row + hi - lo] @ block[lo:hi]
+            if out is None:
+                out = part
+            else:
+                out += part
+        return np.zeros((y.shape[0], self.cells.n)) if out is None else out
 
     # -- posterior -----------------------------------------------------------------------------
     def cov_rows(self, idx: np.ndarray) -> np.ndarray:

@@ -42,8 +42,10 @@ from auvsampler.model import Observation
 #: need; the factor backend would recompute each row in ``O(m n)``.
 AUTO_DENSE_MAX_CELLS = 10_000
 
-#: Observations are assimilated in blocks of at most this many (one rank-k update each).
-UPDATE_BLOCK = 128
+#: Observations are assimilated in blocks of at most this many (one rank-k update each). A
+#: block's temporaries are a few ``(k, n)`` arrays (0.6 MB each at 2 500 cells): a learning GP's
+#: rebuild after a refit, which takes every observation at once, stays small.
+UPDATE_BLOCK = 32
 
 BACKENDS = ("auto", "dense", "factor")
 
