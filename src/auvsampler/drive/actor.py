@@ -32,6 +32,7 @@ from typing import Any
 
 from auvsampler.drive.actor_control import MissionControl
 from auvsampler.drive.actor_inputs import ActorInputs, ActorLink
+from auvsampler.drive.actor_memory import release_free_heap
 from auvsampler.drive.actor_records import ActorRecords
 from auvsampler.drive.actor_settings import (
     LSF_MESSAGES,
@@ -238,6 +239,7 @@ class MissionActor:
         assert setup is not None
         recorder = self.records.open(setup, self.vconfig.depth_m, records, state)
         self._ocean_time = OceanTime(setup)
+        setup.field.close()  # the ocean server answers the samples: its arrays are not needed here
         if state is not None:
             self.resumed = state
             self.waypoints_reached = state.waypoints_reached
@@ -259,6 +261,7 @@ class MissionActor:
         self.inputs.runner = self.runner
         own = self.runner.runners[self.name]
         self.vehicle.last_good = lambda: own.good_position or self.vehicle.good_position
+        release_free_heap()  # what the start-up freed (file decoding, pre-mission fit)
 
     # ----------------------------------------------------------------- driving
     async def _drive(self) -> None:
