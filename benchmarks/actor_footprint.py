@@ -62,6 +62,8 @@ class _Watched:
         self.cpu_s = 0.0
         self.rss_peak_mb = 0.0
         self.per_second: list[float] = []
+        self.trace: list[tuple[float, float]] = []  # (wall s since the start, resident MB)
+        self.t0 = t0
         self.last = (t0, 0.0)
 
     def read(self, now: float) -> None:
@@ -70,6 +72,7 @@ class _Watched:
         except (FileNotFoundError, ProcessLookupError, IndexError):
             return
         self.rss_peak_mb = max(self.rss_peak_mb, rss)
+        self.trace.append((round(now - self.t0, 2), round(rss, 2)))
         if now - self.last[0] >= 1.0:
             self.per_second.append(100.0 * (cpu - self.last[1]) / (now - self.last[0]))
             self.last = (now, cpu)
@@ -77,8 +80,10 @@ class _Watched:
 
 
 def measure(config: str, vehicles: list[str], minutes: float, speed_factor: float,
-            period_s: float, out_dir: Path) -> dict[str, Any]:
-    """Run the processes and watch the actors until their missions end."""
+            period_s: float, out_dir: Path
+            ) -> tuple[dict[str, Any], dict[str, list[tuple[float, float]]]]:
+    """Run the processes and watch the actors until their missions end: the figures and,
+    per actor, its resident set over the run (wall s from the first actor's start, MB)."""
     ocean_port = _free_port(socket.SOCK_STREAM)
     discovery = {v: _free_port(socket.SOCK_DGRAM) for v in vehicles}
     exe = [sys.executable, "-m", "auvsampler"]
@@ -142,7 +147,7 @@ def measure(config: str, vehicles: list[str], minutes: float, speed_factor: floa
                                   "peer_cells_received")})
     else:
         figures["per_vehicle"] = per_vehicle
-    return figures
+    return figures, {v: w.trace for v, w in watched.items()}
 
 
 def main() -> None:
@@ -156,6 +161,8 @@ def main() -> None:
                     help="vehicle-sim speed (mission minutes = minutes x this)")
     ap.add_argument("--period-s", type=float, default=0.2, help="sampling period of /proc")
     ap.add_argument("--json", metavar="FILE", help="write the figures as JSON")
+    ap.add_argument("--trace", metavar="CSV",
+                    help="write each actor's resident set over the run (vehicle, wall_s, rss_mb)")
     args = ap.parse_args()
     vehicles = [args.vehicle]
     if args.fleet:
@@ -163,12 +170,16 @@ def main() -> None:
 
         vehicles = [v.name for v in load_scenario(args.config).vehicles]
     with tempfile.TemporaryDirectory() as tmp:
-        figures = measure(args.config, vehicles, args.minutes, args.speed_factor,
+        figures, traces = measure(args.config, vehicles, args.minutes, args.speed_factor,
                           args.period_s, Path(tmp))
     for key, value in figures.items():
         print(f"{key:28s} {value}")
     if args.json:
         Path(args.json).write_text(json.dumps(figures, indent=2) + "\n")
+    if args.trace:
+        rows = ["vehicle,wall_s,rss_mb"] + [f"{v},{t},{mb}" for v, trace in traces.items()
+                                            for t, mb in trace]
+        Path(args.trace).write_text("\n".join(rows) + "\n")
 
 
 if __name__ == "__main__":

@@ -332,3 +332,26 @@ def test_a_one_layer_mission_is_layer_0_throughout(tmp_path, monkeypatch):
 
     monkeypatch.setattr(DecisionCore, "add_samples", with_layer)
     assert _same(run_mission(mission).summary, before)
+def test_layer_land_masks_per_depth_layer() -> None:
+    land0 = np.zeros((4, 3), bool)
+    land0[0, 0] = True
+    deeper = land0.copy()
+    deeper[3, :] = True  # the bottom rises there: land below
+    grid = MissionGrid(63.4, 10.4, 4, 3, 100.0, depths_m=(0.5, 5.0),
+                       layer_land=np.stack([land0, deeper]))
+    assert grid.volume_shape == (2, 4, 3)
+    assert np.array_equal(grid.land, land0)
+    assert grid.is_ocean_at((3, 1), 0) and not grid.is_ocean_at((3, 1), 1)
+    assert not grid.is_ocean_at((0, 0), 1) and not grid.is_ocean_at((1, 1), 2)
+    assert grid.layer_ocean.sum() == 11 + 8
+    same = grid.with_land(land0)  # one mask for every layer
+    assert np.array_equal(same.layer_land[1], land0)
+
+
+def test_layer_land_must_fit_the_grid() -> None:
+    with pytest.raises(ValueError, match="layers, nx, ny"):
+        MissionGrid(63.4, 10.4, 4, 3, 100.0, depths_m=(0.5, 5.0),
+                    layer_land=np.zeros((3, 4, 3), bool))
+    with pytest.raises(ValueError, match="first layer"):
+        MissionGrid(63.4, 10.4, 4, 3, 100.0, land=np.ones((4, 3), bool), depths_m=(0.5, 5.0),
+                    layer_land=np.zeros((2, 4, 3), bool))

@@ -11,7 +11,10 @@ curvature there; over a mission area of tens of kilometres its error is far belo
 
 A grid maps one or more depth layers (``depths_m``, shallowest first); a cell observed at one
 depth is ``(ix, iy)`` with a layer index into ``depths_m``. A mission of one depth is the
-one-layer grid, layer 0.
+one-layer grid, layer 0. Each layer has its land mask (``layer_land``, shape
+``(n_layers, nx, ny)``: below the bottom is land too); ``land`` is the first layer's, the mask of
+every 2-D map. Per-layer arrays of a volume have shape ``(n_layers, nx, ny)`` (``volume_shape``),
+so ``volume[k]`` is layer ``k``'s map.
 """
 
 from __future__ import annotations
@@ -71,6 +74,7 @@ class MissionGrid:
     cell_size_m: float
     land: np.ndarray = field(default=None)  # type: ignore[assignment]
     depths_m: tuple[float, ...] = (DEFAULT_DEPTH_M,)
+    layer_land: np.ndarray = field(default=None)  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         if self.nx < 1 or self.ny < 1:
@@ -79,13 +83,30 @@ class MissionGrid:
             raise ValueError(f"cell_size_m must be positive, got {self.cell_size_m}")
         if not -90.0 < self.centre_lat_deg < 90.0:
             raise ValueError(f"centre latitude {self.centre_lat_deg} is not a latitude")
+        land_given = self.land is not None
         land = np.zeros(self.shape, bool) if self.land is None else np.asarray(self.land, bool)
         if land.shape != self.shape:
             raise ValueError(f"land mask has shape {land.shape}, grid is {self.shape}")
         land = land.copy()
         land.setflags(write=False)
         object.__setattr__(self, "land", land)
-        object.__setattr__(self, "depths_m", _checked_depths(self.depths_m))
+        depths = _checked_depths(self.depths_m)
+        object.__setattr__(self, "depths_m", depths)
+        if self.layer_land is None:
+            layers = np.broadcast_to(land, (len(depths), *self.shape)).copy()
+        else:
+            layers = np.array(self.layer_land, bool)
+            if layers.shape != (len(depths), *self.shape):
+                raise ValueError(f"layer land masks have shape {layers.shape}, the grid's volume "
+                                 f"is {(len(depths), *self.shape)} (layers, nx, ny)")
+            if not land_given:
+                land = layers[0].copy()
+                land.setflags(write=False)
+                object.__setattr__(self, "land", land)
+            elif not np.array_equal(layers[0], land):
+                raise ValueError("the first layer's land mask differs from the grid's land mask")
+        layers.setflags(write=False)
+        object.__setattr__(self, "layer_land", layers)
 
     # -- shape ------------------------------------------------------------------------------
     @property
@@ -107,12 +128,32 @@ class MissionGrid:
         """Flat indices of the sea cells, ascending."""
         return np.flatnonzero(~self.land.ravel())
 
-    def with_land(self, land: np.ndarray) -> MissionGrid:
-        """The same grid with another land mask."""
+    def with_land(self, land: np.ndarray | None = None,
+                  layer_land: np.ndarray | None = None) -> MissionGrid:
+        """The same grid with another land mask: ``land`` for every layer alike, or
+        ``layer_land`` ``(n_layers, nx, ny)``, one per layer."""
+        if layer_land is not None:
+            layer_land = np.asarray(layer_land, bool)
+            land = layer_land[0] if land is None else land
         return MissionGrid(
             self.centre_lat_deg, self.centre_lon_deg, self.nx, self.ny, self.cell_size_m, land,
-            self.depths_m,
+            self.depths_m, layer_land,
         )
+
+    @property
+    def volume_shape(self) -> tuple[int, int, int]:
+        """Shape ``(n_layers, nx, ny)`` of every per-layer array of a volume."""
+        return (len(self.depths_m), self.nx, self.ny)
+
+    @property
+    def layer_ocean(self) -> np.ndarray:
+        """Boolean ``(n_layers, nx, ny)`` mask of the sea cells of every layer."""
+        return ~self.layer_land
+
+    def is_ocean_at(self, cell: Cell, layer: int) -> bool:
+        """Whether ``cell`` is sea at depth layer ``layer`` (False off the grid)."""
+        return (self.contains(cell) and 0 <= int(layer) < self.n_layers
+                and not bool(self.layer_land[int(layer)][cell]))
 
     # -- depth layers -------------------------------------------------------------------------
     @property
