@@ -34,6 +34,7 @@ def observations(grid: MissionGrid, n: int, seed: int, prefix: str = "o") -> lis
 def small_blocks(monkeypatch):
     """Blocks of 16 rows, so a few dozen observations span several blocks."""
     monkeypatch.setattr(factor_module, "BLOCK_BYTES", 1)
+    monkeypatch.setattr(factor_module, "MIN_BLOCK_ROWS", 16)
 
 
 @pytest.mark.parametrize("kernel", [ExponentialKernel(), Matern32Kernel(0.02, 3_000.0)],

@@ -33,9 +33,13 @@ from auvsampler.gp.cells import KernelConvolution, OceanCells
 from auvsampler.gp.dense import observation_cholesky, subtract_gram, whiten
 from auvsampler.gp.kernels import Kernel
 
-#: Target size of one block of V rows: small, so a partly filled block holds few unused rows
-#: (numpy backs arrays of 4 MiB and more with huge pages, resident 2 MiB at a time).
-BLOCK_BYTES = 2 * 2**20
+#: Largest size of one block of V rows: under 4 MiB, from which numpy backs an array with huge
+#: pages (resident 2 MiB at a time), so a partly filled block holds only the rows written.
+BLOCK_BYTES = 4 * 2**20 - 1
+
+#: Fewest rows in a block (on large grids, where a block is larger than ``BLOCK_BYTES``): fewer,
+#: larger products per observation.
+MIN_BLOCK_ROWS = 128
 
 
 def _vec_mat(y: np.ndarray, a: np.ndarray) -> np.ndarray:
@@ -62,7 +66,7 @@ class FactorBackend:
         self.cells = cells
         self.kernel = kernel
         self.prior_mean = prior_mean
-        self.block_rows = int(max(16, min(512, BLOCK_BYTES // (8 * cells.n))))
+        self.block_rows = int(max(MIN_BLOCK_ROWS, min(512, BLOCK_BYTES // (8 * cells.n))))
         self.prior_var = cells.prior_variance(kernel)
         self._conv: KernelConvolution | None = None
         self.reset()
