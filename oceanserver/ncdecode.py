@@ -1,7 +1,9 @@
 """netCDF decoding shared by the readers: opening, packing, fill values, units, time axes.
 
 Every function raises :class:`oceanserver.field.FieldFormatError` with the file's path in the
-message; readers re-raise it as their own subclass.
+message; readers re-raise it as their own subclass. netCDF4 and cftime (with the HDF5 and netCDF
+C libraries, some 15 MB resident) are imported when a file is first opened, not with this module:
+a process that only asks the ocean server (a vehicle's actor) never loads them.
 """
 
 from __future__ import annotations
@@ -12,8 +14,6 @@ import threading
 from collections.abc import Callable
 from typing import Any, TypeVar
 
-import cftime
-import netCDF4
 import numpy as np
 
 from oceanserver.field import FieldFormatError
@@ -43,6 +43,8 @@ def read_dataset(path: str | pathlib.Path, reader: Callable[[Any, pathlib.Path],
     path = pathlib.Path(path)
     if not path.is_file():
         raise FieldFormatError(f"{path}: no such file")
+    import netCDF4
+
     with _OPEN_LOCK:
         try:
             ds = netCDF4.Dataset(str(path), "r")
@@ -122,6 +124,8 @@ def read_time(ds: Any, name: str, path: pathlib.Path) -> np.ndarray:
         raise FieldFormatError(f"{path}: the time axis is empty")
     if not np.all(np.isfinite(values)):
         raise FieldFormatError(f"{path}: the time axis has missing values")
+    import cftime
+
     try:
         dates = cftime.num2date(values, str(units), calendar)
         posix = cftime.date2num(dates, "seconds since 1970-01-01 00:00:00", calendar)

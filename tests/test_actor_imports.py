@@ -1,4 +1,6 @@
-"""`auvsampler run` imports only what a vehicle needs: no plotting, statistics or cluster code.
+"""`auvsampler run` imports only what a vehicle needs: no plotting, statistics or cluster code,
+and no netCDF libraries (the mission is laid out in a child process; the ocean server reads the
+file).
 
 A fresh interpreter goes through the command's start-up as far as it goes without a vehicle
 (the command line parsed, the default mission opened, its runner and learning GP built) and
@@ -29,14 +31,14 @@ print(json.dumps(sorted(sys.modules)))
 
 #: Packages no vehicle needs (plots, statistics, the sweep's cluster), by top-level name.
 FOREIGN_PACKAGES = ("matplotlib", "PIL", "cmocean", "fontTools", "kiwisolver", "dask",
-                    "distributed", "pandas", "bokeh")
+                    "distributed", "pandas", "bokeh", "netCDF4", "cftime", "h5py")
 
 #: Modules of installed packages the actor must not load either.
 FOREIGN_MODULES = ("scipy.stats", "auvsampler.analysis", "auvsampler.sweep.aggregate",
                    "auvsampler.sweep.execute", "auvsampler.sweep.figure")
 
 
-def test_the_actor_start_up_loads_no_plotting_statistics_or_cluster_module(tmp_path):
+def test_the_actor_start_up_loads_no_plotting_statistics_cluster_or_netcdf_module(tmp_path):
     done = subprocess.run([sys.executable, "-c", START_UP, str(tmp_path / "run")],
                           capture_output=True, text=True, timeout=120, check=True)
     modules = set(json.loads(done.stdout.splitlines()[-1]))

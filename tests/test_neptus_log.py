@@ -241,6 +241,19 @@ def test_a_leftover_reads_and_is_completed_without_its_cut_short_packet(tmp_path
     assert compress_leftover(folder) is None
 
 
+def test_a_log_is_gzipped_a_chunk_at_a_time_without_changing_a_byte(tmp_path, monkeypatch
+                                                                      ) -> None:
+    writer = _write_log(tmp_path / "imc-v" / "Data.lsf", 40)
+    writer.close()
+    whole = gzip.decompress((tmp_path / "imc-v" / "Data.lsf.gz").read_bytes())
+    plain = tmp_path / "Data.lsf"
+    plain.write_bytes(whole + whole[:9])  # a last packet cut short
+    monkeypatch.setattr("auvsampler.imc.lsf.COPY_CHUNK_BYTES", 7)
+    assert compress_lsf(plain) == 9
+    assert gunzip(tmp_path / "Data.lsf.gz") == whole
+    assert not plain.exists()
+
+
 def test_data_that_is_no_lsf_is_kept_whole(tmp_path) -> None:
     plain = tmp_path / "Data.lsf"
     plain.write_bytes(b"not an lsf file at all")

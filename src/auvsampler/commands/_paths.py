@@ -9,6 +9,7 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
+from auvsampler.apart import call_apart
 from auvsampler.commands._errors import UsageError
 
 
@@ -83,13 +84,24 @@ def output_dir(path: str | os.PathLike[str], option: str) -> Path:
     return p
 
 
-def data_file(path: str | os.PathLike[str], option: str = "--data") -> Path:
-    """An ocean-model netCDF file (SINMOD or CF z-level layout) that opens."""
-    from oceanserver import FieldFormatError, open_field
+def _open_and_close(path: Path) -> None:
+    from oceanserver import open_field
+
+    open_field(path).close()
+
+
+def data_file(path: str | os.PathLike[str], option: str = "--data", *,
+              apart: bool = False) -> Path:
+    """An ocean-model netCDF file (SINMOD or CF z-level layout) that opens; with ``apart`` it
+    is opened in a child process (:mod:`auvsampler.apart`: no netCDF library loads here)."""
+    from oceanserver import FieldFormatError
 
     p = input_file(path, option, "a SINMOD or CF z-level netCDF file")
     try:
-        open_field(p).close()
+        if apart:
+            call_apart(_open_and_close, p, what=f"opening {p}")
+        else:
+            _open_and_close(p)
     except (FieldFormatError, OSError) as exc:
         reason = str(exc).removeprefix(f"{p}: ").removeprefix(f"{p.resolve()}: ")
         raise UsageError(f"{_label(option, path)}: {reason}; give a SINMOD or CF z-level "

@@ -91,7 +91,7 @@ def _mission_and_out(args: argparse.Namespace) -> tuple[MissionConfig, Path]:
     from auvsampler.mission.scenarios import load_scenario
 
     if args.data is not None:
-        data_file(args.data, "--data")
+        data_file(args.data, "--data", apart=True)
     if args.resume:
         out = Path(args.out) if args.out else _newest_run(args.vehicle)
         if out is None:
@@ -111,7 +111,8 @@ def _mission_and_out(args: argparse.Namespace) -> tuple[MissionConfig, Path]:
         mission = load_scenario(args.config)
     mission = mission.with_overrides(data_file=args.data)
     if args.data is None:
-        data_file(mission.data_path(), f"{mission.source or mission.name}: data.file")
+        data_file(mission.data_path(), f"{mission.source or mission.name}: data.file",
+                  apart=True)
     mission.vehicle(args.vehicle)  # names the mission's vehicles when it is not one of them
     return mission, out
 

@@ -49,11 +49,11 @@ from auvsampler.mission.assembly import (
     STOP_MISSION_END,
     MissionSetup,
     VehicleSettings,
-    open_mission,
 )
 from auvsampler.mission.config import ConfigError
 from auvsampler.mission.links import LinkModel
 from auvsampler.mission.ocean_time import OceanTime
+from auvsampler.mission.open_apart import open_mission_apart
 from auvsampler.mission.runner import MissionRunner
 from auvsampler.mission.summary import vehicle_mission_summary
 from auvsampler.runs.resume import ResumeState
@@ -227,7 +227,7 @@ class MissionActor:
         duration = s.duration_s if s.duration_s is not None else (
             state.duration_s if state is not None else None)
         s.mission.vehicle(self.name)  # an unknown vehicle is named before the field is opened
-        self.setup = open_mission(s.mission, duration)
+        self.setup = open_mission_apart(s.mission, duration)  # no netCDF libraries here
         self.vsettings = self.setup.vehicle(self.name)
         self._loaded = (records, state)
 
@@ -239,7 +239,6 @@ class MissionActor:
         assert setup is not None
         recorder = self.records.open(setup, self.vconfig.depth_m, records, state)
         self._ocean_time = OceanTime(setup)
-        setup.field.close()  # the ocean server answers the samples: its arrays are not needed here
         if state is not None:
             self.resumed = state
             self.waypoints_reached = state.waypoints_reached

@@ -126,31 +126,52 @@ def lsf_in_use(path: str | os.PathLike[str]) -> bool:
     return False
 
 
-def _whole_packets_length(data: bytes) -> int:
-    """The length of ``data`` without a last packet cut short (a crash while logging). Data
-    that is no LSF at some point is kept whole: only a cut-short tail is ever left out."""
+#: Bytes copied at a time when a log is gzipped (its size never in memory at once).
+COPY_CHUNK_BYTES = 1 << 20
+
+
+def _whole_packets_length(fh: BinaryIO, size: int) -> int:
+    """The length of the file ``fh`` (``size`` bytes) without a last packet cut short (a crash
+    while logging), read header by header. A file that is no LSF at some point is kept whole:
+    only a cut-short tail is ever left out."""
     offset = 0
-    while offset < len(data):
-        if offset + _HEADER.size > len(data):
+    while offset < size:
+        if offset + _HEADER.size > size:
             return offset
-        sync, _mgid, size, *_ = _HEADER.unpack_from(data, offset)
+        fh.seek(offset)
+        sync, _mgid, length, *_ = _HEADER.unpack(fh.read(_HEADER.size))
         if sync != _SYNC:
-            return len(data)
-        end = offset + _HEADER.size + size + _FOOTER_SIZE
-        if end > len(data):
+            return size
+        end = offset + _HEADER.size + length + _FOOTER_SIZE
+        if end > size:
             return offset
         offset = end
     return offset
 
 
-def write_gzip(target: Path, data: bytes, member: str) -> None:
+def _copy(source: BinaryIO, target: BinaryIO, n_bytes: int) -> None:
+    left = n_bytes
+    while left > 0:
+        chunk = source.read(min(COPY_CHUNK_BYTES, left))
+        if not chunk:
+            raise OSError(f"{getattr(source, 'name', 'the log')}: ended {left} bytes early")
+        target.write(chunk)
+        left -= len(chunk)
+
+
+def write_gzip(target: Path, data: bytes | tuple[BinaryIO, int], member: str) -> None:
     """Write ``data`` gzipped (as ``member``) to ``target``, replacing it at once when complete:
-    a file cut short never has the target's name."""
+    a file cut short never has the target's name. ``data`` is bytes, or ``(file, n_bytes)``:
+    the first ``n_bytes`` of an open file, copied a chunk at a time."""
     part = target.with_name(f".{target.name}.{os.getpid()}.{threading.get_ident()}.part")
     try:
         with open(part, "wb") as raw:
             with gzip.GzipFile(filename=member, fileobj=raw, mode="wb") as gz:
-                gz.write(data)
+                if isinstance(data, bytes):
+                    gz.write(data)
+                else:
+                    source, n_bytes = data
+                    _copy(source, gz, n_bytes)  # type: ignore[arg-type]
             raw.flush()
             os.fsync(raw.fileno())
         os.replace(part, target)
@@ -162,13 +183,16 @@ def write_gzip(target: Path, data: bytes, member: str) -> None:
 def compress_lsf(path: str | os.PathLike[str]) -> int:
     """Gzip the plain LSF file ``path`` to ``path.gz`` (replacing one that is there), then
     remove ``path``: only once the gzip file is complete and in place. Returns the bytes of a
-    last packet cut short that were left out (0 for a log closed cleanly)."""
+    last packet cut short that were left out (0 for a log closed cleanly). The file is read a
+    chunk at a time (a long mission's log is tens of MB)."""
     plain = Path(path)
-    data = plain.read_bytes()
-    keep = _whole_packets_length(data)
-    write_gzip(plain.with_name(plain.name + ".gz"), data[:keep], plain.name)
+    with open(plain, "rb") as fh:
+        size = os.fstat(fh.fileno()).st_size
+        keep = _whole_packets_length(fh, size)
+        fh.seek(0)
+        write_gzip(plain.with_name(plain.name + ".gz"), (fh, keep), plain.name)
     plain.unlink(missing_ok=True)
-    return len(data) - keep
+    return size - keep
 
 
 def read_lsf(path: str | os.PathLike[str]) -> Iterator[imcpy.Message]:

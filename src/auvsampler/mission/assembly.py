@@ -13,7 +13,7 @@ import dataclasses
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -95,13 +95,23 @@ def resolve_vehicles(mission: MissionConfig, grid: MissionGrid, duration_s: floa
     return out
 
 
+class TimedField(Protocol):
+    """What the mission's runners use of its ocean file once laid out: its time axis."""
+
+    time_posix_s: np.ndarray
+
+    def close(self) -> None: ...
+
+
 @dataclass
 class MissionSetup:
     """A mission with its fields opened and its vehicles resolved."""
 
     mission: MissionConfig
     """The mission with the pre-mission GP fit (if any) applied."""
-    field: OceanField
+    field: OceanField | TimedField
+    """The ocean field (the fast simulator samples it); a vehicle's actor keeps its times only
+    (:mod:`auvsampler.mission.open_apart`)."""
     fields: MissionFields
     fit: Any
     """The pre-mission fit result; None without ``[gp] fit = true``."""

@@ -8,12 +8,15 @@ import numpy as np
 
 from auvsampler.mission.config import MissionConfig
 from auvsampler.mission.premission import MissionFields
-from oceanserver import OceanField
+
+
+class _TimeAxis(Protocol):
+    time_posix_s: np.ndarray
 
 
 class _Opened(Protocol):
     mission: MissionConfig
-    field: OceanField
+    field: _TimeAxis
     fields: MissionFields
 
 

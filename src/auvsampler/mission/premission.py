@@ -17,7 +17,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import netCDF4
 import numpy as np
 
 from auvsampler.grid import Cell, MissionGrid
@@ -159,6 +158,8 @@ def write_mission(fields: MissionFields, out_dir: str | Path,
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     lat, lon = grid.cell_centres_latlon()
+    import netCDF4  # here, not with the module: a vehicle's actor never writes mission files
+
     with netCDF4.Dataset(out / MISSION_NC, "w") as ds:
         ds.title = "auvsampler mission fields on the mission grid"
         ds.cell_convention = ("ix counts cells west from the east edge, iy north from the south "
@@ -213,6 +214,8 @@ def read_mission(out_dir: str | Path) -> tuple[MissionFields, dict]:
     except ValueError as exc:
         raise ValueError(f"{out / MISSION_JSON}: not valid JSON ({exc})") from exc
     grid = MissionGrid.from_dict(meta["grid"], float(meta["depth_m"]))
+    import netCDF4
+
     try:
         with netCDF4.Dataset(out / meta.get("arrays", MISSION_NC)) as ds:
             steps = np.asarray(ds["temperature_steps"][:].filled(np.nan), float)
