@@ -5,13 +5,15 @@
 Two parts, each in a fresh interpreter (Linux: /proc/self/status):
 
 1. libraries: the resident set each of the actor's libraries adds, imported one after the other
-   in this order (numpy, scipy.linalg, scipy.optimize with the scipy parts it pulls in, netCDF4,
-   imcpy, then auvsampler's `run` with everything it imports);
+   in this order (numpy, scipy.linalg, scipy.optimize with the scipy parts it pulls in, imcpy,
+   then auvsampler's `run` with everything it imports; no netCDF library: the actor lays its
+   mission out in a child process);
 2. stages: `auvsampler run`'s own start-up without a vehicle (command line, allocator setting,
-   mission opened, runner and learning GP built on a worker thread, as the actor does), then
-   ``--cells`` observations of the truth along north-south lines assimilated 8 at a time on that
-   thread, the map's mean and sd read after each block as the metrics do. After each stage and
-   each refit: VmRSS, and VmHWM since the stage before (the peak within it).
+   mission laid out in its child process, runner and learning GP built on a worker thread, as
+   the actor does), then ``--cells`` observations of the truth along north-south lines
+   assimilated 8 at a time on that thread, the map's mean and sd read after each block as the
+   metrics do. After each stage and each refit: VmRSS, and VmHWM since the stage before (the
+   peak within it).
 
 A 13 h default mission holds about 375 own cells per vehicle, 750 with its peer's; refits happen
 at 24, 48, 96, ... cells. MB are 10^6 bytes, as in `actor_footprint.py`. Figures are printed,
@@ -26,8 +28,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-LIBRARIES = ("numpy", "scipy.linalg", "scipy.optimize", "netCDF4", "imcpy",
-             "auvsampler.commands.run")
+LIBRARIES = ("numpy", "scipy.linalg", "scipy.optimize", "imcpy", "auvsampler.commands.run")
 
 LIBRARY_COSTS = """
 import importlib, json, sys
