@@ -43,15 +43,28 @@ class DataConfig:
         return p
 
 
+MAX_LAYERS = 40
+"""Most depth layers a mission grid maps (``[grid] depths_m``)."""
+
+
 @dataclass(frozen=True)
 class GridConfig:
-    """``[grid]``: the mission grid; ``centre`` is ``"centre"`` (of the data) or [lat, lon]."""
+    """``[grid]``: the mission grid; ``centre`` is ``"centre"`` (of the data) or [lat, lon].
+
+    ``depths_m`` are the depth layers mapped (metres, shallowest first); left empty it is the
+    one layer ``(depth_m,)``. ``depth_m`` is one of them: the vehicles' default depth.
+    """
 
     centre: str | tuple[float, float] = "centre"
     nx: int = 50
     ny: int = 50
     cell_size_m: float = 200.0
     depth_m: float = 0.5
+    depths_m: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        if not self.depths_m:
+            object.__setattr__(self, "depths_m", (float(self.depth_m),))
 
     @property
     def centre_latlon_deg(self) -> tuple[float, float] | None:
@@ -270,6 +283,10 @@ def mission_to_dict(mission: MissionConfig) -> dict[str, Any]:
     grid = asdict(mission.grid)
     if grid["centre"] != "centre":
         grid["centre"] = list(grid["centre"])
+    if mission.grid.depths_m == (mission.grid.depth_m,):
+        del grid["depths_m"]  # one layer: the file says it with depth_m alone
+    else:
+        grid["depths_m"] = list(grid["depths_m"])
     doc = {
         "name": mission.name,
         "description": mission.description,

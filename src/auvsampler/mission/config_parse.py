@@ -15,6 +15,7 @@ from typing import Any
 from auvsampler.gp import GPConfig
 from auvsampler.grid import MAX_SIDE_CELLS, Cell
 from auvsampler.mission.config import (
+    MAX_LAYERS,
     CommunicationConfig,
     ConfigError,
     DataConfig,
@@ -135,13 +136,41 @@ def _grid(table: Any) -> GridConfig:
         centre = (lat, lon)
     else:
         raise ConfigError(f'grid.centre must be "centre" or [lat, lon], got {centre_raw!r}')
+    depths = _layer_depths(t.table.get("depths_m"))
+    default_depth_m = 0.5 if depths is None else depths[0]
+    depth_m = t.number("depth_m", default_depth_m, minimum=0.0)
+    if depths is not None and depth_m not in depths:
+        raise ConfigError(f"grid.depth_m {depth_m:g} is not one of grid.depths_m "
+                          f"{[float(d) for d in depths]} (give one of them, or leave it out: "
+                          "the shallowest)")
     return GridConfig(
         centre=centre,
         nx=t.integer("nx", 50, minimum=2, maximum=MAX_SIDE_CELLS),
         ny=t.integer("ny", 50, minimum=2, maximum=MAX_SIDE_CELLS),
         cell_size_m=t.number("cell_size_m", 200.0, positive=True),
-        depth_m=t.number("depth_m", 0.5, minimum=0.0),
+        depth_m=depth_m,
+        depths_m=(depth_m,) if depths is None else depths,
     )
+
+
+def _layer_depths(value: Any) -> tuple[float, ...] | None:
+    """``grid.depths_m`` checked: strictly increasing finite depths >= 0, 1 to MAX_LAYERS."""
+    if value is None:
+        return None
+    if (not isinstance(value, list) or not value
+            or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)):
+        raise ConfigError(f"grid.depths_m must be a non-empty list of depths in metres, got "
+                          f"{value!r}")
+    depths = tuple(float(v) for v in value)
+    if len(depths) > MAX_LAYERS:
+        raise ConfigError(f"grid.depths_m has {len(depths)} layers; at most {MAX_LAYERS}")
+    if not all(math.isfinite(d) and d >= 0 for d in depths):
+        raise ConfigError(f"grid.depths_m must be finite depths >= 0 (metres, positive down), "
+                          f"got {list(depths)}")
+    if any(b <= a for a, b in zip(depths, depths[1:], strict=False)):
+        raise ConfigError(f"grid.depths_m must increase strictly (shallowest first), got "
+                          f"{list(depths)}")
+    return depths
 
 
 def _vehicle(table: Any, index: int, grid: GridConfig) -> VehicleConfig:

@@ -11,7 +11,7 @@ TOP_KEYS = frozenset({
 })
 TABLE_KEYS: dict[str, frozenset[str]] = {
     "data": frozenset({"file"}),
-    "grid": frozenset({"centre", "nx", "ny", "cell_size_m", "depth_m"}),
+    "grid": frozenset({"centre", "nx", "ny", "cell_size_m", "depth_m", "depths_m"}),
     "prior": frozenset({"kind"}),
     "truth": frozenset({"time", "sampling", "start"}),
     "sensor": frozenset({"sample_interval_s", "noise_sd_c"}),

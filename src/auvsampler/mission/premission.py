@@ -6,6 +6,11 @@ at the mission depth at the first time step (land, outside the model domain or b
 The prior is the mean of the time steps per cell ("model-mean", the seed's choice) or one flat
 value ("flat"); the truth is the field at the truth time (default: the last step), interpolated
 in time and clamped to the time axis (flagged) outside it.
+
+A grid of several depth layers (``depths_m``) has a land mask per layer (``layer_land``: the
+cells without temperature at that layer's depth at the first step), and the steps, prior and
+truth are volumes ``(n_layers, nx, ny)`` sampled at each layer's depth (a flat prior is one value
+over the whole volume). A grid of one layer keeps ``(nx, ny)`` maps.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ from __future__ import annotations
 import datetime as dt
 import json
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -21,6 +27,7 @@ import netCDF4
 import numpy as np
 
 from auvsampler.grid import Cell, MissionGrid
+from auvsampler.mission.config import ConfigError
 from oceanserver.field import OceanField
 
 PRIORS = ("model-mean", "flat")
@@ -57,17 +64,40 @@ def _temperature_at(field: OceanField, grid: MissionGrid, depth_m: float,
     return res.values["temperature"].reshape(shape), clamped
 
 
+def _layers(depth_m: float | None, depths_m: Sequence[float] | None) -> tuple[float, ...]:
+    if depths_m is None or len(depths_m) == 0:
+        return (0.5 if depth_m is None else float(depth_m),)
+    return tuple(float(d) for d in depths_m)
+
+
+def _check_depths(field: OceanField, depths_m: tuple[float, ...]) -> None:
+    """Several layers need the file's depth axis to reach the deepest of them."""
+    if len(depths_m) < 2:
+        return
+    levels = np.asarray(field.layer_centres_m, float)
+    if levels.size == 0:
+        raise ConfigError(f"grid.depths_m {list(depths_m)}: {field.path} holds surface fields "
+                          "only (no depth axis), so it has no layers below the surface")
+    deep = [d for d in depths_m if d > levels[-1]]
+    if deep:
+        raise ConfigError(f"grid.depths_m: layer depth {deep[0]:g} m lies below the deepest "
+                          f"level of {field.path} ({levels[-1]:g} m)")
+
+
 def mission_grid(field: OceanField, nx: int = 50, ny: int = 50, cell_size_m: float = 200.0,
                  centre_latlon_deg: tuple[float, float] | None = None,
-                 depth_m: float = 0.5) -> MissionGrid:
-    """The mission grid, one layer at ``depth_m``, with its land mask (cells without
-    temperature at the first step)."""
+                 depth_m: float = 0.5, *, depths_m: Sequence[float] | None = None
+                 ) -> MissionGrid:
+    """The mission grid at ``depths_m`` (default: one layer at ``depth_m``) with its land mask
+    per layer (cells without temperature at the layer's depth at the first step)."""
     if centre_latlon_deg is None:
         centre_latlon_deg = field.centre_latlon_deg()
+    layers = _layers(depth_m, depths_m)
     grid = MissionGrid(float(centre_latlon_deg[0]), float(centre_latlon_deg[1]), int(nx),
-                       int(ny), float(cell_size_m), depths_m=(float(depth_m),))
-    temp, _ = _temperature_at(field, grid, depth_m, field.time_posix_s[:1])
-    return grid.with_land(np.isnan(temp[0]))
+                       int(ny), float(cell_size_m), depths_m=layers)
+    first = field.time_posix_s[:1]
+    land = np.stack([np.isnan(_temperature_at(field, grid, d, first)[0][0]) for d in layers])
+    return grid.with_land(layer_land=land)
 
 
 def temperature_steps_c(field: OceanField, grid: MissionGrid, depth_m: float = 0.5
@@ -78,60 +108,109 @@ def temperature_steps_c(field: OceanField, grid: MissionGrid, depth_m: float = 0
     return steps
 
 
+def _volume_at(field: OceanField, grid: MissionGrid, times_posix_s: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """``(n_times, n_layers, nx, ny)`` temperatures at every layer's depth (NaN on each layer's
+    land) and the per-time clamp flag."""
+    per_layer = [_temperature_at(field, grid, d, times_posix_s) for d in grid.depths_m]
+    temp = np.stack([t for t, _ in per_layer], axis=1)
+    temp[:, grid.layer_land] = np.nan
+    return temp, per_layer[0][1]
+
+
 @dataclass
 class MissionFields:
-    """Everything a mission needs from the ocean model, on the mission grid."""
+    """Everything a mission needs from the ocean model, on the mission grid.
+
+    One layer: ``steps_c`` is ``(n_steps, nx, ny)``, ``prior_c`` and ``truth_c`` ``(nx, ny)``.
+    Several layers: ``(n_steps, n_layers, nx, ny)`` and ``(n_layers, nx, ny)``, NaN on each
+    layer's land (``grid.layer_land``).
+    """
 
     grid: MissionGrid
     depth_m: float
-    steps_c: np.ndarray              # (n_steps, nx, ny)
+    steps_c: np.ndarray              # (n_steps, nx, ny) or (n_steps, n_layers, nx, ny)
     step_times_posix_s: np.ndarray   # (n_steps,)
-    prior_c: np.ndarray              # (nx, ny)
-    truth_c: np.ndarray              # (nx, ny)
+    prior_c: np.ndarray              # (nx, ny) or (n_layers, nx, ny)
+    truth_c: np.ndarray              # (nx, ny) or (n_layers, nx, ny)
     truth_time_posix_s: float
     truth_time_clamped: bool
     prior_kind: str
 
+    @property
+    def depths_m(self) -> tuple[float, ...]:
+        """The depth layers of the maps (the grid's), shallowest first."""
+        return self.grid.depths_m
+
+    @property
+    def is_volume(self) -> bool:
+        """Whether the maps are volumes of several layers."""
+        return self.grid.n_layers > 1
+
+    @property
+    def map_land(self) -> np.ndarray:
+        """The land mask shaped like ``prior_c`` and ``truth_c``: ``grid.land`` for one layer,
+        ``grid.layer_land`` for several."""
+        return self.grid.layer_land if self.is_volume else self.grid.land
+
     def prior_mae_c(self) -> float:
-        """Mean absolute difference between prior and truth over the sea cells."""
-        ocean = self.grid.ocean
+        """Mean absolute difference between prior and truth over the sea cells (of every
+        layer)."""
+        ocean = ~self.map_land
         return float(np.mean(np.abs(self.prior_c[ocean] - self.truth_c[ocean])))
 
 
 def build_mission_fields(field: OceanField, nx: int = 50, ny: int = 50,
                          cell_size_m: float = 200.0,
                          centre_latlon_deg: tuple[float, float] | None = None,
-                         depth_m: float = 0.5, prior: str = "model-mean",
-                         truth_time_posix_s: float | None = None) -> MissionFields:
-    """Grid, time steps, prior and truth of a mission (see the module docstring)."""
+                         depth_m: float | None = None, prior: str = "model-mean",
+                         truth_time_posix_s: float | None = None, *,
+                         depths_m: Sequence[float] | None = None) -> MissionFields:
+    """Grid, time steps, prior and truth of a mission (see the module docstring).
+
+    ``depths_m`` lists the layers (default: one at ``depth_m``, 0.5 m when neither is given);
+    ``depth_m`` (default: the shallowest layer) must be one of them. A layer deeper than the
+    file's deepest level or without any sea cell is a :class:`ConfigError`.
+    """
     if prior not in PRIORS:
         raise ValueError(f"prior {prior!r} unknown; choose one of {', '.join(PRIORS)}")
-    if not (np.isfinite(depth_m) and depth_m >= 0):
+    layers = _layers(depth_m, depths_m)
+    depth_m = layers[0] if depth_m is None else depth_m
+    if not all(np.isfinite(d) and d >= 0 for d in (depth_m, *layers)):
         raise ValueError(f"depth_m={depth_m} must be a depth in metres, positive down")
-    grid = mission_grid(field, nx, ny, cell_size_m, centre_latlon_deg, depth_m)
-    if not grid.ocean.any():
-        raise ValueError(
-            f"no sea cell: the {nx} x {ny} grid of {cell_size_m} m cells at "
-            f"{grid.centre_lat_deg:.4f} N {grid.centre_lon_deg:.4f} E has no temperature at "
-            f"{depth_m} m (land, outside the model domain or below the bottom)")
-    steps = temperature_steps_c(field, grid, depth_m)
-    ocean = grid.ocean
+    if depth_m not in layers:
+        raise ConfigError(f"depth_m {depth_m:g} is not one of the layer depths {list(layers)}")
+    _check_depths(field, layers)
+    grid = mission_grid(field, nx, ny, cell_size_m, centre_latlon_deg, layers[0],
+                        depths_m=layers)
+    for k, d in enumerate(layers):
+        if not grid.layer_ocean[k].any():
+            raise ConfigError(
+                f"no sea cell: the {nx} x {ny} grid of {cell_size_m} m cells at "
+                f"{grid.centre_lat_deg:.4f} N {grid.centre_lon_deg:.4f} E has no temperature "
+                f"at {d:g} m (land, outside the model domain or below the bottom)")
+    t_truth = float(field.time_posix_s[-1]) if truth_time_posix_s is None else float(
+        truth_time_posix_s)
+    if grid.n_layers == 1:
+        steps = temperature_steps_c(field, grid, layers[0])
+        truth, clamped = _temperature_at(field, grid, layers[0], np.array([t_truth]))
+    else:
+        steps, _ = _volume_at(field, grid, field.time_posix_s)
+        truth, clamped = _volume_at(field, grid, np.array([t_truth]))
+    land = grid.layer_land if grid.n_layers > 1 else grid.land
     with warnings.catch_warnings():  # land cells: mean of no values is NaN, as wanted
         warnings.simplefilter("ignore", RuntimeWarning)
         mean_steps = np.nanmean(steps, axis=0) if steps.shape[0] > 1 else steps[0].copy()
     if prior == "model-mean":
         prior_c = mean_steps
     else:
-        prior_c = np.full(grid.shape, float(np.nanmean(steps[:, ocean])))
-    prior_c[grid.land] = np.nan
-    t_truth = float(field.time_posix_s[-1]) if truth_time_posix_s is None else float(
-        truth_time_posix_s)
-    truth, clamped = _temperature_at(field, grid, depth_m, np.array([t_truth]))
+        prior_c = np.full(land.shape, float(np.nanmean(steps[:, ~land])))
+    prior_c[land] = np.nan
     truth_c = truth[0]
-    truth_c[grid.land] = np.nan
+    truth_c[land] = np.nan
     # a sea cell that lost its value at another time (rare: masks that change in time) keeps
     # the prior there so the truth stays defined wherever the grid says sea
-    gap = ocean & np.isnan(truth_c)
+    gap = ~land & np.isnan(truth_c)
     truth_c[gap] = prior_c[gap]
     return MissionFields(grid, float(depth_m), steps, np.asarray(field.time_posix_s, float).copy(),
                          prior_c, truth_c, t_truth, bool(clamped[0]), prior)
@@ -172,10 +251,18 @@ def write_mission(fields: MissionFields, out_dir: str | Path,
         v.units = "seconds since 1970-01-01 00:00:00"
         v.calendar = "standard"
         v[:] = fields.step_times_posix_s
+        maps: tuple[str, ...] = ("ix", "iy")
+        if fields.is_volume:  # one layer keeps the 2-D file
+            maps = ("layer", "ix", "iy")
+            ds.createDimension("layer", grid.n_layers)
+            v = ds.createVariable("layer_depth", "f8", ("layer",))
+            v.units = "m"
+            v.positive = "down"
+            v[:] = np.asarray(grid.depths_m, float)
         for name, arr, dims, units in (
-            ("temperature_steps", fields.steps_c, ("step", "ix", "iy"), "degC"),
-            ("prior", fields.prior_c, ("ix", "iy"), "degC"),
-            ("truth", fields.truth_c, ("ix", "iy"), "degC"),
+            ("temperature_steps", fields.steps_c, ("step", *maps), "degC"),
+            ("prior", fields.prior_c, maps, "degC"),
+            ("truth", fields.truth_c, maps, "degC"),
             ("lat", lat, ("ix", "iy"), "degrees_north"),
             ("lon", lon, ("ix", "iy"), "degrees_east"),
         ):
@@ -183,6 +270,8 @@ def write_mission(fields: MissionFields, out_dir: str | Path,
             var.units = units
             var[:] = arr
         ds.createVariable("land", "i1", ("ix", "iy"))[:] = grid.land.astype(np.int8)
+        if fields.is_volume:
+            ds.createVariable("layer_land", "i1", maps)[:] = grid.layer_land.astype(np.int8)
     meta: dict[str, Any] = {
         "format_version": FORMAT_VERSION,
         "grid": grid.to_dict(),
@@ -219,10 +308,18 @@ def read_mission(out_dir: str | Path) -> tuple[MissionFields, dict]:
             prior = np.asarray(ds["prior"][:].filled(np.nan), float)
             truth = np.asarray(ds["truth"][:].filled(np.nan), float)
             times = np.asarray(ds["step_time"][:], float)
+            layer_land = (np.asarray(ds["layer_land"][:], bool) if "layer_land" in ds.variables
+                          else None)
     except OSError as exc:
         raise ValueError(f"{out}: cannot read {MISSION_NC} ({exc})") from exc
-    if prior.shape != grid.shape:
-        raise ValueError(f"{out}: arrays of shape {prior.shape} but the grid is {grid.shape}")
+    if layer_land is not None:
+        if layer_land.shape != grid.volume_shape:
+            raise ValueError(f"{out}: layer land masks of shape {layer_land.shape} but the grid "
+                             f"is {grid.volume_shape} (layers, nx, ny)")
+        grid = grid.with_land(grid.land, layer_land)
+    want = grid.volume_shape if grid.n_layers > 1 else grid.shape
+    if prior.shape != want:
+        raise ValueError(f"{out}: arrays of shape {prior.shape} but the grid is {want}")
     fields = MissionFields(grid, float(meta["depth_m"]), steps, times, prior, truth,
                            float(meta["truth_time_posix_s"]), bool(meta["truth_time_clamped"]),
                            str(meta["prior_kind"]))
