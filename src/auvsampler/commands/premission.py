@@ -11,6 +11,8 @@ from auvsampler.commands._errors import UsageError
 from auvsampler.commands._grid_options import add_grid_arguments
 from auvsampler.commands._paths import data_file, output_dir
 from auvsampler.grid import Cell
+from auvsampler.mission.config import MAX_LAYERS
+from auvsampler.mission.metrics import layer_mae_c
 from auvsampler.mission.premission import (
     MISSION_JSON,
     MISSION_NC,
@@ -41,8 +43,26 @@ def _start(text: str) -> tuple[str, Cell]:
     return start
 
 
+def _depths(text: str) -> tuple[float, ...]:
+    try:
+        depths = tuple(float(d) for d in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected depths in metres D1,D2,..., got {text!r}"
+                                         ) from None
+    if not all(np.isfinite(d) and d >= 0 for d in depths) or any(
+            b <= a for a, b in zip(depths, depths[1:], strict=False)):
+        raise argparse.ArgumentTypeError(f"expected finite depths >= 0 in metres, strictly "
+                                         f"increasing, got {text!r}")
+    if len(depths) > MAX_LAYERS:
+        raise argparse.ArgumentTypeError(f"at most {MAX_LAYERS} layers, got {len(depths)}")
+    return depths
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_grid_arguments(parser, depth_help="sampling depth")
+    parser.add_argument("--depths-m", type=_depths, metavar="D1,D2,...", default=None,
+                        help="depth layers of a volume in metres, shallowest first (instead of "
+                        "the one --depth-m)")
     parser.add_argument("--out", metavar="DIR", required=True,
                         help=f"folder for {MISSION_NC} and {MISSION_JSON}")
     parser.add_argument("--prior", choices=PRIORS, default="model-mean",
@@ -64,21 +84,30 @@ def run(args: argparse.Namespace) -> int:
     field = open_field(data)
     try:
         fields = build_mission_fields(field, args.nx, args.ny, args.cell_size_m, args.centre,
-                                      args.depth_m, args.prior, truth_time)
+                                      None if args.depths_m else args.depth_m, args.prior,
+                                      truth_time, depths_m=args.depths_m)
     except ValueError as exc:
-        raise UsageError(f"{exc} (see --centre, --nx, --ny, --cell-size-m, --depth-m)") from None
+        raise UsageError(f"{exc} (see --centre, --nx, --ny, --cell-size-m, --depth-m, "
+                         "--depths-m)") from None
     grid = fields.grid
     starts = dict(args.start) if args.start else default_starts(grid)
     try:
         write_mission(fields, args.out, starts, data_file=data, credit=data_credit(field))
     except ValueError as exc:  # the start cells are checked before anything is written
         raise UsageError(f"--start: {exc}") from None
-    ocean = grid.ocean
+    ocean = ~fields.map_land
     flat_mae = float(np.mean(np.abs(np.nanmean(fields.steps_c[:, ocean]) - fields.truth_c[ocean])))
+    depths = ", ".join(f"{d:g}" for d in grid.depths_m)
     print(f"data        {data}")
     print(f"grid        {grid.nx} x {grid.ny} cells of {grid.cell_size_m:g} m, centre "
-          f"{grid.centre_lat_deg:.5f} N {grid.centre_lon_deg:.5f} E, depth {fields.depth_m:g} m")
-    print(f"land        {int(grid.land.sum())} of {grid.n_cells} cells without value")
+          f"{grid.centre_lat_deg:.5f} N {grid.centre_lon_deg:.5f} E, depth {depths} m")
+    if fields.is_volume:
+        maes = layer_mae_c(fields.truth_c, fields.prior_c, fields.map_land)
+        for d, layer_land, mae in zip(grid.depths_m, grid.layer_land, maes, strict=True):
+            print(f"layer       {d:g} m: {int(layer_land.sum())} of {grid.n_cells} cells without "
+                  f"value; MAE prior vs truth {mae:.5f} degC")
+    else:
+        print(f"land        {int(grid.land.sum())} of {grid.n_cells} cells without value")
     print(f"time steps  {len(fields.step_times_posix_s)}: {iso_time(fields.step_times_posix_s[0])}"
           f" .. {iso_time(fields.step_times_posix_s[-1])}")
     note = " (outside the time axis: nearest step used)" if fields.truth_time_clamped else ""

@@ -138,7 +138,7 @@ def open_mission(mission: MissionConfig, duration_s: float | None = None) -> Mis
     fields = build_mission_fields(
         field, nx=g.nx, ny=g.ny, cell_size_m=g.cell_size_m,
         centre_latlon_deg=g.centre_latlon_deg, depth_m=g.depth_m, prior=mission.prior,
-        truth_time_posix_s=mission.truth.time_posix_s(),
+        truth_time_posix_s=mission.truth.time_posix_s(), depths_m=g.depths_m,
     )
     gp, fit = mission.gp.resolved(fields.grid, fields.steps_c, mission.prior)
     mission = replace(mission, gp=gp)

@@ -3,6 +3,9 @@
 Every map metric is taken over the *valid* cells: sea cells (not ``land``) where both the truth
 and the prediction are finite. The mean absolute error is the seed's evaluation metric: the mean
 over valid cells of ``|truth - prediction|``.
+
+The maps may be volumes ``(n_layers, nx, ny)`` with a land mask per layer: the metrics are then
+over every layer's sea cells, and :func:`field_metrics` adds each layer's MAE.
 """
 
 from __future__ import annotations
@@ -10,6 +13,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from auvsampler.runs.layout import layer_metric_columns
 
 
 def _pair(
@@ -128,14 +133,40 @@ def field_metrics(
 
     Returns ``mae_c``, ``rmse_c``, ``mae_hotspot_c`` and ``mean_sd_c`` (the keyword names of
     ``RunWriter.add_metrics``), so ``writer.add_metrics(t, model, **field_metrics(...),
-    cells_sampled=n, distance_m=d)`` writes a full row.
+    cells_sampled=n, distance_m=d)`` writes a full row. For volumes of several layers they are
+    over the whole volume, followed by ``mae_c_layer0`` ... ``mae_c_layer{n-1}``
+    (:func:`layer_mae_c`).
     """
-    return {
+    out = {
         "mae_c": mae_c(truth_c, mean_c, land),
         "rmse_c": rmse_c(truth_c, mean_c, land),
         "mae_hotspot_c": mae_hotspot_c(truth_c, mean_c, hotspot_fraction, land),
         "mean_sd_c": mean_sd_c(sd_c, land),
     }
+    truth = np.asarray(truth_c)
+    if truth.ndim == 3 and truth.shape[0] > 1:
+        maes = layer_mae_c(truth_c, mean_c, land)
+        out.update(zip(layer_metric_columns(len(maes)), maes, strict=True))
+    return out
+
+
+def layer_mae_c(truth_c: np.ndarray, pred_c: np.ndarray, land: np.ndarray | None = None
+                ) -> list[float]:
+    """The MAE of each layer of ``(n_layers, nx, ny)`` volumes (NaN: no valid cell there)."""
+    truth = np.asarray(truth_c, float)
+    pred = np.asarray(pred_c, float)
+    if truth.ndim != 3 or truth.shape != pred.shape:
+        raise ValueError(f"volumes (n_layers, nx, ny) expected, got truth {truth.shape}, "
+                         f"prediction {pred.shape}")
+    layers = np.zeros(truth.shape, bool) if land is None else np.asarray(land, bool)
+    if layers.shape != truth.shape:
+        raise ValueError(f"land masks have shape {layers.shape}, volumes are {truth.shape}")
+    out = []
+    for k in range(truth.shape[0]):
+        valid = np.isfinite(truth[k]) & np.isfinite(pred[k]) & ~layers[k]
+        out.append(float(np.mean(np.abs(truth[k][valid] - pred[k][valid]))) if valid.any()
+                   else math.nan)
+    return out
 
 
 def track_length_m(east_m: np.ndarray, north_m: np.ndarray) -> float:

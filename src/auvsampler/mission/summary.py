@@ -10,10 +10,10 @@ import numpy as np
 from auvsampler.agent.core import DecisionCore
 from auvsampler.gp.online import learned_summary
 from auvsampler.mission.assembly import MissionSetup
-from auvsampler.mission.metrics import field_metrics, mae_c, rmse_c, time_mean
+from auvsampler.mission.metrics import field_metrics, layer_mae_c, mae_c, rmse_c, time_mean
 from auvsampler.mission.premission import MissionFields
 from auvsampler.model import FieldModel
-from auvsampler.runs.layout import COMBINED_MODEL
+from auvsampler.runs.layout import COMBINED_MODEL, LAYER_MAE_PREFIX
 
 SUMMARY_METRICS = ("mae_final", "rmse_final", "mae_hotspot_final", "mean_sd_final",
                    "mae_time_mean")
@@ -21,9 +21,31 @@ SUMMARY_METRICS = ("mae_final", "rmse_final", "mae_hotspot_final", "mean_sd_fina
 
 def model_metrics(fields: MissionFields, model: FieldModel
                   ) -> tuple[np.ndarray, np.ndarray, dict[str, float]]:
-    """A model's mean and sd grids and its field metrics against the truth."""
-    mean, sd = model.mean_grid(), model.sd_grid()
-    return mean, sd, field_metrics(fields.truth_c, mean, sd, land=fields.grid.land)
+    """A model's mean and sd grids and its field metrics against the truth.
+
+    All a model needs is ``mean_grid()`` and ``sd_grid()`` shaped like the truth: ``(nx, ny)``
+    on a one-layer grid (a ``(1, nx, ny)`` volume is taken as that map), ``(n_layers, nx, ny)``
+    on a grid of several layers (the metrics then cover the volume and each layer).
+    """
+    mean, sd = np.asarray(model.mean_grid()), np.asarray(model.sd_grid())
+    shape = fields.truth_c.shape
+    if not fields.is_volume and mean.shape == (1, *shape):
+        mean, sd = mean[0], sd[0]
+    if mean.shape != shape or sd.shape != shape:
+        raise ValueError(f"the model's mean and sd grids have shapes {mean.shape}, {sd.shape}; "
+                         f"the mission's maps are {shape}")
+    return mean, sd, field_metrics(fields.truth_c, mean, sd, land=fields.map_land)
+
+
+def prior_metrics(fields: MissionFields) -> dict[str, Any]:
+    """summary.json's ``mae_prior`` and ``rmse_prior`` (over the volume), with
+    ``mae_prior_layers`` (one MAE per layer) for a grid of several layers."""
+    truth, prior, land = fields.truth_c, fields.prior_c, fields.map_land
+    out: dict[str, Any] = {"mae_prior": mae_c(truth, prior, land),
+                           "rmse_prior": rmse_c(truth, prior, land)}
+    if fields.is_volume:
+        out["mae_prior_layers"] = layer_mae_c(truth, prior, land)
+    return out
 
 
 def metrics_row(time_s: float, name: str, metrics: dict[str, float], cells_sampled: int,
@@ -33,21 +55,26 @@ def metrics_row(time_s: float, name: str, metrics: dict[str, float], cells_sampl
             "cells_sampled": int(cells_sampled), "distance_m": float(distance_m)}
 
 
-def metrics_summary(rows: Sequence[dict[str, Any]], model: str) -> dict[str, float]:
-    """The summary.json metrics of one model from its metrics rows (NaN without rows)."""
+def metrics_summary(rows: Sequence[dict[str, Any]], model: str) -> dict[str, Any]:
+    """The summary.json metrics of one model from its metrics rows (NaN without rows); rows
+    with per-layer columns add ``mae_final_layers`` (the last row's MAE of each layer)."""
     sel = [r for r in rows if r["model"] == model]
     if not sel:
         return dict.fromkeys(SUMMARY_METRICS, float("nan"))
     final = sel[-1]
     t = np.array([r["time_s"] for r in sel], float)
     mae = np.array([r["mae_c"] for r in sel], float)
-    return {
+    out: dict[str, Any] = {
         "mae_final": final["mae_c"],
         "rmse_final": final["rmse_c"],
         "mae_hotspot_final": final["mae_hotspot_c"],
         "mean_sd_final": final["mean_sd_c"],
         "mae_time_mean": time_mean(t, mae),
     }
+    layers = [k for k in final if k.startswith(LAYER_MAE_PREFIX)]
+    if layers:
+        out["mae_final_layers"] = [final[k] for k in layers]
+    return out
 
 
 def own_cells(core: DecisionCore) -> set[tuple[int, int]]:
@@ -92,7 +119,6 @@ def fleet_summary(setup: MissionSetup, runner: Any, wall_s: float, *,
     top-level metrics describe the combined map."""
     rows = runner.metrics_rows
     cores = [r.core for r in runner.runners.values()]
-    truth, prior, land = setup.fields.truth_c, setup.fields.prior_c, setup.grid.land
     sampled: set[tuple[int, int]] = set()
     for c in cores:
         sampled |= own_cells(c)
@@ -107,8 +133,7 @@ def fleet_summary(setup: MissionSetup, runner: Any, wall_s: float, *,
         "speedup_vs_real_time": round(duration / max(wall_s, 1e-9), 1),
         "cells_sampled": len(sampled),
         "distance_m": round(sum(c.distance_m for c in cores), 1),
-        "mae_prior": mae_c(truth, prior, land),
-        "rmse_prior": rmse_c(truth, prior, land),
+        **prior_metrics(setup.fields),
         **metrics_summary(rows, COMBINED_MODEL if runner.combined is not None
                           else cores[0].name),
         "gp": _gp_block(setup, combined),
@@ -150,7 +175,6 @@ def vehicle_mission_summary(setup: MissionSetup, core: DecisionCore,
     for o in observations:
         if o.source != name:
             by_source[o.source] = by_source.get(o.source, 0) + 1
-    truth, prior, land = setup.fields.truth_c, setup.fields.prior_c, setup.grid.land
     wall = float(counters["wall_seconds"])
     return {
         **_mission_block(setup),
@@ -161,8 +185,7 @@ def vehicle_mission_summary(setup: MissionSetup, core: DecisionCore,
         "speedup_vs_real_time": round(t_end_s / max(wall, 1e-9), 1),
         "cells_sampled": len({o.cell for o in observations}),
         "distance_m": round(core.distance_m, 1),
-        "mae_prior": mae_c(truth, prior, land),
-        "rmse_prior": rmse_c(truth, prior, land),
+        **prior_metrics(setup.fields),
         **metrics_summary(metrics_rows, name),
         "gp": _gp_block(setup, core.model),
         "truth_time_clamped": bool(setup.fields.truth_time_clamped),

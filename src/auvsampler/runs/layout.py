@@ -9,7 +9,10 @@ Layout (all times ``time_s`` are mission seconds; temperatures in degrees Celsiu
     config.toml       the resolved mission configuration, verbatim text given by the caller
     grid.json         MissionGrid.to_dict() (with depths_m, the depth of each layer)
     fields.npz        prior_c, truth_c (nx, ny) float, NaN on land; land (nx, ny) bool;
-                      optional truth_time_posix_s (scalar, POSIX seconds of the truth field)
+                      optional truth_time_posix_s (scalar, POSIX seconds of the truth field);
+                      a grid of several layers: prior_c, truth_c (n_layers, nx, ny), NaN on
+                      each layer's land, layer_land (n_layers, nx, ny) bool, depths_m
+                      (n_layers,); land stays the first layer's (nx, ny) mask
     samples.csv       time_s,vehicle,lat_deg,lon_deg,depth_m,east_m,north_m,ix,iy,layer,value_c
                       every raw sample (ix = iy = -1 may mark a sample outside the grid;
                       layer: the grid's depth layer of depth_m)
@@ -23,15 +26,19 @@ Layout (all times ``time_s`` are mission seconds; temperatures in degrees Celsiu
     decisions.jsonl   one JSON object per line: time_s, vehicle, iteration, cell [ix, iy],
                       waypoint [ix, iy] or null, target, stop_reason, planning_time_s, extras
     metrics.csv       time_s,model,mae_c,rmse_c,mae_hotspot_c,mean_sd_c,cells_sampled,distance_m
-                      model is a vehicle name (its onboard model) or "combined"
+                      model is a vehicle name (its onboard model) or "combined"; a grid of
+                      several layers: the map columns are over the volume (every layer's sea
+                      cells) and mae_c_layer0 .. mae_c_layer{n-1} follow, the MAE of each
+                      layer (layer k at grid.json's depths_m[k]; NaN: no valid cell there)
     snapshots.npz     times_s (k,); per model M: "mean_c/M" and "sd_c/M" (k, nx, ny) float32,
-                      NaN where a model has no snapshot at that time
+                      NaN where a model has no snapshot at that time; several layers:
+                      (k, n_layers, nx, ny)
     summary.json      the caller's summary dict (scenario, seed, mae_final, per_vehicle, ...)
 
 ``layer`` indexes grid.json's ``depths_m`` (0 for a one-layer grid); folders written before the
 column existed read as layer 0, and before ``holder``, ``via`` and ``received_s`` as "", "" and
-NaN. The fields and snapshots are 2-D: the map of the grid's one layer (a map of several layers
-will store them per layer).
+NaN. The fields and snapshots of a one-layer grid are 2-D maps; folders of one layer written
+before the volume columns existed read unchanged.
 
 CSV files start with a header row, are appended one row at a time and flushed at least every
 ``flush_interval_s`` seconds, so a crash loses only the last few seconds; a reader drops a last
@@ -82,6 +89,19 @@ METRIC_COLUMNS: dict[str, str] = {
     "time_s": "f", "model": "s", "mae_c": "f", "rmse_c": "f", "mae_hotspot_c": "f",
     "mean_sd_c": "f", "cells_sampled": "i", "distance_m": "f",
 }
+LAYER_MAE_PREFIX = "mae_c_layer"
+
+
+def layer_metric_columns(n_layers: int) -> list[str]:
+    """The per-layer metrics.csv columns of a grid of ``n_layers`` (none for one layer)."""
+    return [f"{LAYER_MAE_PREFIX}{k}" for k in range(n_layers)] if n_layers > 1 else []
+
+
+def metric_columns(n_layers: int) -> dict[str, str]:
+    """metrics.csv's columns for a grid of ``n_layers``: METRIC_COLUMNS, then the layers'."""
+    return {**METRIC_COLUMNS, **dict.fromkeys(layer_metric_columns(n_layers), "f")}
+
+
 COLUMN_DEFAULTS: dict[str, Any] = {"layer": 0, "holder": "", "via": "", "received_s": math.nan}
 """Columns a folder written before they existed lacks, and the value such a folder reads as."""
 TABLE_FILES: dict[str, dict[str, str]] = {

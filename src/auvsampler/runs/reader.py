@@ -24,7 +24,6 @@ from auvsampler.runs.layout import (
     DECISIONS_FILE,
     FIELDS_FILE,
     GRID_FILE,
-    METRIC_COLUMNS,
     METRICS_FILE,
     RUN_FILES,
     SAMPLE_COLUMNS,
@@ -34,12 +33,15 @@ from auvsampler.runs.layout import (
     TRACK_COLUMNS,
     TRACKS_FILE,
     RunFolderError,
+    layer_metric_columns,
+    metric_columns,
 )
 
 
 @dataclass
 class Snapshots:
-    """GP snapshots: ``times_s`` (k,) and per model ``mean_c[model]``, ``sd_c[model]`` (k,nx,ny)."""
+    """GP snapshots: ``times_s`` (k,) and per model ``mean_c[model]``, ``sd_c[model]`` (k, nx, ny)
+    (a grid of several layers: (k, n_layers, nx, ny))."""
 
     times_s: np.ndarray
     mean_c: dict[str, np.ndarray] = field(default_factory=dict)
@@ -77,9 +79,32 @@ def _read_jsonl(path: Path) -> list[dict[str, Any]]:
     return read_json_lines(path, RunFolderError)
 
 
+def _grid_with_fields_land(grid: MissionGrid, fields: dict[str, np.ndarray], path: Path
+                           ) -> MissionGrid:
+    """The grid with fields.npz's land masks (``land``, and ``layer_land`` of a volume)."""
+    land = np.asarray(fields.get("land", grid.land), bool)
+    if land.shape != grid.shape:
+        raise RunFolderError(f"{path}: land has shape {land.shape}, grid is {grid.shape}")
+    if "layer_land" not in fields:
+        return grid if np.array_equal(land, grid.land) else grid.with_land(land)
+    layer_land = np.asarray(fields["layer_land"], bool)
+    if layer_land.shape != grid.volume_shape:
+        raise RunFolderError(f"{path}: layer_land has shape {layer_land.shape}, the grid's "
+                             f"volume is {grid.volume_shape}")
+    try:
+        return grid.with_land(land, layer_land)
+    except ValueError as exc:
+        raise RunFolderError(f"{path}: {exc}") from exc
+
+
 @dataclass
 class RunFolder:
-    """One run folder read back into memory (see the module docstring for the layout)."""
+    """One run folder read back into memory (see the module docstring for the layout).
+
+    ``prior_c`` and ``truth_c`` are ``(nx, ny)`` maps for a one-layer grid and
+    ``(n_layers, nx, ny)`` volumes for several (``grid.layer_land`` their land masks); ``land``
+    is always the first layer's ``(nx, ny)`` mask.
+    """
 
     path: Path
     config_text: str
@@ -115,17 +140,17 @@ class RunFolder:
             raise RunFolderError(f"{root / GRID_FILE}: not a mission grid ({exc})") from exc
 
         fields = read_npz(root / FIELDS_FILE) if (root / FIELDS_FILE).exists() else {}
-        nan_grid = np.full(grid.shape, np.nan)
-        prior = np.asarray(fields.get("prior_c", nan_grid), float)
-        truth = np.asarray(fields.get("truth_c", nan_grid), float)
-        land = np.asarray(fields.get("land", grid.land), bool)
-        for name, arr in (("prior_c", prior), ("truth_c", truth), ("land", land)):
-            if arr.shape != grid.shape:
+        grid = _grid_with_fields_land(grid, fields, root / FIELDS_FILE)
+        shape = grid.volume_shape if grid.n_layers > 1 else grid.shape
+        nan_map = np.full(shape, np.nan)
+        prior = np.asarray(fields.get("prior_c", nan_map), float)
+        truth = np.asarray(fields.get("truth_c", nan_map), float)
+        for name, arr in (("prior_c", prior), ("truth_c", truth)):
+            if arr.shape != shape:
                 raise RunFolderError(
-                    f"{root / FIELDS_FILE}: {name} has shape {arr.shape}, grid is {grid.shape}"
+                    f"{root / FIELDS_FILE}: {name} has shape {arr.shape}, grid is {shape}"
                 )
-        if not np.array_equal(land, grid.land):
-            grid = grid.with_land(land)
+        land = grid.land
         tt = fields.get("truth_time_posix_s")
         truth_time = float(tt) if tt is not None else None
 
@@ -148,10 +173,10 @@ class RunFolder:
                 kind, _, model = key.partition("/")
                 if kind not in ("mean_c", "sd_c") or not model:
                     continue
-                if arr.shape != (len(times), *grid.shape):
+                if arr.shape != (len(times), *shape):
                     raise RunFolderError(
                         f"{root / SNAPSHOTS_FILE}: {key} has shape {arr.shape}, expected "
-                        f"{(len(times), *grid.shape)}"
+                        f"{(len(times), *shape)}"
                     )
                 getattr(snapshots, kind)[model] = arr.astype(float)
             if set(snapshots.mean_c) != set(snapshots.sd_c):
@@ -169,7 +194,8 @@ class RunFolder:
             cells=read_table(root / CELLS_FILE, CELL_COLUMNS, COLUMN_DEFAULTS),
             tracks=read_table(root / TRACKS_FILE, TRACK_COLUMNS),
             decisions=_read_jsonl(root / DECISIONS_FILE),
-            metrics=read_table(root / METRICS_FILE, METRIC_COLUMNS),
+            metrics=read_table(root / METRICS_FILE, metric_columns(grid.n_layers),
+                               dict.fromkeys(layer_metric_columns(grid.n_layers), math.nan)),
             snapshots=snapshots,
             summary=summary,
         )

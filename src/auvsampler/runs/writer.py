@@ -21,6 +21,7 @@ from auvsampler.runs.layout import (
     DECISIONS_FILE,
     FIELDS_FILE,
     GRID_FILE,
+    METRIC_COLUMNS,
     METRICS_FILE,
     RUN_FILES,
     SAMPLES_FILE,
@@ -31,6 +32,7 @@ from auvsampler.runs.layout import (
     RunFolderError,
     _atomic_write_bytes,
     _dumps,
+    layer_metric_columns,
 )
 
 
@@ -73,8 +75,11 @@ class RunWriter:
         self._closed = False
         self._files: dict[str, Any] = {}
         self._writers: dict[str, Any] = {}
+        self._metric_layers: list[str] = []
         for name, columns in TABLE_FILES.items():
             fresh = not append or _prepare_append(self.path / name, list(columns))
+            if not fresh and name == METRICS_FILE:
+                self._metric_layers = _csv_header(self.path / name)[len(columns):]
             fh = open(self.path / name, "w" if fresh else "a",  # noqa: SIM115
                       newline="", encoding="utf-8")
             writer = csv.writer(fh, lineterminator="\n")
@@ -87,7 +92,7 @@ class RunWriter:
         self._decisions = open(self.path / DECISIONS_FILE, "a" if append else "w",  # noqa: SIM115
                                encoding="utf-8")
         self._files[DECISIONS_FILE] = self._decisions
-        self._shape: tuple[int, int] | None = None
+        self._shape: tuple[int, ...] | None = None
         self._snapshots: dict[float, dict[str, tuple[np.ndarray, np.ndarray]]] = {}
         self._snapshots_dirty = False
         self._last_snapshot: dict[str, tuple[float, np.ndarray, np.ndarray]] = {}
@@ -133,23 +138,47 @@ class RunWriter:
         truth_c: np.ndarray,
         truth_time_posix_s: float | None = None,
     ) -> None:
-        """Store the grid (grid.json) and the prior and true temperature fields (fields.npz)."""
+        """Store the grid (grid.json) and the prior and true temperature fields (fields.npz):
+        ``(nx, ny)`` maps for one layer, ``(n_layers, nx, ny)`` volumes for several (with the
+        layers' land masks; metrics.csv then gets its per-layer columns)."""
+        volume = grid.n_layers > 1
+        shape = grid.volume_shape if volume else grid.shape
+        land = grid.layer_land if volume else grid.land
         prior = np.asarray(prior_c, float)
         truth = np.asarray(truth_c, float)
         for name, arr in (("prior_c", prior), ("truth_c", truth)):
-            if arr.shape != grid.shape:
-                raise ValueError(f"{name} has shape {arr.shape}, grid is {grid.shape}")
-        prior = np.where(grid.land, np.nan, prior)
-        truth = np.where(grid.land, np.nan, truth)
+            if arr.shape != shape:
+                raise ValueError(f"{name} has shape {arr.shape}, grid is {shape}")
+        prior = np.where(land, np.nan, prior)
+        truth = np.where(land, np.nan, truth)
         arrays: dict[str, np.ndarray] = {"prior_c": prior, "truth_c": truth, "land": grid.land}
+        if volume:
+            arrays["layer_land"] = grid.layer_land
+            arrays["depths_m"] = np.asarray(grid.depths_m, float)
         if truth_time_posix_s is not None:
             arrays["truth_time_posix_s"] = np.asarray(float(truth_time_posix_s))
         buf = io.BytesIO()
         np.savez_compressed(buf, **arrays)
         with self._lock:
-            self._shape = grid.shape
+            self._set_metric_layers(layer_metric_columns(grid.n_layers))
+            self._shape = shape
             _atomic_write_bytes(self.path / GRID_FILE, _dumps(grid.to_dict(), indent=1).encode())
             _atomic_write_bytes(self.path / FIELDS_FILE, buf.getvalue())
+
+    def _set_metric_layers(self, layers: list[str]) -> None:
+        """Give metrics.csv the per-layer columns of the grid while it holds no row yet."""
+        if layers == self._metric_layers:
+            return
+        fh = self._files[METRICS_FILE]
+        fh.flush()
+        header = list(METRIC_COLUMNS) + self._metric_layers
+        if fh.tell() != len(",".join(header)) + 1:
+            raise RunFolderError(f"{self.path / METRICS_FILE} holds rows with the columns "
+                                 f"{header}; the grid's layers need {layers} after them")
+        fh.seek(0)
+        fh.truncate()
+        self._writers[METRICS_FILE].writerow(list(METRIC_COLUMNS) + layers)
+        self._metric_layers = list(layers)
 
     def write_summary(self, summary: Mapping[str, Any]) -> None:
         """Store the mission summary (summary.json); may be called again to replace it."""
@@ -238,11 +267,17 @@ class RunWriter:
         mean_sd_c: float,
         cells_sampled: int,
         distance_m: float,
+        **layer_mae_c: float,
     ) -> None:
-        """Append one metrics row for a model (a vehicle name or "combined")."""
+        """Append one metrics row for a model (a vehicle name or "combined"); a grid of
+        several layers also takes each layer's MAE, ``mae_c_layer0=...`` and so on."""
+        if sorted(layer_mae_c) != sorted(self._metric_layers):
+            raise ValueError(f"metrics row has the layer columns {sorted(layer_mae_c)}, the "
+                             f"run's grid {self._metric_layers}")
         self._row(METRICS_FILE, [
             float(time_s), str(model), float(mae_c), float(rmse_c), float(mae_hotspot_c),
             float(mean_sd_c), int(cells_sampled), float(distance_m),
+            *(float(layer_mae_c[c]) for c in self._metric_layers),
         ])
 
     def add_decision(self, decision: Mapping[str, Any]) -> None:
@@ -262,11 +297,13 @@ class RunWriter:
     def add_snapshot(
         self, time_s: float, model: str, mean_c: np.ndarray, sd_c: np.ndarray
     ) -> None:
-        """Keep a GP snapshot (posterior mean and sd grids) of one model at one time."""
+        """Keep a GP snapshot (posterior mean and sd maps, or volumes) of one model at one
+        time."""
         mean = np.array(mean_c, np.float32)
         sd = np.array(sd_c, np.float32)
-        if mean.ndim != 2 or mean.shape != sd.shape:
-            raise ValueError(f"snapshot grids must be 2-D and alike, got {mean.shape}, {sd.shape}")
+        if mean.ndim not in (2, 3) or mean.shape != sd.shape:
+            raise ValueError(f"snapshot grids must be 2-D maps or 3-D volumes and alike, got "
+                             f"{mean.shape}, {sd.shape}")
         if "/" in str(model):
             raise ValueError(f"model name {model!r} may not contain '/'")
         with self._lock:
@@ -341,6 +378,11 @@ class RunWriter:
         return self._closed
 
 
+def _csv_header(path: Path) -> list[str]:
+    with open(path, encoding="utf-8", newline="") as fh:
+        return next(csv.reader(fh), [])
+
+
 def _prepare_append(path: Path, header: list[str] | None) -> bool:
     """Make a file ready for appending; True when it must be started afresh (with a header).
 
@@ -359,6 +401,9 @@ def _prepare_append(path: Path, header: list[str] | None) -> bool:
         return True
     if header is not None:
         first = next(csv.reader([data.split(b"\n", 1)[0].decode("utf-8")]))
-        if first != header:
+        layers = first[len(header):]
+        if first[:len(header)] != header or (
+                layers and (header != list(METRIC_COLUMNS)
+                            or layers != layer_metric_columns(len(layers)))):
             raise RunFolderError(f"{path}: cannot append, its header {first} is not {header}")
     return False
