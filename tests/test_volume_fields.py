@@ -271,6 +271,13 @@ def test_one_layer_run_folder_unchanged(field, tmp_path) -> None:
         assert sorted(npz.files) == ["land", "prior_c", "truth_c"]
     run = RunFolder.load(tmp_path)
     assert run.prior_c.shape == (8, 8) and set(run.metrics) == set(METRIC_COLUMNS)
+    layered = MissionGrid(f.grid.centre_lat_deg, f.grid.centre_lon_deg, 8, 8, 200.0,
+                          depths_m=(0.5, 5.0))
+    with RunWriter(tmp_path / "maps", overwrite=True) as w:  # a layered grid, first-layer maps
+        w.write_fields(layered, f.prior_c, f.truth_c)
+        w.add_metrics(10.0, "combined", 0.02, 0.03, 0.05, 0.1, 1, 15.0)
+    assert _metrics_header(tmp_path / "maps") == list(METRIC_COLUMNS)
+    assert RunFolder.load(tmp_path / "maps").prior_c.shape == (8, 8)
 
 
 # -- metrics ----------------------------------------------------------------------------------

@@ -10,9 +10,9 @@ Layout (all times ``time_s`` are mission seconds; temperatures in degrees Celsiu
     grid.json         MissionGrid.to_dict() (with depths_m, the depth of each layer)
     fields.npz        prior_c, truth_c (nx, ny) float, NaN on land; land (nx, ny) bool;
                       optional truth_time_posix_s (scalar, POSIX seconds of the truth field);
-                      a grid of several layers: prior_c, truth_c (n_layers, nx, ny), NaN on
-                      each layer's land, layer_land (n_layers, nx, ny) bool, depths_m
-                      (n_layers,); land stays the first layer's (nx, ny) mask
+                      volumes of a grid of several layers: prior_c, truth_c (n_layers, nx,
+                      ny), NaN on each layer's land, layer_land (n_layers, nx, ny) bool,
+                      depths_m (n_layers,); land stays the first layer's (nx, ny) mask
     samples.csv       time_s,vehicle,lat_deg,lon_deg,depth_m,east_m,north_m,ix,iy,layer,value_c
                       every raw sample (ix = iy = -1 may mark a sample outside the grid;
                       layer: the grid's depth layer of depth_m)
@@ -26,12 +26,12 @@ Layout (all times ``time_s`` are mission seconds; temperatures in degrees Celsiu
     decisions.jsonl   one JSON object per line: time_s, vehicle, iteration, cell [ix, iy],
                       waypoint [ix, iy] or null, target, stop_reason, planning_time_s, extras
     metrics.csv       time_s,model,mae_c,rmse_c,mae_hotspot_c,mean_sd_c,cells_sampled,distance_m
-                      model is a vehicle name (its onboard model) or "combined"; a grid of
-                      several layers: the map columns are over the volume (every layer's sea
+                      model is a vehicle name (its onboard model) or "combined"; with
+                      volume fields: the map columns are over the volume (every layer's sea
                       cells) and mae_c_layer0 .. mae_c_layer{n-1} follow, the MAE of each
                       layer (layer k at grid.json's depths_m[k]; NaN: no valid cell there)
     snapshots.npz     times_s (k,); per model M: "mean_c/M" and "sd_c/M" (k, nx, ny) float32,
-                      NaN where a model has no snapshot at that time; several layers:
+                      NaN where a model has no snapshot at that time; with volume fields:
                       (k, n_layers, nx, ny)
     summary.json      the caller's summary dict (scenario, seed, mae_final, per_vehicle, ...)
 

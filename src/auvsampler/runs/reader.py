@@ -101,9 +101,10 @@ def _grid_with_fields_land(grid: MissionGrid, fields: dict[str, np.ndarray], pat
 class RunFolder:
     """One run folder read back into memory (see the module docstring for the layout).
 
-    ``prior_c`` and ``truth_c`` are ``(nx, ny)`` maps for a one-layer grid and
-    ``(n_layers, nx, ny)`` volumes for several (``grid.layer_land`` their land masks); ``land``
-    is always the first layer's ``(nx, ny)`` mask.
+    ``prior_c`` and ``truth_c`` are ``(nx, ny)`` maps (a one-layer grid, or a folder that
+    stored the first layer's maps only) or ``(n_layers, nx, ny)`` volumes (``grid.layer_land``
+    their land masks; snapshots are then volumes too); ``land`` is always the first layer's
+    ``(nx, ny)`` mask.
     """
 
     path: Path
@@ -141,7 +142,8 @@ class RunFolder:
 
         fields = read_npz(root / FIELDS_FILE) if (root / FIELDS_FILE).exists() else {}
         grid = _grid_with_fields_land(grid, fields, root / FIELDS_FILE)
-        shape = grid.volume_shape if grid.n_layers > 1 else grid.shape
+        volume = grid.n_layers > 1 and np.ndim(fields.get("prior_c")) == 3
+        shape = grid.volume_shape if volume else grid.shape
         nan_map = np.full(shape, np.nan)
         prior = np.asarray(fields.get("prior_c", nan_map), float)
         truth = np.asarray(fields.get("truth_c", nan_map), float)
@@ -151,6 +153,7 @@ class RunFolder:
                     f"{root / FIELDS_FILE}: {name} has shape {arr.shape}, grid is {shape}"
                 )
         land = grid.land
+        n_maps = grid.n_layers if volume else 1
         tt = fields.get("truth_time_posix_s")
         truth_time = float(tt) if tt is not None else None
 
@@ -194,8 +197,8 @@ class RunFolder:
             cells=read_table(root / CELLS_FILE, CELL_COLUMNS, COLUMN_DEFAULTS),
             tracks=read_table(root / TRACKS_FILE, TRACK_COLUMNS),
             decisions=_read_jsonl(root / DECISIONS_FILE),
-            metrics=read_table(root / METRICS_FILE, metric_columns(grid.n_layers),
-                               dict.fromkeys(layer_metric_columns(grid.n_layers), math.nan)),
+            metrics=read_table(root / METRICS_FILE, metric_columns(n_maps),
+                               dict.fromkeys(layer_metric_columns(n_maps), math.nan)),
             snapshots=snapshots,
             summary=summary,
         )

@@ -139,13 +139,14 @@ class RunWriter:
         truth_time_posix_s: float | None = None,
     ) -> None:
         """Store the grid (grid.json) and the prior and true temperature fields (fields.npz):
-        ``(nx, ny)`` maps for one layer, ``(n_layers, nx, ny)`` volumes for several (with the
-        layers' land masks; metrics.csv then gets its per-layer columns)."""
-        volume = grid.n_layers > 1
-        shape = grid.volume_shape if volume else grid.shape
-        land = grid.layer_land if volume else grid.land
+        ``(nx, ny)`` maps (of the first layer), or ``(n_layers, nx, ny)`` volumes on a grid of
+        several layers (with the layers' land masks; metrics.csv then gets its per-layer
+        columns)."""
         prior = np.asarray(prior_c, float)
         truth = np.asarray(truth_c, float)
+        volume = prior.ndim == 3 and grid.n_layers > 1
+        shape = grid.volume_shape if volume else grid.shape
+        land = grid.layer_land if volume else grid.land
         for name, arr in (("prior_c", prior), ("truth_c", truth)):
             if arr.shape != shape:
                 raise ValueError(f"{name} has shape {arr.shape}, grid is {shape}")
@@ -160,7 +161,7 @@ class RunWriter:
         buf = io.BytesIO()
         np.savez_compressed(buf, **arrays)
         with self._lock:
-            self._set_metric_layers(layer_metric_columns(grid.n_layers))
+            self._set_metric_layers(layer_metric_columns(grid.n_layers if volume else 1))
             self._shape = shape
             _atomic_write_bytes(self.path / GRID_FILE, _dumps(grid.to_dict(), indent=1).encode())
             _atomic_write_bytes(self.path / FIELDS_FILE, buf.getvalue())
