@@ -77,9 +77,10 @@ class RunWriter:
         self._writers: dict[str, Any] = {}
         self._metric_layers: list[str] = []
         for name, columns in TABLE_FILES.items():
-            fresh = not append or _prepare_append(self.path / name, list(columns))
-            if not fresh and name == METRICS_FILE:
-                self._metric_layers = _csv_header(self.path / name)[len(columns):]
+            found = _prepare_append(self.path / name, list(columns)) if append else None
+            fresh = found is None
+            if found and name == METRICS_FILE:
+                self._metric_layers = found[len(columns):]
             fh = open(self.path / name, "w" if fresh else "a",  # noqa: SIM115
                       newline="", encoding="utf-8")
             writer = csv.writer(fh, lineterminator="\n")
@@ -379,19 +380,15 @@ class RunWriter:
         return self._closed
 
 
-def _csv_header(path: Path) -> list[str]:
-    with open(path, encoding="utf-8", newline="") as fh:
-        return next(csv.reader(fh), [])
-
-
-def _prepare_append(path: Path, header: list[str] | None) -> bool:
-    """Make a file ready for appending; True when it must be started afresh (with a header).
+def _prepare_append(path: Path, header: list[str] | None) -> list[str] | None:
+    """Make a file ready for appending: the CSV header it holds (``[]`` for another file), or
+    None when it must be started afresh (with a header).
 
     A last line without its newline (a crash mid-write) is cut off; a CSV whose header differs
-    from ``header`` is refused rather than mixed.
+    from ``header`` (metrics.csv: but for its per-layer columns) is refused rather than mixed.
     """
     if not path.exists() or path.stat().st_size == 0:
-        return True
+        return None
     with open(path, "rb+") as fh:
         data = fh.read()
         if not data.endswith(b"\n"):
@@ -399,12 +396,13 @@ def _prepare_append(path: Path, header: list[str] | None) -> bool:
             fh.truncate(cut)
             data = data[:cut]
     if not data:
-        return True
-    if header is not None:
-        first = next(csv.reader([data.split(b"\n", 1)[0].decode("utf-8")]))
-        layers = first[len(header):]
-        if first[:len(header)] != header or (
-                layers and (header != list(METRIC_COLUMNS)
-                            or layers != layer_metric_columns(len(layers)))):
-            raise RunFolderError(f"{path}: cannot append, its header {first} is not {header}")
-    return False
+        return None
+    if header is None:
+        return []
+    first = next(csv.reader([data.split(b"\n", 1)[0].decode("utf-8")]))
+    layers = first[len(header):]
+    if first[:len(header)] != header or (
+            layers and (header != list(METRIC_COLUMNS)
+                        or layers != layer_metric_columns(len(layers)))):
+        raise RunFolderError(f"{path}: cannot append, its header {first} is not {header}")
+    return first
