@@ -71,7 +71,8 @@ def metrics_summary(rows: Sequence[dict[str, Any]], model: str) -> dict[str, Any
         "mean_sd_final": final["mean_sd_c"],
         "mae_time_mean": time_mean(t, mae),
     }
-    layers = [k for k in final if k.startswith(LAYER_MAE_PREFIX)]
+    layers = sorted((k for k in final if k.startswith(LAYER_MAE_PREFIX)),
+                    key=lambda k: int(k[len(LAYER_MAE_PREFIX):]))
     if layers:
         out["mae_final_layers"] = [final[k] for k in layers]
     return out
