@@ -1,8 +1,11 @@
 """The sea cells of a mission grid as the GP's index set, and kernel products on them.
 
-The model's state vectors have one entry per sea cell, in ascending flat-index order
-(``grid.ocean_flat_indices``). Distances between cells are ``cell_size_m * hypot(d_ix, d_iy)``
-computed from integer index offsets, so every backend sees bit-identical kernel values.
+The model's state vectors have one entry per sea cell, in ascending flat-index order of the
+volume ``(layer, ix, iy)`` (``grid.layer_ocean``; on a one-layer grid the order of
+``grid.ocean_flat_indices``). Distances between cells are ``cell_size_m * hypot(d_ix, d_iy)``
+computed from integer index offsets, so every backend sees bit-identical kernel values. On a
+grid of several layers the covariance is separable: the horizontal kernel times the layers'
+correlation matrix (:mod:`auvsampler.gp.vertical`).
 
 An optional per-cell amplitude ``a`` makes the prior covariance non-stationary:
 ``K_ij = a_i a_j k(d_ij)`` (the kernel's variance scaled up where ``a > 1``, down where ``a < 1``),
@@ -25,25 +28,45 @@ KERNEL_CHUNK_ROWS = 32
 
 
 class OceanCells:
-    """Map between grid cells / flat indices and the GP's state index (sea cells only)."""
+    """Map between grid cells / flat indices and the GP's state index (sea cells only).
 
-    def __init__(self, grid: MissionGrid, amplitude: np.ndarray | None = None) -> None:
+    ``vertical`` is the layers' ``(n_layers, n_layers)`` correlation matrix, required on a grid
+    of several layers and ignored on one. ``shape`` is the shape of every per-cell output:
+    ``grid.shape`` on one layer, ``grid.volume_shape`` on several.
+    """
+
+    def __init__(self, grid: MissionGrid, amplitude: np.ndarray | None = None,
+                 vertical: np.ndarray | None = None) -> None:
         self.grid = grid
-        self.flat = grid.ocean_flat_indices
+        self.n_layers = grid.n_layers
+        self.shape = grid.shape if self.n_layers == 1 else grid.volume_shape
+        self.flat = (grid.ocean_flat_indices if self.n_layers == 1
+                     else np.flatnonzero(grid.layer_ocean.ravel()))
         self.n = int(self.flat.size)
-        self.ix, self.iy = np.divmod(self.flat, grid.ny)
-        self.state_of_flat = np.full(grid.n_cells, -1, dtype=np.intp)
+        self.layer, plane = np.divmod(self.flat, grid.n_cells)
+        self.ix, self.iy = np.divmod(plane, grid.ny)
+        self.state_of_flat = np.full(self.n_layers * grid.n_cells, -1, dtype=np.intp)
         self.state_of_flat[self.flat] = np.arange(self.n)
+        self.vertical = None if self.n_layers == 1 else self._check_vertical(vertical)
         self.amplitude = None if amplitude is None else self._check_amplitude(amplitude)
 
+    def _check_vertical(self, vertical: np.ndarray | None) -> np.ndarray:
+        shape = (self.n_layers, self.n_layers)
+        got = None if vertical is None else np.shape(vertical)
+        if got != shape:
+            raise ValueError(f"a grid of {self.n_layers} depth layers needs their {shape} "
+                             f"correlation matrix, got {got}")
+        return np.asarray(vertical, dtype=float)
+
     def _check_amplitude(self, amplitude: np.ndarray) -> np.ndarray:
-        """The per-cell amplitude as a state vector (from an ``(nx, ny)`` grid array)."""
+        """The per-cell amplitude as a state vector (from an ``(nx, ny)`` grid array, the same
+        for every layer)."""
         arr = np.asarray(amplitude, dtype=float)
         if arr.shape != self.grid.shape:
             raise ValueError(
                 f"amplitude has shape {arr.shape}, the grid needs {self.grid.shape} (nx, ny)"
             )
-        sea = arr.ravel()[self.flat]
+        sea = arr[self.ix, self.iy]
         if not (np.isfinite(sea).all() and (sea > 0).all()):
             raise ValueError("amplitude must be finite and > 0 on every sea cell")
         return sea.copy()
@@ -55,39 +78,62 @@ class OceanCells:
             var *= self.amplitude**2
         return var
 
-    def state_index(self, cell: Cell) -> int:
-        """State index of a sea cell; ValueError naming the cell when off the grid or on land."""
+    def state_index(self, cell: Cell, layer: int = 0) -> int:
+        """State index of a sea cell of a layer; ValueError naming the cell when off the grid,
+        on land or of a layer the grid lacks."""
         ix, iy = _as_cell(cell)
         g = self.grid
         if not (0 <= ix < g.nx and 0 <= iy < g.ny):
             raise ValueError(f"cell ({ix}, {iy}) is outside the {g.nx} x {g.ny} grid")
-        k = int(self.state_of_flat[ix * g.ny + iy])
+        if self.n_layers == 1:
+            if layer != 0:
+                raise ValueError(f"this map has one depth layer; layer {layer!r} is not one "
+                                 f"(layer 0 is at {g.depths_m[0]:g} m)")
+            k = int(self.state_of_flat[ix * g.ny + iy])
+            if k < 0:
+                raise ValueError(f"cell ({ix}, {iy}) is land; land cells are not part of the "
+                                 "model")
+            return k
+        if isinstance(layer, bool) or not isinstance(layer, numbers.Integral):
+            raise ValueError(f"a depth layer is an integer, got {layer!r}")
+        g.check_layers(int(layer))
+        k = int(self.state_of_flat[int(layer) * g.n_cells + ix * g.ny + iy])
         if k < 0:
-            raise ValueError(f"cell ({ix}, {iy}) is land; land cells are not part of the model")
+            raise ValueError(f"cell ({ix}, {iy}) is land at layer {layer} ({g.depths_m[layer]:g} "
+                             "m); land cells are not part of the model")
         return k
 
-    def state_indices(self, cells: object) -> np.ndarray:
-        """State indices of a sequence of sea cells (duplicates kept)."""
+    def state_indices(self, cells: object, layers: object = None) -> np.ndarray:
+        """State indices of a sequence of sea cells (duplicates kept), of layer 0 or of the
+        matching entries of ``layers``."""
         try:
             arr = np.asarray(cells)
         except (TypeError, ValueError):
             arr = np.empty(0)
-        if arr.ndim == 2 and arr.shape[1] == 2 and arr.dtype.kind in "iu":
+        lay = np.zeros(len(arr), dtype=np.intp) if layers is None else np.asarray(layers)
+        if (arr.ndim == 2 and arr.shape[1] == 2 and arr.dtype.kind in "iu"
+                and lay.shape == (len(arr),) and lay.dtype.kind in "iu"):
             g = self.grid
             ix, iy = arr[:, 0], arr[:, 1]
-            inside = (ix >= 0) & (ix < g.nx) & (iy >= 0) & (iy < g.ny)
+            inside = ((ix >= 0) & (ix < g.nx) & (iy >= 0) & (iy < g.ny)
+                      & (lay >= 0) & (lay < self.n_layers))
             if inside.all():
-                k = self.state_of_flat[ix * g.ny + iy]
+                k = self.state_of_flat[lay * g.n_cells + ix * g.ny + iy]
                 if (k >= 0).all():
                     return k.astype(np.intp, copy=False)
         # slow path: names the offending cell
-        return np.array([self.state_index(c) for c in cells], dtype=np.intp)  # type: ignore[attr-defined]
+        cells_list = list(cells)  # type: ignore[call-overload]
+        layer_list = [0] * len(cells_list) if layers is None else list(layers)  # type: ignore[call-overload]
+        if len(layer_list) != len(cells_list):
+            raise ValueError(f"{len(cells_list)} cells but {len(layer_list)} layers")
+        return np.array([self.state_index(c, k) for c, k in zip(cells_list, layer_list,
+                                                                  strict=True)], dtype=np.intp)
 
     def to_grid(self, values: np.ndarray) -> np.ndarray:
-        """Scatter a state vector to an ``(nx, ny)`` array with NaN on land."""
-        out = np.full(self.grid.n_cells, np.nan)
+        """Scatter a state vector to an array of ``shape`` with NaN on land."""
+        out = np.full(self.n_layers * self.grid.n_cells, np.nan)
         out[self.flat] = values
-        return out.reshape(self.grid.shape)
+        return out.reshape(self.shape)
 
     def distances_m(self, rows: np.ndarray) -> np.ndarray:
         """``(len(rows), n)`` distances in metres from the cells ``rows`` to every sea cell."""
@@ -107,6 +153,8 @@ class OceanCells:
         for start in range(0, rows.size, chunk_rows):
             part = rows[start : start + chunk_rows]
             k = kernel(self.distances_m(part))
+            if self.vertical is not None:
+                k *= self.vertical[self.layer[part][:, None], self.layer[None, :]]
             if self.amplitude is not None:
                 a = self.amplitude
                 k *= a[part][:, None]
@@ -139,13 +187,15 @@ class KernelConvolution:
     the kernel's table of offsets on a zero-padded grid, gather the sea cells back. Cost
     ``O(n log n)`` per vector instead of ``O(n^2)``; round-off ~1e-16 relative to ``sum |v| K``.
     With a per-cell amplitude ``a``, ``K = diag(a) C diag(a)`` with ``C`` stationary, so the
-    vectors are scaled by ``a`` before and after the convolution.
+    vectors are scaled by ``a`` before and after the convolution. On several layers each layer
+    is convolved alone (zero on its own land) and the results are mixed by the layers'
+    correlation matrix before each layer's sea cells are gathered.
     """
 
     def __init__(self, cells: OceanCells, kernel: Kernel, chunk_rows: int = 32) -> None:
         g = cells.grid
         self.cells = cells
-        self.chunk_rows = chunk_rows
+        self.chunk_rows = max(1, chunk_rows // cells.n_layers)
         self.shape = (
             scipy.fft.next_fast_len(2 * g.nx - 1, real=True),
             scipy.fft.next_fast_len(2 * g.ny - 1, real=True),
@@ -158,35 +208,42 @@ class KernelConvolution:
         table = kernel(g.cell_size_m * np.hypot(ox[:, None], oy[None, :]))
         self._khat = scipy.fft.rfft2(table)
         self._k2hat = scipy.fft.rfft2(table * table)
+        v = cells.vertical
+        self._mix = v
+        self._mix2 = None if v is None else v * v
 
-    def _convolve(self, vectors: np.ndarray, khat: np.ndarray) -> np.ndarray:
+    def _convolve(self, vectors: np.ndarray, khat: np.ndarray, mix: np.ndarray | None
+                  ) -> np.ndarray:
         c = self.cells
         nx, ny = c.grid.shape
+        lead = () if mix is None else (c.n_layers,)
         vectors = np.atleast_2d(vectors)
         out = np.empty_like(vectors, dtype=float)
         for start in range(0, vectors.shape[0], self.chunk_rows):
             block = vectors[start : start + self.chunk_rows]
             k = block.shape[0]
-            on_grid = np.zeros((k, nx * ny))
+            on_grid = np.zeros((k, c.n_layers * nx * ny))
             on_grid[:, c.flat] = block
-            padded = np.zeros((k, *self.shape))
-            padded[:, :nx, :ny] = on_grid.reshape(k, nx, ny)
+            padded = np.zeros((k, *lead, *self.shape))
+            padded[..., :nx, :ny] = on_grid.reshape(k, *lead, nx, ny)
             spec = scipy.fft.rfft2(padded, workers=-1)
             spec *= khat
-            full = scipy.fft.irfft2(spec, s=self.shape, workers=-1)
-            out[start : start + k] = full[:, :nx, :ny].reshape(k, nx * ny)[:, c.flat]
+            full = scipy.fft.irfft2(spec, s=self.shape, workers=-1)[..., :nx, :ny]
+            if mix is not None:
+                full = np.einsum("lm,kmxy->klxy", mix, full)
+            out[start : start + k] = full.reshape(k, -1)[:, c.flat]
         return out
 
     def apply(self, vectors: np.ndarray) -> np.ndarray:
         """``vectors @ K`` for a ``(k, n)`` array (``K`` is symmetric)."""
         a = self.cells.amplitude
         if a is None:
-            return self._convolve(vectors, self._khat)
-        return self._convolve(np.atleast_2d(vectors) * a, self._khat) * a
+            return self._convolve(vectors, self._khat, self._mix)
+        return self._convolve(np.atleast_2d(vectors) * a, self._khat, self._mix) * a
 
     def squared_row_sums(self) -> np.ndarray:
         """``sum_j K[i, j]^2`` for every sea cell ``i`` (the prior ``diag(K @ K)``)."""
         a = self.cells.amplitude
         if a is None:
-            return self._convolve(np.ones((1, self.cells.n)), self._k2hat)[0]
-        return self._convolve((a * a)[None, :], self._k2hat)[0] * a * a
+            return self._convolve(np.ones((1, self.cells.n)), self._k2hat, self._mix2)[0]
+        return self._convolve((a * a)[None, :], self._k2hat, self._mix2)[0] * a * a

@@ -2,8 +2,19 @@
 
 The model is a GP over the sea cells of a :class:`~auvsampler.grid.MissionGrid` with a prior
 mean per cell and a stationary kernel of distance in metres. Land cells are not part of it:
-every per-cell output is NaN there and observing one is an error. It maps one depth layer, the
-grid's first (layer 0): an observation of another layer is refused, so depths never mix.
+every per-cell output is NaN there and observing one is an error.
+
+On a one-layer grid it maps that layer: per-cell outputs are ``(nx, ny)`` and an observation of
+another layer is refused. On a grid of several depth layers it maps the volume: the state is
+every sea cell of ``grid.layer_ocean``, the covariance is separable (the horizontal kernel
+times the layers' correlation of practical range ``vertical_range_m``, see
+:mod:`auvsampler.gp.vertical`), per-cell outputs are ``grid.volume_shape``
+``(n_layers, nx, ny)`` with NaN on each layer's land, an observation of layer ``k`` conditions
+cell ``(k, ix, iy)``, and one on that layer's land or of a layer the grid lacks is refused.
+A volume defers the posterior update: observations are validated and recorded at once and
+folded into the posterior in blocks of ``VOLUME_UPDATE_BLOCK`` when the map is next read (the
+same exact posterior, computed by matrix-matrix products instead of one matrix-vector product
+per observation).
 
 Observations are assimilated sequentially (exact block updates of the posterior); the result
 equals the batch posterior of the thesis (eqs. 2.2-2.3) on the same data. Each observation's
@@ -34,6 +45,7 @@ from auvsampler.gp.dense import DenseBackend
 from auvsampler.gp.factor import FactorBackend
 from auvsampler.gp.gradient import masked_gradient
 from auvsampler.gp.kernels import Kernel
+from auvsampler.gp.vertical import vertical_correlation
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.model import Observation
 
@@ -46,6 +58,9 @@ AUTO_DENSE_MAX_CELLS = 10_000
 #: block's temporaries are a few ``(k, n)`` arrays (0.6 MB each at 2 500 cells): a learning GP's
 #: rebuild after a refit, which takes every observation at once, stays small.
 UPDATE_BLOCK = 32
+
+#: A volume's pending observations are folded into its posterior this many at a time.
+VOLUME_UPDATE_BLOCK = 128
 
 BACKENDS = ("auto", "dense", "factor")
 
@@ -67,15 +82,16 @@ class GridGP:
     grid:
         The mission grid; its land cells are excluded from the model.
     prior_mean_c:
-        Prior mean in degrees Celsius, shape ``(nx, ny)`` (values on land are ignored) or a
-        scalar for a flat prior.
+        Prior mean in degrees Celsius, shape ``(nx, ny)`` (``(n_layers, nx, ny)`` on a grid of
+        several layers; values on land are ignored) or a scalar for a flat prior.
     kernel:
         Prior covariance, a :class:`~auvsampler.gp.kernels.Kernel` of distance in metres.
     backend:
         ``"dense"`` (full covariance matrix, ``8 n^2`` bytes, constant cost per observation),
         ``"factor"`` (observation-space Cholesky factor, ``8 m n`` bytes, ``O(m n)`` per
         observation, no ``n x n`` matrix) or ``"auto"``: dense on grids of at most
-        ``AUTO_DENSE_MAX_CELLS`` sea cells, factor above.
+        ``AUTO_DENSE_MAX_CELLS`` sea cells, factor above and on every grid of several layers
+        (dense refuses volumes of more than ``AUTO_DENSE_MAX_CELLS`` sea cells).
         All are exact and agree to round-off; :attr:`backend` names the one in use.
     ageing_rate_c2_per_s:
         ``None`` (default) for a static ocean; otherwise the growth of an observation's noise
@@ -83,7 +99,11 @@ class GridGP:
     amplitude:
         ``None`` (default) for a stationary prior; otherwise a positive ``(nx, ny)`` array ``a``
         that scales the prior covariance to ``a_i a_j k(d_ij)`` (more prior variance where the
-        field is expected to vary more; see :mod:`auvsampler.gp.amplitude`).
+        field is expected to vary more; see :mod:`auvsampler.gp.amplitude`); on several layers
+        the same for every layer.
+    vertical_range_m:
+        Practical range of the correlation between depth layers, metres; required on a grid of
+        several layers, unused on one.
     """
 
     def __init__(
@@ -94,6 +114,7 @@ class GridGP:
         backend: str = "auto",
         ageing_rate_c2_per_s: float | None = None,
         amplitude: np.ndarray | None = None,
+        vertical_range_m: float | None = None,
     ) -> None:
         if not isinstance(grid, MissionGrid):
             raise ValueError(f"grid must be a MissionGrid, got {type(grid).__name__}")
@@ -103,7 +124,14 @@ class GridGP:
             )
         self.grid = grid
         self.kernel = kernel
-        self._cells = OceanCells(grid, amplitude)
+        self.vertical_range_m: float | None = None
+        vertical = None
+        if grid.n_layers > 1:
+            if vertical_range_m is None:
+                raise ValueError(f"a grid of {grid.n_layers} depth layers needs vertical_range_m")
+            self.vertical_range_m = _finite("vertical_range_m", vertical_range_m)
+            vertical = vertical_correlation(kernel, grid.depths_m, self.vertical_range_m)
+        self._cells = OceanCells(grid, amplitude, vertical)
         if self._cells.n == 0:
             raise ValueError("the grid has no sea cells: nothing to model")
         self._prior_mean = self._check_prior_mean(prior_mean_c)
@@ -116,9 +144,17 @@ class GridGP:
                 raise ValueError(f"ageing_rate_c2_per_s must be >= 0, got {rate}")
             ageing_rate_c2_per_s = rate
         self.ageing_rate_c2_per_s = ageing_rate_c2_per_s
+        volume = grid.n_layers > 1
+        if volume and backend == "dense" and self._cells.n > AUTO_DENSE_MAX_CELLS:
+            raise ValueError(
+                f"the dense backend holds an n x n matrix: a volume of {self._cells.n} sea cells "
+                f"({8e-9 * self._cells.n**2:.1f} GB) is above its limit of "
+                f"{AUTO_DENSE_MAX_CELLS}; use backend 'factor' or 'auto'")
         dense = backend == "dense" or (
-            backend == "auto" and self._cells.n <= AUTO_DENSE_MAX_CELLS
+            backend == "auto" and not volume and self._cells.n <= AUTO_DENSE_MAX_CELLS
         )
+        self._defer = volume
+        self._n_pending = 0  # trailing held observations not yet in the posterior
         backend_cls = DenseBackend if dense else FactorBackend
         self._state: DenseBackend | FactorBackend = backend_cls(
             self._cells, kernel, self._prior_mean
@@ -132,16 +168,19 @@ class GridGP:
 
     def _check_prior_mean(self, prior_mean_c: np.ndarray | float) -> np.ndarray:
         arr = np.asarray(prior_mean_c, dtype=float)
+        shape = self._cells.shape
         if arr.ndim == 0:
-            arr = np.full(self.grid.shape, float(arr))
-        if arr.shape != self.grid.shape:
-            raise ValueError(
-                f"prior_mean_c has shape {arr.shape}, the grid needs {self.grid.shape} (nx, ny)"
-            )
+            arr = np.full(shape, float(arr))
+        if arr.shape != shape:
+            axes = "(nx, ny)" if len(shape) == 2 else "(n_layers, nx, ny)"
+            raise ValueError(f"prior_mean_c has shape {arr.shape}, the grid needs {shape} {axes}")
         sea = arr.ravel()[self._cells.flat]
         bad = ~np.isfinite(sea)
         if bad.any():
-            cell = self.grid.cell_of_flat(int(self._cells.flat[np.argmax(bad)]))
+            at = int(np.argmax(bad))
+            cell: object = (int(self._cells.ix[at]), int(self._cells.iy[at]))
+            if len(shape) == 3:
+                cell = f"{cell} of layer {int(self._cells.layer[at])}"
             raise ValueError(
                 f"prior_mean_c is not finite on {int(bad.sum())} sea cell(s), e.g. {cell}"
             )
@@ -168,10 +207,11 @@ class GridGP:
         if not isinstance(sid, str) or not sid:
             raise ValueError(f"observation sample_id must be a non-empty string, got {sid!r}")
         try:
-            idx = self._cells.state_index(obs.cell)
+            idx = (self._cells.state_index(obs.cell, obs.layer) if self._defer
+                   else self._cells.state_index(obs.cell))
         except ValueError as exc:
             raise ValueError(f"observation {sid!r}: {exc}") from None
-        if obs.layer != 0:
+        if not self._defer and obs.layer != 0:
             raise ValueError(f"this map has one depth layer; observation {sid!r} is of layer "
                              f"{obs.layer!r} (layer 0 is at {self.grid.depths_m[0]:g} m)")
         _finite(f"observation {sid!r} value_c", obs.value_c)
@@ -189,6 +229,13 @@ class GridGP:
         return r
 
     def _apply(self, observations: list[Observation], idx: list[int]) -> None:
+        if self._defer:
+            self._obs.extend(observations)
+            self._obs_index.extend(idx)
+            self._ids.update(o.sample_id for o in observations)
+            self._n_pending += len(observations)
+            self._cache.clear()
+            return
         for start in range(0, len(observations), UPDATE_BLOCK):
             chunk = observations[start : start + UPDATE_BLOCK]
             cidx = np.asarray(idx[start : start + UPDATE_BLOCK], dtype=np.intp)
@@ -200,6 +247,32 @@ class GridGP:
             self._ids.update(o.sample_id for o in chunk)
             self._cache.clear()
 
+    def _flush(self) -> None:
+        """Fold the pending observations into the posterior. If their covariance is not
+        positive definite the ones not folded in are dropped and ValueError is raised."""
+        start = len(self._obs) - self._n_pending
+        for lo in range(start, len(self._obs), VOLUME_UPDATE_BLOCK):
+            chunk = self._obs[lo : lo + VOLUME_UPDATE_BLOCK]
+            cidx = np.asarray(self._obs_index[lo : lo + len(chunk)], dtype=np.intp)
+            y = np.array([o.value_c for o in chunk], dtype=float)
+            try:
+                terms = self._state.update(cidx, y, self._noise(chunk))
+            except ValueError:
+                self._ids.difference_update(o.sample_id for o in self._obs[lo:])
+                del self._obs[lo:], self._obs_index[lo:]
+                self._n_pending = 0
+                self._cache.clear()
+                raise
+            self._loglik_terms += [float(terms[0] @ terms[0]), float(terms[1].sum())]
+            self._n_pending -= len(chunk)
+
+    @property
+    def _posterior(self) -> DenseBackend | FactorBackend:
+        """The backend with every held observation folded in."""
+        if self._n_pending:
+            self._flush()
+        return self._state
+
     @property
     def backend(self) -> str:
         """The backend in use now, ``"dense"`` or ``"factor"``."""
@@ -210,8 +283,8 @@ class GridGP:
 
         Observations whose ``sample_id`` is already held (or repeated within the call) are
         skipped. Every observation is validated before any is assimilated: an observation on
-        land, off the grid, of another depth layer than 0, or with a non-finite value or
-        non-positive noise raises ValueError and leaves the model unchanged.
+        land (of its layer), off the grid, of a depth layer the map lacks, or with a non-finite
+        value or non-positive noise raises ValueError and leaves the model unchanged.
         """
         if isinstance(observations, Observation):
             observations = [observations]
@@ -249,6 +322,7 @@ class GridGP:
             held, held_idx = self._obs, self._obs_index
             self._state.reset()
             self._obs, self._obs_index, self._ids = [], [], set()
+            self._n_pending = 0
             self._loglik_terms = np.zeros(2)
             self._cache.clear()
             self._apply(held, held_idx)
@@ -264,13 +338,14 @@ class GridGP:
         return self._cache[key]  # type: ignore[return-value]
 
     def mean_grid(self) -> np.ndarray:
-        """Posterior mean in C, shape (nx, ny), NaN on land."""
-        return self._cached("mean", lambda: self._cells.to_grid(self._state.mean)).copy()
+        """Posterior mean in C, shape (nx, ny) (a volume: (n_layers, nx, ny)), NaN on land.
+        Every per-cell output has this shape."""
+        return self._cached("mean", lambda: self._cells.to_grid(self._posterior.mean)).copy()
 
     def variance_grid(self) -> np.ndarray:
         """Posterior variance in C^2, NaN on land."""
         return self._cached(
-            "var", lambda: self._cells.to_grid(np.maximum(self._state.var, 0.0))
+            "var", lambda: self._cells.to_grid(np.maximum(self._posterior.var, 0.0))
         ).copy()
 
     def sd_grid(self) -> np.ndarray:
@@ -279,19 +354,24 @@ class GridGP:
 
     def gradient_grid(self) -> tuple[np.ndarray, np.ndarray]:
         """Gradient of the posterior mean along (ix, iy) in C per metre (``numpy.gradient`` with
-        spacing ``cell_size_m``; one-sided next to land, see :func:`masked_gradient`)."""
-        gx, gy = self._cached(
-            "grad",
-            lambda: masked_gradient(self._cached_mean(), self.grid.cell_size_m),
-        )
+        spacing ``cell_size_m``; one-sided next to land, see :func:`masked_gradient`); of each
+        layer of a volume."""
+        gx, gy = self._cached("grad", self._gradient)
         return gx.copy(), gy.copy()
 
+    def _gradient(self) -> tuple[np.ndarray, np.ndarray]:
+        mean = self._cached_mean()
+        if mean.ndim == 2:
+            return masked_gradient(mean, self.grid.cell_size_m)
+        parts = [masked_gradient(layer, self.grid.cell_size_m) for layer in mean]
+        return np.stack([p[0] for p in parts]), np.stack([p[1] for p in parts])
+
     def _cached_mean(self) -> np.ndarray:
-        return self._cached("mean", lambda: self._cells.to_grid(self._state.mean))
+        return self._cached("mean", lambda: self._cells.to_grid(self._posterior.mean))
 
     def total_variance_c2(self) -> float:
         """Sum of the posterior variance over the sea cells, C^2."""
-        return float(np.maximum(self._state.var, 0.0).sum())
+        return float(np.maximum(self._posterior.var, 0.0).sum())
 
     def variance_reduction_grid(self, noise_var_c2: float) -> np.ndarray:
         """Per cell: total variance (C^2, summed over sea cells) one observation there with this
@@ -299,7 +379,7 @@ class GridGP:
         r = _finite("noise_var_c2", noise_var_c2)
         if r < 0:
             raise ValueError(f"noise_var_c2 must be >= 0, got {r}")
-        return self._cells.to_grid(reductions.cell_variance_reduction(self._state, r))
+        return self._cells.to_grid(reductions.cell_variance_reduction(self._posterior, r))
 
     def sd_reduction_grid(self, noise_var_c2: float, chunk_rows: int = 256) -> np.ndarray:
         """Per cell: summed posterior sd (C, over sea cells) one observation there with this
@@ -310,45 +390,56 @@ class GridGP:
         if r < 0:
             raise ValueError(f"noise_var_c2 must be >= 0, got {r}")
         return self._cached(f"sdred{r!r}", lambda: self._cells.to_grid(
-            reductions.cell_sd_reduction(self._state, r, chunk_rows))).copy()
+            reductions.cell_sd_reduction(self._posterior, r, chunk_rows))).copy()
 
-    def _path_indices(self, cells: Sequence[Cell], noise_var_c2: float
-                      ) -> tuple[float, np.ndarray]:
-        """Checked noise and the state indices of ``cells``."""
+    def _path_indices(self, cells: Sequence[Cell], noise_var_c2: float,
+                      layers: Sequence[int] | None) -> tuple[float, np.ndarray]:
+        """Checked noise and the state indices of ``cells`` (of ``layers``, default 0)."""
         r = _finite("noise_var_c2", noise_var_c2)
         if r <= 0:
             raise ValueError(f"noise_var_c2 must be > 0, got {r}")
-        return r, self._cells.state_indices(cells)
+        return r, self._cells.state_indices(cells, layers)
 
-    def path_sd_reduction(self, cells: Sequence[Cell], noise_var_c2: float) -> float:
-        """Summed posterior sd (C) removed by observing every cell of ``cells`` jointly with
-        this noise variance: ``sum_k sd_k - sqrt(sd_k^2 - [S_kP (S_PP + R)^-1 S_Pk])``. The
-        model is not changed."""
-        r, idx = self._path_indices(cells, noise_var_c2)
-        return reductions.path_sd_reduction(self._state, idx, r)
+    def path_sd_reduction(self, cells: Sequence[Cell], noise_var_c2: float,
+                          layers: Sequence[int] | None = None) -> float:
+        """Summed posterior sd (C) removed by observing every cell of ``cells`` (at the
+        matching depth layers of ``layers``; default layer 0) jointly with this noise variance:
+        ``sum_k sd_k - sqrt(sd_k^2 - [S_kP (S_PP + R)^-1 S_Pk])``. The model is not changed."""
+        r, idx = self._path_indices(cells, noise_var_c2, layers)
+        return reductions.path_sd_reduction(self._posterior, idx, r)
 
-    def path_variance_reduction(self, cells: Sequence[Cell], noise_var_c2: float) -> float:
-        """Total variance (C^2) removed by observing every cell of ``cells`` (repeats count
-        again) with this noise variance, jointly: ``tr((S_PP + R)^-1 S_P: S_:P)``. The model is
-        not changed."""
-        r, idx = self._path_indices(cells, noise_var_c2)
-        return reductions.path_variance_reduction(self._state, idx, r)
+    def path_variance_reduction(self, cells: Sequence[Cell], noise_var_c2: float,
+                                layers: Sequence[int] | None = None) -> float:
+        """Total variance (C^2) removed by observing every cell of ``cells`` (at ``layers``,
+        default layer 0; repeats count again) with this noise variance, jointly:
+        ``tr((S_PP + R)^-1 S_P: S_:P)``. The model is not changed."""
+        r, idx = self._path_indices(cells, noise_var_c2, layers)
+        return reductions.path_variance_reduction(self._posterior, idx, r)
 
     def log_marginal_likelihood(self) -> float:
         """Log density of the held observations under the prior GP (with their current noise)."""
+        self._posterior  # noqa: B018 - folds pending observations into the terms
         sq, logdet_half = self._loglik_terms
         return float(-0.5 * sq - logdet_half - 0.5 * len(self._obs) * math.log(2.0 * math.pi))
 
     def covariance_matrix(self) -> np.ndarray:
         """Posterior covariance of the sea cells (``n x n``, state order = ascending flat index
         of the sea cells). Builds an ``n x n`` array: meant for small grids and checks."""
-        return self._state.covariance()
+        return self._posterior.covariance()
 
     @property
     def amplitude(self) -> np.ndarray | None:
-        """The prior covariance's per-cell amplitude, ``(nx, ny)`` with NaN on land, or None."""
-        a = self._cells.amplitude
-        return None if a is None else self._cells.to_grid(a)
+        """The prior covariance's per-cell amplitude, ``(nx, ny)`` with NaN on land (of layer 0
+        on a volume, where it is the same for every layer), or None."""
+        c = self._cells
+        if c.amplitude is None:
+            return None
+        if c.n_layers == 1:
+            return c.to_grid(c.amplitude)
+        out = np.full(self.grid.shape, np.nan)
+        out[c.ix, c.iy] = c.amplitude
+        out[self.grid.land] = np.nan
+        return out
 
     @property
     def n_sea_cells(self) -> int:
@@ -372,7 +463,8 @@ class GridGP:
         return new
 
     def __repr__(self) -> str:
+        layers = "" if self.grid.n_layers == 1 else f"x{self.grid.n_layers} layers"
         return (
-            f"GridGP({self.grid.nx}x{self.grid.ny} grid, {self._cells.n} sea cells, "
+            f"GridGP({self.grid.nx}x{self.grid.ny}{layers} grid, {self._cells.n} sea cells, "
             f"{self.kernel!r}, backend={self.backend!r}, {len(self._obs)} observations)"
         )
