@@ -43,8 +43,11 @@ class OceanCells:
         self.flat = (grid.ocean_flat_indices if self.n_layers == 1
                      else np.flatnonzero(grid.layer_ocean.ravel()))
         self.n = int(self.flat.size)
-        self.layer, plane = np.divmod(self.flat, grid.n_cells)
-        self.ix, self.iy = np.divmod(plane, grid.ny)
+        self.layer, self.plane = np.divmod(self.flat, grid.n_cells)
+        self.ix, self.iy = np.divmod(self.plane, grid.ny)
+        edges = np.searchsorted(self.layer, np.arange(self.n_layers + 1))
+        #: ``(start, stop)`` of each layer's state indices (the state is ordered by layer)
+        self.layer_spans = list(zip(edges[:-1].tolist(), edges[1:].tolist(), strict=True))
         self.state_of_flat = np.full(self.n_layers * grid.n_cells, -1, dtype=np.intp)
         self.state_of_flat[self.flat] = np.arange(self.n)
         self.vertical = None if self.n_layers == 1 else self._check_vertical(vertical)
@@ -144,6 +147,15 @@ class OceanCells:
         d *= self.grid.cell_size_m
         return d
 
+    def _plane_kernel(self, kernel: Kernel, rows: np.ndarray) -> np.ndarray:
+        """``(len(rows), nx * ny)`` horizontal kernel from the cells ``rows`` to every plane
+        cell."""
+        g = self.grid
+        px, py = np.divmod(np.arange(g.n_cells), g.ny)
+        d = np.hypot(self.ix[rows, None] - px[None, :], self.iy[rows, None] - py[None, :])
+        d *= g.cell_size_m
+        return kernel(d)
+
     def kernel_rows(self, kernel: Kernel, rows: np.ndarray, chunk_rows: int = KERNEL_CHUNK_ROWS
                     ) -> np.ndarray:
         """Prior covariance rows ``K[rows, :]`` (amplitude applied), ``chunk_rows`` at a time:
@@ -152,9 +164,14 @@ class OceanCells:
         out = np.empty((rows.size, self.n))
         for start in range(0, rows.size, chunk_rows):
             part = rows[start : start + chunk_rows]
-            k = kernel(self.distances_m(part))
-            if self.vertical is not None:
-                k *= self.vertical[self.layer[part][:, None], self.layer[None, :]]
+            if self.vertical is None:
+                k = kernel(self.distances_m(part))
+            else:  # the horizontal kernel once per plane cell, then each layer's correlation
+                plane_k = self._plane_kernel(kernel, part)
+                cv = self.vertical[self.layer[part]]
+                k = np.empty((part.size, self.n))
+                for layer, (lo, hi) in enumerate(self.layer_spans):
+                    np.multiply(plane_k[:, self.plane[lo:hi]], cv[:, layer, None], out=k[:, lo:hi])
             if self.amplitude is not None:
                 a = self.amplitude
                 k *= a[part][:, None]
