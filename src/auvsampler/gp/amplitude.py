@@ -24,18 +24,23 @@ SPREAD_FLOOR_FRACTION = 0.1
 def spread_covariate(steps_c: np.ndarray, land: np.ndarray) -> np.ndarray | None:
     """Standardised log spread of the time steps per cell ``(nx, ny)``, 0 on land.
 
-    ``steps_c`` is ``(n_steps, nx, ny)``. Returns None when there is nothing to learn from
-    (fewer than two steps, or steps that agree everywhere).
+    ``steps_c`` is ``(n_steps, nx, ny)``, or ``(n_steps, n_layers, nx, ny)`` for a volume: the
+    spread of a column is then the mean of its sea layers' spreads (the covariate, like the
+    amplitude, is horizontal). Returns None when there is nothing to learn from (fewer than two
+    steps, or steps that agree everywhere).
     """
     steps = np.asarray(steps_c, dtype=float)
-    if steps.ndim != 3 or steps.shape[0] < 2:
+    if steps.ndim not in (3, 4) or steps.shape[0] < 2:
         return None
-    sea = ~np.asarray(land, bool) & np.isfinite(steps).all(axis=0)
+    top = steps if steps.ndim == 3 else steps[:, 0]
+    sea = ~np.asarray(land, bool) & np.isfinite(top).all(axis=0)
     if sea.sum() < 2:
         return None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         spread = np.nanstd(steps, axis=0)
+        if steps.ndim == 4:
+            spread = np.nanmean(spread, axis=0)
     floor = SPREAD_FLOOR_FRACTION * float(np.median(spread[sea]))
     if not floor > 0:
         return None

@@ -5,6 +5,8 @@ measured (:mod:`auvsampler.gp.online`), starting from a fit to the ocean model's
 fixed values in the table are then unused. ``amplitude = "model-spread"`` makes the prior
 covariance non-stationary, scaled per cell by the spread of the model's time steps
 (:mod:`auvsampler.gp.amplitude`), with an exponent learned online (1 when not learning).
+``vertical_range_m`` is the correlation range across depth layers of a grid of several layers
+(unused on one); ``fit = true`` and ``learning = "online"`` estimate it from the time steps.
 
 Defaults are the seed's (thesis section 3.3.1 and the GP code of its lineage): exponential
 kernel ``0.04 * exp(-3 d / 14 km)`` (range 70 cells of 200 m) and measurement noise
@@ -64,6 +66,7 @@ class GPConfig:
     fit: bool = False
     learning: str = "off"
     amplitude: str = "none"
+    vertical_range_m: float | None = None
 
     def __post_init__(self) -> None:
         self.validate()
@@ -85,6 +88,9 @@ class GPConfig:
             self.ageing_rate_c2_per_s = _number(
                 "ageing_rate_c2_per_s", self.ageing_rate_c2_per_s, positive=True, allow_zero=True
             )
+        if self.vertical_range_m is not None:
+            self.vertical_range_m = _number("vertical_range_m", self.vertical_range_m,
+                                            positive=True)
         if not isinstance(self.fit, bool):
             raise ValueError(f"gp.fit must be true or false, got {self.fit!r}")
         for key, choices in (("learning", LEARNING), ("amplitude", AMPLITUDES)):
@@ -106,10 +112,12 @@ class GPConfig:
         return cls(**table)
 
     def to_dict(self) -> dict[str, Any]:
-        """A TOML/JSON-ready table (``ageing_rate_c2_per_s`` omitted when off)."""
+        """A TOML/JSON-ready table (``ageing_rate_c2_per_s`` and ``vertical_range_m`` omitted
+        when unset)."""
         out = dataclasses.asdict(self)
-        if out["ageing_rate_c2_per_s"] is None:
-            del out["ageing_rate_c2_per_s"]
+        for key in ("ageing_rate_c2_per_s", "vertical_range_m"):
+            if out[key] is None:
+                del out[key]
         return out
 
     def make_kernel(self) -> Kernel:
@@ -118,6 +126,10 @@ class GPConfig:
     def build(self, grid: MissionGrid, prior_mean_c: np.ndarray | float,
               amplitude: np.ndarray | None = None) -> GridGP:
         """A fresh :class:`GridGP` on ``grid`` with these (fixed) settings."""
+        if grid.n_layers > 1 and self.vertical_range_m is None:
+            raise ValueError(f"gp.vertical_range_m is needed on a grid of {grid.n_layers} depth "
+                             "layers (or gp.fit = true or gp.learning = 'online', which "
+                             "estimate it)")
         return GridGP(
             grid,
             prior_mean_c,
@@ -125,6 +137,7 @@ class GPConfig:
             backend=self.backend,
             ageing_rate_c2_per_s=self.ageing_rate_c2_per_s,
             amplitude=amplitude,
+            vertical_range_m=self.vertical_range_m if grid.n_layers > 1 else None,
         )
 
     def model_builder(self, grid: MissionGrid, prior_mean_c: np.ndarray,
@@ -165,11 +178,14 @@ class GPConfig:
         return fitted, result
 
     def with_fit(self, result: Any) -> GPConfig:
-        """A copy with the hyperparameters of a :class:`~auvsampler.gp.fit.FitResult`."""
+        """A copy with the hyperparameters of a :class:`~auvsampler.gp.fit.FitResult` (its
+        vertical range too, when fitted on a volume)."""
+        vertical = getattr(result, "vertical_range_m", None)
         return dataclasses.replace(
             self,
             kernel=result.kernel,
             variance_c2=result.variance_c2,
             range_m=result.range_m,
             noise_var_c2=result.noise_var_c2,
+            vertical_range_m=self.vertical_range_m if vertical is None else vertical,
         )

@@ -23,6 +23,11 @@ Two data sources are provided:
 time-mean prior, the field around a constant for a flat prior).
 
 Every result carries the log-likelihood of the seed's defaults on the same data.
+
+With the points' depths (a volume of depth layers) the correlation is separable,
+``R = rho(d / range) * rho(dz / vertical_range)`` (:mod:`auvsampler.gp.vertical`), and
+``log vertical_range`` is optimised too; time steps of a volume, ``(n_steps, n_layers, nx, ny)``,
+give such a fit.
 """
 
 from __future__ import annotations
@@ -38,6 +43,7 @@ from scipy.spatial.distance import cdist
 
 from auvsampler.gp.config import SEED_NOISE_VAR_C2, SEED_RANGE_M, SEED_VARIANCE_C2
 from auvsampler.gp.kernels import KERNELS, make_kernel
+from auvsampler.gp.vertical import time_step_points, vertical_range_bounds_m
 from auvsampler.grid import MissionGrid
 from auvsampler.model import Observation
 
@@ -61,9 +67,13 @@ class FitResult:
     method: str = ""
     converged: bool = True
     at_bound: tuple[str, ...] = ()
+    vertical_range_m: float | None = None  # fitted on a volume only
 
     def as_dict(self) -> dict[str, object]:
-        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+        out = {k: getattr(self, k) for k in self.__dataclass_fields__}
+        if self.vertical_range_m is None:
+            del out["vertical_range_m"]
+        return out
 
 
 def _trend_design(coords_m: np.ndarray, degree: int | None) -> np.ndarray | None:
@@ -85,9 +95,12 @@ class _Likelihood:
     """Gaussian (restricted) log-likelihood of replicate data on fixed points."""
 
     def __init__(
-        self, dist_m: np.ndarray, data: np.ndarray, kernel: str, design: np.ndarray | None
+        self, dist_m: np.ndarray, data: np.ndarray, kernel: str, design: np.ndarray | None,
+        dz_m: np.ndarray | None = None,
     ) -> None:
         self.dist_m = dist_m
+        self.dz_m = dz_m  # depth separations of a volume's points (None: one layer)
+        self.vertical_range_m = 1.0
         self.data = data  # (p, r)
         self.kernel = kernel
         self.design = design
@@ -101,6 +114,8 @@ class _Likelihood:
     def _parts(self, range_m: float, eta: float) -> tuple[float, float] | None:
         """``(Phi, log|Q| + log|F^T Q^-1 F|)`` for ``Q = R_range + eta I``, or None if singular."""
         q = make_kernel(self.kernel, 1.0, range_m)(self.dist_m)
+        if self.dz_m is not None:
+            q *= make_kernel(self.kernel, 1.0, self.vertical_range_m)(self.dz_m)
         q[np.diag_indices_from(q)] += eta
         try:
             cf = cho_factor(q, lower=True, check_finite=False)
@@ -169,11 +184,15 @@ def fit_hyperparameters(
     seed: int = 0,
     description: str = "",
     method: str = "",
+    depths_m: np.ndarray | None = None,
+    vertical_bounds_m: tuple[float, float] | None = None,
 ) -> FitResult:
     """Fit variance, range and noise of ``kernel`` to data at points (east, north in metres).
 
     ``data_c`` has shape ``(p,)`` or ``(p, r)`` for ``r`` independent zero-mean replicates
     (or replicates around a polynomial trend of degree ``trend_degree``, fitted by REML).
+    With ``depths_m`` (``(p,)``, the points' depths) the vertical range is fitted too, within
+    ``vertical_bounds_m``.
     """
     if kernel not in KERNELS:
         raise ValueError(f"unknown kernel {kernel!r}; choose one of {', '.join(sorted(KERNELS))}")
@@ -189,9 +208,13 @@ def fit_hyperparameters(
         raise ValueError("coordinates and data must be finite (drop land / missing cells first)")
     if max_points < 3:
         raise ValueError(f"max_points must be >= 3, got {max_points}")
+    depths = None if depths_m is None else np.asarray(depths_m, dtype=float)
+    if depths is not None and (depths.shape != (len(coords),) or vertical_bounds_m is None):
+        raise ValueError(f"depths_m needs shape ({len(coords)},) and vertical_bounds_m")
     if len(coords) > max_points:
         keep = np.sort(np.random.default_rng(seed).choice(len(coords), max_points, replace=False))
         coords, data = coords[keep], data[keep]
+        depths = None if depths is None else depths[keep]
     design = _trend_design(coords, trend_degree)
     n_trend = 0 if design is None else design.shape[1]
     if len(coords) < n_trend + 3:
@@ -204,7 +227,11 @@ def fit_hyperparameters(
         range_bounds_m = (0.5 * float(positive.min()), 20.0 * float(dist.max()))
     lo, hi = (math.log(b) for b in range_bounds_m)
     eta_lo, eta_hi = (math.log(b) for b in ETA_BOUNDS)
-    lik = _Likelihood(dist, data, kernel, design)
+    dz = None if depths is None else np.abs(np.subtract.outer(depths, depths))
+    lik = _Likelihood(dist, data, kernel, design, dz)
+    if dz is not None:
+        assert vertical_bounds_m is not None
+        return _fit_volume(lik, (lo, hi), vertical_bounds_m, description, method)
 
     def objective(x: np.ndarray) -> float:
         return -lik.profiled(float(x[0]), float(x[1]))
@@ -247,6 +274,41 @@ def fit_hyperparameters(
     )
 
 
+def _fit_volume(lik: _Likelihood, log_range_bounds: tuple[float, float],
+                vertical_bounds_m: tuple[float, float], description: str, method: str
+                ) -> FitResult:
+    """:func:`fit_hyperparameters` of a volume: ``(log range, log eta, log vertical range)``."""
+    lo, hi = log_range_bounds
+    vlo, vhi = (math.log(b) for b in vertical_bounds_m)
+    eta_lo, eta_hi = (math.log(b) for b in ETA_BOUNDS)
+
+    def objective(x: np.ndarray) -> float:
+        lik.vertical_range_m = math.exp(x[2])
+        return -lik.profiled(float(x[0]), float(x[1]))
+
+    top = min(hi, math.log(5.0 * float(lik.dist_m.max())))
+    starts = [np.array([lr, le, lv]) for lr in np.linspace(lo, max(top, lo), 6)
+              for le in (math.log(1e-6), math.log(1e-2)) for lv in np.linspace(vlo, vhi, 4)]
+    x0 = min(starts, key=objective)
+    box = [(lo, hi), (eta_lo, eta_hi), (vlo, vhi)]
+    best = minimize(objective, x0, method="L-BFGS-B", bounds=box, options={"maxiter": 60})
+    x = best.x if objective(best.x) <= objective(x0) else x0
+    lik.vertical_range_m = math.exp(x[2])
+    range_m, eta = math.exp(x[0]), math.exp(x[1])
+    sigma2 = lik.sigma2_hat(range_m, eta)
+    names = ("range_m", "noise_var_c2", "vertical_range_m")
+    at_bound = tuple(n for n, v, (b0, b1) in zip(names, x, box, strict=True)
+                     if v <= b0 + 1e-3 or v >= b1 - 1e-3)
+    default = lik.at("exponential", SEED_VARIANCE_C2, SEED_RANGE_M, SEED_NOISE_VAR_C2)
+    return FitResult(
+        kernel=lik.kernel, variance_c2=sigma2, range_m=range_m, noise_var_c2=eta * sigma2,
+        log_likelihood=lik.at(lik.kernel, sigma2, range_m, eta * sigma2),
+        default_log_likelihood=default, n_points=lik.p, n_replicates=lik.r,
+        description=description, method=method, converged=bool(best.success),
+        at_bound=at_bound, vertical_range_m=lik.vertical_range_m,
+    )
+
+
 def helmert_contrasts(steps: np.ndarray) -> np.ndarray:
     """``n - 1`` orthonormal contrasts of ``n`` replicates along axis 0 (their mean removed).
 
@@ -268,21 +330,20 @@ def fit_from_time_steps(
     method: str = "anomalies",
     **kwargs: object,
 ) -> FitResult:
-    """Fit on the ocean model's time steps on the mission grid, ``(n_steps, nx, ny)``.
+    """Fit on the ocean model's time steps on the mission grid, ``(n_steps, nx, ny)``
+    (``(n_steps, n_layers, nx, ny)`` on a grid of several layers: the vertical range is fitted
+    too).
 
     ``"anomalies"``: the steps around their time mean (the prior's error);
     ``"trend"``: the time-mean field around a quadratic trend (the field's spatial structure).
     Cells that are land or NaN in any step are left out.
     """
-    steps = np.asarray(steps_c, dtype=float)
-    if steps.ndim != 3 or steps.shape[1:] != grid.shape:
-        raise ValueError(
-            f"steps_c must have shape (n_steps, {grid.nx}, {grid.ny}), got {steps.shape}"
-        )
-    valid = np.isfinite(steps).all(axis=0) & ~grid.land
-    flat = np.flatnonzero(valid.ravel())
-    coords = grid.cell_coords_m()[flat]
-    series = steps.reshape(steps.shape[0], -1)[:, flat]
+    plane, depths, series = time_step_points(grid, steps_c)
+    coords = grid.cell_coords_m()[plane]
+    if depths is not None:
+        kwargs.setdefault("depths_m", depths)
+        kwargs.setdefault("vertical_bounds_m", vertical_range_bounds_m(grid.depths_m))
+    steps = np.asarray(steps_c)
     if method == "anomalies":
         data = helmert_contrasts(series).T
         text = f"anomalies of {steps.shape[0]} time steps around their mean"

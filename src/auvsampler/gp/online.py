@@ -17,6 +17,12 @@ The first hyperparameters come from the ocean model's time steps before the miss
 (:func:`premission_hyperparameters`), so no area needs hand-tuning; they are also the centre
 of the weak prior every refit is penalised towards. Refits are deterministic: the same
 observations in the same order give the same model.
+
+On a grid of several depth layers the model maps the volume (see :class:`GridGP`) and the
+vertical range is a fifth hyperparameter: estimated before the mission from the steps of every
+layer and learned by each refit within half the smallest layer spacing to ten times the depth
+span (:func:`~auvsampler.gp.vertical.vertical_range_bounds_m`). The amplitude covariate stays
+horizontal, one value per ``(ix, iy)`` for every layer.
 """
 
 from __future__ import annotations
@@ -39,6 +45,7 @@ from auvsampler.gp.online_fit import (
     PenalisedLikelihood,
     fit_penalised,
 )
+from auvsampler.gp.vertical import time_step_points, vertical_range_bounds_m
 from auvsampler.grid import MissionGrid
 from auvsampler.model import Observation
 
@@ -78,25 +85,26 @@ def premission_hyperparameters(grid: MissionGrid, steps_c: np.ndarray, kernel: s
 
     The steps' deviations from their mean (the time-mean prior's error, as far as the model
     itself can tell) are fitted by maximum likelihood; with a covariate they are first divided
-    by the amplitude with exponent 1, the value the steps' own spread implies.
+    by the amplitude with exponent 1, the value the steps' own spread implies. A volume's
+    steps are ``(n_steps, n_layers, nx, ny)``; their fit gives the vertical range too.
     """
-    steps = np.asarray(steps_c, float)
-    valid = np.isfinite(steps).all(axis=0) & ~grid.land
     beta = 1.0 if covariate is not None else 0.0
-    sea = grid.ocean
     amp = (np.ones(grid.shape) if covariate is None
-           else amplitude_from_covariate(covariate, beta, sea))
-    flat = np.flatnonzero(valid.ravel())
-    coords = grid.cell_coords_m()[flat]
-    data = helmert_contrasts(steps.reshape(steps.shape[0], -1)[:, flat]).T
-    data = data / amp.ravel()[flat][:, None]
+           else amplitude_from_covariate(covariate, beta, grid.ocean))
+    plane, depths, series = time_step_points(grid, steps_c)
+    coords = grid.cell_coords_m()[plane]
+    data = helmert_contrasts(series).T
+    data = data / amp.ravel()[plane][:, None]
+    volume = {} if depths is None else {
+        "depths_m": depths, "vertical_bounds_m": vertical_range_bounds_m(grid.depths_m)}
     fit = fit_hyperparameters(coords, data, kernel, max_points=max_points,
-                              description="pre-mission anomalies", method="anomalies")
+                              description="pre-mission anomalies", method="anomalies", **volume)
     return Hyperparameters(
         variance_c2=max(fit.variance_c2, 1e-9),
         range_m=fit.range_m,
         noise_var_c2=max(fit.noise_var_c2, noise_floor_var_c2),
         beta=beta,
+        vertical_range_m=fit.vertical_range_m,
     )
 
 
@@ -127,7 +135,14 @@ class LearningGP:
         self._next_refit = FIRST_REFIT_CELLS
         self._obs: list[Observation] = []
         diag_m = math.hypot(grid.nx, grid.ny) * grid.cell_size_m
-        self._bounds = FitBounds(range_m=(2.0 * grid.cell_size_m, MAX_RANGE_DIAGONALS * diag_m))
+        vertical = None
+        if grid.n_layers > 1:
+            if start.vertical_range_m is None:
+                raise ValueError(f"a grid of {grid.n_layers} depth layers needs a starting "
+                                 "vertical_range_m")
+            vertical = vertical_range_bounds_m(grid.depths_m)
+        self._bounds = FitBounds(range_m=(2.0 * grid.cell_size_m, MAX_RANGE_DIAGONALS * diag_m),
+                                 vertical_range_m=vertical)
         self._gp = self._build(start)
 
     # -- the current model ------------------------------------------------------------------
@@ -136,10 +151,13 @@ class LearningGP:
         if self.covariate is not None and p.beta != 0.0:
             amplitude = amplitude_from_covariate(self.covariate, p.beta, self.grid.ocean)
         prior = self._base_prior + p.trend_c
-        return GridGP(self.grid, np.where(self.grid.land, 0.0, prior),
+        volume = self.grid.n_layers > 1
+        land = self.grid.layer_land if volume else self.grid.land
+        return GridGP(self.grid, np.where(land, 0.0, prior),
                       make_kernel(self.kernel_name, p.variance_c2, p.range_m),
                       backend=self.backend_requested, amplitude=amplitude,
-                      ageing_rate_c2_per_s=self.ageing_rate_c2_per_s)
+                      ageing_rate_c2_per_s=self.ageing_rate_c2_per_s,
+                      vertical_range_m=p.vertical_range_m if volume else None)
 
     def _for_model(self, observations: list[Observation]) -> list[Observation]:
         noise = self.parameters.noise_var_c2
@@ -175,8 +193,8 @@ class LearningGP:
     def assimilate(self, observations: Iterable[Observation]) -> int:
         """Condition on new observations (repeats skipped); refit when the schedule says so.
 
-        Like :meth:`GridGP.assimilate` it maps depth layer 0 only: an observation of another
-        layer raises ValueError and changes nothing."""
+        Like :meth:`GridGP.assimilate` an observation of a layer the map lacks, or on its
+        layer's land, raises ValueError and changes nothing."""
         given = [observations] if isinstance(observations, Observation) else list(observations)
         before = self._gp.n_observations
         n = self._gp.assimilate(self._for_model(given))  # validates; raises leaving all as was
@@ -205,11 +223,18 @@ class LearningGP:
         iy = np.array([o.cell[1] for o in chosen])
         east, north = self.grid.cell_east_north_m(ix, iy)
         coords = np.column_stack([np.asarray(east, float), np.asarray(north, float)])
-        resid = np.array([o.value_c for o in chosen]) - self._base_prior[ix, iy]
+        depths = None
+        if self.grid.n_layers == 1:
+            resid = np.array([o.value_c for o in chosen]) - self._base_prior[ix, iy]
+        else:
+            layer = np.array([o.layer for o in chosen])
+            resid = np.array([o.value_c for o in chosen]) - self._base_prior[layer, ix, iy]
+            depths = np.asarray(self.grid.depths_m, float)[layer]
         sea = self.grid.ocean
         z = np.zeros(len(chosen)) if self.covariate is None else self.covariate[ix, iy]
         z_norm = np.zeros(1) if self.covariate is None else self.covariate[sea]
-        lik = PenalisedLikelihood(coords, resid, z, z_norm, self.kernel_name, self._start)
+        lik = PenalisedLikelihood(coords, resid, z, z_norm, self.kernel_name, self._start,
+                                  depths)
         # data spanning d metres say nothing of correlations beyond d: cap the range there
         # (or at the pre-mission estimate, when that is longer)
         extent_m = float(lik.dist_m.max())
@@ -255,4 +280,6 @@ class LearningGP:
         return (f"LearningGP({self.grid.nx}x{self.grid.ny}, {len(self._obs)} observations, "
                 f"variance_c2={p.variance_c2:.3g}, range_m={p.range_m:.0f}, "
                 f"noise_var_c2={p.noise_var_c2:.3g}, beta={p.beta:.2f}, "
-                f"{len(self.refits)} refits)")
+                + ("" if p.vertical_range_m is None
+                   else f"vertical_range_m={p.vertical_range_m:.3g}, ")
+                + f"{len(self.refits)} refits)")

@@ -13,6 +13,11 @@ prior is weak where data decide (the variance, the noise), firmer on the range, 
 clustered cells cannot pin down: without it a handful of cells along one line gives a range of
 tens of kilometres, which then extrapolates their values over the whole area.
 
+On a grid of several depth layers the field's covariance is separable (horizontal kernel times
+the correlation of depth separation, :mod:`auvsampler.gp.vertical`) and a fifth parameter,
+``log vertical_range_m``, is learned with its own log-prior around the pre-mission value. The
+amplitude stays horizontal: one covariate value per ``(ix, iy)``, the same at every layer.
+
 Cost is bounded: at most ``max_points`` observations (an even subsample in assimilation order)
 and at most ``max_iterations`` L-BFGS-B steps, each a few Cholesky factorisations of
 ``max_points^2``.
@@ -33,6 +38,9 @@ from auvsampler.gp.kernels import make_kernel
 #: Prior sds of (log variance, log range, log noise, beta) around the pre-mission estimate.
 PRIOR_SD = (1.0, 0.5, 1.5, 0.5)
 
+#: Prior sd of log vertical range around the pre-mission estimate (a volume's fifth parameter).
+VERTICAL_PRIOR_SD = 0.7
+
 #: Bounds of beta, the amplitude exponent.
 BETA_BOUNDS = (-1.0, 2.0)
 
@@ -46,19 +54,29 @@ class Hyperparameters:
     noise_var_c2: float
     beta: float = 0.0
     trend_c: float = 0.0  # offset of the field from the ocean model's prior, C
+    vertical_range_m: float | None = None  # correlation range across depth layers (volumes)
 
     def as_vector(self) -> np.ndarray:
-        return np.array([math.log(self.variance_c2), math.log(self.range_m),
-                         math.log(self.noise_var_c2), self.beta])
+        """``(log variance, log range, log noise, beta)``, then ``log vertical_range_m`` when
+        set (a volume)."""
+        x = [math.log(self.variance_c2), math.log(self.range_m),
+             math.log(self.noise_var_c2), self.beta]
+        if self.vertical_range_m is not None:
+            x.append(math.log(self.vertical_range_m))
+        return np.array(x)
 
     def with_vector(self, x: np.ndarray) -> Hyperparameters:
+        vertical = self.vertical_range_m if len(x) < 5 else math.exp(x[4])
         return replace(self, variance_c2=math.exp(x[0]), range_m=math.exp(x[1]),
-                       noise_var_c2=math.exp(x[2]), beta=float(x[3]))
+                       noise_var_c2=math.exp(x[2]), beta=float(x[3]), vertical_range_m=vertical)
 
     def as_dict(self) -> dict[str, float]:
-        return {"variance_c2": self.variance_c2, "range_m": self.range_m,
-                "noise_var_c2": self.noise_var_c2, "amplitude_exponent": self.beta,
-                "offset_c": self.trend_c}
+        out = {"variance_c2": self.variance_c2, "range_m": self.range_m,
+               "noise_var_c2": self.noise_var_c2, "amplitude_exponent": self.beta,
+               "offset_c": self.trend_c}
+        if self.vertical_range_m is not None:
+            out["vertical_range_m"] = self.vertical_range_m
+        return out
 
 
 @dataclass(frozen=True)
@@ -69,26 +87,38 @@ class FitBounds:
     variance_c2: tuple[float, float] = (1e-9, 10.0)
     noise_var_c2: tuple[float, float] = (1e-9, 1.0)
     beta: tuple[float, float] = BETA_BOUNDS
+    vertical_range_m: tuple[float, float] | None = None  # a volume's vertical range
 
     def as_list(self, learn_beta: bool) -> list[tuple[float, float]]:
         beta = self.beta if learn_beta else (0.0, 0.0)
-        return [tuple(math.log(v) for v in self.variance_c2),  # type: ignore[misc]
-                tuple(math.log(v) for v in self.range_m),
-                tuple(math.log(v) for v in self.noise_var_c2), beta]
+        box = [tuple(math.log(v) for v in self.variance_c2),
+               tuple(math.log(v) for v in self.range_m),
+               tuple(math.log(v) for v in self.noise_var_c2), beta]
+        if self.vertical_range_m is not None:
+            box.append(tuple(math.log(v) for v in self.vertical_range_m))
+        return box  # type: ignore[return-value]
 
 
 class PenalisedLikelihood:
-    """The criterion for one data set (points, residuals, covariate)."""
+    """The criterion for one data set (points, residuals, covariate; with ``depths_m``, the
+    points' depths, and a ``centre`` with a vertical range: the volume's five parameters)."""
 
     def __init__(self, coords_m: np.ndarray, resid_c: np.ndarray, z: np.ndarray,
-                 z_norm: np.ndarray, kernel: str, centre: Hyperparameters) -> None:
+                 z_norm: np.ndarray, kernel: str, centre: Hyperparameters,
+                 depths_m: np.ndarray | None = None) -> None:
+        if (depths_m is None) != (centre.vertical_range_m is None):
+            raise ValueError("a volume's likelihood needs both the points' depths and a "
+                             "vertical range to centre on; a single layer's neither")
         self.dist_m = cdist(coords_m, coords_m)
+        self.dz_m = (None if depths_m is None
+                     else np.abs(np.subtract.outer(np.asarray(depths_m, float),
+                                                   np.asarray(depths_m, float))))
         self.resid = np.asarray(resid_c, float)
         self.z = np.asarray(z, float)
         self.z_norm = np.asarray(z_norm, float)  # covariate over all sea cells, for the norm
         self.kernel = kernel
         self.centre = centre.as_vector()
-        self.prior_sd = np.array(PRIOR_SD)
+        self.prior_sd = np.array(PRIOR_SD if depths_m is None else (*PRIOR_SD, VERTICAL_PRIOR_SD))
         self.design = np.ones((len(self.resid), 1))
 
     def amplitude(self, beta: float) -> np.ndarray:
@@ -102,6 +132,8 @@ class PenalisedLikelihood:
         variance, range_m, noise, beta = math.exp(x[0]), math.exp(x[1]), math.exp(x[2]), x[3]
         a = self.amplitude(beta)
         c = make_kernel(self.kernel, variance, range_m)(self.dist_m)
+        if self.dz_m is not None:
+            c *= make_kernel(self.kernel, 1.0, math.exp(x[4]))(self.dz_m)
         c *= a[:, None]
         c *= a[None, :]
         c[np.diag_indices_from(c)] += noise

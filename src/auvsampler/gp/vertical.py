@@ -9,6 +9,9 @@ distance, ``z`` the layer depths (``grid.depths_m``, any spacing) and ``rho_v`` 
 the same kernel family with the practical range ``vertical_range_m`` in place of ``range_m``:
 ``rho_v(dz) = k(dz * range_m / vertical_range_m) / variance_c2``. A product of positive
 definite kernels is positive definite, so the volume prior is too.
+
+:func:`time_step_points` lays out the ocean model's time steps as fit data: the sea cells'
+plane cells, their depths on a volume, and each step's values there.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from auvsampler.gp.kernels import Kernel
+from auvsampler.grid import MissionGrid
 
 
 def vertical_correlation(kernel: Kernel, depths_m: Sequence[float] | np.ndarray,
@@ -46,3 +50,27 @@ def vertical_range_bounds_m(depths_m: Sequence[float]) -> tuple[float, float]:
     if z.size < 2:
         raise ValueError("a vertical range needs at least two depth layers")
     return 0.5 * float(np.diff(z).min()), 10.0 * float(z[-1] - z[0])
+
+
+def time_step_points(grid: MissionGrid, steps_c: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+    """``(plane (p,), depths_m (p,) or None, series (n_steps, p))`` of the sea cells that are
+    finite in every step: ``plane`` their flat ``(ix, iy)`` indices. ``steps_c`` is
+    ``(n_steps, nx, ny)`` on a one-layer grid (depths None) and ``(n_steps, n_layers, nx, ny)``
+    on a volume."""
+    steps = np.asarray(steps_c, dtype=float)
+    if grid.n_layers == 1:
+        if steps.ndim != 3 or steps.shape[1:] != grid.shape:
+            raise ValueError(
+                f"steps_c must have shape (n_steps, {grid.nx}, {grid.ny}), got {steps.shape}")
+        valid = np.isfinite(steps).all(axis=0) & ~grid.land
+        flat = np.flatnonzero(valid.ravel())
+        return flat, None, steps.reshape(steps.shape[0], -1)[:, flat]
+    if steps.ndim != 4 or steps.shape[1:] != grid.volume_shape:
+        raise ValueError(f"steps_c of a volume must have shape (n_steps, {grid.n_layers}, "
+                         f"{grid.nx}, {grid.ny}), got {steps.shape}")
+    valid = np.isfinite(steps).all(axis=0) & grid.layer_ocean
+    flat = np.flatnonzero(valid.ravel())
+    layer, plane = np.divmod(flat, grid.n_cells)
+    depths = np.asarray(grid.depths_m, dtype=float)[layer]
+    return plane, depths, steps.reshape(steps.shape[0], -1)[:, flat]
