@@ -77,3 +77,105 @@ def test_volume_posterior_equals_brute_force(backend: str) -> None:
                 gp.sd_reduction_grid(1e-3), *gp.gradient_grid()):
         assert out.shape == grid.volume_shape
         assert np.isnan(out[~sea]).all() and np.isfinite(out[sea]).all()
+
+
+def draws(grid: MissionGrid, kernel: Matern32Kernel, vertical_range_m: float, n: int,
+          seed: int) -> np.ndarray:
+    """``n`` draws of the zero-mean volume prior, ``(n, n_layers, nx, ny)``, NaN on land."""
+    gp = GridGP(grid, 0.0, kernel, backend="dense", vertical_range_m=vertical_range_m)
+    cov = gp.covariance_matrix()
+    chol = np.linalg.cholesky(cov + 1e-10 * np.eye(len(cov)))
+    white = np.random.default_rng(seed).normal(size=(n, len(cov)))
+    out = np.full((n, *grid.volume_shape), np.nan)
+    out[:, grid.layer_ocean] = white @ chol.T
+    return out
+
+
+def test_layers_correlate_per_vertical_range() -> None:
+    grid = small_volume()
+    kernel = Matern32Kernel(0.05, 1200.0)
+    obs = Observation((2, 2), 11.0, 1e-4, "a", 0.0, layer=0)
+    moved = []
+    for vertical_range_m in (1.0, 4.0, 20.0):
+        gp = GridGP(grid, 10.0, kernel, vertical_range_m=vertical_range_m)
+        gp.assimilate([obs])
+        mean = gp.mean_grid()
+        assert mean[0, 2, 2] == pytest.approx(11.0, abs=0.01)
+        moved.append(mean[1, 2, 2] - 10.0)
+        assert abs(mean[2, 2, 2] - 10.0) < moved[-1]  # the deeper layer moves less
+    assert 0 < moved[0] < moved[1] < moved[2] < 1.0
+
+
+def test_land_per_layer_and_bad_layers_refused() -> None:
+    grid = small_volume()
+    gp = GridGP(grid, 10.0, Matern32Kernel(0.05, 1200.0), vertical_range_m=3.0)
+    gp.assimilate([Observation((5, 0), 10.5, 1e-3, "sea", 0.0, layer=0)])
+    before = (gp.mean_grid(), gp.n_observations)
+    bad = [Observation((5, 0), 10.5, 1e-3, "land", 0.0, layer=1),  # land at layer 1 only
+           Observation((2, 4), 10.5, 1e-3, "deep", 0.0, layer=2),
+           Observation((2, 2), 10.5, 1e-3, "none", 0.0, layer=3),
+           Observation((2, 2), 10.5, 1e-3, "neg", 0.0, layer=-1)]
+    for ob in bad:
+        with pytest.raises(ValueError, match=f"observation '{ob.sample_id}'.*layer"):
+            gp.assimilate([Observation((1, 1), 10.0, 1e-3, "ok", 0.0, layer=1), ob])
+    assert gp.n_observations == before[1] and not gp.has("ok")
+    np.testing.assert_array_equal(gp.mean_grid(), before[0])
+    assert np.isnan(gp.mean_grid()[1, 5, 0]) and np.isfinite(gp.mean_grid()[0, 5, 0])
+    with pytest.raises(ValueError, match="vertical_range_m"):
+        GridGP(grid, 10.0, Matern32Kernel(0.05, 1200.0))
+    with pytest.raises(ValueError, match=r"\(n_layers, nx, ny\)"):
+        GridGP(grid, np.zeros(grid.shape), Matern32Kernel(0.05, 1200.0), vertical_range_m=3.0)
+
+
+def test_one_layer_grid_unchanged() -> None:
+    """A one-layer grid keeps (nx, ny) outputs, and equals the same grid without depths."""
+    land = np.zeros((6, 5), bool)
+    land[0, 0] = True
+    plain = MissionGrid(59.4, 10.6, 6, 5, 300.0, land)
+    one = MissionGrid(59.4, 10.6, 6, 5, 300.0, land, depths_m=(3.0,))
+    kernel = Matern32Kernel(0.05, 1200.0)
+    obs = [Observation((i % 6, 1 + i % 4), 10.0 + 0.1 * i, 1e-3, f"o{i}", 0.0) for i in range(9)]
+    maps = []
+    for grid in (plain, one):
+        gp = GridGP(grid, 10.0, kernel, vertical_range_m=7.0)
+        for ob in obs:
+            gp.assimilate([ob])
+        assert gp.backend == "dense"
+        maps.append([gp.mean_grid(), gp.sd_grid(), gp.variance_reduction_grid(1e-3)])
+        assert all(m.shape == grid.shape for m in maps[-1])
+        with pytest.raises(ValueError, match="one depth layer"):
+            gp.assimilate([Observation((2, 2), 10.0, 1e-3, "x", 0.0, layer=1)])
+    for a, b in zip(*maps, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_premission_fit_estimates_vertical_range() -> None:
+    from auvsampler.gp.online import premission_hyperparameters
+
+    grid = MissionGrid(59.4, 10.6, 12, 12, 300.0, depths_m=(0.5, 2.0, 5.0, 10.0, 16.0))
+    kernel = Matern32Kernel(0.02, 2500.0)
+    steps = 12.0 + draws(grid, kernel, 8.0, 12, seed=3)
+    start = premission_hyperparameters(grid, steps, "matern32", None, 1e-8, max_points=400)
+    assert 4.0 < start.vertical_range_m < 16.0
+    assert 1500.0 < start.range_m < 4500.0
+
+
+def test_refit_learns_vertical_range() -> None:
+    from auvsampler.gp.online import LearningGP
+    from auvsampler.gp.online_fit import Hyperparameters
+
+    grid = MissionGrid(59.4, 10.6, 12, 12, 300.0, depths_m=(0.5, 2.0, 5.0, 10.0, 16.0))
+    kernel = Matern32Kernel(0.02, 2500.0)
+    truth = 12.0 + draws(grid, kernel, 8.0, 1, seed=4)[0]
+    start = Hyperparameters(0.02, 2500.0, 1e-6, vertical_range_m=2.0)
+    model = LearningGP(grid, np.full(grid.volume_shape, 12.0), "matern32", start)
+    rng = np.random.default_rng(5)
+    cells = np.argwhere(grid.layer_ocean)[rng.permutation(grid.layer_ocean.sum())[:200]]
+    for i, (k, ix, iy) in enumerate(cells):
+        model.assimilate([Observation((int(ix), int(iy)), float(truth[k, ix, iy]), 1e-6,
+                                      f"s{i}", float(i), layer=int(k))])
+    assert model.refits and model.parameters.vertical_range_m is not None
+    assert 4.0 < model.parameters.vertical_range_m < 16.0
+    assert model.mean_grid().shape == grid.volume_shape
+    assert "vertical_range_m" in model.parameters.as_dict()
+    assert "vertical_range_m" not in Hyperparameters(0.02, 2500.0, 1e-6).as_dict()

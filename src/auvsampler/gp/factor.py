@@ -28,6 +28,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 import numpy as np
+from scipy.linalg import blas
 
 from auvsampler.gp.cells import KernelConvolution, OceanCells
 from auvsampler.gp.dense import observation_cholesky, subtract_gram, whiten
@@ -55,6 +56,14 @@ def _vec_mat(y: np.ndarray, a: np.ndarray) -> np.ndarray:
 def _mat_vec(a: np.ndarray, x: np.ndarray) -> np.ndarray:
     """``a @ x`` by numpy's own loop (see :func:`_vec_mat`)."""
     return np.einsum("ij,j->i", a, x)
+
+
+def _add_product(out: np.ndarray, y: np.ndarray, a: np.ndarray) -> None:
+    """``out += y @ a`` in place for C-ordered ``out`` and ``a``, through their
+    Fortran-ordered transposes (``out.T += a.T @ y.T``)."""
+    res = blas.dgemm(1.0, a.T, np.asfortranarray(y.T), beta=1.0, c=out.T, overwrite_c=True)
+    if not np.shares_memory(res, out):  # pragma: no cover - BLAS copied after all
+        out[...] = res.T
 
 
 class FactorBackend:
@@ -129,6 +138,10 @@ class FactorBackend:
         for block, lo, hi, row in self._spans(0, stop):
             if y.shape[0] == 1:
                 part = _vec_mat(y[0, row : row + hi - lo], block[lo:hi])[None, :]
+            elif out is not None and self.cells.n_layers > 1:
+                # a volume's wide products: BLAS adds into ``out`` (no (k, n) temporary)
+                _add_product(out, y[:, row : row + hi - lo], block[lo:hi])
+                continue
             else:
                 part = y[:, row : row + hi - lo] @ block[lo:hi]
             if out is None:
