@@ -28,25 +28,23 @@ ages are zero. ``set_time`` re-assimilates every held observation against the ne
 (cost of one batch solve); new observations are assimilated against the current ``T``.
 
 A model is not thread-safe: use it from one thread at a time (hand another thread a
-:meth:`GridGP.copy`).
+:meth:`GridGP.copy`). Its per-cell outputs and reductions are in :mod:`auvsampler.gp.queries`.
 """
 
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from auvsampler.gp import reductions
 from auvsampler.gp.cells import OceanCells
 from auvsampler.gp.dense import DenseBackend
 from auvsampler.gp.factor import FactorBackend
-from auvsampler.gp.gradient import masked_gradient
 from auvsampler.gp.kernels import Kernel
+from auvsampler.gp.queries import MapQueries, finite_number
 from auvsampler.gp.vertical import vertical_correlation
-from auvsampler.grid import Cell, MissionGrid
+from auvsampler.grid import MissionGrid
 from auvsampler.model import Observation
 
 #: ``backend="auto"`` is dense on grids of at most this many sea cells and factor above. Dense
@@ -65,16 +63,7 @@ VOLUME_UPDATE_BLOCK = 128
 BACKENDS = ("auto", "dense", "factor")
 
 
-def _finite(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ValueError(f"{name} must be a number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {v}")
-    return v
-
-
-class GridGP:
+class GridGP(MapQueries):
     """Gaussian process over the sea cells of a mission grid, updated one observation at a time.
 
     Parameters
@@ -129,7 +118,7 @@ class GridGP:
         if grid.n_layers > 1:
             if vertical_range_m is None:
                 raise ValueError(f"a grid of {grid.n_layers} depth layers needs vertical_range_m")
-            self.vertical_range_m = _finite("vertical_range_m", vertical_range_m)
+            self.vertical_range_m = finite_number("vertical_range_m", vertical_range_m)
             vertical = vertical_correlation(kernel, grid.depths_m, self.vertical_range_m)
         self._cells = OceanCells(grid, amplitude, vertical)
         if self._cells.n == 0:
@@ -139,7 +128,7 @@ class GridGP:
             raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
         self.backend_requested = backend
         if ageing_rate_c2_per_s is not None:
-            rate = _finite("ageing_rate_c2_per_s", ageing_rate_c2_per_s)
+            rate = finite_number("ageing_rate_c2_per_s", ageing_rate_c2_per_s)
             if rate < 0:
                 raise ValueError(f"ageing_rate_c2_per_s must be >= 0, got {rate}")
             ageing_rate_c2_per_s = rate
@@ -214,9 +203,9 @@ class GridGP:
         if not self._defer and obs.layer != 0:
             raise ValueError(f"this map has one depth layer; observation {sid!r} is of layer "
                              f"{obs.layer!r} (layer 0 is at {self.grid.depths_m[0]:g} m)")
-        _finite(f"observation {sid!r} value_c", obs.value_c)
-        _finite(f"observation {sid!r} time_s", obs.time_s)
-        noise = _finite(f"observation {sid!r} noise_var_c2", obs.noise_var_c2)
+        finite_number(f"observation {sid!r} value_c", obs.value_c)
+        finite_number(f"observation {sid!r} time_s", obs.time_s)
+        noise = finite_number(f"observation {sid!r} noise_var_c2", obs.noise_var_c2)
         if noise <= 0:
             raise ValueError(f"observation {sid!r} noise_var_c2 must be > 0, got {noise}")
         return idx
@@ -315,7 +304,7 @@ class GridGP:
         returns to the prior and re-assimilates all held observations with noise variance
         ``noise_var_c2 + ageing_rate_c2_per_s * max(0, time_s - obs.time_s)``.
         """
-        t = _finite("time_s", time_s)
+        t = finite_number("time_s", time_s)
         changed = t != self._time_s
         self._time_s = t
         if changed and self.ageing_rate_c2_per_s and self._obs:
@@ -331,91 +320,7 @@ class GridGP:
         """Noise variance each held observation counts with now (ageing included), C^2."""
         return self._noise(self._obs)
 
-    # -- per-cell outputs ------------------------------------------------------------------------
-    def _cached(self, key: str, make) -> np.ndarray:
-        if key not in self._cache:
-            self._cache[key] = make()
-        return self._cache[key]  # type: ignore[return-value]
-
-    def mean_grid(self) -> np.ndarray:
-        """Posterior mean in C, shape (nx, ny) (a volume: (n_layers, nx, ny)), NaN on land.
-        Every per-cell output has this shape."""
-        return self._cached("mean", lambda: self._cells.to_grid(self._posterior.mean)).copy()
-
-    def variance_grid(self) -> np.ndarray:
-        """Posterior variance in C^2, NaN on land."""
-        return self._cached(
-            "var", lambda: self._cells.to_grid(np.maximum(self._posterior.var, 0.0))
-        ).copy()
-
-    def sd_grid(self) -> np.ndarray:
-        """Posterior standard deviation in C, NaN on land."""
-        return self._cached("sd", lambda: np.sqrt(self.variance_grid())).copy()
-
-    def gradient_grid(self) -> tuple[np.ndarray, np.ndarray]:
-        """Gradient of the posterior mean along (ix, iy) in C per metre (``numpy.gradient`` with
-        spacing ``cell_size_m``; one-sided next to land, see :func:`masked_gradient`); of each
-        layer of a volume."""
-        gx, gy = self._cached("grad", self._gradient)
-        return gx.copy(), gy.copy()
-
-    def _gradient(self) -> tuple[np.ndarray, np.ndarray]:
-        mean = self._cached_mean()
-        if mean.ndim == 2:
-            return masked_gradient(mean, self.grid.cell_size_m)
-        parts = [masked_gradient(layer, self.grid.cell_size_m) for layer in mean]
-        return np.stack([p[0] for p in parts]), np.stack([p[1] for p in parts])
-
-    def _cached_mean(self) -> np.ndarray:
-        return self._cached("mean", lambda: self._cells.to_grid(self._posterior.mean))
-
-    def total_variance_c2(self) -> float:
-        """Sum of the posterior variance over the sea cells, C^2."""
-        return float(np.maximum(self._posterior.var, 0.0).sum())
-
-    def variance_reduction_grid(self, noise_var_c2: float) -> np.ndarray:
-        """Per cell: total variance (C^2, summed over sea cells) one observation there with this
-        noise variance would remove, ``sum_k S_ki^2 / (S_ii + noise)``. NaN on land. Exact."""
-        r = _finite("noise_var_c2", noise_var_c2)
-        if r < 0:
-            raise ValueError(f"noise_var_c2 must be >= 0, got {r}")
-        return self._cells.to_grid(reductions.cell_variance_reduction(self._posterior, r))
-
-    def sd_reduction_grid(self, noise_var_c2: float, chunk_rows: int = 256) -> np.ndarray:
-        """Per cell: summed posterior sd (C, over sea cells) one observation there with this
-        noise variance would remove, ``sum_k sd_k - sqrt(sd_k^2 - S_ki^2 / (S_ii + noise))``.
-        The expected absolute error of a Gaussian is proportional to its sd, so this is the
-        single-observation gain in map MAE. NaN on land. Exact."""
-        r = _finite("noise_var_c2", noise_var_c2)
-        if r < 0:
-            raise ValueError(f"noise_var_c2 must be >= 0, got {r}")
-        return self._cached(f"sdred{r!r}", lambda: self._cells.to_grid(
-            reductions.cell_sd_reduction(self._posterior, r, chunk_rows))).copy()
-
-    def _path_indices(self, cells: Sequence[Cell], noise_var_c2: float,
-                      layers: Sequence[int] | None) -> tuple[float, np.ndarray]:
-        """Checked noise and the state indices of ``cells`` (of ``layers``, default 0)."""
-        r = _finite("noise_var_c2", noise_var_c2)
-        if r <= 0:
-            raise ValueError(f"noise_var_c2 must be > 0, got {r}")
-        return r, self._cells.state_indices(cells, layers)
-
-    def path_sd_reduction(self, cells: Sequence[Cell], noise_var_c2: float,
-                          layers: Sequence[int] | None = None) -> float:
-        """Summed posterior sd (C) removed by observing every cell of ``cells`` (at the
-        matching depth layers of ``layers``; default layer 0) jointly with this noise variance:
-        ``sum_k sd_k - sqrt(sd_k^2 - [S_kP (S_PP + R)^-1 S_Pk])``. The model is not changed."""
-        r, idx = self._path_indices(cells, noise_var_c2, layers)
-        return reductions.path_sd_reduction(self._posterior, idx, r)
-
-    def path_variance_reduction(self, cells: Sequence[Cell], noise_var_c2: float,
-                                layers: Sequence[int] | None = None) -> float:
-        """Total variance (C^2) removed by observing every cell of ``cells`` (at ``layers``,
-        default layer 0; repeats count again) with this noise variance, jointly:
-        ``tr((S_PP + R)^-1 S_P: S_:P)``. The model is not changed."""
-        r, idx = self._path_indices(cells, noise_var_c2, layers)
-        return reductions.path_variance_reduction(self._posterior, idx, r)
-
+    # -- the posterior ---------------------------------------------------------------------
     def log_marginal_likelihood(self) -> float:
         """Log density of the held observations under the prior GP (with their current noise)."""
         self._posterior  # noqa: B018 - folds pending observations into the terms
