@@ -121,8 +121,10 @@ def test_land_per_layer_and_bad_layers_refused() -> None:
     assert gp.n_observations == before[1] and not gp.has("ok")
     np.testing.assert_array_equal(gp.mean_grid(), before[0])
     assert np.isnan(gp.mean_grid()[1, 5, 0]) and np.isfinite(gp.mean_grid()[0, 5, 0])
-    with pytest.raises(ValueError, match="vertical_range_m"):
-        GridGP(grid, 10.0, Matern32Kernel(0.05, 1200.0))
+    surface = GridGP(grid, 10.0, Matern32Kernel(0.05, 1200.0))  # no vertical range: layer 0
+    assert surface.mean_grid().shape == grid.shape
+    with pytest.raises(ValueError, match="one depth layer"):
+        surface.assimilate([Observation((1, 1), 10.0, 1e-3, "ok", 0.0, layer=1)])
     with pytest.raises(ValueError, match=r"\(n_layers, nx, ny\)"):
         GridGP(grid, np.zeros(grid.shape), Matern32Kernel(0.05, 1200.0), vertical_range_m=3.0)
 

@@ -30,15 +30,16 @@ KERNEL_CHUNK_ROWS = 32
 class OceanCells:
     """Map between grid cells / flat indices and the GP's state index (sea cells only).
 
-    ``vertical`` is the layers' ``(n_layers, n_layers)`` correlation matrix, required on a grid
-    of several layers and ignored on one. ``shape`` is the shape of every per-cell output:
-    ``grid.shape`` on one layer, ``grid.volume_shape`` on several.
+    ``vertical`` is the layers' ``(n_layers, n_layers)`` correlation matrix: given on a grid of
+    several layers, the cells are the volume's; None (or a one-layer grid), they are the first
+    layer's. ``shape`` is the shape of every per-cell output: ``grid.shape`` for one layer,
+    ``grid.volume_shape`` for the volume.
     """
 
     def __init__(self, grid: MissionGrid, amplitude: np.ndarray | None = None,
                  vertical: np.ndarray | None = None) -> None:
         self.grid = grid
-        self.n_layers = grid.n_layers
+        self.n_layers = grid.n_layers if vertical is not None else 1
         self.shape = grid.shape if self.n_layers == 1 else grid.volume_shape
         self.flat = (grid.ocean_flat_indices if self.n_layers == 1
                      else np.flatnonzero(grid.layer_ocean.ravel()))
@@ -53,12 +54,11 @@ class OceanCells:
         self.vertical = None if self.n_layers == 1 else self._check_vertical(vertical)
         self.amplitude = None if amplitude is None else self._check_amplitude(amplitude)
 
-    def _check_vertical(self, vertical: np.ndarray | None) -> np.ndarray:
+    def _check_vertical(self, vertical: np.ndarray) -> np.ndarray:
         shape = (self.n_layers, self.n_layers)
-        got = None if vertical is None else np.shape(vertical)
-        if got != shape:
+        if np.shape(vertical) != shape:
             raise ValueError(f"a grid of {self.n_layers} depth layers needs their {shape} "
-                             f"correlation matrix, got {got}")
+                             f"correlation matrix, got {np.shape(vertical)}")
         return np.asarray(vertical, dtype=float)
 
     def _check_amplitude(self, amplitude: np.ndarray) -> np.ndarray:

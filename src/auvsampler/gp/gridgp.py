@@ -4,8 +4,9 @@ The model is a GP over the sea cells of a :class:`~auvsampler.grid.MissionGrid` 
 mean per cell and a stationary kernel of distance in metres. Land cells are not part of it:
 every per-cell output is NaN there and observing one is an error.
 
-On a one-layer grid it maps that layer: per-cell outputs are ``(nx, ny)`` and an observation of
-another layer is refused. On a grid of several depth layers it maps the volume: the state is
+On a one-layer grid, or without ``vertical_range_m``, it maps the grid's first layer: per-cell
+outputs are ``(nx, ny)`` and an observation of another layer is refused. With
+``vertical_range_m`` on a grid of several depth layers it maps the volume: the state is
 every sea cell of ``grid.layer_ocean``, the covariance is separable (the horizontal kernel
 times the layers' correlation of practical range ``vertical_range_m``, see
 :mod:`auvsampler.gp.vertical`), per-cell outputs are ``grid.volume_shape``
@@ -91,8 +92,9 @@ class GridGP(MapQueries):
         field is expected to vary more; see :mod:`auvsampler.gp.amplitude`); on several layers
         the same for every layer.
     vertical_range_m:
-        Practical range of the correlation between depth layers, metres; required on a grid of
-        several layers, unused on one.
+        Practical range of the correlation between depth layers, metres: on a grid of several
+        layers the model maps the volume. ``None`` (default), or a one-layer grid: it maps the
+        first layer alone.
     """
 
     def __init__(
@@ -115,9 +117,7 @@ class GridGP(MapQueries):
         self.kernel = kernel
         self.vertical_range_m: float | None = None
         vertical = None
-        if grid.n_layers > 1:
-            if vertical_range_m is None:
-                raise ValueError(f"a grid of {grid.n_layers} depth layers needs vertical_range_m")
+        if grid.n_layers > 1 and vertical_range_m is not None:
             self.vertical_range_m = finite_number("vertical_range_m", vertical_range_m)
             vertical = vertical_correlation(kernel, grid.depths_m, self.vertical_range_m)
         self._cells = OceanCells(grid, amplitude, vertical)
@@ -133,7 +133,7 @@ class GridGP(MapQueries):
                 raise ValueError(f"ageing_rate_c2_per_s must be >= 0, got {rate}")
             ageing_rate_c2_per_s = rate
         self.ageing_rate_c2_per_s = ageing_rate_c2_per_s
-        volume = grid.n_layers > 1
+        volume = self._cells.n_layers > 1
         if volume and backend == "dense" and self._cells.n > AUTO_DENSE_MAX_CELLS:
             raise ValueError(
                 f"the dense backend holds an n x n matrix: a volume of {self._cells.n} sea cells "
