@@ -32,8 +32,8 @@ def observations(grid: MissionGrid, n: int, seed: int = 1) -> list[Observation]:
 
 def brute_force(grid: MissionGrid, kernel: Matern32Kernel, vertical_range_m: float,
                 amplitude: np.ndarray, prior: np.ndarray, obs: list[Observation]
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Posterior mean, variance and variance reduction from the full covariance, by definition."""
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Posterior mean and covariance of the volume's sea cells, by definition."""
     cells = np.argwhere(grid.layer_ocean)  # (k, ix, iy) in state order
     z = np.asarray(grid.depths_m)[cells[:, 0]]
     d = grid.cell_size_m * np.hypot(cells[:, 1, None] - cells[None, :, 1],
@@ -49,8 +49,7 @@ def brute_force(grid: MissionGrid, kernel: Matern32Kernel, vertical_range_m: flo
     gain = np.linalg.solve(k[np.ix_(o, o)] + r, k[o])
     mean = mu0 + gain.T @ (y - mu0[o])
     s = k - k[:, o] @ gain
-    red = (s * s).sum(axis=0) / (np.diag(s) + 1e-3)
-    return mean, np.diag(s), red
+    return mean, s
 
 
 @pytest.mark.parametrize("backend", ["factor", "dense"])
@@ -67,12 +66,27 @@ def test_volume_posterior_equals_brute_force(backend: str) -> None:
     for ob in obs[:25]:
         gp.assimilate([ob])
     gp.assimilate(obs[25:])
-    mean, var, red = brute_force(grid, kernel, 3.0, amplitude, prior, obs)
+    mean, s = brute_force(grid, kernel, 3.0, amplitude, prior, obs)
+    var = np.diag(s)
+    red = (s * s).sum(axis=0) / (var + 1e-3)
     sea = grid.layer_ocean
     assert gp.mean_grid().shape == grid.volume_shape
     np.testing.assert_allclose(gp.mean_grid()[sea], mean, rtol=0, atol=1e-9)
     np.testing.assert_allclose(gp.variance_grid()[sea], var, rtol=0, atol=1e-9)
     np.testing.assert_allclose(gp.variance_reduction_grid(1e-3)[sea], red, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(gp.covariance_matrix(), s, rtol=0, atol=1e-9)
+    sd = np.sqrt(var)
+    left = np.sqrt(np.maximum(var[None, :] - s * s / (var[:, None] + 1e-3), 0.0))
+    np.testing.assert_allclose(gp.sd_reduction_grid(1e-3)[sea], (sd[None, :] - left).sum(axis=1),
+                               rtol=0, atol=1e-9)
+    cells, layers = [(1, 1), (1, 2), (3, 3)], [0, 2, 1]
+    where = {tuple(c): i for i, c in enumerate(np.argwhere(sea))}
+    p = [where[(k, *c)] for c, k in zip(cells, layers, strict=True)]
+    s_pp = s[np.ix_(p, p)] + 1e-3 * np.eye(3)
+    want = np.trace(np.linalg.solve(s_pp, s[p] @ s[p].T))
+    assert gp.path_variance_reduction(cells, 1e-3, layers) == pytest.approx(want, abs=1e-9)
+    with pytest.raises(ValueError, match="land at layer 2"):
+        gp.path_variance_reduction([(2, 4)], 1e-3, [2])
     for out in (gp.mean_grid(), gp.sd_grid(), gp.variance_reduction_grid(1e-3),
                 gp.sd_reduction_grid(1e-3), *gp.gradient_grid()):
         assert out.shape == grid.volume_shape
@@ -181,3 +195,27 @@ def test_refit_learns_vertical_range() -> None:
     assert model.mean_grid().shape == grid.volume_shape
     assert "vertical_range_m" in model.parameters.as_dict()
     assert "vertical_range_m" not in Hyperparameters(0.02, 2500.0, 1e-6).as_dict()
+
+
+def test_config_builds_volume_models() -> None:
+    from auvsampler.gp.config import GPConfig
+    from auvsampler.gp.online import LearningGP
+
+    grid = MissionGrid(59.4, 10.6, 8, 7, 300.0, depths_m=(0.5, 2.0, 5.0, 10.0))
+    steps = 12.0 + draws(grid, Matern32Kernel(0.02, 2000.0), 6.0, 6, seed=2)
+    prior = steps.mean(axis=0)
+    with pytest.raises(ValueError, match="gp.vertical_range_m"):
+        GPConfig(kernel="matern32").model_builder(grid, prior, steps)()
+    fixed = GPConfig(kernel="matern32", vertical_range_m=6.0)
+    assert fixed.to_dict()["vertical_range_m"] == 6.0
+    assert "vertical_range_m" not in GPConfig().to_dict()
+    gp = fixed.model_builder(grid, prior, steps)()
+    assert gp.backend == "factor" and gp.mean_grid().shape == grid.volume_shape
+    fitted, result = GPConfig(kernel="matern32", fit=True).resolved(grid, steps, "model-mean")
+    assert result.vertical_range_m == fitted.vertical_range_m
+    assert "vertical_range_m" in result.as_dict()
+    online = GPConfig(kernel="matern32", learning="online", amplitude="model-spread")
+    model = online.model_builder(grid, prior, steps)()
+    assert isinstance(model, LearningGP) and model.covariate is not None
+    assert model.parameters.vertical_range_m is not None
+    assert model.amplitude.shape == grid.shape

@@ -39,7 +39,8 @@ class Observation:
 @runtime_checkable
 class FieldModel(Protocol):
     """What a planner reads of a probabilistic temperature map over a mission grid (per-cell
-    arrays of shape (nx, ny))."""
+    arrays of shape (nx, ny); a map of a volume of several depth layers gives
+    ``grid.volume_shape`` (n_layers, nx, ny) arrays, NaN on each layer's land)."""
 
     grid: MissionGrid
     """The mission grid the map covers."""
