@@ -63,9 +63,21 @@ def test_volume_posterior_equals_brute_force(backend: str) -> None:
     gp = GridGP(grid, prior, kernel, backend=backend, amplitude=amplitude,
                 vertical_range_m=3.0)
     assert gp.backend == backend
-    for ob in obs[:25]:
+    for ob in obs[:10]:  # a read after each: the factor backend's one-pass update
+        gp.assimilate([ob])
+        gp.variance_reduction_grid(1e-3)
+    gp.assimilate(obs[10:14])
+    gp.variance_reduction_grid(1e-3)
+    for ob in obs[14:25]:
         gp.assimilate([ob])
     gp.assimilate(obs[25:])
+    copy = gp.copy()  # a copy updates without the volume's extra factors, to the same posterior
+    extra = Observation((3, 1), 10.2, 1e-3, "extra", 0.0, layer=1)
+    copy.assimilate([extra])
+    gp.assimilate([extra])
+    np.testing.assert_allclose(copy.variance_reduction_grid(1e-3), gp.variance_reduction_grid(1e-3),
+                               rtol=0, atol=1e-9)
+    obs = [*obs, extra]
     mean, s = brute_force(grid, kernel, 3.0, amplitude, prior, obs)
     var = np.diag(s)
     red = (s * s).sum(axis=0) / (var + 1e-3)

@@ -21,6 +21,13 @@ has no approximation; its round-off in ``q`` is ~1e-11 C^4 absolute (the terms c
 Rows of ``V`` are stored in fixed-size blocks that are never written once full; ``copy()``
 shares them and duplicates only the partly filled last block, so copies for look-ahead are
 cheap (``O(n)`` plus one block).
+
+On a volume (several depth layers, ``V`` six times wider) the model also keeps ``L`` and the Gram
+matrix ``G = V V^T`` (``m x m`` each). An update after ``q`` was read then passes over ``V``
+once instead of three times: with ``J`` the new cells, ``K_J V^T = (L^-1 (K^2)_OJ)^T`` (one
+convolution and a triangular solve), so ``A V^T = L_J^-1 (K_J V^T - V_J^T G)`` is known before
+``S_J = K_J - V_J^T V`` and ``(A V^T) V`` are formed together in one product. Copies do not
+carry ``L`` and ``G`` (they update as on one layer).
 """
 
 from __future__ import annotations
@@ -28,7 +35,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 import numpy as np
-from scipy.linalg import blas
+from scipy.linalg import blas, solve_triangular
 
 from auvsampler.gp.cells import KernelConvolution, OceanCells
 from auvsampler.gp.dense import observation_cholesky, subtract_gram, whiten
@@ -66,6 +73,43 @@ def _add_product(out: np.ndarray, y: np.ndarray, a: np.ndarray) -> None:
         out[...] = res.T
 
 
+class GrowingSquare:
+    """An ``m x m`` matrix that grows by rows and columns (capacity doubled as needed)."""
+
+    def __init__(self) -> None:
+        self._a = np.zeros((0, 0))
+        self.m = 0
+
+    def append(self, rows: np.ndarray, symmetric: bool) -> None:
+        """Add ``k`` rows ``(k, m + k)``; ``symmetric``: their transpose as the new columns too
+        (else the new columns above the diagonal stay 0, as in a lower-triangular matrix)."""
+        k = rows.shape[0]
+        need = self.m + k
+        if need > self._a.shape[0]:
+            cap = max(need, 2 * self._a.shape[0], 64)
+            grown = np.zeros((cap, cap))
+            grown[: self.m, : self.m] = self._a[: self.m, : self.m]
+            self._a = grown
+        self._a[self.m : need, :need] = rows
+        if symmetric:
+            self._a[: self.m, self.m : need] = rows[:, : self.m].T
+        self.m = need
+
+    @property
+    def matrix(self) -> np.ndarray:
+        return self._a[: self.m, : self.m]
+
+    def nbytes(self) -> int:
+        return int(self._a.nbytes)
+
+
+def _inverse_lower(chol: np.ndarray) -> np.ndarray:
+    """``L^-1`` of a small lower-triangular ``L``."""
+    if chol.shape[0] == 1:
+        return 1.0 / chol
+    return solve_triangular(chol, np.eye(chol.shape[0]), lower=True, check_finite=False)
+
+
 class FactorBackend:
     """Posterior over ``n`` sea cells from the observation-space Cholesky factor."""
 
@@ -88,6 +132,10 @@ class FactorBackend:
         self.m = 0
         self._q: np.ndarray | None = None
         self._q_rows = 0  # rows of V folded into _q
+        volume = self.cells.n_layers > 1
+        self._row_idx: list[int] = []  # state index of each row of V
+        self._chol = GrowingSquare() if volume else None  # L, a volume's
+        self._gram = GrowingSquare() if volume else None  # G = V V^T up to _q_rows, a volume's
 
     # -- V storage ---------------------------------------------------------------------------
     def _spans(self, start: int, stop: int) -> Iterator[tuple[np.ndarray, int, int, int]]:
@@ -162,13 +210,61 @@ class FactorBackend:
     def update(self, idx: np.ndarray, y: np.ndarray, noise_var_c2: np.ndarray) -> np.ndarray:
         """Condition on ``y`` at state indices ``idx``; returns ``(2, k)``: whitened innovations
         and the log-diagonal of their Cholesky factor."""
-        s_j = self.cov_rows(idx)
-        chol = observation_cholesky(s_j[:, idx], noise_var_c2)
-        a, innov = whiten(chol, s_j, y - self.mean[idx])
+        if self._chol is None:
+            s_j = self.cov_rows(idx)
+            chol = observation_cholesky(s_j[:, idx], noise_var_c2)
+            a, innov = whiten(chol, s_j, y - self.mean[idx])
+        elif (self._gram is not None and self._q is not None
+              and self._q_rows == self._gram.m == self.m):
+            a, innov, chol = self._fused_update(idx, y, noise_var_c2)
+        else:
+            v_j = self.v_columns(idx)
+            s_j = self.cells.kernel_rows(self.kernel, idx)
+            if self.m:
+                s_j -= self.times_v(np.ascontiguousarray(v_j.T), self.m)
+            chol = observation_cholesky(s_j[:, idx], noise_var_c2)
+            a, innov = whiten(chol, s_j, y - self.mean[idx])
+            self._chol.append(np.hstack([v_j.T, chol]), symmetric=False)
         self.mean += a.T @ innov
         self.var -= np.einsum("ij,ij->j", a, a)
         self._append(a)
+        self._row_idx.extend(np.asarray(idx).tolist())
         return np.vstack([innov, np.log(np.diag(chol))])
+
+    def _fused_update(self, idx: np.ndarray, y: np.ndarray, noise_var_c2: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A volume's update with ``q``, ``L`` and ``G`` current: one pass over ``V`` (see the
+        module docstring); ``q``, ``L`` and ``G`` stay current. Returns ``(A, z, L_J)``."""
+        assert self._conv is not None and self._q is not None
+        assert self._chol is not None and self._gram is not None
+        m = self.m
+        k_j = self.cells.kernel_rows(self.kernel, idx)
+        v_j = self.v_columns(idx)
+        if m:
+            kk = self._conv.apply(k_j)[:, self._row_idx]  # (K^2)_JO
+            k_vt = solve_triangular(self._chol.matrix, kk.T, lower=True, check_finite=False).T
+            s_vt = k_vt - v_j.T @ self._gram.matrix  # S_J V^T
+        else:
+            s_vt = np.zeros((idx.size, 0))
+        chol = observation_cholesky(k_j[:, idx] - v_j.T @ v_j, noise_var_c2)
+        inv = _inverse_lower(chol)
+        w = inv @ s_vt  # A V^T
+        if m:
+            both = self.times_v(np.vstack([v_j.T, w]), m)
+            k_j -= both[: idx.size]
+        a = inv @ k_j
+        innov = inv @ (y - self.mean[idx])
+        a_s = self._conv.apply(a)
+        if m:
+            a_s -= both[idx.size :]
+        gram_aa = a @ a.T
+        q = self._q - 2.0 * np.einsum("ij,ij->j", a, a_s)
+        q += np.einsum("ij,ij->j", a, gram_aa @ a)
+        self._q = q
+        self._q_rows = m + idx.size
+        self._chol.append(np.hstack([v_j.T, chol]), symmetric=False)
+        self._gram.append(np.hstack([w, gram_aa]), symmetric=True)
+        return a, innov, chol
 
     def sq_colsum(self) -> np.ndarray:
         """``sum_k S[k, i]^2`` for every cell, exact (pending rows folded in now)."""
@@ -179,13 +275,18 @@ class FactorBackend:
             self._q_rows = 0
         if self._q_rows < self.m:
             q = self._q.copy()  # never mutate an array a copy may share
+            gram = self._gram if self._gram is not None and self._gram.m == self._q_rows else None
             for block, lo, hi, row in self._spans(self._q_rows, self.m):
                 a = block[lo:hi]
                 a_s = self._conv.apply(a)
+                a_vt = self.times_vt(a, row) if row else np.zeros((hi - lo, 0))
                 if row:
-                    a_s -= self.times_v(self.times_vt(a, row), row)
+                    a_s -= self.times_v(a_vt, row)
+                gram_aa = a @ a.T
                 q -= 2.0 * np.einsum("ij,ij->j", a, a_s)
-                q += np.einsum("ij,ij->j", a, (a @ a.T) @ a)
+                q += np.einsum("ij,ij->j", a, gram_aa @ a)
+                if gram is not None:
+                    gram.append(np.hstack([a_vt, gram_aa]), symmetric=True)
             self._q = q
             self._q_rows = self.m
         return self._q
@@ -205,7 +306,10 @@ class FactorBackend:
         new._blocks = list(self._blocks)
         if self.m % self.block_rows:  # the partly filled block is private to each copy
             new._blocks[-1] = self._blocks[-1].copy()
+        new._row_idx = list(self._row_idx)
+        new._chol = new._gram = None  # a copy updates without them
         return new
 
     def nbytes(self) -> int:
-        return int(sum(b.nbytes for b in self._blocks) + 3 * self.mean.nbytes)
+        squares = sum(f.nbytes() for f in (self._chol, self._gram) if f is not None)
+        return int(sum(b.nbytes for b in self._blocks) + 3 * self.mean.nbytes + squares)
