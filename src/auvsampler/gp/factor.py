@@ -22,12 +22,13 @@ Rows of ``V`` are stored in fixed-size blocks that are never written once full; 
 shares them and duplicates only the partly filled last block, so copies for look-ahead are
 cheap (``O(n)`` plus one block).
 
-On a volume (several depth layers, ``V`` six times wider) the model also keeps ``L`` and the Gram
-matrix ``G = V V^T`` (``m x m`` each). An update after ``q`` was read then passes over ``V``
-once instead of three times: with ``J`` the new cells, ``K_J V^T = (L^-1 (K^2)_OJ)^T`` (one
-convolution and a triangular solve), so ``A V^T = L_J^-1 (K_J V^T - V_J^T G)`` is known before
-``S_J = K_J - V_J^T V`` and ``(A V^T) V`` are formed together in one product. Copies do not
-carry ``L`` and ``G`` (they update as on one layer).
+On a volume (several depth layers, ``V`` six times wider) the model also keeps ``L^-1`` and the
+Gram matrix ``G = V V^T`` (``m x m`` each). An update after ``q`` was read then passes over
+``V`` once instead of three times: with ``J`` the new cells, ``K_J V^T = (L^-1 (K^2)_OJ)^T``
+(one convolution and an ``m x m`` product), so ``A V^T = L_J^-1 (K_J V^T - V_J^T G)`` is known
+before ``S_J = K_J - V_J^T V`` and ``(A V^T) V`` are formed, by the same pass over ``V``. The new
+rows of ``L^-1`` are ``[-L_J^-1 V_J^T L^-1, L_J^-1]``. Copies do not carry ``L^-1`` and ``G``
+(they update as on one layer).
 """
 
 from __future__ import annotations
@@ -134,7 +135,7 @@ class FactorBackend:
         self._q_rows = 0  # rows of V folded into _q
         volume = self.cells.n_layers > 1
         self._row_idx: list[int] = []  # state index of each row of V
-        self._chol = GrowingSquare() if volume else None  # L, a volume's
+        self._chol_inv = GrowingSquare() if volume else None  # L^-1, a volume's
         self._gram = GrowingSquare() if volume else None  # G = V V^T up to _q_rows, a volume's
 
     # -- V storage ---------------------------------------------------------------------------
@@ -210,7 +211,7 @@ class FactorBackend:
     def update(self, idx: np.ndarray, y: np.ndarray, noise_var_c2: np.ndarray) -> np.ndarray:
         """Condition on ``y`` at state indices ``idx``; returns ``(2, k)``: whitened innovations
         and the log-diagonal of their Cholesky factor."""
-        if self._chol is None:
+        if self._chol_inv is None:
             s_j = self.cov_rows(idx)
             chol = observation_cholesky(s_j[:, idx], noise_var_c2)
             a, innov = whiten(chol, s_j, y - self.mean[idx])
@@ -224,7 +225,7 @@ class FactorBackend:
                 s_j -= self.times_v(np.ascontiguousarray(v_j.T), self.m)
             chol = observation_cholesky(s_j[:, idx], noise_var_c2)
             a, innov = whiten(chol, s_j, y - self.mean[idx])
-            self._chol.append(np.hstack([v_j.T, chol]), symmetric=False)
+            self._grow_chol_inv(v_j, _inverse_lower(chol))
         self.mean += a.T @ innov
         self.var -= np.einsum("ij,ij->j", a, a)
         self._append(a)
@@ -236,13 +237,13 @@ class FactorBackend:
         """A volume's update with ``q``, ``L`` and ``G`` current: one pass over ``V`` (see the
         module docstring); ``q``, ``L`` and ``G`` stay current. Returns ``(A, z, L_J)``."""
         assert self._conv is not None and self._q is not None
-        assert self._chol is not None and self._gram is not None
+        assert self._chol_inv is not None and self._gram is not None
         m = self.m
         k_j = self.cells.kernel_rows(self.kernel, idx)
         v_j = self.v_columns(idx)
         if m:
             kk = self._conv.apply(k_j)[:, self._row_idx]  # (K^2)_JO
-            k_vt = solve_triangular(self._chol.matrix, kk.T, lower=True, check_finite=False).T
+            k_vt = kk @ self._chol_inv.matrix.T  # K_J V^T
             s_vt = k_vt - v_j.T @ self._gram.matrix  # S_J V^T
         else:
             s_vt = np.zeros((idx.size, 0))
@@ -262,9 +263,15 @@ class FactorBackend:
         q += np.einsum("ij,ij->j", a, gram_aa @ a)
         self._q = q
         self._q_rows = m + idx.size
-        self._chol.append(np.hstack([v_j.T, chol]), symmetric=False)
+        self._grow_chol_inv(v_j, inv)
         self._gram.append(np.hstack([w, gram_aa]), symmetric=True)
         return a, innov, chol
+
+    def _grow_chol_inv(self, v_j: np.ndarray, inv: np.ndarray) -> None:
+        """Append the rows ``[-L_J^-1 V_J^T L^-1, L_J^-1]`` of ``L^-1``."""
+        assert self._chol_inv is not None
+        left = -(inv @ (v_j.T @ self._chol_inv.matrix))
+        self._chol_inv.append(np.hstack([left, inv]), symmetric=False)
 
     def sq_colsum(self) -> np.ndarray:
         """``sum_k S[k, i]^2`` for every cell, exact (pending rows folded in now)."""
@@ -307,9 +314,9 @@ class FactorBackend:
         if self.m % self.block_rows:  # the partly filled block is private to each copy
             new._blocks[-1] = self._blocks[-1].copy()
         new._row_idx = list(self._row_idx)
-        new._chol = new._gram = None  # a copy updates without them
+        new._chol_inv = new._gram = None  # a copy updates without them
         return new
 
     def nbytes(self) -> int:
-        squares = sum(f.nbytes() for f in (self._chol, self._gram) if f is not None)
+        squares = sum(f.nbytes() for f in (self._chol_inv, self._gram) if f is not None)
         return int(sum(b.nbytes for b in self._blocks) + 3 * self.mean.nbytes + squares)
