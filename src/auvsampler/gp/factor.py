@@ -234,8 +234,8 @@ class FactorBackend:
 
     def _fused_update(self, idx: np.ndarray, y: np.ndarray, noise_var_c2: np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """A volume's update with ``q``, ``L`` and ``G`` current: one pass over ``V`` (see the
-        module docstring); ``q``, ``L`` and ``G`` stay current. Returns ``(A, z, L_J)``."""
+        """A volume's update with ``q``, ``L^-1`` and ``G`` current: one pass over ``V`` (see
+        the module docstring); all three stay current. Returns ``(A, z, L_J)``."""
         assert self._conv is not None and self._q is not None
         assert self._chol_inv is not None and self._gram is not None
         m = self.m
