@@ -12,13 +12,18 @@ from auvsampler.planner import Decision
 
 @dataclass(frozen=True)
 class Waypoint:
-    """Where to drive next: a cell centre with the depth and speed to hold."""
+    """Where to drive next: a cell centre with the depth and speed to hold.
+
+    ``yoyo_m`` (shallow, deep), in metres: fly a yo-yo between the two depths along the leg
+    instead of holding ``depth_m``.
+    """
 
     cell: Cell
     lat_deg: float
     lon_deg: float
     depth_m: float
     speed_m_s: float
+    yoyo_m: tuple[float, float] | None = None
 
 
 @dataclass

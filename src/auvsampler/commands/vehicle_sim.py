@@ -49,6 +49,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also unicast the Announce here (repeatable; loopback only)")
     parser.add_argument("--max-speed", type=positive, default=VehicleLimits().max_speed_m_s,
                         help="speed limit in m/s (default 2.0)")
+    parser.add_argument("--max-pitch", type=positive, default=VehicleLimits().max_pitch_deg,
+                        metavar="DEG", help="pitch limit while changing depth: the vehicle "
+                        "climbs or dives at most speed * sin(pitch) (default 15)")
     parser.add_argument("--accept-unannounced", action="store_true",
                         help="accept messages from systems that have not announced themselves "
                              "(DUNE drops them)")
@@ -78,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
             imc_port=args.port,
             discovery_port=args.discovery_port, announce_to=tuple(args.announce_to),
             require_announce=not args.accept_unannounced, lsf_path=args.lsf,
-            limits=VehicleLimits(max_speed_m_s=args.max_speed),
+            limits=VehicleLimits(max_speed_m_s=args.max_speed, max_pitch_deg=args.max_pitch),
         )
         sim = VehicleSim(config)
     except ValueError as exc:

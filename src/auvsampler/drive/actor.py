@@ -85,7 +85,8 @@ class MissionActor:
         self.name = settings.vehicle
         self.vehicle = ImcVehicle(
             self.link, self.name, depth_m=self.vconfig.depth_m,
-            speed_m_s=self.vconfig.speed_m_s, followref_timeout_s=settings.followref_timeout_s,
+            speed_m_s=self.vconfig.speed_m_s, max_pitch_deg=self.vconfig.max_pitch_deg,
+            followref_timeout_s=settings.followref_timeout_s,
             min_timeout_wall_s=settings.min_timeout_wall_s,
             restart_delay_s=settings.restart_delay_s, place=settings.place,
             place_tolerance_m=settings.place_tolerance_m,
@@ -247,7 +248,7 @@ class MissionActor:
                 last = state.tracks[-1]
                 self.vehicle.good_position = (float(last["lat_deg"]), float(last["lon_deg"]))
         s, ocean_time = self.settings, self._ocean_time
-        self._ocean = OceanSampler(s.ocean_host, s.ocean_port, self.vconfig.depth_m, ocean_time,
+        self._ocean = OceanSampler(s.ocean_host, s.ocean_port, ocean_time,
                                    timeout_s=s.ocean_timeout_s, on_state=self._on_ocean_state)
         sensor = OceanServerSensor(self._ocean, loop, self.inputs.answer)
         self.runner = MissionRunner(

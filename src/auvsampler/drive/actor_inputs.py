@@ -4,9 +4,9 @@ The runner (decision core, GP, planner, sharing policy) runs in the actor's sing
 thread, every call in the order it came, while the event loop keeps serving messages.
 :class:`ActorInputs` queues the runner's calls (:meth:`~ActorInputs.work`) and turns what the
 vehicle side reports into them: a position into a fix and the sample points due (once a second
-of vehicle time, at the EstimatedState position), an arrival, a peer's HistoricData, the ocean
-server's values. Reports count only while the mission runs (``accepting``). They come in over
-:class:`ActorLink`, which also hands the vehicle's plan events to its
+of vehicle time, at the EstimatedState position and depth), an arrival, a peer's HistoricData,
+the ocean server's values. Reports count only while the mission runs (``accepting``). They come
+in over :class:`ActorLink`, which also hands the vehicle's plan events to its
 :class:`~auvsampler.vehicles.imc.vehicle.ImcVehicle`.
 """
 
@@ -104,7 +104,7 @@ class ActorInputs:
             return
         if t < self.start_time_s:  # not yet set off: no samples, no track
             return
-        points = self.timer.fix(t, position.lat_deg, position.lon_deg)
+        points = self.timer.fix(t, position.lat_deg, position.lon_deg, position.depth_m)
         if not points:
             return
         runner = self.runner
@@ -112,10 +112,11 @@ class ActorInputs:
         times = np.array([p.time_s for p in points])
         plat = np.array([p.lat_deg for p in points])
         plon = np.array([p.lon_deg for p in points])
+        pdepth = np.array([p.depth_m for p in points])
 
         def report() -> None:
             runner.fix(self.name, t, lat, lon, depth)
-            runner.sample_points(self.name, times, plat, plon)
+            runner.sample_points(self.name, times, plat, plon, pdepth)
 
         self.work(report)
 

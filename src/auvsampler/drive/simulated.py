@@ -72,7 +72,8 @@ class Simulation:
             self.vehicles[v.name] = KinematicVehicle(
                 v.name, setup.grid, (float(east), float(north)), v.depth_m, v.speed_m_s,
                 v.start_time_s, self.clock, setup.mission.sensor.sample_interval_s,
-                out.track_interval_s, prefetch=self.sensor.prefetch)
+                out.track_interval_s, prefetch=self.sensor.prefetch,
+                max_pitch_deg=v.max_pitch_deg)
             recorders[v.name] = RunRecorder(self.writer, setup.grid, v.name, v.depth_m)
         self.runner = MissionRunner(
             setup, [v.name for v in setup.vehicles], vehicles=self.vehicles,

@@ -2,7 +2,9 @@
 
 The vehicle moves in a local north/east/down frame around a WGS-84 origin, as DUNE's
 navigation reports it (EstimatedState lat/lon = origin, x/y/z = offsets). Motion is
-straight-line at the commanded speed, circles for loitering, and a bounded vertical rate.
+straight-line at the commanded speed, circles for loitering, and a pitch-limited vertical
+rate: a vehicle moving at speed v climbs or dives at most v * sin(max_pitch) (DUNE's LAUV depth
+controller: 'Maximum Pitch Reference' 15 deg), keeping its horizontal speed.
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ import time
 from dataclasses import dataclass
 
 from imcpy.coordinates import WGS84
+
+from auvsampler.vehicles.depth_profile import vertical_speed_m_s
 
 
 class SimClock:
@@ -65,12 +69,18 @@ class MotionCommand:
 @dataclass
 class VehicleLimits:
     max_speed_m_s: float = 2.0
-    vertical_speed_m_s: float = 0.3
-    """Dive/climb rate; the LAUV pitches ~15 deg at ~1.2 m/s."""
+    max_pitch_deg: float = 15.0
+    """Pitch limit while changing depth: vertical rate <= speed * sin(max_pitch_deg)."""
+    vertical_speed_m_s: float = math.inf
+    """A further cap on the dive/climb rate (none by default)."""
     surface_rate_m_s: float = 0.2
     """Rise rate when idle (positively buoyant)."""
     max_depth_m: float = 100.0
     """DUNE's lauv-simulator-1 'Absolute Maximum Depth'."""
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.max_pitch_deg <= 90.0:
+            raise ValueError(f"max pitch must be in (0, 90] degrees, got {self.max_pitch_deg!r}")
 
 
 class Kinematics:
@@ -141,7 +151,8 @@ class Kinematics:
             goal, rate = 0.0, lim.surface_rate_m_s
         else:
             goal = min(max(cmd.depth_m, 0.0), lim.max_depth_m)
-            rate = lim.vertical_speed_m_s
+            rate = min(lim.vertical_speed_m_s,
+                       vertical_speed_m_s(speed, lim.max_pitch_deg))
         dz = goal - self.depth_m
         self.depth_m += math.copysign(min(abs(dz), rate * h), dz)
 

@@ -59,6 +59,8 @@ class VehicleSettings:
     first_waypoint: Cell | None
     depth_m: float
     speed_m_s: float
+    max_pitch_deg: float
+    """Pitch limit while changing depth."""
     start_time_s: float
     """Mission seconds before the vehicle sets off (it neither samples nor moves before)."""
     budget_m: float
@@ -87,7 +89,8 @@ def resolve_vehicles(mission: MissionConfig, grid: MissionGrid, duration_s: floa
             planner = mission.planner_config(v)
         out.append(VehicleSettings(
             name=v.name, index=i, start_cell=v.start_cell, first_waypoint=v.first_waypoint,
-            depth_m=v.depth_m, speed_m_s=v.speed_m_s, start_time_s=v.start_time_s,
+            depth_m=v.depth_m, speed_m_s=v.speed_m_s, max_pitch_deg=v.max_pitch_deg,
+            start_time_s=v.start_time_s,
             budget_m=budget_m, planner=planner, route=route,
             sensor_seed=stream_seed(mission.seed, i, SENSOR_STREAM),
             link_seed=stream_seed(mission.seed, i, LINK_STREAM),

@@ -132,6 +132,8 @@ class VehicleConfig:
     planner_overrides: dict[str, Any] = field(default_factory=dict)
     start_time_s: float = 0.0
     preplanned: str | None = None
+    max_pitch_deg: float = 15.0
+    """Pitch limit while changing depth: vertical speed <= speed_m_s * sin(max_pitch_deg)."""
 
 
 @dataclass(frozen=True)
@@ -259,6 +261,7 @@ def mission_to_dict(mission: MissionConfig) -> dict[str, Any]:
             "start_cell": list(v.start_cell),
             "speed_m_s": v.speed_m_s,
             "depth_m": v.depth_m,
+            "max_pitch_deg": v.max_pitch_deg,
             "start_time_s": v.start_time_s,
         }
         if v.first_waypoint is not None:

@@ -175,6 +175,7 @@ def _vehicle(table: Any, index: int, grid: GridConfig) -> VehicleConfig:
         start_cell=start,
         speed_m_s=t.number("speed_m_s", 1.6, positive=True, maximum=10.0),
         depth_m=t.number("depth_m", grid.depth_m, minimum=0.0),
+        max_pitch_deg=t.number("max_pitch_deg", 15.0, positive=True, maximum=45.0),
         first_waypoint=first,
         planner_overrides=dict(overrides),
         start_time_s=t.number("start_time_s", 0.0, minimum=0.0),

@@ -20,8 +20,8 @@ TABLE_KEYS: dict[str, frozenset[str]] = {
                                 "relay_after_periods"}),
     "output": frozenset({"metrics_interval_s", "snapshot_interval_s", "track_interval_s"}),
 }
-VEHICLE_KEYS = frozenset({"name", "start_cell", "speed_m_s", "depth_m", "first_waypoint",
-                          "planner", "start_time_s", "preplanned"})
+VEHICLE_KEYS = frozenset({"name", "start_cell", "speed_m_s", "depth_m", "max_pitch_deg",
+                          "first_waypoint", "planner", "start_time_s", "preplanned"})
 
 
 def _settings_keys(cls: type) -> frozenset[str]:

@@ -30,17 +30,19 @@ class Vehicle(Protocol):
         ...
 
 
-SensorAnswer = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
-"""answer(times_s, lat_deg, lon_deg, values_c): values of the points asked (NaN: none)."""
+SensorAnswer = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
+"""answer(times_s, lat_deg, lon_deg, depth_m, values_c): values of the points asked (NaN:
+none)."""
 
 
 class Sensor(Protocol):
     """Temperature at vehicle positions: the field in process or the ocean server."""
 
     def request(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
-                depth_m: float, answer: SensorAnswer) -> None:
-        """Ask for values at mission times and positions; ``answer`` is called once they are
-        known (at once in process, later over the network, never for points it lost)."""
+                depth_m: np.ndarray, answer: SensorAnswer) -> None:
+        """Ask for values at mission times, positions and depths (one per point); ``answer``
+        is called once they are known (at once in process, later over the network, never for
+        points it lost)."""
         ...
 
 

@@ -177,8 +177,8 @@ class MissionRunner:
         self.runners[name].fix(t_s, lat_deg, lon_deg, depth_m)
 
     def sample_points(self, name: str, times_s: np.ndarray, lat_deg: np.ndarray,
-                      lon_deg: np.ndarray) -> None:
-        self.runners[name].sample_points(times_s, lat_deg, lon_deg)
+                      lon_deg: np.ndarray, depth_m: np.ndarray) -> None:
+        self.runners[name].sample_points(times_s, lat_deg, lon_deg, depth_m)
 
     def received(self, receiver: str, sender: str, message: Any, t_s: float) -> None:
         self.runners[receiver].received(sender, message, t_s)

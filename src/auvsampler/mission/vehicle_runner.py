@@ -56,8 +56,6 @@ class VehicleRunner:
         self.noise_sd_c = setup.mission.sensor.noise_sd_c
         self.rng = stream_rng(settings.sensor_seed)
         self.track_interval_s = setup.mission.output.track_interval_s
-        self.layer = setup.grid.layer_of_depth(settings.depth_m)
-        """The depth layer the vehicle samples (it holds one depth)."""
         self.position: Position | None = None
         self.good_position: tuple[float, float] | None = None
         """The last fix on the grid that was not a jump (where a vehicle is placed back)."""
@@ -119,25 +117,29 @@ class VehicleRunner:
         self._next_track_s = t + self.track_interval_s
         self.good_position = (lat_deg, lon_deg)
 
-    def sample_points(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray
-                      ) -> None:
-        """Points where the vehicle is due to sample: asked of the sensor."""
+    def sample_points(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
+                      depth_m: np.ndarray) -> None:
+        """Points (with the vehicle's depth at each) where it is due to sample: asked of the
+        sensor."""
         if len(times_s) and self.stop_reason is None:
-            self.sensor.request(times_s, lat_deg, lon_deg, self.settings.depth_m, self.measured)
+            self.sensor.request(times_s, lat_deg, lon_deg, depth_m, self.measured)
 
     def measured(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
-                 values_c: np.ndarray) -> None:
-        """The sensor's values (sensor noise is added here, from the vehicle's stream)."""
+                 depth_m: np.ndarray, values_c: np.ndarray) -> None:
+        """The sensor's values (sensor noise is added here, from the vehicle's stream); each
+        goes to the depth layer of its depth (none outside the grid's layers)."""
         values = np.asarray(values_c, float)
         if self.noise_sd_c > 0:
             values = values + self.rng.normal(0.0, self.noise_sd_c, values.shape)
-        ok = np.isfinite(values)
+        layers = self._layers(np.broadcast_to(np.asarray(depth_m, float), values.shape))
+        ok = np.isfinite(values) & (layers >= 0)
         if not ok.any() or self.stop_reason is not None:
             return
         times, lat, lon, values = (np.asarray(times_s, float)[ok], np.asarray(lat_deg)[ok],
                                    np.asarray(lon_deg)[ok], values[ok])
         self.recorder.samples(times, lat, lon, values)
-        self.core.add_samples(times, lat, lon, values, layers=self.layer)
+        self.core.add_samples(times, lat, lon, values,
+                              layers=0 if self.setup.grid.n_layers == 1 else layers[ok])
         self._share(float(times[-1]), cells_only=True)
 
     def received(self, peer: str, message: Any, t: float) -> Received | None:
@@ -187,6 +189,19 @@ class VehicleRunner:
             self.stop_reason = reason
 
     # -- internals ----------------------------------------------------------------------------
+    def _layers(self, depth_m: np.ndarray) -> np.ndarray:
+        """The layer of each depth (-1: a depth the grid's layers do not reach)."""
+        grid = self.setup.grid
+        if grid.n_layers == 1:
+            return np.zeros(depth_m.shape, int)
+        out = np.empty(depth_m.shape, int)
+        for k, d in enumerate(depth_m.tolist()):
+            try:
+                out[k] = grid.layer_of_depth(d)
+            except ValueError:
+                out[k] = -1
+        return out
+
     def _drive_on(self, wp: Waypoint | None, t: float, from_route: bool) -> Waypoint | None:
         self.current = wp
         if wp is None:

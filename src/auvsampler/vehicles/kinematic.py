@@ -1,12 +1,13 @@
 """Kinematic vehicles on a simulated clock: the vehicle side of the fast simulator.
 
 A :class:`KinematicVehicle` drives straight legs between waypoint cell centres at its set
-speed. When the clock is about to run an event that concerns it, the vehicle is advanced to
-that time: it reports its sample points (every ``sample_interval_s``) and its track fixes
-(every ``track_interval_s``) to the mission runner, then a fix where it is now. Its arrival is
-an event on the clock. :class:`SimClock` runs events in time order, as fast as they can go;
-:class:`FieldSensor` reads the ocean field in process; :class:`InProcessCarrier` moves sharing
-messages between vehicles on the clock.
+speed, changing depth along a leg as :mod:`auvsampler.vehicles.depth_profile` lays out (toward
+the waypoint's depth, or a yo-yo). When the clock is about to run an event that concerns it, the
+vehicle is advanced to that time: it reports its sample points (every ``sample_interval_s``)
+and its track fixes (every ``track_interval_s``), each at its depth, to the mission runner, then
+a fix where it is now. Its arrival is an event on the clock. :class:`SimClock` runs events in
+time order, as fast as they can go; :class:`FieldSensor` reads the ocean field in process;
+:class:`InProcessCarrier` moves sharing messages between vehicles on the clock.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import numpy as np
 
 from auvsampler.agent.core_state import Waypoint
 from auvsampler.grid import MissionGrid
+from auvsampler.vehicles.depth_profile import DEFAULT_MAX_PITCH_DEG, leg_profile
 from oceanserver import OceanField
 
 
@@ -31,7 +33,7 @@ class Reports(Protocol):
             ) -> None: ...
 
     def sample_points(self, name: str, times_s: np.ndarray, lat_deg: np.ndarray,
-                      lon_deg: np.ndarray) -> None: ...
+                      lon_deg: np.ndarray, depth_m: np.ndarray) -> None: ...
 
     def arrived(self, name: str, t_s: float) -> None: ...
 
@@ -84,20 +86,26 @@ class SimClock:
 
 
 class KinematicVehicle:
-    """One simulated vehicle driving straight legs at constant speed and depth."""
+    """One simulated vehicle driving straight legs at constant speed, starting at ``depth_m``
+    and changing depth at most ``speed_m_s * sin(max_pitch_deg)``."""
 
     def __init__(self, name: str, grid: MissionGrid, start_east_north_m: tuple[float, float],
                  depth_m: float, speed_m_s: float, start_time_s: float, clock: SimClock,
                  sample_interval_s: float, track_interval_s: float,
-                 prefetch: Callable[[np.ndarray, np.ndarray, np.ndarray, float], None] | None
-                 = None) -> None:
+                 prefetch: Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
+                 | None = None, max_pitch_deg: float = DEFAULT_MAX_PITCH_DEG) -> None:
         self.name = name
         self.prefetch = prefetch
         """prefetch(times_s, lat_deg, lon_deg, depth_m): the sample points of a new leg, told
         to the sensor ahead (an in-process sensor reads a whole leg at once)."""
         self.grid = grid
         self.depth_m = float(depth_m)
+        """The start depth."""
         self.speed_m_s = float(speed_m_s)
+        self.max_pitch_deg = float(max_pitch_deg)
+        self._depth_times_s: tuple[float, ...] = (float(start_time_s),)
+        self._depths_m: tuple[float, ...] = (self.depth_m,)
+        """Depth over time: piecewise linear through these points, held beyond."""
         self.clock = clock
         self.sample_interval_s = float(sample_interval_s)
         self.track_interval_s = float(track_interval_s)
@@ -128,14 +136,32 @@ class KinematicVehicle:
         a, b = self.leg_from_m, self.leg_to_m
         return float(a[0] + f * (b[0] - a[0])), float(a[1] + f * (b[1] - a[1]))
 
+    def depths_at(self, times_s: np.ndarray) -> np.ndarray:
+        """Depth of the vehicle at times on its current leg (m)."""
+        return np.interp(times_s, self._depth_times_s, self._depths_m)
+
+    def _depth_at(self, t_s: float) -> float:
+        if len(self._depths_m) == 1:
+            return self._depths_m[0]
+        return float(np.interp(t_s, self._depth_times_s, self._depths_m))
+
     # -- the runner's vehicle port ------------------------------------------------------------
     def go_to(self, waypoint: Waypoint, time_s: float) -> None:
         east, north = self.grid.cell_east_north_m(*waypoint.cell)
         self.leg_from_m = self.pos_m.copy()
         self.leg_to_m = np.array([float(east), float(north)])
         dist = float(np.hypot(*(self.leg_to_m - self.leg_from_m)))
+        start_depth_m = self._depth_at(time_s)
         self.leg_start_s = time_s
         self.leg_end_s = time_s + max(dist / self.speed_m_s, 1e-3)
+        if waypoint.yoyo_m is None and waypoint.depth_m == start_depth_m:
+            self._depth_times_s, self._depths_m = (time_s,), (start_depth_m,)
+        else:
+            profile = leg_profile(start_depth_m, waypoint.depth_m, waypoint.yoyo_m, dist,
+                                  self.max_pitch_deg)
+            self._depth_times_s = tuple(time_s + x / self.speed_m_s
+                                        for x in profile.distances_m)
+            self._depths_m = profile.depths_m
         self._leg += 1
         leg = self._leg
         if self.prefetch is not None:
@@ -145,7 +171,7 @@ class KinematicVehicle:
                 times = self.next_sample_s + self.sample_interval_s * np.arange(n)
                 pts = self.positions_at(times)
                 lat, lon = self.grid.east_north_m_to_latlon(pts[:, 0], pts[:, 1])
-                self.prefetch(times, lat, lon, self.depth_m)
+                self.prefetch(times, lat, lon, self.depths_at(times))
 
         def arrive() -> None:
             if leg == self._leg and not self.stopped and self.reports is not None:
@@ -155,6 +181,7 @@ class KinematicVehicle:
 
     def stop(self, time_s: float) -> None:
         self.stopped = True
+        self._depth_times_s, self._depths_m = (time_s,), (self._depth_at(time_s),)
         self.leg_from_m = self.leg_to_m = self.pos_m.copy()
         self.leg_start_s = self.leg_end_s = time_s
 
@@ -174,7 +201,8 @@ class KinematicVehicle:
             if _cell(grid, east, north) == _cell(grid, float(self.pos_m[0]),
                                                  float(self.pos_m[1])):
                 lat_now, lon_now = grid.east_north_m_to_latlon(east, north)
-                reports.fix(self.name, t_end_s, float(lat_now), float(lon_now), self.depth_m)
+                reports.fix(self.name, t_end_s, float(lat_now), float(lon_now),
+                            self._depth_at(t_end_s))
                 return
         self.advanced_to_s = t_end_s
         if not self.stopped:
@@ -185,7 +213,7 @@ class KinematicVehicle:
                 self.next_sample_s = float(times[-1] + dt)
                 pts = self.positions_at(times)
                 lat, lon = grid.east_north_m_to_latlon(pts[:, 0], pts[:, 1])
-                reports.sample_points(self.name, times, lat, lon)
+                reports.sample_points(self.name, times, lat, lon, self.depths_at(times))
         track_dt = self.track_interval_s
         m = int(math.floor((t_end_s - self.next_track_s) / track_dt + 1e-9)) + 1
         if m > 0:
@@ -193,12 +221,13 @@ class KinematicVehicle:
             self.next_track_s = float(times[-1] + track_dt)
             pts = self.positions_at(times)
             lat, lon = grid.east_north_m_to_latlon(pts[:, 0], pts[:, 1])
+            depths = self.depths_at(times).tolist()
             for k in range(m):
-                reports.fix(self.name, float(times[k]), float(lat[k]), float(lon[k]),
-                            self.depth_m)
+                reports.fix(self.name, float(times[k]), float(lat[k]), float(lon[k]), depths[k])
         self.pos_m = self.positions_at(np.array([t_end_s]))[0]
         lat_now, lon_now = grid.east_north_m_to_latlon(self.pos_m[0], self.pos_m[1])
-        reports.fix(self.name, t_end_s, float(lat_now), float(lon_now), self.depth_m)
+        reports.fix(self.name, t_end_s, float(lat_now), float(lon_now),
+                    self._depth_at(t_end_s))
 
 
 def _cell(grid: MissionGrid, east_m: float, north_m: float) -> tuple[int, int]:
@@ -208,50 +237,53 @@ def _cell(grid: MissionGrid, east_m: float, north_m: float) -> tuple[int, int]:
 
 
 class FieldSensor:
-    """Temperature at vehicle positions from the ocean field, in process.
+    """Temperature at vehicle positions and depths from the ocean field, in process.
 
     Values of points told ahead (:meth:`prefetch`, a vehicle's next leg) are read in one call
-    and kept per point (millisecond of mission time, microdegree of position, depth) until
-    asked for.
+    and kept per point (millisecond of mission time, microdegree of position, millimetre of
+    depth) until asked for.
     """
 
     def __init__(self, field: OceanField, time_of: Callable[[np.ndarray], np.ndarray]) -> None:
         self.field = field
         self.time_of = time_of
         self.time_clamped = False
-        self._ahead: dict[tuple[int, int, int, float], float] = {}
+        self._ahead: dict[tuple[int, int, int, int], float] = {}
 
     def _read(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
-              depth_m: float) -> np.ndarray:
-        sample = self.field.sample(["temperature"], lat_deg, lon_deg, depth_m,
+              depth_m: np.ndarray) -> np.ndarray:
+        depth = np.asarray(depth_m, float)
+        if depth.size and np.all(depth == depth.flat[0]):  # one depth: read at it
+            depth = depth.flat[0]
+        sample = self.field.sample(["temperature"], lat_deg, lon_deg, depth,
                                    self.time_of(times_s))
         if bool(np.any(sample.time_clamped)):
             self.time_clamped = True
         return np.asarray(sample.values["temperature"], float)
 
     def prefetch(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
-                 depth_m: float) -> None:
+                 depth_m: np.ndarray) -> None:
         values = self._read(times_s, lat_deg, lon_deg, depth_m)
         self._ahead.update(zip(_keys(times_s, lat_deg, lon_deg, depth_m), values.tolist(),
                                strict=True))
 
     def request(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
-                depth_m: float, answer: Callable[..., None]) -> None:
+                depth_m: np.ndarray, answer: Callable[..., None]) -> None:
         found = [self._ahead.pop(k, None) for k in _keys(times_s, lat_deg, lon_deg, depth_m)]
         if any(v is None for v in found):
             values = self._read(times_s, lat_deg, lon_deg, depth_m)
         else:
             values = np.array(found, float)
-        answer(times_s, lat_deg, lon_deg, values)
+        answer(times_s, lat_deg, lon_deg, depth_m, values)
 
 
-def _keys(times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray, depth_m: float
-          ) -> list[tuple[int, int, int, float]]:
+def _keys(times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray, depth_m: np.ndarray
+          ) -> list[tuple[int, int, int, int]]:
     def ints(x: np.ndarray, scale: float) -> list[int]:
         return np.round(np.asarray(x, float) * scale).astype(np.int64).tolist()
-    depth = float(depth_m)
-    return [(t, a, b, depth) for t, a, b in zip(ints(times_s, 1e3), ints(lat_deg, 1e6),
-                                                 ints(lon_deg, 1e6), strict=True)]
+    depth = np.broadcast_to(np.asarray(depth_m, float), np.shape(times_s))
+    return list(zip(ints(times_s, 1e3), ints(lat_deg, 1e6), ints(lon_deg, 1e6),
+                    ints(depth, 1e3), strict=True))
 
 
 class InProcessCarrier:

@@ -21,38 +21,41 @@ from oceanserver.client import OceanClient, OceanServerError, OceanServerUnavail
 
 logger = logging.getLogger("auvsampler.actor")
 
-SampleHandler = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
-"""on_values(times_s, lat_deg, lon_deg, values_c), on the loop (NaN: no value there)."""
+SampleHandler = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
+"""on_values(times_s, lat_deg, lon_deg, depth_m, values_c), on the loop (NaN: no value
+there)."""
 
 
 class OceanSampler:
-    """One request at a time to the ocean server; results go to ``on_values``."""
+    """One request at a time to the ocean server, each point at its own depth; results go to
+    ``on_values``."""
 
-    def __init__(self, host: str, port: int, depth_m: float,
+    def __init__(self, host: str, port: int,
                  time_of: Callable[[np.ndarray], np.ndarray], *,
                  on_values: SampleHandler | None = None, timeout_s: float = 2.0,
                  max_pending: int = 2000, retry_s: float = 0.5,
                  on_state: Callable[[bool, str], None] | None = None) -> None:
         self.client = OceanClient(host, port, timeout_s=timeout_s,
                                   connect_timeout_s=min(1.0, timeout_s))
-        self.depth_m = float(depth_m)
         self.time_of = time_of
         self.on_values = on_values
         self.on_state = on_state
         self.max_pending = int(max_pending)
         self.retry_s = float(retry_s)
         """Wall seconds between attempts while the server cannot be reached."""
-        self._pending = np.empty((0, 3))
-        """Rows of (mission time s, lat deg, lon deg) waiting for the next request."""
+        self._pending = np.empty((0, 4))
+        """Rows of (mission time s, lat deg, lon deg, depth m) waiting for the next request."""
         self._wake = asyncio.Event()
         self._stopped = False
         self.available = True
         self.missing = 0
 
-    def submit(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray) -> None:
+    def submit(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
+               depth_m: np.ndarray) -> None:
         """Queue points (the oldest are dropped beyond ``max_pending``)."""
-        rows = np.column_stack([np.asarray(times_s, float), np.asarray(lat_deg, float),
-                                np.asarray(lon_deg, float)])
+        times = np.asarray(times_s, float)
+        rows = np.column_stack([times, np.asarray(lat_deg, float), np.asarray(lon_deg, float),
+                                np.broadcast_to(np.asarray(depth_m, float), times.shape)])
         self._queue(self._pending, rows)
 
     def _queue(self, first: np.ndarray, then: np.ndarray) -> None:
@@ -68,7 +71,7 @@ class OceanSampler:
         """End :meth:`run` (also when a cancellation got lost: Python 3.11's wait_for, used by
         the client, can swallow one that coincides with an answer)."""
         self._stopped = True
-        self._pending = np.empty((0, 3))
+        self._pending = np.empty((0, 4))
         self._wake.set()
 
     async def run(self) -> None:
@@ -77,16 +80,15 @@ class OceanSampler:
             while not self._stopped:
                 await self._wake.wait()
                 self._wake.clear()
-                batch, self._pending = self._pending, np.empty((0, 3))
+                batch, self._pending = self._pending, np.empty((0, 4))
                 if len(batch) and not self._stopped:
                     await self._request(batch)
         finally:
             await self.client.close()
 
     async def _request(self, batch: np.ndarray) -> None:
-        times, lat, lon = batch[:, 0], batch[:, 1], batch[:, 2]
-        points = np.column_stack([lat, lon, np.full(len(batch), self.depth_m),
-                                  self.time_of(times)])
+        times, lat, lon, depth = batch[:, 0], batch[:, 1], batch[:, 2], batch[:, 3]
+        points = np.column_stack([lat, lon, depth, self.time_of(times)])
         try:
             res = await self.client.sample(["temperature"], points)
         except (OceanServerError, ValueError) as exc:
@@ -113,4 +115,4 @@ class OceanSampler:
                 self.on_state(True, "")
         values = np.asarray(res.values["temperature"], float)
         if self.on_values is not None:
-            self.on_values(times, lat, lon, values)
+            self.on_values(times, lat, lon, depth, values)

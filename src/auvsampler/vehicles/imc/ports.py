@@ -19,7 +19,7 @@ import numpy as np
 
 from auvsampler.vehicles.imc.ocean import OceanSampler
 
-Answer = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
+Answer = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
 
 
 class VehicleClock:
@@ -54,7 +54,8 @@ class VehicleClock:
 
 class OceanServerSensor:
     """Sample points to the ocean server (through :class:`OceanSampler`), values back through
-    ``deliver(answer, times, lat, lon, values)`` (the actor queues them for its worker)."""
+    ``deliver(answer, times, lat, lon, depth, values)`` (the actor queues them for its
+    worker)."""
 
     def __init__(self, sampler: OceanSampler, loop: asyncio.AbstractEventLoop,
                  deliver: Callable[..., None]) -> None:
@@ -65,11 +66,12 @@ class OceanServerSensor:
         sampler.on_values = self._on_values
 
     def request(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
-                depth_m: float, answer: Answer) -> None:
+                depth_m: np.ndarray, answer: Answer) -> None:
         self._answer = answer
-        self.loop.call_soon_threadsafe(self.sampler.submit, times_s, lat_deg, lon_deg)
+        self.loop.call_soon_threadsafe(self.sampler.submit, times_s, lat_deg, lon_deg,
+                                       depth_m)
 
     def _on_values(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
-                   values_c: np.ndarray) -> None:
+                   depth_m: np.ndarray, values_c: np.ndarray) -> None:
         if self._answer is not None and len(times_s):
-            self.deliver(self._answer, times_s, lat_deg, lon_deg, values_c)
+            self.deliver(self._answer, times_s, lat_deg, lon_deg, depth_m, values_c)

@@ -5,7 +5,8 @@ began (a vehicle simulator running K times fast gives K mission seconds per wall
 vehicle whose clock jumps back (it rebooted) does not turn the mission back: time continues
 from where it was. Samples are taken every ``interval_s`` of mission time at the vehicle's
 position, interpolated between consecutive EstimatedStates (a vehicle simulator reports less
-often than once a second when it runs fast); across a gap or a jump no positions are invented.
+often than once a second when it runs fast), and at its depth, interpolated alike; across a gap
+or a jump no positions are invented.
 """
 
 from __future__ import annotations
@@ -55,6 +56,7 @@ class SamplePoint:
     time_s: float
     lat_deg: float
     lon_deg: float
+    depth_m: float = 0.0
 
 
 class SampleTimer:
@@ -75,9 +77,10 @@ class SampleTimer:
             math.floor(t_s / self.interval_s + 1e-9) + 1
         return k * self.interval_s
 
-    def fix(self, time_s: float, lat_deg: float, lon_deg: float) -> list[SamplePoint]:
+    def fix(self, time_s: float, lat_deg: float, lon_deg: float, depth_m: float = 0.0
+            ) -> list[SamplePoint]:
         """A position fix at mission time ``time_s``; returns the samples now due."""
-        here = SamplePoint(float(time_s), float(lat_deg), float(lon_deg))
+        here = SamplePoint(float(time_s), float(lat_deg), float(lon_deg), float(depth_m))
         prev, self._last = self._last, here
         if prev is None:
             if self._next_s is None or self._next_s < here.time_s - 1e-9:
@@ -98,7 +101,8 @@ class SampleTimer:
             f = (self._next_s - prev.time_s) / dt
             out.append(SamplePoint(self._next_s,
                                    prev.lat_deg + f * (here.lat_deg - prev.lat_deg),
-                                   prev.lon_deg + f * (here.lon_deg - prev.lon_deg)))
+                                   prev.lon_deg + f * (here.lon_deg - prev.lon_deg),
+                                   prev.depth_m + f * (here.depth_m - prev.depth_m)))
             self._next_s += self.interval_s
         return out
 

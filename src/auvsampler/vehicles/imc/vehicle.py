@@ -3,7 +3,11 @@
 :class:`ImcVehicle` turns waypoints into a FollowReference plan: the first waypoint starts the
 plan, each next one is streamed as a Reference (the link re-sends the current one every second
 of vehicle time), and FollowRefState saying the current one is reached is the arrival it
-reports (``on_arrival(mission_time_s)``). It restarts a plan that failed or timed out, from
+reports (``on_arrival(mission_time_s)``). Each Reference holds the depth to fly to (DesiredZ in
+DEPTH units). A yo-yo leg is a sequence of References: one at each turn point of the profile
+(:func:`~auvsampler.vehicles.depth_profile.leg_profile`) with its turn depth, the next sent once
+the vehicle is near the current one horizontally and vertically (XY_NEAR and Z_NEAR), and the
+waypoint last. It restarts a plan that failed or timed out, from
 where the vehicle is (placing a simulated vehicle back when it rebooted elsewhere), holds when
 an operator stops the plan, and ends the plan with a final MANDONE Reference and a STOP.
 All its methods run on the actor's event loop; :meth:`go_to` and :meth:`stop` may be called
@@ -26,18 +30,27 @@ from auvsampler.agent.core_state import Waypoint
 from auvsampler.imc.followref_session import SessionPhase
 from auvsampler.imc.messages import BROADCAST_ID, distance_m, wants_next_reference
 from auvsampler.imc.vehicle_link import VehicleLink
+from auvsampler.vehicles.depth_profile import leg_profile
 
 logger = logging.getLogger("auvsampler.actor")
 
 REPLACE_DISTANCE_M = 1000.0
 """With placing on, a vehicle found this far from where it was is placed back (it rebooted)."""
 
+YOYO_LEAD_M = 20.0
+"""Turn points of a yo-yo leg are spaced so that a vehicle at its pitch limit is at each turn
+depth this far before the point: there when it comes within DUNE's horizontal tolerance
+(15 m), so that it goes on to the next turn without circling to finish its depth change."""
+
+_FRS = imcpy.FollowRefState.StateEnum
+_PROX = imcpy.FollowRefState.ProximityBits
+
 
 class ImcVehicle:
     """The FollowReference plan of one vehicle, streamed over its :class:`VehicleLink`."""
 
     def __init__(self, link: VehicleLink, name: str, *, depth_m: float, speed_m_s: float,
-                 followref_timeout_s: float, min_timeout_wall_s: float,
+                 max_pitch_deg: float, followref_timeout_s: float, min_timeout_wall_s: float,
                  restart_delay_s: float, place: bool, place_tolerance_m: float,
                  place_timeout_s: float, on_arrival: Callable[[], None],
                  event: Callable[..., None], finishing: Callable[[], bool]) -> None:
@@ -45,6 +58,7 @@ class ImcVehicle:
         self.name = name
         self.depth_m = float(depth_m)
         self.speed_m_s = float(speed_m_s)
+        self.max_pitch_deg = float(max_pitch_deg)
         self.followref_timeout_s = followref_timeout_s
         self.min_timeout_wall_s = min_timeout_wall_s
         self.restart_delay_s = restart_delay_s
@@ -57,6 +71,10 @@ class ImcVehicle:
         self.active = False
         """True while the mission drives the vehicle (from its first waypoint to the end)."""
         self.current: Waypoint | None = None
+        self.references: list[tuple[float, float, float]] = []
+        """The current leg's References (lat deg, lon deg, depth m): turn points, then the
+        waypoint."""
+        self.reference_index = 0
         self.done = False
         self.held = False
         self.advancing = False
@@ -90,6 +108,8 @@ class ImcVehicle:
     def _go_to(self, waypoint: Waypoint) -> None:
         first = self.current is None and not self.active
         self.current = waypoint
+        self.references = self.leg_references(waypoint)
+        self.reference_index = 0
         self.advancing = False
         if first:
             self.active = True
@@ -104,6 +124,7 @@ class ImcVehicle:
         self.advancing = False
         self._restart_at = None
         self.current = None
+        self.references = []
         logger.warning("%s: the vehicle is done; waiting for the mission to end",
                        self.system_name)
         self.link._spawn(self.end_plan(), "end-plan")
@@ -124,12 +145,31 @@ class ImcVehicle:
             logger.warning("%s: cannot start the plan: %s", self.system_name, exc)
             self._restart_at = time.monotonic() + self.restart_delay_s
 
+    def leg_references(self, wp: Waypoint) -> list[tuple[float, float, float]]:
+        """The References of a leg to ``wp`` from where the vehicle is: the waypoint at its
+        depth, or for a yo-yo the turn points and then the waypoint at the profile's end
+        depth."""
+        pos = self.link.position
+        if wp.yoyo_m is None or pos is None:
+            return [(wp.lat_deg, wp.lon_deg, wp.depth_m)]
+        length_m = distance_m(pos.lat_deg, pos.lon_deg, wp.lat_deg, wp.lon_deg)
+        profile = leg_profile(pos.depth_m, wp.depth_m, wp.yoyo_m, length_m, self.max_pitch_deg,
+                              lead_m=YOYO_LEAD_M)
+        refs = []
+        for x, d in zip(profile.distances_m[1:-1], profile.depths_m[1:-1], strict=True):
+            f = x / length_m
+            refs.append((pos.lat_deg + f * (wp.lat_deg - pos.lat_deg),
+                         pos.lon_deg + f * (wp.lon_deg - pos.lon_deg), d))
+        refs.append((wp.lat_deg, wp.lon_deg, profile.end_depth_m))
+        return refs
+
     def send_current(self) -> None:
         wp = self.current
-        if wp is None:
+        if wp is None or not self.references:
             return
+        lat, lon, depth = self.references[self.reference_index]
         try:
-            self.link.send_reference(wp.lat_deg, wp.lon_deg, wp.depth_m, wp.speed_m_s)
+            self.link.send_reference(lat, lon, depth, wp.speed_m_s)
         except RuntimeError as exc:
             logger.debug("%s: reference not sent: %s", self.system_name, exc)
 
@@ -172,10 +212,18 @@ class ImcVehicle:
             self.send_current()
             return
         wp, ref = self.current, msg.reference
-        if self.advancing or wp is None or ref is None or not wants_next_reference(msg):
+        if (self.advancing or wp is None or not self.references or ref is None
+                or not wants_next_reference(msg)):
             return
-        if not (math.isclose(ref.lat, math.radians(wp.lat_deg), abs_tol=1e-9)
-                and math.isclose(ref.lon, math.radians(wp.lon_deg), abs_tol=1e-9)):
+        lat, lon, _ = self.references[self.reference_index]
+        if not (math.isclose(ref.lat, math.radians(lat), abs_tol=1e-9)
+                and math.isclose(ref.lon, math.radians(lon), abs_tol=1e-9)):
+            return
+        if self.reference_index < len(self.references) - 1:  # a turn point of a yo-yo
+            if msg.state == _FRS.GOTO and not msg.proximity & _PROX.Z_NEAR:
+                return
+            self.reference_index += 1
+            self.send_current()
             return
         self.advancing = True
         self.on_arrival()

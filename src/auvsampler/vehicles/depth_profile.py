@@ -1,0 +1,95 @@
+"""The depth a vehicle flies along a leg: hold a depth, or yo-yo between two.
+
+Vertical motion is limited by the vehicle's pitch: it climbs or dives at most
+``speed * sin(max_pitch)``. The speed is kept along the leg (horizontal speed is the vehicle's
+speed whatever its depth does), so a depth change of ``dz`` takes ``dz / sin(max_pitch)``
+metres of the leg. A leg toward a waypoint of another depth changes depth at that rate from
+the start of the leg until it is there (or the leg ends); a yo-yo leg flies a triangular
+profile between its shallow and deep depth, first toward the one farther from where it
+starts, turning at each.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+DEFAULT_MAX_PITCH_DEG = 15.0
+"""A LAUV's usual pitch limit while changing depth."""
+
+
+def vertical_speed_m_s(speed_m_s: float, max_pitch_deg: float) -> float:
+    """The fastest climb or dive of a vehicle at ``speed_m_s`` pitched ``max_pitch_deg``."""
+    return float(speed_m_s) * math.sin(math.radians(max_pitch_deg))
+
+
+@dataclass(frozen=True)
+class LegProfile:
+    """Depth along a leg: piecewise linear through ``(distances_m[k], depths_m[k])``, the
+    first at the leg's start (0) and the last at its end; beyond, the last depth holds."""
+
+    distances_m: tuple[float, ...]
+    depths_m: tuple[float, ...]
+
+    def depth_at(self, distance_m: np.ndarray | float) -> np.ndarray:
+        """Depth at distances along the leg (m)."""
+        return np.interp(distance_m, self.distances_m, self.depths_m)
+
+    @property
+    def end_depth_m(self) -> float:
+        return self.depths_m[-1]
+
+
+def leg_profile(start_depth_m: float, depth_m: float, yoyo_m: tuple[float, float] | None,
+                length_m: float, max_pitch_deg: float, lead_m: float = 0.0) -> LegProfile:
+    """The depths of a leg of ``length_m`` starting at ``start_depth_m``.
+
+    ``yoyo_m`` None: toward ``depth_m`` and hold it. Otherwise (shallow, deep): turns at each
+    of the two depths. ``lead_m`` > 0 spaces the turn points so that a vehicle changing depth
+    at its limit is at each turn depth that many metres before the point (a vehicle told to
+    reach a point at a depth needs to be there when it is close to the point); the points
+    returned are then where the turns are ordered, not the depths flown between them.
+    """
+    slope = math.sin(math.radians(max_pitch_deg))
+    if not 0.0 < max_pitch_deg <= 90.0:
+        raise ValueError(f"max_pitch_deg={max_pitch_deg} must be in (0, 90)")
+    length_m = max(float(length_m), 0.0)
+    d = float(start_depth_m)
+    xs, ds = [0.0], [d]
+    if yoyo_m is None or length_m == 0.0:
+        return _toward(xs, ds, d, float(depth_m), length_m, slope)
+    shallow, deep = (float(z) for z in yoyo_m)
+    if not (0.0 <= shallow <= deep and math.isfinite(deep)):
+        raise ValueError(f"yoyo_m={yoyo_m} must be (shallow, deep) depths, 0 <= shallow <= deep")
+    if deep - shallow < 1e-6:
+        return _toward(xs, ds, d, shallow, length_m, slope)
+    target = deep if abs(deep - d) >= abs(d - shallow) else shallow
+    x = 0.0
+    while True:
+        need = abs(target - d) / slope
+        if x + need + lead_m >= length_m:
+            step = max(length_m - x - lead_m, 0.0)
+            d_end = d + math.copysign(min(abs(target - d), step * slope), target - d)
+            xs.append(length_m)
+            ds.append(d_end)
+            return LegProfile(tuple(xs), tuple(ds))
+        x += need + lead_m
+        d = target
+        xs.append(x)
+        ds.append(d)
+        target = shallow if target == deep else deep
+
+
+def _toward(xs: list[float], ds: list[float], d: float, goal: float, length_m: float,
+            slope: float) -> LegProfile:
+    need = abs(goal - d) / slope
+    if need > 0.0:
+        run = min(need, length_m)
+        xs.append(run)
+        ds.append(d + math.copysign(run * slope, goal - d) if run < need else goal)
+    if xs[-1] < length_m:
+        xs.append(length_m)
+        ds.append(ds[-1])
+    return LegProfile(tuple(xs), tuple(ds))
