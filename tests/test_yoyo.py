@@ -278,8 +278,10 @@ def test_vehicle_sim_follows_a_yoyo_leg_over_imc():
         times = np.array([t for t, _, _ in track])
         depths = np.array([d for _, d, _ in track])
         assert depths.max() > 7.0 and depths[times > times[0] + 60].min() < 2.0
-        rate = np.abs(np.diff(depths) / np.maximum(np.diff(times), 1e-9))
-        assert rate[np.diff(times) > 0.2].max() <= 1.6 * SIN15 * 1.05
+        # over 4 fixes (2 s of vehicle time), so the stamps' jitter does not count
+        dt = times[4:] - times[:-4]
+        rate = np.abs(depths[4:] - depths[:-4])[dt > 1.0] / dt[dt > 1.0]
+        assert rate.max() <= 1.6 * SIN15 * 1.05
         # each turn is taken within the vertical tolerance of its depth: the vehicle's depth
         # when the next Reference takes over is within 2 m of the one it reached
         for k in range(1, len(track)):
