@@ -233,3 +233,66 @@ def test_actor_drives_dune_for_a_few_waypoints(dune, tmp_path):
     print(f"\nactor beside DUNE: {len(reached)} waypoints in {time.monotonic() - t0:.0f} s wall, "
           f"reached at mission s {', '.join(f'{t:.0f}' for t in times)}; "
           f"samples {pv['samples']}, cells {pv['observations']}, replies {replies}")
+
+
+@pytest.mark.timeout(600)
+def test_dune_follows_the_depth_of_a_yoyo_leg(dune):
+    """An ImcVehicle flies a yo-yo leg with DUNE: every Reference holds its turn depth and
+    lauv-simulator-1's EstimatedState depth follows it within DUNE's vertical tolerance."""
+    import numpy as np
+
+    from auvsampler.agent.core_state import Waypoint
+    from auvsampler.drive.actor_inputs import ActorLink
+    from auvsampler.vehicles.imc.vehicle import ImcVehicle
+
+    name, proc, log_path = dune
+    track: list[tuple[float, float, float | None]] = []
+
+    class Link(ActorLink):
+        def on_position(self, position) -> None:
+            ref = self.session.last_reference if self.session is not None else None
+            track.append((position.time_s, position.depth_m,
+                          None if ref is None else ref.z.value))
+
+    async def body():
+        link = Link(LinkConfig("auvsampler-dune-yoyo"), name)
+        arrived = asyncio.Event()
+        vehicle = ImcVehicle(link, "v", depth_m=0.5, speed_m_s=1.6, max_pitch_deg=15.0,
+                             followref_timeout_s=30.0, min_timeout_wall_s=5.0,
+                             restart_delay_s=1.0, place=False, place_tolerance_m=10.0,
+                             place_timeout_s=30.0, on_arrival=arrived.set,
+                             event=lambda *a, **k: None, finishing=lambda: False)
+        link.attach(vehicle, None)  # type: ignore[arg-type]
+        await link.start()
+        try:
+            try:
+                await link.wait_for_vehicle(60.0)
+            except TimeoutError:
+                assert proc.poll() is None, f"DUNE exited: see {log_path}"
+                raise
+            link.place_vehicle(LAT0, LON0)
+            await link.wait_until(lambda: distance_m(link.position.lat_deg,
+                                                     link.position.lon_deg, LAT0, LON0) < 10.0,
+                                  30.0, what="GpsFix placement")
+            lat, lon = displace_deg(LAT0, LON0, 200.0, 0.0)
+            vehicle.go_to(Waypoint((0, 1), lat, lon, 0.5, 1.6, yoyo_m=(1.0, 4.0)), 0.0)
+            await asyncio.wait_for(arrived.wait(), 300.0)
+            refs = vehicle.references
+            assert len(refs) >= 4 and vehicle.reference_index == len(refs) - 1
+            assert distance_m(link.position.lat_deg, link.position.lon_deg, lat, lon) < 20.0
+            await vehicle.end_plan()
+        finally:
+            await link.close()
+        return refs
+
+    refs = asyncio.run(body())
+    following = [(t, d, z) for t, d, z in track if z is not None]
+    depths = np.array([d for _, d, _ in following])
+    assert depths.max() > 3.0 and depths[len(depths) // 4:].min() < 2.0
+    switches = [(following[k][1], following[k - 1][2]) for k in range(1, len(following))
+                if following[k][2] != following[k - 1][2]]
+    assert len(switches) >= sum(a[2] != b[2] for a, b in zip(refs, refs[1:], strict=False))
+    assert all(abs(d - z) < 2.0 for d, z in switches), switches
+    print(f"\nDUNE yo-yo: {len(refs)} References, depths {depths.min():.1f}-{depths.max():.1f} m,"
+          f" depth at each turn vs its Reference: "
+          f"{', '.join(f'{d:.1f}/{z:.1f}' for d, z in switches)}")
