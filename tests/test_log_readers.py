@@ -103,6 +103,7 @@ def _run_actors(tmp: Path) -> dict[str, Path]:
             asyncio.run_coroutine_threadsafe(sim.close(), loop).result(10)
         loop.call_soon_threadsafe(loop.stop)
         thread.join(10)
+        loop.close()
         ocean.stop()
     return {n: tmp / n / f"imc-{n}" for n in NAMES}
 

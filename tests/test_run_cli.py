@@ -70,6 +70,7 @@ def world(tmp_path):
         asyncio.run_coroutine_threadsafe(sim.close(), loop).result(10)
         loop.call_soon_threadsafe(loop.stop)
         thread.join(10)
+        loop.close()
         ocean.stop()
 
 
