@@ -34,3 +34,20 @@ def test_a_bad_file_is_refused_apart_as_in_process(tmp_path):
     mission = load_scenario("default").with_overrides(data_file=str(bad))
     with pytest.raises(FieldFormatError, match="not a readable netCDF file"):
         open_mission_apart(mission)
+
+
+def test_a_call_apart_returns_raises_and_warns_as_it_would_here():
+    import operator
+    import os
+    import warnings
+
+    from auvsampler.apart import call_apart
+
+    assert call_apart(operator.add, 2, 3, what="adding") == 5
+    assert call_apart(print, "printed by the child", what="printing") is None  # stdout spared
+    with pytest.raises(ValueError, match="invalid literal"):
+        call_apart(int, "x", what="parsing")
+    with pytest.warns(UserWarning, match="careful"):
+        call_apart(warnings.warn, "careful", what="warning")
+    with pytest.raises(RuntimeError, match="the process exiting ended with status 3"):
+        call_apart(os._exit, 3, what="exiting")

@@ -193,3 +193,26 @@ def test_ctrl_c_ends_the_mission_cleanly(world, tmp_path, capsys):
     assert 0 < summary["sim_seconds"] < 3600
     assert read_log(log)[-1]["k"] == "end"
     capsys.readouterr()
+
+
+@pytest.mark.parametrize("after_s", [0.3, 2.0])
+def test_ctrl_c_during_the_start_up_ends_the_run_in_one_line(tmp_path, after_s):
+    """Ctrl-C while the command starts (its imports, the mission laid out in its child process,
+    the wait for the vehicle): exit status 130, one line, no traceback, no process left."""
+    import subprocess
+    import sys
+
+    disc, imc = _free_udp_port(), _free_udp_port()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "auvsampler", "run", "--vehicle", NAME, "--out",
+         str(tmp_path / "run"), "--discovery-port", str(disc), "--imc-port", str(imc)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    time.sleep(after_s)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    # 130, or ended by the signal itself (Python does so when Ctrl-C came during an import):
+    # a shell reports both as 130
+    assert proc.returncode in (130, -signal.SIGINT), err
+    assert "Traceback" not in err
+    assert "interrupted" in err.strip().splitlines()[-1]

@@ -102,7 +102,13 @@ def _crash_report(prog: str, argv: Sequence[str], exc: BaseException) -> Path | 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the process exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    parser = build_parser()
+    try:
+        parser = build_parser()  # imports every subcommand: a second or two
+    except (KeyboardInterrupt, ImportError) as exc:
+        if isinstance(exc, ImportError) and not isinstance(exc.__cause__, KeyboardInterrupt):
+            raise
+        print("auvsampler: interrupted: stopped by Ctrl-C", file=sys.stderr)
+        return EXIT_INTERRUPTED
     try:
         args, extra = parser.parse_known_args(argv)
         if extra:  # reported by the subcommand, whose options the user meant

@@ -189,19 +189,21 @@ class MissionActor:
     # ----------------------------------------------------------------- the mission
     async def run_mission(self) -> dict[str, Any] | None:
         """Run the mission to its end; returns the summary (None if it never began)."""
-        self._load()  # data, grid and log first: a bad mission leaves no file behind
+        # data, grid and log first: a bad mission leaves no file behind; on a thread, so that
+        # Ctrl-C is answered while the mission is laid out in its child process
+        await asyncio.to_thread(self._load)
         self.records.check_out_dir(self.settings.resume)
         folder = self.imc_log_folder
         if folder is not None:
             earlier = vehicle_log_folders(self.out_dir, self.name)
             await asyncio.to_thread(self.records.prepare_imc_log, folder, earlier, LSF_MESSAGES,
                                     self.system_name)
-        await self.link.start()
-        self.control.begin()
-        self.records.wall0 = time.monotonic()
-        self.control.install_signals()
         clean = False
         try:
+            await self.link.start()
+            self.control.begin()
+            self.records.wall0 = time.monotonic()
+            self.control.install_signals()
             await self.link.run_blocking(self._prepare, asyncio.get_running_loop())
             await self._drive()
             summary = await self._finish()
