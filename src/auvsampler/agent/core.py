@@ -47,6 +47,7 @@ class DecisionCore:
         first_waypoint: Cell | None = None,
         distance_budget_m: float | None = None,
         route: Sequence[Cell] | None = None,
+        route_yoyo_m: tuple[float, float] | None = None,
         on_cell: Callable[[ClosedCell], None] | None = None,
         on_decision: Callable[[dict[str, Any]], None] | None = None,
         first_sequence: int = 0,
@@ -66,6 +67,7 @@ class DecisionCore:
         self.first_waypoint = first_waypoint
         self.distance_budget_m = distance_budget_m
         self.route = list(route) if route is not None else None
+        self.route_yoyo_m = route_yoyo_m  # the yo-yo (shallow, deep) of every leg, None: hold
         self._route_index = 0
         self._aggregator = CellAggregator(name, noise_var_c2, first_sequence)
         self._visited = np.zeros(grid.shape, bool)
@@ -379,7 +381,7 @@ class DecisionCore:
 
     def _waypoint(self, cell: Cell) -> Waypoint:
         lat, lon = self.grid.cell_centre_latlon(cell)
-        return Waypoint(cell, lat, lon, self.depth_m, self.speed_m_s)
+        return Waypoint(cell, lat, lon, self.depth_m, self.speed_m_s, self.route_yoyo_m)
 
     def _log(self, time_s: float, cell: Cell, decision: Decision | None, **extra: Any) -> None:
         if self._on_decision is not None:

@@ -21,7 +21,7 @@ from auvsampler.agent.aggregation import ClosedCell
 from auvsampler.agent.core import DecisionCore
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.mission.config import ConfigError, MissionConfig
-from auvsampler.mission.lawnmower import lawnmower_route
+from auvsampler.mission.lawnmower import lawnmower_route, lawnmower_yoyo_m
 from auvsampler.mission.premission import MissionFields, build_mission_fields
 from auvsampler.planner import build_planner
 from auvsampler.planner.config import PlannerConfig
@@ -71,6 +71,8 @@ class VehicleSettings:
     """The pre-planned route (lawnmower); None for a planning vehicle."""
     sensor_seed: tuple[int, int, int]
     link_seed: tuple[int, int, int]
+    route_yoyo_m: tuple[float, float] | None = None
+    """The yo-yo (shallow, deep) of every leg of the pre-planned route; None: hold depth_m."""
 
 
 def resolve_vehicles(mission: MissionConfig, grid: MissionGrid, duration_s: float
@@ -80,18 +82,19 @@ def resolve_vehicles(mission: MissionConfig, grid: MissionGrid, duration_s: floa
     out = []
     for i, v in enumerate(mission.vehicles):
         budget_m = v.speed_m_s * max(0.0, duration_s - v.start_time_s)
-        planner = route = None
+        planner = route = route_yoyo_m = None
         if v.preplanned == "lawnmower":
             half = grid.ny // n
             rows = (i * half, grid.ny - 1 if i == n - 1 else (i + 1) * half - 1)
             route = tuple(lawnmower_route(grid, v.start_cell, rows, budget_m))
+            route_yoyo_m = lawnmower_yoyo_m(grid.depths_m, v.lawnmower_depth)
         else:
             planner = mission.planner_config(v)
         out.append(VehicleSettings(
             name=v.name, index=i, start_cell=v.start_cell, first_waypoint=v.first_waypoint,
             depth_m=v.depth_m, speed_m_s=v.speed_m_s, max_pitch_deg=v.max_pitch_deg,
             start_time_s=v.start_time_s,
-            budget_m=budget_m, planner=planner, route=route,
+            budget_m=budget_m, planner=planner, route=route, route_yoyo_m=route_yoyo_m,
             sensor_seed=stream_seed(mission.seed, i, SENSOR_STREAM),
             link_seed=stream_seed(mission.seed, i, LINK_STREAM),
         ))
@@ -191,5 +194,5 @@ def build_core(setup: MissionSetup, vehicle: VehicleSettings, *, model: Any = No
         start_cell=v.start_cell if start_cell is None else start_cell,
         first_waypoint=v.first_waypoint if first_waypoint is _KEEP else first_waypoint,
         distance_budget_m=v.budget_m, route=route, on_cell=on_cell, on_decision=on_decision,
-        first_sequence=first_sequence,
+        first_sequence=first_sequence, route_yoyo_m=v.route_yoyo_m,
     )

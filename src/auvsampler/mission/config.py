@@ -145,6 +145,9 @@ class VehicleConfig:
     planner_overrides: dict[str, Any] = field(default_factory=dict)
     start_time_s: float = 0.0
     preplanned: str | None = None
+    lawnmower_depth: str = "layer"
+    """A lawnmower's depth plan: "layer" (hold ``depth_m``) or "yoyo" (every leg a yo-yo over
+    the grid's layers)."""
     max_pitch_deg: float = 15.0
     """Pitch limit while changing depth: vertical speed <= speed_m_s * sin(max_pitch_deg)."""
 
@@ -281,6 +284,8 @@ def mission_to_dict(mission: MissionConfig) -> dict[str, Any]:
             entry["first_waypoint"] = list(v.first_waypoint)
         if v.preplanned is not None:
             entry["preplanned"] = v.preplanned
+        if v.lawnmower_depth != "layer":
+            entry["lawnmower_depth"] = v.lawnmower_depth
         entry["planner"] = mission.planner_config(v).to_dict()
         vehicles.append(entry)
     grid = asdict(mission.grid)

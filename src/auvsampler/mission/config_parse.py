@@ -33,6 +33,7 @@ from auvsampler.mission.keys import (
     unknown_keys,
     unknown_keys_message,
 )
+from auvsampler.mission.lawnmower import LAWNMOWER_DEPTHS
 from auvsampler.planner import PlannerConfig
 
 COMM_MODES = ("none", "perfect", "link")
@@ -198,6 +199,12 @@ def _vehicle(table: Any, index: int, grid: GridConfig) -> VehicleConfig:
     preplanned = t.table.get("preplanned")
     if preplanned is not None and preplanned not in ("lawnmower",):
         raise ConfigError(f"{prefix}.preplanned must be \"lawnmower\", got {preplanned!r}")
+    lawnmower_depth = t.text("lawnmower_depth", "layer", LAWNMOWER_DEPTHS)
+    if "lawnmower_depth" in t.table and preplanned != "lawnmower":
+        raise ConfigError(f"{prefix}.lawnmower_depth applies to preplanned = \"lawnmower\" only")
+    if lawnmower_depth == "yoyo" and len(grid.depths_m) < 2:
+        raise ConfigError(f"{prefix}.lawnmower_depth = \"yoyo\" needs a grid of several depth "
+                          f"layers ([grid] depths_m)")
     assert start is not None
     return VehicleConfig(
         name=name,
@@ -209,6 +216,7 @@ def _vehicle(table: Any, index: int, grid: GridConfig) -> VehicleConfig:
         planner_overrides=dict(overrides),
         start_time_s=t.number("start_time_s", 0.0, minimum=0.0),
         preplanned=preplanned,
+        lawnmower_depth=lawnmower_depth,
     )
 
 

@@ -21,7 +21,8 @@ TABLE_KEYS: dict[str, frozenset[str]] = {
     "output": frozenset({"metrics_interval_s", "snapshot_interval_s", "track_interval_s"}),
 }
 VEHICLE_KEYS = frozenset({"name", "start_cell", "speed_m_s", "depth_m", "max_pitch_deg",
-                          "first_waypoint", "planner", "start_time_s", "preplanned"})
+                          "first_waypoint", "planner", "start_time_s", "preplanned",
+                          "lawnmower_depth"})
 
 
 def _settings_keys(cls: type) -> frozenset[str]:

@@ -1,10 +1,18 @@
-"""Pre-planned lawnmower routes: the baseline an adaptive mission has to beat."""
+"""Pre-planned lawnmower routes: the baseline an adaptive mission has to beat.
+
+A lawnmower flies its lines at one depth (``"layer"``: the vehicle's ``depth_m``) or, over a
+volume, yo-yos between the grid's shallowest and deepest layer along every leg (``"yoyo"``):
+the same route, so both baselines drive the same distance.
+"""
 
 from __future__ import annotations
 
 import math
 
 from auvsampler.grid import Cell, MissionGrid
+
+LAWNMOWER_DEPTHS = ("layer", "yoyo")
+"""The depth plans of a lawnmower (vehicle key ``lawnmower_depth``)."""
 
 
 def _pattern(start: Cell, lo: int, hi: int, columns: list[int]) -> list[Cell]:
@@ -44,3 +52,13 @@ def lawnmower_route(grid: MissionGrid, start: Cell, iy_range: tuple[int, int],
             break
         best = route
     return best
+
+
+def lawnmower_yoyo_m(depths_m: tuple[float, ...], depth_plan: str) -> tuple[float, float] | None:
+    """The yo-yo of every leg of a lawnmower flying ``depth_plan`` over the layers
+    ``depths_m``: (shallowest, deepest) for ``"yoyo"``, None (hold the vehicle's depth) for
+    ``"layer"``."""
+    if depth_plan not in LAWNMOWER_DEPTHS:
+        raise ValueError(f"lawnmower depth plan must be one of {', '.join(LAWNMOWER_DEPTHS)}, "
+                         f"got {depth_plan!r}")
+    return (float(depths_m[0]), float(depths_m[-1])) if depth_plan == "yoyo" else None
