@@ -4,6 +4,7 @@ a volume run folder (layers, sections, profiles) and its per-layer numbers in re
 from __future__ import annotations
 
 import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -90,3 +91,218 @@ def test_lawnmower_depth_config_is_checked_and_round_trips() -> None:
     for raw, words in bad:
         with pytest.raises(ConfigError, match=words):
             mission_from_dict(raw)
+
+
+# -- a synthetic volume run folder --------------------------------------------------------------
+def write_volume_run(path: Path, depths_m: tuple[float, ...] = DEPTHS_M, nx: int = 20,
+                     ny: int = 16) -> Path:
+    """Two vehicles over a volume whose deeper layers lose the shallow corner to the bottom:
+    one holds 2 m, one yo-yos over the layers; GP-like snapshots that approach the truth."""
+    rng = np.random.default_rng(3)
+    n_layers = len(depths_m)
+    layer_land = np.zeros((n_layers, nx, ny), bool)
+    for k in range(n_layers):
+        layer_land[k, nx - 2 - k:, ny - 2 - k:] = True  # a slope: deeper, more bottom
+    grid = MissionGrid(63.47, 7.52, nx, ny, 200.0, depths_m=depths_m, layer_land=layer_land)
+    east, north = grid.cell_east_north_m(*np.indices(grid.shape))
+    depth = np.asarray(depths_m, float)[:, None, None]
+    prior = 8.0 - 0.08 * depth + 0.05 * north / 1000.0 + 0.0 * east
+    truth = prior + 0.3 * np.exp(-((east / 1000.0) ** 2 + (north / 1000.0) ** 2) - depth / 8.0)
+    truth = truth + rng.normal(0.0, 0.005, truth.shape)
+    prior, truth = np.where(layer_land, np.nan, prior), np.where(layer_land, np.nan, truth)
+    duration_s, step_s = 3600.0, 10.0
+    times = np.arange(0.0, duration_s + step_s, step_s)
+    paths = {  # east-west lines, one vehicle in each half
+        "auv-flat": (np.linspace(-1800, 1800, times.size), np.full(times.size, -800.0),
+                     np.full(times.size, 2.0)),
+        "auv-yoyo": (np.linspace(1800, -1800, times.size), np.full(times.size, 800.0),
+                     depths_m[0] + (depths_m[-1] - depths_m[0])
+                     * np.abs(((times / 300.0) % 2.0) - 1.0)),
+    }
+    snaps = np.linspace(0.0, duration_s, 4)
+    rows: list[dict] = []
+    from auvsampler.mission.metrics import field_metrics, layer_mae_c, mae_c, rmse_c
+    from auvsampler.mission.summary import metrics_summary
+    from auvsampler.runs.writer import RunWriter
+
+    with RunWriter(path) as w:
+        w.write_config('name = "volume-demo"\n\n[communication]\nmode = "perfect"\n')
+        w.write_fields(grid, prior, truth, truth_time_posix_s=1452729600.0)
+        for name, (e, n, d) in paths.items():
+            lat, lon = grid.east_north_m_to_latlon(e, n)
+            ix, iy = grid.cell_of_east_north(e, n)
+            for k, t in enumerate(times):
+                layer = grid.layer_of_depth(float(d[k]))
+                value = float(truth[layer, ix[k], iy[k]]) + rng.normal(0.0, 0.003)
+                w.add_sample(float(t), name, float(lat[k]), float(lon[k]), float(d[k]),
+                             float(e[k]), float(n[k]), int(ix[k]), int(iy[k]), value,
+                             layer=layer)
+                if k % 3 == 0:
+                    w.add_track(float(t), name, float(lat[k]), float(lon[k]), float(e[k]),
+                                float(n[k]), float(d[k]))
+            w.add_cell(duration_s, name, f"{name}/0", int(ix[0]), int(iy[0]), 7.5, 1e-4, 9)
+        for j, t in enumerate(snaps):
+            weight = j / (len(snaps) - 1)
+            for model in ("combined", *paths):
+                mean = prior + (0.9 if model == "combined" else 0.7) * weight * (truth - prior)
+                sd = np.where(layer_land, np.nan, 0.05 * (1.2 - weight))
+                w.add_snapshot(float(t), model, mean, sd)
+                metrics = field_metrics(truth, mean, sd, land=layer_land)
+                w.add_metrics(float(t), model, **metrics, cells_sampled=10 * j,
+                              distance_m=3600.0 * weight)
+                rows.append({"time_s": float(t), "model": model, **metrics})
+        per_vehicle = {v: {**metrics_summary(rows, v), "distance_m": 3600.0} for v in paths}
+        w.write_summary({
+            "scenario": "volume-demo", "vehicles": list(paths), "sim_seconds": duration_s,
+            "mae_prior": mae_c(truth, prior, layer_land),
+            "rmse_prior": rmse_c(truth, prior, layer_land),
+            "mae_prior_layers": layer_mae_c(truth, prior, layer_land),
+            **metrics_summary(rows, "combined"), "per_vehicle": per_vehicle,
+        })
+    return path
+
+
+# -- figures ------------------------------------------------------------------------------------
+ONE_LAYER_FIGURES = {"fields", "samples", "tracks", "prediction", "sd", "error", "metrics"}
+VOLUME_FIGURES = ONE_LAYER_FIGURES | {"layers", "sections", "profiles"}
+
+
+@pytest.fixture(scope="module")
+def volume_run(tmp_path_factory) -> Path:
+    return write_volume_run(tmp_path_factory.mktemp("runs") / "volume")
+
+
+@pytest.fixture(scope="module")
+def one_layer_run(tmp_path_factory) -> Path:
+    from demo_run import write_demo_run
+
+    return write_demo_run(tmp_path_factory.mktemp("runs") / "demo")
+
+
+def _png_size(path: Path) -> tuple[int, int]:
+    from PIL import Image
+
+    with Image.open(path) as im:
+        assert im.format == "PNG"
+        colours = im.convert("RGB").getcolors(maxcolors=1_000_000)
+        assert colours is not None and len(colours) > 50, f"{path.name} looks blank"
+        return im.size
+
+
+def test_plot_writes_the_volume_figures(volume_run, tmp_path) -> None:
+    from auvsampler.cli import main
+
+    assert main(["plot", str(volume_run), "--out", str(tmp_path), "--dpi", "60"]) == 0
+    assert {p.stem for p in tmp_path.glob("*.png")} == VOLUME_FIGURES
+    for path in tmp_path.glob("*.png"):
+        assert path.stat().st_size > 10_000, f"{path.name} is suspiciously small"
+        assert min(_png_size(path)) >= 250
+    width, height = _png_size(tmp_path / "layers.png")
+    assert height > 1.3 * width  # six rows of three maps
+    assert _png_size(tmp_path / "sections.png")[0] > _png_size(tmp_path / "sections.png")[1]
+
+
+def test_volume_figures_show_every_layer_and_the_depths_sampled(volume_run) -> None:
+    from auvsampler.analysis.depth_views import fig_profiles, fig_sections
+    from auvsampler.analysis.layer_maps import fig_layers
+    from auvsampler.analysis.plots import render_figures
+    from auvsampler.runs.reader import RunFolder
+
+    run = RunFolder.load(volume_run)
+    layers = fig_layers(run)
+    titles = [ax.get_title() for ax in layers.axes]
+    for depth in ("0.5 m", "2 m", "20 m"):
+        assert f"truth at {depth}" in titles
+        assert any(t.startswith(f"estimate at {depth}, MAE ") for t in titles)
+    assert len(fig_layers(run, range(4, 6)).axes) == 2 * 3 + 2 * 2  # maps and colour bars
+    sections = fig_sections(run)
+    assert [ax.get_title() for ax in sections.axes[:4]] == [
+        "auv-flat: estimate", "auv-flat: truth", "auv-yoyo: estimate", "auv-yoyo: truth"]
+    yoyo = sections.axes[2]
+    depths = yoyo.collections[0].get_offsets()[:, 1]  # the samples at their depths
+    assert depths.min() == pytest.approx(0.5, abs=0.1) and depths.max() == pytest.approx(20, 0.1)
+    assert yoyo.get_ylim()[0] > yoyo.get_ylim()[1]  # depth grows down
+    profiles = fig_profiles(run)
+    assert profiles.axes[0].get_title() == "auv-flat: 361 samples"
+    figures = render_figures(run)
+    assert "at 0.5 m" in figures["fields"].get_suptitle()  # the maps are of the first layer
+    assert "at 0.5 m" in figures["prediction"].get_suptitle()
+
+
+def test_many_layers_are_split_over_figures() -> None:
+    from auvsampler.analysis.layer_maps import layer_figure_names, layer_groups
+
+    assert layer_figure_names(6) == ["layers"]
+    assert layer_figure_names(14) == ["layers-0-5", "layers-6-11", "layers-12-13"]
+    assert [list(g) for g in layer_groups(8)] == [[0, 1, 2, 3, 4, 5], [6, 7]]
+
+
+def test_a_section_is_linear_between_layers_and_stops_at_the_bottom() -> None:
+    from auvsampler.analysis.depth_views import section_c, track_distance_m
+
+    grid = MissionGrid(63.47, 7.52, 3, 1, 100.0, depths_m=(0.0, 10.0, 20.0))
+    volume = np.array([[[1.0], [1.0], [1.0]], [[2.0], [3.0], [2.0]],
+                       [[4.0], [np.nan], [4.0]]])  # the middle cell's bottom is above 20 m
+    east, north = grid.cell_east_north_m(np.arange(3), np.zeros(3, int))
+    values = section_c(grid, volume, east, north, np.array([0.0, 5.0, 10.0, 15.0, 20.0]))
+    np.testing.assert_allclose(values[:, 0], [1.0, 1.5, 2.0, 3.0, 4.0])
+    np.testing.assert_allclose(values[:3, 1], [1.0, 2.0, 3.0])
+    assert np.isnan(values[3:, 1]).all()
+    off = section_c(grid, volume, np.array([1e4]), np.array([0.0]), np.array([5.0]))
+    assert np.isnan(off).all()
+    np.testing.assert_allclose(track_distance_m(np.array([0.0, 3.0, 3.0]),
+                                                np.array([0.0, 4.0, 0.0])), [0.0, 5.0, 9.0])
+
+
+def test_one_layer_runs_draw_the_figures_they_drew(one_layer_run) -> None:
+    from auvsampler.analysis.plots import render_figures
+    from auvsampler.runs.reader import RunFolder
+
+    figures = render_figures(RunFolder.load(one_layer_run))
+    assert set(figures) == ONE_LAYER_FIGURES
+    assert all(not isinstance(f, str) for f in figures.values())
+    assert " at " not in figures["fields"].get_suptitle()
+
+
+# -- report and compare -------------------------------------------------------------------------
+def test_report_has_the_volume_and_each_layers_mae(volume_run, one_layer_run) -> None:
+    from auvsampler.analysis.report import build_report
+    from auvsampler.runs.reader import RunFolder
+
+    run = RunFolder.load(volume_run)
+    page = build_report(run, dpi=30)
+    final = run.summary["mae_final_layers"]
+    assert len(final) == 6 and "Depth layers" in page
+    assert "MAE at the end, over the volume" in page
+    assert f"{run.summary['mae_final']:.5f}" in page
+    for k, mae in enumerate(final):
+        assert f"<td class=\"num\">{DEPTHS_M[k]:g}</td>" in page
+        assert f"{mae:.5f}" in page
+        assert f"{run.summary['per_vehicle']['auv-yoyo']['mae_final_layers'][k]:.5f}" in page
+    for name in ("layers", "sections", "profiles"):
+        assert f'id="fig-{name}"' in page
+    flat = build_report(RunFolder.load(one_layer_run), dpi=30)
+    assert "Depth layers" not in flat and "over the volume" not in flat
+
+
+def test_compare_has_the_final_mae_of_each_layer(volume_run, one_layer_run) -> None:
+    import json
+
+    from auvsampler.analysis.compare import comparison_row, format_table, json_rows
+    from auvsampler.runs.reader import RunFolder
+
+    volume, flat = RunFolder.load(volume_run), RunFolder.load(one_layer_run)
+    row = comparison_row(volume)
+    assert row["layer_depths_m"] == list(DEPTHS_M)
+    assert row["mae_final_layers_c"] == pytest.approx(volume.summary["mae_final_layers"])
+    assert row["mae_final_c"] == pytest.approx(volume.summary["mae_final"])
+    table = format_table([row, comparison_row(flat)])
+    header, _, volume_line, flat_line = table.splitlines()
+    assert header.split("  ")[-1].strip() == "MAE 20 m [\N{DEGREE SIGN}C]"
+    assert volume_line.split()[-6:] == [f"{m:.5f}" for m in row["mae_final_layers_c"]]
+    assert flat_line.split()[-6:] == ["-"] * 6
+    flat_row = comparison_row(flat)
+    assert "mae_final_layers_c" not in flat_row
+    only_flat = format_table([flat_row]).splitlines()[0]
+    assert only_flat.endswith("time-mean MAE [\N{DEGREE SIGN}C]")  # as before: no layer column
+    json.dumps(json_rows([row, flat_row]), allow_nan=False)

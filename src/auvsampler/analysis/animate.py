@@ -1,6 +1,7 @@
 """An animation of a mission: the GP prediction and uncertainty evolving with the tracks.
 
-One frame per GP snapshot of the run folder. GIF is written with Pillow; MP4 needs ffmpeg.
+One frame per GP snapshot of the run folder (of a volume run: its first layer). GIF is written
+with Pillow; MP4 needs ffmpeg.
 """
 
 from __future__ import annotations
@@ -15,7 +16,12 @@ from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 from tqdm import tqdm
 
-from auvsampler.analysis.plot_data import NothingToPlotError, positions, temperature_scale
+from auvsampler.analysis.plot_data import (
+    NothingToPlotError,
+    is_volume,
+    positions,
+    temperature_scale,
+)
 from auvsampler.analysis.style import (
     DEGREE_C,
     draw_map,
@@ -69,6 +75,8 @@ def animate_run(
     times = run.snapshots.times_s
     mean_k = run.snapshots.mean_c[model]
     sd_k = run.snapshots.sd_c[model]
+    if is_volume(run):  # the first layer's maps
+        mean_k, sd_k = mean_k[:, 0], sd_k[:, 0]
     norm = temperature_scale(run)
     top_sd = float(np.nanmax(sd_k)) if np.isfinite(sd_k).any() else 1.0
     sd_norm = Normalize(0.0, top_sd if top_sd > 0 else 1.0)

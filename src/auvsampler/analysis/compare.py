@@ -1,4 +1,9 @@
-"""Side-by-side comparison of run folders (the seed's Table 5.2, with more columns)."""
+"""Side-by-side comparison of run folders (the seed's Table 5.2, with more columns).
+
+A volume run's MAE, RMSE and hotspot MAE are over the volume; its row adds the final MAE of each
+depth layer (``layer_depths_m``, ``mae_final_layers_c``), which the table shows as a column per
+depth (the union of the runs' depths) after the others.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +14,8 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
+from auvsampler.analysis.layer_numbers import layer_numbers
+from auvsampler.analysis.plot_data import is_volume, map_land
 from auvsampler.analysis.style import DEGREE_C
 from auvsampler.mission.metrics import mae_c, time_mean
 from auvsampler.runs.layout import COMBINED_MODEL
@@ -65,7 +72,7 @@ def comparison_row(run: RunFolder, label: str | None = None) -> dict[str, Any]:
         lambda: len({(int(a), int(b)) for a, b in zip(run.cells["ix"], run.cells["iy"],
                                                         strict=True)}),
     )
-    return {
+    row = {
         "run": label or run.path.resolve().name,
         "scenario": run.scenario,
         "vehicles": len(run.vehicles),
@@ -74,7 +81,7 @@ def comparison_row(run: RunFolder, label: str | None = None) -> dict[str, Any]:
         "hours": run.duration_s / 3600.0,
         "cells_sampled": int(cells) if math.isfinite(cells) else None,
         "mae_prior_c": from_summary_or("mae_prior", lambda: mae_c(run.truth_c, run.prior_c,
-                                                                  run.land)),
+                                                                  map_land(run))),
         "mae_final_c": from_summary_or("mae_final", lambda: rows["mae_c"][-1] if has_rows
                                        else math.nan),
         "rmse_final_c": from_summary_or("rmse_final", lambda: rows["rmse_c"][-1] if has_rows
@@ -85,6 +92,13 @@ def comparison_row(run: RunFolder, label: str | None = None) -> dict[str, Any]:
             "mae_time_mean", lambda: time_mean(rows["time_s"], rows["mae_c"]) if has_rows
             else math.nan),
     }
+    numbers = layer_numbers(run)
+    if numbers is not None:
+        final = numbers.mae_final_c.get(model or COMBINED_MODEL, (math.nan,) * len(
+            numbers.depths_m))
+        row["layer_depths_m"] = list(numbers.depths_m)
+        row["mae_final_layers_c"] = list(final)
+    return row
 
 
 def _cell(value: Any, fmt: str) -> str:
@@ -93,13 +107,30 @@ def _cell(value: Any, fmt: str) -> str:
     return format(value, fmt) if fmt != "s" else str(value)
 
 
+def _layer_cells(rows: Sequence[dict[str, Any]]) -> tuple[list[str], list[list[str]]]:
+    """The per-depth final MAE columns of the volume runs: headers, and each row's cells."""
+    depths = sorted({d for r in rows for d in r.get("layer_depths_m", ())})
+    headers = [f"MAE {d:g} m [{DEGREE_C}]" for d in depths]
+    cells = []
+    for r in rows:
+        by_depth = dict(zip(r.get("layer_depths_m", ()), r.get("mae_final_layers_c", ()),
+                            strict=True))
+        cells.append([_cell(by_depth.get(d), ".5f") for d in depths])
+    return headers, cells
+
+
 def format_table(rows: Sequence[dict[str, Any]]) -> str:
-    """A plain-text table with aligned columns; temperatures in degrees Celsius."""
+    """A plain-text table with aligned columns; temperatures in degrees Celsius (volume runs:
+    a final-MAE column per depth layer after the others)."""
     headers = [h + (f" [{DEGREE_C}]" if key.endswith("_c") else "") for key, h, _ in COLUMNS]
     body = [[_cell(r.get(key), fmt) for key, _, fmt in COLUMNS] for r in rows]
+    numeric = [fmt != "s" for _, _, fmt in COLUMNS]
+    layer_headers, layer_cells = _layer_cells(rows)
+    headers += layer_headers
+    body = [b + extra for b, extra in zip(body, layer_cells, strict=True)]
+    numeric += [True] * len(layer_headers)
     widths = [max(len(h), *(len(b[j]) for b in body)) if body else len(h)
               for j, h in enumerate(headers)]
-    numeric = [fmt != "s" for _, _, fmt in COLUMNS]
 
     def line(cells: Sequence[str]) -> str:
         return "  ".join(c.rjust(w) if num else c.ljust(w)
@@ -124,6 +155,8 @@ def fig_compare(runs: Sequence[RunFolder], labels: Sequence[str] | None = None) 
         if len(rows) == 0:
             continue
         suffix = "" if model == COMBINED_MODEL else f" ({model})"
+        if is_volume(run):
+            suffix += f", over {run.grid.n_layers} layers"
         (line,) = ax.plot(rows["time_s"] / 3600.0, rows["mae_c"], linewidth=1.6,
                           label=f"{label}{suffix}: {run.communication_mode}, "
                                 f"{len(run.vehicles)} AUV")
@@ -143,7 +176,12 @@ def fig_compare(runs: Sequence[RunFolder], labels: Sequence[str] | None = None) 
     return fig
 
 
+def _json_value(value: Any) -> Any:
+    if isinstance(value, list):
+        return [_json_value(v) for v in value]
+    return None if isinstance(value, float) and not np.isfinite(value) else value
+
+
 def json_rows(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """Rows with NaN replaced by None, ready for strict JSON."""
-    return [{k: (None if isinstance(v, float) and not np.isfinite(v) else v)
-             for k, v in r.items()} for r in rows]
+    return [{k: _json_value(v) for k, v in r.items()} for r in rows]

@@ -1,6 +1,11 @@
 """What the post-mission figures take from a run folder: final predictions, vehicle positions,
-the rows of one depth layer, the shared temperature scale and titles;
-:class:`NothingToPlotError` when the run lacks it."""
+the rows and maps of one depth layer, the shared temperature scale and titles;
+:class:`NothingToPlotError` when the run lacks it.
+
+A volume run (a grid of several layers with ``(n_layers, nx, ny)`` fields) is drawn on maps one
+layer at a time: :func:`layer_map` takes a layer's map out of a field, :func:`layer_grid` gives
+the grid with that layer's land.
+"""
 
 from __future__ import annotations
 
@@ -10,6 +15,7 @@ import numpy as np
 from matplotlib.colors import Normalize
 
 from auvsampler.analysis.style import temperature_norm
+from auvsampler.grid import MissionGrid
 from auvsampler.runs.files import Table
 from auvsampler.runs.reader import RunFolder
 
@@ -18,9 +24,35 @@ class NothingToPlotError(Exception):
     """The run folder lacks what a figure needs (the message says what)."""
 
 
+def is_volume(run: RunFolder) -> bool:
+    """Whether the run's fields and snapshots are ``(n_layers, nx, ny)`` volumes."""
+    return run.prior_c.ndim == 3
+
+
+def map_land(run: RunFolder) -> np.ndarray:
+    """The land mask of the run's fields: per layer for a volume, else the ``(nx, ny)`` one."""
+    return run.grid.layer_land if is_volume(run) else run.land
+
+
+def layer_map(run: RunFolder, values: np.ndarray, layer: int = 0) -> np.ndarray:
+    """Layer ``layer``'s ``(nx, ny)`` map of a field of the run (a run that is no volume holds
+    one map: that one); ValueError for a layer the grid lacks."""
+    run.grid.check_layers(layer)
+    return values[layer] if is_volume(run) else values
+
+
+def layer_grid(run: RunFolder, layer: int = 0) -> MissionGrid:
+    """The grid with layer ``layer``'s land as its land (what a map of that layer draws);
+    ValueError for a layer the grid lacks."""
+    run.grid.check_layers(layer)
+    if layer == 0:
+        return run.grid
+    return run.grid.with_land(run.grid.layer_land[layer])
+
+
 def has_truth(run: RunFolder) -> bool:
     """Whether the run holds a true field (a real mission has none)."""
-    return bool(np.isfinite(run.truth_c[~run.land]).any())
+    return bool(np.isfinite(run.truth_c[~map_land(run)]).any())
 
 
 def final_predictions(run: RunFolder) -> dict[str, tuple[float, np.ndarray, np.ndarray]]:

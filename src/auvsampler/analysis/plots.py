@@ -3,7 +3,10 @@ together.
 
 Each ``fig_*`` function takes a :class:`RunFolder` and returns a ``matplotlib.figure.Figure``, or
 raises :class:`NothingToPlotError` when the run lacks the data (e.g. a real mission has no truth).
-All temperature maps of a run share one colour scale, as in the seed's figures.
+All temperature maps of a run share one colour scale, as in the seed's figures. A volume run
+(several depth layers) draws these maps at its first layer and adds :data:`VOLUME_FIGURES`: its
+layers (one figure per :data:`~auvsampler.analysis.layer_maps.LAYERS_PER_FIGURE` layers, each row
+on its own scale), the sections along the tracks and the profiles sampled.
 """
 
 from __future__ import annotations
@@ -15,9 +18,11 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
+from auvsampler.analysis.depth_views import fig_profiles, fig_sections
 from auvsampler.analysis.field_maps import fig_error, fig_fields, fig_prediction, fig_sd
+from auvsampler.analysis.layer_maps import fig_layers, layer_figure_names, layer_groups
 from auvsampler.analysis.metrics_figure import fig_metrics
-from auvsampler.analysis.plot_data import NothingToPlotError, temperature_scale
+from auvsampler.analysis.plot_data import NothingToPlotError, is_volume, temperature_scale
 from auvsampler.analysis.track_maps import fig_samples, fig_tracks
 from auvsampler.runs.reader import RunFolder
 
@@ -30,7 +35,12 @@ FIGURES: dict[str, Callable[..., Figure]] = {
     "error": fig_error,
     "metrics": fig_metrics,
 }
-_SHARED_SCALE = {"fields", "samples", "tracks", "prediction"}
+VOLUME_FIGURES: dict[str, Callable[..., Figure]] = {
+    "sections": fig_sections,
+    "profiles": fig_profiles,
+}
+"""The figures a volume run adds after the layer figures (``layers``, or ``layers-A-B``)."""
+_SHARED_SCALE = {"fields", "samples", "tracks", "prediction", "sections"}
 
 
 @dataclass
@@ -44,10 +54,17 @@ class FigureSet:
 def render_figures(run: RunFolder) -> dict[str, Figure | str]:
     """Every figure the run supports: {name: Figure} or {name: reason it was left out}."""
     norm = temperature_scale(run)
+    makers: list[tuple[str, Callable[..., Figure], tuple]] = [
+        (name, make, ()) for name, make in FIGURES.items()]
+    if is_volume(run):
+        n = run.grid.n_layers
+        makers += [(name, fig_layers, (layers,))
+                   for name, layers in zip(layer_figure_names(n), layer_groups(n), strict=True)]
+        makers += [(name, make, ()) for name, make in VOLUME_FIGURES.items()]
     out: dict[str, Figure | str] = {}
-    for name, make in FIGURES.items():
+    for name, make, extra in makers:
         try:
-            out[name] = make(run, norm) if name in _SHARED_SCALE else make(run)
+            out[name] = make(run, norm, *extra) if name in _SHARED_SCALE else make(run, *extra)
         except NothingToPlotError as exc:
             out[name] = str(exc)
     return out

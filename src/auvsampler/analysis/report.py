@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from auvsampler import __version__
+from auvsampler.analysis.layer_numbers import LayerNumbers, layer_numbers
 from auvsampler.analysis.plots import figure_png, render_figures
 from auvsampler.runs.reader import RunFolder
 
@@ -29,7 +30,17 @@ CAPTIONS = {
     "error": "Prediction minus truth (red: predicted too warm, blue: too cold).",
     "metrics": "MAE, RMSE and mean posterior standard deviation over mission time; the dotted "
                "line is the prior's error.",
+    "layers": "Each depth layer: the true field, the final estimate of the combined map and its "
+              "posterior standard deviation (each row on its own temperature scale).",
+    "sections": "Vertical sections along each vehicle's track (distance along the track against "
+                "depth) of the final estimate and the truth; the dots are the vehicle's samples "
+                "at their depths, on the same colour scale.",
+    "profiles": "The depths each vehicle sampled over mission time, and every sample's "
+                "temperature against its depth with each layer's mean temperature.",
 }
+VOLUME_KEYS = ("mae_prior", "rmse_prior", "mae_final", "rmse_final", "mae_hotspot_final",
+               "mean_sd_final", "mae_time_mean")
+"""Summary keys that a volume run takes over every layer's sea cells."""
 
 _STYLE = """
 body { font-family: system-ui, -apple-system, 'Segoe UI', sans-serif; margin: 2em auto;
@@ -137,8 +148,16 @@ def human_label(key: str) -> str:
     return words.replace("_", " ")
 
 
-def _label(key: str) -> str:
-    return f'<th title="{html.escape(key)}">{html.escape(human_label(key))}</th>'
+def _label(key: str, volume: bool = False) -> str:
+    label = human_label(key)
+    if volume and key.rpartition(".")[2] in VOLUME_KEYS:
+        label = label.replace(" [", ", over the volume [", 1)
+    return f'<th title="{html.escape(key)}">{html.escape(label)}</th>'
+
+
+def _caption(name: str) -> str:
+    """A figure's caption (``layers-A-B`` takes the caption of ``layers``)."""
+    return CAPTIONS.get(name) or CAPTIONS.get(name.partition("-")[0], name)
 
 
 def _flat_items(summary: dict[str, Any]) -> list[tuple[str, Any]]:
@@ -152,22 +171,25 @@ def _flat_items(summary: dict[str, Any]) -> list[tuple[str, Any]]:
     return out
 
 
-def _summary_table(summary: dict[str, Any]) -> str:
-    rows = [f"<tr>{_label(k)}{_td(k, v)}</tr>"
-            for k, v in _flat_items({k: v for k, v in summary.items() if k != "per_vehicle"})]
+def _summary_table(summary: dict[str, Any], volume: bool = False) -> str:
+    """The summary's rows; for a volume the per-layer lists are left to the layer table."""
+    shown = {k: v for k, v in summary.items()
+             if k != "per_vehicle" and not (volume and k.endswith("_layers"))}
+    rows = [f"<tr>{_label(k, volume)}{_td(k, v)}</tr>" for k, v in _flat_items(shown)]
     if not rows:
         return '<p class="note">summary.json is missing or empty.</p>'
     return "<table>" + "".join(rows) + "</table>"
 
 
-def _per_vehicle_table(per_vehicle: Any) -> str:
+def _per_vehicle_table(per_vehicle: Any, volume: bool = False) -> str:
     """One column per vehicle, one row per quantity (reads well for a handful of vehicles)."""
     if not isinstance(per_vehicle, dict) or not per_vehicle:
         return '<p class="note">No per-vehicle summary.</p>'
     keys: list[str] = []
     for stats in per_vehicle.values():
         if isinstance(stats, dict):
-            keys.extend(k for k in stats if k not in keys)
+            keys.extend(k for k in stats
+                        if k not in keys and not (volume and k.endswith("_layers")))
     names = list(per_vehicle)
     head = "<tr><th></th>" + "".join(f"<th>{html.escape(str(n))}</th>" for n in names) + "</tr>"
     body = []
@@ -176,7 +198,25 @@ def _per_vehicle_table(per_vehicle: Any) -> str:
         for name in names:
             stats = per_vehicle[name] if isinstance(per_vehicle[name], dict) else {}
             cells.append(_td(key, stats.get(key)))
-        body.append(f"<tr>{_label(key)}{''.join(cells)}</tr>")
+        body.append(f"<tr>{_label(key, volume)}{''.join(cells)}</tr>")
+    return "<table>" + head + "".join(body) + "</table>"
+
+
+def _layers_table(numbers: LayerNumbers) -> str:
+    """One row per depth layer: its depth, sea cells, the prior's MAE and each model's final
+    MAE there."""
+    models = list(numbers.mae_final_c)
+    names = ["combined" if m == "combined" else f"onboard {m}" for m in models]
+    head = ("<tr><th>layer</th><th>depth [m]</th><th>sea cells</th>"
+            "<th>MAE of the prior [\N{DEGREE SIGN}C]</th>"
+            + "".join(f"<th>final MAE, {html.escape(n)} [\N{DEGREE SIGN}C]</th>"
+                      for n in names) + "</tr>")
+    body = []
+    for k, depth in enumerate(numbers.depths_m):
+        cells = [_td("layer", k), _td("depth", depth), _td("sea_cells", numbers.sea_cells[k]),
+                 _td("mae_prior", numbers.mae_prior_c[k])]
+        cells += [_td("mae_final", numbers.mae_final_c[m][k]) for m in models]
+        body.append("<tr>" + "".join(cells) + "</tr>")
     return "<table>" + head + "".join(body) + "</table>"
 
 
@@ -232,6 +272,8 @@ def _config_text(text: str | None) -> str:
 def build_report(run: RunFolder, *, dpi: int = 100) -> str:
     """The HTML text of the report page."""
     title = f"auvsampler run: {run.scenario}"
+    numbers = layer_numbers(run)
+    volume = numbers is not None
     parts = [
         "<!DOCTYPE html>",
         '<html lang="en"><head><meta charset="utf-8">',
@@ -243,9 +285,17 @@ def build_report(run: RunFolder, *, dpi: int = 100) -> str:
         f"communication: {html.escape(run.communication_mode)}; report by auvsampler "
         f"{html.escape(__version__)}.</p>",
         "<h2>Summary</h2>",
-        _summary_table(run.summary),
+        _summary_table(run.summary, volume),
+    ]
+    if numbers is not None:
+        parts += ['<h2 id="layers">Depth layers</h2>',
+                  f'<p class="note">The map is a volume of {len(numbers.depths_m)} depth '
+                  f"layers; the summary's MAE, RMSE and sd are over every layer's sea cells, "
+                  f"the MAE of each layer is below.</p>",
+                  _layers_table(numbers)]
+    parts += [
         "<h2>Per vehicle</h2>",
-        _per_vehicle_table(run.summary.get("per_vehicle")),
+        _per_vehicle_table(run.summary.get("per_vehicle"), volume),
         "<h2>Decisions</h2>",
         _decisions_table(run),
         "<h2>Figures</h2>",
@@ -256,7 +306,7 @@ def build_report(run: RunFolder, *, dpi: int = 100) -> str:
             skipped.append(f"<li>{html.escape(name)}: {html.escape(fig)}</li>")
             continue
         data = base64.b64encode(figure_png(fig, dpi=dpi)).decode("ascii")
-        caption = CAPTIONS.get(name, name)
+        caption = _caption(name)
         parts.append(f'<figure id="fig-{name}"><img alt="{html.escape(name)}" '
                      f'src="data:image/png;base64,{data}">'
                      f"<figcaption>{html.escape(caption)}</figcaption></figure>")

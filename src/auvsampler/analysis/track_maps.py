@@ -15,6 +15,8 @@ from auvsampler.analysis.map_layout import add_colorbar
 from auvsampler.analysis.plot_data import (
     NothingToPlotError,
     has_truth,
+    layer_grid,
+    layer_map,
     layer_note,
     layer_rows,
     positions,
@@ -70,7 +72,8 @@ def fig_tracks(run: RunFolder, norm: Normalize | None = None, layer: int = 0) ->
         run.prior_c, "prior")
     fig = Figure(figsize=(7.6, 6.2), layout="constrained")
     ax = fig.subplots()
-    image = draw_map(ax, run.grid, background, cmap=temperature_cmap(), norm=norm)
+    image = draw_map(ax, layer_grid(run, layer), layer_map(run, background, layer),
+                     cmap=temperature_cmap(), norm=norm)
     handles: list = []
     n_veh = max(1, len(vehicles))
     layer_cells = layer_rows(run, run.cells, layer)
@@ -111,7 +114,7 @@ def fig_samples(run: RunFolder, norm: Normalize | None = None, layer: int = 0) -
     norm = norm or temperature_scale(run)
     fig = Figure(figsize=(7.6, 6.2), layout="constrained")
     ax = fig.subplots()
-    draw_map(ax, run.grid, None, cmap=temperature_cmap(), norm=norm)
+    draw_map(ax, layer_grid(run, layer), None, cmap=temperature_cmap(), norm=norm)
     ax.set_facecolor("#e8eef2")
     step = max(1, -(-len(samples) // MAX_SCATTER_POINTS))
     vehicles = sorted(set(samples["vehicle"].tolist()), key=lambda v: (

@@ -1,0 +1,200 @@
+"""Views of a volume run in depth: vertical sections along each vehicle's track and the profiles
+the vehicles sampled.
+
+A section is the distance along the track against depth: the map (the combined model's final
+estimate, and the truth beside it when the run has one) taken at the cell under each point of
+the track and interpolated linearly between the layers, with the vehicle's samples at their
+depths on top, coloured alike. Sections and profiles share the run's temperature scale.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.colors import Normalize
+from matplotlib.figure import Figure
+
+from auvsampler.analysis.map_layout import add_colorbar
+from auvsampler.analysis.plot_data import (
+    NothingToPlotError,
+    final_predictions,
+    has_truth,
+    is_volume,
+    positions,
+    temperature_scale,
+    title_prefix,
+    truth_label,
+)
+from auvsampler.analysis.style import DEGREE_C, format_hours, temperature_cmap, vehicle_colour
+from auvsampler.grid import MissionGrid
+from auvsampler.runs.files import Table
+from auvsampler.runs.layout import COMBINED_MODEL
+from auvsampler.runs.reader import RunFolder
+
+SECTION_COLUMNS = 600
+"""Points along the track a section is drawn at (at most)."""
+SECTION_ROWS = 120
+"""Depths between the shallowest and deepest layer a section is drawn at."""
+MAX_PROFILE_POINTS = 20_000
+"""Samples drawn per vehicle (every n-th beyond)."""
+
+
+def track_distance_m(east_m: np.ndarray, north_m: np.ndarray) -> np.ndarray:
+    """The distance along a track from its first point to each point (m)."""
+    steps = np.hypot(np.diff(east_m), np.diff(north_m))
+    return np.concatenate([[0.0], np.cumsum(steps)])
+
+
+def section_c(grid: MissionGrid, volume_c: np.ndarray, east_m: np.ndarray, north_m: np.ndarray,
+              depths_m: np.ndarray) -> np.ndarray:
+    """A volume ``(n_layers, nx, ny)`` under the points ``(east_m, north_m)`` at ``depths_m``:
+    ``(len(depths_m), len(east_m))``, the cell's value under each point, linear between layers
+    (NaN off the grid, on land and between a layer and a deeper one that is land)."""
+    ix, iy = grid.cell_of_east_north(east_m, north_m)
+    inside = (ix >= 0) & (ix < grid.nx) & (iy >= 0) & (iy < grid.ny)
+    columns = np.full((grid.n_layers, len(ix)), np.nan)
+    columns[:, inside] = volume_c[:, ix[inside], iy[inside]]
+    layers = np.asarray(grid.depths_m, float)
+    if len(layers) == 1:
+        return np.repeat(columns, len(depths_m), axis=0)
+    deeper = np.clip(np.searchsorted(layers, depths_m, side="right"), 1, len(layers) - 1)
+    above = deeper - 1
+    w = np.clip((depths_m - layers[above]) / (layers[deeper] - layers[above]), 0.0, 1.0)[:, None]
+    mixed = (1.0 - w) * columns[above] + w * columns[deeper]
+    return np.where(w <= 0.0, columns[above], np.where(w >= 1.0, columns[deeper], mixed))
+
+
+def _vehicle_samples(run: RunFolder, vehicle: str) -> Table:
+    """A vehicle's samples in time order."""
+    return run.samples.select("vehicle", vehicle)
+
+
+def _every(n: int, most: int) -> int:
+    return max(1, -(-n // most))
+
+
+def _draw_section(ax: Axes, run: RunFolder, volume_c: np.ndarray, vehicle: str,
+                  norm: Normalize, title: str) -> object:
+    """One section of ``volume_c`` along the vehicle's track, its samples on top."""
+    t, e, n = positions(run, vehicle)
+    dist = track_distance_m(e, n)
+    along = np.linspace(0.0, dist[-1], min(SECTION_COLUMNS, max(2, len(dist))))
+    depths = np.asarray(run.grid.depths_m, float)
+    rows = np.linspace(depths[0], depths[-1], SECTION_ROWS)
+    values = section_c(run.grid, volume_c, np.interp(along, dist, e), np.interp(along, dist, n),
+                       rows)
+    image = ax.imshow(np.ma.masked_invalid(values), origin="upper", aspect="auto",
+                      extent=(0.0, along[-1] / 1000.0, rows[-1], rows[0]),
+                      cmap=temperature_cmap().with_extremes(bad="#b4b0a8"), norm=norm,
+                      interpolation="nearest")
+    samples = _vehicle_samples(run, vehicle)
+    if len(samples):
+        shown = slice(None, None, _every(len(samples), MAX_PROFILE_POINTS // 4))
+        s_dist = np.interp(samples["time_s"][shown], t, dist) / 1000.0
+        ax.scatter(s_dist, samples["depth_m"][shown], c=samples["value_c"][shown],
+                   cmap=temperature_cmap(), norm=norm, s=9, linewidths=0.3, edgecolors="white",
+                   zorder=3)
+    ax.set_yticks(depths, [f"{d:g}" for d in depths])
+    ax.set_ylim(max(rows[-1], float(np.nanmax(samples["depth_m"], initial=rows[-1]))),
+                min(rows[0], float(np.nanmin(samples["depth_m"], initial=rows[0]))))
+    ax.set_xlim(0.0, max(along[-1] / 1000.0, 1e-3))
+    ax.set_title(title, fontsize="medium", color=vehicle_colour(run.vehicles, vehicle))
+    return image
+
+
+def fig_sections(run: RunFolder, norm: Normalize | None = None) -> Figure:
+    """For every vehicle, the section along its track of the combined model's final estimate
+    (and of the truth), with its samples at their depths."""
+    if not is_volume(run):
+        raise NothingToPlotError("the run maps one depth layer (no volume to cut)")
+    preds = final_predictions(run)
+    if not preds:
+        raise NothingToPlotError("snapshots.npz holds no GP snapshot")
+    vehicles = [v for v in run.vehicles if len(positions(run, v)[0]) > 1]
+    if not vehicles:
+        raise NothingToPlotError("no vehicle track (tracks.csv and samples.csv are empty)")
+    model = COMBINED_MODEL if COMBINED_MODEL in preds else next(iter(preds))
+    t_s, mean, _ = preds[model]
+    norm = norm or temperature_scale(run)
+    panels = [("estimate", mean)] + ([("truth", run.truth_c)] if has_truth(run) else [])
+    fig = Figure(figsize=(6.2 * len(panels) + 1.0, 2.9 * len(vehicles) + 0.9),
+                 layout="constrained")
+    axes = fig.subplots(len(vehicles), len(panels), squeeze=False, sharey="row")
+    image = None
+    for row, vehicle in zip(axes, vehicles, strict=True):
+        for ax, (what, volume) in zip(row, panels, strict=True):
+            image = _draw_section(ax, run, volume, vehicle, norm, f"{vehicle}: {what}")
+        row[0].set_ylabel("depth [m]")
+    for ax in axes[-1]:
+        ax.set_xlabel("distance along the track [km]")
+    add_colorbar(fig, image, list(axes.ravel()), f"temperature [{DEGREE_C}]")
+    what = "combined map" if model == COMBINED_MODEL else f"onboard {model}"
+    against = f" and the {truth_label(run)}" if has_truth(run) else ""
+    fig.suptitle(f"{title_prefix(run)}: sections along the tracks, {what} at "
+                 f"{format_hours(t_s)}{against}; dots: samples", fontsize="medium")
+    return fig
+
+
+def _layer_means(volume_c: np.ndarray, land: np.ndarray) -> np.ndarray:
+    """The mean over each layer's sea cells (NaN where a layer has none finite)."""
+    out = np.full(volume_c.shape[0], np.nan)
+    for k in range(volume_c.shape[0]):
+        sea = volume_c[k][~land[k] & np.isfinite(volume_c[k])]
+        if sea.size:
+            out[k] = sea.mean()
+    return out
+
+
+def fig_profiles(run: RunFolder) -> Figure:
+    """The depths each vehicle sampled against mission time (one panel each), and every
+    sample's temperature against its depth beside them, with each layer's mean temperature of
+    the truth, the prior and the final estimate."""
+    if not is_volume(run):
+        raise NothingToPlotError("the run maps one depth layer (no profiles to draw)")
+    vehicles = [v for v in run.vehicles if len(run.samples.select("vehicle", v))]
+    if not vehicles:
+        raise NothingToPlotError("samples.csv holds no samples")
+    depths = np.asarray(run.grid.depths_m, float)
+    fig = Figure(figsize=(11.0, max(4.6, 2.2 * len(vehicles) + 1.0)), layout="constrained")
+    spec = fig.add_gridspec(len(vehicles), 2, width_ratios=(1.8, 1.0))
+    first = fig.add_subplot(spec[0, 0])
+    time_axes = [first] + [fig.add_subplot(spec[k, 0], sharex=first, sharey=first)
+                           for k in range(1, len(vehicles))]
+    ax_t = fig.add_subplot(spec[:, 1])
+    for ax, vehicle in zip(time_axes, vehicles, strict=True):
+        rows = _vehicle_samples(run, vehicle)
+        colour = vehicle_colour(run.vehicles, vehicle)
+        step = _every(len(rows), MAX_PROFILE_POINTS)
+        ax.plot(rows["time_s"][::step] / 3600.0, rows["depth_m"][::step], color=colour,
+                linewidth=0.9)
+        ax_t.scatter(rows["value_c"][::step], rows["depth_m"][::step], color=colour, s=4,
+                     alpha=0.35, linewidths=0, label=vehicle)
+        for d in depths:
+            ax.axhline(d, color="0.6", linestyle=":", linewidth=0.8)
+        ax.set_ylabel("depth [m]")
+        ax.set_title(f"{vehicle}: {len(rows)} samples", fontsize="medium", color=colour)
+        ax.grid(True, axis="x", alpha=0.3)
+    first.set_yticks(depths, [f"{d:g}" for d in depths])
+    first.invert_yaxis()
+    time_axes[-1].set_xlabel("mission time [h]")
+    land = run.grid.layer_land
+    means = [("prior", run.prior_c, "0.5", "--")]
+    if has_truth(run):
+        means.insert(0, ("truth", run.truth_c, "black", "-"))
+    preds = final_predictions(run)
+    if preds:
+        model = COMBINED_MODEL if COMBINED_MODEL in preds else next(iter(preds))
+        means.append((f"estimate ({model})", preds[model][1], "#d62728", "-."))
+    for label, volume, colour, style in means:
+        ax_t.plot(_layer_means(volume, land), depths, color=colour, linestyle=style,
+                  marker="o", markersize=3.5, linewidth=1.4, label=f"{label}, layer mean")
+    ax_t.set_yticks(depths, [f"{d:g}" for d in depths])
+    ax_t.set_ylim(time_axes[0].get_ylim())
+    ax_t.set_xlabel(f"temperature [{DEGREE_C}]")
+    ax_t.set_ylabel("depth [m]")
+    ax_t.grid(True, alpha=0.3)
+    ax_t.legend(fontsize="small", markerscale=2.0)
+    ax_t.set_title("temperature against depth", fontsize="medium")
+    fig.suptitle(f"{title_prefix(run)}: the depths sampled and the profiles measured",
+                 fontsize="medium")
+    return fig
