@@ -3,19 +3,37 @@ a volume run folder (layers, sections, profiles) and its per-layer numbers in re
 
 from __future__ import annotations
 
+import json
 import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
+from demo_run import write_demo_run
+from PIL import Image
 
 from auvsampler.agent.core import STOP_ROUTE_DONE, DecisionCore
+from auvsampler.analysis.compare import comparison_row, format_table, json_rows
+from auvsampler.analysis.depth_views import (
+    fig_profiles,
+    fig_sections,
+    section_c,
+    track_distance_m,
+)
+from auvsampler.analysis.layer_maps import fig_layers, layer_figure_names, layer_groups
+from auvsampler.analysis.plots import render_figures
+from auvsampler.analysis.report import build_report
+from auvsampler.cli import main
 from auvsampler.gp import ExponentialKernel, GridGP
 from auvsampler.grid import MissionGrid
 from auvsampler.mission.assembly import resolve_vehicles
 from auvsampler.mission.config import ConfigError, mission_to_toml
 from auvsampler.mission.config_parse import mission_from_dict
 from auvsampler.mission.lawnmower import lawnmower_yoyo_m, route_length_m
+from auvsampler.mission.metrics import field_metrics, layer_mae_c, mae_c, rmse_c
+from auvsampler.mission.summary import metrics_summary
+from auvsampler.runs.reader import RunFolder
+from auvsampler.runs.writer import RunWriter
 
 DEPTHS_M = (0.5, 2.0, 5.0, 10.0, 15.0, 20.0)
 VOLUME_GRID = MissionGrid(63.47, 7.52, 20, 16, 200.0, depths_m=DEPTHS_M)
@@ -121,9 +139,6 @@ def write_volume_run(path: Path, depths_m: tuple[float, ...] = DEPTHS_M, nx: int
     }
     snaps = np.linspace(0.0, duration_s, 4)
     rows: list[dict] = []
-    from auvsampler.mission.metrics import field_metrics, layer_mae_c, mae_c, rmse_c
-    from auvsampler.mission.summary import metrics_summary
-    from auvsampler.runs.writer import RunWriter
 
     with RunWriter(path) as w:
         w.write_config('name = "volume-demo"\n\n[communication]\nmode = "perfect"\n')
@@ -174,14 +189,10 @@ def volume_run(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def one_layer_run(tmp_path_factory) -> Path:
-    from demo_run import write_demo_run
-
     return write_demo_run(tmp_path_factory.mktemp("runs") / "demo")
 
 
 def _png_size(path: Path) -> tuple[int, int]:
-    from PIL import Image
-
     with Image.open(path) as im:
         assert im.format == "PNG"
         colours = im.convert("RGB").getcolors(maxcolors=1_000_000)
@@ -190,10 +201,11 @@ def _png_size(path: Path) -> tuple[int, int]:
 
 
 def test_plot_writes_the_volume_figures(volume_run, tmp_path) -> None:
-    from auvsampler.cli import main
-
-    assert main(["plot", str(volume_run), "--out", str(tmp_path), "--dpi", "60"]) == 0
+    args = ["plot", str(volume_run), "--out", str(tmp_path), "--dpi", "60", "--animate"]
+    assert main(args) == 0
     assert {p.stem for p in tmp_path.glob("*.png")} == VOLUME_FIGURES
+    with Image.open(tmp_path / "mission.gif") as im:  # the first layer, one frame a snapshot
+        assert im.n_frames == 4
     for path in tmp_path.glob("*.png"):
         assert path.stat().st_size > 10_000, f"{path.name} is suspiciously small"
         assert min(_png_size(path)) >= 250
@@ -203,11 +215,6 @@ def test_plot_writes_the_volume_figures(volume_run, tmp_path) -> None:
 
 
 def test_volume_figures_show_every_layer_and_the_depths_sampled(volume_run) -> None:
-    from auvsampler.analysis.depth_views import fig_profiles, fig_sections
-    from auvsampler.analysis.layer_maps import fig_layers
-    from auvsampler.analysis.plots import render_figures
-    from auvsampler.runs.reader import RunFolder
-
     run = RunFolder.load(volume_run)
     layers = fig_layers(run)
     titles = [ax.get_title() for ax in layers.axes]
@@ -230,16 +237,12 @@ def test_volume_figures_show_every_layer_and_the_depths_sampled(volume_run) -> N
 
 
 def test_many_layers_are_split_over_figures() -> None:
-    from auvsampler.analysis.layer_maps import layer_figure_names, layer_groups
-
     assert layer_figure_names(6) == ["layers"]
     assert layer_figure_names(14) == ["layers-0-5", "layers-6-11", "layers-12-13"]
     assert [list(g) for g in layer_groups(8)] == [[0, 1, 2, 3, 4, 5], [6, 7]]
 
 
 def test_a_section_is_linear_between_layers_and_stops_at_the_bottom() -> None:
-    from auvsampler.analysis.depth_views import section_c, track_distance_m
-
     grid = MissionGrid(63.47, 7.52, 3, 1, 100.0, depths_m=(0.0, 10.0, 20.0))
     volume = np.array([[[1.0], [1.0], [1.0]], [[2.0], [3.0], [2.0]],
                        [[4.0], [np.nan], [4.0]]])  # the middle cell's bottom is above 20 m
@@ -255,9 +258,6 @@ def test_a_section_is_linear_between_layers_and_stops_at_the_bottom() -> None:
 
 
 def test_one_layer_runs_draw_the_figures_they_drew(one_layer_run) -> None:
-    from auvsampler.analysis.plots import render_figures
-    from auvsampler.runs.reader import RunFolder
-
     figures = render_figures(RunFolder.load(one_layer_run))
     assert set(figures) == ONE_LAYER_FIGURES
     assert all(not isinstance(f, str) for f in figures.values())
@@ -266,9 +266,6 @@ def test_one_layer_runs_draw_the_figures_they_drew(one_layer_run) -> None:
 
 # -- report and compare -------------------------------------------------------------------------
 def test_report_has_the_volume_and_each_layers_mae(volume_run, one_layer_run) -> None:
-    from auvsampler.analysis.report import build_report
-    from auvsampler.runs.reader import RunFolder
-
     run = RunFolder.load(volume_run)
     page = build_report(run, dpi=30)
     final = run.summary["mae_final_layers"]
@@ -286,11 +283,6 @@ def test_report_has_the_volume_and_each_layers_mae(volume_run, one_layer_run) ->
 
 
 def test_compare_has_the_final_mae_of_each_layer(volume_run, one_layer_run) -> None:
-    import json
-
-    from auvsampler.analysis.compare import comparison_row, format_table, json_rows
-    from auvsampler.runs.reader import RunFolder
-
     volume, flat = RunFolder.load(volume_run), RunFolder.load(one_layer_run)
     row = comparison_row(volume)
     assert row["layer_depths_m"] == list(DEPTHS_M)

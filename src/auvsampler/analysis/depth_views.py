@@ -110,9 +110,10 @@ def fig_sections(run: RunFolder, norm: Normalize | None = None) -> Figure:
     preds = final_predictions(run)
     if not preds:
         raise NothingToPlotError("snapshots.npz holds no GP snapshot")
-    vehicles = [v for v in run.vehicles if len(positions(run, v)[0]) > 1]
+    vehicles = [v for v in run.vehicles
+                if track_distance_m(*positions(run, v)[1:])[-1] > 0.0]
     if not vehicles:
-        raise NothingToPlotError("no vehicle track (tracks.csv and samples.csv are empty)")
+        raise NothingToPlotError("no vehicle moved (tracks.csv and samples.csv hold no track)")
     model = COMBINED_MODEL if COMBINED_MODEL in preds else next(iter(preds))
     t_s, mean, _ = preds[model]
     norm = norm or temperature_scale(run)
