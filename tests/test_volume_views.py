@@ -84,6 +84,48 @@ def test_yoyo_lawnmower_flies_the_same_route_over_the_layers() -> None:
     assert [c[0] for c in flat.route] == [c[0] for c in yoyo.route]
 
 
+SIM_MISSION = """
+name = "volume-lawnmowers"
+duration_h = 1.0
+
+[grid]
+nx = 16
+ny = 16
+depths_m = [0.5, 2.0, 5.0, 10.0]
+
+[gp]
+learning = "off"
+amplitude = "none"
+vertical_range_m = 10.0
+backend = "dense"
+
+[[vehicles]]
+name = "flat"
+start_cell = [0, 0]
+depth_m = 2.0
+preplanned = "lawnmower"
+
+[[vehicles]]
+name = "yoyo"
+start_cell = [0, 15]
+preplanned = "lawnmower"
+lawnmower_depth = "yoyo"
+"""
+
+
+def test_simulated_yoyo_lawnmower_maps_every_layer_at_the_same_distance(tmp_path) -> None:
+    mission = tmp_path / "mission.toml"
+    mission.write_text(SIM_MISSION)
+    assert main(["sim", str(mission), "--out", str(tmp_path / "run"), "--no-progress"]) == 0
+    run = RunFolder.load(tmp_path / "run")
+    per_vehicle = run.summary["per_vehicle"]
+    flat_m, yoyo_m = per_vehicle["flat"]["distance_m"], per_vehicle["yoyo"]["distance_m"]
+    assert yoyo_m == pytest.approx(flat_m, rel=0.01) and flat_m > 4000.0
+    layers = {v: set(run.cells.select("vehicle", v)["layer"].tolist()) for v in ("flat", "yoyo")}
+    assert layers == {"flat": {1}, "yoyo": {0, 1, 2, 3}}
+    assert len(run.summary["mae_final_layers"]) == 4
+
+
 def test_yoyo_plan_of_the_layers() -> None:
     assert lawnmower_yoyo_m(DEPTHS_M, "yoyo") == (0.5, 20.0)
     assert lawnmower_yoyo_m(DEPTHS_M, "layer") is None

@@ -91,9 +91,10 @@ def _draw_section(ax: Axes, run: RunFolder, volume_c: np.ndarray, vehicle: str,
     if len(samples):
         shown = slice(None, None, _every(len(samples), MAX_PROFILE_POINTS // 4))
         s_dist = np.interp(samples["time_s"][shown], t, dist) / 1000.0
+        ax.plot(s_dist, samples["depth_m"][shown], color="white", linewidth=3.2, alpha=0.8,
+                zorder=2.5)  # a halo: the samples' colours read against the section
         ax.scatter(s_dist, samples["depth_m"][shown], c=samples["value_c"][shown],
-                   cmap=temperature_cmap(), norm=norm, s=9, linewidths=0.3, edgecolors="white",
-                   zorder=3)
+                   cmap=temperature_cmap(), norm=norm, s=5, linewidths=0, zorder=3)
     ax.set_yticks(depths, [f"{d:g}" for d in depths])
     ax.set_ylim(max(rows[-1], float(np.nanmax(samples["depth_m"], initial=rows[-1]))),
                 min(rows[0], float(np.nanmin(samples["depth_m"], initial=rows[0]))))
