@@ -61,6 +61,9 @@ class DecisionCore:
         self._unassimilated: list[Observation] = []
         self.planner = planner
         self.depth_m = float(depth_m)
+        self._leg_end_depth_m = self.depth_m
+        """The depth the vehicle is expected at when the current leg ends (its start depth
+        before the first): where the next leg's depth plan starts."""
         self.speed_m_s = float(speed_m_s)
         self.start_cell = start_cell
         self.first_waypoint = first_waypoint
@@ -352,6 +355,7 @@ class DecisionCore:
                     p: s.position_m for p, s in self._peers.items() if s.position_m is not None
                 },
                 distance_left_m=None if left is None else max(0.0, left - ahead_m),
+                depth_m=self._leg_end_depth_m,
             )
             decision = self.planner.decide(state)
         elapsed = time.perf_counter() - t0
@@ -373,13 +377,20 @@ class DecisionCore:
             self.stop_reason = decision.stop_reason or "planner gave no waypoint"
             self.current = None
             return None
-        self.current = self._waypoint(decision.waypoint)
+        self.current = self._waypoint(decision.waypoint, decision)
         self.target = decision.target
         return self.current
 
-    def _waypoint(self, cell: Cell) -> Waypoint:
+    def _waypoint(self, cell: Cell, decision: Decision | None = None) -> Waypoint:
+        """The waypoint at ``cell`` with the decision's depth plan (none: hold ``depth_m``)."""
         lat, lon = self.grid.cell_centre_latlon(cell)
-        return Waypoint(cell, lat, lon, self.depth_m, self.speed_m_s)
+        depth_m = self.depth_m
+        yoyo_m = None
+        if decision is not None and decision.depth_m is not None:
+            depth_m, yoyo_m = float(decision.depth_m), decision.yoyo_m
+        end = decision.end_depth_m if decision is not None else None
+        self._leg_end_depth_m = depth_m if end is None else float(end)
+        return Waypoint(cell, lat, lon, depth_m, self.speed_m_s, yoyo_m)
 
     def _log(self, time_s: float, cell: Cell, decision: Decision | None, **extra: Any) -> None:
         if self._on_decision is not None:

@@ -62,5 +62,9 @@ def decision_record(time_s: float, vehicle: str, iteration: int, cell: Cell,
             waypoint=None if decision.waypoint is None else list(decision.waypoint),
             target=None if decision.target is None else list(decision.target),
             stop_reason=decision.stop_reason, score=decision.score, notes=list(decision.notes))
+        if decision.depth_m is not None:
+            record["depth_m"] = decision.depth_m
+        if decision.yoyo_m is not None:
+            record["yoyo_m"] = list(decision.yoyo_m)
     record.update(extra)
     return record

@@ -68,7 +68,8 @@ class Recorder(Protocol):
     """Where a vehicle's records go (the run folder, and the actor's durable log)."""
 
     def samples(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
-                values_c: np.ndarray) -> None: ...
+                values_c: np.ndarray, depth_m: np.ndarray | None = None,
+                layers: np.ndarray | None = None) -> None: ...
 
     def own_cell(self, closed: ClosedCell) -> None: ...
 

@@ -137,7 +137,8 @@ class VehicleRunner:
             return
         times, lat, lon, values = (np.asarray(times_s, float)[ok], np.asarray(lat_deg)[ok],
                                    np.asarray(lon_deg)[ok], values[ok])
-        self.recorder.samples(times, lat, lon, values)
+        depths = np.broadcast_to(np.asarray(depth_m, float), ok.shape)[ok]
+        self.recorder.samples(times, lat, lon, values, depths, layers[ok])
         self.core.add_samples(times, lat, lon, values,
                               layers=0 if self.setup.grid.n_layers == 1 else layers[ok])
         self._share(float(times[-1]), cells_only=True)

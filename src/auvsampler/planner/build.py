@@ -6,6 +6,7 @@ import numpy as np
 
 from auvsampler.grid import MissionGrid
 from auvsampler.planner.config import PlannerConfig
+from auvsampler.planner.depth import DepthChooser, DepthPlanning
 from auvsampler.planner.greedy import GreedyPlanner
 from auvsampler.planner.lookahead import LookaheadPlanner
 from auvsampler.planner.objectives import make_objective
@@ -13,18 +14,23 @@ from auvsampler.planner.regions import partition_mask, resolve_part
 from auvsampler.planner.state import Planner
 from auvsampler.planner.sweep import SweepPlanner
 from auvsampler.planner.transects import TransectPlanner
+from auvsampler.vehicles.depth_profile import DEFAULT_MAX_PITCH_DEG
 
 _PLANNERS = {"greedy": GreedyPlanner, "lookahead": LookaheadPlanner,
              "transects": TransectPlanner, "sweep": SweepPlanner}
 
 
 def build_planner(config: PlannerConfig, grid: MissionGrid, vehicle_index: int,
-                  n_vehicles: int, steps_c: np.ndarray | None = None) -> Planner:
+                  n_vehicles: int, steps_c: np.ndarray | None = None,
+                  max_pitch_deg: float = DEFAULT_MAX_PITCH_DEG) -> Planner:
     """The planner of vehicle ``vehicle_index`` (0-based) of ``n_vehicles``.
 
     Checks the parts of the configuration that depend on the grid or the fleet (opening cell,
     region part) and raises ValueError naming the key. Planners are deterministic.
     ``steps_c`` (the ocean model's time steps) feeds the sweep planner's transect orientation.
+    On a grid of several depth layers the greedy and sweep planners' legs get depth plans
+    (``depth``, :mod:`auvsampler.planner.depth`; ``max_pitch_deg`` is the vehicle's pitch
+    limit); the others plan one layer and are refused there.
     """
     if n_vehicles < 1:
         raise ValueError(f"n_vehicles must be at least 1, got {n_vehicles}")
@@ -52,8 +58,15 @@ def build_planner(config: PlannerConfig, grid: MissionGrid, vehicle_index: int,
         noise_var_c2=config.noise_var_c2,
         mix=config.mix,
     )
+    if grid.n_layers > 1 and config.planner not in ("greedy", "sweep"):
+        raise ValueError(f"planner.planner = {config.planner!r} plans one depth layer; a grid "
+                         f"of {grid.n_layers} layers needs planner = 'greedy' or 'sweep'")
     if config.planner == "sweep":
-        return SweepPlanner(config, grid, objective, region, steps_c=steps_c)
-    if config.transect_axis == "auto":
+        planner: Planner = SweepPlanner(config, grid, objective, region, steps_c=steps_c)
+    elif config.transect_axis == "auto":
         raise ValueError("planner.transect_axis = 'auto' needs planner = 'sweep'")
-    return _PLANNERS[config.planner](config, grid, objective, region)
+    else:
+        planner = _PLANNERS[config.planner](config, grid, objective, region)
+    if grid.n_layers == 1 or config.depth == "layer":
+        return planner
+    return DepthPlanning(planner, DepthChooser(grid, objective, config.depth, max_pitch_deg))

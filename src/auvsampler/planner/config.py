@@ -36,6 +36,10 @@ Keys, defaults and meaning::
     time_budget_s = 1.0               # look-ahead: planning time limit per decision (safety cap)
     max_evaluations = 2000            # look-ahead: plans scored per decision (deterministic bound)
     distance_normalised = true        # look-ahead: score plans by gain per metre
+    depth = "adaptive"                # several depth layers: "adaptive" (each leg holds the
+                                      # layer or flies the yo-yo that scores best), "yoyo"
+                                      # (every leg a yo-yo over the layers), "layer" (hold
+                                      # the vehicle's depth_m)
 
 Iterations count this vehicle's decisions from 0, so the thesis's "from the second iteration"
 is ``peer_exclusion_from_iteration = 1``.
@@ -69,6 +73,7 @@ PATH_SEARCHES = ("astar", "dijkstra")
 LEG_DIRECTIONS = ("all", "axes")
 TRANSECT_AXES = ("ns", "ew", "auto")
 SEEKS = ("max", "min")
+DEPTH_MODES = ("adaptive", "yoyo", "layer")
 
 
 @dataclass(frozen=True)
@@ -109,6 +114,7 @@ class PlannerConfig:
     time_budget_s: float = 1.0
     max_evaluations: int = 2000
     distance_normalised: bool = True
+    depth: str = "adaptive"
 
     def __post_init__(self) -> None:
         _check_choice("planner", self.planner, PLANNERS)
@@ -119,6 +125,7 @@ class PlannerConfig:
         _check_choice("path_search", self.path_search, PATH_SEARCHES)
         _check_choice("leg_directions", self.leg_directions, LEG_DIRECTIONS)
         _check_choice("transect_axis", self.transect_axis, TRANSECT_AXES)
+        _check_choice("depth", self.depth, DEPTH_MODES)
         if not isinstance(self.mix, dict):
             raise ValueError(f"planner.mix must be a table of objective = weight, got {self.mix!r}")
         mix = {}

@@ -6,6 +6,7 @@ import numpy as np
 
 from auvsampler.grid import MissionGrid
 from auvsampler.planner.config import PlannerConfig
+from auvsampler.planner.depth import column_max
 from auvsampler.planner.objectives import Objective
 from auvsampler.planner.paths import AStar, MoveGraph
 from auvsampler.planner.selection import (
@@ -23,6 +24,8 @@ from auvsampler.planner.state import STOP_BUDGET, Decision, PlannerState
 
 class GreedyPlanner:
     """Chooses the candidate with the highest objective score and follows a shortest path to it.
+
+    On a volume a column scores its best layer's score.
 
     ``region`` is the vehicle's part of a fixed partition (None: whole grid or Voronoi).
     """
@@ -50,6 +53,6 @@ class GreedyPlanner:
             if decision is not None:
                 return decision
         scores = check_grid_array(
-            "score grid", self.objective.score_grid(state.model, ctx.visited), self.grid
-        )
+            "score grid", column_max(self.objective.score_grid(state.model, ctx.visited)),
+            self.grid)
         return choose_target(ctx, scores)

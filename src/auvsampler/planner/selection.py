@@ -23,6 +23,7 @@ import numpy as np
 
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.planner.config import PlannerConfig
+from auvsampler.planner.depth import column_max
 from auvsampler.planner.paths import AStar, MoveGraph, Reach, path_length_m
 from auvsampler.planner.regions import (
     peer_radius_mask,
@@ -163,7 +164,7 @@ def build_context(
     if config.exclude_visited:
         base &= ~visited
     if config.uncertainty_cap_sd_c > 0:
-        sd = check_grid_array("sd_grid", state.model.sd_grid(), grid)
+        sd = check_grid_array("sd_grid", column_max(state.model.sd_grid()), grid)
         base &= np.nan_to_num(sd, nan=-np.inf) >= config.uncertainty_cap_sd_c
     base[start] = False
 

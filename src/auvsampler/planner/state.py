@@ -24,7 +24,8 @@ class PlannerState:
     ``iteration`` counts the decisions this vehicle has made before this one (0 for the first);
     ``peer_destinations`` are the cells the peers' objectives chose (their targets);
     ``peer_positions_m`` their last known (east_m, north_m) in the grid's local frame;
-    ``distance_left_m`` the distance the vehicle may still travel (None: unlimited).
+    ``distance_left_m`` the distance the vehicle may still travel (None: unlimited);
+    ``depth_m`` the vehicle's depth where the next leg starts (None: its own hold depth).
     """
 
     cell: Cell
@@ -34,6 +35,7 @@ class PlannerState:
     peer_destinations: dict[str, Cell] = field(default_factory=dict)
     peer_positions_m: dict[str, tuple[float, float]] = field(default_factory=dict)
     distance_left_m: float | None = None
+    depth_m: float | None = None
 
 
 @dataclass
@@ -44,7 +46,10 @@ class Decision:
     ``waypoint`` is a cell of it (the first one unless ``step_cells`` says otherwise).
     When the planner stops, ``waypoint`` and ``target`` are None, ``path`` is empty and
     ``stop_reason`` says why. ``notes`` lists the constraints that had to be relaxed or inputs
-    that were ignored to reach this decision.
+    that were ignored to reach this decision. On a grid of several depth layers the depth
+    plan of the leg to ``waypoint`` (:mod:`auvsampler.planner.depth`): hold ``depth_m``, or
+    with ``yoyo_m`` (shallow, deep) fly a yo-yo; ``end_depth_m`` is where the leg is expected
+    to end. All None: the vehicle holds its own depth.
     """
 
     waypoint: Cell | None
@@ -54,6 +59,9 @@ class Decision:
     score: float | None = None
     planning_time_s: float = 0.0
     notes: tuple[str, ...] = ()
+    depth_m: float | None = None
+    yoyo_m: tuple[float, float] | None = None
+    end_depth_m: float | None = None
 
 
 class Planner(Protocol):

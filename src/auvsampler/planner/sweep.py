@@ -22,7 +22,8 @@ With ``sweep_passes = 2`` the sweep is coarse to fine: the first pass drives eve
 an even design that spends the budget over two passes (so the whole region is mapped coarsely
 by about half time), the second sweeps back through the gaps, re-planned as above. Lines
 interrupted by land are driven segment by segment; a route is driven to its end once chosen;
-the last line is cut short to fit the budget.
+the last line is cut short to fit the budget. On a volume a line's sd and the mapped field
+across a gap are those averaged over each column's sea layers.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ import numpy as np
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.model import FieldModel
 from auvsampler.planner.config import PlannerConfig
+from auvsampler.planner.depth import column_max, column_mean
 from auvsampler.planner.objectives import Objective
 from auvsampler.planner.orientation import choose_line_axis
 from auvsampler.planner.paths import AStar, MoveGraph, path_length_m
@@ -116,12 +118,12 @@ class SweepPlanner:
         if target_line is None:
             ctx.notes.append("sweep finished: greedy choice")
             scored = self.objective.evaluate(state.model, ctx.visited)
-            return choose_target(ctx, np.asarray(scored.scores, float))
+            return choose_target(ctx, column_max(scored.scores))
         path = self._route(ctx, target_line)
         if not path:
             ctx.notes.append(f"no route to line {target_line}: greedy choice")
             scored = self.objective.evaluate(state.model, ctx.visited)
-            return choose_target(ctx, np.asarray(scored.scores, float))
+            return choose_target(ctx, column_max(scored.scores))
         self._current = target_line
         self._committed = path
         return finish(ctx, path[-1], path, None)
@@ -174,7 +176,7 @@ class SweepPlanner:
         widths = np.array([(b - a) * (2.0 if edge else 1.0) for a, b, edge in gaps], float)
         if self.config.spacing_exponent == 0:
             return widths
-        mean = np.asarray(model.mean_grid(), float)
+        mean = column_mean(model.mean_grid())
         sea = self.region & self.grid.ocean & np.isfinite(mean)
 
         def profile(line: int) -> np.ndarray:
@@ -260,7 +262,7 @@ class SweepPlanner:
 
     def line_weights(self, model: FieldModel, ahead: list[int]) -> np.ndarray:
         """``sd ** spacing_exponent`` of each line ahead (its sea cells' mean posterior sd)."""
-        sd = np.asarray(model.sd_grid(), float)
+        sd = column_mean(model.sd_grid())
         sea = self.region & self.grid.ocean & np.isfinite(sd)
         weights = []
         for line in ahead:

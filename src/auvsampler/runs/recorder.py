@@ -7,8 +7,9 @@ again from the log, so they hold every record even when the crash came between t
 the GP snapshots already written are kept. Without a log (the fast simulator) only the run
 folder is written, and waypoint and event records are not kept. Thread-safe.
 
-Samples are of the grid's depth layer nearest the vehicle's depth; cells carry their own layer.
-In the log both say ``layer`` (a log written before it existed has none: layer 0).
+Each sample carries the depth it was taken at and the grid's depth layer of that depth; cells
+carry their own layer. In the log both say ``layer`` (a log written before it existed has none:
+layer 0).
 """
 
 from __future__ import annotations
@@ -64,10 +65,17 @@ class RunRecorder:
 
     # -- live records -----------------------------------------------------------------------
     def samples(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
-                values_c: np.ndarray) -> None:
-        """Samples as the log and samples.csv keep them (times and positions to the mm)."""
+                values_c: np.ndarray, depth_m: np.ndarray | None = None,
+                layers: np.ndarray | None = None) -> None:
+        """Samples as the log and samples.csv keep them (times and positions to the mm), each
+        at its depth (m) and layer (default: the vehicle's ``depth_m`` and its layer)."""
         if self.log is None and self.writer is None:
             return
+        shape = np.shape(times_s)
+        depths = np.broadcast_to(np.asarray(self.depth_m if depth_m is None else depth_m,
+                                            float), shape).tolist()
+        layer_of = np.broadcast_to(np.asarray(self.layer if layers is None else layers, int),
+                                   shape).tolist()
         east, north = self.grid.latlon_to_east_north_m(lat_deg, lon_deg)
         ix, iy = self.grid.cell_of_east_north(east, north)
         inside = (ix >= 0) & (ix < self.grid.nx) & (iy >= 0) & (iy < self.grid.ny)
@@ -76,11 +84,11 @@ class RunRecorder:
                 "lon_deg": np.asarray(lon_deg, float).tolist(),
                 "east_m": np.round(east, 3).tolist(), "north_m": np.round(north, 3).tolist(),
                 "ix": np.where(inside, ix, -1).tolist(), "iy": np.where(inside, iy, -1).tolist(),
-                "value_c": np.asarray(values_c, float).tolist()}
-        recs = [{"k": "sample", "t": t, "lat_deg": la, "lon_deg": lo, "depth_m": self.depth_m,
-                 "east_m": e, "north_m": n, "ix": i, "iy": j, "layer": self.layer,
-                 "value_c": v}
-                for t, la, lo, e, n, i, j, v in zip(*cols.values(), strict=True)]
+                "value_c": np.asarray(values_c, float).tolist(), "depth_m": depths,
+                "layer": layer_of}
+        recs = [{"k": "sample", "t": t, "lat_deg": la, "lon_deg": lo, "depth_m": d,
+                 "east_m": e, "north_m": n, "ix": i, "iy": j, "layer": k, "value_c": v}
+                for t, la, lo, e, n, i, j, v, d, k in zip(*cols.values(), strict=True)]
         self._write(recs)
         for r in recs:
             self._sample_row(r)

@@ -1,0 +1,214 @@
+"""Depth plans on a grid of several depth layers: at which depths each leg is flown.
+
+A planner chooses the leg (where to go) on the layers' columns: a volume score of the
+objective becomes the best layer's score in each column (:func:`column_max`), a volume sd or
+mean its average over the column's sea layers (:func:`column_mean`). :class:`DepthPlanning`
+then gives the chosen leg a depth plan, one of
+
+* hold layer ``k`` (the waypoint's ``depth_m`` is ``depths_m[k]``), for every layer that is
+  sea in every cell of the leg;
+* a yo-yo over the layers' span (``yoyo_m = (shallowest, deepest)``, the deepest being the
+  deepest layer that is sea all along the leg).
+
+Each plan is flown from the depth the vehicle is at when the leg starts, changing depth at
+the vehicle's pitch limit (:func:`~auvsampler.vehicles.depth_profile.leg_profile`); the 3-D
+cells (cell, layer) its track passes are what it samples. ``[planner] depth = "adaptive"``
+takes the plan that scores best: for ``variance_reduction`` / ``sd_reduction`` the joint
+reduction of those cells (``path_variance_reduction(cells, noise, layers=...)``), for the other
+objectives the sum over them of the volume score less its lowest value. Ties keep the layer the
+vehicle is at, then the shallower layer, then the yo-yo. ``"yoyo"`` always flies the yo-yo,
+``"layer"`` (no depth plan) holds the vehicle's ``depth_m``. A leg starts at the state's
+``depth_m`` (the shallowest layer when None).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from auvsampler.grid import Cell, MissionGrid
+from auvsampler.model import FieldModel
+from auvsampler.planner.objectives import (
+    Objective,
+    SdReductionObjective,
+    VarianceReductionObjective,
+)
+from auvsampler.planner.state import Decision, Planner, PlannerState
+from auvsampler.vehicles.depth_profile import LegProfile, leg_profile
+
+
+def column_max(values: np.ndarray) -> np.ndarray:
+    """A volume (n_layers, nx, ny) as its best layer's value per column (NaN where no layer
+    is finite); a 2-D array as it is."""
+    arr = np.asarray(values, float)
+    if arr.ndim == 2:
+        return arr
+    finite = np.isfinite(arr)
+    best = np.where(finite, arr, -np.inf).max(axis=0)
+    return np.where(finite.any(axis=0), best, np.nan)
+
+
+def column_mean(values: np.ndarray) -> np.ndarray:
+    """A volume as the mean of each column's finite values (NaN where none); 2-D as it is."""
+    arr = np.asarray(values, float)
+    if arr.ndim == 2:
+        return arr
+    finite = np.isfinite(arr)
+    n = finite.sum(axis=0)
+    total = np.where(finite, arr, 0.0).sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(n > 0, total / np.maximum(n, 1), np.nan)
+
+
+@dataclass(frozen=True)
+class DepthPlan:
+    """One way to fly a leg: hold ``depth_m`` or, with ``yoyo_m``, a yo-yo between two depths;
+    ``cells``/``layers`` are the 3-D cells its track passes, ``gain`` its objective value."""
+
+    label: str
+    depth_m: float
+    yoyo_m: tuple[float, float] | None
+    end_depth_m: float
+    cells: tuple[Cell, ...]
+    layers: tuple[int, ...]
+    gain: float = 0.0
+
+
+class DepthChooser:
+    """Depth plans of legs on one grid, scored by an objective (see the module docstring)."""
+
+    def __init__(self, grid: MissionGrid, objective: Objective, mode: str,
+                 max_pitch_deg: float) -> None:
+        if grid.n_layers < 2:
+            raise ValueError("depth plans need a grid of several depth layers")
+        if not 0.0 < max_pitch_deg <= 90.0:
+            raise ValueError(f"max_pitch_deg={max_pitch_deg} must be in (0, 90]")
+        self.grid = grid
+        self.objective = objective
+        self.mode = mode
+        self.max_pitch_deg = float(max_pitch_deg)
+        self.depths_m = np.asarray(grid.depths_m, float)
+        self.deepest = grid.layer_ocean.sum(axis=0) - 1
+        """Index of each column's deepest sea layer (-1 on land): sea layers are contiguous
+        from the surface, land below the bottom."""
+        gaps = np.diff(self.depths_m)
+        slope = math.sin(math.radians(self.max_pitch_deg))
+        self._step_m = min(grid.cell_size_m / 4.0, float(gaps.min()) / slope / 2.0)
+
+    def plans(self, start: Cell, end: Cell, start_depth_m: float) -> list[DepthPlan]:
+        """The leg's candidate plans, in tie-break order (the layer of ``start_depth_m``
+        first, the other layers shallow to deep, the yo-yo last)."""
+        track, s_m = self._track(start, end)
+        sea = ~self.grid.land[track[:, 0], track[:, 1]]
+        deepest = int(self.deepest[track[sea, 0], track[sea, 1]].min()) if sea.any() else 0
+        deepest = max(deepest, 0)
+        here = self._nearest_layer(start_depth_m)
+        length_m = float(s_m[-1])
+        out = []
+        if self.mode == "adaptive" or deepest == 0:
+            for k in sorted(range(deepest + 1), key=lambda k: (k != here, k)):
+                d = float(self.depths_m[k])
+                profile = leg_profile(start_depth_m, d, None, length_m, self.max_pitch_deg)
+                out.append(self._plan(f"layer {k} ({d:g} m)", d, None, profile, track, s_m))
+        if deepest >= 1:
+            yoyo = (float(self.depths_m[0]), float(self.depths_m[deepest]))
+            profile = leg_profile(start_depth_m, yoyo[0], yoyo, length_m, self.max_pitch_deg)
+            out.append(self._plan(f"yo-yo {yoyo[0]:g}-{yoyo[1]:g} m", profile.end_depth_m,
+                                  yoyo, profile, track, s_m))
+        return out
+
+    def choose(self, model: FieldModel, visited: np.ndarray, start: Cell, end: Cell,
+               start_depth_m: float) -> DepthPlan:
+        """The best-scoring plan of the leg from ``start`` to ``end`` (first of equals)."""
+        plans = self.plans(start, end, start_depth_m)
+        if len(plans) == 1:
+            return plans[0]
+        gain = self._gain(model, visited)
+        scored = [replace(p, gain=gain(p)) for p in plans]
+        best = scored[0]
+        for p in scored[1:]:
+            if p.gain > best.gain * (1.0 + 1e-9) + 1e-300:
+                best = p
+        return best
+
+    # -- internals ----------------------------------------------------------------------------
+    def _nearest_layer(self, depth_m: float) -> int:
+        return int(np.abs(self.depths_m - float(depth_m)).argmin())
+
+    def _track(self, start: Cell, end: Cell) -> tuple[np.ndarray, np.ndarray]:
+        """The (ix, iy) of points every ``_step_m`` along the leg (its start too) and their
+        distances from the start (m)."""
+        e0, n0 = (float(v) for v in self.grid.cell_east_north_m(*start))
+        e1, n1 = (float(v) for v in self.grid.cell_east_north_m(*end))
+        length_m = math.hypot(e1 - e0, n1 - n0)
+        f = np.linspace(0.0, 1.0, max(2, int(math.ceil(length_m / self._step_m)) + 1))
+        ix, iy = self.grid.cell_of_east_north(e0 + f * (e1 - e0), n0 + f * (n1 - n0))
+        ix = np.clip(np.asarray(ix, int), 0, self.grid.nx - 1)
+        iy = np.clip(np.asarray(iy, int), 0, self.grid.ny - 1)
+        return np.stack([ix, iy], axis=1), f * length_m
+
+    def _plan(self, label: str, depth_m: float, yoyo_m: tuple[float, float] | None,
+              profile: LegProfile, track: np.ndarray, s_m: np.ndarray) -> DepthPlan:
+        layer = np.abs(profile.depth_at(s_m)[:, None] - self.depths_m[None, :]).argmin(axis=1)
+        sea = self.grid.layer_ocean[layer, track[:, 0], track[:, 1]]
+        pairs = dict.fromkeys(zip(track[sea, 0].tolist(), track[sea, 1].tolist(),
+                                  layer[sea].tolist(), strict=True))
+        cells = tuple((ix, iy) for ix, iy, _ in pairs)
+        layers = tuple(k for _, _, k in pairs)
+        return DepthPlan(label, float(depth_m), yoyo_m, float(profile.end_depth_m), cells,
+                         layers)
+
+    def _gain(self, model: FieldModel, visited: np.ndarray) -> Callable[[DepthPlan], float]:
+        """The value of a plan on the model as it stands."""
+        objective = self.objective
+        if isinstance(objective, VarianceReductionObjective | SdReductionObjective):
+            reduce = (model.path_variance_reduction
+                      if isinstance(objective, VarianceReductionObjective)
+                      else model.path_sd_reduction)
+            noise = objective.noise_var_c2
+
+            def joint(plan: DepthPlan) -> float:
+                if not plan.cells:
+                    return 0.0
+                return max(0.0, float(reduce(plan.cells, noise,  # type: ignore[call-arg]
+                                             layers=plan.layers)))
+            return joint
+        scores = np.asarray(objective.score_grid(model, visited), float)
+        finite = np.isfinite(scores)
+        floor = float(scores[finite].min()) if finite.any() else 0.0
+        per_cell = np.where(finite, scores - floor, 0.0)
+
+        def additive(plan: DepthPlan) -> float:
+            if not plan.cells:
+                return 0.0
+            ix, iy = zip(*plan.cells, strict=True)
+            return float(per_cell[list(plan.layers), list(ix), list(iy)].sum())
+        return additive
+
+
+class DepthPlanning:
+    """A planner whose legs get depth plans: it asks ``inner`` where to go, then
+    :class:`DepthChooser` how deep (see the module docstring)."""
+
+    def __init__(self, inner: Planner, chooser: DepthChooser) -> None:
+        self.inner = inner
+        self.chooser = chooser
+
+    @property
+    def plans_ahead(self) -> bool:
+        return bool(getattr(self.inner, "plans_ahead", True))
+
+    def decide(self, state: PlannerState) -> Decision:
+        decision = self.inner.decide(state)
+        if decision.waypoint is None:
+            return decision
+        start = (int(state.cell[0]), int(state.cell[1]))
+        depth = (self.chooser.grid.depths_m[0] if state.depth_m is None
+                 else float(state.depth_m))
+        plan = self.chooser.choose(state.model, state.visited, start, decision.waypoint, depth)
+        return replace(decision, depth_m=plan.depth_m, yoyo_m=plan.yoyo_m,
+                       end_depth_m=plan.end_depth_m,
+                       notes=(*decision.notes, f"depth: {plan.label}"))
