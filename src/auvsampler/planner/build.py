@@ -69,4 +69,5 @@ def build_planner(config: PlannerConfig, grid: MissionGrid, vehicle_index: int,
         planner = _PLANNERS[config.planner](config, grid, objective, region)
     if grid.n_layers == 1 or config.depth == "layer":
         return planner
-    return DepthPlanning(planner, DepthChooser(grid, objective, config.depth, max_pitch_deg))
+    return DepthPlanning(planner, DepthChooser(grid, objective, config.depth, max_pitch_deg,
+                                               config.yoyo_gain_factor))

@@ -13,11 +13,16 @@ then gives the chosen leg a depth plan, one of
 Each plan is flown from the depth the vehicle is at when the leg starts, changing depth at
 the vehicle's pitch limit (:func:`~auvsampler.vehicles.depth_profile.leg_profile`); the 3-D
 cells (cell, layer) its track passes are what it samples. ``[planner] depth = "adaptive"``
-takes the plan that scores best: for ``variance_reduction`` / ``sd_reduction`` the joint
-reduction of those cells (``path_variance_reduction(cells, noise, layers=...)``), for the other
-objectives the sum over them of the volume score less its lowest value. Ties keep the layer the
-vehicle is at, then the shallower layer, then the yo-yo. ``"yoyo"`` always flies the yo-yo,
-``"layer"`` (no depth plan) holds the vehicle's ``depth_m``. A leg starts at the state's
+scores each plan: for ``variance_reduction`` / ``sd_reduction`` by the joint reduction of
+those cells (``path_variance_reduction(cells, noise, layers=...)``), for the other objectives
+by the sum over them of the volume score less its lowest value. The best held layer is taken
+(ties keep the layer the vehicle is at, then the shallower layer) unless the yo-yo scores at
+least ``yoyo_gain_factor`` (default 1.5) times as much. A yo-yo always scores at least the
+best hold when it passes every layer in every cell, but it gives the map an observation for
+each pass through a layer (some thirty per 200 m cell over six layers against one), so it is
+flown where the layers are not explained by one of them (a short vertical correlation range,
+or layers left unsampled) and a layer is held where they are. ``"yoyo"`` always flies the
+yo-yo, ``"layer"`` (no depth plan) holds the vehicle's ``depth_m``. A leg starts at the state's
 ``depth_m`` (the shallowest layer when None).
 """
 
@@ -81,7 +86,7 @@ class DepthChooser:
     """Depth plans of legs on one grid, scored by an objective (see the module docstring)."""
 
     def __init__(self, grid: MissionGrid, objective: Objective, mode: str,
-                 max_pitch_deg: float) -> None:
+                 max_pitch_deg: float, yoyo_gain_factor: float = 1.5) -> None:
         if grid.n_layers < 2:
             raise ValueError("depth plans need a grid of several depth layers")
         if not 0.0 < max_pitch_deg <= 90.0:
@@ -90,6 +95,7 @@ class DepthChooser:
         self.objective = objective
         self.mode = mode
         self.max_pitch_deg = float(max_pitch_deg)
+        self.yoyo_gain_factor = float(yoyo_gain_factor)
         self.depths_m = np.asarray(grid.depths_m, float)
         self.deepest = grid.layer_ocean.sum(axis=0) - 1
         """Index of each column's deepest sea layer (-1 on land): sea layers are contiguous
@@ -122,16 +128,21 @@ class DepthChooser:
 
     def choose(self, model: FieldModel, visited: np.ndarray, start: Cell, end: Cell,
                start_depth_m: float) -> DepthPlan:
-        """The best-scoring plan of the leg from ``start`` to ``end`` (first of equals)."""
+        """The plan of the leg from ``start`` to ``end``: the best held layer (first of equals)
+        unless the yo-yo scores ``yoyo_gain_factor`` times as much."""
         plans = self.plans(start, end, start_depth_m)
         if len(plans) == 1:
             return plans[0]
         gain = self._gain(model, visited)
         scored = [replace(p, gain=gain(p)) for p in plans]
-        best = scored[0]
-        for p in scored[1:]:
+        holds = [p for p in scored if p.yoyo_m is None]
+        yoyo = [p for p in scored if p.yoyo_m is not None]
+        best = holds[0]
+        for p in holds[1:]:
             if p.gain > best.gain * (1.0 + 1e-9) + 1e-300:
                 best = p
+        if yoyo and yoyo[0].gain >= self.yoyo_gain_factor * best.gain:
+            return yoyo[0]
         return best
 
     # -- internals ----------------------------------------------------------------------------
