@@ -123,13 +123,20 @@ class GPConfig:
     def make_kernel(self) -> Kernel:
         return make_kernel(self.kernel, self.variance_c2, self.range_m)
 
-    def build(self, grid: MissionGrid, prior_mean_c: np.ndarray | float,
-              amplitude: np.ndarray | None = None) -> GridGP:
-        """A fresh :class:`GridGP` on ``grid`` with these (fixed) settings."""
-        if grid.n_layers > 1 and self.vertical_range_m is None:
+    def check_grid(self, grid: MissionGrid, learning: bool | None = None) -> None:
+        """Raise ValueError when these settings cannot map ``grid``: a grid of several depth
+        layers needs ``vertical_range_m`` unless it is learned (``learning``: whether it is,
+        default from ``learning``)."""
+        learned = self.learning == "online" if learning is None else learning
+        if grid.n_layers > 1 and self.vertical_range_m is None and not learned:
             raise ValueError(f"gp.vertical_range_m is needed on a grid of {grid.n_layers} depth "
                              "layers (or gp.fit = true or gp.learning = 'online', which "
                              "estimate it)")
+
+    def build(self, grid: MissionGrid, prior_mean_c: np.ndarray | float,
+              amplitude: np.ndarray | None = None) -> GridGP:
+        """A fresh :class:`GridGP` on ``grid`` with these (fixed) settings."""
+        self.check_grid(grid, learning=False)
         return GridGP(
             grid,
             prior_mean_c,

@@ -24,6 +24,7 @@ from auvsampler.mission.config import ConfigError, MissionConfig
 from auvsampler.mission.lawnmower import lawnmower_route
 from auvsampler.mission.premission import MissionFields, build_mission_fields
 from auvsampler.planner import build_planner
+from auvsampler.planner.build import check_layers_planned
 from auvsampler.planner.config import PlannerConfig
 from oceanserver import OceanField, open_field
 
@@ -154,6 +155,10 @@ def open_mission(mission: MissionConfig, duration_s: float | None = None) -> Mis
         truth_time_posix_s=mission.truth.time_posix_s(), depths_m=g.depths_m,
     )
     gp, fit = mission.gp.resolved(fields.grid, fields.steps_c, mission.prior)
+    try:
+        gp.check_grid(fields.grid)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from exc
     mission = replace(mission, gp=gp)
     for v in mission.vehicles:
         if fields.grid.land[v.start_cell]:
@@ -162,6 +167,12 @@ def open_mission(mission: MissionConfig, duration_s: float | None = None) -> Mis
     if not duration > 0:
         raise ConfigError(f"mission duration must be positive, got {duration} s")
     vehicles = resolve_vehicles(mission, fields.grid, duration)
+    for v in vehicles:
+        if v.planner is not None:
+            try:
+                check_layers_planned(v.planner, fields.grid)
+            except ValueError as exc:
+                raise ConfigError(f"vehicle {v.name!r}: {exc}") from exc
     return MissionSetup(mission, field, fields, fit, duration, vehicles)
 
 

@@ -16,8 +16,18 @@ from auvsampler.planner.sweep import SweepPlanner
 from auvsampler.planner.transects import TransectPlanner
 from auvsampler.vehicles.depth_profile import DEFAULT_MAX_PITCH_DEG
 
+DEPTH_PLANNERS = ("greedy", "sweep")
+"""The planners whose legs get depth plans on a grid of several layers."""
 _PLANNERS = {"greedy": GreedyPlanner, "lookahead": LookaheadPlanner,
              "transects": TransectPlanner, "sweep": SweepPlanner}
+
+
+def check_layers_planned(config: PlannerConfig, grid: MissionGrid) -> None:
+    """Raise ValueError when the planner cannot plan the grid's depth layers (only the greedy
+    and sweep planners give their legs depth plans)."""
+    if grid.n_layers > 1 and config.planner not in DEPTH_PLANNERS:
+        raise ValueError(f"planner.planner = {config.planner!r} plans one depth layer; a grid "
+                         f"of {grid.n_layers} layers needs planner = 'greedy' or 'sweep'")
 
 
 def build_planner(config: PlannerConfig, grid: MissionGrid, vehicle_index: int,
@@ -58,9 +68,7 @@ def build_planner(config: PlannerConfig, grid: MissionGrid, vehicle_index: int,
         noise_var_c2=config.noise_var_c2,
         mix=config.mix,
     )
-    if grid.n_layers > 1 and config.planner not in ("greedy", "sweep"):
-        raise ValueError(f"planner.planner = {config.planner!r} plans one depth layer; a grid "
-                         f"of {grid.n_layers} layers needs planner = 'greedy' or 'sweep'")
+    check_layers_planned(config, grid)
     if config.planner == "sweep":
         planner: Planner = SweepPlanner(config, grid, objective, region, steps_c=steps_c)
     elif config.transect_axis == "auto":

@@ -1,0 +1,212 @@
+"""A mission over several depth layers: depth plans, samples at their own depth, per-layer
+metrics, the shipped ``volume`` scenario and config errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from auvsampler.agent.core import DecisionCore
+from auvsampler.drive.simulated import run_mission
+from auvsampler.gp.gridgp import GridGP
+from auvsampler.gp.kernels import make_kernel
+from auvsampler.grid import MissionGrid
+from auvsampler.mission.config_parse import mission_from_dict
+from auvsampler.mission.scenarios import load_scenario, scenario_names
+from auvsampler.model import Observation
+from auvsampler.planner import PlannerConfig, PlannerState, build_planner
+from auvsampler.planner.depth import DepthChooser, column_max, column_mean
+from auvsampler.planner.objectives import VarianceReductionObjective
+from auvsampler.runs.reader import RunFolder
+
+MISSION = """
+name = "small-volume"
+duration_h = 1.2
+[grid]
+nx = 12
+ny = 12
+cell_size_m = 200.0
+depths_m = [0.5, 3.0, 8.0]
+[truth]
+time = "last"
+[gp]
+kernel = "matern32"
+variance_c2 = 0.002
+range_m = 4000.0
+noise_var_c2 = 1e-6
+vertical_range_m = 10.0
+[planner]
+planner = "greedy"
+objective = "variance_reduction"
+[communication]
+mode = "perfect"
+[[vehicles]]
+name = "lauv-simulator-1"
+start_cell = [0, 0]
+speed_m_s = 1.6
+depth_m = 0.5
+"""
+GRID = MissionGrid(63.47, 7.52, 8, 8, 200.0, depths_m=(0.5, 3.0, 8.0))
+NOISE = 1e-6
+
+
+def _mission(**planner: object):
+    raw = tomllib.loads(MISSION)
+    raw["planner"].update(planner)
+    return mission_from_dict(raw)
+
+
+def _run(tmp_path: Path, name: str, **planner: object) -> RunFolder:
+    run_mission(_mission(**planner), tmp_path / name)
+    return RunFolder.load(tmp_path / name)
+
+
+def _decisions(run_dir: Path) -> list[dict]:
+    return [json.loads(line) for line in (run_dir / "decisions.jsonl").read_text().splitlines()]
+
+
+def test_a_small_volume_mission_samples_several_layers_and_reports_each(tmp_path):
+    run = _run(tmp_path, "adaptive")
+    layers = set(run.samples["layer"].tolist())
+    assert len(layers) > 1 and layers <= {0, 1, 2}
+    assert len(set(run.cells["layer"].tolist())) > 1
+    # each sample row carries its own depth, of its own layer
+    depth = np.asarray(run.samples["depth_m"], float)
+    nearest = np.abs(depth[:, None] - np.array(GRID.depths_m)[None, :]).argmin(axis=1)
+    assert (nearest == np.asarray(run.samples["layer"], int)).all()
+    assert depth.max() > 3.0
+    final = run.metrics_for("combined")
+    for k in range(3):
+        assert np.isfinite(final[f"mae_c_layer{k}"]).all()
+    assert final["mae_c"][-1] < final["mae_c"][0]
+    plans = [d for d in _decisions(tmp_path / "adaptive") if d.get("waypoint")]
+    assert plans and all("depth_m" in d for d in plans)
+    assert all(any(n.startswith("depth: ") for n in d["notes"]) for d in plans)
+
+
+def test_depth_layer_holds_the_vehicle_depth(tmp_path):
+    run = _run(tmp_path, "layer", depth="layer")
+    assert set(run.samples["depth_m"].tolist()) == {0.5}
+    assert set(run.samples["layer"].tolist()) == {0}
+    assert not any("depth_m" in d for d in _decisions(tmp_path / "layer"))
+
+
+def test_depth_yoyo_flies_every_leg_as_a_yoyo(tmp_path):
+    run = _run(tmp_path, "yoyo", depth="yoyo")
+    plans = [d for d in _decisions(tmp_path / "yoyo") if d.get("waypoint")]
+    assert plans and all(d["yoyo_m"] == [0.5, 8.0] for d in plans)
+    assert set(run.samples["layer"].tolist()) == {0, 1, 2}
+
+
+def _gp(layer_sampled: int | None) -> GridGP:
+    gp = GridGP(GRID, 7.0, make_kernel("matern32", 0.002, 3000.0), vertical_range_m=6.0)
+    if layer_sampled is not None:
+        gp.assimilate([Observation((ix, iy), 7.0, NOISE, f"d/{ix}/{iy}", 0.0, "d",
+                                   layer_sampled)
+                       for ix in range(GRID.nx) for iy in range(GRID.ny)])
+    return gp
+
+
+@pytest.mark.parametrize("dense", [0, 2])
+def test_a_densely_sampled_layer_is_not_chosen_over_an_unsampled_one(dense):
+    chooser = DepthChooser(GRID, VarianceReductionObjective(NOISE), "adaptive", 15.0)
+    start_depth = GRID.depths_m[dense]  # the tie-break would keep the vehicle there
+    plan = chooser.choose(_gp(dense), np.zeros(GRID.shape, bool), (0, 0), (0, 4), start_depth)
+    assert plan.yoyo_m is None and plan.depth_m != GRID.depths_m[dense]
+    plans = chooser.plans((0, 0), (0, 4), start_depth)
+    assert [p.yoyo_m is None for p in plans] == [True, True, True, False]
+    assert plans[0].depth_m == start_depth  # first in the tie-break: where the vehicle is
+
+
+def test_the_yoyo_is_flown_when_it_scores_the_factor_over_the_best_layer():
+    gp = _gp(None)
+    eager = DepthChooser(GRID, VarianceReductionObjective(NOISE), "adaptive", 15.0,
+                         yoyo_gain_factor=1.0)
+    plan = eager.choose(gp, np.zeros(GRID.shape, bool), (0, 0), (0, 4), 0.5)
+    assert plan.yoyo_m == (0.5, 8.0) and set(plan.layers) == {0, 1, 2}
+    reluctant = DepthChooser(GRID, VarianceReductionObjective(NOISE), "adaptive", 15.0,
+                             yoyo_gain_factor=100.0)
+    assert reluctant.choose(gp, np.zeros(GRID.shape, bool), (0, 0), (0, 4), 0.5).yoyo_m is None
+
+
+def test_a_leg_over_shallow_water_keeps_above_the_bottom():
+    layer_land = np.zeros(GRID.volume_shape, bool)
+    layer_land[2, 0, :] = True  # the deepest layer is below the bottom along column ix = 0
+    grid = GRID.with_land(layer_land=layer_land)
+    chooser = DepthChooser(grid, VarianceReductionObjective(NOISE), "yoyo", 15.0)
+    (plan,) = chooser.plans((0, 0), (0, 4), 0.5)
+    assert plan.yoyo_m == (0.5, 3.0) and 2 not in plan.layers
+
+
+def test_the_greedy_planner_gives_its_leg_a_depth_plan():
+    planner = build_planner(PlannerConfig(planner="greedy", objective="variance_reduction",
+                                          noise_var_c2=NOISE), GRID, 0, 1)
+    state = PlannerState(cell=(0, 0), model=_gp(0), visited=np.zeros(GRID.shape, bool),
+                         iteration=0, depth_m=0.5)
+    decision = planner.decide(state)
+    assert decision.waypoint is not None and decision.depth_m in GRID.depths_m[1:]
+    core = DecisionCore(name="v", grid=GRID, model=_gp(0), planner=planner, depth_m=0.5,
+                        speed_m_s=1.6, noise_var_c2=NOISE, start_cell=(0, 0))
+    wp = core.start(0.0)
+    assert wp is not None and wp.depth_m == decision.depth_m and wp.yoyo_m is None
+
+
+def test_one_layer_planners_are_unchanged():
+    one = MissionGrid(63.47, 7.52, 8, 8, 200.0)
+    planner = build_planner(PlannerConfig(planner="greedy"), one, 0, 1)
+    assert type(planner).__name__ == "GreedyPlanner"
+    assert column_max(np.ones((3, 3))).shape == (3, 3)
+    vol = np.array([[[1.0, np.nan]], [[3.0, np.nan]]])
+    assert column_max(vol).tolist()[0][0] == 3.0 and np.isnan(column_max(vol)[0, 1])
+    assert column_mean(vol)[0, 0] == 2.0 and np.isnan(column_mean(vol)[0, 1])
+
+
+def test_the_volume_scenario_is_shipped():
+    assert "volume" in scenario_names()
+    mission = load_scenario("volume")
+    assert len(mission.grid.depths_m) == 6 and len(mission.vehicles) == 2
+    assert mission.planner_config(mission.vehicles[0]).depth == "adaptive"
+    assert mission.gp.learning == "online" and mission.duration_h == 13.0
+
+
+def _sim_error(tmp_path: Path, text: str) -> str:
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    done = subprocess.run([sys.executable, "-m", "auvsampler", "sim", str(path), "--out",
+                           str(tmp_path / "out"), "--no-progress"],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and not (tmp_path / "out").exists()
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1, done.stderr
+    return lines[0]
+
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    ('planner = "greedy"', 'planner = "greedy"\ndepth = "deep"',
+     "planner.depth must be one of adaptive, yoyo, layer, got 'deep'"),
+    ('planner = "greedy"', 'planner = "greedy"\nyoyo_gain_factor = 0',
+     "planner.yoyo_gain_factor must be greater than 0"),
+    ('planner = "greedy"', 'planner = "lookahead"',
+     "planner.planner = 'lookahead' plans one depth layer; a grid of 3 layers needs"),
+    ("vertical_range_m = 10.0\n", "",
+     "gp.vertical_range_m is needed on a grid of 3 depth layers"),
+])
+def test_config_errors_are_one_line(tmp_path, old, new, message):
+    assert message in _sim_error(tmp_path, MISSION.replace(old, new, 1))
+
+
+def test_a_learning_gp_maps_the_volume_and_learns_its_vertical_range(tmp_path):
+    raw = tomllib.loads(MISSION)
+    raw["gp"] = {"kernel": "matern32", "learning": "online", "noise_var_c2": 1e-6}
+    raw["duration_h"] = 0.6
+    result = run_mission(mission_from_dict(raw), tmp_path / "learn")
+    gp = result.summary["gp"]
+    assert gp["premission"]["vertical_range_m"] > 0
+    run = RunFolder.load(tmp_path / "learn")
+    assert len(set(run.cells["layer"].tolist())) > 1
