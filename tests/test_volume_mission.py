@@ -9,21 +9,29 @@ import sys
 import tomllib
 from pathlib import Path
 
+import imcpy
 import numpy as np
 import pytest
+from test_actor_e2e import Sims, assert_no_plan_trouble, start_actors
 
+from auvsampler import default_data_file
 from auvsampler.agent.core import DecisionCore
+from auvsampler.drive.actor_settings import log_file
 from auvsampler.drive.simulated import run_mission
 from auvsampler.gp.gridgp import GridGP
 from auvsampler.gp.kernels import make_kernel
 from auvsampler.grid import MissionGrid
-from auvsampler.mission.config_parse import mission_from_dict
+from auvsampler.imc.lsf import read_lsf
+from auvsampler.mission.config_parse import load_mission, mission_from_dict
 from auvsampler.mission.scenarios import load_scenario, scenario_names
 from auvsampler.model import Observation
 from auvsampler.planner import PlannerConfig, PlannerState, build_planner
 from auvsampler.planner.depth import DepthChooser, column_max, column_mean
 from auvsampler.planner.objectives import VarianceReductionObjective
 from auvsampler.runs.reader import RunFolder
+from auvsampler.runs.sample_log import read_log
+from oceanserver.server import ServerThread
+from oceanserver.sinmod import SinmodField
 
 MISSION = """
 name = "small-volume"
@@ -210,3 +218,77 @@ def test_a_learning_gp_maps_the_volume_and_learns_its_vertical_range(tmp_path):
     assert gp["premission"]["vertical_range_m"] > 0
     run = RunFolder.load(tmp_path / "learn")
     assert len(set(run.cells["layer"].tolist())) > 1
+
+
+ACTOR_MISSION = """
+name = "volume-loopback"
+duration_h = 1.0
+[grid]
+nx = 12
+ny = 12
+cell_size_m = 100.0
+depths_m = [0.5, 3.0, 8.0]
+[gp]
+kernel = "matern32"
+variance_c2 = 0.002
+range_m = 3000.0
+noise_var_c2 = 1e-6
+vertical_range_m = 10.0
+[planner]
+planner = "greedy"
+objective = "variance_reduction"
+[output]
+metrics_interval_s = 120.0
+snapshot_interval_s = 300.0
+[[vehicles]]
+name = "lauv-simulator-1"
+start_cell = [0, 0]
+planner = { depth = "yoyo" }
+[[vehicles]]
+name = "lauv-simulator-2"
+start_cell = [0, 11]
+"""
+
+
+@pytest.fixture
+def ocean():
+    srv = ServerThread(SinmodField.open(default_data_file()), port=0)
+    srv.start()
+    yield srv
+    srv.stop()
+
+
+def test_actors_beside_vehicle_sims_fly_depth_plans(tmp_path, ocean):
+    path = tmp_path / "mission.toml"
+    path.write_text(ACTOR_MISSION)
+    mission = load_mission(path)
+    names = [v.name for v in mission.vehicles]
+    fleet = Sims(names, speed_factor=100.0)
+    try:
+        out = tmp_path / "runs"
+        actors = start_actors(mission, names, out, fleet, ocean.address[1],
+                              duration_s=0.25 * 3600)
+        summaries = {n: a.join() for n, a in actors.items()}
+    finally:
+        fleet.close()
+    for name, at in actors.items():
+        assert at.error is None, at.error
+        pv = summaries[name]["per_vehicle"][name]
+        assert pv["waypoints_reached"] >= 4 and pv["observations"] >= 10, pv
+        assert_no_plan_trouble(out, name)
+        log = read_log(log_file(out / name, name))
+        samples = [r for r in log if r["k"] == "sample"]
+        assert len({r["layer"] for r in samples}) > 1  # each sample at its own depth
+        assert max(r["depth_m"] for r in samples) > 2.0
+        decisions = [r["record"] for r in log if r["k"] == "decision"
+                     and r["record"].get("waypoint")]
+        assert decisions and all("depth_m" in d for d in decisions)
+        run = RunFolder.load(out / name)
+        assert len(set(run.cells["layer"].tolist())) > 1
+        assert "mae_c_layer2" in run.metrics_for(name).columns
+        lsf = list(read_lsf(out / name / f"imc-{name}" / "Data.lsf.gz"))
+        zs = {round(m.z.value, 1) for m in lsf if isinstance(m, imcpy.Reference)}
+        assert len(zs) > 1, zs  # References at more than one depth
+    yoyo = [r["record"] for r in read_log(log_file(out / names[0], names[0]))
+            if r["k"] == "decision" and r["record"].get("waypoint")]
+    assert all(d["yoyo_m"] == [0.5, 8.0] for d in yoyo)
