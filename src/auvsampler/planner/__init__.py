@@ -5,7 +5,8 @@
 nothing left, budget spent): it stops with a ``stop_reason`` instead. Modules: ``config``
 (the ``[planner]`` table), ``objectives`` (score grids and path gains), ``regions`` (partitions,
 Voronoi, peer exclusion, safety radius), ``paths`` (move rules, Dijkstra, the seed's A*),
-``selection`` (candidates, relaxations, waypoints), ``greedy`` and ``lookahead``.
+``selection`` (candidates, relaxations, waypoints), ``greedy`` and ``lookahead``, ``depth``
+(depth plans of legs on a grid of several depth layers).
 
 A planner keeps only caches (its move graph and A* node grid), never mission state: the same
 state always gives the same decision, so a restarted agent resumes where it was. One planner
