@@ -17,6 +17,7 @@ from test_actor_e2e import Sims, assert_no_plan_trouble, start_actors
 from auvsampler import default_data_file
 from auvsampler.agent.core import DecisionCore
 from auvsampler.drive.actor_settings import log_file
+from auvsampler.drive.replay import logged_decisions, replay_decisions
 from auvsampler.drive.simulated import run_mission
 from auvsampler.gp.gridgp import GridGP
 from auvsampler.gp.kernels import make_kernel
@@ -283,6 +284,10 @@ def test_actors_beside_vehicle_sims_fly_depth_plans(tmp_path, ocean):
         decisions = [r["record"] for r in log if r["k"] == "decision"
                      and r["record"].get("waypoint")]
         assert decisions and all("depth_m" in d for d in decisions)
+        # the logged inputs, fed to a core built as the fast simulator builds it, give the
+        # same decisions, depth plans included
+        logged = logged_decisions(log_file(out / name, name))
+        assert replay_decisions(mission, log_file(out / name, name), name) == logged
         run = RunFolder.load(out / name)
         assert len(set(run.cells["layer"].tolist())) > 1
         assert "mae_c_layer2" in run.metrics_for(name).columns

@@ -22,8 +22,8 @@ from auvsampler.mission.config import MissionConfig
 from auvsampler.model import Observation
 from auvsampler.runs.sample_log import read_log
 
-DECISION_KEYS = ("iteration", "cell", "waypoint", "target", "stop_reason")
-"""What a decision is compared by."""
+DECISION_KEYS = ("iteration", "cell", "waypoint", "target", "stop_reason", "depth_m", "yoyo_m")
+"""What a decision is compared by (the depth plan: on a grid of several layers)."""
 
 
 class ReplayError(ValueError):
@@ -58,7 +58,8 @@ def replay_decisions(mission: MissionConfig, log_path: str | Path, vehicle: str
     def feed_samples() -> None:
         if samples:
             core.add_samples(*(np.array([r[k] for r in samples], float)
-                               for k in ("t", "lat_deg", "lon_deg", "value_c")))
+                               for k in ("t", "lat_deg", "lon_deg", "value_c")),
+                             layers=np.array([int(r.get("layer", 0)) for r in samples]))
             samples.clear()
 
     for r in records[1:]:
@@ -73,7 +74,8 @@ def replay_decisions(mission: MissionConfig, log_path: str | Path, vehicle: str
         elif kind == "peer_cell":
             core.merge_peer_observations([Observation(
                 (int(r["ix"]), int(r["iy"])), float(r["value_c"]), float(r["noise_var_c2"]),
-                str(r["id"]), float(r["t"]), str(r["source"]))], peer=str(r["source"]))
+                str(r["id"]), float(r["t"]), str(r["source"]), int(r.get("layer", 0)))],
+                peer=str(r["source"]))
         elif kind == "peer_state":
             dest, pos = r.get("destination"), r.get("position_m")
             core.set_peer_state(str(r["peer"]), float(r["t"]),
