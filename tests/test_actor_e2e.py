@@ -326,10 +326,17 @@ def test_a_silent_peer_is_done_without_and_merged_later(tmp_path, mission, ocean
     fleet = sims(names, speed_factor=100.0)
     out = tmp_path / "runs"
     actors = start_actors(mission, names, out, fleet, ocean.address[1], duration_s=0.35 * 3600,
-                          peer_silence_s=60.0)
+                          peer_silence_s=120.0)  # 1.2 s of wall time: a busy machine
     quiet, other = actors[names[0]].actor, actors[names[1]].actor
+
+    def heard(actor: MissionActor, peer: str) -> bool:
+        state = actor.core.peers.get(peer) if actor.runner is not None else None
+        return state is not None and state.heard_time_s > -math.inf
+
     try:
-        wait_for(lambda: quiet.mission_time_s > 200, 60, "mission time 200 s")
+        # on a busy machine one actor may start seconds (hundreds of mission seconds) later
+        wait_for(lambda: quiet.mission_time_s > 200 and heard(quiet, names[1])
+                 and heard(other, names[0]), 90, "mission time 200 s, each heard by the other")
         cut = LinkModel(CommunicationConfig(mode="link", loss_probability=1.0),
                         np.random.default_rng(0))
         quiet.set_link_model(cut)
