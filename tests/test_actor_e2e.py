@@ -326,7 +326,7 @@ def test_a_silent_peer_is_done_without_and_merged_later(tmp_path, mission, ocean
     fleet = sims(names, speed_factor=100.0)
     out = tmp_path / "runs"
     actors = start_actors(mission, names, out, fleet, ocean.address[1], duration_s=0.35 * 3600,
-                          peer_silence_s=120.0)  # 1.2 s of wall time: a busy machine
+                          peer_silence_s=120.0)  # 1.2 s of wall time at 100x
     quiet, other = actors[names[0]].actor, actors[names[1]].actor
 
     def heard(actor: MissionActor, peer: str) -> bool:
