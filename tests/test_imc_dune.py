@@ -166,23 +166,21 @@ start_cell = [0, 0]
 """
 
 
-@pytest.mark.timeout(900)
-def test_actor_drives_dune_for_a_few_waypoints(dune, tmp_path):
-    """`auvsampler run --place` against DUNE: placement, FollowReference, sampling, the end."""
+def _actor_beside_dune(dune, tmp_path, mission_text: str, waypoints: int) -> tuple[dict, Path]:
+    """`auvsampler run --place` of ``mission_text`` against DUNE until ``waypoints`` are
+    reached; returns the run's summary of the vehicle and its run folder."""
     import threading
 
     from auvsampler import default_data_file
     from auvsampler.drive.actor import MissionActor
     from auvsampler.drive.actor_settings import ActorSettings
-    from auvsampler.imc.lsf import read_lsf
     from auvsampler.mission.config_parse import load_mission
-    from auvsampler.runs.sample_log import read_log
     from oceanserver.server import ServerThread
     from oceanserver.sinmod import SinmodField
 
     name, proc, log_path = dune
     mission_file = tmp_path / "mission.toml"
-    mission_file.write_text(ACTOR_MISSION.format(name=name))
+    mission_file.write_text(mission_text.format(name=name))
     mission = load_mission(mission_file)
     ocean = ServerThread(SinmodField.open(default_data_file()), port=0)
     ocean.start()
@@ -197,13 +195,12 @@ def test_actor_drives_dune_for_a_few_waypoints(dune, tmp_path):
         except BaseException as exc:  # noqa: BLE001 - reported below
             result["error"] = exc
 
-    t0 = time.monotonic()
     thread = threading.Thread(target=run, daemon=True)
     thread.start()
     try:
         deadline = time.monotonic() + 600
-        while actor.waypoints_reached < 3 and thread.is_alive():
-            assert time.monotonic() < deadline, "fewer than 3 waypoints in 600 s"
+        while actor.waypoints_reached < waypoints and thread.is_alive():
+            assert time.monotonic() < deadline, f"fewer than {waypoints} waypoints in 600 s"
             assert proc.poll() is None, f"DUNE exited: see {log_path}"
             time.sleep(0.5)
         actor.request_finish("enough waypoints")
@@ -211,8 +208,27 @@ def test_actor_drives_dune_for_a_few_waypoints(dune, tmp_path):
     finally:
         ocean.stop()
     assert not thread.is_alive() and "error" not in result, result.get("error")
-    summary = result["summary"]
-    pv = summary["per_vehicle"][name]
+    return result["summary"]["per_vehicle"][name], out
+
+
+def _no_plan_trouble(lsf: list) -> list[str]:
+    """The plan replies of a log (asserting no FollowReference timeout)."""
+    timeouts = [m for m in lsf if isinstance(m, imcpy.FollowRefState)
+                and m.state == imcpy.FollowRefState.StateEnum.TIMEOUT]
+    assert not timeouts
+    return [m.info for m in lsf if isinstance(m, imcpy.PlanControl)
+            and m.type != imcpy.PlanControl.TypeEnum.REQUEST]
+
+
+@pytest.mark.timeout(900)
+def test_actor_drives_dune_for_a_few_waypoints(dune, tmp_path):
+    """`auvsampler run --place` against DUNE: placement, FollowReference, sampling, the end."""
+    from auvsampler.imc.lsf import read_lsf
+    from auvsampler.runs.sample_log import read_log
+
+    name = dune[0]
+    t0 = time.monotonic()
+    pv, out = _actor_beside_dune(dune, tmp_path, ACTOR_MISSION, waypoints=3)
     assert pv["waypoints_reached"] >= 3 and pv["plan_restarts"] == 0
     assert pv["samples"] > 60 and pv["observations"] >= 2
     records = read_log(out / f"agent-{name}.log")
@@ -223,16 +239,48 @@ def test_actor_drives_dune_for_a_few_waypoints(dune, tmp_path):
     kinds = {type(m).__name__ for m in lsf}
     assert {"Announce", "Heartbeat", "EstimatedState", "GpsFix", "Reference",
             "FollowRefState", "PlanControl", "PlanControlState"} <= kinds
-    replies = [m.info for m in lsf if isinstance(m, imcpy.PlanControl)
-               and m.type != imcpy.PlanControl.TypeEnum.REQUEST]
+    replies = _no_plan_trouble(lsf)
     assert "plan completed" in replies  # the MANDONE at the end
-    timeouts = [m for m in lsf if isinstance(m, imcpy.FollowRefState)
-                and m.state == imcpy.FollowRefState.StateEnum.TIMEOUT]
-    assert not timeouts
     times = [r["t"] for r in reached]
     print(f"\nactor beside DUNE: {len(reached)} waypoints in {time.monotonic() - t0:.0f} s wall, "
           f"reached at mission s {', '.join(f'{t:.0f}' for t in times)}; "
           f"samples {pv['samples']}, cells {pv['observations']}, replies {replies}")
+
+
+VOLUME_MISSION = ACTOR_MISSION.replace("cell_size_m = 50.0", """cell_size_m = 50.0
+depths_m = [0.5, 2.5, 4.5]""").replace('[[vehicles]]', """[gp]
+learning = "online"
+[planner]
+planner = "greedy"
+depth = "yoyo"
+[[vehicles]]""")
+
+
+@pytest.mark.timeout(900)
+def test_actor_drives_dune_through_a_volume_mission(dune, tmp_path):
+    """A three-layer mission whose every leg is a yo-yo, with DUNE's lauv-simulator-1: its
+    EstimatedState depth reaches every Reference's depth within the vertical tolerance (1 m in
+    lauv-simulator-1's configuration), the samples fill more than one layer, no plan error."""
+    from auvsampler.imc.lsf import read_lsf
+    from auvsampler.runs.sample_log import read_log
+
+    name = dune[0]
+    pv, out = _actor_beside_dune(dune, tmp_path, VOLUME_MISSION, waypoints=3)
+    assert pv["waypoints_reached"] >= 3 and pv["plan_restarts"] == 0
+    records = read_log(out / f"agent-{name}.log")
+    layers = {r["layer"] for r in records if r["k"] == "sample"}
+    assert len(layers) >= 2, layers
+    lsf = list(read_lsf(out / f"imc-{name}" / "Data.lsf.gz"))
+    assert "plan completed" in _no_plan_trouble(lsf)
+    depths_m = [m.depth for m in lsf if isinstance(m, imcpy.EstimatedState)]
+    wanted = sorted({round(m.z.value, 2) for m in lsf if isinstance(m, imcpy.Reference)
+                     and m.z is not None})
+    assert len(wanted) >= 2, wanted
+    closest = {z: min(abs(d - z) for d in depths_m) for z in wanted}
+    assert max(closest.values()) <= 1.0, closest
+    print(f"\nvolume mission beside DUNE: reference depths {wanted} m, closest EstimatedState "
+          f"depth off by {', '.join(f'{v:.2f}' for v in closest.values())} m; sample layers "
+          f"{sorted(layers)}")
 
 
 @pytest.mark.timeout(600)
