@@ -206,12 +206,15 @@ class KernelConvolution:
     With a per-cell amplitude ``a``, ``K = diag(a) C diag(a)`` with ``C`` stationary, so the
     vectors are scaled by ``a`` before and after the convolution. On several layers each layer
     is convolved alone (zero on its own land) and the results are mixed by the layers'
-    correlation matrix before each layer's sea cells are gathered.
+    correlation matrix before each layer's sea cells are gathered; their transforms are pruned
+    (the padding's zero rows are not transformed, the padding's rows of the result not
+    inverted) and made for a block of rows at once.
     """
 
     def __init__(self, cells: OceanCells, kernel: Kernel, chunk_rows: int = 32) -> None:
         g = cells.grid
         self.cells = cells
+        self.kernel = kernel
         self.chunk_rows = max(1, chunk_rows // cells.n_layers)
         self.shape = (
             scipy.fft.next_fast_len(2 * g.nx - 1, real=True),
@@ -228,9 +231,24 @@ class KernelConvolution:
         v = cells.vertical
         self._mix = v
         self._mix2 = None if v is None else v * v
+        if v is not None:
+            self.chunk_rows = chunk_rows
+            self._groups = _land_groups(g.layer_land[: cells.n_layers])
+            sea = ~g.layer_land[[layers[0] for layers in self._groups]].reshape(
+                len(self._groups), -1)
+            a2 = np.ones(g.n_cells)
+            if cells.amplitude is not None:
+                a2[cells.plane] = cells.amplitude**2
+            #: ``(groups, nx * ny)``: each group of equal land's sea cells, times ``a^2``
+            self._group_weight = sea * a2
+            self._in_group = np.zeros((cells.n_layers, len(self._groups)))
+            for col, layers in enumerate(self._groups):
+                self._in_group[layers, col] = 1.0
 
     def _convolve(self, vectors: np.ndarray, khat: np.ndarray, mix: np.ndarray | None
                   ) -> np.ndarray:
+        if mix is not None:
+            return self._convolve_volume(vectors, khat, mix)
         c = self.cells
         nx, ny = c.grid.shape
         lead = () if mix is None else (c.n_layers,)
@@ -251,6 +269,63 @@ class KernelConvolution:
             out[start : start + k] = full.reshape(k, -1)[:, c.flat]
         return out
 
+    def _planes(self, planes: np.ndarray, khat: np.ndarray) -> np.ndarray:
+        """Each ``(nx, ny)`` plane of ``planes`` (``(..., nx, ny)``) convolved with the table
+        of ``khat``, cropped to the grid."""
+        nx, ny = self.cells.grid.shape
+        px, py = self.shape
+        spec = scipy.fft.rfft(planes, n=py, axis=-1, workers=-1)
+        spec = scipy.fft.fft(spec, n=px, axis=-2, workers=-1, overwrite_x=True)
+        spec *= khat
+        spec = scipy.fft.ifft(spec, axis=-2, workers=-1, overwrite_x=True)[..., :nx, :]
+        return scipy.fft.irfft(spec, n=py, axis=-1, workers=-1)[..., :ny]
+
+    def _convolve_volume(self, vectors: np.ndarray, khat: np.ndarray, mix: np.ndarray
+                         ) -> np.ndarray:
+        """A volume's ``_convolve``: every layer of a block of rows transformed at once."""
+        c = self.cells
+        nx, ny = c.grid.shape
+        vectors = np.atleast_2d(vectors)
+        out = np.empty_like(vectors, dtype=float)
+        for start in range(0, vectors.shape[0], self.chunk_rows):
+            block = vectors[start : start + self.chunk_rows]
+            k = block.shape[0]
+            on_grid = np.zeros((k, c.n_layers * nx * ny))
+            on_grid[:, c.flat] = block
+            full = self._planes(on_grid.reshape(k, c.n_layers, nx, ny), khat)
+            mixed = np.matmul(mix, full.reshape(k, c.n_layers, nx * ny))
+            out[start : start + k] = mixed.reshape(k, -1)[:, c.flat]
+        return out
+
+    def kernel_square_rows(self, rows: np.ndarray, at: np.ndarray) -> np.ndarray:
+        """``(K K)[rows, at]`` of a volume: rows of ``K`` times ``K`` at the state indices
+        ``at``, one plane convolution per group of layers of equal land (not one per layer).
+
+        Row ``j`` of ``K`` is ``a_j a_x k(x_j - x) V[l_j, m]`` on layer ``m``'s sea, so
+        ``(K K)_j,(l, x) = a_j a_x sum_g (sum_{m in g} V[l, m] V[l_j, m])
+        conv(k_j a^2 sea_g)(x)`` over the groups ``g`` of layers sharing a land mask."""
+        c = self.cells
+        assert self._mix is not None
+        rows = np.asarray(rows, dtype=np.intp)
+        at = np.asarray(at, dtype=np.intp)
+        nx, ny = c.grid.shape
+        groups = len(self._groups)
+        out = np.empty((rows.size, at.size))
+        step = max(1, self.chunk_rows * c.n_layers // groups)
+        for start in range(0, rows.size, step):
+            part = rows[start : start + step]
+            k = part.size
+            planes = c._plane_kernel(self.kernel, part)[:, None, :] * self._group_weight
+            conv = self._planes(planes.reshape(k, groups, nx, ny), self._khat)
+            conv = conv.reshape(k, groups, nx * ny)[:, :, c.plane[at]]  # (k, g, at)
+            coef = np.einsum("lm,km,mg->klg", self._mix, self._mix[c.layer[part]],
+                             self._in_group)[:, c.layer[at], :]  # (k, at, g)
+            out[start : start + k] = np.einsum("kag,kga->ka", coef, conv)
+        if c.amplitude is not None:
+            out *= c.amplitude[rows][:, None]
+            out *= c.amplitude[at][None, :]
+        return out
+
     def apply(self, vectors: np.ndarray) -> np.ndarray:
         """``vectors @ K`` for a ``(k, n)`` array (``K`` is symmetric)."""
         a = self.cells.amplitude
@@ -264,3 +339,11 @@ class KernelConvolution:
         if a is None:
             return self._convolve(np.ones((1, self.cells.n)), self._k2hat, self._mix2)[0]
         return self._convolve((a * a)[None, :], self._k2hat, self._mix2)[0] * a * a
+
+
+def _land_groups(layer_land: np.ndarray) -> list[list[int]]:
+    """The layers grouped by equal land mask, each group's layers ascending."""
+    groups: dict[bytes, list[int]] = {}
+    for layer, land in enumerate(layer_land):
+        groups.setdefault(np.packbits(land).tobytes(), []).append(layer)
+    return list(groups.values())

@@ -211,6 +211,8 @@ class FactorBackend:
     def update(self, idx: np.ndarray, y: np.ndarray, noise_var_c2: np.ndarray) -> np.ndarray:
         """Condition on ``y`` at state indices ``idx``; returns ``(2, k)``: whitened innovations
         and the log-diagonal of their Cholesky factor."""
+        if self._chol_inv is not None and self.m == 0:
+            self._start_q()  # a volume keeps q current from the prior on
         if self._chol_inv is None:
             s_j = self.cov_rows(idx)
             chol = observation_cholesky(s_j[:, idx], noise_var_c2)
@@ -242,7 +244,7 @@ class FactorBackend:
         k_j = self.cells.kernel_rows(self.kernel, idx)
         v_j = self.v_columns(idx)
         if m:
-            kk = self._conv.apply(k_j)[:, self._row_idx]  # (K^2)_JO
+            kk = self._conv.kernel_square_rows(idx, self._row_idx)  # (K^2)_JO
             k_vt = kk @ self._chol_inv.matrix.T  # K_J V^T
             s_vt = k_vt - v_j.T @ self._gram.matrix  # S_J V^T
         else:
@@ -273,13 +275,17 @@ class FactorBackend:
         left = -(inv @ (v_j.T @ self._chol_inv.matrix))
         self._chol_inv.append(np.hstack([left, inv]), symmetric=False)
 
-    def sq_colsum(self) -> np.ndarray:
-        """``sum_k S[k, i]^2`` for every cell, exact (pending rows folded in now)."""
+    def _start_q(self) -> None:
+        """The convolution, and ``q`` of the prior if none is held yet."""
         if self._conv is None:
             self._conv = KernelConvolution(self.cells, self.kernel)
         if self._q is None:
             self._q = self._conv.squared_row_sums()
             self._q_rows = 0
+
+    def sq_colsum(self) -> np.ndarray:
+        """``sum_k S[k, i]^2`` for every cell, exact (pending rows folded in now)."""
+        self._start_q()
         if self._q_rows < self.m:
             q = self._q.copy()  # never mutate an array a copy may share
             gram = self._gram if self._gram is not None and self._gram.m == self._q_rows else None
