@@ -9,7 +9,8 @@ a time (1 600 by default, the combined map of a 13 h mission), with the refits o
 schedule, and ``variance_reduction_grid`` is read every 10 observations as a planner would.
 Each read is timed in two parts: folding the pending observations into the posterior (read by
 ``total_variance_c2``) and the reduction itself. BLAS runs with one thread unless ``--threads``
-says otherwise (the simulator runs its GP with one). Figures are printed, never asserted.
+says otherwise (the simulator runs its GP with one). Figures are printed, never asserted; the total's CPU time (of every thread) is less
+sensitive than wall time to other processes on the machine.
 """
 
 from __future__ import annotations
@@ -88,6 +89,7 @@ def run(n_obs: int) -> dict:
     prior = truth.mean(axis=(1, 2), keepdims=True) * np.ones(grid.volume_shape)
     start = Hyperparameters(0.05, 3000.0, NOISE_VAR_C2, beta=1.0, vertical_range_m=8.0)
     obs = observations(grid, n_obs)
+    cpu0 = time.process_time()
     t0 = time.perf_counter()
     model = LearningGP(grid, prior, "matern32", start, covariate(grid), backend="factor")
     build_s = time.perf_counter() - t0
@@ -112,6 +114,7 @@ def run(n_obs: int) -> dict:
         else:
             fold_s += t1 - t0
             reduce_s += t2 - t1
+    cpu_s = time.process_time() - cpu0
     fit_s = sum(r.seconds for r in model.refits)
     mae_c = float(np.nanmean(np.abs(model.mean_grid() - truth)))
     return {
@@ -120,7 +123,7 @@ def run(n_obs: int) -> dict:
         "fold_after_refit_s": fold_refit_s, "reduction_after_refit_s": reduce_refit_s,
         "fold_other_s": fold_s, "reduction_other_s": reduce_s,
         "total_s": build_s + assim_s + fold_s + fold_refit_s + reduce_s + reduce_refit_s,
-        "model_mb": model.nbytes() / 2**20, "final_mae_c": mae_c,
+        "cpu_s": cpu_s, "model_mb": model.nbytes() / 2**20, "final_mae_c": mae_c,
     }
 
 
@@ -147,7 +150,7 @@ def main() -> int:
     print(f"  reduction, post-refit           {r['reduction_after_refit_s']:8.2f} s")
     print(f"  fold into posterior, other      {r['fold_other_s']:8.2f} s")
     print(f"  reduction, other                {r['reduction_other_s']:8.2f} s")
-    print(f"  total                           {r['total_s']:8.2f} s")
+    print(f"  total                           {r['total_s']:8.2f} s  (CPU {r['cpu_s']:.2f} s)")
     print(f"  model state {r['model_mb']:.0f} MB, process max RSS {r['max_rss_mb']:.0f} MB, "
           f"final MAE {r['final_mae_c']:.3e} C")
     if args.json:

@@ -232,18 +232,18 @@ class KernelConvolution:
         self._mix = v
         self._mix2 = None if v is None else v * v
         if v is not None:
-            self.chunk_rows = chunk_rows
-            self._groups = _land_groups(g.layer_land[: cells.n_layers])
-            sea = ~g.layer_land[[layers[0] for layers in self._groups]].reshape(
-                len(self._groups), -1)
-            a2 = np.ones(g.n_cells)
+            self._groups = _land_groups(g.layer_land)
+            sea = ~g.layer_land[[layers[0] for layers in self._groups]]
+            a2 = np.ones(g.shape)
             if cells.amplitude is not None:
-                a2[cells.plane] = cells.amplitude**2
-            #: ``(groups, nx * ny)``: each group of equal land's sea cells, times ``a^2``
+                a2[cells.ix, cells.iy] = cells.amplitude**2
+            #: ``(groups, nx, ny)``: each group of equal land's sea cells, times ``a^2``
             self._group_weight = sea * a2
             self._in_group = np.zeros((cells.n_layers, len(self._groups)))
             for col, layers in enumerate(self._groups):
                 self._in_group[layers, col] = 1.0
+            #: each state cell's place in a ``(n_layers, nx, py)`` stack of planes padded in y
+            self._padded = (cells.layer * g.nx + cells.ix) * py + cells.iy
 
     def _convolve(self, vectors: np.ndarray, khat: np.ndarray, mix: np.ndarray | None
                   ) -> np.ndarray:
@@ -270,36 +270,37 @@ class KernelConvolution:
         return out
 
     def _planes(self, planes: np.ndarray, khat: np.ndarray) -> np.ndarray:
-        """Each ``(nx, ny)`` plane of ``planes`` (``(..., nx, ny)``) convolved with the table
-        of ``khat``, cropped to the grid."""
-        nx, ny = self.cells.grid.shape
+        """Each plane of ``planes`` (``(..., nx, py)``, zero in y beyond ``ny``) convolved with
+        the table of ``khat``; ``(..., nx, py)`` of which ``[..., :ny]`` is the result. The
+        padding's zero rows in x are not transformed, nor its rows of the result inverted."""
+        nx = self.cells.grid.nx
         px, py = self.shape
-        spec = scipy.fft.rfft(planes, n=py, axis=-1, workers=-1)
+        spec = scipy.fft.rfft(planes, axis=-1, workers=-1)
         spec = scipy.fft.fft(spec, n=px, axis=-2, workers=-1, overwrite_x=True)
         spec *= khat
         spec = scipy.fft.ifft(spec, axis=-2, workers=-1, overwrite_x=True)[..., :nx, :]
-        return scipy.fft.irfft(spec, n=py, axis=-1, workers=-1)[..., :ny]
+        return scipy.fft.irfft(spec, n=py, axis=-1, workers=-1)
 
     def _convolve_volume(self, vectors: np.ndarray, khat: np.ndarray, mix: np.ndarray
                          ) -> np.ndarray:
-        """A volume's ``_convolve``: every layer of a block of rows transformed at once."""
+        """A volume's ``_convolve``: the layers of a few rows transformed at once."""
         c = self.cells
-        nx, ny = c.grid.shape
+        planes = c.n_layers * c.grid.nx * self.shape[1]
         vectors = np.atleast_2d(vectors)
         out = np.empty_like(vectors, dtype=float)
         for start in range(0, vectors.shape[0], self.chunk_rows):
             block = vectors[start : start + self.chunk_rows]
             k = block.shape[0]
-            on_grid = np.zeros((k, c.n_layers * nx * ny))
-            on_grid[:, c.flat] = block
-            full = self._planes(on_grid.reshape(k, c.n_layers, nx, ny), khat)
-            mixed = np.matmul(mix, full.reshape(k, c.n_layers, nx * ny))
-            out[start : start + k] = mixed.reshape(k, -1)[:, c.flat]
+            padded = np.zeros((k, planes))
+            padded[:, self._padded] = block
+            full = self._planes(padded.reshape(k, c.n_layers, c.grid.nx, -1), khat)
+            mixed = np.matmul(mix, full.reshape(k, c.n_layers, -1))
+            out[start : start + k] = mixed.reshape(k, -1)[:, self._padded]
         return out
 
     def kernel_square_rows(self, rows: np.ndarray, at: np.ndarray) -> np.ndarray:
         """``(K K)[rows, at]`` of a volume: rows of ``K`` times ``K`` at the state indices
-        ``at``, one plane convolution per group of layers of equal land (not one per layer).
+        ``at``, by one plane convolution per group of layers of equal land (not per layer).
 
         Row ``j`` of ``K`` is ``a_j a_x k(x_j - x) V[l_j, m]`` on layer ``m``'s sea, so
         ``(K K)_j,(l, x) = a_j a_x sum_g (sum_{m in g} V[l, m] V[l_j, m])
@@ -309,15 +310,18 @@ class KernelConvolution:
         rows = np.asarray(rows, dtype=np.intp)
         at = np.asarray(at, dtype=np.intp)
         nx, ny = c.grid.shape
+        py = self.shape[1]
         groups = len(self._groups)
+        at_plane = c.ix[at] * py + c.iy[at]
         out = np.empty((rows.size, at.size))
         step = max(1, self.chunk_rows * c.n_layers // groups)
         for start in range(0, rows.size, step):
             part = rows[start : start + step]
             k = part.size
-            planes = c._plane_kernel(self.kernel, part)[:, None, :] * self._group_weight
-            conv = self._planes(planes.reshape(k, groups, nx, ny), self._khat)
-            conv = conv.reshape(k, groups, nx * ny)[:, :, c.plane[at]]  # (k, g, at)
+            planes = np.zeros((k, groups, nx, py))
+            planes[..., :ny] = (c._plane_kernel(self.kernel, part).reshape(k, 1, nx, ny)
+                                * self._group_weight)
+            conv = self._planes(planes, self._khat).reshape(k, groups, -1)[:, :, at_plane]
             coef = np.einsum("lm,km,mg->klg", self._mix, self._mix[c.layer[part]],
                              self._in_group)[:, c.layer[at], :]  # (k, at, g)
             out[start : start + k] = np.einsum("kag,kga->ka", coef, conv)

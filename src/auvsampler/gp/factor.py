@@ -75,7 +75,8 @@ def _add_product(out: np.ndarray, y: np.ndarray, a: np.ndarray) -> None:
 
 
 class GrowingSquare:
-    """An ``m x m`` matrix that grows by rows and columns (capacity doubled as needed)."""
+    """An ``m x m`` matrix that grows by rows and columns (capacity grown by a quarter as
+    needed: a matrix made at once and grown a little later keeps little unused room)."""
 
     def __init__(self) -> None:
         self._a = np.zeros((0, 0))
@@ -87,7 +88,7 @@ class GrowingSquare:
         k = rows.shape[0]
         need = self.m + k
         if need > self._a.shape[0]:
-            cap = max(need, 2 * self._a.shape[0], 64)
+            cap = max(need, self._a.shape[0] + self._a.shape[0] // 4, 64)
             grown = np.zeros((cap, cap))
             grown[: self.m, : self.m] = self._a[: self.m, : self.m]
             self._a = grown
@@ -180,19 +181,21 @@ class FactorBackend:
                 out[:, row : row + hi - lo] = x @ block[lo:hi].T
         return out
 
-    def times_v(self, y: np.ndarray, stop: int) -> np.ndarray:
-        """``y @ V[:stop]`` for ``y`` of shape ``(k, stop)`` -> ``(k, n)``, summed over the
-        blocks from the first block's product (no zero-filled ``(k, n)`` array to add it to)."""
+    def times_v(self, y: np.ndarray, stop: int, start: int = 0) -> np.ndarray:
+        """``y @ V[start:stop]`` for ``y`` of shape ``(k, stop - start)`` -> ``(k, n)``, summed
+        over the blocks from the first block's product (no zero-filled ``(k, n)`` array to add
+        it to)."""
         out: np.ndarray | None = None
-        for block, lo, hi, row in self._spans(0, stop):
+        for block, lo, hi, row in self._spans(start, stop):
+            cols = slice(row - start, row - start + hi - lo)
             if y.shape[0] == 1:
-                part = _vec_mat(y[0, row : row + hi - lo], block[lo:hi])[None, :]
+                part = _vec_mat(y[0, cols], block[lo:hi])[None, :]
             elif out is not None and self.cells.n_layers > 1:
                 # a volume's wide products: BLAS adds into ``out`` (no (k, n) temporary)
-                _add_product(out, y[:, row : row + hi - lo], block[lo:hi])
+                _add_product(out, y[:, cols], block[lo:hi])
                 continue
             else:
-                part = y[:, row : row + hi - lo] @ block[lo:hi]
+                part = y[:, cols] @ block[lo:hi]
             if out is None:
                 out = part
             else:
@@ -211,8 +214,6 @@ class FactorBackend:
     def update(self, idx: np.ndarray, y: np.ndarray, noise_var_c2: np.ndarray) -> np.ndarray:
         """Condition on ``y`` at state indices ``idx``; returns ``(2, k)``: whitened innovations
         and the log-diagonal of their Cholesky factor."""
-        if self._chol_inv is not None and self.m == 0:
-            self._start_q()  # a volume keeps q current from the prior on
         if self._chol_inv is None:
             s_j = self.cov_rows(idx)
             chol = observation_cholesky(s_j[:, idx], noise_var_c2)
@@ -285,6 +286,11 @@ class FactorBackend:
 
     def sq_colsum(self) -> np.ndarray:
         """``sum_k S[k, i]^2`` for every cell, exact (pending rows folded in now)."""
+        if (self._q is None and self.m and self._gram is not None and self._gram.m == 0
+                and self._chol_inv is not None):
+            self._start_q()
+            self._q = self._bulk_q()
+            self._q_rows = self.m
         self._start_q()
         if self._q_rows < self.m:
             q = self._q.copy()  # never mutate an array a copy may share
@@ -303,6 +309,39 @@ class FactorBackend:
             self._q = q
             self._q_rows = self.m
         return self._q
+
+    def _bulk_q(self) -> np.ndarray:
+        """A volume's ``q`` from the prior's with every row of ``V`` at once, and ``G``.
+
+        With ``H = (K K)_O,:`` (one plane convolution per row and group of layers of equal
+        land), ``V K = L^-1 H`` and ``M = H_:,O``: ``G = L^-1 M L^-T`` and
+        ``q = diag(K^2) - 2 colsum(H * L^-T V) + 2 colsum(V * G~ V)``, ``G~`` the lower
+        triangle of ``G`` with its diagonal halved (``colsum(V * G V)`` by symmetry). Each of
+        the two passes over ``V`` is a product with a triangular factor (``m^2 n / 2``
+        multiply-adds each)."""
+        assert self._conv is not None and self._chol_inv is not None and self._gram is not None
+        m = self.m
+        inv = self._chol_inv.matrix
+        obs = np.asarray(self._row_idx, dtype=np.intp)
+        every = np.arange(self.cells.n)
+        q = self._conv.squared_row_sums()
+        gram = np.empty((m, m))
+        for _, lo, hi, row in self._spans(0, m):
+            stop = row + hi - lo
+            h = self._conv.kernel_square_rows(obs[row:stop], every)
+            gram[row:stop] = h[:, obs]
+            b = self.times_v(np.ascontiguousarray(inv[row:, row:stop].T), m, start=row)
+            q -= 2.0 * np.einsum("ij,ij->j", h, b)
+        gram = inv @ gram @ inv.T
+        gram = 0.5 * (gram + gram.T)
+        lower = np.tril(gram)
+        lower[np.diag_indices(m)] *= 0.5
+        for block, lo, hi, row in self._spans(0, m):
+            stop = row + hi - lo
+            gv = self.times_v(np.ascontiguousarray(lower[row:stop, :stop]), stop)
+            q += 2.0 * np.einsum("ij,ij->j", block[lo:hi], gv)
+        self._gram.append(gram, symmetric=False)
+        return q
 
     def covariance(self) -> np.ndarray:
         """The full posterior covariance, ``n x n`` (checks, and the switch to dense)."""
