@@ -231,3 +231,70 @@ def test_config_builds_volume_models() -> None:
     assert isinstance(model, LearningGP) and model.covariate is not None
     assert model.parameters.vertical_range_m is not None
     assert model.amplitude.shape == grid.shape
+
+
+def test_volume_convolutions_exact() -> None:
+    """The volume's FFT products equal the prior covariance's: ``v K``, ``diag(K K)`` and
+    ``(K K)`` rows, with land varying by layer (three groups) or the same (one group)."""
+    from auvsampler.gp.cells import KernelConvolution, OceanCells
+    from auvsampler.gp.vertical import vertical_correlation
+
+    kernel = Matern32Kernel(0.05, 1200.0)
+    rng = np.random.default_rng(3)
+    equal = MissionGrid(59.4, 10.6, 7, 4, 300.0, depths_m=DEPTHS_M)
+    for grid, groups in ((small_volume(), 3), (equal, 1)):
+        for amplitude in (None, np.exp(0.3 * rng.normal(size=grid.shape))):
+            cells = OceanCells(grid, amplitude, vertical_correlation(kernel, grid.depths_m, 3.0))
+            conv = KernelConvolution(cells, kernel)
+            assert len(conv._groups) == groups
+            k = cells.kernel_matrix(kernel)
+            v = rng.normal(size=(13, cells.n))
+            np.testing.assert_allclose(conv.apply(v), v @ k, rtol=0, atol=1e-14)
+            np.testing.assert_allclose(conv.squared_row_sums(), (k * k).sum(axis=1), rtol=0,
+                                       atol=1e-15)
+            rows, at = np.arange(0, cells.n, 2), np.array([3, 0, cells.n - 1, 3])
+            np.testing.assert_allclose(conv.kernel_square_rows(rows, at), (k[rows] @ k)[:, at],
+                                       rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("noise", [1e-3, 1e-6])
+def test_first_read_after_many_observations_exact(noise: float) -> None:
+    """The reduction first read after many observations (``q`` at once from ``L^-1``), then
+    kept by the one-pass update, equals the brute force; repeated cells included."""
+    from dataclasses import replace
+
+    grid = small_volume()
+    kernel = Matern32Kernel(0.05, 1200.0)
+    rng = np.random.default_rng(7)
+    amplitude = np.exp(0.3 * rng.normal(size=grid.shape))
+    prior = 10.0 + 0.1 * rng.normal(size=grid.volume_shape)
+    obs = [replace(o, noise_var_c2=noise) for o in observations(grid, 70, seed=2)]
+    gp = GridGP(grid, prior, kernel, backend="factor", amplitude=amplitude,
+                vertical_range_m=3.0)
+    gp.assimilate(obs[:60])
+    gp.variance_reduction_grid(noise)
+    for ob in obs[60:]:
+        gp.assimilate([ob])
+        gp.variance_reduction_grid(noise)
+    mean, s = brute_force(grid, kernel, 3.0, amplitude, prior, obs)
+    sea = grid.layer_ocean
+    red = (s * s).sum(axis=0) / (np.diag(s) + noise)
+    np.testing.assert_allclose(gp.variance_reduction_grid(noise)[sea], red, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(gp.mean_grid()[sea], mean, rtol=0, atol=1e-9)
+
+
+def test_volume_refits_slow_down_after_768() -> None:
+    """A volume's refits double up to 768 observations and then quadruple."""
+    from auvsampler.gp.online import LearningGP
+    from auvsampler.gp.online_fit import Hyperparameters
+
+    grid = MissionGrid(59.4, 10.6, 6, 5, 300.0, depths_m=(0.5, 4.0))
+    start = Hyperparameters(0.02, 1500.0, 1e-4, vertical_range_m=5.0)
+    model = LearningGP(grid, np.full(grid.volume_shape, 12.0), "matern32", start)
+    cells = np.argwhere(grid.layer_ocean)
+    obs = [Observation((int(ix), int(iy)), 12.0 + 0.1 * np.sin(i), 1e-4, f"s{i}", float(i),
+                       layer=int(k)) for i, (k, ix, iy) in enumerate(cells[np.arange(1600)
+                                                                             % len(cells)])]
+    for lo in range(0, len(obs), 8):
+        model.assimilate(obs[lo : lo + 8])
+    assert [r.n_observations for r in model.refits] == [24 * 2**i for i in range(6)]

@@ -9,7 +9,8 @@ penalised likelihood of
 them: the prior mean becomes the ocean model's prior plus the fitted offset, the covariance
 ``a_i a_j k(d_ij)`` with the amplitude of :mod:`auvsampler.gp.amplitude`. Every planner call
 therefore sees the current model. Refits are bounded (at most ``max_fit_points`` observations,
-``max_iterations`` optimiser steps) and happen ``log2(cells / 24)`` times in a mission. The range
+``max_iterations`` optimiser steps) and happen ``log2(cells / 24)`` times in a mission (on a
+volume, from 768 cells on, each time the count quadruples). The range
 is also capped at the extent of the data (or the pre-mission estimate, if longer): a line of
 cells, however smooth along it, says nothing about correlations beyond its length.
 
@@ -51,6 +52,13 @@ from auvsampler.model import Observation
 
 #: The first refit happens at this many observations; later ones each time it doubles.
 FIRST_REFIT_CELLS = 24
+
+#: On a volume, refits from this many observations on happen each time it quadruples: a
+#: volume's rebuild costs ``O(m^2 n)`` with six times the cells of a layer (a refit at 1 536
+#: observations of a 6 x 50 x 50 volume cost ~2.5 s of CPU, more than all earlier ones), and by
+#: then the estimate has settled (on the embedded field's 6-layer mission the refit at 1 536
+#: moved no parameter more than 10 % and left the final MAE 4.1e-3 C against 4.0e-3 without).
+VOLUME_SLOW_REFIT_CELLS = 768
 
 #: Largest range the search may reach, as a multiple of the grid's diagonal.
 MAX_RANGE_DIAGONALS = 2.0
@@ -208,7 +216,8 @@ class LearningGP:
         if len(self._obs) >= self._next_refit:
             self.refit()
             while self._next_refit <= len(self._obs):
-                self._next_refit *= 2
+                slow = self.grid.n_layers > 1 and self._next_refit >= VOLUME_SLOW_REFIT_CELLS
+                self._next_refit *= 4 if slow else 2
         return n
 
     def refit(self) -> Hyperparameters:
