@@ -9,8 +9,8 @@ a time (1 600 by default, the combined map of a 13 h mission), with the refits o
 schedule, and ``variance_reduction_grid`` is read every 10 observations as a planner would.
 Each read is timed in two parts: folding the pending observations into the posterior (read by
 ``total_variance_c2``) and the reduction itself. BLAS runs with one thread unless ``--threads``
-says otherwise (the simulator runs its GP with one). Figures are printed, never asserted; the total's CPU time (of every thread) is less
-sensitive than wall time to other processes on the machine.
+says otherwise (the simulator runs its GP with one). Figures are printed, never asserted; the
+total's CPU time (of every thread) is less sensitive than wall time to other processes.
 """
 
 from __future__ import annotations
