@@ -5,7 +5,7 @@ Run: ``python3 benchmarks/volume_gp.py [--observations N] [--threads K] [--json 
 A 6-layer 50 x 50 grid (15 000 state cells) and a :class:`~auvsampler.gp.online.LearningGP`
 with an amplitude covariate, as ``auvsampler sim`` builds it. Two vehicles fly lawnmower lines
 (one per half) yo-yoing through the layers; their observations arrive alternately, one cell at
-a time (1 600 by default, the combined map of a 13 h mission), with the refits of the doubling
+a time (1 600 by default, the combined map of a 13 h mission), with the refits of the learning
 schedule, and ``variance_reduction_grid`` is read every 10 observations as a planner would.
 Each read is timed in two parts: folding the pending observations into the posterior (read by
 ``total_variance_c2``) and the reduction itself. BLAS runs with one thread unless ``--threads``

@@ -27,8 +27,11 @@ Gram matrix ``G = V V^T`` (``m x m`` each). An update after ``q`` was read then 
 ``V`` once instead of three times: with ``J`` the new cells, ``K_J V^T = (L^-1 (K^2)_OJ)^T``
 (one convolution and an ``m x m`` product), so ``A V^T = L_J^-1 (K_J V^T - V_J^T G)`` is known
 before ``S_J = K_J - V_J^T V`` and ``(A V^T) V`` are formed, by the same pass over ``V``. The new
-rows of ``L^-1`` are ``[-L_J^-1 V_J^T L^-1, L_J^-1]``. Copies do not carry ``L^-1`` and ``G``
-(they update as on one layer).
+rows of ``L^-1`` are ``[-L_J^-1 V_J^T L^-1, L_J^-1]``; ``(K^2)_JO`` takes one plane
+convolution per group of layers of equal land, not one per layer. When ``q`` is first read
+after many rows (a rebuild after a refit), it is made from the prior's at once with ``G``
+(:meth:`FactorBackend._bulk_q`: two triangular passes over ``V``, no convolution of ``V``'s
+rows). Copies do not carry ``L^-1`` and ``G`` (they update as on one layer).
 """
 
 from __future__ import annotations
