@@ -1,6 +1,7 @@
 """Benchmark of the learning GP on a volume: a two-vehicle 3-D mission's map, one cell at a time.
 
-Run: ``python3 benchmarks/volume_gp.py [--observations N] [--threads K] [--json FILE]``
+Run: ``python3 benchmarks/volume_gp.py [--observations N] [--threads K] [--mean-only]
+[--json FILE]``
 
 A 6-layer 50 x 50 grid (15 000 state cells) and a :class:`~auvsampler.gp.online.LearningGP`
 with an amplitude covariate, as ``auvsampler sim`` builds it. Two vehicles fly lawnmower lines
@@ -11,6 +12,8 @@ Each read is timed in two parts: folding the pending observations into the poste
 ``total_variance_c2``) and the reduction itself. BLAS runs with one thread unless ``--threads``
 says otherwise (the simulator runs its GP with one). Figures are printed, never asserted; the
 total's CPU time (of every thread) is less sensitive than wall time to other processes.
+``--mean-only`` reads the mean instead of the reduction (a map only scored, as the combined
+map of a mission).
 """
 
 from __future__ import annotations
@@ -83,7 +86,7 @@ def observations(grid: MissionGrid, n: int) -> list[Observation]:
     return out
 
 
-def run(n_obs: int) -> dict:
+def run(n_obs: int, mean_only: bool = False) -> dict:
     grid = make_grid()
     truth = truth_c(grid)
     prior = truth.mean(axis=(1, 2), keepdims=True) * np.ones(grid.volume_shape)
@@ -106,7 +109,10 @@ def run(n_obs: int) -> dict:
         t0 = time.perf_counter()
         model.total_variance_c2()
         t1 = time.perf_counter()
-        model.variance_reduction_grid(NOISE_VAR_C2)
+        if mean_only:
+            model.mean_grid()
+        else:
+            model.variance_reduction_grid(NOISE_VAR_C2)
         t2 = time.perf_counter()
         if after_refit:
             fold_refit_s += t1 - t0
@@ -131,25 +137,28 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--observations", type=int, default=1600)
     parser.add_argument("--threads", type=int, default=1, help="BLAS threads (default 1)")
+    parser.add_argument("--mean-only", action="store_true",
+                        help="read the mean every 10 observations, not the reduction")
     parser.add_argument("--json", metavar="FILE", help="write the figures as JSON")
     args = parser.parse_args()
     load = os.getloadavg()[0]
     with threadpool_limits(limits=args.threads):
-        r = run(args.observations)
+        r = run(args.observations, args.mean_only)
     r["max_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     r["load_average"] = [load, os.getloadavg()[0]]
     r["blas_threads"] = args.threads
     print(f"{r['observations']} observations into a {len(DEPTHS_M)} x 50 x 50 learning GP "
-          f"({r['state_cells']} state cells, {r['refits']} refits), variance_reduction every "
-          f"{READ_EVERY}; BLAS threads {args.threads}; load average {load:.2f} -> "
-          f"{r['load_average'][1]:.2f}")
+          f"({r['state_cells']} state cells, {r['refits']} refits), "
+          f"{'mean' if args.mean_only else 'variance_reduction'} every {READ_EVERY}; BLAS "
+          f"threads {args.threads}; load average {load:.2f} -> {r['load_average'][1]:.2f}")
     print(f"  build                           {r['build_s']:8.2f} s")
     print(f"  assimilate (refit fits incl.)   {r['assimilate_s']:8.2f} s  "
           f"(fits {r['refit_fit_s']:.2f} s)")
     print(f"  fold into posterior, post-refit {r['fold_after_refit_s']:8.2f} s")
-    print(f"  reduction, post-refit           {r['reduction_after_refit_s']:8.2f} s")
+    what = "mean     " if args.mean_only else "reduction"
+    print(f"  {what}, post-refit           {r['reduction_after_refit_s']:8.2f} s")
     print(f"  fold into posterior, other      {r['fold_other_s']:8.2f} s")
-    print(f"  reduction, other                {r['reduction_other_s']:8.2f} s")
+    print(f"  {what}, other                {r['reduction_other_s']:8.2f} s")
     print(f"  total                           {r['total_s']:8.2f} s  (CPU {r['cpu_s']:.2f} s)")
     print(f"  model state {r['model_mb']:.0f} MB, process max RSS {r['max_rss_mb']:.0f} MB, "
           f"final MAE {r['final_mae_c']:.3e} C")
