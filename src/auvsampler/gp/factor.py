@@ -23,15 +23,16 @@ shares them and duplicates only the partly filled last block, so copies for look
 cheap (``O(n)`` plus one block).
 
 On a volume (several depth layers, ``V`` six times wider) the model also keeps ``L^-1`` and the
-Gram matrix ``G = V V^T`` (``m x m`` each). An update after ``q`` was read then passes over
-``V`` once instead of three times: with ``J`` the new cells, ``K_J V^T = (L^-1 (K^2)_OJ)^T``
-(one convolution and an ``m x m`` product), so ``A V^T = L_J^-1 (K_J V^T - V_J^T G)`` is known
-before ``S_J = K_J - V_J^T V`` and ``(A V^T) V`` are formed, by the same pass over ``V``. The new
-rows of ``L^-1`` are ``[-L_J^-1 V_J^T L^-1, L_J^-1]``; ``(K^2)_JO`` takes one plane
-convolution per group of layers of equal land, not one per layer. When ``q`` is first read
-after many rows (a rebuild after a refit), it is made from the prior's at once with ``G``
-(:meth:`FactorBackend._bulk_q`: two triangular passes over ``V``, no convolution of ``V``'s
-rows). Copies do not carry ``L^-1`` and ``G`` (they update as on one layer).
+Gram matrix ``G = V V^T`` (``m x m`` each). An update after ``q`` was read then makes no pass
+over ``V``: since ``V = L^-1 K_O,:``, a product ``c V`` is ``(c L^-1) K_O,:``, the convolution of
+the observed cells' coefficients ``c L^-1`` (``O(k m^2)`` and ``k`` convolutions instead of
+``O(k m n)``). With ``J`` the new cells, ``K_J V^T = (L^-1 (K^2)_OJ)^T`` (one plane convolution
+per group of layers of equal land, and an ``m x m`` product), so ``A V^T = L_J^-1 (K_J V^T -
+V_J^T G)``; ``S_J = K_J - V_J^T V`` and ``A S_old = A K - (A V^T) V`` are then one convolution
+of ``k`` rows each. The new rows of ``L^-1`` are ``[-L_J^-1 V_J^T L^-1, L_J^-1]``. When ``q``
+is first read after many rows (a rebuild after a refit), it is made from the prior's at once
+with ``G`` (:meth:`FactorBackend._bulk_q`: two triangular passes over ``V``, no convolution of
+``V``'s rows). Copies do not carry ``L^-1`` and ``G`` (they update as on one layer).
 """
 
 from __future__ import annotations
@@ -240,8 +241,9 @@ class FactorBackend:
 
     def _fused_update(self, idx: np.ndarray, y: np.ndarray, noise_var_c2: np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """A volume's update with ``q``, ``L^-1`` and ``G`` current: one pass over ``V`` (see
-        the module docstring); all three stay current. Returns ``(A, z, L_J)``."""
+        """A volume's update with ``q``, ``L^-1`` and ``G`` current, by convolutions instead of
+        passes over ``V`` (see the module docstring); all three stay current. Returns
+        ``(A, z, L_J)``."""
         assert self._conv is not None and self._q is not None
         assert self._chol_inv is not None and self._gram is not None
         m = self.m
@@ -256,14 +258,12 @@ class FactorBackend:
         chol = observation_cholesky(k_j[:, idx] - v_j.T @ v_j, noise_var_c2)
         inv = _inverse_lower(chol)
         w = inv @ s_vt  # A V^T
-        if m:
-            both = self.times_v(np.vstack([v_j.T, w]), m)
-            k_j -= both[: idx.size]
+        if m:  # V_J^T V = (V_J^T L^-1) K_O,: and (A V^T) V alike
+            linv = self._chol_inv.matrix
+            k_j -= self._conv.apply(self._on_observed(v_j.T @ linv))
         a = inv @ k_j
         innov = inv @ (y - self.mean[idx])
-        a_s = self._conv.apply(a)
-        if m:
-            a_s -= both[idx.size :]
+        a_s = self._conv.apply(a - self._on_observed(w @ linv) if m else a)
         gram_aa = a @ a.T
         q = self._q - 2.0 * np.einsum("ij,ij->j", a, a_s)
         q += np.einsum("ij,ij->j", a, gram_aa @ a)
@@ -272,6 +272,13 @@ class FactorBackend:
         self._grow_chol_inv(v_j, inv)
         self._gram.append(np.hstack([w, gram_aa]), symmetric=True)
         return a, innov, chol
+
+    def _on_observed(self, coef: np.ndarray) -> np.ndarray:
+        """``(k, m)`` coefficients of the observations as ``(k, n)`` state vectors (summed
+        where cells repeat): ``coef K_O,: = _on_observed(coef) K``."""
+        out = np.zeros((coef.shape[0], self.cells.n))
+        np.add.at(out.T, np.asarray(self._row_idx, dtype=np.intp), coef.T)
+        return out
 
     def _grow_chol_inv(self, v_j: np.ndarray, inv: np.ndarray) -> None:
         """Append the rows ``[-L_J^-1 V_J^T L^-1, L_J^-1]`` of ``L^-1``."""
