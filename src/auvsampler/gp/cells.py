@@ -206,9 +206,9 @@ class KernelConvolution:
     With a per-cell amplitude ``a``, ``K = diag(a) C diag(a)`` with ``C`` stationary, so the
     vectors are scaled by ``a`` before and after the convolution. On several layers each layer
     is convolved alone (zero on its own land) and the results are mixed by the layers'
-    correlation matrix before each layer's sea cells are gathered; their transforms are pruned
-    (the padding's zero rows are not transformed, the padding's rows of the result not
-    inverted) and made for a block of rows at once.
+    correlation matrix before each layer's sea cells are gathered; the layers of a few rows are
+    transformed at once, in y only: in x the convolution is a product with one ``nx x nx``
+    Toeplitz matrix per frequency in y (the padding in x is never formed).
     """
 
     def __init__(self, cells: OceanCells, kernel: Kernel, chunk_rows: int = 32) -> None:
@@ -226,8 +226,9 @@ class KernelConvolution:
         oy = np.arange(py)
         oy = np.where(oy < g.ny, oy, oy - py)
         table = kernel(g.cell_size_m * np.hypot(ox[:, None], oy[None, :]))
-        self._khat = scipy.fft.rfft2(table)
-        self._k2hat = scipy.fft.rfft2(table * table)
+        #: the table's transform; on a volume its transform in y as Toeplitz matrices in x
+        self._khat = _transform(table, g.nx, cells.n_layers > 1)
+        self._k2hat = _transform(table * table, g.nx, cells.n_layers > 1)
         v = cells.vertical
         self._mix = v
         self._mix2 = None if v is None else v * v
@@ -269,17 +270,17 @@ class KernelConvolution:
             out[start : start + k] = full.reshape(k, -1)[:, c.flat]
         return out
 
-    def _planes(self, planes: np.ndarray, khat: np.ndarray) -> np.ndarray:
+    def _planes(self, planes: np.ndarray, toeplitz: np.ndarray) -> np.ndarray:
         """Each plane of ``planes`` (``(..., nx, py)``, zero in y beyond ``ny``) convolved with
-        the table of ``khat``; ``(..., nx, py)`` of which ``[..., :ny]`` is the result. The
-        padding's zero rows in x are not transformed, nor its rows of the result inverted."""
+        the table whose Toeplitz matrices ``toeplitz`` are (``(py // 2 + 1, nx, nx)``, one per
+        frequency in y); ``(..., nx, py)`` of which ``[..., :ny]`` is the result. In x the
+        convolution is a matrix product per frequency (the padding in x is never formed)."""
         nx = self.cells.grid.nx
-        px, py = self.shape
-        spec = scipy.fft.rfft(planes, axis=-1, workers=-1)
-        spec = scipy.fft.fft(spec, n=px, axis=-2, workers=-1, overwrite_x=True)
-        spec *= khat
-        spec = scipy.fft.ifft(spec, axis=-2, workers=-1, overwrite_x=True)[..., :nx, :]
-        return scipy.fft.irfft(spec, n=py, axis=-1, workers=-1)
+        lead = planes.shape[:-2]
+        spec = scipy.fft.rfft(planes.reshape(-1, nx, planes.shape[-1]), axis=-1, workers=-1)
+        spec = np.matmul(toeplitz, np.ascontiguousarray(spec.transpose(2, 1, 0)))
+        spec = spec.transpose(2, 1, 0).reshape(*lead, nx, -1)
+        return scipy.fft.irfft(spec, n=self.shape[1], axis=-1, workers=-1)
 
     def _convolve_volume(self, vectors: np.ndarray, khat: np.ndarray, mix: np.ndarray
                          ) -> np.ndarray:
@@ -343,6 +344,16 @@ class KernelConvolution:
         if a is None:
             return self._convolve(np.ones((1, self.cells.n)), self._k2hat, self._mix2)[0]
         return self._convolve((a * a)[None, :], self._k2hat, self._mix2)[0] * a * a
+
+
+def _transform(table: np.ndarray, nx: int, toeplitz: bool) -> np.ndarray:
+    """The 2-D real transform of a periodic kernel table, or (``toeplitz``) its transform in y
+    as ``(py // 2 + 1, nx, nx)`` Toeplitz matrices in x: ``[f, x, x'] = T_f(x - x')``."""
+    if not toeplitz:
+        return scipy.fft.rfft2(table)
+    in_y = scipy.fft.rfft(table, axis=-1)  # (px, py // 2 + 1)
+    offsets = np.arange(nx)[:, None] - np.arange(nx)[None, :]
+    return np.ascontiguousarray(in_y[offsets % table.shape[0]].transpose(2, 0, 1))
 
 
 def _land_groups(layer_land: np.ndarray) -> list[list[int]]:
