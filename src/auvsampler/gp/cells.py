@@ -206,12 +206,15 @@ class KernelConvolution:
     With a per-cell amplitude ``a``, ``K = diag(a) C diag(a)`` with ``C`` stationary, so the
     vectors are scaled by ``a`` before and after the convolution. On several layers each layer
     is convolved alone (zero on its own land) and the results are mixed by the layers'
-    correlation matrix before each layer's sea cells are gathered.
+    correlation matrix before each layer's sea cells are gathered; the layers of a few rows are
+    transformed at once, in y only: in x the convolution is a product with one ``nx x nx``
+    Toeplitz matrix per frequency in y (the padding in x is never formed).
     """
 
     def __init__(self, cells: OceanCells, kernel: Kernel, chunk_rows: int = 32) -> None:
         g = cells.grid
         self.cells = cells
+        self.kernel = kernel
         self.chunk_rows = max(1, chunk_rows // cells.n_layers)
         self.shape = (
             scipy.fft.next_fast_len(2 * g.nx - 1, real=True),
@@ -223,14 +226,30 @@ class KernelConvolution:
         oy = np.arange(py)
         oy = np.where(oy < g.ny, oy, oy - py)
         table = kernel(g.cell_size_m * np.hypot(ox[:, None], oy[None, :]))
-        self._khat = scipy.fft.rfft2(table)
-        self._k2hat = scipy.fft.rfft2(table * table)
+        #: the table's transform; on a volume its transform in y as Toeplitz matrices in x
+        self._khat = _transform(table, g.nx, cells.n_layers > 1)
+        self._k2hat = _transform(table * table, g.nx, cells.n_layers > 1)
         v = cells.vertical
         self._mix = v
         self._mix2 = None if v is None else v * v
+        if v is not None:
+            self._groups = _land_groups(g.layer_land)
+            sea = ~g.layer_land[[layers[0] for layers in self._groups]]
+            a2 = np.ones(g.shape)
+            if cells.amplitude is not None:
+                a2[cells.ix, cells.iy] = cells.amplitude**2
+            #: ``(groups, nx, ny)``: each group of equal land's sea cells, times ``a^2``
+            self._group_weight = sea * a2
+            self._in_group = np.zeros((cells.n_layers, len(self._groups)))
+            for col, layers in enumerate(self._groups):
+                self._in_group[layers, col] = 1.0
+            #: each state cell's place in a ``(n_layers, nx, py)`` stack of planes padded in y
+            self._padded = (cells.layer * g.nx + cells.ix) * py + cells.iy
 
     def _convolve(self, vectors: np.ndarray, khat: np.ndarray, mix: np.ndarray | None
                   ) -> np.ndarray:
+        if mix is not None:
+            return self._convolve_volume(vectors, khat, mix)
         c = self.cells
         nx, ny = c.grid.shape
         lead = () if mix is None else (c.n_layers,)
@@ -251,6 +270,67 @@ class KernelConvolution:
             out[start : start + k] = full.reshape(k, -1)[:, c.flat]
         return out
 
+    def _planes(self, planes: np.ndarray, toeplitz: np.ndarray) -> np.ndarray:
+        """Each plane of ``planes`` (``(..., nx, py)``, zero in y beyond ``ny``) convolved with
+        the table whose Toeplitz matrices ``toeplitz`` are (``(py // 2 + 1, nx, nx)``, one per
+        frequency in y); ``(..., nx, py)`` of which ``[..., :ny]`` is the result. In x the
+        convolution is a matrix product per frequency (the padding in x is never formed)."""
+        nx = self.cells.grid.nx
+        lead = planes.shape[:-2]
+        spec = scipy.fft.rfft(planes.reshape(-1, nx, planes.shape[-1]), axis=-1, workers=-1)
+        spec = np.matmul(toeplitz, np.ascontiguousarray(spec.transpose(2, 1, 0)))
+        spec = spec.transpose(2, 1, 0).reshape(*lead, nx, -1)
+        return scipy.fft.irfft(spec, n=self.shape[1], axis=-1, workers=-1)
+
+    def _convolve_volume(self, vectors: np.ndarray, khat: np.ndarray, mix: np.ndarray
+                         ) -> np.ndarray:
+        """A volume's ``_convolve``: the layers of a few rows transformed at once."""
+        c = self.cells
+        planes = c.n_layers * c.grid.nx * self.shape[1]
+        vectors = np.atleast_2d(vectors)
+        out = np.empty_like(vectors, dtype=float)
+        for start in range(0, vectors.shape[0], self.chunk_rows):
+            block = vectors[start : start + self.chunk_rows]
+            k = block.shape[0]
+            padded = np.zeros((k, planes))
+            padded[:, self._padded] = block
+            full = self._planes(padded.reshape(k, c.n_layers, c.grid.nx, -1), khat)
+            mixed = np.matmul(mix, full.reshape(k, c.n_layers, -1))
+            out[start : start + k] = mixed.reshape(k, -1)[:, self._padded]
+        return out
+
+    def kernel_square_rows(self, rows: np.ndarray, at: np.ndarray) -> np.ndarray:
+        """``(K K)[rows, at]`` of a volume: rows of ``K`` times ``K`` at the state indices
+        ``at``, by one plane convolution per group of layers of equal land (not per layer).
+
+        Row ``j`` of ``K`` is ``a_j a_x k(x_j - x) V[l_j, m]`` on layer ``m``'s sea, so
+        ``(K K)_j,(l, x) = a_j a_x sum_g (sum_{m in g} V[l, m] V[l_j, m])
+        conv(k_j a^2 sea_g)(x)`` over the groups ``g`` of layers sharing a land mask."""
+        c = self.cells
+        assert self._mix is not None
+        rows = np.asarray(rows, dtype=np.intp)
+        at = np.asarray(at, dtype=np.intp)
+        nx, ny = c.grid.shape
+        py = self.shape[1]
+        groups = len(self._groups)
+        at_plane = c.ix[at] * py + c.iy[at]
+        out = np.empty((rows.size, at.size))
+        step = max(1, self.chunk_rows * c.n_layers // groups)
+        for start in range(0, rows.size, step):
+            part = rows[start : start + step]
+            k = part.size
+            planes = np.zeros((k, groups, nx, py))
+            planes[..., :ny] = (c._plane_kernel(self.kernel, part).reshape(k, 1, nx, ny)
+                                * self._group_weight)
+            conv = self._planes(planes, self._khat).reshape(k, groups, -1)[:, :, at_plane]
+            coef = np.einsum("lm,km,mg->klg", self._mix, self._mix[c.layer[part]],
+                             self._in_group)[:, c.layer[at], :]  # (k, at, g)
+            out[start : start + k] = np.einsum("kag,kga->ka", coef, conv)
+        if c.amplitude is not None:
+            out *= c.amplitude[rows][:, None]
+            out *= c.amplitude[at][None, :]
+        return out
+
     def apply(self, vectors: np.ndarray) -> np.ndarray:
         """``vectors @ K`` for a ``(k, n)`` array (``K`` is symmetric)."""
         a = self.cells.amplitude
@@ -264,3 +344,21 @@ class KernelConvolution:
         if a is None:
             return self._convolve(np.ones((1, self.cells.n)), self._k2hat, self._mix2)[0]
         return self._convolve((a * a)[None, :], self._k2hat, self._mix2)[0] * a * a
+
+
+def _transform(table: np.ndarray, nx: int, toeplitz: bool) -> np.ndarray:
+    """The 2-D real transform of a periodic kernel table, or (``toeplitz``) its transform in y
+    as ``(py // 2 + 1, nx, nx)`` Toeplitz matrices in x: ``[f, x, x'] = T_f(x - x')``."""
+    if not toeplitz:
+        return scipy.fft.rfft2(table)
+    in_y = scipy.fft.rfft(table, axis=-1)  # (px, py // 2 + 1)
+    offsets = np.arange(nx)[:, None] - np.arange(nx)[None, :]
+    return np.ascontiguousarray(in_y[offsets % table.shape[0]].transpose(2, 0, 1))
+
+
+def _land_groups(layer_land: np.ndarray) -> list[list[int]]:
+    """The layers grouped by equal land mask, each group's layers ascending."""
+    groups: dict[bytes, list[int]] = {}
+    for layer, land in enumerate(layer_land):
+        groups.setdefault(np.packbits(land).tobytes(), []).append(layer)
+    return list(groups.values())

@@ -23,12 +23,16 @@ shares them and duplicates only the partly filled last block, so copies for look
 cheap (``O(n)`` plus one block).
 
 On a volume (several depth layers, ``V`` six times wider) the model also keeps ``L^-1`` and the
-Gram matrix ``G = V V^T`` (``m x m`` each). An update after ``q`` was read then passes over
-``V`` once instead of three times: with ``J`` the new cells, ``K_J V^T = (L^-1 (K^2)_OJ)^T``
-(one convolution and an ``m x m`` product), so ``A V^T = L_J^-1 (K_J V^T - V_J^T G)`` is known
-before ``S_J = K_J - V_J^T V`` and ``(A V^T) V`` are formed, by the same pass over ``V``. The new
-rows of ``L^-1`` are ``[-L_J^-1 V_J^T L^-1, L_J^-1]``. Copies do not carry ``L^-1`` and ``G``
-(they update as on one layer).
+Gram matrix ``G = V V^T`` (``m x m`` each). An update after ``q`` was read then makes no pass
+over ``V``: since ``V = L^-1 K_O,:``, a product ``c V`` is ``(c L^-1) K_O,:``, the convolution of
+the observed cells' coefficients ``c L^-1`` (``O(k m^2)`` and ``k`` convolutions instead of
+``O(k m n)``). With ``J`` the new cells, ``K_J V^T = (L^-1 (K^2)_OJ)^T`` (one plane convolution
+per group of layers of equal land, and an ``m x m`` product), so ``A V^T = L_J^-1 (K_J V^T -
+V_J^T G)``; ``S_J = K_J - V_J^T V`` and ``A S_old = A K - (A V^T) V`` are then one convolution
+of ``k`` rows each. The new rows of ``L^-1`` are ``[-L_J^-1 V_J^T L^-1, L_J^-1]``. When ``q``
+is first read after many rows (a rebuild after a refit), it is made from the prior's at once
+with ``G`` (:meth:`FactorBackend._bulk_q`: two triangular passes over ``V``, no convolution of
+``V``'s rows). Copies do not carry ``L^-1`` and ``G`` (they update as on one layer).
 """
 
 from __future__ import annotations
@@ -75,7 +79,8 @@ def _add_product(out: np.ndarray, y: np.ndarray, a: np.ndarray) -> None:
 
 
 class GrowingSquare:
-    """An ``m x m`` matrix that grows by rows and columns (capacity doubled as needed)."""
+    """An ``m x m`` matrix that grows by rows and columns (capacity grown by a quarter as
+    needed: a matrix made at once and grown a little later keeps little unused room)."""
 
     def __init__(self) -> None:
         self._a = np.zeros((0, 0))
@@ -87,7 +92,7 @@ class GrowingSquare:
         k = rows.shape[0]
         need = self.m + k
         if need > self._a.shape[0]:
-            cap = max(need, 2 * self._a.shape[0], 64)
+            cap = max(need, self._a.shape[0] + self._a.shape[0] // 4, 64)
             grown = np.zeros((cap, cap))
             grown[: self.m, : self.m] = self._a[: self.m, : self.m]
             self._a = grown
@@ -180,19 +185,21 @@ class FactorBackend:
                 out[:, row : row + hi - lo] = x @ block[lo:hi].T
         return out
 
-    def times_v(self, y: np.ndarray, stop: int) -> np.ndarray:
-        """``y @ V[:stop]`` for ``y`` of shape ``(k, stop)`` -> ``(k, n)``, summed over the
-        blocks from the first block's product (no zero-filled ``(k, n)`` array to add it to)."""
+    def times_v(self, y: np.ndarray, stop: int, start: int = 0) -> np.ndarray:
+        """``y @ V[start:stop]`` for ``y`` of shape ``(k, stop - start)`` -> ``(k, n)``, summed
+        over the blocks from the first block's product (no zero-filled ``(k, n)`` array to add
+        it to)."""
         out: np.ndarray | None = None
-        for block, lo, hi, row in self._spans(0, stop):
+        for block, lo, hi, row in self._spans(start, stop):
+            cols = slice(row - start, row - start + hi - lo)
             if y.shape[0] == 1:
-                part = _vec_mat(y[0, row : row + hi - lo], block[lo:hi])[None, :]
+                part = _vec_mat(y[0, cols], block[lo:hi])[None, :]
             elif out is not None and self.cells.n_layers > 1:
                 # a volume's wide products: BLAS adds into ``out`` (no (k, n) temporary)
-                _add_product(out, y[:, row : row + hi - lo], block[lo:hi])
+                _add_product(out, y[:, cols], block[lo:hi])
                 continue
             else:
-                part = y[:, row : row + hi - lo] @ block[lo:hi]
+                part = y[:, cols] @ block[lo:hi]
             if out is None:
                 out = part
             else:
@@ -234,15 +241,16 @@ class FactorBackend:
 
     def _fused_update(self, idx: np.ndarray, y: np.ndarray, noise_var_c2: np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """A volume's update with ``q``, ``L^-1`` and ``G`` current: one pass over ``V`` (see
-        the module docstring); all three stay current. Returns ``(A, z, L_J)``."""
+        """A volume's update with ``q``, ``L^-1`` and ``G`` current, by convolutions instead of
+        passes over ``V`` (see the module docstring); all three stay current. Returns
+        ``(A, z, L_J)``."""
         assert self._conv is not None and self._q is not None
         assert self._chol_inv is not None and self._gram is not None
         m = self.m
         k_j = self.cells.kernel_rows(self.kernel, idx)
         v_j = self.v_columns(idx)
         if m:
-            kk = self._conv.apply(k_j)[:, self._row_idx]  # (K^2)_JO
+            kk = self._conv.kernel_square_rows(idx, self._row_idx)  # (K^2)_JO
             k_vt = kk @ self._chol_inv.matrix.T  # K_J V^T
             s_vt = k_vt - v_j.T @ self._gram.matrix  # S_J V^T
         else:
@@ -250,14 +258,12 @@ class FactorBackend:
         chol = observation_cholesky(k_j[:, idx] - v_j.T @ v_j, noise_var_c2)
         inv = _inverse_lower(chol)
         w = inv @ s_vt  # A V^T
-        if m:
-            both = self.times_v(np.vstack([v_j.T, w]), m)
-            k_j -= both[: idx.size]
+        if m:  # V_J^T V = (V_J^T L^-1) K_O,: and (A V^T) V alike
+            linv = self._chol_inv.matrix
+            k_j -= self._conv.apply(self._on_observed(v_j.T @ linv))
         a = inv @ k_j
         innov = inv @ (y - self.mean[idx])
-        a_s = self._conv.apply(a)
-        if m:
-            a_s -= both[idx.size :]
+        a_s = self._conv.apply(a - self._on_observed(w @ linv) if m else a)
         gram_aa = a @ a.T
         q = self._q - 2.0 * np.einsum("ij,ij->j", a, a_s)
         q += np.einsum("ij,ij->j", a, gram_aa @ a)
@@ -267,19 +273,35 @@ class FactorBackend:
         self._gram.append(np.hstack([w, gram_aa]), symmetric=True)
         return a, innov, chol
 
+    def _on_observed(self, coef: np.ndarray) -> np.ndarray:
+        """``(k, m)`` coefficients of the observations as ``(k, n)`` state vectors (summed
+        where cells repeat): ``coef K_O,: = _on_observed(coef) K``."""
+        out = np.zeros((coef.shape[0], self.cells.n))
+        np.add.at(out.T, np.asarray(self._row_idx, dtype=np.intp), coef.T)
+        return out
+
     def _grow_chol_inv(self, v_j: np.ndarray, inv: np.ndarray) -> None:
         """Append the rows ``[-L_J^-1 V_J^T L^-1, L_J^-1]`` of ``L^-1``."""
         assert self._chol_inv is not None
         left = -(inv @ (v_j.T @ self._chol_inv.matrix))
         self._chol_inv.append(np.hstack([left, inv]), symmetric=False)
 
-    def sq_colsum(self) -> np.ndarray:
-        """``sum_k S[k, i]^2`` for every cell, exact (pending rows folded in now)."""
+    def _start_q(self) -> None:
+        """The convolution, and ``q`` of the prior if none is held yet."""
         if self._conv is None:
             self._conv = KernelConvolution(self.cells, self.kernel)
         if self._q is None:
             self._q = self._conv.squared_row_sums()
             self._q_rows = 0
+
+    def sq_colsum(self) -> np.ndarray:
+        """``sum_k S[k, i]^2`` for every cell, exact (pending rows folded in now)."""
+        if (self._q is None and self.m and self._gram is not None and self._gram.m == 0
+                and self._chol_inv is not None):
+            self._start_q()
+            self._q = self._bulk_q()
+            self._q_rows = self.m
+        self._start_q()
         if self._q_rows < self.m:
             q = self._q.copy()  # never mutate an array a copy may share
             gram = self._gram if self._gram is not None and self._gram.m == self._q_rows else None
@@ -297,6 +319,39 @@ class FactorBackend:
             self._q = q
             self._q_rows = self.m
         return self._q
+
+    def _bulk_q(self) -> np.ndarray:
+        """A volume's ``q`` from the prior's with every row of ``V`` at once, and ``G``.
+
+        With ``H = (K K)_O,:`` (one plane convolution per row and group of layers of equal
+        land), ``V K = L^-1 H`` and ``M = H_:,O``: ``G = L^-1 M L^-T`` and
+        ``q = diag(K^2) - 2 colsum(H * L^-T V) + 2 colsum(V * G~ V)``, ``G~`` the lower
+        triangle of ``G`` with its diagonal halved (``colsum(V * G V)`` by symmetry). Each of
+        the two passes over ``V`` is a product with a triangular factor (``m^2 n / 2``
+        multiply-adds each)."""
+        assert self._conv is not None and self._chol_inv is not None and self._gram is not None
+        m = self.m
+        inv = self._chol_inv.matrix
+        obs = np.asarray(self._row_idx, dtype=np.intp)
+        every = np.arange(self.cells.n)
+        q = self._conv.squared_row_sums()
+        gram = np.empty((m, m))
+        for _, lo, hi, row in self._spans(0, m):
+            stop = row + hi - lo
+            h = self._conv.kernel_square_rows(obs[row:stop], every)
+            gram[row:stop] = h[:, obs]
+            b = self.times_v(np.ascontiguousarray(inv[row:, row:stop].T), m, start=row)
+            q -= 2.0 * np.einsum("ij,ij->j", h, b)
+        gram = inv @ gram @ inv.T
+        gram = 0.5 * (gram + gram.T)
+        lower = np.tril(gram)
+        lower[np.diag_indices(m)] *= 0.5
+        for block, lo, hi, row in self._spans(0, m):
+            stop = row + hi - lo
+            gv = self.times_v(np.ascontiguousarray(lower[row:stop, :stop]), stop)
+            q += 2.0 * np.einsum("ij,ij->j", block[lo:hi], gv)
+        self._gram.append(gram, symmetric=False)
+        return q
 
     def covariance(self) -> np.ndarray:
         """The full posterior covariance, ``n x n`` (checks, and the switch to dense)."""
