@@ -9,6 +9,14 @@ Per area and seed: ratio = metric(method) / metric(baseline); per area the mean 
     python3 benchmarks/quality.py --fields suite --seeds 5 --json quality.json
     python3 benchmarks/quality.py --fields embedded my-area.nc --hours 4 --json q.json
 
+``--3d`` compares over a volume of depth layers instead: ``volume`` against
+``volume-yoyo-lawnmower`` (every leg a yo-yo over the layers) and ``volume-lawnmower`` (one
+depth), all on the same distance budget, with the MAEs over the volume. Each area gets its
+layers by the rule of :mod:`auvsampler.sweep.layers` (``embedded`` keeps the ``volume``
+scenario's own, laid out for that file); the depths are printed and written to the JSON.
+
+    python3 benchmarks/quality.py --3d --fields suite --seeds 3 --json q3d.json
+
 Runs are kept under ``--out`` (one sweep folder per area): a rerun resumes, and finished runs
 are read back instead of run again.
 """
@@ -21,6 +29,8 @@ import functools
 import json
 import sys
 import time
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -29,25 +39,61 @@ from auvsampler.mission.scenarios import load_scenario
 from auvsampler.sweep.aggregate import aggregate_dir, collect_runs, write_aggregate
 from auvsampler.sweep.execute import FAILED_FILE, execute, open_client, survey, write_manifest
 from auvsampler.sweep.fields import Area, PreparedArea, file_case
-from auvsampler.sweep.paired import INTERVAL, LAWNMOWER, RATIOS, THESIS_SIM06, area_report
+from auvsampler.sweep.layers import LayeredArea, layered_area
+from auvsampler.sweep.paired import (
+    GOAL,
+    INTERVAL,
+    LAWNMOWER,
+    LAYER_LAWNMOWER,
+    RATIOS,
+    THESIS_SIM06,
+    VOLUME_GOAL,
+    VOLUME_RATIOS,
+    YOYO_LAWNMOWER,
+    area_report,
+)
 from auvsampler.sweep.paired import overall as overall_report
 from auvsampler.sweep.plan import SweepPlan, build_plan
 from oceanserver import open_field
 
-PRIMARY = "default"
-BASE_METHODS = (PRIMARY, LAWNMOWER, THESIS_SIM06)
 MIN_SEEDS = 2
-SHORT = {"ratio_final_vs_lawnmower": "final/lawn", "ratio_time_mean_vs_lawnmower": "time/lawn",
-         "ratio_hotspot_vs_lawnmower": "hotspot/lawn", "ratio_final_vs_thesis_sim06": "final/sim06"}
 
 
-def _default_out(hours: float | None) -> Path:
-    """``quality-<hours>h`` in the cache folder (hours: the default scenario's if None)."""
+@dataclass(frozen=True)
+class Mode:
+    """What one kind of benchmark compares: its methods (the primary first), its paired
+    ratios, the ratio whose worst area is named, the ratios' column heads."""
+
+    prefix: str
+    methods: tuple[str, ...]
+    ratios: Mapping[str, tuple[str, str]]
+    goal: str
+    short: Mapping[str, str]
+
+    @property
+    def primary(self) -> str:
+        return self.methods[0]
+
+
+PLANE = Mode("quality", ("default", LAWNMOWER, THESIS_SIM06), RATIOS, GOAL, {
+    "ratio_final_vs_lawnmower": "final/lawn", "ratio_time_mean_vs_lawnmower": "time/lawn",
+    "ratio_hotspot_vs_lawnmower": "hotspot/lawn", "ratio_final_vs_thesis_sim06": "final/sim06"})
+VOLUME = Mode("quality-3d", ("volume", YOYO_LAWNMOWER, LAYER_LAWNMOWER), VOLUME_RATIOS,
+              VOLUME_GOAL, {
+    "ratio_final_vs_yoyo_lawnmower": "final/yoyo", "ratio_time_mean_vs_yoyo_lawnmower": "time/yoyo",
+    "ratio_hotspot_vs_yoyo_lawnmower": "hotspot/yoyo",
+    "ratio_final_vs_layer_lawnmower": "final/layer",
+    "ratio_time_mean_vs_layer_lawnmower": "time/layer",
+    "ratio_hotspot_vs_layer_lawnmower": "hotspot/layer"})
+
+
+def _default_out(mode: Mode, hours: float | None) -> Path:
+    """``<prefix>-<hours>h`` in the cache folder (hours: the primary scenario's if None)."""
     from auvsampler.cache import cache_dir
 
     if hours is None:
-        hours = load_scenario(PRIMARY).duration_h
-    return cache_dir() / f"quality-{hours:g}h"
+        hours = load_scenario(mode.primary).duration_h
+    return cache_dir() / f"{mode.prefix}-{hours:g}h"
 
 
 def suite_cases(stack: contextlib.ExitStack) -> list[Area]:
@@ -83,6 +129,22 @@ def field_cases(specs: list[str], stack: contextlib.ExitStack) -> list[Area]:
     return cases
 
 
+def layered_cases(cases: list[Area], scenario: MissionConfig) -> list[LayeredArea]:
+    """Every area with its depth layers for ``scenario`` (a volume mission): ``embedded``
+    keeps the scenario's own layers, the others get theirs by the rule of
+    :mod:`auvsampler.sweep.layers`."""
+    out = []
+    for case in cases:
+        try:
+            if case.name == "embedded":
+                out.append(LayeredArea(case.name, scenario.grid.depths_m, case.prepare))
+            else:
+                out.append(layered_area(case.name, case.prepare, scenario))
+        except ValueError as exc:  # ConfigError, or an area without sea
+            raise ConfigError(f"area {case.name}: {exc}") from None
+    return out
+
+
 def budget_m(mission: MissionConfig) -> float:
     """The fleet's distance budget: each vehicle's speed times its time in the mission."""
     duration_s = mission.duration_h * 3600.0
@@ -106,7 +168,7 @@ def _labels(plan: SweepPlan) -> list[str]:
     return [c.label for c in plan.cases]
 
 
-def _report(plan: SweepPlan) -> dict[str, Any]:
+def _report(plan: SweepPlan, mode: Mode) -> dict[str, Any]:
     labels = _labels(plan)
     wanted = {(s.case, s.seed) for s in plan.runs}
     try:
@@ -114,10 +176,11 @@ def _report(plan: SweepPlan) -> dict[str, Any]:
     except FileNotFoundError:  # no run of this area finished
         found = []
     records = [r for r in found if (r.case, r.seed) in wanted]
-    doc = area_report(records, labels, labels[0])
+    doc = area_report(records, labels, labels[0], mode.ratios)
     doc["distance_budget_m"] = budget_m(plan.runs[0].mission)
     doc["data_file"] = str(plan.runs[0].mission.data_path())
     doc["centre_latlon_deg"] = plan.runs[0].mission.grid.centre_latlon_deg
+    doc["depths_m"] = list(plan.runs[0].mission.grid.depths_m)
     if records:
         write_aggregate(plan.out_dir, aggregate_dir(plan.out_dir, wanted)[0])
     return doc
@@ -134,9 +197,11 @@ def _mc(v: float | None) -> str:
     return "-" if v is None else f"{v * 1e3:.2f}"
 
 
-def format_table(fields: dict[str, Any], overall: dict[str, Any], methods: list[str]) -> str:
+def format_table(fields: dict[str, Any], overall: dict[str, Any], methods: list[str],
+                 mode: Mode = PLANE) -> str:
     """Per area one row per method: MAEs (1e-3 C), distance (km) and paired ratios."""
-    head = ["area", "method", "n", "final", "time-mean", "hotspot", "km", *SHORT.values()]
+    short = mode.short
+    head = ["area", "method", "n", "final", "time-mean", "hotspot", "km", *short.values()]
     rows = []
     for area, doc in fields.items():
         for m in methods:
@@ -144,12 +209,12 @@ def format_table(fields: dict[str, Any], overall: dict[str, Any], methods: list[
             km = "-" if e["distance_m_mean"] is None else f"{e['distance_m_mean'] / 1e3:.1f}"
             rows.append([area, m, str(e["n"]), _mc(e["mae_final_mean"]),
                          _mc(e["mae_time_mean_mean"]), _mc(e["mae_hotspot_final_mean"]), km,
-                         *(_ratio_cell(e.get(k)) for k in SHORT)])
+                         *(_ratio_cell(e.get(k)) for k in short)])
             area = ""
     for m in methods:
         o = overall["methods"][m]
         rows.append(["mean of areas" if m == methods[0] else "", m, "", "", "", "", "",
-                     *("-" if o[k] is None else f"{o[k]:.2f}" for k in SHORT)])
+                     *("-" if o[k] is None else f"{o[k]:.2f}" for k in short)])
     widths = [max(len(r[i]) for r in [head, *rows]) for i in range(len(head))]
     lines = ["  ".join(c.ljust(w) if i < 2 else c.rjust(w)
                        for i, (c, w) in enumerate(zip(r, widths, strict=True)))
@@ -157,15 +222,20 @@ def format_table(fields: dict[str, Any], overall: dict[str, Any], methods: list[
     budgets = {f"{d['distance_budget_m'] / 1e3:.1f}" for d in fields.values()}
     budget = (f"{budgets.pop()} km in every area" if len(budgets) == 1 else ", ".join(
         f"{a} {d['distance_budget_m'] / 1e3:.1f} km" for a, d in fields.items()))
+    volume = any(len(d["depths_m"]) > 1 for d in fields.values())
+    lines += [f"layers of {a}: {', '.join(f'{z:g}' for z in d['depths_m'])} m"
+              for a, d in fields.items() if volume]
     lines += [
-        f"MAE in 1e-3 C (mean over seeds); km: fleet distance travelled (budget {budget})",
+        f"MAE in 1e-3 C (mean over seeds{', over the volume' if volume else ''}); km: fleet "
+        f"distance travelled (budget {budget})",
         "ratios: mean over seeds of metric(method) / metric(baseline) on the same seed "
         "[95 % Student-t interval]",
     ]
     worst = overall.get("worst_field")
     if worst is not None:
-        lines.append(f"{methods[0]}: worst area {worst}, final MAE "
-                     f"{overall['worst_ratio_final_vs_lawnmower']:.2f}x the lawnmower's")
+        metric, base = mode.ratios[mode.goal]
+        lines.append(f"{methods[0]}: worst area {worst}, {metric} "
+                     f"{overall[f'worst_{mode.goal}']:.2f}x {base}'s")
     return "\n".join(lines)
 
 
@@ -174,6 +244,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--fields", nargs="+", default=["suite"], metavar="suite|FILE",
                    help="areas: 'suite' (the development suite), 'embedded' or data files, "
                    "each on its default grid (default: suite)")
+    p.add_argument("--3d", dest="volume", action="store_true",
+                   help="over a volume of depth layers: volume vs the yo-yo and the one-depth "
+                   "lawnmower (default: one depth, default vs lawnmower and thesis-sim06)")
     p.add_argument("--seeds", type=int, default=5, help="seeds per method and area (default 5)")
     p.add_argument("--methods", nargs="+", default=[], metavar="SCENARIO",
                    help="more scenarios (names or mission TOML files) to compare")
@@ -181,7 +254,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, help="local cluster workers (default: cores)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler instead")
     p.add_argument("--out", type=Path, help="run folders, one sweep folder per area (default: "
-                   "quality-<hours>h in ~/.cache/auvsampler or $AUVSAMPLER_CACHE)")
+                   "quality[-3d]-<hours>h in ~/.cache/auvsampler or $AUVSAMPLER_CACHE)")
     p.add_argument("--rerun-changed", action="store_true",
                    help="rerun finished runs whose settings differ from this benchmark's")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -199,11 +272,15 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     if args.seeds < MIN_SEEDS:
         return _fail(f"--seeds must be >= {MIN_SEEDS} for an interval, got {args.seeds}")
-    args.out = (args.out or _default_out(args.hours)).expanduser().resolve()
-    methods = list(dict.fromkeys([*BASE_METHODS, *args.methods]))
+    mode = VOLUME if args.volume else PLANE
+    args.out = (args.out or _default_out(mode, args.hours)).expanduser().resolve()
+    methods = list(dict.fromkeys([*mode.methods, *args.methods]))
     try:
         with contextlib.ExitStack() as stack:
-            plans = _plans(field_cases(args.fields, stack), methods, args)
+            cases = field_cases(args.fields, stack)
+            if args.volume:
+                cases = layered_cases(cases, load_scenario(mode.primary))
+            plans = _plans(cases, methods, args)
     except ConfigError as exc:
         return _fail(str(exc))
     todo, finished = [], 0
@@ -231,16 +308,16 @@ def main(argv: list[str] | None = None) -> int:
             return 130
         except (OSError, TimeoutError, ValueError) as exc:
             return _fail(f"cannot run on Dask: {exc}")
-    fields = {case.name: _report(plan) for case, plan in plans}
-    overall = overall_report(fields, labels, labels[0])
+    fields = {case.name: _report(plan, mode) for case, plan in plans}
+    overall = overall_report(fields, labels, labels[0], mode.ratios, mode.goal)
     wall_s = time.perf_counter() - t0
-    print(format_table(fields, overall, labels))
+    print(format_table(fields, overall, labels, mode))
     print(f"wall time: {wall_s:.1f} s for {len(todo)} run(s) ({finished} read back)")
     doc = {
         "methods": labels, "primary": labels[0], "seeds": args.seeds,
         "hours": args.hours if args.hours is not None else plans[0][1].runs[0].mission.duration_h,
-        "interval": INTERVAL, "ratios": {k: {"metric": m, "baseline": b}
-                                         for k, (m, b) in RATIOS.items()},
+        "volume": args.volume, "interval": INTERVAL,
+        "ratios": {k: {"metric": m, "baseline": b} for k, (m, b) in mode.ratios.items()},
         "out": str(args.out), "wall_s": wall_s, "runs_run": len(todo),
         "runs_failed": len(failed), "fields": fields, "overall": overall,
     }

@@ -4,6 +4,9 @@ Seed ``k`` of every case of one sweep shares the sensor-noise seed and the launc
 :mod:`auvsampler.sweep.plan`), so methods are compared seed by seed: for each seed run by both,
 ``ratio = metric(method) / metric(baseline)``, then the mean of those ratios and its 95 %
 Student-t interval over seeds (:func:`~auvsampler.sweep.aggregate.t_interval`).
+
+:data:`RATIOS` compares a plane mission with the lawnmower and the thesis's Sim 6;
+:data:`VOLUME_RATIOS` a volume mission with the yo-yo lawnmower and the one-depth lawnmower.
 """
 
 from __future__ import annotations
@@ -18,6 +21,8 @@ from auvsampler.sweep.aggregate import RunRecord, t_interval
 
 LAWNMOWER = "lawnmower"
 THESIS_SIM06 = "thesis-sim06"
+YOYO_LAWNMOWER = "volume-yoyo-lawnmower"
+LAYER_LAWNMOWER = "volume-lawnmower"
 
 # JSON key -> (summary metric, baseline case)
 RATIOS: dict[str, tuple[str, str]] = {
@@ -26,6 +31,17 @@ RATIOS: dict[str, tuple[str, str]] = {
     "ratio_hotspot_vs_lawnmower": ("mae_hotspot_final", LAWNMOWER),
     "ratio_final_vs_thesis_sim06": ("mae_final", THESIS_SIM06),
 }
+GOAL = "ratio_final_vs_lawnmower"
+# the same over a volume: against the lawnmower yo-yoing over the layers, and holding one depth
+VOLUME_RATIOS: dict[str, tuple[str, str]] = {
+    "ratio_final_vs_yoyo_lawnmower": ("mae_final", YOYO_LAWNMOWER),
+    "ratio_time_mean_vs_yoyo_lawnmower": ("mae_time_mean", YOYO_LAWNMOWER),
+    "ratio_hotspot_vs_yoyo_lawnmower": ("mae_hotspot_final", YOYO_LAWNMOWER),
+    "ratio_final_vs_layer_lawnmower": ("mae_final", LAYER_LAWNMOWER),
+    "ratio_time_mean_vs_layer_lawnmower": ("mae_time_mean", LAYER_LAWNMOWER),
+    "ratio_hotspot_vs_layer_lawnmower": ("mae_hotspot_final", LAYER_LAWNMOWER),
+}
+VOLUME_GOAL = "ratio_final_vs_yoyo_lawnmower"
 # summary metrics averaged per method
 ABSOLUTE = ("mae_final", "mae_time_mean", "mae_hotspot_final", "distance_m")
 INTERVAL = ("95 % Student t over seeds of the per-seed ratios: "
@@ -75,43 +91,47 @@ def method_means(runs: Mapping[int, Mapping[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def area_report(records: Iterable[RunRecord], methods: Sequence[str], primary: str
-                ) -> dict[str, Any]:
-    """One area: the primary method's four ratios at the top level, then per method its
+def area_report(records: Iterable[RunRecord], methods: Sequence[str], primary: str,
+                ratios: Mapping[str, tuple[str, str]] = RATIOS) -> dict[str, Any]:
+    """One area: the primary method's ``ratios`` at the top level, then per method its
     means and its ratios against each baseline other than itself, and the distance per method.
     """
     runs = by_seed(records)
     per_method: dict[str, Any] = {}
     for m in methods:
         entry = method_means(runs.get(m, {}))
-        for name, (key, base) in RATIOS.items():
+        for name, (key, base) in ratios.items():
             if base != m and base in runs and m in runs:
                 entry[name] = paired_ratio(runs[m], runs[base], key)
         per_method[m] = entry
-    doc: dict[str, Any] = {name: per_method[primary].get(name) for name in RATIOS}
+    doc: dict[str, Any] = {name: per_method[primary].get(name) for name in ratios}
     doc["methods"] = per_method
     doc["distance_m"] = {m: per_method[m]["distance_m_mean"] for m in methods}
     return doc
 
 
-def _ratio_means(fields: Mapping[str, Mapping[str, Any]], method: str) -> dict[str, Any]:
+def _ratio_means(fields: Mapping[str, Mapping[str, Any]], method: str, names: Iterable[str],
+                 goal: str) -> dict[str, Any]:
     out: dict[str, Any] = {}
-    for name in RATIOS:
+    for name in names:
         means = {area: r["mean"] for area, doc in fields.items()
                  if (r := doc["methods"].get(method, {}).get(name)) is not None}
         out[name] = float(np.mean(list(means.values()))) if means else None
-        if name == "ratio_final_vs_lawnmower":
+        if name == goal:
             worst = max(means, key=means.__getitem__) if means else None
-            out["worst_ratio_final_vs_lawnmower"] = None if worst is None else means[worst]
+            out[f"worst_{goal}"] = None if worst is None else means[worst]
             out["worst_field"] = worst
             out["n_fields"] = len(means)
     return out
 
 
-def overall(fields: Mapping[str, Mapping[str, Any]], methods: Sequence[str], primary: str
-            ) -> dict[str, Any]:
-    """Means over areas of the per-area mean ratios, the worst area's final-MAE ratio against
-    the lawnmower; the primary method's at the top level, every method's under ``methods``."""
-    doc = _ratio_means(fields, primary)
-    doc["methods"] = {m: _ratio_means(fields, m) for m in methods}
+def overall(fields: Mapping[str, Mapping[str, Any]], methods: Sequence[str], primary: str,
+            ratios: Mapping[str, tuple[str, str]] = RATIOS, goal: str = GOAL) -> dict[str, Any]:
+    """Means over areas of the per-area mean ratios, the worst area's ``goal`` ratio
+    (``worst_<goal>``, ``worst_field``); the primary method's at the top level, every
+    method's under ``methods``."""
+    if goal not in ratios:
+        raise ValueError(f"goal {goal!r} is not one of the ratios {list(ratios)}")
+    doc = _ratio_means(fields, primary, ratios, goal)
+    doc["methods"] = {m: _ratio_means(fields, m, ratios, goal) for m in methods}
     return doc
