@@ -1,12 +1,14 @@
 """Depth layers of a mission area, so that a volume scenario can be placed in any area.
 
 The rule (:func:`area_layer_depths_m`): the layers run from the data file's shallowest level
-down to its deepest level, at most :data:`MAX_LAYER_DEPTH_M`, under which at least
-:data:`SEA_SHARE` of the area's surface sea is still sea. Of the file's levels in that range,
-:data:`N_LAYERS` are taken spread evenly by index (the levels of ocean models thicken with
-depth, so the layers do too); where the range holds fewer levels, the widest gaps between them
-are split at their midpoints. Every layer is thus a file level or lies between two adjacent
-ones: the truth there is the file's value or interpolated between two levels only.
+down to its deepest level, at most :data:`MAX_LAYER_DEPTH_M`, under which :data:`SEA_SHARE`
+(all) of the area's surface sea is still sea at every level (a yo-yo over the layers may be
+flown from any sea cell, and a sample in a cell that is land at its layer has no place in the
+map). Of the file's levels in that range, :data:`N_LAYERS` are taken spread evenly by index
+(the levels of ocean models thicken with depth, so the layers do too); where the range holds
+fewer levels, the widest gaps between them are split at their midpoints. Every layer is thus
+a file level or lies between two adjacent ones: the truth there is the file's value or
+interpolated between two levels only.
 
 :class:`LayeredArea` places a scenario in an area (its ``prepare``) and then sets those layers:
 ``[grid] depths_m``, ``[grid] depth_m`` and every vehicle's ``depth_m`` (the shallowest layer).
@@ -29,7 +31,7 @@ N_LAYERS = 6
 """Layers of an area's volume (the ``volume`` scenario's number)."""
 MAX_LAYER_DEPTH_M = 50.0
 """The deepest layer an area gets (a few yo-yos of a LAUV per kilometre at 15 degrees pitch)."""
-SEA_SHARE = 0.9
+SEA_SHARE = 1.0
 """The share of the surface's sea cells that must be sea at the deepest layer."""
 
 
@@ -64,11 +66,12 @@ def area_layer_depths_m(field: OceanField, mission: MissionConfig, n_layers: int
         raise ConfigError(f"no sea cell at {levels[0]:g} m in the grid at "
                           f"{grid.centre_lat_deg:.4f} N {grid.centre_lon_deg:.4f} E")
     share = (grid.layer_ocean & surface).sum(axis=(1, 2)) / surface.sum()
-    deep = [k for k in range(len(levels)) if share[k] >= sea_share]
-    bottom = max(deep)
+    bottom = 0
+    while bottom + 1 < len(levels) and share[bottom + 1] >= sea_share:
+        bottom += 1
     if bottom == 0:
         raise ConfigError(f"the grid at {grid.centre_lat_deg:.4f} N {grid.centre_lon_deg:.4f} E "
-                          f"has sea under {sea_share:.0%} of its surface at {levels[0]:g} m "
+                          f"has sea under {sea_share:.0%} of its surface sea at {levels[0]:g} m "
                           "only: no volume of layers to map")
     return tuple(_spread(levels[:bottom + 1], n_layers))
 
