@@ -30,9 +30,8 @@ import json
 import sys
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from auvsampler.mission.config import ConfigError, MissionConfig
 from auvsampler.mission.scenarios import load_scenario
@@ -53,14 +52,13 @@ from auvsampler.sweep.paired import (
     area_report,
 )
 from auvsampler.sweep.paired import overall as overall_report
-from auvsampler.sweep.plan import SweepPlan, build_plan
+from auvsampler.sweep.plan import SweepPlan, base_mission, build_plan, parse_set
 from oceanserver import open_field
 
 MIN_SEEDS = 2
 
 
-@dataclass(frozen=True)
-class Mode:
+class Mode(NamedTuple):
     """What one kind of benchmark compares: its methods (the primary first), its paired
     ratios, the ratio whose worst area is named, the ratios' column heads."""
 
@@ -116,8 +114,10 @@ def suite_cases(stack: contextlib.ExitStack) -> list[Area]:
             for area in field_suite.SUITE_AREAS]
 
 
-def field_cases(specs: list[str], stack: contextlib.ExitStack) -> list[Area]:
-    """``suite`` and data files (``embedded``: the shipped field) as areas, names unique."""
+def field_cases(specs: list[str], stack: contextlib.ExitStack,
+                only: list[str] | None = None) -> list[Area]:
+    """``suite`` and data files (``embedded``: the shipped field) as areas, names unique;
+    ``only``: just the areas of those names."""
     cases: list[Area] = []
     for spec in specs:
         cases.extend(suite_cases(stack) if spec == "suite" else [file_case(spec)])
@@ -126,6 +126,11 @@ def field_cases(specs: list[str], stack: contextlib.ExitStack) -> list[Area]:
     if repeated:
         raise ConfigError(f"two areas are named {repeated[0]!r} (the same file twice, or files "
                           "with the same name)")
+    if only:
+        unknown = [n for n in only if n not in names]
+        if unknown:
+            raise ConfigError(f"no area {unknown[0]!r} among {', '.join(names)}")
+        cases = [c for c in cases if c.name in only]
     return cases
 
 
@@ -157,7 +162,7 @@ def _plans(cases: list[Area], methods: list[str], args: argparse.Namespace
     for case in cases:
         try:
             plan = build_plan(methods, args.seeds, args.out / case.name, hours=args.hours,
-                              prepare=case.prepare)
+                              fixed=args.fixed, prepare=case.prepare)
         except ValueError as exc:  # ConfigError, or an area without sea
             raise ConfigError(f"area {case.name}: {exc}") from None
         out.append((case, plan))
@@ -247,10 +252,14 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--3d", dest="volume", action="store_true",
                    help="over a volume of depth layers: volume vs the yo-yo and the one-depth "
                    "lawnmower (default: one depth, default vs lawnmower and thesis-sim06)")
+    p.add_argument("--areas", nargs="+", metavar="NAME",
+                   help="only these of the areas (e.g. suite areas: front smooth)")
     p.add_argument("--seeds", type=int, default=5, help="seeds per method and area (default 5)")
     p.add_argument("--methods", nargs="+", default=[], metavar="SCENARIO",
                    help="more scenarios (names or mission TOML files) to compare")
     p.add_argument("--hours", type=float, help="mission hours (default: the scenarios', 13)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="a mission setting of every run, e.g. grid.nx=20 (repeatable)")
     p.add_argument("--workers", type=int, help="local cluster workers (default: cores)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler instead")
     p.add_argument("--out", type=Path, help="run folders, one sweep folder per area (default: "
@@ -276,10 +285,11 @@ def main(argv: list[str] | None = None) -> int:
     args.out = (args.out or _default_out(mode, args.hours)).expanduser().resolve()
     methods = list(dict.fromkeys([*mode.methods, *args.methods]))
     try:
+        args.fixed = [parse_set(s) for s in args.set]
         with contextlib.ExitStack() as stack:
-            cases = field_cases(args.fields, stack)
+            cases = field_cases(args.fields, stack, args.areas)
             if args.volume:
-                cases = layered_cases(cases, load_scenario(mode.primary))
+                cases = layered_cases(cases, base_mission(mode.primary, args.fixed))
             plans = _plans(cases, methods, args)
     except ConfigError as exc:
         return _fail(str(exc))
@@ -316,7 +326,7 @@ def main(argv: list[str] | None = None) -> int:
     doc = {
         "methods": labels, "primary": labels[0], "seeds": args.seeds,
         "hours": args.hours if args.hours is not None else plans[0][1].runs[0].mission.duration_h,
-        "volume": args.volume, "interval": INTERVAL,
+        "volume": args.volume, "set": dict(args.fixed), "interval": INTERVAL,
         "ratios": {k: {"metric": m, "baseline": b} for k, (m, b) in mode.ratios.items()},
         "out": str(args.out), "wall_s": wall_s, "runs_run": len(todo),
         "runs_failed": len(failed), "fields": fields, "overall": overall,
