@@ -228,8 +228,11 @@ def format_table(fields: dict[str, Any], overall: dict[str, Any], methods: list[
     budget = (f"{budgets.pop()} km in every area" if len(budgets) == 1 else ", ".join(
         f"{a} {d['distance_budget_m'] / 1e3:.1f} km" for a, d in fields.items()))
     volume = any(len(d["depths_m"]) > 1 for d in fields.values())
-    lines += [f"layers of {a}: {', '.join(f'{z:g}' for z in d['depths_m'])} m"
-              for a, d in fields.items() if volume]
+    for a, d in fields.items() if volume else ():
+        lines.append(f"layers of {a}: {', '.join(f'{z:g}' for z in d['depths_m'])} m; final "
+                     "MAE per layer " + "; ".join(
+                         f"{m} {' '.join(_mc(v) for v in d['methods'][m]['mae_final_layers_mean'])}"
+                         for m in methods if "mae_final_layers_mean" in d["methods"][m]))
     lines += [
         f"MAE in 1e-3 C (mean over seeds{', over the volume' if volume else ''}); km: fleet "
         f"distance travelled (budget {budget})",

@@ -141,6 +141,8 @@ def test_a_tiny_3d_run_gives_every_ratio_and_the_layers(scheduler, tmp_path, cap
         assert doc["overall"][key] is not None
     assert doc["overall"]["worst_field"] == "embedded"
     assert set(entry["distance_m"]) == set(METHODS)
+    assert all(len(entry["methods"][m]["mae_final_layers_mean"]) == len(depths)
+               for m in METHODS)
     # the two lawnmowers fly the same route
     assert entry["distance_m"][YOYO_LAWNMOWER] == pytest.approx(
         entry["distance_m"][LAYER_LAWNMOWER])
@@ -149,7 +151,7 @@ def test_a_tiny_3d_run_gives_every_ratio_and_the_layers(scheduler, tmp_path, cap
     assert config["grid"]["depths_m"] == depths and config["grid"]["nx"] == 16
     assert doc["set"] == {"grid.nx": 16, "gp.learning": "off", "gp.vertical_range_m": 5.0}
     assert "final/yoyo" in printed and "hotspot/layer" in printed
-    assert "layers of embedded: 0.5, 2.5, 4.5, 8.75, 12.5, 17.5 m" in printed
+    assert "layers of embedded: 0.5, 2.5, 4.5, 8.75, 12.5, 17.5 m; final MAE per layer" in printed
 
 
 def test_areas_picks_areas_by_name_and_refuses_an_unknown_one(tmp_path, capsys):

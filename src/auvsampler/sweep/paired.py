@@ -82,12 +82,26 @@ def paired_ratio(method: Mapping[int, Mapping[str, Any]], baseline: Mapping[int,
             "per_seed": {str(k): v for k, v in ratios.items()}}
 
 
+def _layer_means(runs: Mapping[int, Mapping[str, Any]]) -> list[float] | None:
+    """Mean over runs of each layer's final MAE (``mae_final_layers``), None without layers."""
+    rows = [s["mae_final_layers"] for s in runs.values()
+            if isinstance(s.get("mae_final_layers"), list)]
+    if not rows or len({len(r) for r in rows}) != 1:
+        return None
+    values = np.array([[math.nan if v is None else v for v in r] for r in rows], float)
+    return [float(v) for v in values.mean(axis=0)]
+
+
 def method_means(runs: Mapping[int, Mapping[str, Any]]) -> dict[str, Any]:
-    """``n``, the seeds and the mean of each of :data:`ABSOLUTE` over a case's runs."""
+    """``n``, the seeds and the mean of each of :data:`ABSOLUTE` over a case's runs, and of
+    each layer's final MAE (``mae_final_layers_mean``) for a volume."""
     out: dict[str, Any] = {"n": len(runs), "seeds": sorted(runs)}
     for key in ABSOLUTE:
         values = np.array([_value(s, key) for s in runs.values()], float)
         out[f"{key}_mean"] = float(np.nanmean(values)) if np.isfinite(values).any() else None
+    layers = _layer_means(runs)
+    if layers is not None:
+        out["mae_final_layers_mean"] = layers
     return out
 
 
