@@ -264,7 +264,7 @@ def test_two_actors_drive_sample_share_and_write_run_folders(tmp_path, mission, 
                 "Reference", "FollowRefState", "HistoricData"} <= lsf_kinds
         assert lsf_kinds <= set(LSF_MESSAGES)  # the messages its IMC.xml is checked for
     # each model holds the other's cells (all but those closed in the last 120 s of mission
-    # time, 1.2 s of wall time at 100x: on a busy machine the last share may not go out)
+    # time, 2.4 s of wall time at 50x: on a busy machine the last share may not go out)
     for a, b in (names, names[::-1]):
         cells = records(out, b, "cell")
         theirs = {r["id"] for r in cells if r["t"] < cells[-1]["t"] - 120.0}
