@@ -93,6 +93,15 @@ def dune(tmp_path):
         log.close()
 
 
+async def _announced(link, proc, log_path) -> None:
+    """Until DUNE's vehicle announces itself to ``link`` (60 s); DUNE's log named if it died."""
+    try:
+        await link.wait_for_vehicle(60.0)
+    except TimeoutError:
+        assert proc.poll() is None, f"DUNE exited: see {log_path}"
+        raise
+
+
 @pytest.mark.timeout(420)
 def test_follow_reference_with_real_dune(dune):
     name, proc, log_path = dune
@@ -103,11 +112,7 @@ def test_follow_reference_with_real_dune(dune):
         await link.start()
         t0 = time.monotonic()
         try:
-            try:
-                await link.wait_for_vehicle(60.0)
-            except TimeoutError:
-                assert proc.poll() is None, f"DUNE exited: see {log_path}"
-                raise
+            await _announced(link, proc, log_path)
             timings["announce_s"] = time.monotonic() - t0
             await link.wait_until(lambda: link.vehicle_entities, 30.0, what="EntityList")
             assert "Follow Reference Maneuver" in link.vehicle_entities
@@ -313,11 +318,7 @@ def test_dune_follows_the_depth_of_a_yoyo_leg(dune):
         link.attach(vehicle, None)  # type: ignore[arg-type]
         await link.start()
         try:
-            try:
-                await link.wait_for_vehicle(60.0)
-            except TimeoutError:
-                assert proc.poll() is None, f"DUNE exited: see {log_path}"
-                raise
+            await _announced(link, proc, log_path)
             link.place_vehicle(LAT0, LON0)
             await link.wait_until(lambda: distance_m(link.position.lat_deg,
                                                      link.position.lon_deg, LAT0, LON0) < 10.0,

@@ -2,21 +2,20 @@
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from auvsampler.mission.config import MissionConfig
 from auvsampler.mission.premission import MissionFields
 
-
-class _TimeAxis(Protocol):
-    time_posix_s: np.ndarray
+if TYPE_CHECKING:
+    from auvsampler.mission.assembly import TimedField
 
 
 class _Opened(Protocol):
     mission: MissionConfig
-    field: _TimeAxis
+    field: TimedField
     fields: MissionFields
 
 
