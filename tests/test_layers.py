@@ -326,12 +326,14 @@ def test_a_one_layer_mission_is_layer_0_throughout(tmp_path, monkeypatch):
     # the layer a vehicle runner takes from its vehicle's depth changes nothing on one layer
     plain = DecisionCore.add_samples
 
-    def with_layer(self, times_s, lat_deg, lon_deg, values_c, layers=0):
+    def with_layer(self, times_s, lat_deg, lon_deg, values_c, layers=0, depths_m=None):
         return plain(self, times_s, lat_deg, lon_deg, values_c,
-                     layers=self.grid.layer_of_depth(self.depth_m))
+                     layers=self.grid.layer_of_depth(self.depth_m), depths_m=depths_m)
 
     monkeypatch.setattr(DecisionCore, "add_samples", with_layer)
     assert _same(run_mission(mission).summary, before)
+
+
 def test_layer_land_masks_per_depth_layer() -> None:
     land0 = np.zeros((4, 3), bool)
     land0[0, 0] = True

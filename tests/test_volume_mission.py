@@ -16,6 +16,7 @@ from test_actor_e2e import Sims, assert_no_plan_trouble, start_actors
 
 from auvsampler import default_data_file
 from auvsampler.agent.core import DecisionCore
+from auvsampler.agent.core_state import DepthPlan
 from auvsampler.drive.actor_settings import log_file
 from auvsampler.drive.replay import logged_decisions, replay_decisions
 from auvsampler.drive.simulated import run_mission
@@ -23,6 +24,7 @@ from auvsampler.gp.gridgp import GridGP
 from auvsampler.gp.kernels import make_kernel
 from auvsampler.grid import MissionGrid
 from auvsampler.imc.lsf import read_lsf
+from auvsampler.mission.assembly import build_core, open_mission
 from auvsampler.mission.config_parse import load_mission, mission_from_dict
 from auvsampler.mission.scenarios import load_scenario, scenario_names
 from auvsampler.model import Observation
@@ -30,6 +32,7 @@ from auvsampler.planner import PlannerConfig, PlannerState, build_planner
 from auvsampler.planner.depth import DepthChooser, column_max, column_mean
 from auvsampler.planner.objectives import VarianceReductionObjective
 from auvsampler.runs.reader import RunFolder
+from auvsampler.runs.resume import resume_state
 from auvsampler.runs.sample_log import read_log
 from oceanserver.server import ServerThread
 from oceanserver.sinmod import SinmodField
@@ -111,6 +114,9 @@ def test_depth_yoyo_flies_every_leg_as_a_yoyo(tmp_path):
     plans = [d for d in _decisions(tmp_path / "yoyo") if d.get("waypoint")]
     assert plans and all(d["yoyo_m"] == [0.5, 8.0] for d in plans)
     assert set(run.samples["layer"].tolist()) == {0, 1, 2}
+    # the track holds the depth of each fix, up and down the yo-yo
+    track_depth = np.asarray(run.tracks["depth_m"], float)
+    assert track_depth.min() < 1.0 and track_depth.max() > 7.5
 
 
 def _gp(layer_sampled: int | None) -> GridGP:
@@ -294,6 +300,37 @@ def test_actors_beside_vehicle_sims_fly_depth_plans(tmp_path, ocean):
         lsf = list(read_lsf(out / name / f"imc-{name}" / "Data.lsf.gz"))
         zs = {round(m.z.value, 1) for m in lsf if isinstance(m, imcpy.Reference)}
         assert len(zs) > 1, zs  # References at more than one depth
-    yoyo = [r["record"] for r in read_log(log_file(out / names[0], names[0]))
-            if r["k"] == "decision" and r["record"].get("waypoint")]
+    first_log = read_log(log_file(out / names[0], names[0]))
+    yoyo = [r["record"] for r in first_log if r["k"] == "decision" and r["record"].get("waypoint")]
     assert all(d["yoyo_m"] == [0.5, 8.0] for d in yoyo)
+    # each waypoint set is logged with its depth plan, so a resumed actor flies it on
+    sets = [r for r in first_log if r["k"] == "waypoint" and r["event"] == "set"]
+    assert sets and all(r["yoyo_m"] == [0.5, 8.0] and 0.5 <= r["end_depth_m"] <= 8.0
+                        for r in sets), sets
+
+
+def test_a_resumed_vehicle_flies_its_pending_leg_s_depth_plan():
+    records = [
+        {"k": "mission", "vehicle": "v", "mission_start_posix_s": 0.0, "duration_s": 600.0},
+        {"k": "waypoint", "t": 1.0, "event": "set", "cell": [0, 4], "depth_m": 0.5,
+         "yoyo_m": [0.5, 8.0], "end_depth_m": 8.0},
+        {"k": "waypoint", "t": 90.0, "event": "reached", "cell": [0, 4]},
+        {"k": "waypoint", "t": 91.0, "event": "set", "cell": [5, 4], "depth_m": 3.0,
+         "yoyo_m": None, "end_depth_m": 3.0},
+    ]
+    state = resume_state(records, "v")
+    assert state.pending_waypoint == (5, 4)
+    assert state.pending_depth_plan == DepthPlan(3.0, None, 3.0)
+    state = resume_state(records[:2], "v")
+    assert state.pending_depth_plan == DepthPlan(0.5, (0.5, 8.0), 8.0)
+    assert resume_state(records[:3], "v").pending_depth_plan is None
+    setup = open_mission(mission_from_dict(tomllib.loads(MISSION)), 600.0)
+    core = build_core(setup, setup.vehicles[0], start_cell=(0, 0), first_waypoint=(0, 4),
+                      first_depth_plan=state.pending_depth_plan)
+    wp = core.start(100.0)
+    assert (wp.cell, wp.depth_m, wp.yoyo_m) == ((0, 4), 0.5, (0.5, 8.0))
+    assert core.leg_depth_plan == DepthPlan(0.5, (0.5, 8.0), 8.0)
+    # the next leg is planned from the depth the yo-yo ends at
+    core.plan_ahead(100.0)
+    nxt = core.waypoint_reached(200.0)
+    assert nxt is not None and nxt.depth_m in (8.0, 0.5, 3.0)

@@ -22,7 +22,14 @@ from typing import Any
 import numpy as np
 
 from auvsampler.agent.aggregation import CellAggregator, ClosedCell
-from auvsampler.agent.core_state import CoreStats, PeerState, Waypoint, decision_record
+from auvsampler.agent.core_state import (
+    CoreStats,
+    DepthPlan,
+    PeerState,
+    Waypoint,
+    decision_record,
+)
+from auvsampler.agent.layer_filing import PriorShiftFiling
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.model import MapModel, Observation
 from auvsampler.planner import Decision, Planner, PlannerState
@@ -45,12 +52,14 @@ class DecisionCore:
         noise_var_c2: float,
         start_cell: Cell,
         first_waypoint: Cell | None = None,
+        first_depth_plan: DepthPlan | None = None,
         distance_budget_m: float | None = None,
         route: Sequence[Cell] | None = None,
         route_yoyo_m: tuple[float, float] | None = None,
         on_cell: Callable[[ClosedCell], None] | None = None,
         on_decision: Callable[[dict[str, Any]], None] | None = None,
         first_sequence: int = 0,
+        filing: PriorShiftFiling | None = None,
     ) -> None:
         if planner is None and route is None:
             raise ValueError("a vehicle needs a planner or a pre-planned route")
@@ -68,6 +77,9 @@ class DecisionCore:
         self.speed_m_s = float(speed_m_s)
         self.start_cell = start_cell
         self.first_waypoint = first_waypoint
+        self.first_depth_plan = first_depth_plan
+        """The first waypoint's depth plan (None: the route's, or hold ``depth_m``); a resumed
+        vehicle passes the one it was flying."""
         self.distance_budget_m = distance_budget_m
         self.route = list(route) if route is not None else None
         self.route_yoyo_m = route_yoyo_m  # the yo-yo (shallow, deep) of every leg, None: hold
@@ -85,6 +97,9 @@ class DecisionCore:
         self._last_fix: tuple[float, float] | None = None
         self._on_cell = on_cell
         self._on_decision = on_decision
+        self._filing = filing
+        """How samples between layers are shifted to the layer they are filed under (None: as
+        measured)."""
 
     @property
     def visited(self) -> np.ndarray:
@@ -128,11 +143,12 @@ class DecisionCore:
                 last_fix_latlon: tuple[float, float] | None = None,
                 open_samples: tuple[Sequence[float], Sequence[float], Sequence[float],
                                     Sequence[float]] | None = None,
-                open_layers: int | Sequence[int] = 0) -> None:
+                open_layers: int | Sequence[int] = 0,
+                open_depths_m: Sequence[float] | None = None) -> None:
         """Put a fresh core (built with the logged ``first_sequence``) back where a logged
         mission left it: its own and its peers' cells held, its counters as logged, its last
-        position fix, and the samples of its open cell (of depth layers ``open_layers``) fed
-        again (that cell may close now)."""
+        position fix, and the samples of its open cell (of depth layers ``open_layers``, taken
+        at ``open_depths_m``) fed again (that cell may close now)."""
         self.merge_peer_observations(own)
         for source, cells in peer_cells.items():
             self.merge_peer_observations(cells, peer=source)
@@ -141,7 +157,8 @@ class DecisionCore:
             east, north = self.grid.latlon_to_east_north_m(*last_fix_latlon)
             self._last_fix = (float(east), float(north))
         if open_samples is not None and len(open_samples[0]):
-            self.add_samples(*(np.asarray(x, float) for x in open_samples), layers=open_layers)
+            self.add_samples(*(np.asarray(x, float) for x in open_samples), layers=open_layers,
+                             depths_m=open_depths_m)
         self._stats.samples = stats.samples
 
     # -- inputs -------------------------------------------------------------------------------
@@ -157,15 +174,21 @@ class DecisionCore:
         self._last_fix = fix
 
     def add_sample(self, time_s: float, lat_deg: float, lon_deg: float, value_c: float,
-                   layer: int = 0) -> ClosedCell | None:
-        """One measurement at a position in depth ``layer``; returns the cell observation it
-        closed, if any. A layer the grid does not have raises ValueError."""
+                   layer: int = 0, depth_m: float | None = None) -> ClosedCell | None:
+        """One measurement at a position in depth ``layer`` (taken at ``depth_m``: filed under
+        the layer as the core's filing says); returns the cell observation it closed, if any.
+        A sample on land or below the bottom at its layer goes to no cell; a layer the grid
+        does not have raises ValueError."""
         self.grid.check_layers(layer)
         if not math.isfinite(value_c):
             return None
         cell = self.grid.cell_of_latlon(lat_deg, lon_deg)
-        if cell is not None and self.grid.land[cell]:
-            cell = None
+        if cell is not None and not self.grid.is_ocean_at(cell, layer):
+            cell = None  # land, or below the bottom at this layer
+        if cell is not None and depth_m is not None and self._filing is not None:
+            value_c = float(self._filing.values_at_layers(
+                np.array([cell[0]]), np.array([cell[1]]), np.array([depth_m], float),
+                np.array([layer]), np.array([value_c], float))[0])
         self._stats.samples += 1
         closed = self._aggregator.add(time_s, cell, value_c, layer)
         if closed is not None:
@@ -173,9 +196,11 @@ class DecisionCore:
         return closed
 
     def add_samples(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
-                    values_c: np.ndarray, layers: int | np.ndarray = 0) -> list[ClosedCell]:
-        """Many measurements in time order, in depth ``layers`` (one for all, or one each), as
-        :meth:`add_sample` computed in one pass; a layer the grid lacks refuses them all."""
+                    values_c: np.ndarray, layers: int | np.ndarray = 0,
+                    depths_m: np.ndarray | Sequence[float] | None = None) -> list[ClosedCell]:
+        """Many measurements in time order, in depth ``layers`` (one for all, or one each)
+        taken at ``depths_m``, as :meth:`add_sample` computed in one pass; a layer the grid
+        lacks refuses them all."""
         times_s = np.asarray(times_s, float)
         if times_s.size == 0:
             return []
@@ -184,9 +209,14 @@ class DecisionCore:
         east, north = self.grid.latlon_to_east_north_m(lat_deg, lon_deg)
         ix, iy = self.grid.cell_of_east_north(east, north)
         inside = (ix >= 0) & (ix < self.grid.nx) & (iy >= 0) & (iy < self.grid.ny)
-        sea = np.zeros(times_s.shape, bool)
-        sea[inside] = ~self.grid.land[ix[inside], iy[inside]]
+        sea = np.zeros(times_s.shape, bool)  # land, or below the bottom at the layer: no cell
+        sea[inside] = ~self.grid.layer_land[np.asarray(layer_of, int)[inside], ix[inside],
+                                            iy[inside]]
         values_c = np.asarray(values_c, float)
+        if depths_m is not None and self._filing is not None:
+            values_c = self._filing.values_at_layers(
+                ix, iy, np.broadcast_to(np.asarray(depths_m, float), times_s.shape),
+                np.asarray(layer_of, int), values_c)
         usable = np.isfinite(values_c)
         self._stats.samples += int(usable.sum())
         closed_all = []
@@ -247,7 +277,7 @@ class DecisionCore:
     def start(self, time_s: float) -> Waypoint | None:
         """The first waypoint (the configured one, or planned from the start cell)."""
         if self.first_waypoint is not None:
-            self.current = self._waypoint(self.first_waypoint)
+            self.current = self._waypoint(self.first_waypoint, plan=self.first_depth_plan)
             self.target = self.first_waypoint
             self._log(time_s, self.start_cell, None, planned_first=True)
             return self.current
@@ -383,16 +413,24 @@ class DecisionCore:
         self.target = decision.target
         return self.current
 
-    def _waypoint(self, cell: Cell, decision: Decision | None = None) -> Waypoint:
-        """The waypoint at ``cell`` with the decision's depth plan (none: hold ``depth_m``)."""
+    def _waypoint(self, cell: Cell, decision: Decision | None = None,
+                  plan: DepthPlan | None = None) -> Waypoint:
+        """The waypoint at ``cell`` with the decision's depth plan, or ``plan`` (neither: the
+        route's yo-yo, or hold ``depth_m``)."""
         lat, lon = self.grid.cell_centre_latlon(cell)
-        depth_m = self.depth_m
-        yoyo_m = self.route_yoyo_m  # a pre-planned route's (None: hold depth_m)
         if decision is not None and decision.depth_m is not None:
-            depth_m, yoyo_m = float(decision.depth_m), decision.yoyo_m
-        end = decision.end_depth_m if decision is not None else None
-        self._leg_end_depth_m = depth_m if end is None else float(end)
-        return Waypoint(cell, lat, lon, depth_m, self.speed_m_s, yoyo_m)
+            plan = DepthPlan(float(decision.depth_m), decision.yoyo_m, decision.end_depth_m)
+        if plan is None:
+            plan = DepthPlan(self.depth_m, self.route_yoyo_m)
+        self._leg_end_depth_m = plan.depth_m if plan.end_depth_m is None else plan.end_depth_m
+        return Waypoint(cell, lat, lon, plan.depth_m, self.speed_m_s, plan.yoyo_m)
+
+    @property
+    def leg_depth_plan(self) -> DepthPlan | None:
+        """The depth plan of the leg to the current waypoint (None: no waypoint)."""
+        if self.current is None:
+            return None
+        return DepthPlan(self.current.depth_m, self.current.yoyo_m, self._leg_end_depth_m)
 
     def _log(self, time_s: float, cell: Cell, decision: Decision | None, **extra: Any) -> None:
         if self._on_decision is not None:

@@ -26,6 +26,33 @@ class Waypoint:
     yoyo_m: tuple[float, float] | None = None
 
 
+@dataclass(frozen=True)
+class DepthPlan:
+    """How a leg is flown in depth: hold ``depth_m``, or a yo-yo ``yoyo_m`` (shallow, deep)
+    ending at ``end_depth_m`` (where the next leg's plan starts)."""
+
+    depth_m: float
+    yoyo_m: tuple[float, float] | None = None
+    end_depth_m: float | None = None
+
+    def record(self) -> dict[str, Any]:
+        """The plan as a log record's fields."""
+        return {"depth_m": self.depth_m,
+                "yoyo_m": None if self.yoyo_m is None else list(self.yoyo_m),
+                "end_depth_m": self.end_depth_m}
+
+    @classmethod
+    def from_record(cls, rec: dict[str, Any]) -> DepthPlan | None:
+        """The plan a log record holds (None: a record without one)."""
+        if rec.get("depth_m") is None:
+            return None
+        yoyo = rec.get("yoyo_m")
+        end = rec.get("end_depth_m")
+        return cls(float(rec["depth_m"]),
+                   None if yoyo is None else (float(yoyo[0]), float(yoyo[1])),
+                   None if end is None else float(end))
+
+
 @dataclass
 class PeerState:
     """What this vehicle last heard from one peer."""

@@ -34,6 +34,13 @@ def _decisions(records: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
     return [{k: r.get(k) for k in DECISION_KEYS} for r in records]
 
 
+def _sample_depths_m(samples: list[dict[str, Any]]) -> np.ndarray | None:
+    """The depths logged with samples (None: a log written before samples carried theirs)."""
+    if not all("depth_m" in r for r in samples):
+        return None
+    return np.array([float(r["depth_m"]) for r in samples])
+
+
 def logged_decisions(log_path: str | Path) -> list[dict[str, Any]]:
     """The decisions a log holds, by :data:`DECISION_KEYS`."""
     return _decisions(r["record"] for r in read_log(log_path) if r["k"] == "decision")
@@ -59,7 +66,8 @@ def replay_decisions(mission: MissionConfig, log_path: str | Path, vehicle: str
         if samples:
             core.add_samples(*(np.array([r[k] for r in samples], float)
                                for k in ("t", "lat_deg", "lon_deg", "value_c")),
-                             layers=np.array([int(r.get("layer", 0)) for r in samples]))
+                             layers=np.array([int(r.get("layer", 0)) for r in samples]),
+                             depths_m=_sample_depths_m(samples))
             samples.clear()
 
     for r in records[1:]:

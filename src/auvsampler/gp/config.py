@@ -7,6 +7,9 @@ covariance non-stationary, scaled per cell by the spread of the model's time ste
 (:mod:`auvsampler.gp.amplitude`), with an exponent learned online (1 when not learning).
 ``vertical_range_m`` is the correlation range across depth layers of a grid of several layers
 (unused on one); ``fit = true`` and ``learning = "online"`` estimate it from the time steps.
+``between_layers`` says how a sample taken between two layers is filed under the nearest:
+``"prior-shift"`` (default) shifts it by the prior's change from its depth to the layer's,
+``"nearest"`` files it as measured.
 
 Defaults are the seed's (thesis section 3.3.1 and the GP code of its lineage): exponential
 kernel ``0.04 * exp(-3 d / 14 km)`` (range 70 cells of 200 m) and measurement noise
@@ -39,6 +42,9 @@ MIN_FITTED_NOISE_VAR_C2 = 1e-8
 
 LEARNING = ("off", "online")
 AMPLITUDES = ("none", "model-spread")
+#: How a sample between two depth layers is filed under the nearest: shifted along the prior's
+#: change in depth, or as measured (:mod:`auvsampler.agent.layer_filing`).
+BETWEEN_LAYERS = ("prior-shift", "nearest")
 
 
 def _number(key: str, value: Any, *, positive: bool, allow_zero: bool = False) -> float:
@@ -67,6 +73,7 @@ class GPConfig:
     learning: str = "off"
     amplitude: str = "none"
     vertical_range_m: float | None = None
+    between_layers: str = "prior-shift"
 
     def __post_init__(self) -> None:
         self.validate()
@@ -93,7 +100,8 @@ class GPConfig:
                                             positive=True)
         if not isinstance(self.fit, bool):
             raise ValueError(f"gp.fit must be true or false, got {self.fit!r}")
-        for key, choices in (("learning", LEARNING), ("amplitude", AMPLITUDES)):
+        for key, choices in (("learning", LEARNING), ("amplitude", AMPLITUDES),
+                             ("between_layers", BETWEEN_LAYERS)):
             if getattr(self, key) not in choices:
                 raise ValueError(f"gp.{key} must be one of {', '.join(choices)}, "
                                  f"got {getattr(self, key)!r}")

@@ -19,6 +19,8 @@ import numpy as np
 
 from auvsampler.agent.aggregation import ClosedCell
 from auvsampler.agent.core import DecisionCore
+from auvsampler.agent.core_state import DepthPlan
+from auvsampler.agent.layer_filing import PriorShiftFiling
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.mission.config import ConfigError, MissionConfig
 from auvsampler.mission.lawnmower import lawnmower_route, lawnmower_yoyo_m
@@ -183,12 +185,14 @@ def build_core(setup: MissionSetup, vehicle: VehicleSettings, *, model: Any = No
                on_cell: Callable[[ClosedCell], None] | None = None,
                on_decision: Callable[[dict[str, Any]], None] | None = None,
                start_cell: Cell | None = None, first_waypoint: Any = _KEEP,
+               first_depth_plan: DepthPlan | None = None,
                route_offset: int = 0, first_sequence: int = 0) -> DecisionCore:
     """The vehicle's decision core with its planner (or route) and a GP (a fresh one on the
     mission prior unless ``model`` is given: vehicles on a perfect link share one).
 
     ``start_cell``/``first_waypoint`` default to the vehicle's; a resumed vehicle passes where
-    it is and the waypoint it was driving to. ``route_offset`` skips route steps already taken.
+    it is, the waypoint it was driving to and that leg's ``first_depth_plan``.
+    ``route_offset`` skips route steps already taken.
     """
     grid, v = setup.grid, vehicle
     planner = route = None
@@ -204,6 +208,16 @@ def build_core(setup: MissionSetup, vehicle: VehicleSettings, *, model: Any = No
         noise_var_c2=setup.mission.gp.noise_var_c2,
         start_cell=v.start_cell if start_cell is None else start_cell,
         first_waypoint=v.first_waypoint if first_waypoint is _KEEP else first_waypoint,
+        first_depth_plan=first_depth_plan,
         distance_budget_m=v.budget_m, route=route, on_cell=on_cell, on_decision=on_decision,
         first_sequence=first_sequence, route_yoyo_m=v.route_yoyo_m,
+        filing=layer_filing(setup),
     )
+
+
+def layer_filing(setup: MissionSetup) -> PriorShiftFiling | None:
+    """How the mission's vehicles file samples between depth layers (None: as measured, and
+    always on a grid of one layer)."""
+    if setup.grid.n_layers == 1 or setup.mission.gp.between_layers != "prior-shift":
+        return None
+    return PriorShiftFiling(setup.grid.depths_m, setup.fields.prior_c)

@@ -111,7 +111,8 @@ class MissionRunner:
         pending = state.pending_waypoint
         core = build_core(self.setup, settings, on_cell=on_cell, on_decision=recorder.decision,
                           start_cell=state.last_reached or pending or settings.start_cell,
-                          first_waypoint=pending, route_offset=state.route_steps_taken,
+                          first_waypoint=pending, first_depth_plan=state.pending_depth_plan,
+                          route_offset=state.route_steps_taken,
                           first_sequence=state.next_sequence)
         restore_core(core, state)
         return core

@@ -108,7 +108,8 @@ class VehicleRunner:
             self.good_position = (lat_deg, lon_deg)
         self._next_track_s = (math.floor(t / dt + 1e-9) + 1) * dt
         self.core.add_position(t, lat_deg, lon_deg, travelled=not jumped)
-        self.recorder.track(t, lat_deg, lon_deg, self.core.distance_m, jumped=jumped)
+        self.recorder.track(t, lat_deg, lon_deg, self.core.distance_m, jumped=jumped,
+                            depth_m=depth_m)
 
     def resume_track(self, t: float, lat_deg: float, lon_deg: float) -> None:
         """Carry the track on from a logged last track point (a resumed mission)."""
@@ -140,7 +141,8 @@ class VehicleRunner:
         depths = np.broadcast_to(np.asarray(depth_m, float), ok.shape)[ok]
         self.recorder.samples(times, lat, lon, values, depths, layers[ok])
         self.core.add_samples(times, lat, lon, values,
-                              layers=0 if self.setup.grid.n_layers == 1 else layers[ok])
+                              layers=0 if self.setup.grid.n_layers == 1 else layers[ok],
+                              depths_m=depths)
         self._share(float(times[-1]), cells_only=True)
 
     def received(self, peer: str, message: Any, t: float) -> Received | None:
@@ -210,7 +212,9 @@ class VehicleRunner:
             self.recorder.event(t, "vehicle_done", reason=self.stop_reason)
             self.vehicle.stop(t)
         else:
-            self.recorder.waypoint("set", wp.cell, t, from_route=from_route)
+            plan = self.core.leg_depth_plan
+            self.recorder.waypoint("set", wp.cell, t, from_route=from_route,
+                                   **({} if plan is None else plan.record()))
             self.vehicle.go_to(wp, t)
         self._share(t)
         return wp

@@ -120,11 +120,13 @@ class RunRecorder:
             self.writer.add_decision(record)
 
     def track(self, time_s: float, lat_deg: float, lon_deg: float, distance_m: float,
-              jumped: bool = False) -> None:
+              jumped: bool = False, depth_m: float | None = None) -> None:
+        """A track point at the vehicle's depth then (default: its mission depth)."""
         east, north = self.grid.latlon_to_east_north_m(lat_deg, lon_deg)
         rec = {"k": "track", "t": round(float(time_s), 3), "lat_deg": float(lat_deg),
                "lon_deg": float(lon_deg), "east_m": round(float(east), 3),
-               "north_m": round(float(north), 3), "distance_m": round(float(distance_m), 3)}
+               "north_m": round(float(north), 3), "distance_m": round(float(distance_m), 3),
+               "depth_m": round(float(self.depth_m if depth_m is None else depth_m), 3)}
         if jumped:
             rec["jumped"] = True
         self._write([rec])
@@ -177,7 +179,7 @@ class RunRecorder:
         if self.writer is None or self.writer.closed:
             return
         self.writer.add_track(r["t"], self.vehicle, r["lat_deg"], r["lon_deg"], r["east_m"],
-                              r["north_m"], self.depth_m)
+                              r["north_m"], r.get("depth_m", self.depth_m))
 
     def replay(self, records: Sequence[dict[str, Any]],
                snapshots: Sequence[tuple[float, str, np.ndarray, np.ndarray]]) -> None:

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from auvsampler.agent.core import DecisionCore
-from auvsampler.agent.core_state import CoreStats
+from auvsampler.agent.core_state import CoreStats, DepthPlan
 from auvsampler.agent.peer_exchange import parse_sample_id
 from auvsampler.grid import Cell
 from auvsampler.model import Observation
@@ -43,6 +43,7 @@ class ResumeState:
     route_steps_taken: int = 0
     waypoints_reached: int = 0
     pending_waypoint: Cell | None = None
+    pending_depth_plan: DepthPlan | None = None
     last_reached: Cell | None = None
     plan_restarts: int = 0
     resumes: int = 0
@@ -118,12 +119,13 @@ def resume_state(records: list[dict[str, Any]], vehicle: str) -> ResumeState:
             if rec["event"] == "set":
                 state.waypoints_set.append(cell)
                 state.pending_waypoint = cell
+                state.pending_depth_plan = DepthPlan.from_record(rec)
                 state.route_steps_taken += bool(rec.get("from_route"))
             elif rec["event"] == "reached":
                 state.waypoints_reached += 1
                 state.last_reached = cell
                 if state.pending_waypoint == cell:
-                    state.pending_waypoint = None
+                    state.pending_waypoint = state.pending_depth_plan = None
         elif kind == "event" and rec.get("what") == "plan_restart":
             state.plan_restarts += 1
         elif kind == "resume":
@@ -158,5 +160,7 @@ def restore_core(core: DecisionCore, state: ResumeState) -> list[dict[str, Any]]
         open_samples=(([r["t"] for r in reopen], [r["lat_deg"] for r in reopen],
                        [r["lon_deg"] for r in reopen], [r["value_c"] for r in reopen])
                       if reopen else None),
-        open_layers=[int(r.get("layer", 0)) for r in reopen])
+        open_layers=[int(r.get("layer", 0)) for r in reopen],
+        open_depths_m=[float(r["depth_m"]) for r in reopen] if all(
+            "depth_m" in r for r in reopen) else None)
     return reopen
