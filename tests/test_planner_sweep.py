@@ -112,6 +112,27 @@ def test_line_direction_follows_the_way_the_model_varies():
     assert choose_line_axis(grid, region, None, budget) == "ns"  # nothing to judge by
 
 
+def test_line_direction_over_a_volume_pools_every_layer():
+    grid = MissionGrid(63.45, 7.5, 50, 25, 200.0, depths_m=(0.5, 10.0, 30.0))
+    region = np.ones(grid.shape, bool)
+    ix, iy = np.indices(grid.shape)
+    calm = np.zeros((3, *grid.shape))
+    # the surface varies a little one way, the two layers below much more the other way
+    steps = np.stack([np.stack([0.01 * np.tanh((iy - 10 - 3 * k) / 3.0),
+                                np.tanh((ix - 20 - 3 * k) / 3.0),
+                                np.tanh((ix - 20 - 3 * k) / 3.0)]) for k in range(3)])
+    budget = 75_000.0
+    assert choose_line_axis(grid, region, steps, budget) == "ew"
+    assert choose_line_axis(grid, region, steps[:, :1], budget) == "ns"  # a layer short: none
+    assert line_axis_errors(grid, region, steps[:, :1], budget) == {}
+    assert choose_line_axis(grid, region, calm[:, None].repeat(3, axis=1), budget) == "ns"
+    # below the bottom a layer's cells are left out of its reconstruction
+    layer_land = np.zeros(grid.volume_shape, bool)
+    layer_land[1:, :, :] = True
+    shallow = grid.with_land(layer_land=layer_land)
+    assert choose_line_axis(shallow, region, steps, budget) == "ns"
+
+
 def test_auto_direction_needs_the_sweep_planner():
     grid = grid_of(10, 10)
     with pytest.raises(ValueError, match="needs planner = 'sweep'"):

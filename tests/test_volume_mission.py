@@ -130,10 +130,16 @@ def _gp(layer_sampled: int | None) -> GridGP:
 
 @pytest.mark.parametrize("dense", [0, 2])
 def test_a_densely_sampled_layer_is_not_chosen_over_an_unsampled_one(dense):
-    chooser = DepthChooser(GRID, VarianceReductionObjective(NOISE), "adaptive", 15.0)
+    # a factor that makes the yo-yo earn its place: the choice is between the held layers
+    chooser = DepthChooser(GRID, VarianceReductionObjective(NOISE), "adaptive", 15.0,
+                           yoyo_gain_factor=3.0)
     start_depth = GRID.depths_m[dense]  # the tie-break would keep the vehicle there
     plan = chooser.choose(_gp(dense), np.zeros(GRID.shape, bool), (0, 0), (0, 4), start_depth)
     assert plan.yoyo_m is None and plan.depth_m != GRID.depths_m[dense]
+    # by default the plan that scores best: the yo-yo, which passes the unsampled layers too
+    default = DepthChooser(GRID, VarianceReductionObjective(NOISE), "adaptive", 15.0)
+    assert default.choose(_gp(dense), np.zeros(GRID.shape, bool), (0, 0), (0, 4),
+                          start_depth).yoyo_m == (0.5, 8.0)
     plans = chooser.plans((0, 0), (0, 4), start_depth)
     assert [p.yoyo_m is None for p in plans] == [True, True, True, False]
     assert plans[0].depth_m == start_depth  # first in the tie-break: where the vehicle is
@@ -165,11 +171,19 @@ def test_the_greedy_planner_gives_its_leg_a_depth_plan():
     state = PlannerState(cell=(0, 0), model=_gp(0), visited=np.zeros(GRID.shape, bool),
                          iteration=0, depth_m=0.5)
     decision = planner.decide(state)
-    assert decision.waypoint is not None and decision.depth_m in GRID.depths_m[1:]
+    assert decision.waypoint is not None and decision.yoyo_m == (0.5, 8.0)
     core = DecisionCore(name="v", grid=GRID, model=_gp(0), planner=planner, depth_m=0.5,
                         speed_m_s=1.6, noise_var_c2=NOISE, start_cell=(0, 0))
     wp = core.start(0.0)
-    assert wp is not None and wp.depth_m == decision.depth_m and wp.yoyo_m is None
+    assert wp is not None and (wp.depth_m, wp.yoyo_m) == (decision.depth_m, decision.yoyo_m)
+    holding = build_planner(PlannerConfig(planner="greedy", objective="variance_reduction",
+                                          noise_var_c2=NOISE, yoyo_gain_factor=3.0), GRID, 0, 1)
+    held = holding.decide(state)
+    assert held.yoyo_m is None and held.depth_m in GRID.depths_m[1:]  # not the sampled layer
+    core = DecisionCore(name="v", grid=GRID, model=_gp(0), planner=holding, depth_m=0.5,
+                        speed_m_s=1.6, noise_var_c2=NOISE, start_cell=(0, 0))
+    wp = core.start(0.0)
+    assert wp is not None and wp.depth_m == held.depth_m and wp.yoyo_m is None
 
 
 def test_one_layer_planners_are_unchanged():
@@ -331,6 +345,8 @@ def test_a_resumed_vehicle_flies_its_pending_leg_s_depth_plan():
     assert (wp.cell, wp.depth_m, wp.yoyo_m) == ((0, 4), 0.5, (0.5, 8.0))
     assert core.leg_depth_plan == DepthPlan(0.5, (0.5, 8.0), 8.0)
     # the next leg is planned from the depth the yo-yo ends at
+    asked: list[float | None] = []
+    decide = core.planner.decide
+    core.planner.decide = lambda state: asked.append(state.depth_m) or decide(state)
     core.plan_ahead(100.0)
-    nxt = core.waypoint_reached(200.0)
-    assert nxt is not None and nxt.depth_m in (8.0, 0.5, 3.0)
+    assert asked == [8.0] and core.waypoint_reached(200.0) is not None

@@ -40,8 +40,8 @@ Keys, defaults and meaning::
                                       # layer or flies the yo-yo that scores best), "yoyo"
                                       # (every leg a yo-yo over the layers), "layer" (hold
                                       # the vehicle's depth_m)
-    yoyo_gain_factor = 1.5            # adaptive: a yo-yo must score this many times the best
-                                      # held layer
+    yoyo_gain_factor = 1.0            # adaptive: a yo-yo must score this many times the best
+                                      # held layer (1: the plan that scores best)
 
 Iterations count this vehicle's decisions from 0, so the thesis's "from the second iteration"
 is ``peer_exclusion_from_iteration = 1``.
@@ -117,7 +117,7 @@ class PlannerConfig:
     max_evaluations: int = 2000
     distance_normalised: bool = True
     depth: str = "adaptive"
-    yoyo_gain_factor: float = 1.5
+    yoyo_gain_factor: float = 1.0
 
     def __post_init__(self) -> None:
         _check_choice("planner", self.planner, PLANNERS)

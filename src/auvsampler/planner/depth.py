@@ -17,11 +17,12 @@ scores each plan: for ``variance_reduction`` / ``sd_reduction`` by the joint red
 those cells (``path_variance_reduction(cells, noise, layers=...)``), for the other objectives
 by the sum over them of the volume score less its lowest value. The best held layer is taken
 (ties keep the layer the vehicle is at, then the shallower layer) unless the yo-yo scores at
-least ``yoyo_gain_factor`` (default 1.5) times as much. A yo-yo always scores at least the
-best hold when it passes every layer in every cell, but it gives the map an observation for
-each pass through a layer (some thirty per 200 m cell over six layers against one), so it is
-flown where the layers are not explained by one of them (a short vertical correlation range,
-or layers left unsampled) and a layer is held where they are. ``"yoyo"`` always flies the
+least ``yoyo_gain_factor`` (default 1: the plan that scores best) times as much. A yo-yo
+always scores at least the best hold when it passes every layer in every cell (an observation
+for each pass through a layer, some thirty per 200 m cell over six layers against one), so by
+default a layer is held where a yo-yo cannot pass every layer (a bottom too shallow along the
+leg) or gains nothing over it; a larger factor holds a layer where one layer explains the
+others (a long vertical correlation range). ``"yoyo"`` always flies the
 yo-yo, ``"layer"`` (no depth plan) holds the vehicle's ``depth_m``. A leg starts at the state's
 ``depth_m`` (the shallowest layer when None).
 """
@@ -86,7 +87,7 @@ class DepthChooser:
     """Depth plans of legs on one grid, scored by an objective (see the module docstring)."""
 
     def __init__(self, grid: MissionGrid, objective: Objective, mode: str,
-                 max_pitch_deg: float, yoyo_gain_factor: float = 1.5) -> None:
+                 max_pitch_deg: float, yoyo_gain_factor: float = 1.0) -> None:
         if grid.n_layers < 2:
             raise ValueError("depth plans need a grid of several depth layers")
         if not 0.0 < max_pitch_deg <= 90.0:

@@ -40,9 +40,21 @@ def _reconstruction_error(anomaly: np.ndarray, sea: np.ndarray, positions: np.nd
 
 def line_axis_errors(grid: MissionGrid, region: np.ndarray, steps_c: np.ndarray,
                      budget_m: float) -> dict[str, float]:
-    """Mean reconstruction error (C) of the model's anomalies for lines along each axis."""
+    """Mean reconstruction error (C) of the model's anomalies for lines along each axis.
+
+    ``steps_c`` is ``(n_steps, nx, ny)``, or ``(n_steps, n_layers, nx, ny)`` over a volume:
+    lines flown through every layer (a yo-yo), each layer's anomalies reconstructed over its
+    own sea cells and the errors pooled over the layers.
+    """
     steps = np.asarray(steps_c, float)
-    if steps.ndim != 3 or steps.shape[0] < 2:
+    if steps.ndim == 3:
+        steps = steps[:, None]
+        layer_sea = [grid.ocean]
+    elif steps.ndim == 4 and steps.shape[1] == grid.n_layers:
+        layer_sea = list(grid.layer_ocean)
+    else:
+        return {}
+    if steps.shape[0] < 2:
         return {}
     anomalies = np.nan_to_num(helmert_contrasts(steps))
     rows = np.flatnonzero(region.any(axis=0))
@@ -61,10 +73,13 @@ def line_axis_errors(grid: MissionGrid, region: np.ndarray, steps_c: np.ndarray,
         n_lines = int(np.clip(n_lines, 2, across))
         positions = np.unique(np.round(np.linspace(0, across - 1, n_lines)).astype(int))
         total, count = 0.0, 0
-        for field in anomalies:
-            f = field[box] if axis == "ns" else field[box].T
-            t, c = _reconstruction_error(f, a_sea, positions)
-            total, count = total + t, count + c
+        for k, sea_k in enumerate(layer_sea):
+            s_k = (region & sea_k)[box]
+            s_k = s_k if axis == "ns" else s_k.T
+            for field in anomalies[:, k]:
+                f = field[box] if axis == "ns" else field[box].T
+                t, c = _reconstruction_error(f, s_k, positions)
+                total, count = total + t, count + c
         out[axis] = total / count if count else float("inf")
     return out
 
