@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
+from test_quality_bench import _bench
 
 from auvsampler.mission.config import ConfigError
 from auvsampler.mission.premission import mission_grid
@@ -37,14 +37,6 @@ distributed = pytest.importorskip("distributed")
 ROOT = Path(__file__).resolve().parents[1]
 CUT = ROOT / "tests" / "data" / "norkyst_cut.nc"
 METHODS = ["volume", YOYO_LAWNMOWER, LAYER_LAWNMOWER]
-
-
-def _bench():
-    spec = importlib.util.spec_from_file_location("quality_bench_3d", ROOT / "benchmarks" /
-                                                  "quality.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def test_spread_takes_levels_by_index_or_splits_the_widest_gaps():
