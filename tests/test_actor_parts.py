@@ -327,7 +327,7 @@ def test_resume_rebuilds_the_core_from_its_log(tmp_path):
     assert np.allclose(core.model.mean_grid(), core2.model.mean_grid(), equal_nan=True)
     for key in ("samples", "own_cells", "peer_cells_received", "distance_m"):
         assert getattr(core2.stats, key) == pytest.approx(getattr(core.stats, key)), key
-    a, b = core.close_cell(), core2.close_cell()
+    [a], [b] = core.close_cell(), core2.close_cell()
     assert a.observation == b.observation and a.n_samples == b.n_samples == 30
     with pytest.raises(ValueError, match="v2"):
         resume_state(read_log(tmp_path / "agent-v1.log"), "v2")

@@ -52,14 +52,15 @@ def batch_posterior_mean(grid: MissionGrid, prior: float, kernel, obs: list[Obse
 
 def test_aggregator_averages_every_sample_once() -> None:
     agg = CellAggregator("auv1", NOISE)
-    assert agg.add(0, (0, 0), 7.0) is None
-    assert agg.add(1, (0, 0), 8.0) is None
-    closed = agg.add(2, (1, 0), 9.0)
-    assert closed is not None and closed.n_samples == 2
+    assert agg.add(0, (0, 0), 7.0) == []
+    assert agg.add(1, (0, 0), 8.0) == []
+    [closed] = agg.add(2, (1, 0), 9.0)
+    assert closed.n_samples == 2
     assert closed.observation.value_c == pytest.approx(7.5)
     assert closed.observation.sample_id == "auv1/0"
-    assert agg.add(3, None, 1.0).observation.value_c == 9.0  # leaving the grid closes it
-    assert agg.close() is None
+    [left] = agg.add(3, None, 1.0)  # leaving the grid closes the cell
+    assert left.observation.value_c == 9.0
+    assert agg.close() == []
     with pytest.raises(ValueError, match="noise_var_c2"):
         CellAggregator("x", 0.0)
 
@@ -77,7 +78,7 @@ def test_core_matches_batch_gp_on_recorded_samples() -> None:
     lat, lon = grid.east_north_m_to_latlon(east, north)
     values = 7.5 + 0.1 * np.sin(east / 500.0) + rng.normal(0, 0.01, t.size)
     closed = core.add_samples(t, lat, lon, values)
-    last = core.close_cell()
+    [last] = core.close_cell()
     obs = [c.observation for c in closed] + [last.observation]
     # every sample counted exactly once, averaged per visit of a cell
     assert sum(c.n_samples for c in closed) + last.n_samples == t.size
@@ -147,7 +148,7 @@ def test_samples_on_land_or_off_grid_are_not_assimilated() -> None:
     core.add_sample(0.0, lat, lon, 7.0)
     core.add_sample(1.0, 80.0, 7.0, 7.0)
     core.add_sample(2.0, lat, lon, float("nan"))
-    assert core.close_cell() is None
+    assert core.close_cell() == []
     assert core.model.n_observations == 0
 
 

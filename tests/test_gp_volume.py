@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from auvsampler.gp import GridGP
+from auvsampler.gp import GridGP, factor
 from auvsampler.gp.kernels import Matern32Kernel
 from auvsampler.grid import MissionGrid
 from auvsampler.model import Observation
@@ -52,8 +52,11 @@ def brute_force(grid: MissionGrid, kernel: Matern32Kernel, vertical_range_m: flo
     return mean, s
 
 
-@pytest.mark.parametrize("backend", ["factor", "dense"])
-def test_volume_posterior_equals_brute_force(backend: str) -> None:
+@pytest.mark.parametrize("backend", ["factor", "factor-coefficients", "dense"])
+def test_volume_posterior_equals_brute_force(backend: str, monkeypatch) -> None:
+    if backend == "factor-coefficients":  # every covariance row by the convolution it can be
+        monkeypatch.setattr(factor, "CONVOLUTION_COST_ROWS", 0)
+        backend = "factor"
     grid = small_volume()
     kernel = Matern32Kernel(0.05, 1200.0)
     rng = np.random.default_rng(0)

@@ -75,8 +75,8 @@ def test_the_core_files_a_yoyo_s_samples_with_the_prior_s_change_in_depth() -> N
         core = _core(GRID, filing)
         core.add_samples(np.arange(depth.size, dtype=float), lat, lon, measured,
                          layers=np.ones(depth.size, int), depths_m=depth)
-        closed = core.close_cell()
-        assert closed is not None and closed.layer == 1
+        [closed] = core.close_cell()
+        assert closed.layer == 1
         assert closed.observation.value_c == pytest.approx(expected, abs=1e-9)
 
 
@@ -88,9 +88,9 @@ def test_a_sample_below_the_bottom_of_its_layer_is_dropped_and_the_map_goes_on()
     lat, lon = _at(grid, (2, 3), 4)
     closed = core.add_samples(np.arange(4.0), lat, lon, np.full(4, 8.4),
                               layers=np.array([1, 1, 2, 2]), depths_m=np.array([3, 4, 7, 8.0]))
-    assert [c.layer for c in closed] == [1]
-    assert core.add_sample(5.0, lat[0], lon[0], 8.4, layer=2, depth_m=8.0) is None
-    assert core.close_cell() is None
+    assert closed == []  # the cell's layer 1 stays open below the bottom of layer 2
+    assert core.add_sample(5.0, lat[0], lon[0], 8.4, layer=2, depth_m=8.0) == []
+    assert [(c.layer, c.n_samples) for c in core.close_cell()] == [(1, 2)]
     mean = core.model.mean_grid()
     assert np.isnan(mean[2, 2, 3]) and np.isfinite(mean[1, 2, 3])
     assert core.stats.samples == 5
@@ -113,8 +113,7 @@ def test_the_mission_s_vehicles_file_by_its_gp_setting() -> None:
         lat, lon = _at(setup.grid, cell, 3)
         core.add_samples(np.arange(3.0), lat, lon, np.full(3, 7.0), layers=np.ones(3, int),
                          depths_m=np.full(3, 2.0))
-        closed = core.close_cell()
-        assert closed is not None
+        [closed] = core.close_cell()
         prior = setup.fields.prior_c[:, cell[0], cell[1]]
         at_2_m = prior[0] + (2.0 - 0.5) / (3.0 - 0.5) * (prior[1] - prior[0])
         assert closed.observation.value_c == pytest.approx(

@@ -72,17 +72,20 @@ def test_the_layer_of_a_depth_is_the_nearest_within_half_the_spacing():
 
 
 # -- aggregation and the decision core ------------------------------------------------------
-def test_a_change_of_layer_closes_the_cell():
+def test_a_cell_gives_one_observation_per_layer_however_often_a_yo_yo_passes_it():
     agg = CellAggregator("v", 1e-4)
-    assert agg.add(0.0, (2, 3), 7.0) is None
-    assert agg.add(1.0, (2, 3), 7.2) is None
-    closed = agg.add(2.0, (2, 3), 8.0, layer=1)  # same cell, deeper
-    assert closed is not None and closed.n_samples == 2 and closed.layer == 0
-    assert closed.observation.value_c == pytest.approx(7.1)
-    assert agg.add(3.0, (2, 3), 8.2, layer=1) is None
-    last = agg.close()
-    assert last.layer == last.observation.layer == 1 and last.n_samples == 2
-    assert last.observation.sample_id == "v/1"
+    down_up_down = [(0, 7.0), (0, 7.2), (1, 8.0), (1, 8.2), (0, 7.4), (1, 8.4)]
+    for t, (layer, value) in enumerate(down_up_down):
+        assert agg.add(float(t), (2, 3), value, layer=layer) == []
+    top, deep = agg.add(9.0, (3, 3), 9.0, layer=1)  # the next cell closes both layers
+    assert (top.layer, top.n_samples, deep.layer, deep.n_samples) == (0, 3, 1, 3)
+    assert top.observation.value_c == pytest.approx(7.2)
+    assert deep.observation.value_c == pytest.approx(8.2)
+    assert (top.observation.time_s, deep.observation.time_s) == (4.0, 5.0)
+    assert [top.observation.sample_id, deep.observation.sample_id] == ["v/0", "v/1"]
+    [last] = agg.close()
+    assert last.layer == last.observation.layer == 1 and last.n_samples == 1
+    assert last.observation.sample_id == "v/2"
 
 
 def _core(grid: MissionGrid) -> DecisionCore:
@@ -112,9 +115,9 @@ def test_the_core_keeps_layers_and_refuses_one_the_grid_lacks():
 
     core = _core(LAYERED)
     t, lat, lon, val = _stream(LAYERED, [(0, 0), (0, 0)])
-    closed = core.add_samples(t, lat, lon, val, layers=[0] * 5 + [2] * 5)
-    assert [(c.observation.cell, c.layer, c.n_samples) for c in closed] == [((0, 0), 0, 5)]
-    assert core.close_cell().layer == 2
+    assert core.add_samples(t, lat, lon, val, layers=[0] * 5 + [2] * 5) == []
+    assert [(c.observation.cell, c.layer, c.n_samples) for c in core.close_cell()] == [
+        ((0, 0), 0, 5), ((0, 0), 2, 5)]
 
 
 def test_peer_cells_of_a_layer_the_grid_lacks_are_dropped():
@@ -265,7 +268,7 @@ def test_the_log_carries_layers_and_resume_reads_them(tmp_path):
     assert [o.layer for o in state.peer_cells["p"]] == [1]
     core2 = _core(grid)
     assert len(restore_core(core2, state)) == 5  # the open cell, fed again in its layer
-    assert core2.close_cell().layer == 1
+    assert [c.layer for c in core2.close_cell()] == [1]
     folder = RunFolder.load(tmp_path / "run")
     assert set(folder.samples["layer"].tolist()) == {1}
     assert folder.cells["layer"].tolist() == [1, 1, 1]
@@ -287,7 +290,7 @@ def test_a_log_written_before_layers_resumes_as_layer_0():
     assert state.own_cells[0].layer == state.peer_cells["p"][0].layer == 0
     core = _core(grid)
     assert len(restore_core(core, state)) == 3
-    assert core.close_cell().layer == 0
+    assert [c.layer for c in core.close_cell()] == [0]
 
 
 # -- a one-layer mission end to end -------------------------------------------------------------

@@ -80,6 +80,20 @@ class FieldModel(Protocol):
         jointly, without changing the model."""
         ...
 
+    def path_variance_reductions(
+            self, paths: Sequence[tuple[Sequence[Cell], Sequence[int] | None]],
+            noise_var_c2: float) -> list[float]:
+        """:meth:`path_variance_reduction` of each ``(cells, depth layers)`` path (layers None:
+        layer 0), computed together."""
+        ...
+
+    def path_sd_reductions(
+            self, paths: Sequence[tuple[Sequence[Cell], Sequence[int] | None]],
+            noise_var_c2: float) -> list[float]:
+        """:meth:`path_sd_reduction` of each ``(cells, depth layers)`` path, computed
+        together."""
+        ...
+
 
 @runtime_checkable
 class MapModel(FieldModel, Protocol):

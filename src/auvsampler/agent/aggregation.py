@@ -1,9 +1,10 @@
 """Per-cell aggregation of raw samples into observations the GP assimilates.
 
-A vehicle samples about once a second; the samples taken while it is inside one cell of one
-depth layer are averaged into one :class:`~auvsampler.model.Observation`, closed when the vehicle
-leaves the cell or the layer (or when the caller closes it, e.g. at a waypoint). Every sample
-counts for exactly one observation.
+A vehicle samples about once a second; the samples taken while it is inside one horizontal cell
+are averaged per depth layer, one :class:`~auvsampler.model.Observation` for each layer it
+sampled there. A yo-yo passing a layer several times inside one cell thus gives that layer one
+observation. All of a cell's layers close together, when the vehicle leaves the cell (or when
+the caller closes them, e.g. at a waypoint). Every sample counts for exactly one observation.
 """
 
 from __future__ import annotations
@@ -15,9 +16,7 @@ from auvsampler.model import Observation
 
 
 @dataclass
-class _OpenCell:
-    cell: Cell
-    layer: int = 0
+class _OpenLayer:
     total_c: float = 0.0
     n_samples: int = 0
     last_time_s: float = 0.0
@@ -37,7 +36,8 @@ class ClosedCell:
 
 
 class CellAggregator:
-    """Averages one vehicle's consecutive samples per cell; ids are ``"<source>/<sequence>"``."""
+    """Averages one vehicle's samples per layer while it stays in one cell; ids are
+    ``"<source>/<sequence>"``, numbered in layer order when a cell closes."""
 
     def __init__(self, source: str, noise_var_c2: float, first_sequence: int = 0) -> None:
         if not noise_var_c2 > 0:
@@ -45,41 +45,43 @@ class CellAggregator:
         self.source = source
         self.noise_var_c2 = float(noise_var_c2)
         self.next_sequence = int(first_sequence)
-        self._open: _OpenCell | None = None
+        self._cell: Cell | None = None
+        self._layers: dict[int, _OpenLayer] = {}
 
     def add(self, time_s: float, cell: Cell | None, value_c: float, layer: int = 0
-            ) -> ClosedCell | None:
-        """Add one sample taken in ``cell`` of depth ``layer`` (cell None: outside the grid or
+            ) -> list[ClosedCell]:
+        """Add one sample taken in ``cell`` at depth ``layer`` (cell None: outside the grid or
         on land, not counted).
 
-        Returns the observation of the previous cell when this sample starts a new one (another
-        cell, or the same cell in another layer).
+        Returns the observations of the previous cell's layers when this sample is in another
+        cell (or off the grid); another layer of the same cell closes nothing.
         """
-        closed = None
-        if self._open is not None and (self._open.cell != cell or self._open.layer != layer):
-            closed = self.close()
+        closed = self.close() if cell != self._cell else []
         if cell is None:
             return closed
-        if self._open is None:
-            self._open = _OpenCell(cell, layer)
-        self._open.total_c += float(value_c)
-        self._open.n_samples += 1
-        self._open.last_time_s = float(time_s)
+        self._cell = cell
+        acc = self._layers.setdefault(int(layer), _OpenLayer())
+        acc.total_c += float(value_c)
+        acc.n_samples += 1
+        acc.last_time_s = float(time_s)
         return closed
 
-    def close(self) -> ClosedCell | None:
-        """Close the open cell now; None when nothing was collected."""
-        current, self._open = self._open, None
-        if current is None or current.n_samples == 0:
-            return None
-        obs = Observation(
-            cell=current.cell,
-            value_c=current.total_c / current.n_samples,
-            noise_var_c2=self.noise_var_c2,
-            sample_id=f"{self.source}/{self.next_sequence}",
-            time_s=current.last_time_s,
-            source=self.source,
-            layer=current.layer,
-        )
-        self.next_sequence += 1
-        return ClosedCell(obs, current.n_samples)
+    def close(self) -> list[ClosedCell]:
+        """Close the open cell now, one observation per layer sampled in it (layer order)."""
+        cell, layers = self._cell, self._layers
+        self._cell, self._layers = None, {}
+        closed = []
+        for layer in sorted(layers):
+            acc = layers[layer]
+            obs = Observation(
+                cell=cell,
+                value_c=acc.total_c / acc.n_samples,
+                noise_var_c2=self.noise_var_c2,
+                sample_id=f"{self.source}/{self.next_sequence}",
+                time_s=acc.last_time_s,
+                source=self.source,
+                layer=layer,
+            )
+            self.next_sequence += 1
+            closed.append(ClosedCell(obs, acc.n_samples))
+        return closed

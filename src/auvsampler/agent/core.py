@@ -174,65 +174,57 @@ class DecisionCore:
         self._last_fix = fix
 
     def add_sample(self, time_s: float, lat_deg: float, lon_deg: float, value_c: float,
-                   layer: int = 0, depth_m: float | None = None) -> ClosedCell | None:
+                   layer: int = 0, depth_m: float | None = None) -> list[ClosedCell]:
         """One measurement at a position in depth ``layer`` (taken at ``depth_m``: filed under
-        the layer as the core's filing says); returns the cell observation it closed, if any.
+        the layer as the core's filing says); returns the cell observations it closed.
         A sample on land or below the bottom at its layer goes to no cell; a layer the grid
         does not have raises ValueError."""
-        self.grid.check_layers(layer)
-        if not math.isfinite(value_c):
-            return None
-        cell = self.grid.cell_of_latlon(lat_deg, lon_deg)
-        if cell is not None and not self.grid.is_ocean_at(cell, layer):
-            cell = None  # land, or below the bottom at this layer
-        if cell is not None and depth_m is not None and self._filing is not None:
-            value_c = float(self._filing.values_at_layers(
-                np.array([cell[0]]), np.array([cell[1]]), np.array([depth_m], float),
-                np.array([layer]), np.array([value_c], float))[0])
-        self._stats.samples += 1
-        closed = self._aggregator.add(time_s, cell, value_c, layer)
-        if closed is not None:
-            self._assimilate_own(closed)
-        return closed
+        return self.add_samples(np.array([time_s], float), np.array([lat_deg], float),
+                                np.array([lon_deg], float), np.array([value_c], float),
+                                layers=np.array([layer], int),
+                                depths_m=None if depth_m is None else np.array([depth_m], float))
 
     def add_samples(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
                     values_c: np.ndarray, layers: int | np.ndarray = 0,
                     depths_m: np.ndarray | Sequence[float] | None = None) -> list[ClosedCell]:
         """Many measurements in time order, in depth ``layers`` (one for all, or one each)
-        taken at ``depths_m``, as :meth:`add_sample` computed in one pass; a layer the grid
-        lacks refuses them all."""
+        taken at ``depths_m``; returns the cell observations they closed. A layer the grid
+        lacks refuses them all.
+
+        A sample below the bottom at its layer (over sea) goes to no cell and leaves the cell's
+        other layers open; one on land or off the grid closes the cell."""
         times_s = np.asarray(times_s, float)
         if times_s.size == 0:
             return []
         self.grid.check_layers(layers)
-        layer_of = np.broadcast_to(np.asarray(layers, int), times_s.shape).tolist()
+        layer_of = np.broadcast_to(np.asarray(layers, int), times_s.shape)
         east, north = self.grid.latlon_to_east_north_m(lat_deg, lon_deg)
         ix, iy = self.grid.cell_of_east_north(east, north)
         inside = (ix >= 0) & (ix < self.grid.nx) & (iy >= 0) & (iy < self.grid.ny)
         sea = np.zeros(times_s.shape, bool)  # land, or below the bottom at the layer: no cell
-        sea[inside] = ~self.grid.layer_land[np.asarray(layer_of, int)[inside], ix[inside],
-                                            iy[inside]]
-        values_c = np.asarray(values_c, float)
+        sea[inside] = ~self.grid.layer_land[layer_of[inside], ix[inside], iy[inside]]
+        below_bottom = np.zeros(times_s.shape, bool)
+        below_bottom[inside] = ~sea[inside] & ~self.grid.land[ix[inside], iy[inside]]
+        values_c = np.broadcast_to(np.asarray(values_c, float), times_s.shape)
         if depths_m is not None and self._filing is not None:
             values_c = self._filing.values_at_layers(
                 ix, iy, np.broadcast_to(np.asarray(depths_m, float), times_s.shape),
-                np.asarray(layer_of, int), values_c)
+                layer_of, values_c)
         usable = np.isfinite(values_c)
         self._stats.samples += int(usable.sum())
-        closed_all = []
-        for k in np.flatnonzero(usable):
-            cell = (int(ix[k]), int(iy[k])) if sea[k] else None
-            closed = self._aggregator.add(times_s[k], cell, values_c[k], layer_of[k])
-            if closed is not None:
-                closed_all.append(closed)
+        closed_all: list[ClosedCell] = []
+        layer_list, ix_list, iy_list = layer_of.tolist(), ix.tolist(), iy.tolist()
+        for k in np.flatnonzero(usable & ~below_bottom).tolist():
+            cell = (ix_list[k], iy_list[k]) if sea[k] else None
+            closed_all += self._aggregator.add(times_s[k], cell, values_c[k], layer_list[k])
         self._assimilate_own(*closed_all)
         return closed_all
 
-    def close_cell(self) -> ClosedCell | None:
-        """Close the cell being sampled (at a waypoint) and assimilate it."""
+    def close_cell(self) -> list[ClosedCell]:
+        """Close the cell being sampled (at a waypoint), one observation per layer sampled in
+        it, and assimilate them."""
         closed = self._aggregator.close()
-        if closed is not None:
-            self._assimilate_own(closed)
+        self._assimilate_own(*closed)
         return closed
 
     def merge_peer_observations(self, observations: Iterable[Observation], peer: str = ""

@@ -54,6 +54,10 @@ BLOCK_BYTES = 4 * 2**20 - 1
 #: larger products per observation.
 MIN_BLOCK_ROWS = 128
 
+#: One row's convolution with a volume's kernel costs about as many multiply-adds as its
+#: product with this many rows of ``V`` (measured on a 6 x 50 x 50 volume).
+CONVOLUTION_COST_ROWS = 1200
+
 
 def _vec_mat(y: np.ndarray, a: np.ndarray) -> np.ndarray:
     """``y @ a`` by numpy's own loop, not BLAS.
@@ -210,10 +214,42 @@ class FactorBackend:
     def cov_rows(self, idx: np.ndarray) -> np.ndarray:
         """Posterior covariance rows ``S[idx, :] = K[idx, :] - V[:, idx]^T V``."""
         idx = np.asarray(idx, dtype=np.intp)
+        return self._cov_rows(idx, self.v_columns(idx))
+
+    def _cov_rows(self, idx: np.ndarray, v_j: np.ndarray, coef: np.ndarray | None = None
+                  ) -> np.ndarray:
+        """``S[idx, :]`` given ``V[:, idx]`` (and on a volume perhaps ``coef = V_J^T L^-1``):
+        ``V_J^T V`` by a pass over ``V`` or, where cheaper, as the convolution
+        ``coef K_O,:`` (see :meth:`_by_coefficients`)."""
         rows = self.cells.kernel_rows(self.kernel, idx)
-        if self.m:
-            rows -= self.times_v(np.ascontiguousarray(self.v_columns(idx).T), self.m)
+        if not self.m:
+            return rows
+        if self._by_coefficients(have_coef=coef is not None):
+            if coef is None:
+                coef = self._coefficients(v_j)
+            rows -= self._convolution().apply(self._on_observed(coef))
+        else:
+            rows -= self.times_v(np.ascontiguousarray(v_j.T), self.m)
         return rows
+
+    def _coefficients(self, v_j: np.ndarray) -> np.ndarray:
+        """``V_J^T L^-1`` (``(k, m)``): ``V_J^T V`` is these coefficients times ``K_O,:``."""
+        assert self._chol_inv is not None
+        return v_j.T @ self._chol_inv.matrix
+
+    def _by_coefficients(self, have_coef: bool) -> bool:
+        """Whether covariance rows are cheaper from the coefficients (``m^2`` multiply-adds
+        a row unless given, and a convolution) than by a pass over ``V`` (``m n``); only on a
+        volume, whose ``L^-1`` is kept."""
+        if self._chol_inv is None or self._chol_inv.m != self.m:
+            return False
+        n, m = self.cells.n, self.m
+        return (0 if have_coef else m * m) + CONVOLUTION_COST_ROWS * n < m * n
+
+    def _convolution(self) -> KernelConvolution:
+        if self._conv is None:
+            self._conv = KernelConvolution(self.cells, self.kernel)
+        return self._conv
 
     def update(self, idx: np.ndarray, y: np.ndarray, noise_var_c2: np.ndarray) -> np.ndarray:
         """Condition on ``y`` at state indices ``idx``; returns ``(2, k)``: whitened innovations
@@ -227,12 +263,11 @@ class FactorBackend:
             a, innov, chol = self._fused_update(idx, y, noise_var_c2)
         else:
             v_j = self.v_columns(idx)
-            s_j = self.cells.kernel_rows(self.kernel, idx)
-            if self.m:
-                s_j -= self.times_v(np.ascontiguousarray(v_j.T), self.m)
+            coef = self._coefficients(v_j)
+            s_j = self._cov_rows(idx, v_j, coef)
             chol = observation_cholesky(s_j[:, idx], noise_var_c2)
             a, innov = whiten(chol, s_j, y - self.mean[idx])
-            self._grow_chol_inv(v_j, _inverse_lower(chol))
+            self._grow_chol_inv(coef, _inverse_lower(chol))
         self.mean += a.T @ innov
         self.var -= np.einsum("ij,ij->j", a, a)
         self._append(a)
@@ -258,9 +293,10 @@ class FactorBackend:
         chol = observation_cholesky(k_j[:, idx] - v_j.T @ v_j, noise_var_c2)
         inv = _inverse_lower(chol)
         w = inv @ s_vt  # A V^T
+        coef = self._coefficients(v_j)
         if m:  # V_J^T V = (V_J^T L^-1) K_O,: and (A V^T) V alike
             linv = self._chol_inv.matrix
-            k_j -= self._conv.apply(self._on_observed(v_j.T @ linv))
+            k_j -= self._conv.apply(self._on_observed(coef))
         a = inv @ k_j
         innov = inv @ (y - self.mean[idx])
         a_s = self._conv.apply(a - self._on_observed(w @ linv) if m else a)
@@ -269,7 +305,7 @@ class FactorBackend:
         q += np.einsum("ij,ij->j", a, gram_aa @ a)
         self._q = q
         self._q_rows = m + idx.size
-        self._grow_chol_inv(v_j, inv)
+        self._grow_chol_inv(coef, inv)
         self._gram.append(np.hstack([w, gram_aa]), symmetric=True)
         return a, innov, chol
 
@@ -280,18 +316,17 @@ class FactorBackend:
         np.add.at(out.T, np.asarray(self._row_idx, dtype=np.intp), coef.T)
         return out
 
-    def _grow_chol_inv(self, v_j: np.ndarray, inv: np.ndarray) -> None:
-        """Append the rows ``[-L_J^-1 V_J^T L^-1, L_J^-1]`` of ``L^-1``."""
+    def _grow_chol_inv(self, coef: np.ndarray, inv: np.ndarray) -> None:
+        """Append the rows ``[-L_J^-1 V_J^T L^-1, L_J^-1]`` of ``L^-1`` (``coef``:
+        ``V_J^T L^-1``)."""
         assert self._chol_inv is not None
-        left = -(inv @ (v_j.T @ self._chol_inv.matrix))
+        left = -(inv @ coef)
         self._chol_inv.append(np.hstack([left, inv]), symmetric=False)
 
     def _start_q(self) -> None:
         """The convolution, and ``q`` of the prior if none is held yet."""
-        if self._conv is None:
-            self._conv = KernelConvolution(self.cells, self.kernel)
         if self._q is None:
-            self._q = self._conv.squared_row_sums()
+            self._q = self._convolution().squared_row_sums()
             self._q_rows = 0
 
     def sq_colsum(self) -> np.ndarray:

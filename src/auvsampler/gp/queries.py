@@ -22,6 +22,9 @@ from auvsampler.gp.factor import FactorBackend
 from auvsampler.gp.gradient import masked_gradient
 from auvsampler.grid import Cell, MissionGrid
 
+#: A path of cells and their depth layers (None: layer 0 for all).
+Path = tuple[Sequence[Cell], Sequence[int] | None]
+
 
 def finite_number(name: str, value: object) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
@@ -100,27 +103,38 @@ class MapQueries:
         return self._cached(f"sdred{r!r}", lambda: self._cells.to_grid(
             reductions.cell_sd_reduction(self._posterior, r, chunk_rows))).copy()
 
-    def _path_indices(self, cells: Sequence[Cell], noise_var_c2: float,
-                      layers: Sequence[int] | None) -> tuple[float, np.ndarray]:
-        """Checked noise and the state indices of ``cells`` (of ``layers``, default 0)."""
+    def _path_indices(self, paths: Sequence[Path], noise_var_c2: float
+                      ) -> tuple[float, list[np.ndarray]]:
+        """Checked noise and each path's state indices (its cells at its layers, default
+        layer 0)."""
         r = finite_number("noise_var_c2", noise_var_c2)
         if r <= 0:
             raise ValueError(f"noise_var_c2 must be > 0, got {r}")
-        return r, self._cells.state_indices(cells, layers)
+        return r, [self._cells.state_indices(cells, layers) for cells, layers in paths]
 
     def path_sd_reduction(self, cells: Sequence[Cell], noise_var_c2: float,
                           layers: Sequence[int] | None = None) -> float:
         """Summed posterior sd (C) removed by observing every cell of ``cells`` (at the
         matching depth layers of ``layers``; default layer 0) jointly with this noise variance:
         ``sum_k sd_k - sqrt(sd_k^2 - [S_kP (S_PP + R)^-1 S_Pk])``. The model is not changed."""
-        r, idx = self._path_indices(cells, noise_var_c2, layers)
-        return reductions.path_sd_reduction(self._posterior, idx, r)
+        return self.path_sd_reductions([(cells, layers)], noise_var_c2)[0]
 
     def path_variance_reduction(self, cells: Sequence[Cell], noise_var_c2: float,
                                 layers: Sequence[int] | None = None) -> float:
         """Total variance (C^2) removed by observing every cell of ``cells`` (at ``layers``,
         default layer 0; repeats count again) with this noise variance, jointly:
         ``tr((S_PP + R)^-1 S_P: S_:P)``. The model is not changed."""
-        r, idx = self._path_indices(cells, noise_var_c2, layers)
-        return reductions.path_variance_reduction(self._posterior, idx, r)
+        return self.path_variance_reductions([(cells, layers)], noise_var_c2)[0]
 
+    def path_sd_reductions(self, paths: Sequence[Path], noise_var_c2: float) -> list[float]:
+        """:meth:`path_sd_reduction` of each ``(cells, layers)`` path, computed together
+        (the covariance of the cells of all of them read once)."""
+        r, idx = self._path_indices(paths, noise_var_c2)
+        return reductions.path_sd_reductions(self._posterior, idx, r)
+
+    def path_variance_reductions(self, paths: Sequence[Path], noise_var_c2: float
+                                 ) -> list[float]:
+        """:meth:`path_variance_reduction` of each ``(cells, layers)`` path, computed together
+        (the covariance of the cells of all of them read once)."""
+        r, idx = self._path_indices(paths, noise_var_c2)
+        return reductions.path_variance_reductions(self._posterior, idx, r)

@@ -8,6 +8,8 @@ checked by the caller; per-cell results are state vectors (scatter with
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from scipy.linalg import solve_triangular
 
@@ -44,31 +46,53 @@ def cell_sd_reduction(state: Backend, noise_var_c2: float, chunk_rows: int) -> n
     return out
 
 
-def path_sd_reduction(state: Backend, idx: np.ndarray, noise_var_c2: float) -> float:
-    """Summed sd (C) removed by observing the state indices ``idx`` jointly:
+def path_sd_reductions(state: Backend, paths: Sequence[np.ndarray], noise_var_c2: float
+                       ) -> list[float]:
+    """Summed sd (C) removed by observing each path's state indices jointly:
     ``sum_k sd_k - sqrt(sd_k^2 - [S_kP (S_PP + R)^-1 S_Pk])``."""
-    if idx.size == 0:
-        return 0.0
-    s_p = state.cov_rows(idx)
-    chol = observation_cholesky(s_p[:, idx], np.full(idx.size, noise_var_c2))
-    w = solve_triangular(chol, s_p, lower=True, check_finite=False)
     var = np.maximum(state.var, 0.0)
-    left = np.sqrt(np.maximum(var - np.einsum("ij,ij->j", w, w), 0.0))
-    return float(np.sqrt(var).sum() - left.sum())
+    total_sd = float(np.sqrt(var).sum())
+    rows, places = _union_rows(state, paths)
+    out = []
+    for idx, at in zip(paths, places, strict=True):
+        if idx.size == 0:
+            out.append(0.0)
+            continue
+        s_p = rows[at]
+        chol = observation_cholesky(s_p[:, idx], np.full(idx.size, noise_var_c2))
+        w = solve_triangular(chol, s_p, lower=True, check_finite=False)
+        left = np.sqrt(np.maximum(var - np.einsum("ij,ij->j", w, w), 0.0))
+        out.append(total_sd - float(left.sum()))
+    return out
 
 
-def path_variance_reduction(state: Backend, idx: np.ndarray, noise_var_c2: float) -> float:
-    """Total variance (C^2) removed by observing the state indices ``idx`` (repeats count
+def path_variance_reductions(state: Backend, paths: Sequence[np.ndarray], noise_var_c2: float
+                             ) -> list[float]:
+    """Total variance (C^2) removed by observing each path's state indices (repeats count
     again) jointly: ``tr((S_PP + R)^-1 S_P: S_:P)``."""
-    if idx.size == 0:
-        return 0.0
-    s_p = state.cov_rows(idx)
-    a = s_p[:, idx]
-    a.flat[:: idx.size + 1] += noise_var_c2
-    try:
-        np.linalg.cholesky(a)
-    except np.linalg.LinAlgError:
-        # raises, naming the reason
-        observation_cholesky(s_p[:, idx], np.full(idx.size, noise_var_c2))
-    gram = s_p @ s_p.T
-    return float(np.trace(np.linalg.solve(a, gram)))
+    rows, places = _union_rows(state, paths)
+    gram = rows @ rows.T
+    out = []
+    for idx, at in zip(paths, places, strict=True):
+        if idx.size == 0:
+            out.append(0.0)
+            continue
+        a = rows[np.ix_(at, idx)]
+        a.flat[:: idx.size + 1] += noise_var_c2
+        try:
+            np.linalg.cholesky(a)
+        except np.linalg.LinAlgError:
+            # raises, naming the reason
+            observation_cholesky(rows[np.ix_(at, idx)], np.full(idx.size, noise_var_c2))
+        out.append(float(np.trace(np.linalg.solve(a, gram[np.ix_(at, at)]))))
+    return out
+
+
+def _union_rows(state: Backend, paths: Sequence[np.ndarray]
+                ) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The covariance rows ``S[u, :]`` of every index ``u`` of any path, read once (the cost
+    of a read is mostly a pass over the posterior's factor, whatever the number of rows), and
+    each path's places among them."""
+    union = np.unique(np.concatenate([np.zeros(0, np.intp), *paths])).astype(np.intp)
+    rows = state.cov_rows(union) if union.size else np.zeros((0, state.var.size))
+    return rows, [np.searchsorted(union, idx) for idx in paths]

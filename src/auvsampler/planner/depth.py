@@ -12,25 +12,24 @@ then gives the chosen leg a depth plan, one of
 
 Each plan is flown from the depth the vehicle is at when the leg starts, changing depth at
 the vehicle's pitch limit (:func:`~auvsampler.vehicles.depth_profile.leg_profile`); the 3-D
-cells (cell, layer) its track passes are what it samples. ``[planner] depth = "adaptive"``
-scores each plan: for ``variance_reduction`` / ``sd_reduction`` by the joint reduction of
-those cells (``path_variance_reduction(cells, noise, layers=...)``), for the other objectives
-by the sum over them of the volume score less its lowest value. The best held layer is taken
-(ties keep the layer the vehicle is at, then the shallower layer) unless the yo-yo scores at
-least ``yoyo_gain_factor`` (default 1: the plan that scores best) times as much. A yo-yo
-always scores at least the best hold when it passes every layer in every cell (an observation
-for each pass through a layer, some thirty per 200 m cell over six layers against one), so by
-default a layer is held where a yo-yo cannot pass every layer (a bottom too shallow along the
-leg) or gains nothing over it; a larger factor holds a layer where one layer explains the
-others (a long vertical correlation range). ``"yoyo"`` always flies the
-yo-yo, ``"layer"`` (no depth plan) holds the vehicle's ``depth_m``. A leg starts at the state's
-``depth_m`` (the shallowest layer when None).
+cells (cell, layer) its track passes are what it samples (one observation per 3-D cell and
+visit). ``[planner] depth = "adaptive"`` scores each plan: for ``variance_reduction`` /
+``sd_reduction`` by the joint reduction of those cells (``path_variance_reductions``, the
+covariance of all plans' cells read at once), for the other objectives by the sum over them of
+the volume score less its lowest value. The best held layer is taken (ties keep the layer the
+vehicle is at, then the shallower layer) unless the yo-yo scores at least ``yoyo_gain_factor``
+(default 1: the plan that scores best) times as much. A yo-yo always scores at least the best
+hold when it passes every layer in every cell (an observation of each layer in each cell,
+against one layer's), so by default a layer is held where a yo-yo cannot pass every layer (a
+bottom too shallow along the leg) or gains nothing over it; a larger factor holds a layer
+where one layer explains the others (a long vertical correlation range). ``"yoyo"`` always
+flies the yo-yo, ``"layer"`` (no depth plan) holds the vehicle's ``depth_m``. A leg starts at
+the state's ``depth_m`` (the shallowest layer when None).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -134,8 +133,8 @@ class DepthChooser:
         plans = self.plans(start, end, start_depth_m)
         if len(plans) == 1:
             return plans[0]
-        gain = self._gain(model, visited)
-        scored = [replace(p, gain=gain(p)) for p in plans]
+        scored = [replace(p, gain=g)
+                  for p, g in zip(plans, self._gains(model, visited, plans), strict=True)]
         holds = [p for p in scored if p.yoyo_m is None]
         yoyo = [p for p in scored if p.yoyo_m is not None]
         best = holds[0]
@@ -173,32 +172,25 @@ class DepthChooser:
         return DepthPlan(label, float(depth_m), yoyo_m, float(profile.end_depth_m), cells,
                          layers)
 
-    def _gain(self, model: FieldModel, visited: np.ndarray) -> Callable[[DepthPlan], float]:
-        """The value of a plan on the model as it stands."""
+    def _gains(self, model: FieldModel, visited: np.ndarray, plans: list[DepthPlan]
+               ) -> list[float]:
+        """The value of each plan on the model as it stands."""
         objective = self.objective
         if isinstance(objective, VarianceReductionObjective | SdReductionObjective):
-            reduce = (model.path_variance_reduction
+            reduce = (model.path_variance_reductions
                       if isinstance(objective, VarianceReductionObjective)
-                      else model.path_sd_reduction)
-            noise = objective.noise_var_c2
-
-            def joint(plan: DepthPlan) -> float:
-                if not plan.cells:
-                    return 0.0
-                return max(0.0, float(reduce(plan.cells, noise,  # type: ignore[call-arg]
-                                             layers=plan.layers)))
-            return joint
+                      else model.path_sd_reductions)
+            gains = reduce([(p.cells, p.layers) for p in plans], objective.noise_var_c2)
+            return [max(0.0, float(g)) for g in gains]
         scores = np.asarray(objective.score_grid(model, visited), float)
         finite = np.isfinite(scores)
         floor = float(scores[finite].min()) if finite.any() else 0.0
         per_cell = np.where(finite, scores - floor, 0.0)
-
-        def additive(plan: DepthPlan) -> float:
-            if not plan.cells:
-                return 0.0
-            ix, iy = zip(*plan.cells, strict=True)
-            return float(per_cell[list(plan.layers), list(ix), list(iy)].sum())
-        return additive
+        out = []
+        for plan in plans:
+            ix, iy = zip(*plan.cells, strict=True) if plan.cells else ((), ())
+            out.append(float(per_cell[list(plan.layers), list(ix), list(iy)].sum()))
+        return out
 
 
 class DepthPlanning:
