@@ -88,10 +88,12 @@ def test_a_cell_gives_one_observation_per_layer_however_often_a_yo_yo_passes_it(
     assert last.observation.sample_id == "v/2"
 
 
-def _core(grid: MissionGrid) -> DecisionCore:
-    model = GridGP(grid, 7.0, make_kernel("matern32", 0.04, 2000.0))
+def _core(grid: MissionGrid, first_sequence: int = 0) -> DecisionCore:
+    model = GridGP(grid, 7.0, make_kernel("matern32", 0.04, 2000.0),
+                   vertical_range_m=5.0 if grid.n_layers > 1 else None)
     return DecisionCore(name="v", grid=grid, model=model, planner=None, depth_m=0.5,
-                        speed_m_s=1.6, noise_var_c2=1e-4, start_cell=(0, 0), route=[(1, 1)])
+                        speed_m_s=1.6, noise_var_c2=1e-4, start_cell=(0, 0), route=[(1, 1)],
+                        first_sequence=first_sequence)
 
 
 def _stream(grid: MissionGrid, cells, per_cell: int = 5):
@@ -272,6 +274,38 @@ def test_the_log_carries_layers_and_resume_reads_them(tmp_path):
     folder = RunFolder.load(tmp_path / "run")
     assert set(folder.samples["layer"].tolist()) == {1}
     assert folder.cells["layer"].tolist() == [1, 1, 1]
+
+
+def test_a_yo_yo_cut_short_inside_a_cell_resumes_to_the_same_observations(tmp_path):
+    grid = LAYERED
+    depths = np.asarray(grid.depths_m)
+    t, lat, lon, val = _stream(grid, [(0, 0), (1, 0), (2, 0)], per_cell=9)
+    layer = np.tile([0, 1, 2, 1, 0, 1, 2, 1, 0], 3)  # down and up through every layer per cell
+    uncut = _core(grid)
+    uncut.add_samples(t, lat, lon, val, layers=layer, depths_m=depths[layer])
+    log = SampleLog(tmp_path / "agent-v.log")
+    rec = RunRecorder(None, grid, "v", 0.5, log)
+    core = _core(grid)
+    core._on_cell = rec.own_cell
+    log.write("mission", vehicle="v", mission_start_posix_s=T0, duration_s=600.0)
+    cut = 9 + 5  # the vehicle stops inside the second cell, having sampled all three layers
+    rec.samples(t[:cut], lat[:cut], lon[:cut], val[:cut], depth_m=depths[layer[:cut]],
+                layers=layer[:cut])
+    closed = core.add_samples(t[:cut], lat[:cut], lon[:cut], val[:cut], layers=layer[:cut],
+                              depths_m=depths[layer[:cut]])
+    assert [c.layer for c in closed] == [0, 1, 2]  # the first cell: one observation per layer
+    log.close()
+    state = resume_state(read_log(tmp_path / "agent-v.log"), "v")
+    again = _core(grid, first_sequence=state.next_sequence)
+    assert len(restore_core(again, state)) == 5  # the second cell's samples, fed again
+    again.add_samples(t[cut:], lat[cut:], lon[cut:], val[cut:], layers=layer[cut:],
+                      depths_m=depths[layer[cut:]])
+    want = uncut.close_cell()
+    got = again.close_cell()
+    assert [c.observation for c in got] == [c.observation for c in want]
+    assert sorted(o.sample_id for o in again.model.observations) == sorted(
+        o.sample_id for o in uncut.model.observations)
+    assert len(uncut.model.observations) == 9  # three cells x three layers
 
 
 def test_a_log_written_before_layers_resumes_as_layer_0():

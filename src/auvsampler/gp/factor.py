@@ -33,6 +33,10 @@ of ``k`` rows each. The new rows of ``L^-1`` are ``[-L_J^-1 V_J^T L^-1, L_J^-1]`
 is first read after many rows (a rebuild after a refit), it is made from the prior's at once
 with ``G`` (:meth:`FactorBackend._bulk_q`: two triangular passes over ``V``, no convolution of
 ``V``'s rows). Copies do not carry ``L^-1`` and ``G`` (they update as on one layer).
+
+With ``L^-1`` kept, covariance rows need no pass over ``V`` either: ``V_J^T V`` is
+``(V_J^T L^-1) K_O,:``, ``m^2`` multiply-adds a row and a convolution, against ``m n`` by
+``V``; a volume takes whichever is cheaper (fewer observations than cells: the coefficients).
 """
 
 from __future__ import annotations
