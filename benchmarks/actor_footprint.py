@@ -135,6 +135,8 @@ def measure(config: str, vehicles: list[str], minutes: float, speed_factor: floa
             "samples": summary["samples"],
             "observations": summary["observations"],
             "peer_cells_received": summary["peer_cells_received"],
+            "distance_km": round(summary["distance_m"] / 1e3, 2),
+            "stop_reason": summary.get("stop_reason"),
         }
     worst = {k: max(f[k] for f in per_vehicle.values())
              for k in ("rss_mb_peak", "cpu_percent_mean", "cpu_percent_p99_per_second")}
