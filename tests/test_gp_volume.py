@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from auvsampler.gp import GridGP, factor
+from auvsampler.gp import GridGP, volume_backend
 from auvsampler.gp.kernels import Matern32Kernel
 from auvsampler.grid import MissionGrid
 from auvsampler.model import Observation
@@ -52,11 +52,20 @@ def brute_force(grid: MissionGrid, kernel: Matern32Kernel, vertical_range_m: flo
     return mean, s
 
 
-@pytest.mark.parametrize("backend", ["factor", "factor-coefficients", "dense"])
-def test_volume_posterior_equals_brute_force(backend: str, monkeypatch) -> None:
-    if backend == "factor-coefficients":  # every covariance row by the convolution it can be
-        monkeypatch.setattr(factor, "CONVOLUTION_COST_ROWS", 0)
-        backend = "factor"
+def _products(way: str, monkeypatch) -> str:
+    """The backend of ``way``: the factor backend with its products by the held factor rows
+    (``factor``, as on a small grid), by the coefficients and convolutions (``coefficients``),
+    or with no rows held at all (``no-rows``, as with many observations), or ``dense``."""
+    if way == "coefficients":
+        monkeypatch.setattr(volume_backend, "CONVOLUTION_COST_ROWS", 0)
+    elif way == "no-rows":
+        monkeypatch.setattr(volume_backend, "ROW_BUDGET_BYTES", 0)
+    return "dense" if way == "dense" else "factor"
+
+
+@pytest.mark.parametrize("way", ["factor", "coefficients", "no-rows", "dense"])
+def test_volume_posterior_equals_brute_force(way: str, monkeypatch) -> None:
+    backend = _products(way, monkeypatch)
     grid = small_volume()
     kernel = Matern32Kernel(0.05, 1200.0)
     rng = np.random.default_rng(0)
@@ -237,34 +246,33 @@ def test_config_builds_volume_models() -> None:
 
 
 def test_volume_convolutions_exact() -> None:
-    """The volume's FFT products equal the prior covariance's: ``v K``, ``diag(K K)`` and
-    ``(K K)`` rows, with land varying by layer (three groups) or the same (one group)."""
+    """The volume's FFT products equal the prior covariance's: ``v K`` and ``diag(K K)``,
+    with land varying by layer or the same in every layer."""
     from auvsampler.gp.cells import KernelConvolution, OceanCells
     from auvsampler.gp.vertical import vertical_correlation
 
     kernel = Matern32Kernel(0.05, 1200.0)
     rng = np.random.default_rng(3)
     equal = MissionGrid(59.4, 10.6, 7, 4, 300.0, depths_m=DEPTHS_M)
-    for grid, groups in ((small_volume(), 3), (equal, 1)):
+    for grid in (small_volume(), equal):
         for amplitude in (None, np.exp(0.3 * rng.normal(size=grid.shape))):
             cells = OceanCells(grid, amplitude, vertical_correlation(kernel, grid.depths_m, 3.0))
             conv = KernelConvolution(cells, kernel)
-            assert len(conv._groups) == groups
             k = cells.kernel_matrix(kernel)
             v = rng.normal(size=(13, cells.n))
             np.testing.assert_allclose(conv.apply(v), v @ k, rtol=0, atol=1e-14)
             np.testing.assert_allclose(conv.squared_row_sums(), (k * k).sum(axis=1), rtol=0,
                                        atol=1e-15)
-            rows, at = np.arange(0, cells.n, 2), np.array([3, 0, cells.n - 1, 3])
-            np.testing.assert_allclose(conv.kernel_square_rows(rows, at), (k[rows] @ k)[:, at],
-                                       rtol=0, atol=1e-15)
 
 
+@pytest.mark.parametrize("way", ["factor", "no-rows"])
 @pytest.mark.parametrize("noise", [1e-3, 1e-6])
-def test_first_read_after_many_observations_exact(noise: float) -> None:
-    """The reduction first read after many observations (``q`` at once from ``L^-1``), then
-    kept by the one-pass update, equals the brute force; repeated cells included."""
+def test_first_read_after_many_observations_exact(noise: float, way: str, monkeypatch) -> None:
+    """The reduction first read after many observations (``q`` at once from covariance rows),
+    then kept by each update, equals the brute force; repeated cells included."""
     from dataclasses import replace
+
+    _products(way, monkeypatch)
 
     grid = small_volume()
     kernel = Matern32Kernel(0.05, 1200.0)

@@ -233,16 +233,6 @@ class KernelConvolution:
         self._mix = v
         self._mix2 = None if v is None else v * v
         if v is not None:
-            self._groups = _land_groups(g.layer_land)
-            sea = ~g.layer_land[[layers[0] for layers in self._groups]]
-            a2 = np.ones(g.shape)
-            if cells.amplitude is not None:
-                a2[cells.ix, cells.iy] = cells.amplitude**2
-            #: ``(groups, nx, ny)``: each group of equal land's sea cells, times ``a^2``
-            self._group_weight = sea * a2
-            self._in_group = np.zeros((cells.n_layers, len(self._groups)))
-            for col, layers in enumerate(self._groups):
-                self._in_group[layers, col] = 1.0
             #: each state cell's place in a ``(n_layers, nx, py)`` stack of planes padded in y
             self._padded = (cells.layer * g.nx + cells.ix) * py + cells.iy
 
@@ -299,38 +289,6 @@ class KernelConvolution:
             out[start : start + k] = mixed.reshape(k, -1)[:, self._padded]
         return out
 
-    def kernel_square_rows(self, rows: np.ndarray, at: np.ndarray) -> np.ndarray:
-        """``(K K)[rows, at]`` of a volume: rows of ``K`` times ``K`` at the state indices
-        ``at``, by one plane convolution per group of layers of equal land (not per layer).
-
-        Row ``j`` of ``K`` is ``a_j a_x k(x_j - x) V[l_j, m]`` on layer ``m``'s sea, so
-        ``(K K)_j,(l, x) = a_j a_x sum_g (sum_{m in g} V[l, m] V[l_j, m])
-        conv(k_j a^2 sea_g)(x)`` over the groups ``g`` of layers sharing a land mask."""
-        c = self.cells
-        assert self._mix is not None
-        rows = np.asarray(rows, dtype=np.intp)
-        at = np.asarray(at, dtype=np.intp)
-        nx, ny = c.grid.shape
-        py = self.shape[1]
-        groups = len(self._groups)
-        at_plane = c.ix[at] * py + c.iy[at]
-        out = np.empty((rows.size, at.size))
-        step = max(1, self.chunk_rows * c.n_layers // groups)
-        for start in range(0, rows.size, step):
-            part = rows[start : start + step]
-            k = part.size
-            planes = np.zeros((k, groups, nx, py))
-            planes[..., :ny] = (c._plane_kernel(self.kernel, part).reshape(k, 1, nx, ny)
-                                * self._group_weight)
-            conv = self._planes(planes, self._khat).reshape(k, groups, -1)[:, :, at_plane]
-            coef = np.einsum("lm,km,mg->klg", self._mix, self._mix[c.layer[part]],
-                             self._in_group)[:, c.layer[at], :]  # (k, at, g)
-            out[start : start + k] = np.einsum("kag,kga->ka", coef, conv)
-        if c.amplitude is not None:
-            out *= c.amplitude[rows][:, None]
-            out *= c.amplitude[at][None, :]
-        return out
-
     def apply(self, vectors: np.ndarray) -> np.ndarray:
         """``vectors @ K`` for a ``(k, n)`` array (``K`` is symmetric)."""
         a = self.cells.amplitude
@@ -354,11 +312,3 @@ def _transform(table: np.ndarray, nx: int, toeplitz: bool) -> np.ndarray:
     in_y = scipy.fft.rfft(table, axis=-1)  # (px, py // 2 + 1)
     offsets = np.arange(nx)[:, None] - np.arange(nx)[None, :]
     return np.ascontiguousarray(in_y[offsets % table.shape[0]].transpose(2, 0, 1))
-
-
-def _land_groups(layer_land: np.ndarray) -> list[list[int]]:
-    """The layers grouped by equal land mask, each group's layers ascending."""
-    groups: dict[bytes, list[int]] = {}
-    for layer, land in enumerate(layer_land):
-        groups.setdefault(np.packbits(land).tobytes(), []).append(layer)
-    return list(groups.values())

@@ -44,7 +44,9 @@ from auvsampler.gp.dense import DenseBackend
 from auvsampler.gp.factor import FactorBackend
 from auvsampler.gp.kernels import Kernel
 from auvsampler.gp.queries import MapQueries, finite_number
+from auvsampler.gp.reductions import Backend
 from auvsampler.gp.vertical import vertical_correlation
+from auvsampler.gp.volume_backend import VolumeBackend
 from auvsampler.grid import MissionGrid
 from auvsampler.model import Observation
 
@@ -79,7 +81,8 @@ class GridGP(MapQueries):
     backend:
         ``"dense"`` (full covariance matrix, ``8 n^2`` bytes, constant cost per observation),
         ``"factor"`` (observation-space Cholesky factor, ``8 m n`` bytes, ``O(m n)`` per
-        observation, no ``n x n`` matrix) or ``"auto"``: dense on grids of at most
+        observation, no ``n x n`` matrix; on a volume ``8 m^2`` bytes,
+        :mod:`~auvsampler.gp.volume_backend`) or ``"auto"``: dense on grids of at most
         ``AUTO_DENSE_MAX_CELLS`` sea cells, factor above and on every grid of several layers
         (dense refuses volumes of more than ``AUTO_DENSE_MAX_CELLS`` sea cells).
         All are exact and agree to round-off; :attr:`backend` names the one in use.
@@ -144,8 +147,8 @@ class GridGP(MapQueries):
         )
         self._defer = volume
         self._n_pending = 0  # trailing held observations not yet in the posterior
-        backend_cls = DenseBackend if dense else FactorBackend
-        self._state: DenseBackend | FactorBackend = backend_cls(
+        backend_cls = DenseBackend if dense else VolumeBackend if volume else FactorBackend
+        self._state: Backend = backend_cls(
             self._cells, kernel, self._prior_mean
         )
         self._time_s: float | None = None
@@ -256,7 +259,7 @@ class GridGP(MapQueries):
             self._n_pending -= len(chunk)
 
     @property
-    def _posterior(self) -> DenseBackend | FactorBackend:
+    def _posterior(self) -> Backend:
         """The backend with every held observation folded in."""
         if self._n_pending:
             self._flush()

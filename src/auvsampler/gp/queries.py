@@ -17,8 +17,6 @@ import numpy as np
 
 from auvsampler.gp import reductions
 from auvsampler.gp.cells import OceanCells
-from auvsampler.gp.dense import DenseBackend
-from auvsampler.gp.factor import FactorBackend
 from auvsampler.gp.gradient import masked_gradient
 from auvsampler.grid import Cell, MissionGrid
 
@@ -41,7 +39,7 @@ class MapQueries:
     grid: MissionGrid
     _cells: OceanCells
     _cache: dict[str, object]
-    _posterior: DenseBackend | FactorBackend  # the posterior, every observation folded in
+    _posterior: reductions.Backend  # the posterior, every observation folded in
 
     def _cached(self, key: str, make: Callable[[], object]) -> np.ndarray:
         if key not in self._cache:

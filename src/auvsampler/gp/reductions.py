@@ -15,8 +15,9 @@ from scipy.linalg import solve_triangular
 
 from auvsampler.gp.dense import DenseBackend, observation_cholesky
 from auvsampler.gp.factor import FactorBackend
+from auvsampler.gp.volume_backend import VolumeBackend
 
-Backend = DenseBackend | FactorBackend
+Backend = DenseBackend | FactorBackend | VolumeBackend
 
 
 def cell_variance_reduction(state: Backend, noise_var_c2: float) -> np.ndarray:

@@ -1,0 +1,257 @@
+"""Observation-space backend of a volume: the exact posterior from ``L^-1`` alone, no factor rows.
+
+On a volume of depth layers the state has ``n`` = layers x columns entries, and the factor
+rows of :class:`~auvsampler.gp.factor.FactorBackend` (``m x n``) would hold 8 bytes per
+observation and state entry. This backend keeps ``L^-1`` only (``m x m``; ``L`` the Cholesky
+factor of ``K_OO + R``, so ``C = (K_OO + R)^-1 = L^-T L^-1``) and reaches every product with
+the posterior through the prior covariance ``K``, which is a masked FFT convolution
+(:class:`~auvsampler.gp.cells.KernelConvolution`):
+
+* covariance rows ``S_J,: = K_J,: - c K_O,:`` with ``c = K_JO C = (L^-1 K_OJ)^T L^-1``
+  (``2 m^2`` multiply-adds a row, then one convolution of ``c`` scattered onto the observed
+  cells);
+* a new block ``J`` of observations: ``A = L_J^-1 S_J,:`` (``L_J`` the Cholesky factor of
+  ``S_JJ + R_J``) updates the mean (``+ A^T z``) and variance (``- colsum(A^2)``), and
+  ``L^-1`` gains the rows ``[-L_J^-1 c, L_J^-1]`` (nothing held changes, which keeps the
+  round-off of many small updates at that of one);
+* ``q_i = sum_k S_ki^2`` (the variance reductions) is made from covariance rows when first
+  read, then kept at every update with ``q -= 2 colsum(A * (A S)) - colsum(A * (A A^T) A)``,
+  ``A S = A K - ((A K)_:,O C) K_O,:`` (two convolutions of the block's rows).
+
+Memory ``8 m^2`` bytes (with room to grow) plus a few state vectors.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import solve_triangular
+
+from auvsampler.gp.cells import KernelConvolution, OceanCells
+from auvsampler.gp.dense import observation_cholesky, whiten
+from auvsampler.gp.kernels import Kernel
+
+#: Rows of the state read at once when ``q`` or the covariance is made from covariance rows.
+ROWS_PER_PASS = 256
+
+#: The factor rows ``V = L^-1 K_O,:`` are also kept while they take at most this many bytes:
+#: with few observations a product with them is cheaper than a convolution.
+ROW_BUDGET_BYTES = 256 * 2**20
+
+#: One row's convolution costs about as many multiply-adds as its product with this many rows
+#: of ``V`` (measured on a 6 x 50 x 50 volume).
+CONVOLUTION_COST_ROWS = 1200
+
+#: Band of rows (or columns) of ``L^-1`` multiplied at once by the triangular products.
+TRIANGLE_BAND = 512
+
+
+class GrowingLower:
+    """A lower-triangular ``m x m`` matrix that grows by rows (capacity grown by a quarter as
+    needed: a matrix made at once and grown a little later keeps little unused room)."""
+
+    def __init__(self) -> None:
+        self._a = np.zeros((0, 0))
+        self.m = 0
+
+    @property
+    def matrix(self) -> np.ndarray:
+        return self._a[: self.m, : self.m]
+
+    def append(self, rows: np.ndarray) -> None:
+        """Add ``k`` rows ``(k, m + k)`` (zero above the diagonal)."""
+        k = rows.shape[0]
+        need = self.m + k
+        if need > self._a.shape[0]:
+            cap = max(need, self._a.shape[0] + self._a.shape[0] // 4, 64)
+            grown = np.zeros((cap, cap))
+            grown[: self.m, : self.m] = self._a[: self.m, : self.m]
+            self._a = grown
+        self._a[self.m : need, :need] = rows
+        self.m = need
+
+    def copy(self) -> GrowingLower:
+        new = GrowingLower()
+        new._a = self.matrix.copy()
+        new.m = self.m
+        return new
+
+    def nbytes(self) -> int:
+        return int(self._a.nbytes)
+
+
+class VolumeBackend:
+    """Posterior over a volume's ``n`` sea cells from ``(K_OO + R)^-1`` (see the module
+    docstring)."""
+
+    name = "factor"
+
+    def __init__(self, cells: OceanCells, kernel: Kernel, prior_mean: np.ndarray) -> None:
+        self.cells = cells
+        self.kernel = kernel
+        self.prior_mean = prior_mean
+        self.prior_var = cells.prior_variance(kernel)
+        self._conv = KernelConvolution(cells, kernel)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the prior."""
+        self.mean = self.prior_mean.copy()
+        self.var = self.prior_var.copy()
+        self._obs: list[int] = []  # state index of each observation
+        self._inverse = GrowingLower()  # L^-1, L the Cholesky factor of K_OO + R
+        self._q: np.ndarray | None = None
+        self._rows: list[np.ndarray] | None = []  # V in blocks, while within the budget
+
+    @property
+    def m(self) -> int:
+        """Observations held."""
+        return self._inverse.m
+
+    # -- products ----------------------------------------------------------------------------
+    def _on_observed(self, coef: np.ndarray) -> np.ndarray:
+        """``(k, m)`` coefficients of the observations as ``(k, n)`` state vectors (summed
+        where cells repeat): ``coef K_O,: = _on_observed(coef) K``."""
+        out = np.zeros((coef.shape[0], self.cells.n))
+        np.add.at(out.T, np.asarray(self._obs, dtype=np.intp), coef.T)
+        return out
+
+    def _minus_explained(self, rows: np.ndarray, coef: np.ndarray) -> np.ndarray:
+        """``rows - coef K_O,:`` in place."""
+        rows -= self._conv.apply(self._on_observed(coef))
+        return rows
+
+    def _v_columns(self, idx: np.ndarray, k_jo: np.ndarray) -> np.ndarray:
+        """``V_J = L^-1 K_OJ`` (``(m, k)``), from the held rows or the triangular product."""
+        if self._rows is not None:
+            return np.vstack([block[:, idx] for block in self._rows])
+        return _lower_times(self._inverse.matrix, np.ascontiguousarray(k_jo.T))
+
+    def _by_rows(self) -> bool:
+        """Whether covariance rows are cheaper by the held rows of ``V`` (``m n`` multiply-adds a
+        row) than by the coefficients (``m^2`` and a convolution)."""
+        n, m = self.cells.n, self.m
+        return self._rows is not None and m * n <= m * m + CONVOLUTION_COST_ROWS * n
+
+    def _rows_and_coefficients(self, idx: np.ndarray, want_coef: bool = False
+                               ) -> tuple[np.ndarray, np.ndarray | None]:
+        """``S[idx, :]`` and (when computed or wanted) ``c = K_JO C = V_J^T L^-1``."""
+        rows = self.cells.kernel_rows(self.kernel, idx)
+        if not self.m:
+            return rows, np.zeros((idx.size, 0))
+        v_j = self._v_columns(idx, rows[:, self._obs])
+        coef = None
+        if self._by_rows():
+            assert self._rows is not None
+            start = 0
+            for block in self._rows:
+                rows -= v_j[start : start + block.shape[0]].T @ block
+                start += block.shape[0]
+        else:
+            coef = _times_lower(v_j.T, self._inverse.matrix)
+            self._minus_explained(rows, coef)
+        if want_coef and coef is None:
+            coef = _times_lower(v_j.T, self._inverse.matrix)
+        return rows, coef
+
+    def cov_rows(self, idx: np.ndarray) -> np.ndarray:
+        """Posterior covariance rows ``S[idx, :]``."""
+        return self._rows_and_coefficients(np.asarray(idx, dtype=np.intp))[0]
+
+    # -- updates -----------------------------------------------------------------------------
+    def update(self, idx: np.ndarray, y: np.ndarray, noise_var_c2: np.ndarray) -> np.ndarray:
+        """Condition on ``y`` at state indices ``idx``; returns ``(2, k)``: whitened innovations
+        and the log-diagonal of their Cholesky factor. Nothing changes when their covariance
+        is not positive definite (ValueError)."""
+        idx = np.asarray(idx, dtype=np.intp)
+        s_j, coef = self._rows_and_coefficients(idx, want_coef=True)
+        assert coef is not None
+        chol = observation_cholesky(s_j[:, idx], noise_var_c2)
+        a, innov = whiten(chol, s_j, y - self.mean[idx])
+        if self._q is not None:
+            self._q = self._fold_q(a)
+        self.mean += a.T @ innov
+        self.var -= np.einsum("ij,ij->j", a, a)
+        inv = _inverse_lower(chol)
+        self._inverse.append(np.hstack([-(inv @ coef), inv]))
+        self._obs.extend(idx.tolist())
+        if self._rows is not None:
+            self._rows.append(a)
+            if 8 * self.m * self.cells.n > ROW_BUDGET_BYTES:
+                self._rows = None  # from here on the products go by L^-1 alone
+        return np.vstack([innov, np.log(np.diag(chol))])
+
+    def _fold_q(self, a: np.ndarray) -> np.ndarray:
+        """``q`` after the rows ``a`` of a new block (computed before ``C`` grows)."""
+        assert self._q is not None
+        a_k = self._conv.apply(a)
+        if self.m:
+            inv = self._inverse.matrix
+            v = _lower_times(inv, np.ascontiguousarray(a_k[:, self._obs].T))
+            a_s = self._minus_explained(a_k.copy(), _times_lower(v.T, inv))
+        else:
+            a_s = a_k
+        q = self._q - 2.0 * np.einsum("ij,ij->j", a, a_s)
+        return q + np.einsum("ij,ij->j", a, (a @ a.T) @ a)
+
+    # -- reads -------------------------------------------------------------------------------
+    def sq_colsum(self) -> np.ndarray:
+        """``sum_k S[k, i]^2`` for every cell, exact; kept current from its first read."""
+        if self._q is None:
+            if not self.m:
+                self._q = self._conv.squared_row_sums()
+            else:
+                q = np.zeros(self.cells.n)
+                for lo in range(0, self.cells.n, ROWS_PER_PASS):
+                    rows = self.cov_rows(np.arange(lo, min(lo + ROWS_PER_PASS, self.cells.n)))
+                    q += np.einsum("ij,ij->j", rows, rows)
+                self._q = q
+        return self._q
+
+    def covariance(self) -> np.ndarray:
+        """The full posterior covariance, ``n x n`` (checks, and the switch to dense)."""
+        n = self.cells.n
+        out = np.empty((n, n))
+        for lo in range(0, n, ROWS_PER_PASS):
+            hi = min(lo + ROWS_PER_PASS, n)
+            out[lo:hi] = self.cov_rows(np.arange(lo, hi))
+        return 0.5 * (out + out.T)
+
+    def copy(self) -> VolumeBackend:
+        new = object.__new__(VolumeBackend)
+        new.__dict__.update(self.__dict__)
+        new.mean = self.mean.copy()
+        new.var = self.var.copy()
+        new._obs = list(self._obs)
+        new._inverse = self._inverse.copy()
+        new._rows = None if self._rows is None else list(self._rows)  # blocks never change
+        return new  # ``_q`` is replaced, never changed in place: shared safely
+
+    def nbytes(self) -> int:
+        vectors = (self.mean, self.var) if self._q is None else (self.mean, self.var, self._q)
+        rows = 0 if self._rows is None else sum(b.nbytes for b in self._rows)
+        return int(self._inverse.nbytes() + rows + sum(v.nbytes for v in vectors))
+
+
+def _inverse_lower(chol: np.ndarray) -> np.ndarray:
+    """``L^-1`` of a small lower-triangular ``L``."""
+    return solve_triangular(chol, np.eye(chol.shape[0]), lower=True, check_finite=False)
+
+
+def _lower_times(lower: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``lower @ x`` for a lower-triangular ``(m, m)`` matrix, skipping its zero upper part."""
+    m = lower.shape[0]
+    out = np.empty((m, x.shape[1]))
+    for lo in range(0, m, TRIANGLE_BAND):
+        hi = min(lo + TRIANGLE_BAND, m)
+        out[lo:hi] = lower[lo:hi, :hi] @ x[:hi]
+    return out
+
+
+def _times_lower(y: np.ndarray, lower: np.ndarray) -> np.ndarray:
+    """``y @ lower`` for a lower-triangular ``(m, m)`` matrix, skipping its zero upper part."""
+    m = lower.shape[0]
+    out = np.empty((y.shape[0], m))
+    for lo in range(0, m, TRIANGLE_BAND):
+        hi = min(lo + TRIANGLE_BAND, m)
+        out[:, lo:hi] = y[:, lo:] @ lower[lo:, lo:hi]
+    return out
