@@ -1,4 +1,4 @@
-"""Observation-space backend of a volume: the exact posterior from ``L^-1`` alone, no factor rows.
+"""Observation-space backend of a volume: the exact posterior from ``L^-1``, ``8 m^2`` bytes.
 
 On a volume of depth layers the state has ``n`` = layers x columns entries, and the factor
 rows of :class:`~auvsampler.gp.factor.FactorBackend` (``m x n``) would hold 8 bytes per
@@ -18,7 +18,9 @@ the posterior through the prior covariance ``K``, which is a masked FFT convolut
   read, then kept at every update with ``q -= 2 colsum(A * (A S)) - colsum(A * (A A^T) A)``,
   ``A S = A K - ((A K)_:,O C) K_O,:`` (two convolutions of the block's rows).
 
-Memory ``8 m^2`` bytes (with room to grow) plus a few state vectors.
+While they take at most ``ROW_BUDGET_BYTES`` the rows ``V = L^-1 K_O,:`` are kept as well: with
+few observations the product ``V_J^T V`` is cheaper than a convolution. Beyond, memory is
+``8 m^2`` bytes (with room to grow) plus a few state vectors.
 """
 
 from __future__ import annotations
@@ -80,8 +82,7 @@ class GrowingLower:
 
 
 class VolumeBackend:
-    """Posterior over a volume's ``n`` sea cells from ``(K_OO + R)^-1`` (see the module
-    docstring)."""
+    """Posterior over a volume's ``n`` sea cells from ``L^-1`` (see the module docstring)."""
 
     name = "factor"
 
