@@ -58,8 +58,9 @@ def _products(way: str, monkeypatch) -> str:
     or with no rows held at all (``no-rows``, as with many observations), or ``dense``."""
     if way == "coefficients":
         monkeypatch.setattr(volume_backend, "CONVOLUTION_COST_ROWS", 0)
-    elif way == "no-rows":
+    elif way == "no-rows":  # and L^-1 in merged bands of five rows and more
         monkeypatch.setattr(volume_backend, "ROW_BUDGET_BYTES", 0)
+        monkeypatch.setattr(volume_backend, "BAND_ROWS", 5)
     return "dense" if way == "dense" else "factor"
 
 
@@ -309,3 +310,28 @@ def test_volume_refits_slow_down_after_768() -> None:
     for lo in range(0, len(obs), 8):
         model.assimilate(obs[lo : lo + 8])
     assert [r.n_observations for r in model.refits] == [24 * 2**i for i in range(6)]
+
+
+def test_lower_bands_multiply_as_the_triangle_they_hold(monkeypatch) -> None:
+    """``L^-1`` kept in bands (merged as they grow, shared by a copy) multiplies as the dense
+    lower triangle; a band added to a copy does not reach the original."""
+    monkeypatch.setattr(volume_backend, "BAND_ROWS", 6)
+    rng = np.random.default_rng(4)
+    bands = volume_backend.LowerBands()
+    dense = np.zeros((0, 0))
+    for k in (1, 3, 2, 4, 1, 7, 2, 2, 5):
+        m = dense.shape[0]
+        rows = np.tril(rng.normal(size=(k, m + k)), m)
+        bands.append(rows)
+        grown = np.zeros((m + k, m + k))
+        grown[:m, :m] = dense
+        grown[m:] = rows
+        dense = grown
+    x, y = rng.normal(size=(dense.shape[0], 3)), rng.normal(size=(2, dense.shape[0]))
+    np.testing.assert_allclose(bands.times(x), dense @ x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(bands.left_times(y), y @ dense, rtol=0, atol=1e-12)
+    copy = bands.copy()
+    copy.append(rng.normal(size=(2, dense.shape[0] + 2)))
+    assert bands.m == dense.shape[0] and copy.m == dense.shape[0] + 2
+    np.testing.assert_allclose(bands.times(x), dense @ x, rtol=0, atol=1e-12)
+    assert bands.nbytes() < dense.nbytes

@@ -1,4 +1,4 @@
-"""Observation-space backend of a volume: the exact posterior from ``L^-1``, ``8 m^2`` bytes.
+"""Observation-space backend of a volume: the exact posterior from ``L^-1``, ``4 m^2`` bytes.
 
 On a volume of depth layers the state has ``n`` = layers x columns entries, and the factor
 rows of :class:`~auvsampler.gp.factor.FactorBackend` (``m x n``) would hold 8 bytes per
@@ -20,7 +20,8 @@ the posterior through the prior covariance ``K``, which is a masked FFT convolut
 
 While they take at most ``ROW_BUDGET_BYTES`` the rows ``V = L^-1 K_O,:`` are kept as well: with
 few observations the product ``V_J^T V`` is cheaper than a convolution. Beyond, memory is
-``8 m^2`` bytes (with room to grow) plus a few state vectors.
+``4 m^2`` bytes (``L^-1``'s lower triangle, in the bands of rows it grew by) plus a few state
+vectors.
 """
 
 from __future__ import annotations
@@ -35,50 +36,70 @@ from auvsampler.gp.kernels import Kernel
 #: Rows of the state read at once when ``q`` or the covariance is made from covariance rows.
 ROWS_PER_PASS = 256
 
+#: Rows of ``L^-1`` per band once small bands are merged (see :class:`LowerBands`).
+BAND_ROWS = 512
+
 #: The factor rows ``V = L^-1 K_O,:`` are also kept while they take at most this many bytes:
 #: with few observations a product with them is cheaper than a convolution.
-ROW_BUDGET_BYTES = 256 * 2**20
+ROW_BUDGET_BYTES = 128 * 2**20
 
 #: One row's convolution costs about as many multiply-adds as its product with this many rows
 #: of ``V`` (measured on a 6 x 50 x 50 volume).
 CONVOLUTION_COST_ROWS = 1200
 
-#: Band of rows (or columns) of ``L^-1`` multiplied at once by the triangular products.
-TRIANGLE_BAND = 512
 
+class LowerBands:
+    """A lower-triangular ``m x m`` matrix held as bands of rows: band ``b`` holds rows
+    ``[start_b, stop_b)`` up to column ``stop_b``, so nothing above a band's diagonal block is
+    stored and growing copies at most the latest ``BAND_ROWS`` rows. Bands never change once
+    added (a copy shares them)."""
 
-class GrowingLower:
-    """A lower-triangular ``m x m`` matrix that grows by rows (capacity grown by a quarter as
-    needed: a matrix made at once and grown a little later keeps little unused room)."""
-
-    def __init__(self) -> None:
-        self._a = np.zeros((0, 0))
-        self.m = 0
-
-    @property
-    def matrix(self) -> np.ndarray:
-        return self._a[: self.m, : self.m]
+    def __init__(self, bands: list[np.ndarray] | None = None) -> None:
+        self._bands = [] if bands is None else bands
+        self.m = sum(b.shape[0] for b in self._bands)
 
     def append(self, rows: np.ndarray) -> None:
-        """Add ``k`` rows ``(k, m + k)`` (zero above the diagonal)."""
-        k = rows.shape[0]
-        need = self.m + k
-        if need > self._a.shape[0]:
-            cap = max(need, self._a.shape[0] + self._a.shape[0] // 4, 64)
-            grown = np.zeros((cap, cap))
-            grown[: self.m, : self.m] = self._a[: self.m, : self.m]
-            self._a = grown
-        self._a[self.m : need, :need] = rows
-        self.m = need
+        """Add ``k`` rows ``(k, m + k)``; the small bands since the last merge are merged into
+        one once they hold ``BAND_ROWS`` rows (fewer, larger products)."""
+        self._bands.append(np.ascontiguousarray(rows))
+        self.m += rows.shape[0]
+        small = 0
+        while small < len(self._bands) and self._bands[-1 - small].shape[0] < BAND_ROWS:
+            small += 1
+        tail = self._bands[len(self._bands) - small :]
+        if small > 1 and sum(b.shape[0] for b in tail) >= BAND_ROWS:
+            merged = np.zeros((sum(b.shape[0] for b in tail), self.m))
+            row = 0
+            for band in tail:
+                merged[row : row + band.shape[0], : band.shape[1]] = band
+                row += band.shape[0]
+            self._bands[len(self._bands) - small :] = [merged]
 
-    def copy(self) -> GrowingLower:
-        new = GrowingLower()
-        new._a = self.matrix.copy()
-        new.m = self.m
-        return new
+    def times(self, x: np.ndarray) -> np.ndarray:
+        """``L @ x`` for ``x`` of shape ``(m, k)``."""
+        out = np.empty((self.m, x.shape[1]))
+        start = 0
+        for band in self._bands:
+            stop = band.shape[1]
+            out[start:stop] = band @ x[:stop]
+            start = stop
+        return out
+
+    def left_times(self, y: np.ndarray) -> np.ndarray:
+        """``y @ L`` for ``y`` of shape ``(k, m)``."""
+        out = np.zeros((y.shape[0], self.m))
+        start = 0
+        for band in self._bands:
+            stop = band.shape[1]
+            out[:, :stop] += y[:, start:stop] @ band
+            start = stop
+        return out
+
+    def copy(self) -> LowerBands:
+        return LowerBands(list(self._bands))
 
     def nbytes(self) -> int:
-        return int(self._a.nbytes)
+        return int(sum(b.nbytes for b in self._bands))
 
 
 class VolumeBackend:
@@ -99,7 +120,7 @@ class VolumeBackend:
         self.mean = self.prior_mean.copy()
         self.var = self.prior_var.copy()
         self._obs: list[int] = []  # state index of each observation
-        self._inverse = GrowingLower()  # L^-1, L the Cholesky factor of K_OO + R
+        self._inverse = LowerBands()  # L^-1, L the Cholesky factor of K_OO + R
         self._q: np.ndarray | None = None
         self._rows: list[np.ndarray] | None = []  # V in blocks, while within the budget
 
@@ -125,7 +146,7 @@ class VolumeBackend:
         """``V_J = L^-1 K_OJ`` (``(m, k)``), from the held rows or the triangular product."""
         if self._rows is not None:
             return np.vstack([block[:, idx] for block in self._rows])
-        return _lower_times(self._inverse.matrix, np.ascontiguousarray(k_jo.T))
+        return self._inverse.times(np.ascontiguousarray(k_jo.T))
 
     def _by_rows(self) -> bool:
         """Whether covariance rows are cheaper by the held rows of ``V`` (``m n`` multiply-adds a
@@ -148,10 +169,10 @@ class VolumeBackend:
                 rows -= v_j[start : start + block.shape[0]].T @ block
                 start += block.shape[0]
         else:
-            coef = _times_lower(v_j.T, self._inverse.matrix)
+            coef = self._inverse.left_times(v_j.T)
             self._minus_explained(rows, coef)
         if want_coef and coef is None:
-            coef = _times_lower(v_j.T, self._inverse.matrix)
+            coef = self._inverse.left_times(v_j.T)
         return rows, coef
 
     def cov_rows(self, idx: np.ndarray) -> np.ndarray:
@@ -186,9 +207,8 @@ class VolumeBackend:
         assert self._q is not None
         a_k = self._conv.apply(a)
         if self.m:
-            inv = self._inverse.matrix
-            v = _lower_times(inv, np.ascontiguousarray(a_k[:, self._obs].T))
-            a_s = self._minus_explained(a_k.copy(), _times_lower(v.T, inv))
+            v = self._inverse.times(np.ascontiguousarray(a_k[:, self._obs].T))
+            a_s = self._minus_explained(a_k.copy(), self._inverse.left_times(v.T))
         else:
             a_s = a_k
         q = self._q - 2.0 * np.einsum("ij,ij->j", a, a_s)
@@ -236,23 +256,3 @@ class VolumeBackend:
 def _inverse_lower(chol: np.ndarray) -> np.ndarray:
     """``L^-1`` of a small lower-triangular ``L``."""
     return solve_triangular(chol, np.eye(chol.shape[0]), lower=True, check_finite=False)
-
-
-def _lower_times(lower: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """``lower @ x`` for a lower-triangular ``(m, m)`` matrix, skipping its zero upper part."""
-    m = lower.shape[0]
-    out = np.empty((m, x.shape[1]))
-    for lo in range(0, m, TRIANGLE_BAND):
-        hi = min(lo + TRIANGLE_BAND, m)
-        out[lo:hi] = lower[lo:hi, :hi] @ x[:hi]
-    return out
-
-
-def _times_lower(y: np.ndarray, lower: np.ndarray) -> np.ndarray:
-    """``y @ lower`` for a lower-triangular ``(m, m)`` matrix, skipping its zero upper part."""
-    m = lower.shape[0]
-    out = np.empty((y.shape[0], m))
-    for lo in range(0, m, TRIANGLE_BAND):
-        hi = min(lo + TRIANGLE_BAND, m)
-        out[:, lo:hi] = y[:, lo:] @ lower[lo:, lo:hi]
-    return out
