@@ -81,7 +81,7 @@ class GridGP(MapQueries):
     backend:
         ``"dense"`` (full covariance matrix, ``8 n^2`` bytes, constant cost per observation),
         ``"factor"`` (observation-space Cholesky factor, ``8 m n`` bytes, ``O(m n)`` per
-        observation, no ``n x n`` matrix; on a volume ``8 m^2`` bytes,
+        observation, no ``n x n`` matrix; on a volume ``4 m^2`` bytes,
         :mod:`~auvsampler.gp.volume_backend`) or ``"auto"``: dense on grids of at most
         ``AUTO_DENSE_MAX_CELLS`` sea cells, factor above and on every grid of several layers
         (dense refuses volumes of more than ``AUTO_DENSE_MAX_CELLS`` sea cells).
