@@ -203,12 +203,12 @@ class VolumeBackend:
         return np.vstack([innov, np.log(np.diag(chol))])
 
     def _fold_q(self, a: np.ndarray) -> np.ndarray:
-        """``q`` after the rows ``a`` of a new block (computed before ``C`` grows)."""
+        """``q`` after the rows ``a`` of a new block (computed before ``L^-1`` grows)."""
         assert self._q is not None
         a_k = self._conv.apply(a)
         if self.m:
             v = self._inverse.times(np.ascontiguousarray(a_k[:, self._obs].T))
-            a_s = self._minus_explained(a_k.copy(), self._inverse.left_times(v.T))
+            a_s = self._minus_explained(a_k, self._inverse.left_times(v.T))
         else:
             a_s = a_k
         q = self._q - 2.0 * np.einsum("ij,ij->j", a, a_s)
