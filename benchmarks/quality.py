@@ -37,7 +37,7 @@ from auvsampler.mission.config import ConfigError, MissionConfig
 from auvsampler.mission.scenarios import load_scenario
 from auvsampler.sweep.aggregate import aggregate_dir, collect_runs, write_aggregate
 from auvsampler.sweep.execute import FAILED_FILE, execute, open_client, survey, write_manifest
-from auvsampler.sweep.fields import Area, PreparedArea, file_case
+from auvsampler.sweep.fields import Area, PreparedArea, area_name, file_case
 from auvsampler.sweep.layers import LayeredArea, layered_area
 from auvsampler.sweep.paired import (
     GOAL,
@@ -75,28 +75,47 @@ class Mode(NamedTuple):
 
 PLANE = Mode("quality", ("default", LAWNMOWER, THESIS_SIM06), RATIOS, GOAL, {
     "ratio_final_vs_lawnmower": "final/lawn", "ratio_time_mean_vs_lawnmower": "time/lawn",
-    "ratio_hotspot_vs_lawnmower": "hotspot/lawn", "ratio_final_vs_thesis_sim06": "final/sim06"})
+    "ratio_hotspot_vs_lawnmower": "hotspot/lawn", "ratio_final_vs_thesis_sim06": "final/sim06",
+    "ratio_front_vs_lawnmower": "front/lawn",
+    "ratio_front_position_vs_lawnmower": "position/lawn",
+    "ratio_excursion_vs_lawnmower": "excursion/lawn"})
 VOLUME = Mode("quality-3d", ("volume", YOYO_LAWNMOWER, LAYER_LAWNMOWER), VOLUME_RATIOS,
               VOLUME_GOAL, {
     "ratio_final_vs_yoyo_lawnmower": "final/yoyo", "ratio_time_mean_vs_yoyo_lawnmower": "time/yoyo",
     "ratio_hotspot_vs_yoyo_lawnmower": "hotspot/yoyo",
     "ratio_final_vs_layer_lawnmower": "final/layer",
     "ratio_time_mean_vs_layer_lawnmower": "time/layer",
-    "ratio_hotspot_vs_layer_lawnmower": "hotspot/layer"})
+    "ratio_hotspot_vs_layer_lawnmower": "hotspot/layer",
+    "ratio_front_vs_yoyo_lawnmower": "front/yoyo",
+    "ratio_front_position_vs_yoyo_lawnmower": "position/yoyo",
+    "ratio_excursion_vs_yoyo_lawnmower": "excursion/yoyo"})
+FEATURE_WORDS = ("front", "excursion")
+"""Ratios with these words in their keys go in the table of the truth's features."""
 
 
-def _default_out(mode: Mode, hours: float | None) -> Path:
-    """``<prefix>-<hours>h`` in the cache folder (hours: the primary scenario's if None)."""
+def _default_out(mode: Mode, hours: float | None, truth: str = "model",
+                 settings: list[tuple[str, Any]] | None = None) -> Path:
+    """``<prefix>[-forecast-error]-<hours>h[-KEY=VALUE...]`` in the cache folder (hours: the
+    primary scenario's if None): one folder per regime."""
     from auvsampler.cache import cache_dir
 
     if hours is None:
         hours = load_scenario(mode.primary).duration_h
-    return cache_dir() / f"{mode.prefix}-{hours:g}h"
+    name = f"{mode.prefix}{'' if truth == 'model' else '-' + truth}-{hours:g}h"
+    for key, value in settings or ():
+        name += f"-{key}={value}"
+    return cache_dir() / area_name(name)
 
 
-def suite_cases(stack: contextlib.ExitStack) -> list[Area]:
+TRUTHS = ("model", "forecast-error")
+"""``--truth``: the truth from the forecast's own run (its last step, averaged into the prior)
+or one the forecast has not seen (a later step, the water moved 1-3 km)."""
+
+
+def suite_cases(stack: contextlib.ExitStack, truth: str = "model") -> list[Area]:
     """The development suite's areas on the NorKyst-800m subset (fetched into the cache); the
-    file is read once and stays open until ``stack`` closes."""
+    file is read once and stays open until ``stack`` closes. ``truth = "forecast-error"``:
+    each area's forecast-error variant (:func:`auvsampler.field_suite.forecast_error_mission`)."""
     try:
         from auvsampler import field_suite
     except ImportError:
@@ -109,18 +128,45 @@ def suite_cases(stack: contextlib.ExitStack) -> list[Area]:
     except field_suite.SuiteDataError as exc:
         raise ConfigError(str(exc)) from None
     field = stack.enter_context(open_field(path))
-    return [PreparedArea(area.name, functools.partial(field_suite.area_mission, area=area,
-                                                      data_path=path, field=field))
+    place = (field_suite.forecast_error_mission if truth == "forecast-error"
+             else field_suite.area_mission)
+    return [PreparedArea(area.name, functools.partial(place, area=area, data_path=path,
+                                                      field=field))
             for area in field_suite.SUITE_AREAS]
 
 
+def forecast_error_case(case: Area) -> Area:
+    """A data file's area with a truth its forecast has not seen: the prior from every step
+    but the last, the truth the last step with the water moved 2 km north-east."""
+    def prepare(mission: MissionConfig) -> MissionConfig:
+        from auvsampler.field_suite import starts_at_sea
+        from auvsampler.mission.assembly import mission_land
+        from auvsampler.mission.summary import iso_utc
+
+        placed = case.prepare(mission)
+        with open_field(placed.data_path()) as data:
+            times = data.time_posix_s
+        if times.size < 2:
+            raise ConfigError(f"{placed.data_path()} has one time step: a forecast-error "
+                              "truth needs a later step than the forecast's")
+        out = (placed.with_setting("data.prior_until", iso_utc(times[-2]))
+               .with_setting("truth.time", iso_utc(times[-1]))
+               .with_setting("truth.displace_m", [1414.2, 1414.2]))
+        return starts_at_sea(out, mission_land(out))
+    return PreparedArea(case.name, prepare)
+
+
 def field_cases(specs: list[str], stack: contextlib.ExitStack,
-                only: list[str] | None = None) -> list[Area]:
+                only: list[str] | None = None, truth: str = "model") -> list[Area]:
     """``suite`` and data files (``embedded``: the shipped field) as areas, names unique;
-    ``only``: just the areas of those names."""
+    ``only``: just the areas of those names; ``truth``: one of :data:`TRUTHS`."""
     cases: list[Area] = []
     for spec in specs:
-        cases.extend(suite_cases(stack) if spec == "suite" else [file_case(spec)])
+        if spec == "suite":
+            cases.extend(suite_cases(stack, truth))
+        else:
+            case = file_case(spec)
+            cases.append(forecast_error_case(case) if truth == "forecast-error" else case)
     names = [c.name for c in cases]
     repeated = sorted({n for n in names if names.count(n) > 1})
     if repeated:
@@ -202,28 +248,67 @@ def _mc(v: float | None) -> str:
     return "-" if v is None else f"{v * 1e3:.2f}"
 
 
-def format_table(fields: dict[str, Any], overall: dict[str, Any], methods: list[str],
-                 mode: Mode = PLANE) -> str:
-    """Per area one row per method: MAEs (1e-3 C), distance (km) and paired ratios."""
-    short = mode.short
-    head = ["area", "method", "n", "final", "time-mean", "hotspot", "km", *short.values()]
+def _plain(v: float | None, spec: str, scale: float = 1.0) -> str:
+    return "-" if v is None else f"{v * scale:{spec}}"
+
+
+def _columns(rows: list[list[str]]) -> list[str]:
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    return ["  ".join(c.ljust(w) if i < 2 else c.rjust(w)
+                      for i, (c, w) in enumerate(zip(r, widths, strict=True))) for r in rows]
+
+
+def _ratio_table(fields: dict[str, Any], overall: dict[str, Any], methods: list[str],
+                 short: Mapping[str, str], head: list[str], values: Any) -> list[str]:
+    """Per area one row per method: ``values(entry)`` and the ``short`` ratios; then the mean
+    of areas."""
     rows = []
     for area, doc in fields.items():
         for m in methods:
             e = doc["methods"][m]
-            km = "-" if e["distance_m_mean"] is None else f"{e['distance_m_mean'] / 1e3:.1f}"
-            rows.append([area, m, str(e["n"]), _mc(e["mae_final_mean"]),
-                         _mc(e["mae_time_mean_mean"]), _mc(e["mae_hotspot_final_mean"]), km,
+            rows.append([area, m, str(e["n"]), *values(e),
                          *(_ratio_cell(e.get(k)) for k in short)])
             area = ""
     for m in methods:
         o = overall["methods"][m]
-        rows.append(["mean of areas" if m == methods[0] else "", m, "", "", "", "", "",
-                     *("-" if o[k] is None else f"{o[k]:.2f}" for k in short)])
-    widths = [max(len(r[i]) for r in [head, *rows]) for i in range(len(head))]
-    lines = ["  ".join(c.ljust(w) if i < 2 else c.rjust(w)
-                       for i, (c, w) in enumerate(zip(r, widths, strict=True)))
-             for r in [head, *rows]]
+        rows.append(["mean of areas" if m == methods[0] else "", m, "",
+                     *[""] * (len(head) - 3),
+                     *("-" if o.get(k) is None else f"{o[k]:.2f}" for k in short)])
+    return _columns([[*head, *short.values()], *rows])
+
+
+def format_table(fields: dict[str, Any], overall: dict[str, Any], methods: list[str],
+                 mode: Mode = PLANE) -> str:
+    """Per area one row per method: MAEs (1e-3 C), distance (km) and paired ratios; then the
+    truth's features (front MAE, front position, excursion-set error) and their ratios; then
+    each area's prior errors."""
+    main = {k: v for k, v in mode.short.items() if not any(w in k for w in FEATURE_WORDS)}
+    feats = {k: v for k, v in mode.short.items() if any(w in k for w in FEATURE_WORDS)}
+
+    def maes(e: dict[str, Any]) -> list[str]:
+        km = "-" if e["distance_m_mean"] is None else f"{e['distance_m_mean'] / 1e3:.1f}"
+        return [_mc(e["mae_final_mean"]), _mc(e["mae_time_mean_mean"]),
+                _mc(e["mae_hotspot_final_mean"]), km]
+
+    def features(e: dict[str, Any]) -> list[str]:
+        return [_mc(e.get("mae_front_final_mean")),
+                _plain(e.get("front_position_final_m_mean"), ".0f"),
+                _plain(e.get("excursion_error_final_mean"), ".1f", 100.0)]
+
+    lines = _ratio_table(fields, overall, methods, main,
+                         ["area", "method", "n", "final", "time-mean", "hotspot", "km"], maes)
+    lines += ["", "the truth's features at the end:"]
+    lines += _ratio_table(fields, overall, methods, feats,
+                          ["area", "method", "n", "front", "position m", "excursion %"],
+                          features)
+    lines += ["", "prior against the truth (MAE, hotspot and front MAE in 1e-3 C, front "
+              "position in m, excursion-set error in %):"]
+    for area, doc in fields.items():
+        p = doc.get("prior") or {}
+        lines.append(f"  {area}: MAE {_mc(p.get('mae_prior'))}, hotspot "
+                     f"{_mc(p.get('mae_hotspot_prior'))}, front {_mc(p.get('mae_front_prior'))}"
+                     f", position {_plain(p.get('front_position_prior_m'), '.0f')}, excursion "
+                     f"{_plain(p.get('excursion_error_prior'), '.1f', 100.0)}")
     budgets = {f"{d['distance_budget_m'] / 1e3:.1f}" for d in fields.values()}
     budget = (f"{budgets.pop()} km in every area" if len(budgets) == 1 else ", ".join(
         f"{a} {d['distance_budget_m'] / 1e3:.1f} km" for a, d in fields.items()))
@@ -255,6 +340,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--3d", dest="volume", action="store_true",
                    help="over a volume of depth layers: volume vs the yo-yo and the one-depth "
                    "lawnmower (default: one depth, default vs lawnmower and thesis-sim06)")
+    p.add_argument("--truth", choices=TRUTHS, default="model",
+                   help="the truth: 'model', the forecast file's last step (the prior averages "
+                   "it); 'forecast-error', one the forecast has not seen: suite areas their "
+                   "02 UTC step with the water moved 1-3 km, the prior from 00-01 UTC; a data "
+                   "file its last step moved 2 km north-east, the prior from the steps before "
+                   "(default: model)")
     p.add_argument("--areas", nargs="+", metavar="NAME",
                    help="only these of the areas (e.g. suite areas: front smooth)")
     p.add_argument("--seeds", type=int, default=5, help="seeds per method and area (default 5)")
@@ -285,12 +376,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.seeds < MIN_SEEDS:
         return _fail(f"--seeds must be >= {MIN_SEEDS} for an interval, got {args.seeds}")
     mode = VOLUME if args.volume else PLANE
-    args.out = (args.out or _default_out(mode, args.hours)).expanduser().resolve()
     methods = list(dict.fromkeys([*mode.methods, *args.methods]))
     try:
         args.fixed = [parse_set(s) for s in args.set]
+        args.out = (args.out or _default_out(mode, args.hours, args.truth, args.fixed)
+                    ).expanduser().resolve()
         with contextlib.ExitStack() as stack:
-            cases = field_cases(args.fields, stack, args.areas)
+            cases = field_cases(args.fields, stack, args.areas, args.truth)
             if args.volume:
                 cases = layered_cases(cases, base_mission(mode.primary, args.fixed))
             plans = _plans(cases, methods, args)
@@ -329,7 +421,8 @@ def main(argv: list[str] | None = None) -> int:
     doc = {
         "methods": labels, "primary": labels[0], "seeds": args.seeds,
         "hours": args.hours if args.hours is not None else plans[0][1].runs[0].mission.duration_h,
-        "volume": args.volume, "set": dict(args.fixed), "interval": INTERVAL,
+        "volume": args.volume, "truth": args.truth, "set": dict(args.fixed),
+        "interval": INTERVAL,
         "ratios": {k: {"metric": m, "baseline": b} for k, (m, b) in mode.ratios.items()},
         "out": str(args.out), "wall_s": wall_s, "runs_run": len(todo),
         "runs_failed": len(failed), "fields": fields, "overall": overall,

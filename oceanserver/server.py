@@ -14,12 +14,14 @@ import asyncio
 import contextlib
 import errno
 import logging
+import math
 import os
 import signal
 import sys
 import threading
 from typing import Any
 
+from oceanserver.displaced import displaced
 from oceanserver.field import FieldFormatError, OceanField
 from oceanserver.protocol import handle_line, is_json_line, json_error, text_error
 from oceanserver.readers import ACCEPTED, open_field
@@ -240,6 +242,10 @@ def add_server_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"TCP port (default {DEFAULT_PORT}; 0 = any free port, printed)")
     parser.add_argument("--max-line-bytes", type=int, default=DEFAULT_MAX_LINE_BYTES,
                         help="longest request line accepted (default 4 MiB)")
+    parser.add_argument("--displace-m", nargs=2, type=float, metavar=("EAST", "NORTH"),
+                        default=None,
+                        help="serve the file's water moved this many metres east and north (a "
+                        "forecast-error experiment: a mission's [truth] displace_m)")
     parser.add_argument("-v", "--verbose", action="store_true", help="log every connection")
 
 
@@ -267,8 +273,11 @@ def run_server(args: argparse.Namespace) -> int:
         raise ServerSetupError(f"--max-line-bytes {args.max_line_bytes}: expected at least 64",
                                2)
     data = args.data or _default_data_file()
+    east_m, north_m = getattr(args, "displace_m", None) or (0.0, 0.0)
+    if not (math.isfinite(east_m) and math.isfinite(north_m)):
+        raise ServerSetupError(f"--displace-m {east_m:g} {north_m:g}: expected finite metres", 2)
     try:
-        field = open_field(data)
+        field = displaced(open_field(data), east_m, north_m)
     except FieldFormatError as exc:
         raise ServerSetupError(f"--data: {exc}", 2) from None
     server = OceanServer(field, args.host, args.port, max_line_bytes=args.max_line_bytes)
@@ -288,8 +297,10 @@ def run_server(args: argparse.Namespace) -> int:
             raise ServerSetupError(
                 f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}", 1) from None
         lat, lon = field.centre_latlon_deg()
-        log.info("pid %d; data %s: %s; %d steps; centre %.4f N %.4f E", os.getpid(), field.path,
-                 ",".join(field.variables), field.time_posix_s.size, lat, lon)
+        log.info("pid %d; data %s: %s; %d steps; centre %.4f N %.4f E%s", os.getpid(),
+                 field.path, ",".join(field.variables), field.time_posix_s.size, lat, lon,
+                 f"; water moved {east_m:g} m east, {north_m:g} m north"
+                 if (east_m or north_m) else "")
         print(f"ocean server listening on {host}:{port}", file=sys.stderr, flush=True)
         await _serve(server)
         return 0

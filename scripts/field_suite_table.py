@@ -2,6 +2,7 @@
 
     python3 scripts/field_suite_table.py            # the table of auvsampler.field_suite areas
     python3 scripts/field_suite_table.py --scan     # candidate 10 km windows by character
+    python3 scripts/field_suite_table.py --forecast-error   # each area's forecast-error variant
 
 The table's statistics are those stored in ``SUITE_AREAS``; the script says so or names the
 differences. The scan lays the 50 x 50 mission grid of 200 m cells at every third model node,
@@ -142,12 +143,41 @@ def print_table(field: OceanField) -> int:
     return 0
 
 
+def print_forecast_error(data: str | None) -> int:
+    """Each area's forecast-error variant: how far its water is moved, its sea fraction (land
+    in the forecast or the truth), and the prior's errors beside the model-truth variant's."""
+    from auvsampler.field_suite import DISPLACEMENTS_M, area_mission, forecast_error_mission
+    from auvsampler.mission.assembly import open_mission
+    from auvsampler.mission.scenarios import load_scenario
+    from auvsampler.mission.summary import prior_metrics
+
+    base = load_scenario("default")
+    print(f"{'name':<16} {'moved E, N km':>14} {'sea':>5}  {'prior MAE C':>11} "
+          f"{'(model truth)':>13} {'front MAE C':>11} {'front m':>7} {'excursion':>9}")
+    for a in SUITE_AREAS:
+        setup = open_mission(forecast_error_mission(base, a, data_path=data))
+        model = open_mission(area_mission(base, a, data_path=data))
+        p = prior_metrics(setup.fields, setup.features)
+        east, north = DISPLACEMENTS_M[a.name]
+        print(f"{a.name:<16} {east / 1e3:6.2f}, {north / 1e3:5.2f} "
+              f"{float(setup.grid.ocean.mean()):5.3f}  {p['mae_prior']:11.4f} "
+              f"{model.fields.prior_mae_c():13.4f} {p['mae_front_prior']:11.4f} "
+              f"{p['front_position_prior_m']:7.0f} {p['excursion_error_prior']:9.3f}")
+    print("forecast: the 00 and 01 UTC steps; truth: the 02 UTC step with the water moved; "
+          "(model truth): the prior of all three steps against the 02 UTC step as it is")
+    return 0
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scan", action="store_true", help="rank candidate windows")
     parser.add_argument("--step", type=int, default=3, help="scan every STEP-th node")
+    parser.add_argument("--forecast-error", action="store_true",
+                        help="each area's forecast-error variant and its prior error")
     parser.add_argument("--data", default=None, help="the NorKyst subset (default: the cache)")
     args = parser.parse_args()
+    if args.forecast_error:
+        return print_forecast_error(args.data)
     with open_field(args.data or norkyst_subset_path()) as field:
         if args.scan:
             print_scan(scan(field, args.step))

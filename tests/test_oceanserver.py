@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from auvsampler import default_data_file
+from oceanserver.displaced import DisplacedField
 from oceanserver.protocol import iso_time
 from oceanserver.server import ServerThread
 from oceanserver.sinmod import SinmodField
@@ -366,3 +367,33 @@ def test_command_line_port_zero_port_taken_and_bad_file(tmp_path) -> None:
                          capture_output=True, text=True, timeout=60)
     assert res.returncode == 2 and "bad.nc" in res.stderr
     assert res.stderr.startswith("python -m oceanserver: error: ") and res.stderr.count("\n") == 1
+
+
+def test_command_line_serves_the_water_displaced(field) -> None:
+    """``--displace-m EAST NORTH``: the server answers the file's water moved, as a mission's
+    ``[truth] displace_m`` samples it."""
+    proc = _spawn("--port", "0", "--displace-m", "2000", "-1000")
+    try:
+        port = None
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            line = proc.stderr.readline()
+            if "listening on" in line:
+                port = int(line.rsplit(":", 1)[1])
+                break
+        assert port, "no 'listening on' line"
+        c = Conn(("127.0.0.1", port))
+        lat, lon, t = 63.47, 7.52, float(field.time_posix_s[1])
+        reply = c.ask_json({"vars": ["temperature"], "points": [
+            {"lat": lat, "lon": lon, "depth": 0.5, "time": t}]})["values"]
+        c.close()
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+    moved = DisplacedField(field, 2000.0, -1000.0).sample(["temperature"], lat, lon, 0.5, t)
+    assert reply["temperature"][0] == pytest.approx(float(moved.values["temperature"][0]))
+    same = field.sample(["temperature"], lat, lon, 0.5, t).values["temperature"][0]
+    assert abs(reply["temperature"][0] - same) > 1e-4
+    bad = subprocess.run([sys.executable, "-m", "oceanserver", "--port", "0", "--displace-m",
+                          "nan", "0"], capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "--displace-m" in bad.stderr and bad.stderr.count("\n") == 1

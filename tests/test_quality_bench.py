@@ -209,3 +209,35 @@ def test_suite_areas_run_through_the_suite_placement_with_launches_at_sea(
             config = tomllib.loads((out / "cut-corner" / "runs" / method / f"seed-{k}" /
                                     "config.toml").read_text(encoding="utf-8"))
             assert not any(land[tuple(v["start_cell"])] for v in config["vehicles"])
+
+
+FEATURE_RATIO_KEYS = ("ratio_front_vs_lawnmower", "ratio_front_position_vs_lawnmower",
+                      "ratio_excursion_vs_lawnmower")
+
+
+def test_forecast_error_truth_with_the_feature_ratios(scheduler, tmp_path, capsys):
+    bench = _bench()
+    out, doc_path = tmp_path / "bench", tmp_path / "q.json"
+    args = ["--fields", "embedded", "--truth", "forecast-error", "--seeds", "2", "--hours",
+            "0.2", "--out", str(out), "--json", str(doc_path), "--scheduler", scheduler,
+            "--no-progress"]
+    assert bench.main(args) == 0
+    printed = capsys.readouterr().out
+    doc = json.loads(doc_path.read_text(encoding="utf-8"))
+    assert doc["truth"] == "forecast-error"
+    entry = doc["fields"]["embedded"]
+    for key in FEATURE_RATIO_KEYS:
+        assert key in doc["overall"] and key in entry
+        metric, base = bench.PLANE.ratios[key]
+        mean, _ = _by_hand(out, "embedded", "default", base, metric)
+        assert entry[key]["mean"] == pytest.approx(mean, rel=1e-12)
+    summary = _summary(out, "embedded", "default", 0)
+    truth = summary["truth"]
+    # the forecast: every step but the last; the truth: the last step, its water moved
+    assert truth["forecast_steps"] == ["2016-01-14T00:00:00Z", "2016-01-14T01:00:00Z"]
+    assert truth["time"] == "2016-01-14T02:00:00Z"
+    assert truth["displace_m"] == [1414.2, 1414.2]
+    assert entry["prior"]["mae_prior"] == pytest.approx(summary["mae_prior"])
+    assert entry["prior"]["mae_prior"] > 0.04  # the model-truth prior is 0.022 C off
+    assert "the truth's features at the end" in printed and "front/lawn" in printed
+    assert "prior against the truth" in printed

@@ -338,5 +338,5 @@ def test_compare_has_the_final_mae_of_each_layer(volume_run, one_layer_run) -> N
     flat_row = comparison_row(flat)
     assert "mae_final_layers_c" not in flat_row
     only_flat = format_table([flat_row]).splitlines()[0]
-    assert only_flat.endswith("time-mean MAE [\N{DEGREE SIGN}C]")  # as before: no layer column
+    assert only_flat.endswith("truth") and "MAE 0.5 m" not in only_flat  # no layer column
     json.dumps(json_rows([row, flat_row]), allow_nan=False)

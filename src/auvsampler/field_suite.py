@@ -21,6 +21,7 @@ so the same missions run on a new file as is.
 from __future__ import annotations
 
 import copy
+import math
 import os
 import shutil
 import subprocess
@@ -218,6 +219,55 @@ def area_mission(config: MissionConfig, area: FieldArea,
             if key in vraw:
                 vraw[key] = list(nearest_sea_cell(grid, tuple(vraw[key])))
     return mission_from_dict(raw, source=out.source, base_dir=out.base_dir)
+
+
+# -- the suite with forecast error ------------------------------------------------------------
+FORECAST_PRIOR_UNTIL = "2016-01-14T01:00:00Z"
+"""The forecast of the forecast-error variant: the NorKyst steps of 00 and 01 UTC."""
+TRUTH_TIME = "2016-01-14T02:00:00Z"
+"""Its truth: the 02 UTC step, which no forecast step contains, moved (:data:`DISPLACEMENTS_M`)."""
+
+# Each area's water moved 1-3 km: distances 1.0, 1.5, ... 3.0 km twice over, bearings 137.5
+# degrees apart (the golden angle, so no two areas share a direction); (east, north) in m.
+DISPLACEMENTS_M: dict[str, tuple[float, float]] = {
+    area.name: (round(d * math.sin(math.radians(b)), 1), round(d * math.cos(math.radians(b)), 1))
+    for area, d, b in zip(
+        SUITE_AREAS, [1000.0 + 500.0 * (i % 5) for i in range(len(SUITE_AREAS))],
+        [(45.0 + 137.5 * i) % 360.0 for i in range(len(SUITE_AREAS))], strict=True)
+}
+
+
+def forecast_error_mission(config: MissionConfig, area: FieldArea,
+                           data_path: str | os.PathLike | None = None,
+                           field: OceanField | None = None,
+                           displace_m: tuple[float, float] | None = None) -> MissionConfig:
+    """``config`` on ``area`` (:func:`area_mission`) with a truth the forecast has not seen:
+    the prior and every pre-mission choice from the steps up to :data:`FORECAST_PRIOR_UNTIL`,
+    the truth the step at :data:`TRUTH_TIME` with the water moved by ``displace_m`` (default:
+    the area's :data:`DISPLACEMENTS_M`). Start cells are moved to the nearest sea cell of
+    both (land in either is land)."""
+    from auvsampler.mission.assembly import mission_land
+
+    moved = DISPLACEMENTS_M.get(area.name, (1414.2, 1414.2)) if displace_m is None \
+        else displace_m
+    out = area_mission(config, area, data_path, field)
+    out = (out.with_setting("data.prior_until", FORECAST_PRIOR_UNTIL)
+           .with_setting("truth.time", TRUTH_TIME)
+           .with_setting("truth.displace_m", [float(moved[0]), float(moved[1])]))
+    return starts_at_sea(out, mission_land(out))
+
+
+def starts_at_sea(mission: MissionConfig, land: np.ndarray) -> MissionConfig:
+    """Every vehicle's start cell (and first waypoint) moved to the nearest open-sea cell of a
+    grid with ``land``."""
+    grid = MissionGrid(0.0, 0.0, mission.grid.nx, mission.grid.ny, mission.grid.cell_size_m,
+                       land)
+    raw = copy.deepcopy(mission.raw)
+    for vraw in raw["vehicles"]:
+        for key in ("start_cell", "first_waypoint"):
+            if key in vraw:
+                vraw[key] = list(nearest_sea_cell(grid, tuple(vraw[key])))
+    return mission_from_dict(raw, source=mission.source, base_dir=mission.base_dir)
 
 
 def measure_area(field: OceanField, centre_latlon_deg: tuple[float, float], nx: int = 50,

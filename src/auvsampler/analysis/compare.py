@@ -34,6 +34,10 @@ COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("rmse_final_c", "RMSE", ".5f"),
     ("mae_hotspot_final_c", "hotspot MAE", ".5f"),
     ("mae_time_mean_c", "time-mean MAE", ".5f"),
+    ("mae_front_final_c", "front MAE", ".5f"),
+    ("front_position_final_m", "front position", ".0f"),
+    ("excursion_error_final", "excursion", ".3f"),
+    ("truth", "truth", "s"),
 )
 
 
@@ -92,6 +96,16 @@ def comparison_row(run: RunFolder, label: str | None = None) -> dict[str, Any]:
             "mae_time_mean", lambda: time_mean(rows["time_s"], rows["mae_c"]) if has_rows
             else math.nan),
     }
+    row["mae_front_final_c"] = from_summary_or(
+        "mae_front_final", lambda: rows["mae_front_c"][-1] if has_rows else math.nan)
+    row["front_position_final_m"] = from_summary_or(
+        "front_position_final_m", lambda: rows["front_position_m"][-1] if has_rows
+        else math.nan)
+    row["excursion_error_final"] = from_summary_or(
+        "excursion_error_final", lambda: rows["excursion_error"][-1] if has_rows else math.nan)
+    row["truth"] = truth_label(s.get("truth"), run.truth_time_posix_s)
+    if isinstance(s.get("truth"), dict):
+        row["truth_source"] = dict(s["truth"])
     numbers = layer_numbers(run)
     if numbers is not None:
         final = numbers.mae_final_c.get(model or COMBINED_MODEL, (math.nan,) * len(
@@ -99,6 +113,27 @@ def comparison_row(run: RunFolder, label: str | None = None) -> dict[str, Any]:
         row["layer_depths_m"] = list(numbers.depths_m)
         row["mae_final_layers_c"] = list(final)
     return row
+
+
+def truth_label(truth: Any, truth_time_posix_s: float | None = None) -> str:
+    """Short text of where a run's truth came from: its file's name and time, and how far its
+    water was moved (``samples.nc 2016-01-14T02:00Z +1.5/-0.8 km``)."""
+    from pathlib import Path
+
+    from auvsampler.mission.summary import iso_utc
+
+    if not isinstance(truth, dict):
+        if truth_time_posix_s is None or not math.isfinite(truth_time_posix_s):
+            return "-"
+        return iso_utc(truth_time_posix_s).replace(":00Z", "Z")
+    text = f"{Path(str(truth.get('file', '?'))).name} {str(truth.get('time', '?'))}"
+    text = text.replace(":00Z", "Z")
+    moved = [float(v) for v in truth.get("displace_m") or (0.0, 0.0)]
+    if any(moved):
+        text += f" {moved[0] / 1e3:+.1f}/{moved[1] / 1e3:+.1f} km"
+    if truth.get("prior_until"):
+        text += f" (prior to {str(truth['prior_until']).replace(':00Z', 'Z')})"
+    return text
 
 
 def _cell(value: Any, fmt: str) -> str:
@@ -122,7 +157,8 @@ def _layer_cells(rows: Sequence[dict[str, Any]]) -> tuple[list[str], list[list[s
 def format_table(rows: Sequence[dict[str, Any]]) -> str:
     """A plain-text table with aligned columns; temperatures in degrees Celsius (volume runs:
     a final-MAE column per depth layer after the others)."""
-    headers = [h + (f" [{DEGREE_C}]" if key.endswith("_c") else "") for key, h, _ in COLUMNS]
+    units = {"_c": f" [{DEGREE_C}]", "_m": " [m]"}
+    headers = [h + units.get(key[-2:], "") for key, h, _ in COLUMNS]
     body = [[_cell(r.get(key), fmt) for key, _, fmt in COLUMNS] for r in rows]
     numeric = [fmt != "s" for _, _, fmt in COLUMNS]
     layer_headers, layer_cells = _layer_cells(rows)

@@ -131,6 +131,21 @@ LABELS = {
     "resumes": "resumes after a restart",
     "plan_restarts": "plan restarts",
     "ocean_samples_missing": "ocean samples missed",
+    "mae_hotspot_prior": "hotspot MAE of the prior [\N{DEGREE SIGN}C]",
+    "mae_front_prior": "front MAE of the prior [\N{DEGREE SIGN}C]",
+    "mae_front_final": "front MAE at the end [\N{DEGREE SIGN}C]",
+    "front_position_prior_m": "front position error of the prior [m]",
+    "front_position_final_m": "front position error at the end [m]",
+    "excursion_error_prior": "excursion-set error of the prior (fraction of sea cells)",
+    "excursion_error_final": "excursion-set error at the end (fraction of sea cells)",
+    "truth.file": "truth: the water sampled, from",
+    "truth.time": "truth: time",
+    "truth.displace_m": "truth: water moved east, north [m]",
+    "truth.from_forecast_file": "truth from the forecast's own file",
+    "truth.forecast_steps": "forecast steps the prior and pre-mission choices use",
+    "truth.prior_until": "forecast steps up to",
+    "truth.excursion_threshold_c": "excursion-set threshold [\N{DEGREE SIGN}C]",
+    "truth.excursion_side": "excursion set: the water",
 }
 _UNITS = {"_c2": " [\N{DEGREE SIGN}C\N{SUPERSCRIPT TWO}]", "_c": " [\N{DEGREE SIGN}C]",
           "_m": " [m]", "_s": " [s]", "_m_s": " [m/s]"}
@@ -269,6 +284,14 @@ def _config_text(text: str | None) -> str:
         return text
 
 
+def _truth_note(summary: dict[str, Any]) -> list[str]:
+    """A line saying where the truth came from when the forecast has not seen it."""
+    from auvsampler.mission.report import truth_line
+
+    line = truth_line(summary)
+    return [] if line is None else [f'<p class="note">{html.escape(line)}.</p>']
+
+
 def build_report(run: RunFolder, *, dpi: int = 100) -> str:
     """The HTML text of the report page."""
     title = f"auvsampler run: {run.scenario}"
@@ -284,6 +307,7 @@ def build_report(run: RunFolder, *, dpi: int = 100) -> str:
         f"{len(run.vehicles)} vehicle(s): {html.escape(', '.join(run.vehicles) or '-')}; "
         f"communication: {html.escape(run.communication_mode)}; report by auvsampler "
         f"{html.escape(__version__)}.</p>",
+        *_truth_note(run.summary),
         "<h2>Summary</h2>",
         _summary_table(run.summary, volume),
     ]

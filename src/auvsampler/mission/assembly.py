@@ -23,12 +23,19 @@ from auvsampler.agent.core_state import DepthPlan
 from auvsampler.agent.layer_filing import PriorShiftFiling
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.mission.config import ConfigError, MissionConfig
+from auvsampler.mission.features import TruthFeatures
 from auvsampler.mission.lawnmower import lawnmower_route, lawnmower_yoyo_m
-from auvsampler.mission.premission import MissionFields, build_mission_fields
+from auvsampler.mission.premission import (
+    MissionFields,
+    build_mission_fields,
+    mission_grid,
+    truth_land,
+)
 from auvsampler.planner import build_planner
 from auvsampler.planner.build import check_layers_planned
 from auvsampler.planner.config import PlannerConfig
-from oceanserver import OceanField, open_field
+from oceanserver import FieldFormatError, OceanField, open_field
+from oceanserver.displaced import displaced
 
 STOP_MISSION_END = "mission time over"
 """The stop reason of a vehicle still under way when the mission time is over."""
@@ -128,6 +135,8 @@ class MissionSetup:
     vehicles: list[VehicleSettings]
     _model_builder: Callable[[], Any] | None = dataclasses.field(
         default=None, init=False, repr=False, compare=False)
+    _features: TruthFeatures | None = dataclasses.field(
+        default=None, init=False, repr=False, compare=False)
 
     @property
     def grid(self) -> MissionGrid:
@@ -139,6 +148,16 @@ class MissionSetup:
                 return v
         raise ConfigError(f"no vehicle {name!r} in mission {self.mission.name!r}")
 
+    @property
+    def features(self) -> TruthFeatures:
+        """The truth's front and excursion set, as ``[metrics]`` defines them (made once)."""
+        if self._features is None:
+            m, f = self.mission.metrics, self.fields
+            self._features = TruthFeatures.of_truth(
+                f.truth_c, f.map_land, self.grid.cell_size_m, front_fraction=m.front_fraction,
+                excursion_threshold_c=m.excursion_threshold_c, excursion_side=m.excursion_side)
+        return self._features
+
     def model_builder(self) -> Callable[[], Any]:
         """Makes a fresh GP on the mission prior (one per vehicle, one for the combined map);
         made once per mission, so a learning GP's pre-mission estimate is fitted once."""
@@ -148,17 +167,72 @@ class MissionSetup:
         return self._model_builder
 
 
-def open_mission(mission: MissionConfig, duration_s: float | None = None) -> MissionSetup:
-    """Open the mission's field, lay its grid, prior and truth, fit the GP (``[gp] fit``) and
-    resolve its vehicles; a vehicle starting on land or a non-positive duration is refused."""
-    with _NETCDF_LOCK:
-        field = open_field(mission.data_path())
+def open_truth_field(mission: MissionConfig, forecast: OceanField) -> OceanField:
+    """The water the mission's vehicles sample: ``[truth] file`` (``forecast`` itself when the
+    truth is the ``[data]`` file), moved by ``[truth] displace_m``."""
+    path = mission.truth.path(mission.base_dir)
+    if path is None:
+        water = forecast
+    else:
+        try:
+            with _NETCDF_LOCK:
+                water = open_field(path)
+        except FieldFormatError as exc:
+            raise ConfigError(f"truth.file: {exc}") from None
+    return displaced(water, *mission.truth.displace_m)
+
+
+def lay_out_fields(mission: MissionConfig, forecast: OceanField, truth: OceanField
+                   ) -> MissionFields:
+    """The mission's grid, forecast steps, prior and truth (:func:`build_mission_fields` with
+    the mission's settings)."""
     g = mission.grid
-    fields = build_mission_fields(
-        field, nx=g.nx, ny=g.ny, cell_size_m=g.cell_size_m,
+    return build_mission_fields(
+        forecast, nx=g.nx, ny=g.ny, cell_size_m=g.cell_size_m,
         centre_latlon_deg=g.centre_latlon_deg, depth_m=g.depth_m, prior=mission.prior,
         truth_time_posix_s=mission.truth.time_posix_s(), depths_m=g.depths_m,
+        truth_field=None if truth is forecast else truth,
+        prior_until_posix_s=mission.data.prior_until_posix_s(),
     )
+
+
+def mission_land(mission: MissionConfig) -> np.ndarray:
+    """The ``(nx, ny)`` land mask of the mission's grid (its first layer): land in the
+    forecast or in the truth (:func:`open_mission` lays the same)."""
+    with _NETCDF_LOCK:
+        forecast = open_field(mission.data_path())
+    truth: OceanField = forecast
+    try:
+        truth = open_truth_field(mission, forecast)
+        g = mission.grid
+        grid = mission_grid(forecast, g.nx, g.ny, g.cell_size_m, g.centre_latlon_deg,
+                            g.depths_m[0], depths_m=g.depths_m)
+        land = grid.layer_land.copy()
+        if truth is not forecast:
+            t = mission.truth.time_posix_s()
+            land |= truth_land(truth, grid, float(truth.time_posix_s[-1]) if t is None else t)
+        return land[0]
+    finally:
+        _close(forecast, truth)
+
+
+def open_mission(mission: MissionConfig, duration_s: float | None = None) -> MissionSetup:
+    """Open the mission's field, lay its grid, prior and truth, fit the GP (``[gp] fit``) and
+    resolve its vehicles; a vehicle starting on land or a non-positive duration is refused.
+
+    The setup's ``field`` is the water the vehicles sample (the truth's file, moved as
+    ``[truth] displace_m`` says); the forecast is read for the layout only."""
+    with _NETCDF_LOCK:
+        forecast = open_field(mission.data_path())
+    field: OceanField = forecast
+    try:
+        field = open_truth_field(mission, forecast)
+        fields = lay_out_fields(mission, forecast, field)
+    except BaseException:
+        _close(forecast, field)
+        raise
+    if getattr(field, "wrapped", field) is not forecast:
+        forecast.close()  # the forecast is read for the layout only
     gp, fit = mission.gp.resolved(fields.grid, fields.steps_c, mission.prior)
     try:
         gp.check_grid(fields.grid)
@@ -179,6 +253,11 @@ def open_mission(mission: MissionConfig, duration_s: float | None = None) -> Mis
             except ValueError as exc:
                 raise ConfigError(f"vehicle {v.name!r}: {exc}") from exc
     return MissionSetup(mission, field, fields, fit, duration, vehicles)
+
+
+def _close(*fields: OceanField) -> None:
+    for f in {id(getattr(f, "wrapped", f)): getattr(f, "wrapped", f) for f in fields}.values():
+        f.close()
 
 
 def build_core(setup: MissionSetup, vehicle: VehicleSettings, *, model: Any = None,

@@ -26,21 +26,37 @@ class ConfigError(ValueError):
     """A mission file that cannot be used; the message names the file and the key."""
 
 
+def _data_path(file: str, base_dir: Path | None) -> Path:
+    """A data file's path: ``"embedded"`` is the shipped field; relative paths are taken from
+    the mission file's folder."""
+    from auvsampler import default_data_file
+
+    if file == "embedded":
+        return default_data_file()
+    p = Path(file).expanduser()
+    if not p.is_absolute() and base_dir is not None:
+        p = base_dir / p
+    return p
+
+
 @dataclass(frozen=True)
 class DataConfig:
-    """``[data]``: the ocean field. ``file = "embedded"`` is the shipped default."""
+    """``[data]``: the ocean model the mission is planned from (the forecast).
+    ``file = "embedded"`` is the shipped default.
+
+    ``prior_until``: an ISO-8601 UTC time; only the file's steps at or before it make the
+    prior, the pre-mission GP estimate and every other pre-mission choice (None: every step).
+    """
 
     file: str = "embedded"
+    prior_until: str | None = None
 
     def path(self, base_dir: Path | None = None) -> Path:
-        from auvsampler import default_data_file
+        return _data_path(self.file, base_dir)
 
-        if self.file == "embedded":
-            return default_data_file()
-        p = Path(self.file).expanduser()
-        if not p.is_absolute() and base_dir is not None:
-            p = base_dir / p
-        return p
+    def prior_until_posix_s(self) -> float | None:
+        return None if self.prior_until is None else parse_utc(self.prior_until,
+                                                               "data.prior_until")
 
 
 MAX_LAYERS = 40
@@ -73,22 +89,54 @@ class GridConfig:
 
 @dataclass(frozen=True)
 class TruthConfig:
-    """``[truth]``: which time of the model is the truth, and how vehicles sample it.
+    """``[truth]``: the water the vehicles sample, and which time of it is the truth.
 
-    ``time`` is ``"last"`` (the file's last step) or an ISO-8601 UTC time. ``sampling`` is
-    ``"static"`` (vehicles sample the truth field at ``time``) or ``"evolving"`` (they sample the
-    model at ``start + mission time``; past the file's last step it holds the last step).
+    ``file``: the file of that water (either layout, sampled on the mission grid); None: the
+    ``[data]`` file itself. ``displace_m``: the truth's water moved (east, north) metres from
+    where its file has it. Nothing of the truth reaches the prior or any pre-mission choice;
+    a cell that is land in either file is land.
+
+    ``time`` is ``"last"`` (the truth file's last step) or an ISO-8601 UTC time. ``sampling``
+    is ``"static"`` (vehicles sample the truth field at ``time``) or ``"evolving"`` (they sample
+    the model at ``start + mission time``; past the file's last step it holds the last step).
     """
 
     time: str = "last"
     sampling: str = "static"
     start: str = "first"
+    file: str | None = None
+    displace_m: tuple[float, float] = (0.0, 0.0)
 
     def time_posix_s(self) -> float | None:
         return None if self.time == "last" else parse_utc(self.time, "truth.time")
 
     def start_posix_s(self) -> float | None:
         return None if self.start == "first" else parse_utc(self.start, "truth.start")
+
+    def path(self, base_dir: Path | None = None) -> Path | None:
+        """The truth file's path; None when the truth is the ``[data]`` file."""
+        return None if self.file is None else _data_path(self.file, base_dir)
+
+    @property
+    def displaced(self) -> bool:
+        return self.displace_m != (0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class MetricsConfig:
+    """``[metrics]``: how the map is judged against the truth (the truth's features).
+
+    ``hotspot_fraction``: the warmest fraction of the sea cells whose MAE is the hotspot MAE.
+    ``front_fraction``: the fraction of sea cells of largest horizontal gradient magnitude of
+    the truth (per layer) that are its front. ``excursion_threshold_c``: the temperature that
+    bounds the excursion set, a number (C) or ``"pNN"`` (the truth's NN-th percentile over its
+    sea cells); ``excursion_side``: the set is the water ``"above"`` or ``"below"`` it.
+    """
+
+    hotspot_fraction: float = 0.10
+    front_fraction: float = 0.10
+    excursion_threshold_c: float | str = "p90"
+    excursion_side: str = "above"
 
 
 @dataclass(frozen=True)
@@ -170,6 +218,7 @@ class MissionConfig:
     planner: dict[str, Any] = field(default_factory=dict)
     communication: CommunicationConfig = CommunicationConfig()
     output: OutputConfig = OutputConfig()
+    metrics: MetricsConfig = MetricsConfig()
     source: str = ""
     base_dir: Path | None = None
     raw: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
@@ -192,6 +241,11 @@ class MissionConfig:
 
     def data_path(self) -> Path:
         return self.data.path(self.base_dir)
+
+    def truth_path(self) -> Path:
+        """The file of the water the vehicles sample (the ``[data]`` file unless
+        ``[truth] file`` names another)."""
+        return self.truth.path(self.base_dir) or self.data_path()
 
     def with_overrides(
         self,
@@ -230,6 +284,8 @@ class MissionConfig:
                            ("name", self.name)):
             raw[name] = attr
         raw.setdefault("data", {})["file"] = self.data.file
+        if self.truth.file is not None:
+            raw.setdefault("truth", {})["file"] = str(self.truth_path())
         parts = key.split(".")
         if not all(parts) or parts[0] not in TOP_KEYS or parts[0] == "vehicles":
             raise ConfigError(f"cannot set {key!r}: use a key of the mission file such as "
@@ -300,18 +356,33 @@ def mission_to_dict(mission: MissionConfig) -> dict[str, Any]:
         "description": mission.description,
         "seed": mission.seed,
         "duration_h": mission.duration_h,
-        "data": {"file": str(mission.data_path())},
+        "data": {"file": str(mission.data_path()), "prior_until": mission.data.prior_until},
         "grid": grid,
         "prior": mission.prior,
-        "truth": asdict(mission.truth),
+        "truth": _truth_table(mission),
         "sensor": asdict(mission.sensor),
         "gp": asdict(mission.gp),
         "planner": mission.planner,
         "communication": asdict(mission.communication),
         "output": asdict(mission.output),
+        "metrics": asdict(mission.metrics),
         "vehicles": vehicles,
     }
     return _drop_none(doc)
+
+
+def _truth_table(mission: MissionConfig) -> dict[str, Any]:
+    """The resolved ``[truth]`` table: the file's absolute path, the displacement as a list
+    (left out when the water is not moved)."""
+    from dataclasses import asdict
+
+    table = asdict(mission.truth)
+    table["file"] = None if mission.truth.file is None else str(mission.truth_path())
+    if mission.truth.displaced:
+        table["displace_m"] = list(mission.truth.displace_m)
+    else:
+        del table["displace_m"]
+    return table
 
 
 def mission_to_toml(mission: MissionConfig) -> str:

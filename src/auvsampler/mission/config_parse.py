@@ -20,6 +20,7 @@ from auvsampler.mission.config import (
     ConfigError,
     DataConfig,
     GridConfig,
+    MetricsConfig,
     MissionConfig,
     OutputConfig,
     SensorConfig,
@@ -39,6 +40,7 @@ from auvsampler.planner import PlannerConfig
 COMM_MODES = ("none", "perfect", "link")
 PRIOR_KINDS = ("model-mean", "flat")
 TRUTH_SAMPLING = ("static", "evolving")
+EXCURSION_SIDES = ("above", "below")
 
 
 class _Table:
@@ -174,6 +176,50 @@ def _layer_depths(value: Any) -> tuple[float, ...] | None:
     return depths
 
 
+def _optional_text(t: _Table, key: str) -> str | None:
+    """A string key that may be left out (None)."""
+    if key not in t.table:
+        return None
+    value = t.text(key, "")
+    if not value:
+        raise ConfigError(f"{t.name(key)} must be a non-empty string (or left out)")
+    return value
+
+
+def _displacement(value: Any) -> tuple[float, float]:
+    """``truth.displace_m``: [east, north] in metres, finite, at most 100 km each."""
+    if (not isinstance(value, list | tuple) or len(value) != 2
+            or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+            or not all(math.isfinite(v) and abs(v) <= 100_000 for v in value)):
+        raise ConfigError(f"truth.displace_m must be [east, north] in metres (finite, at most "
+                          f"100 km each), got {value!r}")
+    return (float(value[0]), float(value[1]))
+
+
+def _metrics(table: Any) -> MetricsConfig:
+    t = _Table(table, "metrics", TABLE_KEYS["metrics"])
+    threshold = t.table.get("excursion_threshold_c", "p90")
+    if isinstance(threshold, str):
+        text = threshold.strip()
+        try:
+            pct = float(text[1:]) if text[:1] == "p" else math.nan
+        except ValueError:
+            pct = math.nan
+        if not 0 < pct < 100:
+            raise ConfigError(f"metrics.excursion_threshold_c must be a temperature in C or "
+                              f"\"pNN\" (the truth's NN-th percentile, 0 < NN < 100), got "
+                              f"{threshold!r}")
+        threshold = text
+    else:
+        threshold = t.number("excursion_threshold_c", 0.0)
+    return MetricsConfig(
+        hotspot_fraction=t.number("hotspot_fraction", 0.10, positive=True, maximum=1.0),
+        front_fraction=t.number("front_fraction", 0.10, positive=True, maximum=1.0),
+        excursion_threshold_c=threshold,
+        excursion_side=t.text("excursion_side", "above", EXCURSION_SIDES),
+    )
+
+
 def _vehicle(table: Any, index: int, grid: GridConfig) -> VehicleConfig:
     prefix = f"vehicles[{index}]"
     t = _Table(table, prefix, VEHICLE_KEYS)
@@ -248,9 +294,13 @@ def _mission_from_dict(raw: dict[str, Any], source: str, base_dir: Path | None) 
         time=truth_t.text("time", "last"),
         sampling=truth_t.text("sampling", "static", TRUTH_SAMPLING),
         start=truth_t.text("start", "first"),
+        file=_optional_text(truth_t, "file"),
+        displace_m=_displacement(truth_t.table.get("displace_m", [0.0, 0.0])),
     )
     truth.time_posix_s()
     truth.start_posix_s()
+    data = DataConfig(data_t.text("file", "embedded"), _optional_text(data_t, "prior_until"))
+    data.prior_until_posix_s()
     sensor_t = _Table(raw.get("sensor"), "sensor", TABLE_KEYS["sensor"])
     sensor = SensorConfig(
         sample_interval_s=sensor_t.number("sample_interval_s", 1.0, positive=True),
@@ -285,6 +335,7 @@ def _mission_from_dict(raw: dict[str, Any], source: str, base_dir: Path | None) 
         snapshot_interval_s=out_t.number("snapshot_interval_s", 1800.0, positive=True),
         track_interval_s=out_t.number("track_interval_s", 10.0, positive=True),
     )
+    metrics = _metrics(raw.get("metrics"))
     vehicles_raw = raw.get("vehicles")
     if not isinstance(vehicles_raw, list) or not vehicles_raw:
         raise ConfigError("vehicles must be a non-empty array of [[vehicles]] tables")
@@ -298,7 +349,7 @@ def _mission_from_dict(raw: dict[str, Any], source: str, base_dir: Path | None) 
         description=top.text("description", ""),
         seed=seed,
         duration_h=top.number("duration_h", 13.0, positive=True),
-        data=DataConfig(data_t.text("file", "embedded")),
+        data=data,
         grid=grid,
         prior=prior,
         truth=truth,
@@ -307,6 +358,7 @@ def _mission_from_dict(raw: dict[str, Any], source: str, base_dir: Path | None) 
         planner=dict(planner_table),
         communication=comm,
         output=output,
+        metrics=metrics,
         vehicles=vehicles,
         source=source,
         base_dir=base_dir,

@@ -7,18 +7,20 @@ from typing import Any
 
 TOP_KEYS = frozenset({
     "name", "description", "seed", "duration_h", "data", "grid", "prior", "truth", "sensor", "gp",
-    "planner", "communication", "output", "vehicles",
+    "planner", "communication", "output", "metrics", "vehicles",
 })
 TABLE_KEYS: dict[str, frozenset[str]] = {
-    "data": frozenset({"file"}),
+    "data": frozenset({"file", "prior_until"}),
     "grid": frozenset({"centre", "nx", "ny", "cell_size_m", "depth_m", "depths_m"}),
     "prior": frozenset({"kind"}),
-    "truth": frozenset({"time", "sampling", "start"}),
+    "truth": frozenset({"time", "sampling", "start", "file", "displace_m"}),
     "sensor": frozenset({"sample_interval_s", "noise_sd_c"}),
     "communication": frozenset({"mode", "loss_probability", "latency_s", "range_m", "bytes_per_s",
                                 "surfacing_interval_s", "bytes_per_cell", "relay",
                                 "relay_after_periods"}),
     "output": frozenset({"metrics_interval_s", "snapshot_interval_s", "track_interval_s"}),
+    "metrics": frozenset({"hotspot_fraction", "front_fraction", "excursion_threshold_c",
+                          "excursion_side"}),
 }
 VEHICLE_KEYS = frozenset({"name", "start_cell", "speed_m_s", "depth_m", "max_pitch_deg",
                           "first_waypoint", "planner", "start_time_s", "preplanned",

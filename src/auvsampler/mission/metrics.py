@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from auvsampler.mission.features import TruthFeatures
 from auvsampler.runs.layout import layer_metric_columns
 
 
@@ -128,14 +129,16 @@ def field_metrics(
     *,
     land: np.ndarray | None = None,
     hotspot_fraction: float = 0.10,
+    features: TruthFeatures | None = None,
 ) -> dict[str, float]:
     """The map part of a metrics row for one model's mean and sd grids.
 
     Returns ``mae_c``, ``rmse_c``, ``mae_hotspot_c`` and ``mean_sd_c`` (the keyword names of
     ``RunWriter.add_metrics``), so ``writer.add_metrics(t, model, **field_metrics(...),
-    cells_sampled=n, distance_m=d)`` writes a full row. For volumes of several layers they are
-    over the whole volume, followed by ``mae_c_layer0`` ... ``mae_c_layer{n-1}``
-    (:func:`layer_mae_c`).
+    cells_sampled=n, distance_m=d)`` writes a full row; with the truth's ``features`` also
+    ``mae_front_c``, ``front_position_m`` and ``excursion_error``
+    (:mod:`auvsampler.mission.features`). For volumes of several layers they are over the
+    whole volume, followed by ``mae_c_layer0`` ... ``mae_c_layer{n-1}`` (:func:`layer_mae_c`).
     """
     out = {
         "mae_c": mae_c(truth_c, mean_c, land),
@@ -143,6 +146,8 @@ def field_metrics(
         "mae_hotspot_c": mae_hotspot_c(truth_c, mean_c, hotspot_fraction, land),
         "mean_sd_c": mean_sd_c(sd_c, land),
     }
+    if features is not None:
+        out.update(features.metrics(mean_c))
     truth = np.asarray(truth_c)
     if truth.ndim == 3 and truth.shape[0] > 1:
         maes = layer_mae_c(truth_c, mean_c, land)

@@ -27,7 +27,7 @@ import numpy as np
 
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.mission.config import ConfigError
-from oceanserver.field import OceanField
+from oceanserver.field import OUTSIDE_DOMAIN, OceanField
 
 PRIORS = ("model-mean", "flat")
 MISSION_NC = "mission.nc"
@@ -99,10 +99,12 @@ def mission_grid(field: OceanField, nx: int = 50, ny: int = 50, cell_size_m: flo
     return grid.with_land(layer_land=land)
 
 
-def temperature_steps_c(field: OceanField, grid: MissionGrid, depth_m: float = 0.5
-                        ) -> np.ndarray:
-    """``(n_steps, nx, ny)`` temperature of every time step at the cell centres; NaN on land."""
-    steps, _ = _temperature_at(field, grid, depth_m, field.time_posix_s)
+def temperature_steps_c(field: OceanField, grid: MissionGrid, depth_m: float = 0.5,
+                        times_posix_s: np.ndarray | None = None) -> np.ndarray:
+    """``(n_steps, nx, ny)`` temperature of every time step (or of ``times_posix_s``) at the
+    cell centres; NaN on land."""
+    times = field.time_posix_s if times_posix_s is None else times_posix_s
+    steps, _ = _temperature_at(field, grid, depth_m, times)
     steps[:, grid.land] = np.nan
     return steps
 
@@ -159,17 +161,57 @@ class MissionFields:
         return float(np.mean(np.abs(self.prior_c[ocean] - self.truth_c[ocean])))
 
 
+def truth_land(truth_field: OceanField, grid: MissionGrid, t_truth: float) -> np.ndarray:
+    """``(n_layers, nx, ny)``: cells where the truth file has no temperature at the truth time
+    (land there, outside its domain or below its bottom). Raises :class:`ConfigError` when the
+    grid lies wholly outside the truth file's domain."""
+    lat, lon = grid.cell_centres_latlon()
+    outside = np.ones(grid.shape, bool)
+    land = np.zeros(grid.volume_shape, bool)
+    for k, d in enumerate(grid.depths_m):
+        res = truth_field.sample(["temperature"], lat, lon, d, t_truth)
+        status = np.asarray(res.status, object).reshape(grid.shape)
+        outside &= np.equal(status, OUTSIDE_DOMAIN)
+        land[k] = np.isnan(np.asarray(res.values["temperature"], float).reshape(grid.shape))
+    if outside.all():
+        raise ConfigError(
+            f"truth.file {truth_field.path}: no overlap: the mission grid at "
+            f"{grid.centre_lat_deg:.4f} N {grid.centre_lon_deg:.4f} E lies outside its domain")
+    return land
+
+
+def _check_truth(truth_field: OceanField, layers: tuple[float, ...], t_truth: float) -> None:
+    """A truth file must reach the grid's layers and hold the truth time."""
+    levels = np.asarray(truth_field.layer_centres_m, float)
+    if len(layers) > 1 and (levels.size == 0 or layers[-1] > levels[-1]):
+        deepest = "surface fields only" if levels.size == 0 else f"levels to {levels[-1]:g} m"
+        raise ConfigError(f"truth.file {truth_field.path}: another grid: it has {deepest}, the "
+                          f"mission's layers go to {layers[-1]:g} m")
+    times = np.asarray(truth_field.time_posix_s, float)
+    if not times[0] <= t_truth <= times[-1]:
+        raise ConfigError(f"truth.time {_iso(t_truth)} is outside the time axis of "
+                          f"{truth_field.path} ({_iso(times[0])} to {_iso(times[-1])})")
+
+
 def build_mission_fields(field: OceanField, nx: int = 50, ny: int = 50,
                          cell_size_m: float = 200.0,
                          centre_latlon_deg: tuple[float, float] | None = None,
                          depth_m: float | None = None, prior: str = "model-mean",
                          truth_time_posix_s: float | None = None, *,
-                         depths_m: Sequence[float] | None = None) -> MissionFields:
+                         depths_m: Sequence[float] | None = None,
+                         truth_field: OceanField | None = None,
+                         prior_until_posix_s: float | None = None) -> MissionFields:
     """Grid, time steps, prior and truth of a mission (see the module docstring).
 
     ``depths_m`` lists the layers (default: one at ``depth_m``, 0.5 m when neither is given);
     ``depth_m`` (default: the shallowest layer) must be one of them. A layer deeper than the
     file's deepest level or without any sea cell is a :class:`ConfigError`.
+
+    ``field`` is the forecast: the grid is laid on it, and its steps (only those at or before
+    ``prior_until_posix_s`` when given) make ``steps_c`` and the prior. ``truth_field`` (None:
+    ``field``) is the water the vehicles sample: the truth is its field at the truth time
+    (default: its last step; with a ``truth_field`` the time must lie on its time axis), and a
+    cell where either file has no temperature is land.
     """
     if prior not in PRIORS:
         raise ValueError(f"prior {prior!r} unknown; choose one of {', '.join(PRIORS)}")
@@ -180,6 +222,17 @@ def build_mission_fields(field: OceanField, nx: int = 50, ny: int = 50,
     if depth_m not in layers:
         raise ConfigError(f"depth_m {depth_m:g} is not one of the layer depths {list(layers)}")
     _check_depths(field, layers)
+    step_times = np.asarray(field.time_posix_s, float)
+    if prior_until_posix_s is not None:
+        step_times = step_times[step_times <= prior_until_posix_s]
+        if step_times.size == 0:
+            raise ConfigError(f"data.prior_until {_iso(prior_until_posix_s)} is before the first "
+                              f"step of {field.path} ({_iso(field.time_posix_s[0])})")
+    truth_src = field if truth_field is None else truth_field
+    t_truth = float(truth_src.time_posix_s[-1]) if truth_time_posix_s is None else float(
+        truth_time_posix_s)
+    if truth_field is not None:
+        _check_truth(truth_field, layers, t_truth)
     grid = mission_grid(field, nx, ny, cell_size_m, centre_latlon_deg, layers[0],
                         depths_m=layers)
     for k, d in enumerate(layers):
@@ -188,14 +241,19 @@ def build_mission_fields(field: OceanField, nx: int = 50, ny: int = 50,
                 f"no sea cell: the {nx} x {ny} grid of {cell_size_m} m cells at "
                 f"{grid.centre_lat_deg:.4f} N {grid.centre_lon_deg:.4f} E has no temperature "
                 f"at {d:g} m (land, outside the model domain or below the bottom)")
-    t_truth = float(field.time_posix_s[-1]) if truth_time_posix_s is None else float(
-        truth_time_posix_s)
+    if truth_field is not None:
+        common = grid.layer_land | truth_land(truth_field, grid, t_truth)
+        empty = [d for k, d in enumerate(layers) if common[k].all()]
+        if empty:
+            raise ConfigError(f"truth.file {truth_field.path}: no sea in common with "
+                              f"{field.path} at {empty[0]:g} m on the mission grid")
+        grid = grid.with_land(layer_land=common)
     if grid.n_layers == 1:
-        steps = temperature_steps_c(field, grid, layers[0])
-        truth, clamped = _temperature_at(field, grid, layers[0], np.array([t_truth]))
+        steps = temperature_steps_c(field, grid, layers[0], step_times)
+        truth, clamped = _temperature_at(truth_src, grid, layers[0], np.array([t_truth]))
     else:
-        steps, _ = _volume_at(field, grid, field.time_posix_s)
-        truth, clamped = _volume_at(field, grid, np.array([t_truth]))
+        steps, _ = _volume_at(field, grid, step_times)
+        truth, clamped = _volume_at(truth_src, grid, np.array([t_truth]))
     land = grid.layer_land if grid.n_layers > 1 else grid.land
     with warnings.catch_warnings():  # land cells: mean of no values is NaN, as wanted
         warnings.simplefilter("ignore", RuntimeWarning)
@@ -211,8 +269,8 @@ def build_mission_fields(field: OceanField, nx: int = 50, ny: int = 50,
     # the prior there so the truth stays defined wherever the grid says sea
     gap = ~land & np.isnan(truth_c)
     truth_c[gap] = prior_c[gap]
-    return MissionFields(grid, float(depth_m), steps, np.asarray(field.time_posix_s, float).copy(),
-                         prior_c, truth_c, t_truth, bool(clamped[0]), prior)
+    return MissionFields(grid, float(depth_m), steps, step_times.copy(), prior_c, truth_c,
+                         t_truth, bool(clamped[0]), prior)
 
 
 def _check_starts(grid: MissionGrid, starts: dict[str, Cell]) -> dict[str, Cell]:

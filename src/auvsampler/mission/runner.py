@@ -204,7 +204,9 @@ class MissionRunner:
         for name, model, cells, distance in models:
             if id(model) not in cache:
                 model.set_time(t_s)  # the map as it stands at the row's time (ageing)
-                cache[id(model)] = model_metrics(self.setup.fields, model)
+                cache[id(model)] = model_metrics(
+                    self.setup.fields, model, self.setup.features,
+                    hotspot_fraction=self.setup.mission.metrics.hotspot_fraction)
             mean, sd, m = cache[id(model)]
             row = metrics_row(t_s, name, m, cells, distance)
             self.metrics_rows.append(row)

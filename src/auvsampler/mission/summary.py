@@ -10,18 +10,38 @@ import numpy as np
 from auvsampler.agent.core import DecisionCore
 from auvsampler.gp.online import learned_summary
 from auvsampler.mission.assembly import MissionSetup
-from auvsampler.mission.metrics import field_metrics, layer_mae_c, mae_c, rmse_c, time_mean
+from auvsampler.mission.features import TruthFeatures
+from auvsampler.mission.metrics import (
+    field_metrics,
+    layer_mae_c,
+    mae_c,
+    mae_hotspot_c,
+    rmse_c,
+    time_mean,
+)
 from auvsampler.mission.premission import MissionFields
 from auvsampler.model import FieldModel
 from auvsampler.runs.layout import COMBINED_MODEL, LAYER_MAE_PREFIX
 
 SUMMARY_METRICS = ("mae_final", "rmse_final", "mae_hotspot_final", "mean_sd_final",
-                   "mae_time_mean")
+                   "mae_time_mean", "mae_front_final", "front_position_final_m",
+                   "excursion_error_final")
+FEATURE_SUMMARY = {"mae_front_c": "mae_front", "front_position_m": "front_position",
+                   "excursion_error": "excursion_error"}
+"""A metrics-row feature key -> the stem of its summary.json keys (``<stem>_final``, and
+``_prior``; the position's keys end in ``_m``)."""
 
 
-def model_metrics(fields: MissionFields, model: FieldModel
+def _feature_key(row_key: str, when: str) -> str:
+    stem = FEATURE_SUMMARY[row_key]
+    return f"{stem}_{when}_m" if row_key.endswith("_m") else f"{stem}_{when}"
+
+
+def model_metrics(fields: MissionFields, model: FieldModel,
+                  features: TruthFeatures | None = None, *, hotspot_fraction: float = 0.10
                   ) -> tuple[np.ndarray, np.ndarray, dict[str, float]]:
-    """A model's mean and sd grids and its field metrics against the truth.
+    """A model's mean and sd grids and its field metrics against the truth (with the truth's
+    ``features``: the feature metrics too).
 
     All a model needs is ``mean_grid()`` and ``sd_grid()`` shaped like the truth: ``(nx, ny)``
     on a one-layer grid (a ``(1, nx, ny)`` volume is taken as that map), ``(n_layers, nx, ny)``
@@ -34,17 +54,23 @@ def model_metrics(fields: MissionFields, model: FieldModel
     if mean.shape != shape or sd.shape != shape:
         raise ValueError(f"the model's mean and sd grids have shapes {mean.shape}, {sd.shape}; "
                          f"the mission's maps are {shape}")
-    return mean, sd, field_metrics(fields.truth_c, mean, sd, land=fields.map_land)
+    return mean, sd, field_metrics(fields.truth_c, mean, sd, land=fields.map_land,
+                                   hotspot_fraction=hotspot_fraction, features=features)
 
 
-def prior_metrics(fields: MissionFields) -> dict[str, Any]:
+def prior_metrics(fields: MissionFields, features: TruthFeatures | None = None, *,
+                  hotspot_fraction: float = 0.10) -> dict[str, Any]:
     """summary.json's ``mae_prior`` and ``rmse_prior`` (over the volume), with
-    ``mae_prior_layers`` (one MAE per layer) for a grid of several layers."""
+    ``mae_prior_layers`` (one MAE per layer) for a grid of several layers and, with the
+    truth's ``features``, the prior's feature metrics (``mae_front_prior``, ...)."""
     truth, prior, land = fields.truth_c, fields.prior_c, fields.map_land
     out: dict[str, Any] = {"mae_prior": mae_c(truth, prior, land),
                            "rmse_prior": rmse_c(truth, prior, land)}
     if fields.is_volume:
         out["mae_prior_layers"] = layer_mae_c(truth, prior, land)
+    if features is not None:
+        out["mae_hotspot_prior"] = mae_hotspot_c(truth, prior, hotspot_fraction, land)
+        out.update({_feature_key(k, "prior"): v for k, v in features.metrics(prior).items()})
     return out
 
 
@@ -70,6 +96,7 @@ def metrics_summary(rows: Sequence[dict[str, Any]], model: str) -> dict[str, Any
         "mae_hotspot_final": final["mae_hotspot_c"],
         "mean_sd_final": final["mean_sd_c"],
         "mae_time_mean": time_mean(t, mae),
+        **{_feature_key(k, "final"): final.get(k, float("nan")) for k in FEATURE_SUMMARY},
     }
     layers = sorted((k for k in final if k.startswith(LAYER_MAE_PREFIX)),
                     key=lambda k: int(k[len(LAYER_MAE_PREFIX):]))
@@ -111,7 +138,31 @@ def _gp_block(setup: MissionSetup, model: Any) -> dict[str, Any]:
 def _mission_block(setup: MissionSetup) -> dict[str, Any]:
     m = setup.mission
     return {"scenario": m.name, "description": m.description, "data_file": str(m.data_path()),
-            "seed": m.seed}
+            "seed": m.seed, "truth": truth_block(setup)}
+
+
+def truth_block(setup: MissionSetup) -> dict[str, Any]:
+    """Where the truth came from and what the forecast was: summary.json's ``truth``."""
+    m, f = setup.mission, setup.fields
+    feats = setup.features
+    return {
+        "file": str(m.truth_path()),
+        "time": iso_utc(f.truth_time_posix_s),
+        "displace_m": list(m.truth.displace_m),
+        "from_forecast_file": m.truth.file is None,
+        "forecast_steps": [iso_utc(t) for t in f.step_times_posix_s],
+        "prior_until": m.data.prior_until,
+        "excursion_threshold_c": feats.threshold_c,
+        "excursion_side": "above" if feats.above else "below",
+    }
+
+
+def iso_utc(posix_s: float) -> str:
+    """An ISO-8601 UTC time ending in Z."""
+    import datetime as dt
+
+    t = dt.datetime.fromtimestamp(float(posix_s), dt.UTC)
+    return t.isoformat().replace("+00:00", "Z")
 
 
 def fleet_summary(setup: MissionSetup, runner: Any, wall_s: float, *,
@@ -134,7 +185,8 @@ def fleet_summary(setup: MissionSetup, runner: Any, wall_s: float, *,
         "speedup_vs_real_time": round(duration / max(wall_s, 1e-9), 1),
         "cells_sampled": len(sampled),
         "distance_m": round(sum(c.distance_m for c in cores), 1),
-        **prior_metrics(setup.fields),
+        **prior_metrics(setup.fields, setup.features,
+                        hotspot_fraction=setup.mission.metrics.hotspot_fraction),
         **metrics_summary(rows, COMBINED_MODEL if runner.combined is not None
                           else cores[0].name),
         "gp": _gp_block(setup, combined),
@@ -186,7 +238,8 @@ def vehicle_mission_summary(setup: MissionSetup, core: DecisionCore,
         "speedup_vs_real_time": round(t_end_s / max(wall, 1e-9), 1),
         "cells_sampled": len({o.cell for o in observations}),
         "distance_m": round(core.distance_m, 1),
-        **prior_metrics(setup.fields),
+        **prior_metrics(setup.fields, setup.features,
+                        hotspot_fraction=setup.mission.metrics.hotspot_fraction),
         **metrics_summary(metrics_rows, name),
         "gp": _gp_block(setup, core.model),
         "truth_time_clamped": bool(setup.fields.truth_time_clamped),

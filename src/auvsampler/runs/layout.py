@@ -25,8 +25,10 @@ Layout (all times ``time_s`` are mission seconds; temperatures in degrees Celsiu
     tracks.csv        time_s,vehicle,lat_deg,lon_deg,east_m,north_m,depth_m   (position fixes)
     decisions.jsonl   one JSON object per line: time_s, vehicle, iteration, cell [ix, iy],
                       waypoint [ix, iy] or null, target, stop_reason, planning_time_s, extras
-    metrics.csv       time_s,model,mae_c,rmse_c,mae_hotspot_c,mean_sd_c,cells_sampled,distance_m
-                      model is a vehicle name (its onboard model) or "combined"; with
+    metrics.csv       time_s,model,mae_c,rmse_c,mae_hotspot_c,mean_sd_c,cells_sampled,distance_m,
+                      mae_front_c,front_position_m,excursion_error
+                      model is a vehicle name (its onboard model) or "combined"; the last
+                      three judge the truth's features (auvsampler.mission.features); with
                       volume fields: the map columns are over the volume (every layer's sea
                       cells) and mae_c_layer0 .. mae_c_layer{n-1} follow, the MAE of each
                       layer (layer k at grid.json's depths_m[k]; NaN: no valid cell there)
@@ -36,9 +38,10 @@ Layout (all times ``time_s`` are mission seconds; temperatures in degrees Celsiu
     summary.json      the caller's summary dict (scenario, seed, mae_final, per_vehicle, ...)
 
 ``layer`` indexes grid.json's ``depths_m`` (0 for a one-layer grid); folders written before the
-column existed read as layer 0, and before ``holder``, ``via`` and ``received_s`` as "", "" and
-NaN. The fields and snapshots of a one-layer grid are 2-D maps; folders of one layer written
-before the volume columns existed read unchanged.
+column existed read as layer 0, before ``holder``, ``via`` and ``received_s`` as "", "" and
+NaN, and before the feature metrics with NaN in their columns. The fields and snapshots of a
+one-layer grid are 2-D maps; folders of one layer written before the volume columns existed
+read unchanged.
 
 CSV files start with a header row, are appended one row at a time and flushed at least every
 ``flush_interval_s`` seconds, so a crash loses only the last few seconds; a reader drops a last
@@ -87,7 +90,8 @@ TRACK_COLUMNS: dict[str, str] = {
 }
 METRIC_COLUMNS: dict[str, str] = {
     "time_s": "f", "model": "s", "mae_c": "f", "rmse_c": "f", "mae_hotspot_c": "f",
-    "mean_sd_c": "f", "cells_sampled": "i", "distance_m": "f",
+    "mean_sd_c": "f", "cells_sampled": "i", "distance_m": "f", "mae_front_c": "f",
+    "front_position_m": "f", "excursion_error": "f",
 }
 LAYER_MAE_PREFIX = "mae_c_layer"
 
@@ -102,7 +106,9 @@ def metric_columns(n_layers: int) -> dict[str, str]:
     return {**METRIC_COLUMNS, **dict.fromkeys(layer_metric_columns(n_layers), "f")}
 
 
-COLUMN_DEFAULTS: dict[str, Any] = {"layer": 0, "holder": "", "via": "", "received_s": math.nan}
+COLUMN_DEFAULTS: dict[str, Any] = {"layer": 0, "holder": "", "via": "", "received_s": math.nan,
+                                   "mae_front_c": math.nan, "front_position_m": math.nan,
+                                   "excursion_error": math.nan}
 """Columns a folder written before they existed lacks, and the value such a folder reads as."""
 TABLE_FILES: dict[str, dict[str, str]] = {
     SAMPLES_FILE: SAMPLE_COLUMNS,

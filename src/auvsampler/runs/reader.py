@@ -198,7 +198,8 @@ class RunFolder:
             tracks=read_table(root / TRACKS_FILE, TRACK_COLUMNS),
             decisions=_read_jsonl(root / DECISIONS_FILE),
             metrics=read_table(root / METRICS_FILE, metric_columns(n_maps),
-                               dict.fromkeys(layer_metric_columns(n_maps), math.nan)),
+                               {**COLUMN_DEFAULTS,
+                                **dict.fromkeys(layer_metric_columns(n_maps), math.nan)}),
             snapshots=snapshots,
             summary=summary,
         )

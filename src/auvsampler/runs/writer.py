@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 import os
 import threading
 import time
@@ -269,16 +270,21 @@ class RunWriter:
         mean_sd_c: float,
         cells_sampled: int,
         distance_m: float,
+        mae_front_c: float = math.nan,
+        front_position_m: float = math.nan,
+        excursion_error: float = math.nan,
         **layer_mae_c: float,
     ) -> None:
-        """Append one metrics row for a model (a vehicle name or "combined"); a grid of
-        several layers also takes each layer's MAE, ``mae_c_layer0=...`` and so on."""
+        """Append one metrics row for a model (a vehicle name or "combined"); the feature
+        metrics are NaN when not given; a grid of several layers also takes each layer's MAE,
+        ``mae_c_layer0=...`` and so on."""
         if sorted(layer_mae_c) != sorted(self._metric_layers):
             raise ValueError(f"metrics row has the layer columns {sorted(layer_mae_c)}, the "
                              f"run's grid {self._metric_layers}")
         self._row(METRICS_FILE, [
             float(time_s), str(model), float(mae_c), float(rmse_c), float(mae_hotspot_c),
-            float(mean_sd_c), int(cells_sampled), float(distance_m),
+            float(mean_sd_c), int(cells_sampled), float(distance_m), float(mae_front_c),
+            float(front_position_m), float(excursion_error),
             *(float(layer_mae_c[c]) for c in self._metric_layers),
         ])
 

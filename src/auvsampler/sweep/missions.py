@@ -69,11 +69,15 @@ def grid_land(path: Path, g: GridConfig) -> np.ndarray:
 
 
 def land_if_readable(mission: MissionConfig) -> np.ndarray | None:
-    """The grid's land mask, or None when the data file cannot be read here (the workers may
-    still have it: their runs report the error if they do not)."""
+    """The grid's land mask (land in the forecast or the truth), or None when a data file
+    cannot be read here (the workers may still have it: their runs report the error if they
+    do not)."""
+    from auvsampler.mission.assembly import mission_land
+    from oceanserver import FieldFormatError
+
     try:
-        return grid_land(mission.data_path(), mission.grid)
-    except ConfigError:
+        return mission_land(mission)
+    except (ConfigError, FieldFormatError, OSError):
         return None
 
 

@@ -30,6 +30,9 @@ RATIOS: dict[str, tuple[str, str]] = {
     "ratio_time_mean_vs_lawnmower": ("mae_time_mean", LAWNMOWER),
     "ratio_hotspot_vs_lawnmower": ("mae_hotspot_final", LAWNMOWER),
     "ratio_final_vs_thesis_sim06": ("mae_final", THESIS_SIM06),
+    "ratio_front_vs_lawnmower": ("mae_front_final", LAWNMOWER),
+    "ratio_front_position_vs_lawnmower": ("front_position_final_m", LAWNMOWER),
+    "ratio_excursion_vs_lawnmower": ("excursion_error_final", LAWNMOWER),
 }
 GOAL = "ratio_final_vs_lawnmower"
 # the same over a volume: against the lawnmower yo-yoing over the layers, and holding one depth
@@ -40,10 +43,17 @@ VOLUME_RATIOS: dict[str, tuple[str, str]] = {
     "ratio_final_vs_layer_lawnmower": ("mae_final", LAYER_LAWNMOWER),
     "ratio_time_mean_vs_layer_lawnmower": ("mae_time_mean", LAYER_LAWNMOWER),
     "ratio_hotspot_vs_layer_lawnmower": ("mae_hotspot_final", LAYER_LAWNMOWER),
+    "ratio_front_vs_yoyo_lawnmower": ("mae_front_final", YOYO_LAWNMOWER),
+    "ratio_front_position_vs_yoyo_lawnmower": ("front_position_final_m", YOYO_LAWNMOWER),
+    "ratio_excursion_vs_yoyo_lawnmower": ("excursion_error_final", YOYO_LAWNMOWER),
 }
 VOLUME_GOAL = "ratio_final_vs_yoyo_lawnmower"
 # summary metrics averaged per method
-ABSOLUTE = ("mae_final", "mae_time_mean", "mae_hotspot_final", "distance_m")
+ABSOLUTE = ("mae_final", "mae_time_mean", "mae_hotspot_final", "mae_front_final",
+            "front_position_final_m", "excursion_error_final", "distance_m")
+PRIOR = ("mae_prior", "mae_hotspot_prior", "mae_front_prior", "front_position_prior_m",
+         "excursion_error_prior")
+"""The prior's errors against the truth (the same for every method of an area)."""
 INTERVAL = ("95 % Student t over seeds of the per-seed ratios: "
             "mean +- t(0.975, n-1) * sd / sqrt(n)")
 
@@ -105,6 +115,17 @@ def method_means(runs: Mapping[int, Mapping[str, Any]]) -> dict[str, Any]:
     return out
 
 
+def prior_errors(records: Iterable[RunRecord]) -> dict[str, float | None]:
+    """The prior's errors of an area (:data:`PRIOR`, the mean over its runs: launch cells and
+    noise do not change them)."""
+    summaries = [r.summary for r in records]
+    out: dict[str, float | None] = {}
+    for key in PRIOR:
+        values = np.array([_value(s, key) for s in summaries], float)
+        out[key] = float(np.nanmean(values)) if np.isfinite(values).any() else None
+    return out
+
+
 def area_report(records: Iterable[RunRecord], methods: Sequence[str], primary: str,
                 ratios: Mapping[str, tuple[str, str]] = RATIOS) -> dict[str, Any]:
     """One area: the primary method's ``ratios`` at the top level, then per method its
@@ -119,6 +140,7 @@ def area_report(records: Iterable[RunRecord], methods: Sequence[str], primary: s
                 entry[name] = paired_ratio(runs[m], runs[base], key)
         per_method[m] = entry
     doc: dict[str, Any] = {name: per_method[primary].get(name) for name in ratios}
+    doc["prior"] = prior_errors(records)
     doc["methods"] = per_method
     doc["distance_m"] = {m: per_method[m]["distance_m_mean"] for m in methods}
     return doc

@@ -228,7 +228,8 @@ def build_plan(
                                     noise_sd_c=noise_sd_c, prepare=prepare)
                 land = None
                 if start_jitter_cells > 0:
-                    where = (str(base.data_path()), base.grid)
+                    where = (str(base.data_path()), base.grid, base.truth,
+                             base.data.prior_until)
                     if where not in lands:
                         lands[where] = land_if_readable(base)
                     land = lands[where]
