@@ -161,6 +161,25 @@ def test_run_status_and_changed_settings(tmp_path):
     assert diffs and diffs[0].startswith("duration_h")
 
 
+def test_a_key_added_since_at_its_default_is_no_change(tmp_path):
+    """A run folder written before a key existed (here the [metrics] table and the planner's
+    yoyo_gain_factor) is the same run as one planned now with that key at its default."""
+    mission = build_mission("default", 1)
+    run = tmp_path / "seed-1"
+    run.mkdir()
+    doc = tomllib.loads(mission_to_toml(mission))
+    del doc["metrics"]
+    for vehicle in doc["vehicles"]:
+        del vehicle["planner"]["yoyo_gain_factor"]
+    from auvsampler.mission.toml_text import dumps
+
+    (run / "config.toml").write_text(dumps(doc), encoding="utf-8")
+    (run / "summary.json").write_text('{"mae_final": 0.0}', encoding="utf-8")
+    assert config_differences(run, mission) == []
+    diffs = config_differences(run, mission.with_setting("metrics.front_fraction", 0.2))
+    assert diffs == ["metrics.front_fraction: 0.1 there, 0.2 now"]
+
+
 def _fake_run(root: Path, case: str, seed: int, **summary: float) -> None:
     run = root / "runs" / case / f"seed-{seed}"
     run.mkdir(parents=True)

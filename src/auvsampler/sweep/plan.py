@@ -294,14 +294,20 @@ def config_differences(path: Path, mission: MissionConfig, limit: int = 3) -> li
     """Keys where a finished run's config.toml differs from ``mission`` (``[]``: the same run).
 
     The data file's path is not compared for the embedded field (it depends on where the
-    package is installed on the worker).
+    package is installed on the worker). The stored file is resolved again, so a key that was
+    added to the mission file since, with its default value, is not a difference.
     """
+    from auvsampler.mission.config_parse import mission_from_dict
     from auvsampler.runs.layout import CONFIG_FILE
 
     try:
-        stored = _flatten(tomllib.loads((path / CONFIG_FILE).read_text(encoding="utf-8")))
+        raw = tomllib.loads((path / CONFIG_FILE).read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
         return [f"{CONFIG_FILE} is missing or unreadable"]
+    try:  # resolved again: a key added since, at its default, is no change
+        stored = _flatten(tomllib.loads(mission_to_toml(mission_from_dict(raw))))
+    except ConfigError:
+        stored = _flatten(raw)
     wanted = _flatten(tomllib.loads(mission_to_toml(mission)))
     if mission.data.file == "embedded":
         stored.pop("data.file", None)
