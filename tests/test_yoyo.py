@@ -13,6 +13,7 @@ import pytest
 
 from auvsampler import default_data_file
 from auvsampler.agent.core_state import Waypoint
+from auvsampler.depth_profile import leg_profile, vertical_speed_m_s
 from auvsampler.drive.actor_inputs import ActorLink
 from auvsampler.imc.kinematics import Kinematics, MotionCommand, VehicleLimits
 from auvsampler.imc.link_config import LinkConfig
@@ -21,7 +22,6 @@ from auvsampler.imc.vehicle_sim import VehicleSim, VehicleSimConfig
 from auvsampler.mission.config import ConfigError
 from auvsampler.mission.config_parse import mission_from_dict
 from auvsampler.mission.premission import mission_grid
-from auvsampler.vehicles.depth_profile import leg_profile, vertical_speed_m_s
 from auvsampler.vehicles.imc.ocean import OceanSampler
 from auvsampler.vehicles.imc.timing import SampleTimer
 from auvsampler.vehicles.imc.vehicle import ImcVehicle

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 from imcpy.coordinates import WGS84
 
-from auvsampler.vehicles.depth_profile import vertical_speed_m_s
+from auvsampler.depth_profile import vertical_speed_m_s
 
 
 class SimClock:

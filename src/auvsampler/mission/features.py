@@ -23,7 +23,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
 
 from auvsampler.gp.gradient import masked_gradient
 
@@ -72,6 +71,8 @@ def front_mask(field_c: np.ndarray, sea: np.ndarray, cell_size_m: float,
 def _mean_distance_m(frm: np.ndarray, to: np.ndarray, cell_size_m: float) -> tuple[float, int]:
     """Sum of the distances (m) from each cell of ``frm`` to the nearest cell of ``to``, within
     each layer, and the number of cells summed (layers where ``to`` is empty are left out)."""
+    from scipy import ndimage  # here: the actor's start-up does without it
+
     total, count = 0.0, 0
     for f, t in zip(_volume(frm), _volume(to), strict=True):
         if not f.any() or not t.any():

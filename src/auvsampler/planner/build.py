@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from auvsampler.depth_profile import DEFAULT_MAX_PITCH_DEG
 from auvsampler.grid import MissionGrid
 from auvsampler.planner.config import PlannerConfig
 from auvsampler.planner.depth import DepthChooser, DepthPlanning
@@ -14,7 +15,6 @@ from auvsampler.planner.regions import partition_mask, resolve_part
 from auvsampler.planner.state import Planner
 from auvsampler.planner.sweep import SweepPlanner
 from auvsampler.planner.transects import TransectPlanner
-from auvsampler.vehicles.depth_profile import DEFAULT_MAX_PITCH_DEG
 
 DEPTH_PLANNERS = ("greedy", "sweep")
 """The planners whose legs get depth plans on a grid of several layers."""

@@ -11,7 +11,7 @@ then gives the chosen leg a depth plan, one of
   deepest layer that is sea all along the leg).
 
 Each plan is flown from the depth the vehicle is at when the leg starts, changing depth at
-the vehicle's pitch limit (:func:`~auvsampler.vehicles.depth_profile.leg_profile`); the 3-D
+the vehicle's pitch limit (:func:`~auvsampler.depth_profile.leg_profile`); the 3-D
 cells (cell, layer) its track passes are what it samples (one observation per 3-D cell and
 visit). ``[planner] depth = "adaptive"`` scores each plan: for ``variance_reduction`` /
 ``sd_reduction`` by the joint reduction of those cells (``path_variance_reductions``, the
@@ -34,6 +34,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from auvsampler.depth_profile import LegProfile, leg_profile
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.model import FieldModel
 from auvsampler.planner.objectives import (
@@ -42,7 +43,6 @@ from auvsampler.planner.objectives import (
     VarianceReductionObjective,
 )
 from auvsampler.planner.state import Decision, Planner, PlannerState
-from auvsampler.vehicles.depth_profile import LegProfile, leg_profile
 
 
 def column_max(values: np.ndarray) -> np.ndarray:

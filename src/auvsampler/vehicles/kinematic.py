@@ -1,7 +1,7 @@
 """Kinematic vehicles on a simulated clock: the vehicle side of the fast simulator.
 
 A :class:`KinematicVehicle` drives straight legs between waypoint cell centres at its set
-speed, changing depth along a leg as :mod:`auvsampler.vehicles.depth_profile` lays out (toward
+speed, changing depth along a leg as :mod:`auvsampler.depth_profile` lays out (toward
 the waypoint's depth, or a yo-yo). When the clock is about to run an event that concerns it, the
 vehicle is advanced to that time: it reports its sample points (every ``sample_interval_s``)
 and its track fixes (every ``track_interval_s``), each at its depth, to the mission runner, then
@@ -21,8 +21,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from auvsampler.agent.core_state import Waypoint
+from auvsampler.depth_profile import DEFAULT_MAX_PITCH_DEG, leg_profile
 from auvsampler.grid import MissionGrid
-from auvsampler.vehicles.depth_profile import DEFAULT_MAX_PITCH_DEG, leg_profile
 from oceanserver import OceanField
 
 

@@ -5,7 +5,7 @@ plan, each next one is streamed as a Reference (the link re-sends the current on
 of vehicle time), and FollowRefState saying the current one is reached is the arrival it
 reports (``on_arrival(mission_time_s)``). Each Reference holds the depth to fly to (DesiredZ in
 DEPTH units). A yo-yo leg is a sequence of References: one at each turn point of the profile
-(:func:`~auvsampler.vehicles.depth_profile.leg_profile`) with its turn depth, the next sent once
+(:func:`~auvsampler.depth_profile.leg_profile`) with its turn depth, the next sent once
 the vehicle is near the current one horizontally and vertically (XY_NEAR and Z_NEAR), and the
 waypoint last. It restarts a plan that failed or timed out, from
 where the vehicle is (placing a simulated vehicle back when it rebooted elsewhere), holds when
@@ -27,10 +27,10 @@ from typing import Any
 import imcpy
 
 from auvsampler.agent.core_state import Waypoint
+from auvsampler.depth_profile import leg_profile
 from auvsampler.imc.followref_session import SessionPhase
 from auvsampler.imc.messages import BROADCAST_ID, distance_m, wants_next_reference
 from auvsampler.imc.vehicle_link import VehicleLink
-from auvsampler.vehicles.depth_profile import leg_profile
 
 logger = logging.getLogger("auvsampler.actor")
 
