@@ -325,6 +325,36 @@ def test_every_command_has_cases_in_the_table():
     assert set(NAMES) <= {argv[0] for argv, _ in CASES}
 
 
+RERUNS = [  # a command given the file it wrote the first time
+    (["report", "{run}", "--dpi", "30", "--out", "{out}/report.html"], "report.html"),
+    (["compare", "{run}", "--plot", "{out}/mae.png"], "mae.png"),
+    (["compare", "{run}", "--json", "{out}/compare.json"], "compare.json"),
+    (["fit", "--max-points", "20", "--kernel", "exponential", "--method", "trend",
+      "--json", "{out}/fit.json"], "fit.json"),
+]
+
+
+@pytest.mark.parametrize("argv,written", RERUNS, ids=[c[0][0] + " " + c[1] for c in RERUNS])
+def test_a_command_run_again_onto_its_own_output_overwrites_it(argv, written, places, capsys,
+                                                               tmp_path):
+    argv = [a.format(out=tmp_path, **places) for a in argv]
+    for _ in range(2):
+        code, _, err = _run(argv, capsys)
+        assert code == 0, err
+        assert (tmp_path / written).stat().st_size > 0
+
+
+def test_an_existing_output_file_may_be_overwritten_and_a_file_above_it_is_refused(tmp_path):
+    from auvsampler.commands._errors import UsageError
+    from auvsampler.commands._paths import output_file
+
+    old = tmp_path / "track.lsf"
+    old.write_bytes(b"an earlier log")
+    assert output_file(old, "--lsf", "x.lsf", suffixes=(".lsf",)) == old
+    with pytest.raises(UsageError, match="is a file, so nothing can be written under it"):
+        output_file(old / "below.lsf", "--lsf", "x.lsf", suffixes=(".lsf",))
+
+
 @pytest.mark.skipif(os.geteuid() == 0, reason="root may write in any folder")
 def test_an_unwritable_folder_is_refused(places, capsys, tmp_path):
     locked = tmp_path / "locked"

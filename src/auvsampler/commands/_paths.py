@@ -25,8 +25,9 @@ def _nearest_existing(p: Path) -> Path:
 
 
 def _check_writable_location(p: Path, label: str) -> None:
-    """The nearest existing folder above ``p`` must be a folder we may write in."""
-    base = _nearest_existing(p.parent if not p.exists() else p)
+    """The nearest existing folder above ``p`` (or ``p`` itself, when it is an existing folder)
+    must be a folder we may write in."""
+    base = p.absolute() if p.is_dir() else _nearest_existing(p.parent)
     if not base.is_dir():
         raise UsageError(f"{label}: {base} is a file, so nothing can be written under it")
     if not os.access(base, os.W_OK | os.X_OK):
@@ -71,6 +72,8 @@ def output_file(path: str | os.PathLike[str], option: str, example: str,
             raise UsageError(f"{label}: unsupported file type {p.suffix or '(none)'!r}; use one "
                              f"of {', '.join(allowed)}")
     _check_writable_location(p, label)
+    if p.exists() and not os.access(p, os.W_OK):
+        raise UsageError(f"{label}: cannot overwrite it (permission denied)")
     return p
 
 
