@@ -261,6 +261,8 @@ CASES = [
     (["premission", "--out", "{base}/p", "--start", "a=-1,0"], "--start"),
     (["premission", "--out", "{base}/p", "--truth-time", "soon"], "--truth-time"),
     (["premission", "--out", "{base}/p", "--depth-m", "-0.5"], "--depth-m"),
+    (["premission", "--out", "{base}/p", "--depths-m", "0.5,5,10", "--depth-m", "3"],
+     "--depth-m 3 is not one of --depths-m 0.5,5,10"),
     # run
     (["run", "--vehicle", "nobody", "--out", "{base}/r"], "lauv-simulator-1"),
     (["run", "--vehicle", "lauv-simulator-1", "--data", "{corrupt}", "--out", "{base}/r"],

@@ -26,6 +26,8 @@ from auvsampler.mission.premission import (
 from oceanserver import open_field
 from oceanserver.protocol import iso_time
 
+DEFAULT_DEPTH_M = 0.5
+
 NAME = "premission"
 HELP = "prepare a mission: grid and land mask on an ocean field, prior and truth maps"
 
@@ -65,6 +67,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "the one --depth-m)")
     parser.add_argument("--out", metavar="DIR", required=True,
                         help=f"folder for {MISSION_NC} and {MISSION_JSON}")
+    parser.set_defaults(depth_m=None)  # None: not given (0.5 m, or the volume's layers)
     parser.add_argument("--prior", choices=PRIORS, default="model-mean",
                         help="prior mean: mean of the time steps per cell, or one flat value")
     parser.add_argument("--truth-time", metavar="ISO", default=None,
@@ -74,7 +77,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "lauv-simulator-2=0,NY-1)")
 
 
+def _depth_m(args: argparse.Namespace) -> float | None:
+    """The one layer's depth, or None for a volume; ``--depth-m`` that is not one of
+    ``--depths-m`` is refused, as ``grid.depth_m`` in a mission file is."""
+    if args.depths_m is None:
+        return DEFAULT_DEPTH_M if args.depth_m is None else args.depth_m
+    if args.depth_m is not None and args.depth_m not in args.depths_m:
+        raise UsageError(f"--depth-m {args.depth_m:g} is not one of --depths-m "
+                         f"{','.join(f'{d:g}' for d in args.depths_m)} (give one of them, or "
+                         "leave it out: a volume is laid on all of its layers)")
+    return None
+
+
 def run(args: argparse.Namespace) -> int:
+    depth_m = _depth_m(args)
     data = data_file(args.data, "--data") if args.data else default_data_file()
     output_dir(args.out, "--out")
     try:
@@ -84,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
     field = open_field(data)
     try:
         fields = build_mission_fields(field, args.nx, args.ny, args.cell_size_m, args.centre,
-                                      None if args.depths_m else args.depth_m, args.prior,
+                                      depth_m, args.prior,
                                       truth_time, depths_m=args.depths_m)
     except ValueError as exc:
         raise UsageError(f"{exc} (see --centre, --nx, --ny, --cell-size-m, --depth-m, "
