@@ -88,3 +88,13 @@ def test_format_table_marks_missing_values():
 def test_compare_refuses_a_bad_folder(runs, tmp_path, capsys):
     assert main(["compare", str(runs[0]), str(tmp_path / "nope")]) == 2
     assert "nope does not exist" in capsys.readouterr().err
+
+
+def test_a_sweep_seed_folder_is_labelled_with_its_case(tmp_path, capsys):
+    """`runs/<case>/seed-<k>` folders are all named seed-<k>: the case tells them apart."""
+    run = write_demo_run(tmp_path / "runs" / "thesis-sim05" / "seed-0", nx=8, ny=7, legs=3,
+                         n_snapshots=2)
+    js = tmp_path / "rows.json"
+    assert main(["compare", str(run), "--json", str(js)]) == 0
+    capsys.readouterr()
+    assert [r["run"] for r in json.loads(js.read_text())] == ["thesis-sim05/seed-0"]

@@ -216,3 +216,35 @@ def test_aggregate_of_an_existing_folder_matches_hand_computation(tmp_path):
 def test_aggregate_of_a_folder_that_is_no_sweep(tmp_path):
     with pytest.raises(FileNotFoundError, match="not a sweep folder"):
         collect_runs(tmp_path)
+
+
+def test_the_table_prints_short_missions_in_hours_as_they_were_run():
+    table = {"short": {"n": 2, "hours": 0.05}, "long": {"n": 2, "hours": 6.0},
+             "half": {"n": 2, "hours": 2.5}}
+    rows = {line.split()[0]: line.split()[2] for line in format_table(table).splitlines()[1:4]}
+    assert rows == {"short": "0.05", "long": "6", "half": "2.5"}
+
+
+def test_the_usage_shows_out_as_required_and_every_option():
+    from auvsampler.cli import build_parser
+
+    sweep = build_parser()._subparsers._group_actions[0].choices["sweep"]
+    usage = sweep.format_usage()
+    assert "--out DIR [" in usage and "[--out DIR]" not in usage
+    assert "--aggregate-only DIR" in usage
+    for action in sweep._actions:
+        assert any(o in usage for o in action.option_strings or ["SCENARIO"]), action.dest
+
+
+def test_thesis_with_names_says_what_it_adds(tmp_path, capsys):
+    from auvsampler.cli import main
+
+    corrupt = tmp_path / "corrupt.nc"
+    corrupt.write_bytes(b"not netCDF")
+    code = main(["sweep", "--thesis", "default", "thesis-sim05", "no-such-scenario",
+                 "--out", str(tmp_path / "s"), "--data", str(corrupt)])
+    err = capsys.readouterr().err
+    assert code == 2
+    note = next(line for line in err.splitlines() if line.startswith("note: --thesis"))
+    assert "also no-such-scenario" in note
+    assert "default, thesis-sim05 are already among them" in note

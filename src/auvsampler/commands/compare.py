@@ -24,11 +24,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _labels(paths: list[Path]) -> list[str]:
-    """Folder names, made unique with their parent's name when two runs share a name."""
+    """Folder names, with their parent's name when two runs share a name or the folder is a
+    sweep's seed folder (``runs/<case>/seed-<k>``: the case names the run)."""
+    from auvsampler.sweep.plan import SEED_PREFIX
+
     names = [p.resolve().name for p in paths]
     out = []
     for p, n in zip(paths, names, strict=True):
-        out.append(f"{p.resolve().parent.name}/{n}" if names.count(n) > 1 else n)
+        seed_folder = n.startswith(SEED_PREFIX) and n[len(SEED_PREFIX):].isdigit()
+        with_parent = names.count(n) > 1 or seed_folder
+        out.append(f"{p.resolve().parent.name}/{n}" if with_parent else n)
     return out
 
 

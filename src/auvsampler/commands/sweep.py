@@ -28,14 +28,24 @@ HELP = ("run scenarios x seeds x variations on a Dask cluster and summarise them
         "95 % intervals")
 
 
+USAGE = """%(prog)s (SCENARIO ... | --thesis) --out DIR [--seeds N]
+                        [--vary KEY=V1,V2 ...] [--set KEY=VALUE ...] [--hours H]
+                        [--data FILE] [--noise-sd-c X] [--start-jitter-cells R]
+                        [--scheduler ADDRESS] [--workers N] [--rerun-changed]
+                        [--no-progress] [--debug]
+       %(prog)s --aggregate-only DIR"""
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from auvsampler.sweep.plan import DEFAULT_NOISE_SD_C, DEFAULT_START_JITTER_CELLS
+
+    parser.usage = USAGE  # --out is required unless --aggregate-only, which argparse cannot say
 
     parser.add_argument("scenarios", nargs="*", metavar="SCENARIO",
                         help="built-in scenario names or mission TOML files")
     parser.add_argument("--thesis", action="store_true",
                         help="the seed thesis's study: default, its 12 scenarios and the baselines")
-    parser.add_argument("--seeds", type=positive_int, default=10,
+    parser.add_argument("--seeds", type=positive_int, default=10, metavar="N",
                         help="replicates per case: seeds 0..N-1 (default: 10)")
     parser.add_argument("--vary", action="append", default=[], metavar="KEY=V1,V2",
                         help="run every value of a mission-file key (TOML scalars), e.g. "
@@ -43,7 +53,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "grid of combinations")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="set a mission-file key for every run, e.g. grid.nx=30")
-    parser.add_argument("--hours", type=positive_float,
+    parser.add_argument("--hours", type=positive_float, metavar="H",
                         help="mission duration in hours (default: each scenario's)")
     parser.add_argument("--data", metavar="FILE",
                         help="SINMOD or CF z-level netCDF file for every run")
@@ -58,9 +68,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="use a running Dask scheduler, e.g. tcp://127.0.0.1:8786 "
                         "(default: a local cluster)")
-    parser.add_argument("--workers", type=positive_int,
+    parser.add_argument("--workers", type=positive_int, metavar="N",
                         help="worker processes of the local cluster (default: the number of cores)")
-    parser.add_argument("--out", metavar="DIR", help="sweep folder (runs resume in it)")
+    parser.add_argument("--out", metavar="DIR",
+                        help="sweep folder (runs resume in it); required unless --aggregate-only")
     parser.add_argument("--rerun-changed", action="store_true",
                         help="rerun finished runs whose settings differ from this sweep's")
     parser.add_argument("--aggregate-only", metavar="DIR",
@@ -124,6 +135,20 @@ def _terminate_as_interrupt() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
+def _note_thesis_and_names(study: list[str], names: list[str]) -> None:
+    """Say what ``--thesis`` with scenario names runs: the study and the names not in it."""
+    extra = [n for n in names if n not in study]
+    within = [n for n in names if n in study]
+    parts = [f"note: --thesis runs {len(study)} scenarios (default, the thesis's and the "
+             "baselines)"]
+    if extra:
+        parts.append(f"; also {', '.join(extra)}")
+    if within:
+        parts.append(f"; {', '.join(within)} {'is' if len(within) == 1 else 'are'} already "
+                     "among them")
+    print("".join(parts), file=sys.stderr)
+
+
 def run(args: argparse.Namespace) -> int:
     from auvsampler.mission.scenarios import BASELINES, THESIS
     from auvsampler.sweep.execute import execute, open_client, survey, write_manifest
@@ -140,7 +165,10 @@ def run(args: argparse.Namespace) -> int:
         return 0 if n else 1
     scenarios = list(args.scenarios)
     if args.thesis:
-        scenarios = list(dict.fromkeys(["default", *THESIS, *BASELINES, *scenarios]))
+        study = list(dict.fromkeys(["default", *THESIS, *BASELINES]))
+        if scenarios:
+            _note_thesis_and_names(study, scenarios)
+        scenarios = list(dict.fromkeys([*study, *scenarios]))
     if not scenarios:
         raise UsageError("name at least one scenario, or --thesis, or --aggregate-only DIR")
     if not args.out:

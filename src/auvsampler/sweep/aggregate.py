@@ -204,7 +204,7 @@ def format_table(table: dict[str, dict[str, Any]],
     head = ["case", "n", "h", *(METRICS[m][0] for m in metrics)]
     rows = []
     for case, e in table.items():
-        hours = "-" if e.get("hours") is None else f"{e['hours']:.1f}"
+        hours = "-" if e.get("hours") is None else f"{e['hours']:.3g}"
         rows.append([case, str(e["n"]), hours, *(_cell(e, m) for m in metrics)])
     widths = [max(len(r[i]) for r in [head, *rows]) for i in range(len(head))]
     lines = ["  ".join(h.ljust(w) if i == 0 else h.rjust(w)
