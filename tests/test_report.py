@@ -76,3 +76,20 @@ def test_report_speaks_in_words_and_shows_a_compact_config(report):
     for k, line in enumerate(lines[:-1]):
         if line.startswith("[") and not line.startswith("[["):
             assert lines[k + 1].strip() and not lines[k + 1].startswith("["), line  # no empty
+
+
+def test_a_learning_gp_shows_learned_values_in_words_and_not_the_unused_defaults(tmp_path,
+                                                                                 capsys):
+    """The default scenario learns its hyperparameters: the fixed [gp] values are not used."""
+    run_dir = tmp_path / "sim"
+    assert main(["sim", "--hours", "0.2", "--no-progress", "--out", str(run_dir)]) == 0
+    assert main(["report", str(run_dir), "--dpi", "30"]) == 0
+    capsys.readouterr()
+    page = (run_dir / "report.html").read_text(encoding="utf-8")
+    rows = re.findall(r'<tr><th title="(gp\.[^"]*)">([^<]*)</th>', page)
+    keys = [k for k, _ in rows]
+    assert "gp.variance_c2" not in keys and "gp.range_m" not in keys  # unused fixed defaults
+    assert keys.index("gp.learned.variance_c2") < keys.index("gp.premission.variance_c2")
+    labels = dict(rows)
+    assert labels["gp.learned.range_m"] == "GP practical range, learned [m]"
+    assert not re.search(r"(variance_c2|range_m|noise_var_c2):", page)  # no raw key dumps

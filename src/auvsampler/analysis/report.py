@@ -171,11 +171,57 @@ def _flat_items(summary: dict[str, Any]) -> list[tuple[str, Any]]:
     return out
 
 
+GP_PARAMETERS = {  # a hyperparameter's key in the summary -> its words (unit from the key)
+    "variance_c2": "variance",
+    "range_m": "practical range",
+    "vertical_range_m": "vertical practical range",
+    "noise_var_c2": "noise variance",
+    "amplitude_exponent": "amplitude exponent",
+    "offset_c": "mean offset",
+}
+
+
+def _gp_parameter_label(key: str, source: str) -> str:
+    """``GP variance, learned [degC^2]`` from ``variance_c2`` and ``learned``."""
+    unit = human_label(key).partition(" [")[2]
+    words = GP_PARAMETERS.get(key, key.replace("_", " "))
+    return f"GP {words}, {source}" + (f" [{unit}" if unit else "")
+
+
+def _gp_rows(gp: dict[str, Any]) -> list[tuple[str, str, Any]]:
+    """(key, label, value) rows of the model: with online learning the learned values first,
+    then the pre-mission start and the refits; the fixed values only when they were used."""
+    rows: list[tuple[str, str, Any]] = [("gp.kernel", human_label("gp.kernel"), gp.get("kernel"))]
+    learned, start = gp.get("learned"), gp.get("premission")
+    if gp.get("learning") == "online" and isinstance(learned, dict):
+        rows.append(("gp.learning", "GP hyperparameters", "learned online from the samples"))
+        for part, source, values in (("learned", "learned", learned),
+                                     ("premission", "pre-mission estimate", start)):
+            if isinstance(values, dict):
+                rows.extend((f"gp.{part}.{k}", _gp_parameter_label(k, source), v)
+                            for k, v in values.items())
+        refits = gp.get("refits")
+        if isinstance(refits, list):
+            rows.append(("gp.refits", "GP refits during the mission", len(refits)))
+        return rows
+    known = {"kernel", "learning", "learned", "premission", "refits"}
+    rows.extend((f"gp.{k}", human_label(f"gp.{k}"), v) for k, v in gp.items() if k not in known)
+    return rows
+
+
 def _summary_table(summary: dict[str, Any], volume: bool = False) -> str:
     """The summary's rows; for a volume the per-layer lists are left to the layer table."""
     shown = {k: v for k, v in summary.items()
              if k != "per_vehicle" and not (volume and k.endswith("_layers"))}
-    rows = [f"<tr>{_label(k, volume)}{_td(k, v)}</tr>" for k, v in _flat_items(shown)]
+    rows = []
+    for k, v in shown.items():
+        if k == "gp" and isinstance(v, dict):
+            rows.extend(f'<tr><th title="{html.escape(key)}">{html.escape(label)}</th>'
+                        f"{_td(key.rpartition('.')[2], value)}</tr>"
+                        for key, label, value in _gp_rows(v))
+        else:
+            rows.extend(f"<tr>{_label(key, volume)}{_td(key, value)}</tr>"
+                        for key, value in _flat_items({k: v}))
     if not rows:
         return '<p class="note">summary.json is missing or empty.</p>'
     return "<table>" + "".join(rows) + "</table>"
