@@ -160,3 +160,32 @@ def test_samples_have_a_legend_per_vehicle_with_start_and_end(run_dir):
     assert labels == [*run.vehicles, "start", "end"]
     markers = [line.get_marker() for line in fig.axes[0].get_lines()]
     assert markers.count("o") == len(run.vehicles) and markers.count("^") == len(run.vehicles)
+
+
+def test_tracks_of_an_actor_count_its_own_cells_apart_from_its_peers(run_dir, tmp_path):
+    """An actor's run holds its peers' cells but only its own track: the title counts the
+    cells it outlines, and the peers' apart."""
+    import csv
+    import json
+
+    actor = tmp_path / "actor"
+    shutil.copytree(run_dir, actor)
+    for name in ("tracks.csv", "samples.csv"):
+        with open(actor / name, newline="") as f:
+            rows = list(csv.reader(f))
+        vehicle = rows[0].index("vehicle")
+        with open(actor / name, "w", newline="") as f:
+            csv.writer(f).writerows([rows[0], *(r for r in rows[1:] if r[vehicle] == "lauv-1")])
+    summary = json.loads((actor / "summary.json").read_text())
+    summary["vehicles"] = ["lauv-1"]  # as an actor writes it: its own vehicle
+    (actor / "summary.json").write_text(json.dumps(summary))
+    run = RunFolder.load(actor)
+    assert run.vehicles == ["lauv-1"]
+    cells = run.cells
+    own = {(int(a), int(b)) for a, b, v in zip(cells["ix"], cells["iy"], cells["vehicle"],
+                                                strict=True) if v == "lauv-1"}
+    peers = {(int(a), int(b)) for a, b, v in zip(cells["ix"], cells["iy"], cells["vehicle"],
+                                                  strict=True) if v != "lauv-1"}
+    assert own and peers
+    title = track_maps.fig_tracks(run).axes[0].get_title()
+    assert f"{len(own)} cells sampled, {len(peers)} received from peers" in title

@@ -61,6 +61,17 @@ def draw_tracks(ax: Axes, run: RunFolder, until_s: float | None = None) -> list[
     return lines
 
 
+def _cells_note(cells, vehicles: list[str]) -> str:
+    """``N cells sampled`` by the vehicles drawn (the ones outlined), and the cells an actor's
+    run holds from its peers, whose tracks it does not have."""
+    own = np.isin(cells["vehicle"], vehicles)
+    drawn = {(int(a), int(b)) for a, b in zip(cells["ix"][own], cells["iy"][own], strict=True)}
+    others = {(int(a), int(b)) for a, b in zip(cells["ix"][~own], cells["iy"][~own],
+                                                strict=True)}
+    note = f"{len(drawn)} cells sampled"
+    return note + (f", {len(others)} received from peers" if others else "")
+
+
 def fig_tracks(run: RunFolder, norm: Normalize | None = None, layer: int = 0) -> Figure:
     """Every vehicle's track over the truth (or prior), with the cells it sampled in ``layer``
     outlined."""
@@ -96,10 +107,8 @@ def fig_tracks(run: RunFolder, norm: Normalize | None = None, layer: int = 0) ->
     add_colorbar(fig, image, ax, f"temperature [{DEGREE_C}]")
     fig.legend(handles=handles, loc="outside lower center", ncol=min(6, len(handles)),
                fontsize="small", frameon=False)
-    n_cells = len({(int(a), int(b)) for a, b in zip(layer_cells["ix"], layer_cells["iy"],
-                                                      strict=True)})
     ax.set_title(f"{title_prefix(run)}: tracks over the {what.split(' (')[0]}, "
-                 f"{format_hours(run.duration_s)}, {n_cells} cells sampled"
+                 f"{format_hours(run.duration_s)}, {_cells_note(layer_cells, vehicles)}"
                  f"{layer_note(run, layer)}", fontsize="medium")
     return fig
 
