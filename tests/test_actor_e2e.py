@@ -9,6 +9,7 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import faulthandler
+import logging
 import math
 import socket
 import sys
@@ -221,16 +222,21 @@ def assert_no_plan_trouble(out: Path, name: str) -> None:
     assert not [m for m in lsf if isinstance(m, imcpy.FollowRefState) and m.state == frs.TIMEOUT]
     failures = [m.info for m in lsf if isinstance(m, imcpy.PlanControl)
                 and m.type == imcpy.PlanControl.TypeEnum.FAILURE]
-    # the only refusal: the final STOP, after MANDONE had ended the plan
-    assert set(failures) <= {"no plan is running, request ignored"}, failures
+    # no refusal: no STOP is sent once MANDONE has ended the plan
+    assert not failures, failures
 
 
-def test_two_actors_drive_sample_share_and_write_run_folders(tmp_path, mission, ocean, sims):
+def test_two_actors_drive_sample_share_and_write_run_folders(tmp_path, mission, ocean, sims,
+                                                            caplog):
     names = [v.name for v in mission.vehicles]
     fleet = sims(names)
     out = tmp_path / "runs"
+    caplog.set_level(logging.INFO, logger="auvsampler")
     actors = start_actors(mission, names, out, fleet, ocean.address[1], duration_s=0.3 * 3600)
     summaries = {n: a.join() for n, a in actors.items()}
+    # a normal end warns of nothing (neither the actors nor the vehicle-sims)
+    warned = [r.getMessage() for r in caplog.records if r.levelno >= logging.WARNING]
+    assert not warned, warned
     for name, at in actors.items():
         assert at.error is None, at.error
         s = summaries[name]

@@ -125,8 +125,8 @@ class ImcVehicle:
         self._restart_at = None
         self.current = None
         self.references = []
-        logger.warning("%s: the vehicle is done; waiting for the mission to end",
-                       self.system_name)
+        logger.info("%s: the vehicle is done; waiting for the mission to end",
+                    self.system_name)
         self.link._spawn(self.end_plan(), "end-plan")
 
     # -- the plan -----------------------------------------------------------------------------
@@ -255,6 +255,13 @@ class ImcVehicle:
         finally:
             self._restarting = False
 
+    def no_plan_running(self) -> bool:
+        """Our plan has ended and the vehicle's last PlanControlState shows no plan running."""
+        s, pcs = self.link.session, self.link.plan_control_state
+        idle = (imcpy.PlanControlState.StateEnum.READY, imcpy.PlanControlState.StateEnum.BLOCKED)
+        return (pcs is not None and pcs.state in idle
+                and (s is None or s.phase is SessionPhase.ENDED))
+
     async def end_plan(self) -> None:
         """A final Reference with MANDONE, then PlanControl STOP (each answered or not)."""
         s, pos = self.link.session, self.link.position
@@ -268,6 +275,8 @@ class ImcVehicle:
                                            what="plan end after MANDONE")
             except (RuntimeError, TimeoutError) as exc:
                 logger.warning("%s: %s", self.system_name, exc)
+        if self.no_plan_running():
+            return  # MANDONE ended it (or it ended before): a STOP would only be refused
         try:
             req = self.link.stop_plan()
             await self.link.wait_for(imcpy.PlanControl, lambda m: m.request_id == req, 3.0)
