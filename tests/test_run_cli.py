@@ -47,8 +47,9 @@ def _free_udp_port() -> int:
 
 
 @pytest.fixture
-def world(tmp_path):
-    """An ocean server and a vehicle-sim (100x) that announces to a fixed actor port."""
+def world(tmp_path, request):
+    """An ocean server and a vehicle-sim (100x) that announces to a fixed actor port (the
+    vehicle-sim's settings from an indirect parameter)."""
     ocean = ServerThread(SinmodField.open(default_data_file()), port=0)
     ocean.start()
     disc = _free_udp_port()
@@ -57,7 +58,8 @@ def world(tmp_path):
     thread.start()
     sim = VehicleSim(VehicleSimConfig(name=NAME, imc_port=0, discovery_port=0,
                                       announce_ports=(), announce_to=(("127.0.0.1", disc),),
-                                      announce_period_s=1.0, speed_factor=100.0))
+                                      announce_period_s=1.0, speed_factor=100.0,
+                                      **getattr(request, "param", {})))
     asyncio.run_coroutine_threadsafe(sim.start(), loop).result(10)
     mission = tmp_path / "mission.toml"
     mission.write_text(MISSION)
@@ -216,3 +218,65 @@ def test_ctrl_c_during_the_start_up_ends_the_run_in_one_line(tmp_path, after_s):
     assert proc.returncode in (130, -signal.SIGINT), err
     assert "Traceback" not in err
     assert "interrupted" in err.strip().splitlines()[-1]
+
+
+def _option(argv: list[str], name: str, value: str) -> list[str]:
+    """``argv`` with option ``name`` set to ``value``."""
+    k = argv.index(name)
+    return [*argv[:k + 1], value, *argv[k + 2:]]
+
+
+@pytest.mark.parametrize("world", [{"lat_deg": 41.1, "lon_deg": -8.7}], indirect=True,
+                         ids=["at-porto"])  # 2 700 km from the grid
+def test_a_vehicle_far_from_the_grid_is_not_driven_and_it_is_said(world, tmp_path, capsys):
+    argv = [a for a in world if a != "--place"]
+    assert cli.main([*argv, "--hours", "0.05", "--out", str(tmp_path / "far")]) == 1
+    err = capsys.readouterr().err
+    assert "the mission was not begun: lauv-simulator-1 is at 41.10000, -8.70000" in err
+    assert "km from the mission grid" in err and "add --place" in err
+
+
+def test_an_ocean_server_that_never_answers_is_said_and_its_points_counted(world, tmp_path,
+                                                                           capsys):
+    silent = _free_udp_port()  # no TCP server listens there
+    argv = _option(world, "--ocean", f"127.0.0.1:{silent}")
+    out = tmp_path / "silent"
+    assert cli.main([*argv, "--hours", "0.05", "--out", str(out)]) == 1
+    captured = capsys.readouterr()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["per_vehicle"][NAME]["samples"] == 0
+    missed = summary["ocean_samples_missing"]
+    assert missed >= 100  # a sample a second of the 180 s, less the start
+    assert f"ocean samples missed {missed:,}" in captured.out
+    assert (f"no sample was taken: the ocean server at 127.0.0.1:{silent} never answered "
+            f"({missed:,} points missed)") in captured.err
+
+
+def test_a_second_actor_of_the_same_vehicle_does_not_begin(world, tmp_path, capsys):
+    first_disc = world[world.index("--discovery-port") + 1]
+    second_disc = str(_free_udp_port())
+    first = [*world, "--announce-to", f"127.0.0.1:{second_disc}", "--hours", "0.3",
+             "--out", str(tmp_path / "first")]
+    second = [*_option(world, "--discovery-port", second_disc), "--announce-to",
+              f"127.0.0.1:{first_disc}", "--hours", "0.3", "--out", str(tmp_path / "second")]
+    codes: list[int] = []
+    driving = threading.Thread(target=lambda: codes.append(cli.main(first)))
+    driving.start()
+    try:
+        deadline = time.monotonic() + 60
+        while not (tmp_path / "first" / f"agent-{NAME}.log").exists():
+            assert time.monotonic() < deadline, "the first actor did not start"
+            time.sleep(0.1)
+        time.sleep(3.0)  # it has announced itself and listened
+        assert cli.main(second) == 1
+        err = capsys.readouterr().err
+        assert (f"the mission was not begun: another `auvsampler run --vehicle {NAME}`"
+                in err and f"already drives {NAME}" in err)
+    finally:
+        driving.join(120)
+    assert codes == [0]
+    summary = json.loads((tmp_path / "first" / "summary.json").read_text())
+    assert summary["per_vehicle"][NAME]["plan_restarts"] == 0
+    ended = [r for r in read_log(tmp_path / "first" / f"agent-{NAME}.log")
+             if r["k"] == "event" and r["what"] == "plan_ended"]
+    assert not ended  # the second never started a plan on the vehicle

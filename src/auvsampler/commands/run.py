@@ -152,6 +152,8 @@ def run(args: argparse.Namespace) -> int:
         raise Interrupted(f"aborted; resume with --resume --out {out}") from None
     except (RuntimeError, OSError, ValueError) as exc:
         raise RunError(str(exc)) from None
+    if summary is None and actor.refusal is not None:
+        raise RunError(f"the mission was not begun: {actor.refusal}")
     if summary is None:
         again = f"to try again, add --resume --out {out}"
         if (actor.stop_reason or "").startswith("interrupted"):
@@ -163,5 +165,11 @@ def run(args: argparse.Namespace) -> int:
     pv = summary["per_vehicle"][args.vehicle]
     print(f"waypoints reached {pv['waypoints_reached']}, peer cells received "
           f"{pv['peer_cells_received']}, plan restarts {pv['plan_restarts']}")
+    missed = summary.get("ocean_samples_missing", 0)
+    if missed:
+        print(f"ocean samples missed {missed:,} (the ocean server at {args.ocean[0]}:"
+              f"{args.ocean[1]} did not answer for them)")
     print(f"run folder: {out}")
+    if pv["samples"] == 0:
+        raise RunError(f"no sample was taken: {actor.no_samples_reason()}")
     return 0

@@ -42,7 +42,13 @@ from auvsampler.drive.actor_settings import (
     log_file,
     vehicle_log_folders,
 )
-from auvsampler.drive.actor_start import mission_start, vehicle_ready, wait_for_start
+from auvsampler.drive.actor_start import (
+    LISTEN_BEFORE_DRIVING_S,
+    grid_reach,
+    mission_start,
+    vehicle_ready,
+    wait_for_start,
+)
 from auvsampler.imc.link_config import LinkConfig
 from auvsampler.imc.peer_codec import HistoricDataCodec
 from auvsampler.mission.assembly import (
@@ -113,6 +119,10 @@ class MissionActor:
         self._ocean: OceanSampler | None = None
         self._ocean_time: OceanTime | None = None
         self._loaded: tuple[list[dict[str, Any]], ResumeState | None] = ([], None)
+        self.refusal: str | None = None
+        """Why the mission was not begun, when the actor itself declined to drive the vehicle
+        (another actor drives it; the vehicle cannot reach the grid)."""
+        self.link.on_namesake_heard = self._on_namesake
         self.link.add_periodic(self._tick, settings.tick_s, "mission-tick")
 
     # ----------------------------------------------------------------- identity
@@ -270,11 +280,16 @@ class MissionActor:
         assert self.setup is not None
         if not await vehicle_ready(self.link, self.vehicle, self.setup, self.vconfig.start_cell,
                                    place=self.settings.place, resumed=self.resumed is not None,
-                                   finish_requested=self.control.finish_requested):
+                                   finish_requested=self._finishing_or_refused,
+                                   listen_until=self._listen_until):
             return
         start = self.settings.start_posix_s
         if start is not None and self.resumed is None and not await wait_for_start(
-                self.link, start, self.control.finish_requested):
+                self.link, start, self._finishing_or_refused):
+            return
+        if not self.settings.place and self.resumed is None and not self._grid_in_reach():
+            return
+        if self._finishing_or_refused():
             return
         await self._begin_mission()
         await self.control.wait_finish()
@@ -297,6 +312,66 @@ class MissionActor:
         logger.info("%s: mission %s %s at mission time %.0f s (duration %.0f s)",
                     self.system_name, setup.mission.name,
                     "begins" if state is None else "resumes", start.t_s, setup.duration_s)
+
+    def _grid_in_reach(self) -> bool:
+        """A vehicle not placed (no ``--place``) may start outside the grid and drive in; one
+        farther than it can go in the mission is not driven at all."""
+        assert self.setup is not None and self.vsettings is not None
+        pos = self.link.position
+        if pos is None:
+            return True
+        time_left_s = self.setup.duration_s - self.vsettings.start_time_s
+        reach = grid_reach(self.setup, pos.lat_deg, pos.lon_deg, self.vconfig.speed_m_s,
+                           time_left_s)
+        if reach is None:
+            return True
+        grid = self.setup.grid
+        where = (f"{self.name} is at {pos.lat_deg:.5f}, {pos.lon_deg:.5f}, "
+                 f"{reach.distance_m / 1000:,.1f} km from the mission grid (centre "
+                 f"{grid.centre_lat_deg:.5f}, {grid.centre_lon_deg:.5f})")
+        if reach.reachable:
+            logger.warning("%s: %s; it samples once it is inside", self.system_name, where)
+            return True
+        self.refusal = (f"{where}, farther than it can go in the mission "
+                        f"({reach.budget_m / 1000:,.1f} km at {self.vconfig.speed_m_s:g} m/s); "
+                        "start it in the grid, or add --place to move a simulated vehicle to "
+                        "its start cell")
+        return False
+
+    def _finishing_or_refused(self) -> bool:
+        return self.refusal is not None or self.control.finish_requested()
+
+    def _listen_until(self) -> float:
+        """Until when to listen for another actor of the vehicle: from our first Announce."""
+        since = self.link.first_announce_s
+        return math.inf if since is None else since + LISTEN_BEFORE_DRIVING_S
+
+    def _on_namesake(self, imc_ports: list[int]) -> None:
+        """Another actor of this vehicle announced itself: one that has listened
+        :data:`LISTEN_BEFORE_DRIVING_S` without hearing another keeps the vehicle, a newer one
+        does not begin."""
+        other = (f"another `auvsampler run --vehicle {self.name}` ({self.system_name} on IMC "
+                 f"port {imc_ports[0]})")
+        if self._active or time.monotonic() >= self._listen_until():
+            logger.warning("%s: %s has started; this one keeps %s (the other does not begin)",
+                           self.system_name, other, self.name)
+        elif self.refusal is None:
+            self.refusal = (f"{other} already drives {self.name}; stop it first, or give "
+                            "another --vehicle")
+
+    def no_samples_reason(self) -> str:
+        """Why the vehicle took no sample, in words (for a mission that ended with none)."""
+        ocean, s = self._ocean, self.settings
+        server = f"the ocean server at {s.ocean_host}:{s.ocean_port}"
+        if ocean is None or (ocean.answered == 0 and ocean.missing == 0):
+            return "the mission ended before its first sample was due"
+        if ocean.answered == 0:
+            return (f"{server} never answered ({ocean.missing:,} points missed); start "
+                    "`auvsampler oceanserver` there, or give --ocean HOST:PORT")
+        if ocean.outside == ocean.answered:
+            return (f"{server} had no value at any of the {ocean.answered:,} points the vehicle "
+                    "passed (outside its data, or on land)")
+        return "no point the vehicle passed was in one of the mission's depth layers"
 
     # ----------------------------------------------------------------- inputs
     def _on_arrival(self) -> None:
@@ -335,13 +410,16 @@ class MissionActor:
             self.records.event(self.mission_time_s, what, **info)
 
     def _finishing_or_asked(self) -> bool:
-        return self._finishing or self.control.finish_requested()
+        return self._finishing or self._finishing_or_refused()
 
     # ----------------------------------------------------------------- the end
     async def _finish(self) -> dict[str, Any] | None:
         self._finishing = True
+        if self._ocean is not None:
+            self._ocean.give_up()  # no value is taken from now on: what still waits is missed
         if not self._active or self.mission_clock is None or self.setup is None:
-            logger.warning("%s: the mission never began", self.system_name)
+            if self.refusal is None:
+                logger.warning("%s: the mission never began", self.system_name)
             self._die()
             return None
         runner = self.runner

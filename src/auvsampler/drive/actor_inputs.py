@@ -22,7 +22,7 @@ from imcpy.decorators import Subscribe
 
 from auvsampler.imc.followref_session import FollowRefSession
 from auvsampler.imc.link_config import LinkConfig
-from auvsampler.imc.messages import Position
+from auvsampler.imc.messages import ANY_ENTITY, BROADCAST_ID, Position
 from auvsampler.imc.vehicle_link import VehicleLink
 from auvsampler.mission.links import LinkModel
 from auvsampler.mission.runner import MissionRunner
@@ -138,9 +138,27 @@ class ActorLink(VehicleLink):
         super().__init__(config, vehicle_name, reference_resend_s=1.0, start_retry_s=3.0)
         self.port: ImcVehicle | None = None
         self.inputs: ActorInputs | None = None
+        self.namesake_ports: list[int] = []
+        """IMC ports of other actors of this vehicle (same name and id) heard so far."""
+        self.on_namesake_heard: Callable[[list[int]], None] | None = None
 
     def attach(self, port: ImcVehicle, inputs: ActorInputs) -> None:
         self.port, self.inputs = port, inputs
+
+    def on_namesake(self, imc_ports: list[int]) -> None:
+        """A second actor of this vehicle: answer it with our Announce at once (so it learns
+        of us before it drives the vehicle), and tell the actor, once per process."""
+        new = [p for p in imc_ports if p not in self.namesake_ports]
+        if not new:
+            return
+        self.namesake_ports.extend(new)
+        logger.info("%s: another actor of this vehicle announces itself on IMC port %s",
+                    self.system_name, ", ".join(map(str, new)))
+        announce = self._build_announce()
+        self._stamp(announce, BROADCAST_ID, ANY_ENTITY, True)
+        self._sendto(imcpy.Packet.serialize(announce), [("127.0.0.1", p) for p in new])
+        if self.on_namesake_heard is not None:
+            self.on_namesake_heard(new)
 
     def on_position(self, position: Position) -> None:
         if self.inputs is not None:

@@ -12,6 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from auvsampler.grid import Cell
+from auvsampler.imc.messages import distance_m
 from auvsampler.imc.vehicle_link import VehicleLink
 from auvsampler.mission.assembly import MissionSetup, VehicleSettings
 from auvsampler.runs.resume import ResumeState
@@ -61,17 +62,55 @@ async def wait_clock_rate(link: VehicleLink) -> None:
                        link.system_name)
 
 
+LISTEN_BEFORE_DRIVING_S = 1.5
+"""Wall seconds an actor listens after it first announces itself before it moves the vehicle:
+another actor of the same vehicle answers its Announce at once (see ``ActorLink``). One that
+has listened this long without hearing another is the vehicle's actor from then on."""
+
+
 async def vehicle_ready(link: VehicleLink, vehicle: ImcVehicle, setup: MissionSetup,
                         start_cell: Cell, *, place: bool, resumed: bool,
-                        finish_requested: Callable[[], bool]) -> bool:
-    """Wait for the vehicle, place it (with ``place``) and learn its clock rate; False when
-    finishing was asked first."""
+                        finish_requested: Callable[[], bool],
+                        listen_until: Callable[[], float] = lambda: 0.0) -> bool:
+    """Wait for the vehicle, and until ``listen_until()`` (monotonic seconds), place it (with
+    ``place``) and learn its clock rate; False when finishing was asked first (also by another
+    actor of the vehicle heard meanwhile)."""
     if not await wait_for_vehicle(link, vehicle.name, finish_requested):
         return False
+    while time.monotonic() < listen_until():
+        if finish_requested():
+            return False
+        await asyncio.sleep(0.05)
     if place:
         await place_vehicle(vehicle, setup, start_cell, resumed)
     await wait_clock_rate(link)
     return not finish_requested()
+
+
+@dataclass(frozen=True)
+class GridReach:
+    """How far a vehicle outside the mission grid is from it, and whether it can get there."""
+
+    distance_m: float
+    """From the vehicle to the nearest point of the grid (approximately: its centre's distance
+    less half the grid's diagonal)."""
+    budget_m: float
+    """What the vehicle can travel in the mission time left."""
+
+    @property
+    def reachable(self) -> bool:
+        return self.distance_m < self.budget_m
+
+
+def grid_reach(setup: MissionSetup, lat_deg: float, lon_deg: float, speed_m_s: float,
+               time_left_s: float) -> GridReach | None:
+    """None when the vehicle is in the mission grid; else how far away it is."""
+    grid = setup.grid
+    if grid.cell_of_latlon(lat_deg, lon_deg) is not None:
+        return None
+    half_diagonal_m = 0.5 * math.hypot(grid.nx, grid.ny) * grid.cell_size_m
+    to_centre_m = distance_m(lat_deg, lon_deg, grid.centre_lat_deg, grid.centre_lon_deg)
+    return GridReach(max(0.0, to_centre_m - half_diagonal_m), speed_m_s * max(0.0, time_left_s))
 
 
 MAX_FIX_GAP_WALL_S = 10.0

@@ -57,6 +57,17 @@ CLOSE_TIMEOUT_S = 5.0
 _M = TypeVar("_M", bound=imcpy.Message)
 
 
+def announced_udp_ports(services: str) -> list[int]:
+    """The ports of the ``imc+udp://HOST:PORT/`` services of an Announce."""
+    ports = []
+    for service in services.split(";"):
+        scheme, _, rest = service.strip().partition("://")
+        port = rest.rstrip("/").rpartition(":")[2]
+        if scheme == "imc+udp" and port.isdigit():
+            ports.append(int(port))
+    return ports
+
+
 class _Datagrams(asyncio.DatagramProtocol):
     def __init__(self, actor: LoopbackActor, channel: str):
         self.actor = actor
@@ -279,6 +290,10 @@ class LoopbackActor(NodeDiscovery, IMCBase):
             if isinstance(msg, imcpy.Announce) and msg.sys_name != self.system_name:
                 logger.warning("%s: system %r announces our IMC id 0x%04X", self.system_name,
                                msg.sys_name, self.imc_id)
+            elif isinstance(msg, imcpy.Announce):
+                ports = announced_udp_ports(msg.services)
+                if ports and self._port_imc not in ports:  # not our own Announce come back
+                    self.on_namesake(ports)
             return
         if channel == "discovery" and not isinstance(msg, imcpy.Announce):
             return
@@ -288,6 +303,10 @@ class LoopbackActor(NodeDiscovery, IMCBase):
         if not self.accept_message(msg, addr):
             return
         self.post_message(msg)
+
+    def on_namesake(self, imc_ports: list[int]) -> None:
+        """Hook: another system with our name and IMC id announces itself (listening on
+        ``imc_ports``): a second process of the same identity."""
 
     def post_message(self, msg: imcpy.Message) -> None:
         super().post_message(msg)

@@ -8,6 +8,7 @@ received; here are the lookups into it and the UDP destinations of a node.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -83,12 +84,17 @@ class NodeDiscovery:
         a.src_ent = self.entities.get("Service Announcer", ENTITY_ANNOUNCER)
         return a
 
+    first_announce_s: float | None = None
+    """When the first Announce went out (monotonic seconds); None before."""
+
     def _send_announce(self) -> None:
         if self._port_imc is None:
             return
         a = self._build_announce()
         self._stamp(a, BROADCAST_ID, ANY_ENTITY, True)
         self._sendto(imcpy.Packet.serialize(a), self.announce_targets())
+        if self.first_announce_s is None:
+            self.first_announce_s = time.monotonic()
 
     def announce_to_node(self, node: IMCNode) -> None:
         """Send our Announce straight to a node's IMC port (speeds up mutual discovery)."""

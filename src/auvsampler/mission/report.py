@@ -10,7 +10,7 @@ def format_summary(summary: dict[str, Any]) -> str:
     lines = [
         f"scenario {summary['scenario']}  seed {summary['seed']}  "
         f"communication {summary.get('communication', '?')}",
-        f"simulated {summary['sim_seconds'] / 3600:.1f} h in {summary['wall_seconds']:.2f} s "
+        f"simulated {summary['sim_seconds'] / 3600:.3g} h in {summary['wall_seconds']:.2f} s "
         f"wall ({summary.get('speedup_vs_real_time', 0):,.0f} x real time)",
         "",
         f"{'model':<20} {'MAE C':>9} {'RMSE C':>9} {'hotspot C':>10} {'time-mean':>10} "

@@ -5,8 +5,9 @@ stands in for the vehicle's sensor, and a point's value does not depend on when 
 for: when the server cannot be reached within ``timeout_s`` the points go back to the head of
 the queue and are asked for again once it answers (the
 :class:`~oceanserver.client.OceanClient` reconnects with backoff by itself), so a restarted
-server loses nothing. Points are dropped (counted in ``missing``) only beyond ``max_pending``
-(the oldest first) or when the server answers a request with an error.
+server loses nothing. Points are dropped (counted in ``missing``) beyond ``max_pending`` (the
+oldest first), when the server answers a request with an error, and when the mission ends
+with points still waiting for it (:meth:`OceanSampler.give_up`).
 """
 
 from __future__ import annotations
@@ -49,6 +50,12 @@ class OceanSampler:
         self._stopped = False
         self.available = True
         self.missing = 0
+        """Points that got no value: dropped, refused, or still waiting at the end."""
+        self.answered = 0
+        """Points the server gave a value for (NaN included: outside its data)."""
+        self.outside = 0
+        """Points the server answered with no value (NaN: outside its data or on land)."""
+        self._in_flight = 0
 
     def submit(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
                depth_m: np.ndarray) -> None:
@@ -66,6 +73,14 @@ class OceanSampler:
             self.missing += overflow
         if len(self._pending):
             self._wake.set()
+
+    def give_up(self) -> None:
+        """The mission ends: the points still waiting for the server (queued or asked for) are
+        missed, and counted so; then :meth:`stop`."""
+        if not self._stopped:
+            self.missing += len(self._pending) + self._in_flight
+            self._in_flight = 0
+        self.stop()
 
     def stop(self) -> None:
         """End :meth:`run` (also when a cancellation got lost: Python 3.11's wait_for, used by
@@ -89,14 +104,19 @@ class OceanSampler:
     async def _request(self, batch: np.ndarray) -> None:
         times, lat, lon, depth = batch[:, 0], batch[:, 1], batch[:, 2], batch[:, 3]
         points = np.column_stack([lat, lon, depth, self.time_of(times)])
+        self._in_flight = len(batch)
         try:
             res = await self.client.sample(["temperature"], points)
         except (OceanServerError, ValueError) as exc:
+            self._in_flight = 0
+            if self._stopped:
+                return
             self.missing += len(batch)
             logger.warning("ocean server refused %d points, they are missed: %s",
                            len(batch), exc)
             return
         except (OceanServerUnavailable, OSError) as exc:
+            self._in_flight = 0
             if self._stopped:
                 return
             self._queue(batch, self._pending)
@@ -108,11 +128,16 @@ class OceanSampler:
                     self.on_state(False, str(exc))
             await asyncio.sleep(self.retry_s)
             return
+        self._in_flight = 0
+        if self._stopped:
+            return  # given up meanwhile: these points are counted missed
         if not self.available:
             self.available = True
             logger.warning("ocean server answers again")
             if self.on_state is not None:
                 self.on_state(True, "")
         values = np.asarray(res.values["temperature"], float)
+        self.answered += len(values)
+        self.outside += int(np.count_nonzero(~np.isfinite(values)))
         if self.on_values is not None:
             self.on_values(times, lat, lon, depth, values)

@@ -185,8 +185,8 @@ class ImcVehicle:
                 or self.done):  # ended by us: the vehicle is done
             return
         self.event("plan_ended", outcome=session.outcome, info=session.info)
-        logger.warning("%s: plan ended (%s: %s)", self.system_name, session.outcome,
-                       session.info)
+        logger.warning("%s: plan ended (%s%s)", self.system_name, session.outcome,
+                       f": {session.info}" if session.info else "")
         if not self.held:
             self._restart_at = time.monotonic() + self.restart_delay_s
 
@@ -299,8 +299,9 @@ class ImcVehicle:
                     self.event("placed", lat_deg=lat_deg, lon_deg=lon_deg)
                     return True
                 await asyncio.sleep(0.05)
-        logger.warning("%s: vehicle did not move to %.6f, %.6f within %.0f s", self.system_name,
-                       lat_deg, lon_deg, self.place_timeout_s)
+        if not self.finishing():
+            logger.warning("%s: vehicle did not move to %.6f, %.6f within %.0f s",
+                           self.system_name, lat_deg, lon_deg, self.place_timeout_s)
         return False
 
     async def place_back_if_moved(self) -> None:
