@@ -141,3 +141,40 @@ def test_missions_longer_than_the_data_hold_the_last_step() -> None:
     assert summary["sampling_time_clamped"] is False
     late = small("default", 0.1, truth__sampling="evolving", truth__start="2016-01-14T01:58:00")
     assert run_mission(late).summary["sampling_time_clamped"] is True
+
+
+def test_on_a_terminal_sim_names_each_start_up_stage_before_the_progress_bar(tmp_path: Path):
+    """A volume's set-up takes a while: the user reads what it is doing, first thing."""
+    import fcntl
+    import os
+    import pty
+    import struct
+    import subprocess
+    import sys
+    import termios
+
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))  # 100 columns
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "auvsampler", "sim", "volume", "--hours", "0.05", "--out",
+         str(tmp_path / "run")], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+        stderr=slave, cwd=tmp_path)
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            chunk = os.read(master, 4096)
+        except OSError:  # the child closed the terminal
+            break
+        if not chunk:
+            break
+        chunks.append(chunk)
+    assert proc.wait(120) == 0
+    os.close(master)
+    text = b"".join(chunks).decode()
+    stages = ["sim volume: reading the mission", "sim volume: opening samples_2016.01.14.nc",
+              "sim volume: laying out the 50 x 50 grid in 6 layers: land, prior and truth",
+              "sim volume: the pre-mission estimate of the GP's hyperparameters"]
+    at = [text.find(s) for s in stages]
+    assert -1 not in at and at == sorted(at), text[:600]
+    assert at[-1] < text.find("0.0/0.1 h")  # all before the bar's first line

@@ -39,7 +39,14 @@ def _default_out(scenario: str, seed: int) -> Path:
     return out
 
 
+def _says_stages(args: argparse.Namespace) -> bool:
+    """Start-up stages are told on a terminal, with the progress bar."""
+    return not args.no_progress and sys.stderr.isatty()
+
+
 def run(args: argparse.Namespace) -> int:
+    if _says_stages(args):  # the first word before the imports, within about a second
+        print(f"sim {args.scenario}: reading the mission ...", file=sys.stderr, flush=True)
     from tqdm import tqdm
 
     from auvsampler.drive.simulated import run_mission
@@ -65,17 +72,24 @@ def run(args: argparse.Namespace) -> int:
               "communication.loss_probability in a mission file, or use `auvsampler sweep`)",
               file=sys.stderr)
     bar = None
-    if not args.no_progress:
-        bar = tqdm(total=round(mission.duration_h, 2), unit="h", desc=f"sim {mission.name}",
-                   file=sys.stderr, bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} h "
-                   "[{elapsed}<{remaining}]")
+
+    def stage(what: str) -> None:
+        if _says_stages(args):
+            print(f"sim {mission.name}: {what} ...", file=sys.stderr, flush=True)
 
     def progress(t_s: float, end_s: float) -> None:
-        if bar is not None:
-            bar.update(round(t_s / 3600.0, 2) - bar.n)
+        nonlocal bar
+        if args.no_progress:
+            return
+        if bar is None:  # the set-up is done: the mission's hours from here
+            bar = tqdm(total=round(mission.duration_h, 2), unit="h", desc=f"sim {mission.name}",
+                       file=sys.stderr, bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} h "
+                       "[{elapsed}<{remaining}]")
+        bar.update(round(t_s / 3600.0, 2) - bar.n)
 
     try:
-        result = run_mission(mission, out, overwrite=args.overwrite, progress=progress)
+        result = run_mission(mission, out, overwrite=args.overwrite, progress=progress,
+                             stage=stage)
     except KeyboardInterrupt:
         if bar is not None:
             bar.close()

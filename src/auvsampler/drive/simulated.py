@@ -50,17 +50,25 @@ class Simulation:
 
     def __init__(self, mission: MissionConfig, out_dir: str | Path | None = None, *,
                  overwrite: bool = False,
-                 progress: Callable[[float, float], None] | None = None) -> None:
+                 progress: Callable[[float, float], None] | None = None,
+                 stage: Callable[[str], None] | None = None) -> None:
         self.out_dir = None if out_dir is None else Path(out_dir)
         self.overwrite = overwrite
         self.progress = progress
-        self.setup: MissionSetup = open_mission(mission)
+        self.stage = stage or (lambda _: None)
+        """Told each start-up step in words as it begins."""
+        # The GP's products are small; BLAS threads only contend with each other there (on a
+        # busy machine the pre-mission estimate took 17-27 s with them, 0.5 s without).
+        with threadpool_limits(limits=1):
+            self.setup: MissionSetup = open_mission(mission, stage=self.stage)
         self.mission = self.setup.mission
         self.writer: RunWriter | None = None
         self.runner: MissionRunner | None = None
 
     def _assemble(self) -> None:
         setup, out = self.setup, self.setup.mission.output
+        if setup.mission.gp.learning == "online":
+            self.stage("the pre-mission estimate of the GP's hyperparameters")
         self.clock = SimClock(self._advance)
         self.sensor = FieldSensor(setup.field, OceanTime(setup))
         self.carrier = InProcessCarrier(self.clock)
@@ -95,7 +103,8 @@ class Simulation:
 
     def run(self) -> SimulationResult:
         wall0 = time.perf_counter()
-        self._assemble()  # before the run folder exists: a bad set-up leaves nothing
+        with threadpool_limits(limits=1):
+            self._assemble()  # before the run folder exists: a bad set-up leaves nothing
         if self.out_dir is not None:
             self.writer = RunWriter(self.out_dir, overwrite=self.overwrite)
             for recorder in self.recorders.values():
@@ -147,6 +156,8 @@ def _write_json_atomic(path: Path, data: dict[str, Any]) -> None:
 
 def run_mission(mission: MissionConfig, out_dir: str | Path | None = None, *,
                 overwrite: bool = False,
-                progress: Callable[[float, float], None] | None = None) -> SimulationResult:
+                progress: Callable[[float, float], None] | None = None,
+                stage: Callable[[str], None] | None = None) -> SimulationResult:
     """Simulate one mission and (when ``out_dir`` is given) write its run folder."""
-    return Simulation(mission, out_dir, overwrite=overwrite, progress=progress).run()
+    return Simulation(mission, out_dir, overwrite=overwrite, progress=progress,
+                      stage=stage).run()

@@ -148,17 +148,25 @@ class MissionSetup:
         return self._model_builder
 
 
-def open_mission(mission: MissionConfig, duration_s: float | None = None) -> MissionSetup:
+def open_mission(mission: MissionConfig, duration_s: float | None = None, *,
+                 stage: Callable[[str], None] | None = None) -> MissionSetup:
     """Open the mission's field, lay its grid, prior and truth, fit the GP (``[gp] fit``) and
-    resolve its vehicles; a vehicle starting on land or a non-positive duration is refused."""
+    resolve its vehicles; a vehicle starting on land or a non-positive duration is refused.
+    ``stage`` is told each step in words as it begins (for a progress line)."""
+    say = stage or (lambda _: None)
+    say(f"opening {mission.data_path().name}")
     with _NETCDF_LOCK:
         field = open_field(mission.data_path())
     g = mission.grid
+    layers = "" if len(g.depths_m) == 1 else f" in {len(g.depths_m)} layers"
+    say(f"laying out the {g.nx} x {g.ny} grid{layers}: land, prior and truth")
     fields = build_mission_fields(
         field, nx=g.nx, ny=g.ny, cell_size_m=g.cell_size_m,
         centre_latlon_deg=g.centre_latlon_deg, depth_m=g.depth_m, prior=mission.prior,
         truth_time_posix_s=mission.truth.time_posix_s(), depths_m=g.depths_m,
     )
+    if mission.gp.fit:
+        say("fitting the GP's hyperparameters to the ocean model")
     gp, fit = mission.gp.resolved(fields.grid, fields.steps_c, mission.prior)
     try:
         gp.check_grid(fields.grid)
