@@ -291,6 +291,10 @@ CASES = [
     (["oceanserver", "--port", "70000"], "--port"),
     (["oceanserver", "--port", "-1"], "--port"),
     (["oceanserver", "--max-line-bytes", "10"], "--max-line-bytes"),
+    # export
+    (["export", "{missing}"], "does not exist"),
+    (["export", "{file}"], "is a file"),
+    (["export", "{dir}"], "grid.json is missing"),
     # neptus-log
     (["neptus-log", "{missing}"], "does not exist"),
     (["neptus-log", "{file}"], "is a file"),

@@ -100,6 +100,14 @@ def test_a_short_mission_then_more_of_it_resumed(world, tmp_path, capsys):
     assert "run folder:" in printed and "plan restarts 0" in printed
     first = json.loads((out / "summary.json").read_text())
     assert first["sim_seconds"] == 180.0 and first["resumes"] == 0
+    # the CF netCDF files, written in a child process at the end
+    import netCDF4
+
+    with netCDF4.Dataset(out / "samples.nc") as nc:
+        assert nc.dimensions["obs"].size == first["per_vehicle"][NAME]["samples"]
+        assert list(nc["vehicle"][:]) == [NAME]
+    with netCDF4.Dataset(out / "map.nc") as nc:
+        assert nc["estimate"].comment.startswith(f"the onboard map of {NAME}")
     # the IMC log folder in DUNE's layout: gzipped at the end, with its IMC.xml
     imc = out / f"imc-{NAME}"
     assert sorted(p.name for p in imc.iterdir()) == ["Data.lsf.gz", "IMC.xml.gz"]
@@ -113,6 +121,8 @@ def test_a_short_mission_then_more_of_it_resumed(world, tmp_path, capsys):
     assert cli.main([*world, "--resume", "--hours", "0.3", "--out", str(out)]) == 0
     second = json.loads((out / "summary.json").read_text())
     assert second["sim_seconds"] == 1080.0 and second["resumes"] == 1
+    with netCDF4.Dataset(out / "samples.nc") as nc:  # written again, the whole mission
+        assert nc.dimensions["obs"].size == second["per_vehicle"][NAME]["samples"]
     pv1, pv2 = first["per_vehicle"][NAME], second["per_vehicle"][NAME]
     assert pv2["samples"] > pv1["samples"] and pv2["observations"] > pv1["observations"]
     assert pv2["waypoints_reached"] >= pv1["waypoints_reached"]

@@ -30,6 +30,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from auvsampler.apart import call_apart
 from auvsampler.drive.actor_control import MissionControl
 from auvsampler.drive.actor_inputs import ActorInputs, ActorLink
 from auvsampler.drive.actor_memory import release_free_heap
@@ -62,6 +63,7 @@ from auvsampler.mission.ocean_time import OceanTime
 from auvsampler.mission.open_apart import open_mission_apart
 from auvsampler.mission.runner import MissionRunner
 from auvsampler.mission.summary import vehicle_mission_summary
+from auvsampler.runs.export import export_run
 from auvsampler.runs.resume import ResumeState
 from auvsampler.vehicles.imc.carrier import ImcCarrier
 from auvsampler.vehicles.imc.ocean import OceanSampler
@@ -434,8 +436,18 @@ class MissionActor:
         self._active = False
         if self._ocean is not None:
             self._ocean.stop()
+        await asyncio.to_thread(self._export)
         logger.info("%s: mission ended (%s) at %.0f s", self.system_name, reason, t_end)
         return summary
+
+    def _export(self) -> None:
+        """map.nc and samples.nc of the finished run folder, written in a child process (no
+        netCDF library loads here); a failure is said, the folder is complete without them."""
+        try:
+            call_apart(export_run, self.out_dir, what="writing map.nc and samples.nc")
+        except (RuntimeError, OSError, ValueError) as exc:
+            logger.warning("%s: no map.nc and samples.nc (%s); write them with `auvsampler "
+                           "export %s`", self.system_name, exc, self.out_dir)
 
     def _summary(self, t_end: float) -> dict[str, Any]:
         assert self.runner is not None and self.setup is not None

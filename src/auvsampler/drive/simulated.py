@@ -27,6 +27,7 @@ from auvsampler.mission.config import MissionConfig, mission_to_toml
 from auvsampler.mission.ocean_time import OceanTime
 from auvsampler.mission.runner import MissionRunner
 from auvsampler.mission.summary import fleet_summary
+from auvsampler.runs.export import export_run
 from auvsampler.runs.layout import SUMMARY_FILE
 from auvsampler.runs.recorder import RunRecorder
 from auvsampler.runs.writer import RunWriter
@@ -119,6 +120,8 @@ class Simulation:
         if self.writer is not None:
             # Last, so a folder with a summary is a finished run.
             _write_json_atomic(self.writer.path / SUMMARY_FILE, summary)
+            self.stage("writing map.nc and samples.nc")
+            export_run(self.writer.path)
         return SimulationResult(summary, self.out_dir, self.runner.metrics_rows)
 
     def _run(self, wall0: float) -> dict[str, Any]:

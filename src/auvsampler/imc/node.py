@@ -30,11 +30,11 @@ from collections.abc import Awaitable, Callable, Iterable
 from typing import Any, TypeVar
 
 import imcpy
-from imcpy.actors import IMCBase
 from imcpy.decorators import Periodic, RunOnce, Subscribe
 from imcpy.exception import AmbiguousKeyError
 
 from auvsampler.imc.actor_tasks import ActorTasks
+from auvsampler.imc.imcpy_base import IMCBase
 from auvsampler.imc.link_config import (
     DUNE_DISCOVERY_PORTS,
     ENTITY_ANNOUNCER,

@@ -34,6 +34,8 @@ Layout (all times ``time_s`` are mission seconds; temperatures in degrees Celsiu
                       NaN where a model has no snapshot at that time; with volume fields:
                       (k, n_layers, nx, ny)
     summary.json      the caller's summary dict (scenario, seed, mae_final, per_vehicle, ...)
+    map.nc, samples.nc  the map and the samples as CF netCDF, written from the files above at
+                      the end (:mod:`auvsampler.runs.export`)
 
 ``layer`` indexes grid.json's ``depths_m`` (0 for a one-layer grid); folders written before the
 column existed read as layer 0, and before ``holder``, ``via`` and ``received_s`` as "", "" and
