@@ -20,7 +20,8 @@ from auvsampler.runs.layout import FIELDS_FILE, SNAPSHOTS_FILE
 from auvsampler.runs.reader import RunFolder
 
 ROOT = Path(__file__).resolve().parents[1]
-ALL_FIGURES = {"fields", "samples", "tracks", "prediction", "sd", "error", "metrics"}
+ALL_FIGURES = {"fields", "samples", "tracks", "prediction", "sd", "error", "metrics", "measured",
+               "calibration"}
 
 
 @pytest.fixture(scope="module")
@@ -116,7 +117,7 @@ def test_real_mission_without_truth_or_snapshots(tmp_path, capsys):
     np.savez(run_dir / FIELDS_FILE, **fields)
     (run_dir / SNAPSHOTS_FILE).unlink()
     result = plots.save_figures(RunFolder.load(run_dir), tmp_path / "f", dpi=50)
-    assert set(result.skipped) == {"prediction", "sd", "error"}
+    assert set(result.skipped) == {"prediction", "sd", "error", "calibration"}
     assert "no GP snapshot" in result.skipped["prediction"]
     assert {"fields", "tracks", "samples", "metrics"} <= set(result.written)
     assert main(["plot", str(run_dir), "--out", str(tmp_path / "g"), "--animate"]) == 2
@@ -189,3 +190,37 @@ def test_tracks_of_an_actor_count_its_own_cells_apart_from_its_peers(run_dir, tm
     assert own and peers
     title = track_maps.fig_tracks(run).axes[0].get_title()
     assert f"{len(own)} cells sampled, {len(peers)} received from peers" in title
+
+
+def test_measured_temperature_is_drawn_per_vehicle_against_time(run_dir):
+    from auvsampler.analysis.check_figures import fig_measured
+
+    run = RunFolder.load(run_dir)
+    fig = fig_measured(run)
+    panels = [ax for ax in fig.axes if ax.get_title(loc="left")]
+    assert [ax.get_title(loc="left").split(":")[0] for ax in panels] == run.vehicles
+    for ax, vehicle in zip(panels, run.vehicles, strict=True):
+        rows = run.samples.select("vehicle", vehicle)
+        (line,) = ax.get_lines()
+        np.testing.assert_allclose(line.get_xdata(), rows["time_s"] / 3600.0)
+        np.testing.assert_allclose(line.get_ydata(), rows["value_c"])
+
+
+def test_calibration_compares_the_final_map_with_the_truth_and_its_sd(run_dir):
+    from auvsampler.analysis.check_figures import fig_calibration
+
+    run = RunFolder.load(run_dir)
+    t, mean, sd = run.snapshots.last("combined")
+    ok = np.isfinite(mean) & np.isfinite(run.truth_c) & (sd > 0)
+    z = (mean[ok] - run.truth_c[ok]) / sd[ok]
+    fig = fig_calibration(run)
+    left, right = fig.axes
+    one_to_one = next(line for line in left.get_lines() if line.get_label() == "1:1")
+    x, y = one_to_one.get_data()
+    np.testing.assert_allclose(x, y)
+    assert f"{int(ok.sum()):,} sea cells" in left.get_title()
+    assert f"{100 * np.mean(np.abs(z) <= 1):.0f} % within 1 sd" in right.get_title()
+    no_truth = RunFolder.load(run_dir)
+    no_truth.truth_c = np.full_like(no_truth.truth_c, np.nan)
+    with pytest.raises(plots.NothingToPlotError, match="no true field"):
+        fig_calibration(no_truth)

@@ -220,7 +220,8 @@ def write_volume_run(path: Path, depths_m: tuple[float, ...] = DEPTHS_M, nx: int
 
 
 # -- figures ------------------------------------------------------------------------------------
-ONE_LAYER_FIGURES = {"fields", "samples", "tracks", "prediction", "sd", "error", "metrics"}
+ONE_LAYER_FIGURES = {"fields", "samples", "tracks", "prediction", "sd", "error", "metrics",
+                     "measured", "calibration"}
 VOLUME_FIGURES = ONE_LAYER_FIGURES | {"layers", "sections", "profiles"}
 
 

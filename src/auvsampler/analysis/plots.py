@@ -18,6 +18,7 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
+from auvsampler.analysis.check_figures import fig_calibration, fig_measured
 from auvsampler.analysis.depth_views import fig_profiles, fig_sections
 from auvsampler.analysis.field_maps import fig_error, fig_fields, fig_prediction, fig_sd
 from auvsampler.analysis.layer_maps import fig_layers, layer_figure_names, layer_groups
@@ -34,6 +35,8 @@ FIGURES: dict[str, Callable[..., Figure]] = {
     "sd": fig_sd,
     "error": fig_error,
     "metrics": fig_metrics,
+    "measured": fig_measured,
+    "calibration": fig_calibration,
 }
 VOLUME_FIGURES: dict[str, Callable[..., Figure]] = {
     "sections": fig_sections,

@@ -30,6 +30,11 @@ CAPTIONS = {
     "error": "Prediction minus truth (red: predicted too warm, blue: too cold).",
     "metrics": "MAE, RMSE and mean posterior standard deviation over mission time; the dotted "
                "line is the prior's error.",
+    "measured": "The temperature each vehicle measured against mission time (a volume run: "
+                "coloured by the sample's depth).",
+    "calibration": "The final map against the truth at every sea cell: predicted against true "
+                   "with the 1:1 line (grey: the prior), and the error in units of the map's "
+                   "posterior sd against the standard normal, which an honest sd follows.",
     "layers": "Each depth layer: the true field, the final estimate of the combined map and its "
               "posterior standard deviation (each row on its own temperature scale).",
     "sections": "Vertical sections along each vehicle's track (distance along the track against "
