@@ -224,3 +224,19 @@ def test_calibration_compares_the_final_map_with_the_truth_and_its_sd(run_dir):
     no_truth.truth_c = np.full_like(no_truth.truth_c, np.nan)
     with pytest.raises(plots.NothingToPlotError, match="no true field"):
         fig_calibration(no_truth)
+
+
+def test_the_metrics_legend_sits_below_the_panels_not_over_the_prior_line(run_dir):
+    fig = metrics_figure.fig_metrics(RunFolder.load(run_dir))
+    assert all(ax.get_legend() is None for ax in fig.axes[:3])
+    (legend,) = fig.legends
+    assert "prior" in [t.get_text() for t in legend.get_texts()]
+    FigureCanvasAgg(fig).draw()
+    box = legend.get_window_extent()
+    assert box.y1 <= min(ax.get_window_extent().y0 for ax in fig.axes)  # under every panel
+
+
+def test_the_final_sd_map_is_titled_as_final(run_dir):
+    fig = field_maps.fig_sd(RunFolder.load(run_dir))
+    assert "final GP uncertainty" in fig.get_suptitle()
+    assert "so far" not in fig.get_suptitle()

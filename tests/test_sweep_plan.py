@@ -248,3 +248,26 @@ def test_thesis_with_names_says_what_it_adds(tmp_path, capsys):
     note = next(line for line in err.splitlines() if line.startswith("note: --thesis"))
     assert "also no-such-scenario" in note
     assert "default, thesis-sim05 are already among them" in note
+
+
+def test_the_figure_band_of_two_seeds_stays_at_or_above_zero(tmp_path):
+    """With n = 2 the t band is wide (t = 12.7): below 0 it would show an impossible MAE."""
+    import numpy as np
+
+    from auvsampler.sweep.aggregate import RunRecord
+    from auvsampler.sweep.figure import fig_mae_over_time
+
+    records = []
+    for seed, final in ((0, 0.010), (1, 0.002)):
+        run = tmp_path / f"seed-{seed}"
+        run.mkdir()
+        (run / "metrics.csv").write_text(
+            "time_s,model,mae_c,rmse_c,mae_hotspot_c,mean_sd_c,cells_sampled,distance_m\n"
+            f"0,combined,0.02,0.03,0.02,0.03,0,0\n3600,combined,{final},0.02,0.01,0.02,9,900\n")
+        records.append(RunRecord("small", seed, run, {}))
+    ax = fig_mae_over_time(records).axes[0]
+    (band,) = ax.collections
+    lows = np.concatenate([p.vertices[:, 1] for p in band.get_paths()])
+    assert lows.min() == 0.0  # clipped, not below: mean 0.006 - 12.7 * 0.0057 / 1.4 < 0
+    (line,) = ax.get_lines()
+    np.testing.assert_allclose(line.get_ydata(), [0.02, 0.006])

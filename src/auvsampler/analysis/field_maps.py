@@ -142,8 +142,8 @@ def fig_sd(run: RunFolder, layer: int = 0) -> Figure:
         draw_tracks(ax, run, until_s=t_s)
     label_map_axes(axes, panel_columns(len(axes)))
     add_colorbar(fig, image, axes, f"posterior standard deviation [{DEGREE_C}]")
-    fig.suptitle(f"{title_prefix(run)}: GP uncertainty{layer_note(run, layer)}, with the tracks "
-                 f"so far", fontsize="medium")
+    fig.suptitle(f"{title_prefix(run)}: final GP uncertainty{layer_note(run, layer)}, with the "
+                 "vehicles' tracks", fontsize="medium")
     return fig
 
 

@@ -80,7 +80,9 @@ def fig_metrics(run: RunFolder) -> Figure:
     if layers:
         _draw_layers(axes[3], run, layers)
     axes[-1].set_xlabel("mission time [h]")
-    axes[0].legend(fontsize="small", ncol=2)
+    handles, labels = axes[0].get_legend_handles_labels()  # below the panels: over none
+    fig.legend(handles, labels, loc="outside lower center", fontsize="small", ncol=2,
+               frameon=False)
     fig.suptitle(f"{title_prefix(run)}: error and uncertainty over the mission",
                  fontsize="medium")
     return fig

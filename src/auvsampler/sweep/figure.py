@@ -6,6 +6,7 @@ import csv
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy import stats
@@ -13,6 +14,9 @@ from scipy import stats
 from auvsampler.analysis.style import DEGREE_C
 from auvsampler.runs.layout import COMBINED_MODEL, METRICS_FILE
 from auvsampler.sweep.aggregate import CONFIDENCE, RunRecord
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 FIGURE_FILE = "mae_over_time.png"
 
@@ -61,6 +65,15 @@ def band(series: Sequence[tuple[np.ndarray, np.ndarray]]
 def plot_mae_over_time(records: Sequence[RunRecord], path: str | Path,
                        order: Sequence[str] | None = None, dpi: int = 120) -> Path:
     """Write the PNG (matplotlib without a display); returns its path."""
+    out = Path(path)
+    fig_mae_over_time(records, order).savefig(out, dpi=dpi)
+    return out
+
+
+def fig_mae_over_time(records: Sequence[RunRecord], order: Sequence[str] | None = None
+                      ) -> Figure:
+    """Per case the mean MAE over seeds against mission time and its 95 % band (drawn from 0
+    at the least: an MAE is never negative, a t band of few seeds may reach below)."""
     from matplotlib import colormaps
     from matplotlib.figure import Figure
 
@@ -90,8 +103,8 @@ def plot_mae_over_time(records: Sequence[RunRecord], path: str | Path,
         hours = t / 3600.0
         ax.plot(hours, mean, color=colour, lw=1.4, label=f"{case} (n={len(series)})")
         drawn += 1
-        if np.isfinite(low).any():
-            ax.fill_between(hours, low, high, color=colour, alpha=0.18, lw=0)
+        if np.isfinite(low).any():  # an MAE is >= 0: the band is drawn from 0 at the least
+            ax.fill_between(hours, np.maximum(low, 0.0), high, color=colour, alpha=0.18, lw=0)
     if not drawn:
         raise ValueError("no run has a readable metrics.csv")
     ax.set_xlabel("mission time [h]")
@@ -99,6 +112,4 @@ def plot_mae_over_time(records: Sequence[RunRecord], path: str | Path,
     ax.set_title("MAE over time: mean over seeds and 95 % interval (Student t)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-    out = Path(path)
-    fig.savefig(out, dpi=dpi)
-    return out
+    return fig
