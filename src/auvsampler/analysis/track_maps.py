@@ -35,7 +35,8 @@ from auvsampler.analysis.style import (
 from auvsampler.runs.reader import RunFolder
 
 MAX_SCATTER_POINTS = 60_000
-TRACK_OUTLINE = [patheffects.Stroke(linewidth=3.2, foreground="white"), patheffects.Normal()]
+TRACK_OUTLINE = [patheffects.Stroke(linewidth=2.2, foreground="white", alpha=0.8),
+                 patheffects.Normal()]
 
 
 def draw_tracks(ax: Axes, run: RunFolder, until_s: float | None = None) -> list[Line2D]:
@@ -51,7 +52,7 @@ def draw_tracks(ax: Axes, run: RunFolder, until_s: float | None = None) -> list[
         if e.size == 0:
             continue
         colour = vehicle_colour(vehicles, v)
-        (line,) = ax.plot(e / 1000.0, n / 1000.0, color=colour, linewidth=1.5, zorder=4,
+        (line,) = ax.plot(e / 1000.0, n / 1000.0, color=colour, linewidth=1.1, zorder=4,
                           path_effects=TRACK_OUTLINE, label=v)
         ax.plot(e[0] / 1000.0, n[0] / 1000.0, "o", color=colour, markeredgecolor="white",
                 markersize=7, zorder=5)
@@ -96,7 +97,8 @@ def fig_tracks(run: RunFolder, norm: Normalize | None = None, layer: int = 0) ->
             outlines = cell_outlines(run.grid, uniq[:, 0], uniq[:, 1],
                                      colour=vehicle_colour(vehicles, v), inset=inset)
             outlines.set_zorder(4.5)  # above the tracks (4), below the start/end markers (5)
-            outlines.set_linewidth(1.1)
+            outlines.set_linewidth(0.6)  # thin and see-through: the field shows inside
+            outlines.set_alpha(0.75)
             ax.add_collection(outlines)
     lines = draw_tracks(ax, run)
     handles.extend(lines)
