@@ -341,3 +341,16 @@ def test_compare_has_the_final_mae_of_each_layer(volume_run, one_layer_run) -> N
     only_flat = format_table([flat_row]).splitlines()[0]
     assert only_flat.endswith("time-mean MAE [\N{DEGREE SIGN}C]")  # as before: no layer column
     json.dumps(json_rows([row, flat_row]), allow_nan=False)
+
+
+def test_the_surface_maps_of_a_volume_use_the_surface_colour_range(volume_run) -> None:
+    """The first layer's maps would be washed out on the whole volume's range."""
+    run = RunFolder.load(volume_run)
+    figures = render_figures(run)
+    volume = (float(np.nanmin(run.truth_c)), float(np.nanmax(run.truth_c)))
+    first = run.truth_c[0][np.isfinite(run.truth_c[0])]
+    low, high = figures["samples"].axes[-1].get_ylim()  # the colour bar
+    assert low <= first.min() and high >= first.max()
+    assert high - low < 0.8 * (volume[1] - volume[0])
+    section_low, section_high = figures["sections"].axes[-1].get_ylim()
+    assert section_low <= volume[0] and section_high >= volume[1]  # sections: every layer

@@ -87,11 +87,15 @@ def layer_note(run: RunFolder, layer: int) -> str:
     return f" at {run.grid.depths_m[layer]:g} m"
 
 
-def temperature_scale(run: RunFolder) -> Normalize:
-    """The shared colour scale: prior, truth, every snapshot mean and the bulk of the samples."""
+def temperature_scale(run: RunFolder, layer: int | None = None) -> Normalize:
+    """The shared colour scale: prior, truth, every snapshot mean and the bulk of the samples
+    (with ``layer``, of a volume: that layer's maps and samples only)."""
     fields: list[np.ndarray | None] = [run.prior_c, run.truth_c]
     fields.extend(run.snapshots.mean_c.values())
     values = run.samples["value_c"]
+    if layer is not None and is_volume(run):
+        fields = [None if f is None else np.asarray(f)[..., layer, :, :] for f in fields]
+        values = values[run.samples["layer"] == layer]
     values = values[np.isfinite(values)]
     if values.size:
         fields.append(np.percentile(values, [0.5, 99.5]))

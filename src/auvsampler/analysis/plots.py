@@ -44,6 +44,8 @@ VOLUME_FIGURES: dict[str, Callable[..., Figure]] = {
 }
 """The figures a volume run adds after the layer figures (``layers``, or ``layers-A-B``)."""
 _SHARED_SCALE = {"fields", "samples", "tracks", "prediction", "sections"}
+"""Figures on one colour scale: the maps on their layer's (the first), sections on the
+volume's."""
 
 
 @dataclass
@@ -56,7 +58,8 @@ class FigureSet:
 
 def render_figures(run: RunFolder) -> dict[str, Figure | str]:
     """Every figure the run supports: {name: Figure} or {name: reason it was left out}."""
-    norm = temperature_scale(run)
+    norm = temperature_scale(run)  # sections span every layer
+    surface = temperature_scale(run, layer=0)  # the maps draw the first layer
     makers: list[tuple[str, Callable[..., Figure], tuple]] = [
         (name, make, ()) for name, make in FIGURES.items()]
     if is_volume(run):
@@ -67,7 +70,8 @@ def render_figures(run: RunFolder) -> dict[str, Figure | str]:
     out: dict[str, Figure | str] = {}
     for name, make, extra in makers:
         try:
-            out[name] = make(run, norm, *extra) if name in _SHARED_SCALE else make(run, *extra)
+            scale = norm if name in VOLUME_FIGURES else surface
+            out[name] = make(run, scale, *extra) if name in _SHARED_SCALE else make(run, *extra)
         except NothingToPlotError as exc:
             out[name] = str(exc)
     return out
