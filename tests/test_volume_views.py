@@ -354,3 +354,20 @@ def test_the_surface_maps_of_a_volume_use_the_surface_colour_range(volume_run) -
     assert high - low < 0.8 * (volume[1] - volume[0])
     section_low, section_high = figures["sections"].axes[-1].get_ylim()
     assert section_low <= volume[0] and section_high >= volume[1]  # sections: every layer
+
+
+def test_layers_show_each_layers_error_on_one_scale(volume_run) -> None:
+    run = RunFolder.load(volume_run)
+    fig = fig_layers(run)
+    titles = [ax.get_title() for ax in fig.axes]
+    errors = [ax for ax in fig.axes if ax.get_title().startswith("error at ")]
+    assert len(errors) == run.grid.n_layers
+    assert all("mean sd" in ax.get_title() for ax in errors)
+    limits = {tuple(ax.images[0].get_clim()) for ax in errors}
+    assert len(limits) == 1 and next(iter(limits))[0] == -next(iter(limits))[1]
+    t, mean, _ = run.snapshots.last("combined")
+    k = 2
+    shown = errors[k].images[0].get_array()
+    expected = (mean[k] - run.truth_c[k])
+    assert np.nanmax(np.abs(shown)) == pytest.approx(np.nanmax(np.abs(expected)), rel=1e-6)
+    assert not any(t.startswith("sd at") for t in titles)

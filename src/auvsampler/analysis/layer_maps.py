@@ -1,5 +1,8 @@
 """Maps of a volume run layer by layer: for each depth layer the true field, the combined map's
-final estimate and its standard deviation, one panel row per layer.
+final estimate and its error (estimate - truth, on one diverging scale for every layer; its
+standard deviation when the run has no truth), one panel row per layer. The sd of a volume
+flown in yo-yos is much the same at every depth, the error is not; the row's title gives the
+layer's mean sd.
 
 Each row has its own temperature scale (truth and estimate share it): the temperature changes
 more from one layer to the next than across a layer, and one scale for all would flatten every
@@ -23,6 +26,7 @@ from auvsampler.analysis.plot_data import (
 )
 from auvsampler.analysis.style import (
     DEGREE_C,
+    diverging_cmap,
     draw_map,
     format_hours,
     spread_cmap,
@@ -62,8 +66,9 @@ def _estimate(run: RunFolder) -> tuple[str, float, np.ndarray, np.ndarray]:
 
 
 def fig_layers(run: RunFolder, layers: range | None = None) -> Figure:
-    """One panel row per depth layer of ``layers`` (default: every layer): the truth (when the
-    run has one), the final estimate with its MAE at that layer, and the posterior sd."""
+    """One panel row per depth layer of ``layers`` (default: every layer): the truth, the final
+    estimate with its MAE at that layer and its error (without a truth: the estimate and the
+    posterior sd)."""
     model, t_s, mean, sd = _estimate(run)
     layers = range(run.grid.n_layers) if layers is None else layers
     run.grid.check_layers(list(layers))
@@ -72,6 +77,10 @@ def fig_layers(run: RunFolder, layers: range | None = None) -> Figure:
     top_sd = float(np.nanmax(sd)) if np.isfinite(sd).any() else 0.0
     sd_norm = Normalize(0.0, top_sd if top_sd > 0 else 1.0)
     cols = 3 if truth else 2
+    if truth:
+        errors = mean[list(layers)] - run.truth_c[list(layers)]
+        worst = float(np.nanmax(np.abs(errors))) if np.isfinite(errors).any() else 0.0
+        err_norm = Normalize(-worst if worst > 0 else -1.0, worst if worst > 0 else 1.0)
     aspect = run.grid.ny / run.grid.nx
     panel_h = min(2.7 * aspect, 4.0)
     fig = Figure(figsize=(cols * (panel_h / aspect + 0.9) + 0.8, len(layers) * (panel_h + 0.75)
@@ -94,9 +103,16 @@ def fig_layers(run: RunFolder, layers: range | None = None) -> Figure:
                          title=title)
         fig.colorbar(image, ax=list(row[:cols - 1]), label=f"[{DEGREE_C}]", shrink=0.9,
                      pad=0.01)
-        sd_image = draw_map(row[-1], grid, sd[k], cmap=spread_cmap(), norm=sd_norm,
-                            title=f"sd at {depth}, mean {np.nanmean(sd[k]):.4f} {DEGREE_C}")
-        fig.colorbar(sd_image, ax=row[-1], label=f"sd [{DEGREE_C}]", shrink=0.9, pad=0.01)
+        mean_sd = f"mean sd {np.nanmean(sd[k]):.4f} {DEGREE_C}"
+        if truth:
+            err_image = draw_map(row[-1], grid, mean[k] - run.truth_c[k], cmap=diverging_cmap(),
+                                 norm=err_norm, title=f"error at {depth} ({mean_sd})")
+            fig.colorbar(err_image, ax=row[-1], label=f"estimate - truth [{DEGREE_C}]",
+                         shrink=0.9, pad=0.01)
+        else:
+            sd_image = draw_map(row[-1], grid, sd[k], cmap=spread_cmap(), norm=sd_norm,
+                                title=f"sd at {depth}, {mean_sd}")
+            fig.colorbar(sd_image, ax=row[-1], label=f"sd [{DEGREE_C}]", shrink=0.9, pad=0.01)
     label_map_axes(list(grid_axes.ravel()), cols)
     shown = f"layers {layers[0]}-{layers[-1]} of {run.grid.n_layers}"
     fig.suptitle(f"{title_prefix(run)}: the volume by depth layer ({shown}), {what}, "

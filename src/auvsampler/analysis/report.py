@@ -35,8 +35,9 @@ CAPTIONS = {
     "calibration": "The final map against the truth at every sea cell: predicted against true "
                    "with the 1:1 line (grey: the prior), and the error in units of the map's "
                    "posterior sd against the standard normal, which an honest sd follows.",
-    "layers": "Each depth layer: the true field, the final estimate of the combined map and its "
-              "posterior standard deviation (each row on its own temperature scale).",
+    "layers": "Each depth layer: the true field, the final estimate of the combined map (each "
+              "row on its own temperature scale) and its error, estimate minus truth, on one "
+              "scale for every layer (red: too warm, blue: too cold).",
     "sections": "Vertical sections along each vehicle's track (distance along the track against "
                 "depth) of the final estimate and the truth; the dots are the vehicle's samples "
                 "at their depths, on the same colour scale.",
