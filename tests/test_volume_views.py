@@ -371,3 +371,21 @@ def test_layers_show_each_layers_error_on_one_scale(volume_run) -> None:
     expected = (mean[k] - run.truth_c[k])
     assert np.nanmax(np.abs(shown)) == pytest.approx(np.nanmax(np.abs(expected)), rel=1e-6)
     assert not any(t.startswith("sd at") for t in titles)
+
+
+def test_a_long_track_is_cut_into_stretches_with_sparse_dots() -> None:
+    from auvsampler.analysis.depth_views import SECTION_SAMPLES, section_windows
+
+    assert section_windows(75_000.0) == [(0.0, 15_000.0), (15_000.0, 30_000.0),
+                                         (30_000.0, 45_000.0), (45_000.0, 60_000.0),
+                                         (60_000.0, 75_000.0)]
+    assert section_windows(4_000.0) == [(0.0, 4_000.0)]
+    assert SECTION_SAMPLES <= 500  # dots on the section, not a carpet over it
+
+
+def test_sections_show_the_map_unveiled(volume_run) -> None:
+    """Nothing white is laid over a section: its colours are the colour bar's."""
+    fig = fig_sections(RunFolder.load(volume_run))
+    ax = fig.axes[0]
+    assert not [line for line in ax.get_lines() if line.get_color() == "white"]
+    assert len(ax.collections[0].get_offsets()) <= 400

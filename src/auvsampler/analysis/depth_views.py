@@ -9,6 +9,8 @@ depths on top, coloured alike. Sections and profiles share the run's temperature
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.colors import Normalize
@@ -37,6 +39,10 @@ SECTION_ROWS = 120
 """Depths between the shallowest and deepest layer a section is drawn at."""
 MAX_PROFILE_POINTS = 20_000
 """Samples drawn per vehicle (every n-th beyond)."""
+SECTION_LENGTH_M = 15_000.0
+"""The longest stretch of track one section panel shows (a longer track takes more rows)."""
+SECTION_SAMPLES = 400
+"""Samples drawn on one section panel (every n-th beyond): dots, not a carpet."""
 
 
 def track_distance_m(east_m: np.ndarray, north_m: np.ndarray) -> np.ndarray:
@@ -74,58 +80,75 @@ def _every(n: int, most: int) -> int:
 
 
 def _draw_section(ax: Axes, run: RunFolder, volume_c: np.ndarray, vehicle: str,
-                  norm: Normalize, title: str) -> object:
-    """One section of ``volume_c`` along the vehicle's track, its samples on top."""
+                  norm: Normalize, title: str, window_m: tuple[float, float] | None = None
+                  ) -> object:
+    """One section of ``volume_c`` along the vehicle's track (the stretch ``window_m`` of
+    distance along it, default the whole track), its samples on top."""
     t, e, n = positions(run, vehicle)
     dist = track_distance_m(e, n)
-    along = np.linspace(0.0, dist[-1], min(SECTION_COLUMNS, max(2, len(dist))))
+    start_m, end_m = window_m if window_m is not None else (0.0, float(dist[-1]))
+    along = np.linspace(start_m, end_m, SECTION_COLUMNS)
     depths = np.asarray(run.grid.depths_m, float)
     rows = np.linspace(depths[0], depths[-1], SECTION_ROWS)
     values = section_c(run.grid, volume_c, np.interp(along, dist, e), np.interp(along, dist, n),
                        rows)
     image = ax.imshow(np.ma.masked_invalid(values), origin="upper", aspect="auto",
-                      extent=(0.0, along[-1] / 1000.0, rows[-1], rows[0]),
+                      extent=(start_m / 1000.0, end_m / 1000.0, rows[-1], rows[0]),
                       cmap=temperature_cmap().with_extremes(bad="#b4b0a8"), norm=norm,
                       interpolation="nearest")
     samples = _vehicle_samples(run, vehicle)
-    if len(samples):
-        shown = slice(None, None, _every(len(samples), MAX_PROFILE_POINTS // 4))
-        s_dist = np.interp(samples["time_s"][shown], t, dist) / 1000.0
-        ax.plot(s_dist, samples["depth_m"][shown], color="white", linewidth=3.2, alpha=0.8,
-                zorder=2.5)  # a halo: the samples' colours read against the section
-        ax.scatter(s_dist, samples["depth_m"][shown], c=samples["value_c"][shown],
-                   cmap=temperature_cmap(), norm=norm, s=5, linewidths=0, zorder=3)
+    s_dist = np.interp(samples["time_s"], t, dist) if len(samples) else np.empty(0)
+    inside = (s_dist >= start_m) & (s_dist <= end_m)
+    if inside.any():
+        picked = np.flatnonzero(inside)[::_every(int(inside.sum()), SECTION_SAMPLES)]
+        ax.scatter(s_dist[picked] / 1000.0, samples["depth_m"][picked],
+                   c=samples["value_c"][picked], cmap=temperature_cmap(), norm=norm, s=9,
+                   edgecolors="white", linewidths=0.4, zorder=3)
     ax.set_yticks(depths, [f"{d:g}" for d in depths])
     ax.set_ylim(max(rows[-1], float(np.nanmax(samples["depth_m"], initial=rows[-1]))),
                 min(rows[0], float(np.nanmin(samples["depth_m"], initial=rows[0]))))
-    ax.set_xlim(0.0, max(along[-1] / 1000.0, 1e-3))
+    ax.set_xlim(start_m / 1000.0, max(end_m / 1000.0, start_m / 1000.0 + 1e-3))
     ax.set_title(title, fontsize="medium", color=vehicle_colour(run.vehicles, vehicle))
     return image
 
 
+def section_windows(length_m: float, most_m: float = SECTION_LENGTH_M) -> list[tuple[float,
+                                                                                     float]]:
+    """A track of ``length_m`` cut into equal stretches of at most ``most_m``."""
+    n = max(1, math.ceil(length_m / most_m))
+    edges = np.linspace(0.0, length_m, n + 1)
+    return [(float(a), float(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+
+
 def fig_sections(run: RunFolder, norm: Normalize | None = None) -> Figure:
     """For every vehicle, the section along its track of the combined model's final estimate
-    (and of the truth), with its samples at their depths."""
+    (and of the truth), with its samples at their depths; a track longer than
+    :data:`SECTION_LENGTH_M` is cut into stretches, one row each."""
     if not is_volume(run):
         raise NothingToPlotError("the run maps one depth layer (no volume to cut)")
     preds = final_predictions(run)
     if not preds:
         raise NothingToPlotError("snapshots.npz holds no GP snapshot")
-    vehicles = [v for v in run.vehicles
-                if track_distance_m(*positions(run, v)[1:])[-1] > 0.0]
+    lengths = {v: float(track_distance_m(*positions(run, v)[1:])[-1]) for v in run.vehicles}
+    vehicles = [v for v in run.vehicles if lengths[v] > 0.0]
     if not vehicles:
         raise NothingToPlotError("no vehicle moved (tracks.csv and samples.csv hold no track)")
     model = COMBINED_MODEL if COMBINED_MODEL in preds else next(iter(preds))
     t_s, mean, _ = preds[model]
     norm = norm or temperature_scale(run)
     panels = [("estimate", mean)] + ([("truth", run.truth_c)] if has_truth(run) else [])
-    fig = Figure(figsize=(6.2 * len(panels) + 1.0, 2.9 * len(vehicles) + 0.9),
+    stretches = [(v, w, len(section_windows(lengths[v])))
+                 for v in vehicles for w in section_windows(lengths[v])]
+    fig = Figure(figsize=(6.2 * len(panels) + 1.0, 2.4 * len(stretches) + 0.9),
                  layout="constrained")
-    axes = fig.subplots(len(vehicles), len(panels), squeeze=False, sharey="row")
+    axes = fig.subplots(len(stretches), len(panels), squeeze=False, sharey="row")
     image = None
-    for row, vehicle in zip(axes, vehicles, strict=True):
+    for row, (vehicle, window, n_windows) in zip(axes, stretches, strict=True):
+        part = "" if n_windows == 1 else (f", {window[0] / 1000:.0f}-{window[1] / 1000:.0f} km "
+                                          f"of {lengths[vehicle] / 1000:.0f}")
         for ax, (what, volume) in zip(row, panels, strict=True):
-            image = _draw_section(ax, run, volume, vehicle, norm, f"{vehicle}: {what}")
+            image = _draw_section(ax, run, volume, vehicle, norm, f"{vehicle}: {what}{part}",
+                                  window)
         row[0].set_ylabel("depth [m]")
     for ax in axes[-1]:
         ax.set_xlabel("distance along the track [km]")
