@@ -389,3 +389,17 @@ def test_sections_show_the_map_unveiled(volume_run) -> None:
     ax = fig.axes[0]
     assert not [line for line in ax.get_lines() if line.get_color() == "white"]
     assert len(ax.collections[0].get_offsets()) <= 400
+
+
+def test_profiles_show_the_error_per_layer_of_the_prior_and_the_estimate(volume_run) -> None:
+    run = RunFolder.load(volume_run)
+    fig = fig_profiles(run)
+    ax_e = next(ax for ax in fig.axes if ax.get_title() == "error per layer")
+    lines = {line.get_label(): line for line in ax_e.get_lines()}
+    _, mean, _ = run.snapshots.last("combined")
+    land = run.grid.layer_land
+    np.testing.assert_allclose(lines["prior"].get_xdata(),
+                               layer_mae_c(run.truth_c, run.prior_c, land))
+    np.testing.assert_allclose(lines["final estimate (combined)"].get_xdata(),
+                               layer_mae_c(run.truth_c, mean, land))
+    np.testing.assert_allclose(lines["prior"].get_ydata(), run.grid.depths_m)

@@ -29,6 +29,7 @@ from auvsampler.analysis.plot_data import (
 )
 from auvsampler.analysis.style import DEGREE_C, format_hours, temperature_cmap, vehicle_colour
 from auvsampler.grid import MissionGrid
+from auvsampler.mission.metrics import layer_mae_c
 from auvsampler.runs.files import Table
 from auvsampler.runs.layout import COMBINED_MODEL
 from auvsampler.runs.reader import RunFolder
@@ -39,6 +40,8 @@ SECTION_ROWS = 120
 """Depths between the shallowest and deepest layer a section is drawn at."""
 MAX_PROFILE_POINTS = 20_000
 """Samples drawn per vehicle (every n-th beyond)."""
+PROFILE_WINDOW_S = 3600.0
+"""The stretch of mission time a depth-against-time panel shows (its start)."""
 SECTION_LENGTH_M = 15_000.0
 """The longest stretch of track one section panel shows (a longer track takes more rows)."""
 SECTION_SAMPLES = 400
@@ -171,48 +174,50 @@ def _layer_means(volume_c: np.ndarray, land: np.ndarray) -> np.ndarray:
 
 
 def fig_profiles(run: RunFolder) -> Figure:
-    """The depths each vehicle sampled against mission time (one panel each), and every
-    sample's temperature against its depth beside them, with each layer's mean temperature of
-    the truth, the prior and the final estimate."""
+    """The depths each vehicle sampled against mission time (one panel each; over the first
+    :data:`PROFILE_WINDOW_S` of a longer mission, where the yo-yos are still apart), every
+    sample's temperature against its depth with the truth's mean per layer, and the MAE per
+    layer of the prior and of the final estimate (how much the map gained at each depth)."""
     if not is_volume(run):
         raise NothingToPlotError("the run maps one depth layer (no profiles to draw)")
     vehicles = [v for v in run.vehicles if len(run.samples.select("vehicle", v))]
     if not vehicles:
         raise NothingToPlotError("samples.csv holds no samples")
     depths = np.asarray(run.grid.depths_m, float)
-    fig = Figure(figsize=(11.0, max(4.6, 2.2 * len(vehicles) + 1.0)), layout="constrained")
-    spec = fig.add_gridspec(len(vehicles), 2, width_ratios=(1.8, 1.0))
+    fig = Figure(figsize=(13.0, max(4.6, 2.2 * len(vehicles) + 1.0)), layout="constrained")
+    spec = fig.add_gridspec(len(vehicles), 3, width_ratios=(1.8, 1.0, 0.8))
     first = fig.add_subplot(spec[0, 0])
     time_axes = [first] + [fig.add_subplot(spec[k, 0], sharex=first, sharey=first)
                            for k in range(1, len(vehicles))]
     ax_t = fig.add_subplot(spec[:, 1])
+    ax_e = fig.add_subplot(spec[:, 2], sharey=ax_t)
+    end_s = float(np.nanmax(run.samples["time_s"]))
+    window_s = min(end_s, PROFILE_WINDOW_S)
     for ax, vehicle in zip(time_axes, vehicles, strict=True):
         rows = _vehicle_samples(run, vehicle)
         colour = vehicle_colour(run.vehicles, vehicle)
-        step = _every(len(rows), MAX_PROFILE_POINTS)
-        ax.plot(rows["time_s"][::step] / 3600.0, rows["depth_m"][::step], color=colour,
+        early = rows["time_s"] <= rows["time_s"][0] + window_s
+        ax.plot(rows["time_s"][early] / 3600.0, rows["depth_m"][early], color=colour,
                 linewidth=0.9)
+        step = _every(len(rows), MAX_PROFILE_POINTS)
         ax_t.scatter(rows["value_c"][::step], rows["depth_m"][::step], color=colour, s=4,
                      alpha=0.35, linewidths=0, label=vehicle)
         for d in depths:
             ax.axhline(d, color="0.6", linestyle=":", linewidth=0.8)
         ax.set_ylabel("depth [m]")
-        ax.set_title(f"{vehicle}: {len(rows)} samples", fontsize="medium", color=colour)
+        shown = "" if window_s >= end_s else (f"; depth over the first {window_s / 3600:g} h "
+                                              f"of {end_s / 3600:.3g}")
+        ax.set_title(f"{vehicle}: {len(rows):,} samples{shown}", fontsize="medium",
+                     color=colour)
         ax.grid(True, axis="x", alpha=0.3)
     first.set_yticks(depths, [f"{d:g}" for d in depths])
     first.invert_yaxis()
     time_axes[-1].set_xlabel("mission time [h]")
     land = run.grid.layer_land
-    means = [("prior", run.prior_c, "0.5", "--")]
-    if has_truth(run):
-        means.insert(0, ("truth", run.truth_c, "black", "-"))
-    preds = final_predictions(run)
-    if preds:
-        model = COMBINED_MODEL if COMBINED_MODEL in preds else next(iter(preds))
-        means.append((f"estimate ({model})", preds[model][1], "#d62728", "-."))
-    for label, volume, colour, style in means:
-        ax_t.plot(_layer_means(volume, land), depths, color=colour, linestyle=style,
-                  marker="o", markersize=3.5, linewidth=1.4, label=f"{label}, layer mean")
+    truth = has_truth(run)
+    if truth:
+        ax_t.plot(_layer_means(run.truth_c, land), depths, color="black", marker="o",
+                  markersize=3.5, linewidth=1.4, label="truth, layer mean")
     ax_t.set_yticks(depths, [f"{d:g}" for d in depths])
     ax_t.set_ylim(time_axes[0].get_ylim())
     ax_t.set_xlabel(f"temperature [{DEGREE_C}]")
@@ -220,6 +225,24 @@ def fig_profiles(run: RunFolder) -> Figure:
     ax_t.grid(True, alpha=0.3)
     ax_t.legend(fontsize="small", markerscale=2.0)
     ax_t.set_title("temperature against depth", fontsize="medium")
+    preds = final_predictions(run)
+    if truth and preds:
+        model = COMBINED_MODEL if COMBINED_MODEL in preds else next(iter(preds))
+        for label, volume, colour, style in (
+                ("prior", run.prior_c, "0.45", "--"),
+                (f"final estimate ({model})", preds[model][1], "#d62728", "-")):
+            ax_e.plot(layer_mae_c(run.truth_c, volume, land), depths, color=colour,
+                      linestyle=style, marker="o", markersize=3.5, linewidth=1.4, label=label)
+        ax_e.legend(fontsize="small", loc="upper center", bbox_to_anchor=(0.5, -0.14),
+                    frameon=False)  # under the panel: over no point
+        ax_e.set_xlim(left=0.0)
+    else:
+        ax_e.text(0.5, 0.5, "no truth: no error to show", ha="center", va="center",
+                  transform=ax_e.transAxes, fontsize="small", color="0.4")
+    ax_e.set_xlabel(f"MAE against the truth [{DEGREE_C}]")
+    ax_e.set_title("error per layer", fontsize="medium")
+    ax_e.grid(True, alpha=0.3)
+    ax_e.tick_params(labelleft=False)
     fig.suptitle(f"{title_prefix(run)}: the depths sampled and the profiles measured",
                  fontsize="medium")
     return fig

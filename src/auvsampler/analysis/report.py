@@ -41,8 +41,10 @@ CAPTIONS = {
     "sections": "Vertical sections along each vehicle's track (distance along the track against "
                 "depth) of the final estimate and the truth; the dots are the vehicle's samples "
                 "at their depths, on the same colour scale.",
-    "profiles": "The depths each vehicle sampled over mission time, and every sample's "
-                "temperature against its depth with each layer's mean temperature.",
+    "profiles": "The depths each vehicle sampled over mission time (the first hour of a "
+                "longer mission), every sample's temperature against its depth with the "
+                "truth's mean per layer, and the MAE per layer of the prior and of the final "
+                "estimate.",
 }
 VOLUME_KEYS = ("mae_prior", "rmse_prior", "mae_final", "rmse_final", "mae_hotspot_final",
                "mean_sd_final", "mae_time_mean")
