@@ -261,6 +261,8 @@ CASES = [
     (["premission", "--out", "{base}/p", "--start", "a=-1,0"], "--start"),
     (["premission", "--out", "{base}/p", "--truth-time", "soon"], "--truth-time"),
     (["premission", "--out", "{base}/p", "--depth-m", "-0.5"], "--depth-m"),
+    (["premission", "--out", "{base}/p", "--depths-m", "0.5,5,10", "--depth-m", "3"],
+     "--depth-m 3 is not one of --depths-m 0.5,5,10"),
     # run
     (["run", "--vehicle", "nobody", "--out", "{base}/r"], "lauv-simulator-1"),
     (["run", "--vehicle", "lauv-simulator-1", "--data", "{corrupt}", "--out", "{base}/r"],
@@ -289,6 +291,10 @@ CASES = [
     (["oceanserver", "--port", "70000"], "--port"),
     (["oceanserver", "--port", "-1"], "--port"),
     (["oceanserver", "--max-line-bytes", "10"], "--max-line-bytes"),
+    # export
+    (["export", "{missing}"], "does not exist"),
+    (["export", "{file}"], "is a file"),
+    (["export", "{dir}"], "grid.json is missing"),
     # neptus-log
     (["neptus-log", "{missing}"], "does not exist"),
     (["neptus-log", "{file}"], "is a file"),
@@ -323,6 +329,36 @@ def test_bad_input_is_one_line_exit_2_and_nothing_written(argv, fragment, places
 def test_every_command_has_cases_in_the_table():
     """New commands get the generic checks above; this table should grow with them."""
     assert set(NAMES) <= {argv[0] for argv, _ in CASES}
+
+
+RERUNS = [  # a command given the file it wrote the first time
+    (["report", "{run}", "--dpi", "30", "--out", "{out}/report.html"], "report.html"),
+    (["compare", "{run}", "--plot", "{out}/mae.png"], "mae.png"),
+    (["compare", "{run}", "--json", "{out}/compare.json"], "compare.json"),
+    (["fit", "--max-points", "20", "--kernel", "exponential", "--method", "trend",
+      "--json", "{out}/fit.json"], "fit.json"),
+]
+
+
+@pytest.mark.parametrize("argv,written", RERUNS, ids=[c[0][0] + " " + c[1] for c in RERUNS])
+def test_a_command_run_again_onto_its_own_output_overwrites_it(argv, written, places, capsys,
+                                                               tmp_path):
+    argv = [a.format(out=tmp_path, **places) for a in argv]
+    for _ in range(2):
+        code, _, err = _run(argv, capsys)
+        assert code == 0, err
+        assert (tmp_path / written).stat().st_size > 0
+
+
+def test_an_existing_output_file_may_be_overwritten_and_a_file_above_it_is_refused(tmp_path):
+    from auvsampler.commands._errors import UsageError
+    from auvsampler.commands._paths import output_file
+
+    old = tmp_path / "track.lsf"
+    old.write_bytes(b"an earlier log")
+    assert output_file(old, "--lsf", "x.lsf", suffixes=(".lsf",)) == old
+    with pytest.raises(UsageError, match="is a file, so nothing can be written under it"):
+        output_file(old / "below.lsf", "--lsf", "x.lsf", suffixes=(".lsf",))
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root may write in any folder")

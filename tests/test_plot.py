@@ -20,7 +20,8 @@ from auvsampler.runs.layout import FIELDS_FILE, SNAPSHOTS_FILE
 from auvsampler.runs.reader import RunFolder
 
 ROOT = Path(__file__).resolve().parents[1]
-ALL_FIGURES = {"fields", "samples", "tracks", "prediction", "sd", "error", "metrics"}
+ALL_FIGURES = {"fields", "samples", "tracks", "prediction", "sd", "error", "metrics", "measured",
+               "calibration"}
 
 
 @pytest.fixture(scope="module")
@@ -116,7 +117,7 @@ def test_real_mission_without_truth_or_snapshots(tmp_path, capsys):
     np.savez(run_dir / FIELDS_FILE, **fields)
     (run_dir / SNAPSHOTS_FILE).unlink()
     result = plots.save_figures(RunFolder.load(run_dir), tmp_path / "f", dpi=50)
-    assert set(result.skipped) == {"prediction", "sd", "error"}
+    assert set(result.skipped) == {"prediction", "sd", "error", "calibration"}
     assert "no GP snapshot" in result.skipped["prediction"]
     assert {"fields", "tracks", "samples", "metrics"} <= set(result.written)
     assert main(["plot", str(run_dir), "--out", str(tmp_path / "g"), "--animate"]) == 2
@@ -160,3 +161,82 @@ def test_samples_have_a_legend_per_vehicle_with_start_and_end(run_dir):
     assert labels == [*run.vehicles, "start", "end"]
     markers = [line.get_marker() for line in fig.axes[0].get_lines()]
     assert markers.count("o") == len(run.vehicles) and markers.count("^") == len(run.vehicles)
+
+
+def test_tracks_of_an_actor_count_its_own_cells_apart_from_its_peers(run_dir, tmp_path):
+    """An actor's run holds its peers' cells but only its own track: the title counts the
+    cells it outlines, and the peers' apart."""
+    import csv
+    import json
+
+    actor = tmp_path / "actor"
+    shutil.copytree(run_dir, actor)
+    for name in ("tracks.csv", "samples.csv"):
+        with open(actor / name, newline="") as f:
+            rows = list(csv.reader(f))
+        vehicle = rows[0].index("vehicle")
+        with open(actor / name, "w", newline="") as f:
+            csv.writer(f).writerows([rows[0], *(r for r in rows[1:] if r[vehicle] == "lauv-1")])
+    summary = json.loads((actor / "summary.json").read_text())
+    summary["vehicles"] = ["lauv-1"]  # as an actor writes it: its own vehicle
+    (actor / "summary.json").write_text(json.dumps(summary))
+    run = RunFolder.load(actor)
+    assert run.vehicles == ["lauv-1"]
+    cells = run.cells
+    own = {(int(a), int(b)) for a, b, v in zip(cells["ix"], cells["iy"], cells["vehicle"],
+                                                strict=True) if v == "lauv-1"}
+    peers = {(int(a), int(b)) for a, b, v in zip(cells["ix"], cells["iy"], cells["vehicle"],
+                                                  strict=True) if v != "lauv-1"}
+    assert own and peers
+    title = track_maps.fig_tracks(run).axes[0].get_title()
+    assert f"{len(own)} cells sampled, {len(peers)} received from peers" in title
+
+
+def test_measured_temperature_is_drawn_per_vehicle_against_time(run_dir):
+    from auvsampler.analysis.check_figures import fig_measured
+
+    run = RunFolder.load(run_dir)
+    fig = fig_measured(run)
+    panels = [ax for ax in fig.axes if ax.get_title(loc="left")]
+    assert [ax.get_title(loc="left").split(":")[0] for ax in panels] == run.vehicles
+    for ax, vehicle in zip(panels, run.vehicles, strict=True):
+        rows = run.samples.select("vehicle", vehicle)
+        (line,) = ax.get_lines()
+        np.testing.assert_allclose(line.get_xdata(), rows["time_s"] / 3600.0)
+        np.testing.assert_allclose(line.get_ydata(), rows["value_c"])
+
+
+def test_calibration_compares_the_final_map_with_the_truth_and_its_sd(run_dir):
+    from auvsampler.analysis.check_figures import fig_calibration
+
+    run = RunFolder.load(run_dir)
+    t, mean, sd = run.snapshots.last("combined")
+    ok = np.isfinite(mean) & np.isfinite(run.truth_c) & (sd > 0)
+    z = (mean[ok] - run.truth_c[ok]) / sd[ok]
+    fig = fig_calibration(run)
+    left, right = fig.axes
+    one_to_one = next(line for line in left.get_lines() if line.get_label() == "1:1")
+    x, y = one_to_one.get_data()
+    np.testing.assert_allclose(x, y)
+    assert f"{int(ok.sum()):,} sea cells" in left.get_title()
+    assert f"{100 * np.mean(np.abs(z) <= 1):.0f} % within 1 sd" in right.get_title()
+    no_truth = RunFolder.load(run_dir)
+    no_truth.truth_c = np.full_like(no_truth.truth_c, np.nan)
+    with pytest.raises(plots.NothingToPlotError, match="no true field"):
+        fig_calibration(no_truth)
+
+
+def test_the_metrics_legend_sits_below_the_panels_not_over_the_prior_line(run_dir):
+    fig = metrics_figure.fig_metrics(RunFolder.load(run_dir))
+    assert all(ax.get_legend() is None for ax in fig.axes[:3])
+    (legend,) = fig.legends
+    assert "prior" in [t.get_text() for t in legend.get_texts()]
+    FigureCanvasAgg(fig).draw()
+    box = legend.get_window_extent()
+    assert box.y1 <= min(ax.get_window_extent().y0 for ax in fig.axes)  # under every panel
+
+
+def test_the_final_sd_map_is_titled_as_final(run_dir):
+    fig = field_maps.fig_sd(RunFolder.load(run_dir))
+    assert "final GP uncertainty" in fig.get_suptitle()
+    assert "so far" not in fig.get_suptitle()

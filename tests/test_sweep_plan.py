@@ -235,3 +235,58 @@ def test_aggregate_of_an_existing_folder_matches_hand_computation(tmp_path):
 def test_aggregate_of_a_folder_that_is_no_sweep(tmp_path):
     with pytest.raises(FileNotFoundError, match="not a sweep folder"):
         collect_runs(tmp_path)
+
+
+def test_the_table_prints_short_missions_in_hours_as_they_were_run():
+    table = {"short": {"n": 2, "hours": 0.05}, "long": {"n": 2, "hours": 6.0},
+             "half": {"n": 2, "hours": 2.5}}
+    rows = {line.split()[0]: line.split()[2] for line in format_table(table).splitlines()[1:4]}
+    assert rows == {"short": "0.05", "long": "6", "half": "2.5"}
+
+
+def test_the_usage_shows_out_as_required_and_every_option():
+    from auvsampler.cli import build_parser
+
+    sweep = build_parser()._subparsers._group_actions[0].choices["sweep"]
+    usage = sweep.format_usage()
+    assert "--out DIR [" in usage and "[--out DIR]" not in usage
+    assert "--aggregate-only DIR" in usage
+    for action in sweep._actions:
+        assert any(o in usage for o in action.option_strings or ["SCENARIO"]), action.dest
+
+
+def test_thesis_with_names_says_what_it_adds(tmp_path, capsys):
+    from auvsampler.cli import main
+
+    corrupt = tmp_path / "corrupt.nc"
+    corrupt.write_bytes(b"not netCDF")
+    code = main(["sweep", "--thesis", "default", "thesis-sim05", "no-such-scenario",
+                 "--out", str(tmp_path / "s"), "--data", str(corrupt)])
+    err = capsys.readouterr().err
+    assert code == 2
+    note = next(line for line in err.splitlines() if line.startswith("note: --thesis"))
+    assert "also no-such-scenario" in note
+    assert "default, thesis-sim05 are already among them" in note
+
+
+def test_the_figure_band_of_two_seeds_stays_at_or_above_zero(tmp_path):
+    """With n = 2 the t band is wide (t = 12.7): below 0 it would show an impossible MAE."""
+    import numpy as np
+
+    from auvsampler.sweep.aggregate import RunRecord
+    from auvsampler.sweep.figure import fig_mae_over_time
+
+    records = []
+    for seed, final in ((0, 0.010), (1, 0.002)):
+        run = tmp_path / f"seed-{seed}"
+        run.mkdir()
+        (run / "metrics.csv").write_text(
+            "time_s,model,mae_c,rmse_c,mae_hotspot_c,mean_sd_c,cells_sampled,distance_m\n"
+            f"0,combined,0.02,0.03,0.02,0.03,0,0\n3600,combined,{final},0.02,0.01,0.02,9,900\n")
+        records.append(RunRecord("small", seed, run, {}))
+    ax = fig_mae_over_time(records).axes[0]
+    (band,) = ax.collections
+    lows = np.concatenate([p.vertices[:, 1] for p in band.get_paths()])
+    assert lows.min() == 0.0  # clipped, not below: mean 0.006 - 12.7 * 0.0057 / 1.4 < 0
+    (line,) = ax.get_lines()
+    np.testing.assert_allclose(line.get_ydata(), [0.02, 0.006])

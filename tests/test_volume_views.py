@@ -220,7 +220,8 @@ def write_volume_run(path: Path, depths_m: tuple[float, ...] = DEPTHS_M, nx: int
 
 
 # -- figures ------------------------------------------------------------------------------------
-ONE_LAYER_FIGURES = {"fields", "samples", "tracks", "prediction", "sd", "error", "metrics"}
+ONE_LAYER_FIGURES = {"fields", "samples", "tracks", "prediction", "sd", "error", "metrics",
+                     "measured", "calibration"}
 VOLUME_FIGURES = ONE_LAYER_FIGURES | {"layers", "sections", "profiles"}
 
 
@@ -340,3 +341,65 @@ def test_compare_has_the_final_mae_of_each_layer(volume_run, one_layer_run) -> N
     only_flat = format_table([flat_row]).splitlines()[0]
     assert only_flat.endswith("truth") and "MAE 0.5 m" not in only_flat  # no layer column
     json.dumps(json_rows([row, flat_row]), allow_nan=False)
+
+
+def test_the_surface_maps_of_a_volume_use_the_surface_colour_range(volume_run) -> None:
+    """The first layer's maps would be washed out on the whole volume's range."""
+    run = RunFolder.load(volume_run)
+    figures = render_figures(run)
+    volume = (float(np.nanmin(run.truth_c)), float(np.nanmax(run.truth_c)))
+    first = run.truth_c[0][np.isfinite(run.truth_c[0])]
+    low, high = figures["samples"].axes[-1].get_ylim()  # the colour bar
+    assert low <= first.min() and high >= first.max()
+    assert high - low < 0.8 * (volume[1] - volume[0])
+    section_low, section_high = figures["sections"].axes[-1].get_ylim()
+    assert section_low <= volume[0] and section_high >= volume[1]  # sections: every layer
+
+
+def test_layers_show_each_layers_error_on_one_scale(volume_run) -> None:
+    run = RunFolder.load(volume_run)
+    fig = fig_layers(run)
+    titles = [ax.get_title() for ax in fig.axes]
+    errors = [ax for ax in fig.axes if ax.get_title().startswith("error at ")]
+    assert len(errors) == run.grid.n_layers
+    assert all("mean sd" in ax.get_title() for ax in errors)
+    limits = {tuple(ax.images[0].get_clim()) for ax in errors}
+    assert len(limits) == 1 and next(iter(limits))[0] == -next(iter(limits))[1]
+    t, mean, _ = run.snapshots.last("combined")
+    k = 2
+    shown = errors[k].images[0].get_array()
+    expected = (mean[k] - run.truth_c[k])
+    assert np.nanmax(np.abs(shown)) == pytest.approx(np.nanmax(np.abs(expected)), rel=1e-6)
+    assert not any(t.startswith("sd at") for t in titles)
+
+
+def test_a_long_track_is_cut_into_stretches_with_sparse_dots() -> None:
+    from auvsampler.analysis.depth_views import SECTION_SAMPLES, section_windows
+
+    assert section_windows(75_000.0) == [(0.0, 15_000.0), (15_000.0, 30_000.0),
+                                         (30_000.0, 45_000.0), (45_000.0, 60_000.0),
+                                         (60_000.0, 75_000.0)]
+    assert section_windows(4_000.0) == [(0.0, 4_000.0)]
+    assert SECTION_SAMPLES <= 500  # dots on the section, not a carpet over it
+
+
+def test_sections_show_the_map_unveiled(volume_run) -> None:
+    """Nothing white is laid over a section: its colours are the colour bar's."""
+    fig = fig_sections(RunFolder.load(volume_run))
+    ax = fig.axes[0]
+    assert not [line for line in ax.get_lines() if line.get_color() == "white"]
+    assert len(ax.collections[0].get_offsets()) <= 400
+
+
+def test_profiles_show_the_error_per_layer_of_the_prior_and_the_estimate(volume_run) -> None:
+    run = RunFolder.load(volume_run)
+    fig = fig_profiles(run)
+    ax_e = next(ax for ax in fig.axes if ax.get_title() == "error per layer")
+    lines = {line.get_label(): line for line in ax_e.get_lines()}
+    _, mean, _ = run.snapshots.last("combined")
+    land = run.grid.layer_land
+    np.testing.assert_allclose(lines["prior"].get_xdata(),
+                               layer_mae_c(run.truth_c, run.prior_c, land))
+    np.testing.assert_allclose(lines["final estimate (combined)"].get_xdata(),
+                               layer_mae_c(run.truth_c, mean, land))
+    np.testing.assert_allclose(lines["prior"].get_ydata(), run.grid.depths_m)

@@ -30,13 +30,21 @@ CAPTIONS = {
     "error": "Prediction minus truth (red: predicted too warm, blue: too cold).",
     "metrics": "MAE, RMSE and mean posterior standard deviation over mission time; the dotted "
                "line is the prior's error.",
-    "layers": "Each depth layer: the true field, the final estimate of the combined map and its "
-              "posterior standard deviation (each row on its own temperature scale).",
+    "measured": "The temperature each vehicle measured against mission time (a volume run: "
+                "coloured by the sample's depth).",
+    "calibration": "The final map against the truth at every sea cell: predicted against true "
+                   "with the 1:1 line (grey: the prior), and the error in units of the map's "
+                   "posterior sd against the standard normal, which an honest sd follows.",
+    "layers": "Each depth layer: the true field, the final estimate of the combined map (each "
+              "row on its own temperature scale) and its error, estimate minus truth, on one "
+              "scale for every layer (red: too warm, blue: too cold).",
     "sections": "Vertical sections along each vehicle's track (distance along the track against "
                 "depth) of the final estimate and the truth; the dots are the vehicle's samples "
                 "at their depths, on the same colour scale.",
-    "profiles": "The depths each vehicle sampled over mission time, and every sample's "
-                "temperature against its depth with each layer's mean temperature.",
+    "profiles": "The depths each vehicle sampled over mission time (the first hour of a "
+                "longer mission), every sample's temperature against its depth with the "
+                "truth's mean per layer, and the MAE per layer of the prior and of the final "
+                "estimate.",
 }
 VOLUME_KEYS = ("mae_prior", "rmse_prior", "mae_final", "rmse_final", "mae_hotspot_final",
                "mean_sd_final", "mae_time_mean")
@@ -186,11 +194,57 @@ def _flat_items(summary: dict[str, Any]) -> list[tuple[str, Any]]:
     return out
 
 
+GP_PARAMETERS = {  # a hyperparameter's key in the summary -> its words (unit from the key)
+    "variance_c2": "variance",
+    "range_m": "practical range",
+    "vertical_range_m": "vertical practical range",
+    "noise_var_c2": "noise variance",
+    "amplitude_exponent": "amplitude exponent",
+    "offset_c": "mean offset",
+}
+
+
+def _gp_parameter_label(key: str, source: str) -> str:
+    """``GP variance, learned [degC^2]`` from ``variance_c2`` and ``learned``."""
+    unit = human_label(key).partition(" [")[2]
+    words = GP_PARAMETERS.get(key, key.replace("_", " "))
+    return f"GP {words}, {source}" + (f" [{unit}" if unit else "")
+
+
+def _gp_rows(gp: dict[str, Any]) -> list[tuple[str, str, Any]]:
+    """(key, label, value) rows of the model: with online learning the learned values first,
+    then the pre-mission start and the refits; the fixed values only when they were used."""
+    rows: list[tuple[str, str, Any]] = [("gp.kernel", human_label("gp.kernel"), gp.get("kernel"))]
+    learned, start = gp.get("learned"), gp.get("premission")
+    if gp.get("learning") == "online" and isinstance(learned, dict):
+        rows.append(("gp.learning", "GP hyperparameters", "learned online from the samples"))
+        for part, source, values in (("learned", "learned", learned),
+                                     ("premission", "pre-mission estimate", start)):
+            if isinstance(values, dict):
+                rows.extend((f"gp.{part}.{k}", _gp_parameter_label(k, source), v)
+                            for k, v in values.items())
+        refits = gp.get("refits")
+        if isinstance(refits, list):
+            rows.append(("gp.refits", "GP refits during the mission", len(refits)))
+        return rows
+    known = {"kernel", "learning", "learned", "premission", "refits"}
+    rows.extend((f"gp.{k}", human_label(f"gp.{k}"), v) for k, v in gp.items() if k not in known)
+    return rows
+
+
 def _summary_table(summary: dict[str, Any], volume: bool = False) -> str:
     """The summary's rows; for a volume the per-layer lists are left to the layer table."""
     shown = {k: v for k, v in summary.items()
              if k != "per_vehicle" and not (volume and k.endswith("_layers"))}
-    rows = [f"<tr>{_label(k, volume)}{_td(k, v)}</tr>" for k, v in _flat_items(shown)]
+    rows = []
+    for k, v in shown.items():
+        if k == "gp" and isinstance(v, dict):
+            rows.extend(f'<tr><th title="{html.escape(key)}">{html.escape(label)}</th>'
+                        f"{_td(key.rpartition('.')[2], value)}</tr>"
+                        for key, label, value in _gp_rows(v))
+        else:
+            rows.extend(f"<tr>{_label(key, volume)}{_td(key, value)}</tr>"
+                        for key, value in _flat_items({k: v}))
     if not rows:
         return '<p class="note">summary.json is missing or empty.</p>'
     return "<table>" + "".join(rows) + "</table>"

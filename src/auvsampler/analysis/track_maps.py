@@ -35,7 +35,8 @@ from auvsampler.analysis.style import (
 from auvsampler.runs.reader import RunFolder
 
 MAX_SCATTER_POINTS = 60_000
-TRACK_OUTLINE = [patheffects.Stroke(linewidth=3.2, foreground="white"), patheffects.Normal()]
+TRACK_OUTLINE = [patheffects.Stroke(linewidth=2.2, foreground="white", alpha=0.8),
+                 patheffects.Normal()]
 
 
 def draw_tracks(ax: Axes, run: RunFolder, until_s: float | None = None) -> list[Line2D]:
@@ -51,7 +52,7 @@ def draw_tracks(ax: Axes, run: RunFolder, until_s: float | None = None) -> list[
         if e.size == 0:
             continue
         colour = vehicle_colour(vehicles, v)
-        (line,) = ax.plot(e / 1000.0, n / 1000.0, color=colour, linewidth=1.5, zorder=4,
+        (line,) = ax.plot(e / 1000.0, n / 1000.0, color=colour, linewidth=1.1, zorder=4,
                           path_effects=TRACK_OUTLINE, label=v)
         ax.plot(e[0] / 1000.0, n[0] / 1000.0, "o", color=colour, markeredgecolor="white",
                 markersize=7, zorder=5)
@@ -59,6 +60,17 @@ def draw_tracks(ax: Axes, run: RunFolder, until_s: float | None = None) -> list[
                 markersize=8, zorder=5)
         lines.append(line)
     return lines
+
+
+def _cells_note(cells, vehicles: list[str]) -> str:
+    """``N cells sampled`` by the vehicles drawn (the ones outlined), and the cells an actor's
+    run holds from its peers, whose tracks it does not have."""
+    own = np.isin(cells["vehicle"], vehicles)
+    drawn = {(int(a), int(b)) for a, b in zip(cells["ix"][own], cells["iy"][own], strict=True)}
+    others = {(int(a), int(b)) for a, b in zip(cells["ix"][~own], cells["iy"][~own],
+                                                strict=True)}
+    note = f"{len(drawn)} cells sampled"
+    return note + (f", {len(others)} received from peers" if others else "")
 
 
 def fig_tracks(run: RunFolder, norm: Normalize | None = None, layer: int = 0) -> Figure:
@@ -85,7 +97,8 @@ def fig_tracks(run: RunFolder, norm: Normalize | None = None, layer: int = 0) ->
             outlines = cell_outlines(run.grid, uniq[:, 0], uniq[:, 1],
                                      colour=vehicle_colour(vehicles, v), inset=inset)
             outlines.set_zorder(4.5)  # above the tracks (4), below the start/end markers (5)
-            outlines.set_linewidth(1.1)
+            outlines.set_linewidth(0.6)  # thin and see-through: the field shows inside
+            outlines.set_alpha(0.75)
             ax.add_collection(outlines)
     lines = draw_tracks(ax, run)
     handles.extend(lines)
@@ -96,10 +109,8 @@ def fig_tracks(run: RunFolder, norm: Normalize | None = None, layer: int = 0) ->
     add_colorbar(fig, image, ax, f"temperature [{DEGREE_C}]")
     fig.legend(handles=handles, loc="outside lower center", ncol=min(6, len(handles)),
                fontsize="small", frameon=False)
-    n_cells = len({(int(a), int(b)) for a, b in zip(layer_cells["ix"], layer_cells["iy"],
-                                                      strict=True)})
     ax.set_title(f"{title_prefix(run)}: tracks over the {what.split(' (')[0]}, "
-                 f"{format_hours(run.duration_s)}, {n_cells} cells sampled"
+                 f"{format_hours(run.duration_s)}, {_cells_note(layer_cells, vehicles)}"
                  f"{layer_note(run, layer)}", fontsize="medium")
     return fig
 

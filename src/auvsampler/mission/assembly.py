@@ -216,23 +216,32 @@ def mission_land(mission: MissionConfig) -> np.ndarray:
         _close(forecast, truth)
 
 
-def open_mission(mission: MissionConfig, duration_s: float | None = None) -> MissionSetup:
+def open_mission(mission: MissionConfig, duration_s: float | None = None, *,
+                 stage: Callable[[str], None] | None = None) -> MissionSetup:
     """Open the mission's field, lay its grid, prior and truth, fit the GP (``[gp] fit``) and
     resolve its vehicles; a vehicle starting on land or a non-positive duration is refused.
+    ``stage`` is told each step in words as it begins (for a progress line).
 
     The setup's ``field`` is the water the vehicles sample (the truth's file, moved as
     ``[truth] displace_m`` says); the forecast is read for the layout only."""
+    say = stage or (lambda _: None)
+    say(f"opening {mission.data_path().name}")
     with _NETCDF_LOCK:
         forecast = open_field(mission.data_path())
     field: OceanField = forecast
     try:
         field = open_truth_field(mission, forecast)
+        g = mission.grid
+        layers = "" if len(g.depths_m) == 1 else f" in {len(g.depths_m)} layers"
+        say(f"laying out the {g.nx} x {g.ny} grid{layers}: land, prior and truth")
         fields = lay_out_fields(mission, forecast, field)
     except BaseException:
         _close(forecast, field)
         raise
     if getattr(field, "wrapped", field) is not forecast:
         forecast.close()  # the forecast is read for the layout only
+    if mission.gp.fit:
+        say("fitting the GP's hyperparameters to the ocean model")
     gp, fit = mission.gp.resolved(fields.grid, fields.steps_c, mission.prior)
     try:
         gp.check_grid(fields.grid)

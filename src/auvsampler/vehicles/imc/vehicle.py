@@ -125,8 +125,8 @@ class ImcVehicle:
         self._restart_at = None
         self.current = None
         self.references = []
-        logger.warning("%s: the vehicle is done; waiting for the mission to end",
-                       self.system_name)
+        logger.info("%s: the vehicle is done; waiting for the mission to end",
+                    self.system_name)
         self.link._spawn(self.end_plan(), "end-plan")
 
     # -- the plan -----------------------------------------------------------------------------
@@ -185,8 +185,8 @@ class ImcVehicle:
                 or self.done):  # ended by us: the vehicle is done
             return
         self.event("plan_ended", outcome=session.outcome, info=session.info)
-        logger.warning("%s: plan ended (%s: %s)", self.system_name, session.outcome,
-                       session.info)
+        logger.warning("%s: plan ended (%s%s)", self.system_name, session.outcome,
+                       f": {session.info}" if session.info else "")
         if not self.held:
             self._restart_at = time.monotonic() + self.restart_delay_s
 
@@ -255,6 +255,13 @@ class ImcVehicle:
         finally:
             self._restarting = False
 
+    def no_plan_running(self) -> bool:
+        """Our plan has ended and the vehicle's last PlanControlState shows no plan running."""
+        s, pcs = self.link.session, self.link.plan_control_state
+        idle = (imcpy.PlanControlState.StateEnum.READY, imcpy.PlanControlState.StateEnum.BLOCKED)
+        return (pcs is not None and pcs.state in idle
+                and (s is None or s.phase is SessionPhase.ENDED))
+
     async def end_plan(self) -> None:
         """A final Reference with MANDONE, then PlanControl STOP (each answered or not)."""
         s, pos = self.link.session, self.link.position
@@ -268,6 +275,8 @@ class ImcVehicle:
                                            what="plan end after MANDONE")
             except (RuntimeError, TimeoutError) as exc:
                 logger.warning("%s: %s", self.system_name, exc)
+        if self.no_plan_running():
+            return  # MANDONE ended it (or it ended before): a STOP would only be refused
         try:
             req = self.link.stop_plan()
             await self.link.wait_for(imcpy.PlanControl, lambda m: m.request_id == req, 3.0)
@@ -290,8 +299,9 @@ class ImcVehicle:
                     self.event("placed", lat_deg=lat_deg, lon_deg=lon_deg)
                     return True
                 await asyncio.sleep(0.05)
-        logger.warning("%s: vehicle did not move to %.6f, %.6f within %.0f s", self.system_name,
-                       lat_deg, lon_deg, self.place_timeout_s)
+        if not self.finishing():
+            logger.warning("%s: vehicle did not move to %.6f, %.6f within %.0f s",
+                           self.system_name, lat_deg, lon_deg, self.place_timeout_s)
         return False
 
     async def place_back_if_moved(self) -> None:
