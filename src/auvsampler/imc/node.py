@@ -13,7 +13,8 @@ It is an imcpy `IMCBase` that
 - offers `run_blocking()` so heavy work (GP, planning) runs in an executor thread, never in
   a handler, and `wait_for()` / `wait_until()` to await a message or a condition.
 
-Every method runs on the actor's event-loop thread; from another thread use `call_threadsafe`.
+Every method runs on the actor's event-loop thread; from another thread, schedule the call on
+that loop (`loop.call_soon_threadsafe`).
 """
 
 from __future__ import annotations
