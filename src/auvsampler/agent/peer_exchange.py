@@ -23,6 +23,7 @@ seconds of the local vehicle.
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 
@@ -70,6 +71,9 @@ class SharePacket:
     cells: list[SharedCell] = field(default_factory=list)
     skipped: int = 0
     """Items that were not ours or lay outside the grid (ignored)."""
+    rejected: Counter = field(default_factory=Counter)
+    """Cells dropped while decoding, per reason (``outside_grid``, ``unknown_layer``,
+    ``not_finite``; see :mod:`auvsampler.agent.peer_checks`)."""
 
 
 def parse_sample_id(sample_id: str) -> tuple[str, int]:
@@ -212,6 +216,12 @@ class PeerExchange:
         if peer in self.peers:
             self.peers[peer].cells_received += len(fresh)
         return fresh
+
+    def held_cell(self, source: str, sequence: int) -> SharedCell | None:
+        """The cell held under ``source/sequence`` (None: none is)."""
+        held = self._held.get(source)
+        entry = None if held is None else held.cells.get(sequence)
+        return None if entry is None else entry[0]
 
     def acks(self) -> dict[str, int]:
         """Per source, the number of its first cells all held (what a state message says)."""

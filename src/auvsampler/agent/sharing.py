@@ -28,6 +28,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
+from auvsampler.agent.peer_checks import PeerChecks
 from auvsampler.agent.peer_exchange import (
     PeerExchange,
     PeerStatus,
@@ -117,13 +118,16 @@ class Received:
 
 class PeerSharing:
     """One vehicle's side of sharing cells, destination and position with its peers
-    (``relay_after_s``: relay peers' cells held that long; None: send only own cells)."""
+    (``relay_after_s``: relay peers' cells held that long; None: send only own cells;
+    ``checks``: what received cells and states must pass, None: everything decoded)."""
 
     def __init__(self, vehicle: str, peers: Sequence[str], grid: MissionGrid,
                  noise_var_c2: float, links: LinkTiming, codec: ShareCodec, send: Send, *,
                  resend_after_s: float = 30.0, silence_s: float = 60.0,
-                 relay_after_s: float | None = None) -> None:
+                 relay_after_s: float | None = None, checks: PeerChecks | None = None
+                 ) -> None:
         self.vehicle = vehicle
+        self.checks = checks
         self.peers = tuple(peers)
         self.grid = grid
         self.noise_var_c2 = float(noise_var_c2)
@@ -216,15 +220,20 @@ class PeerSharing:
         if not self._within_range(peer, packet.status, position):
             self.out_of_range += 1
             return Received([], None, False)
+        cells, status = packet.cells, packet.status
+        if self.checks is not None:
+            cells = self.checks.cells(peer, packet, t, self.start_posix_s,
+                                      self.exchange.held_cell)
+            status = self.checks.status(peer, status)
         heard_again = False
-        if packet.status is not None:
-            heard_again = self.exchange.on_status(peer, packet.status, t)
-        fresh = self.exchange.receive(peer, packet.cells, t)
+        if status is not None:
+            heard_again = self.exchange.on_status(peer, status, t)
+        fresh = self.exchange.receive(peer, cells, t)
         obs = [Observation(cell=c.cell, value_c=c.value_c, noise_var_c2=self.noise_var_c2,
                            sample_id=c.sample_id,
                            time_s=min(max(c.time_posix_s - self.start_posix_s, 0.0), t),
                            source=c.source, layer=c.layer) for c in fresh]
-        return Received(obs, packet.status, heard_again)
+        return Received(obs, status, heard_again)
 
     def _within_range(self, peer: str, status: PeerStatus | None,
                       position: tuple[float, float] | None) -> bool:

@@ -13,6 +13,7 @@ in over :class:`ActorLink`, which also hands the vehicle's plan events to its
 from __future__ import annotations
 
 import logging
+from collections import Counter
 from collections.abc import Callable
 from typing import Any
 
@@ -32,6 +33,10 @@ from auvsampler.vehicles.imc.vehicle import ImcVehicle
 
 logger = logging.getLogger("auvsampler.actor")
 
+MAX_PENDING_PEER_MESSAGES = 64
+"""Peers' messages queued for the worker at most; more are dropped (``queue_full``): a flood
+cannot fill the actor's memory or delay its own work for long."""
+
 
 class ActorInputs:
     """The runner's calls of vehicle ``name`` over ``link`` (see the module); ``stopped``
@@ -49,6 +54,9 @@ class ActorInputs:
         self.clock: MissionClock | None = None
         self.timer: SampleTimer | None = None
         self.start_time_s = 0.0
+        self._pending_peer_messages = 0
+        self._dropped: Counter = Counter()
+        """Peers' messages dropped since the last one queued, per peer."""
 
     def begin(self, clock: MissionClock, timer: SampleTimer, start_time_s: float) -> None:
         """The mission (re)starts on ``clock``: fixes and samples from ``start_time_s`` on."""
@@ -124,9 +132,28 @@ class ActorInputs:
         if not self.accepting() or self.runner is None:
             return
         peer = self.carrier.peer_of(msg.src)
-        if peer is not None:
-            t = self.clock.now_s if self.clock is not None else 0.0
-            self.work(self.runner.received, self.name, peer, msg, t)
+        if peer is None:
+            return
+        if self._pending_peer_messages >= MAX_PENDING_PEER_MESSAGES:
+            self._dropped[peer] += 1
+            return
+        self._pending_peer_messages += 1
+        dropped, self._dropped = self._dropped, Counter()
+        t = self.clock.now_s if self.clock is not None else 0.0
+        self.work(self._received, peer, msg, t, dropped, then=self._peer_message_done)
+
+    def _received(self, peer: str, msg: imcpy.HistoricData, t: float, dropped: Counter
+                  ) -> None:
+        """In the worker: count what was dropped before ``msg``, then hand it to the runner."""
+        assert self.runner is not None
+        sharing = self.runner.runners[self.name].sharing
+        if dropped and sharing is not None and sharing.checks is not None:
+            for who, n in dropped.items():
+                sharing.checks.count(who, "queue_full", n)
+        self.runner.received(self.name, peer, msg, t)
+
+    def _peer_message_done(self, _: object) -> None:
+        self._pending_peer_messages -= 1
 
 
 class ActorLink(VehicleLink):

@@ -156,6 +156,7 @@ class ActorRecords:
             "messages_out_of_range": runner.messages_out_of_range if runner else 0,
             "ocean_samples_missing": self.prior_missing + ocean_missing,
             "plan_restarts": plan_restarts,
+            "peer_rejects": _peer_rejects(runner),
         }
 
     def status_due(self, period_s: float) -> bool:
@@ -191,3 +192,16 @@ class ActorRecords:
             self.recorder.log.close(wait_s=0.0)
             if not self.recorder.writer.closed:
                 self.recorder.writer.close()
+
+
+def _peer_rejects(runner: MissionRunner | None) -> dict[str, dict[str, int]]:
+    """What this vehicle refused of its peers, per peer and reason (this run of the actor)."""
+    if runner is None:
+        return {}
+    out: dict[str, dict[str, int]] = {}
+    for r in runner.runners.values():
+        if r.sharing is not None and r.sharing.checks is not None:
+            for peer, reasons in r.sharing.checks.by_peer().items():
+                for reason, n in reasons.items():
+                    out.setdefault(peer, {})[reason] = out.get(peer, {}).get(reason, 0) + n
+    return out

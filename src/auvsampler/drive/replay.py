@@ -49,6 +49,13 @@ def logged_decisions(log_path: str | Path) -> list[dict[str, Any]]:
 def replay_decisions(mission: MissionConfig, log_path: str | Path, vehicle: str
                      ) -> list[dict[str, Any]]:
     """The decisions a fresh core makes from the inputs logged in ``log_path``."""
+    return replay(mission, log_path, vehicle)[1]
+
+
+def replay(mission: MissionConfig, log_path: str | Path, vehicle: str
+           ) -> tuple[Any, list[dict[str, Any]]]:
+    """A fresh core given the inputs logged in ``log_path``, and the decisions it made (its
+    map is then the one those inputs make)."""
     records = read_log(log_path)
     if not records or records[0].get("k") != "mission":
         raise ReplayError(f"{log_path} does not start with a mission record")
@@ -98,4 +105,5 @@ def replay_decisions(mission: MissionConfig, log_path: str | Path, vehicle: str
             core.plan_ahead(float(r["t"]))
         elif kind == "waypoint" and r["event"] == "reached":
             core.waypoint_reached(float(r["t"]))
-    return _decisions(made)
+    feed_samples()
+    return core, _decisions(made)

@@ -35,6 +35,7 @@ from imcpy.decorators import Periodic, RunOnce, Subscribe
 from imcpy.exception import AmbiguousKeyError
 
 from auvsampler.imc.actor_tasks import ActorTasks
+from auvsampler.imc.inbound import malformed
 from auvsampler.imc.link_config import (
     DUNE_DISCOVERY_PORTS,
     ENTITY_ANNOUNCER,
@@ -285,6 +286,11 @@ class LoopbackActor(NodeDiscovery, IMCBase):
         if self._lsf is not None and (self.config.lsf_received is None
                                       or msg.msg_name in self.config.lsf_received):
             self._lsf.write_packet(data)
+        problem = malformed(msg)
+        if problem is not None:
+            logger.debug("%s: dropped %s from %s: %s", self.system_name, msg.msg_name, addr,
+                         problem)
+            return
         if not self.accept_message(msg, addr):
             return
         self.post_message(msg)

@@ -333,13 +333,17 @@ def read_share_items(grid: MissionGrid, base_lat_rad: float, base_lon_rad: float
         run = (source, seq + 1)
         ix, iy = grid.cell_of_east_north(east, north)
         cell = (int(ix), int(iy))
-        if not grid.contains(cell) or not math.isfinite(value):
+        reason = ("outside_grid" if not grid.contains(cell)
+                  else "not_finite" if not math.isfinite(value) else None)
+        layer = 0
+        if reason is None:
+            try:
+                layer = grid.layer_of_depth(-z / 10.0)
+            except ValueError:
+                reason = "unknown_layer"
+        if reason is not None:
             packet.skipped += 1
-            continue
-        try:
-            layer = grid.layer_of_depth(-z / 10.0)
-        except ValueError:
-            packet.skipped += 1
+            packet.rejected[reason] += 1
             continue
         packet.cells.append(SharedCell(source, seq, cell, value, when, layer))
     return packet

@@ -21,6 +21,7 @@ from auvsampler.agent.aggregation import ClosedCell
 from auvsampler.agent.core import DecisionCore
 from auvsampler.agent.core_state import DepthPlan
 from auvsampler.agent.layer_filing import PriorShiftFiling
+from auvsampler.agent.plausible import PlausibleRange
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.mission.config import ConfigError, MissionConfig
 from auvsampler.mission.lawnmower import lawnmower_route, lawnmower_yoyo_m
@@ -138,6 +139,11 @@ class MissionSetup:
             if v.name == name:
                 return v
         raise ConfigError(f"no vehicle {name!r} in mission {self.mission.name!r}")
+
+    def plausible_range(self) -> PlausibleRange:
+        """The temperatures a measurement may take, from the forecast on the grid (its time
+        steps and the prior)."""
+        return PlausibleRange.of_forecast(self.fields.steps_c, self.fields.prior_c)
 
     def model_builder(self) -> Callable[[], Any]:
         """Makes a fresh GP on the mission prior (one per vehicle, one for the combined map);

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from auvsampler.agent.aggregation import ClosedCell
+from auvsampler.agent.peer_checks import PeerChecks
 from auvsampler.agent.sharing import (
     SHARE_PERIOD_S,
     PeerSharing,
@@ -66,6 +67,7 @@ class MissionRunner:
                                 comm.relay_after_periods) if comm.relay else None
         resume = resume or {}
         everyone = [v.name for v in setup.vehicles]
+        plausible = setup.plausible_range()
         # vehicles that know the same at the same time share one model (it is the combined map)
         self.shared_model = comm.mode == "perfect" and combined_map and not resume
         new_model = setup.model_builder()
@@ -86,7 +88,9 @@ class MissionRunner:
                 name, own_peers, setup.grid, setup.mission.gp.noise_var_c2,
                 LinkModel(comm, stream_rng(settings.link_seed)), codec(settings),
                 _sender(carrier, name), resend_after_s=resend_after_s, silence_s=silence_s,
-                relay_after_s=relay_s)
+                relay_after_s=relay_s,
+                checks=PeerChecks(setup.grid, plausible, frozenset(everyone),
+                                  setup.duration_s, self.share_period_s))
             runner = VehicleRunner(setup, settings, core, sharing, vehicles[name], sensor,
                                    recorder)
             if state is not None:

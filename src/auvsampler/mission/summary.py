@@ -156,7 +156,8 @@ def _sharing_counts(sharing: Any) -> dict[str, int]:
     if sharing is None:
         return {}
     return {"messages_sent": sharing.messages_sent, "message_bytes_sent": sharing.bytes_sent,
-            "messages_out_of_range": sharing.out_of_range}
+            "messages_out_of_range": sharing.out_of_range,
+            "peer_rejects": {} if sharing.checks is None else sharing.checks.by_peer()}
 
 
 def vehicle_mission_summary(setup: MissionSetup, core: DecisionCore,
@@ -198,6 +199,7 @@ def vehicle_mission_summary(setup: MissionSetup, core: DecisionCore,
         "per_vehicle": {name: {
             **vehicle_summary(core, metrics_rows, stop_reason),
             "plan_restarts": counters.get("plan_restarts", 0),
+            "peer_rejects": counters.get("peer_rejects", {}),
         }},
         "peer_cells_by_source": by_source,
         "ocean_samples_missing": counters.get("ocean_samples_missing", 0),

@@ -174,6 +174,11 @@ class VehicleRunner:
         silent = self.sharing.newly_silent(t)
         for peer in silent:
             self.recorder.event(t, "peer_silent", peer=peer)
+        checks = self.sharing.checks
+        rejects = None if checks is None else checks.new_since_report()
+        if rejects is not None:
+            # at most once a share tick: a flood adds up here, not line by line
+            self.recorder.event(t, "peer_rejects", rejects=rejects)
         return silent
 
     def plan_ahead(self, t: float) -> None:
