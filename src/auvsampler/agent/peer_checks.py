@@ -22,10 +22,12 @@ only when it is
   vehicle sends a peer at most 60 cells a share tick (a silent peer heard again catches up at
   that rate), so only a flood or a loop runs dry.
 
-An actor also drops a peer's messages while :data:`~auvsampler.drive.actor_inputs.
-MAX_PENDING_PEER_MESSAGES` of them wait for its worker (``queue_full``, counted here too).
-A peer's state is kept only with a destination on the grid (``bad_destination``: the state is
-dropped, the cells of its message are not). Rejects are counted per sending peer and reason
+An actor also drops a peer's messages while
+:data:`~auvsampler.drive.actor_inputs.MAX_PENDING_PEER_MESSAGES` of them wait for its worker
+(``queue_full``, counted here too). With a fleet key, a message without a valid tag is refused
+whole (``unauthenticated``, one count per message; :mod:`auvsampler.imc.share_mac`). A peer's
+state is kept only with a destination on the grid (``bad_destination``: the state is dropped,
+the cells of its message are not). Rejects are counted per sending peer and reason
 (:attr:`PeerChecks.rejects`), never raised; the vehicle's log and summary report them.
 """
 
@@ -54,7 +56,7 @@ VALUE_TOLERANCE_C = 1e-4
 
 REASONS = ("unknown_source", "implausible_sequence", "outside_grid", "unknown_layer",
            "not_finite", "implausible", "time_outside_mission", "time_in_future", "id_reused",
-           "rate_limited", "bad_destination", "queue_full")
+           "rate_limited", "bad_destination", "queue_full", "unauthenticated")
 
 
 @dataclass

@@ -63,6 +63,10 @@ class ShareFormatError(ValueError):
     """A message that is not (well-formed) auvsampler sharing."""
 
 
+class ShareAuthError(ShareFormatError):
+    """A sharing message without a valid tag of the fleet key, received with one."""
+
+
 @dataclass
 class SharePacket:
     """What one sharing message holds: the sender's state and/or cells."""

@@ -32,6 +32,7 @@ from auvsampler.agent.peer_checks import PeerChecks
 from auvsampler.agent.peer_exchange import (
     PeerExchange,
     PeerStatus,
+    ShareAuthError,
     SharedCell,
     SharePacket,
     parse_sample_id,
@@ -216,7 +217,13 @@ class PeerSharing:
         """A message from ``peer`` arriving where this vehicle is (``position``: lat, lon;
         None: unknown); nothing of it is heard when the sender is out of range. Raises
         ShareFormatError when it is malformed."""
-        packet = self.codec.decode(msg)
+        try:
+            packet = self.codec.decode(msg)
+        except ShareAuthError:
+            if self.checks is None:
+                raise
+            self.checks.count(peer, "unauthenticated")
+            return Received([], None, False)
         if not self._within_range(peer, packet.status, position):
             self.out_of_range += 1
             return Received([], None, False)

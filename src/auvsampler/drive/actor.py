@@ -255,7 +255,8 @@ class MissionActor:
         self.runner = MissionRunner(
             setup, [self.name], vehicles={self.name: self.vehicle}, sensor=sensor,
             clock=self.clock, carrier=self.carrier, recorders={self.name: recorder},
-            codec=lambda v: HistoricDataCodec(setup.grid, self.imc_id),
+            codec=lambda v: HistoricDataCodec(setup.grid, self.imc_id,
+                                              setup.mission.communication.key_bytes()),
             metrics_sink=recorder.metrics, peers={self.name: self.peer_names},
             share_base_s=s.share_period_s, resend_after_s=s.resend_after_s,
             silence_s=s.peer_silence_s,

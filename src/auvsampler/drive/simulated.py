@@ -135,7 +135,8 @@ class Simulation:
 
 def _codec(setup: MissionSetup) -> Callable[[VehicleSettings], PacketCodec]:
     def codec(v: VehicleSettings) -> PacketCodec:
-        return PacketCodec(setup.grid, SIM_IMC_ID_BASE + v.index)
+        return PacketCodec(setup.grid, SIM_IMC_ID_BASE + v.index,
+                           setup.mission.communication.key_bytes())
     return codec
 
 

@@ -40,6 +40,7 @@ import numpy as np
 
 from auvsampler.agent.peer_exchange import PeerStatus, SharedCell, ShareFormatError, SharePacket
 from auvsampler.grid import Cell, MissionGrid
+from auvsampler.imc.share_mac import MacItem, check_mac, mac_text
 
 CELLS_TAG = "auvsampler-cells"
 STATE_TAG = "auvsampler-state"
@@ -141,8 +142,11 @@ def _state_text(status: PeerStatus, has_position: bool) -> str:
 
 
 def encode_share(grid: MissionGrid, sys_id: int, *, status: PeerStatus | None = None,
-                 cells: Iterable[SharedCell] = ()) -> list[imcpy.HistoricData]:
-    """The HistoricData messages carrying a state and/or cells (see the module docstring).
+                 cells: Iterable[SharedCell] = (), key: bytes | None = None
+                 ) -> list[imcpy.HistoricData]:
+    """The HistoricData messages carrying a state and/or cells (see the module docstring),
+    each ending in a tag of the fleet ``key`` when one is given (:mod:`~auvsampler.imc.
+    share_mac`).
 
     Usually one message results; more when the items span more than ~9 h or number more than
     ``MAX_ITEMS_PER_MESSAGE``. In each, the state comes first, then the cells in
@@ -174,8 +178,27 @@ def encode_share(grid: MissionGrid, sys_id: int, *, status: PeerStatus | None = 
             temp.value = float(c.value_c)
             b.add(float(east), float(north), depth_m, c.time_posix_s, temp)
             previous = c
+        if key is not None:
+            tag = imcpy.HistoricSample()
+            tag.sys_id = sys_id
+            tag.sample = _event(mac_text(key, msg.base_lat, msg.base_lon, msg.base_time,
+                                         _mac_items(msg)))
+            msg.data.append(tag)
         messages.append(msg)
     return messages
+
+
+def _mac_items(msg: imcpy.HistoricData) -> list[MacItem]:
+    out: list[MacItem] = []
+    for hs in msg.data:
+        if not isinstance(hs, imcpy.HistoricSample):
+            out.append((0, 0, 0, 0, 0, None, None))
+            continue
+        sample = hs.sample
+        text = sample.text if isinstance(sample, imcpy.HistoricEvent) else None
+        value = float(sample.value) if isinstance(sample, imcpy.Temperature) else None
+        out.append((hs.sys_id, hs.x, hs.y, hs.z, hs.t, text, value))
+    return out
 
 
 def checked_cells(grid: MissionGrid, cells: Iterable[SharedCell]) -> list[SharedCell]:
@@ -264,17 +287,22 @@ def _parse_state(text: str, time_posix_s: float, lat: float, lon: float, depth_m
     return PeerStatus(vehicle, time_posix_s, lat, lon, depth_m, destination, acks)
 
 
-def decode_share(msg: imcpy.HistoricData, grid: MissionGrid) -> SharePacket:
+def decode_share(msg: imcpy.HistoricData, grid: MissionGrid, key: bytes | None = None
+                 ) -> SharePacket:
     """Read a HistoricData written by :func:`encode_share` (items of other kinds, and cells
     outside the grid or at a depth on none of its layers, are skipped).
 
-    Raises :class:`ShareFormatError` naming the problem for a malformed auvsampler item.
+    Raises :class:`ShareFormatError` naming the problem for a malformed auvsampler item, and
+    with a fleet ``key`` :class:`~auvsampler.imc.share_mac.ShareAuthError` for a message
+    without a valid tag.
     """
     if not isinstance(msg, imcpy.HistoricData):
         raise ShareFormatError(f"expected HistoricData, got {type(msg).__name__}")
     for name in ("base_lat", "base_lon", "base_time"):
         if not math.isfinite(getattr(msg, name)):
             raise ShareFormatError(f"HistoricData.{name} is not finite")
+    if key is not None:
+        check_mac(key, msg.base_lat, msg.base_lon, msg.base_time, _mac_items(msg))
     return read_share_items(grid, msg.base_lat, msg.base_lon, float(msg.base_time),
                             (_share_item(hs) for hs in msg.data))
 
@@ -358,21 +386,24 @@ class HistoricDataCodec:
     """The sharing wire format of one mission's vehicle: HistoricData (see the module docstring).
 
     ``sys_id`` is the IMC id stamped on every cell the sender sends (its own and relayed ones);
-    each cell carries the depth of its layer. The actor sends these; the fast simulator carries
+    each cell carries the depth of its layer. With a fleet ``key`` messages are tagged and
+    checked (:mod:`~auvsampler.imc.share_mac`). The actor sends these; the fast simulator carries
     the same messages as light objects (:class:`~auvsampler.imc.share_packets.PacketCodec`), so
     its link studies count the bytes the actor sends.
     """
 
-    def __init__(self, grid: MissionGrid, sys_id: int) -> None:
+    def __init__(self, grid: MissionGrid, sys_id: int, key: bytes | None = None) -> None:
         self.grid = grid
         self.sys_id = int(sys_id)
+        self.key = key
+        """The fleet key: every message is tagged and every one received must be."""
 
     def encode(self, status: PeerStatus | None, cells: Sequence[SharedCell]
                ) -> list[imcpy.HistoricData]:
-        return encode_share(self.grid, self.sys_id, status=status, cells=cells)
+        return encode_share(self.grid, self.sys_id, status=status, cells=cells, key=self.key)
 
     def size_bytes(self, message: Any) -> int:
         return message_size_bytes(message)
 
     def decode(self, message: Any) -> SharePacket:
-        return decode_share(message, self.grid)
+        return decode_share(message, self.grid, self.key)

@@ -30,6 +30,7 @@ from auvsampler.imc.peer_codec import (
     share_groups,
     state_item,
 )
+from auvsampler.imc.share_mac import MacItem, check_mac, mac_text
 
 HISTORIC_DATA_BYTES = 36
 """A HistoricData without items: IMC header 20, base_lat/base_lon/base_time 3 x 4, the item
@@ -86,12 +87,13 @@ def packet_size_bytes(message: PacketMessage) -> int:
 class PacketCodec:
     """The sharing wire format as :class:`PacketMessage` objects (see the module docstring).
 
-    ``sys_id`` as for :class:`~auvsampler.imc.peer_codec.HistoricDataCodec`.
+    ``sys_id`` and ``key`` as for :class:`~auvsampler.imc.peer_codec.HistoricDataCodec`.
     """
 
-    def __init__(self, grid: MissionGrid, sys_id: int) -> None:
+    def __init__(self, grid: MissionGrid, sys_id: int, key: bytes | None = None) -> None:
         self.grid = grid
         self.sys_id = int(sys_id)
+        self.key = key
         self._layers_z_dm = tuple(_z_dm(d) for d in grid.depths_m)
 
     def encode(self, status: PeerStatus | None, cells: Sequence[SharedCell]
@@ -127,9 +129,19 @@ class PacketCodec:
                                                 f"{CELLS_TAG} {c.source} {int(c.sequence)}"))
                 samples.append(PacketSample(x, y, z, t, None, _fp32(float(c.value_c))))
                 previous = c
-            messages.append(PacketMessage(lat_rad, lon_rad, _fp32(base_t), self.sys_id,
+            base_fp32 = _fp32(base_t)
+            if self.key is not None:
+                samples.append(PacketSample(0, 0, 0, 0, mac_text(
+                    self.key, lat_rad, lon_rad, base_fp32,
+                    self._mac_items(samples, self.sys_id))))
+            messages.append(PacketMessage(lat_rad, lon_rad, base_fp32, self.sys_id,
                                           tuple(samples)))
         return messages
+
+    @staticmethod
+    def _mac_items(samples: Sequence[PacketSample], sys_id: int) -> list[MacItem]:
+        return [(sys_id, m.x_m, m.y_m, m.z_dm, m.t_s, m.text,
+                 m.value_c if m.text is None else None) for m in samples]
 
     def size_bytes(self, message: Any) -> int:
         return packet_size_bytes(message)
@@ -141,6 +153,9 @@ class PacketCodec:
         for name in ("base_lat_rad", "base_lon_rad", "base_time_s"):
             if not math.isfinite(getattr(message, name)):
                 raise ShareFormatError(f"PacketMessage.{name} is not finite")
+        if self.key is not None:
+            check_mac(self.key, message.base_lat_rad, message.base_lon_rad,
+                      message.base_time_s, self._mac_items(message.samples, message.sys_id))
         return read_share_items(
             self.grid, message.base_lat_rad, message.base_lon_rad, message.base_time_s,
             ((m.x_m, m.y_m, m.z_dm, m.t_s, m.text, m.value_c if m.text is None else None)

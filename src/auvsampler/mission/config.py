@@ -122,6 +122,13 @@ class CommunicationConfig:
     bytes_per_cell: int = 8
     relay: bool = True
     relay_after_periods: float = 3.0
+    fleet_key: str | None = field(default=None, repr=False)
+    """The fleet key that tags and checks sharing messages (``imc/share_mac.py``); read from
+    ``fleet_key_file`` when that is given. Never written to the resolved config."""
+    fleet_key_file: str | None = None
+
+    def key_bytes(self) -> bytes | None:
+        return None if self.fleet_key is None else self.fleet_key.encode("utf-8")
 
 
 @dataclass(frozen=True)
@@ -307,7 +314,8 @@ def mission_to_dict(mission: MissionConfig) -> dict[str, Any]:
         "sensor": asdict(mission.sensor),
         "gp": asdict(mission.gp),
         "planner": mission.planner,
-        "communication": asdict(mission.communication),
+        "communication": {k: v for k, v in asdict(mission.communication).items()
+                          if k != "fleet_key"},
         "output": asdict(mission.output),
         "vehicles": vehicles,
     }

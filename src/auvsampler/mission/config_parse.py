@@ -220,6 +220,27 @@ def _vehicle(table: Any, index: int, grid: GridConfig) -> VehicleConfig:
     )
 
 
+def _fleet_key(table: _Table, base_dir: Path | None) -> dict[str, str]:
+    """``fleet_key`` and ``fleet_key_file`` (a path relative to the mission file), checked:
+    the key itself, read from the file when one is named."""
+    from auvsampler.imc.share_mac import fleet_key
+
+    text, file = table.table.get("fleet_key"), table.table.get("fleet_key_file")
+    for key, value in (("fleet_key", text), ("fleet_key_file", file)):
+        if value is not None and not isinstance(value, str):
+            raise ConfigError(f"{table.name(key)} must be a string, got {value!r}")
+    if file is not None:
+        p = Path(file).expanduser()
+        file = str(p if p.is_absolute() or base_dir is None else base_dir / p)
+    try:
+        key = fleet_key(text, file)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    if key is None:
+        return {}
+    return {"fleet_key": key.decode("utf-8"), **({} if file is None else {"fleet_key_file": file})}
+
+
 def mission_from_dict(raw: dict[str, Any], source: str = "", base_dir: Path | None = None
                       ) -> MissionConfig:
     """Validate a parsed TOML document; raises :class:`ConfigError` naming the bad key."""
@@ -278,6 +299,7 @@ def _mission_from_dict(raw: dict[str, Any], source: str, base_dir: Path | None) 
         bytes_per_cell=comm_t.integer("bytes_per_cell", 8, minimum=1),
         relay=comm_t.flag("relay", True),
         relay_after_periods=comm_t.number("relay_after_periods", 3.0, positive=True),
+        **_fleet_key(comm_t, base_dir),
     )
     out_t = _Table(raw.get("output"), "output", TABLE_KEYS["output"])
     output = OutputConfig(

@@ -17,7 +17,7 @@ TABLE_KEYS: dict[str, frozenset[str]] = {
     "sensor": frozenset({"sample_interval_s", "noise_sd_c"}),
     "communication": frozenset({"mode", "loss_probability", "latency_s", "range_m", "bytes_per_s",
                                 "surfacing_interval_s", "bytes_per_cell", "relay",
-                                "relay_after_periods"}),
+                                "relay_after_periods", "fleet_key", "fleet_key_file"}),
     "output": frozenset({"metrics_interval_s", "snapshot_interval_s", "track_interval_s"}),
 }
 VEHICLE_KEYS = frozenset({"name", "start_cell", "speed_m_s", "depth_m", "max_pitch_deg",
