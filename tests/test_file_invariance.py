@@ -4,9 +4,9 @@ The embedded ocean is written as float32 files: SINMOD in degrees C (the referen
 K, CF z-level, and with 1 C added to every step; every shipped scenario is run (an hour of it)
 on the reference and on a CF file in K with the offset (all three changes at once), the default
 on each change alone: the final maps agree to the files' rounding (less the offset) and the
-vehicles decide the same. And a file whose steps differ by
-a constant (the model's spread the same everywhere) gives the same map with and without
-``amplitude = "model-spread"``, in C as in K.
+vehicles decide the same; quality control fails none of the reference's samples. And a file
+whose steps differ by a constant (the model's spread the same everywhere) gives the same map
+with and without ``amplitude = "model-spread"``, in C as in K.
 """
 
 from __future__ import annotations
@@ -67,6 +67,10 @@ def _same(scenario: str, variants: tuple[str, ...], files: dict[str, Path], out:
     base_map, base_decisions = _run(scenario, files["sinmod-c"], out / "c")
     sea = np.isfinite(base_map)
     assert sea.any() and len(base_decisions) >= 2
+    # quality control fails no clean sample (it would change what the map is given)
+    flags = [line.rsplit(",", 1)[1] for line in
+             (out / "c" / "samples.csv").read_text().splitlines()[1:]]
+    assert flags and "4" not in flags and "9" not in flags
     for variant in variants:
         shift = OFFSET_C if variant.endswith("offset") else 0.0
         other_map, decisions = _run(scenario, files[variant], out / variant)

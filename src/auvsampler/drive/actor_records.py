@@ -157,6 +157,8 @@ class ActorRecords:
             "ocean_samples_missing": self.prior_missing + ocean_missing,
             "plan_restarts": plan_restarts,
             "peer_rejects": _peer_rejects(runner),
+            "sensor": {} if runner is None else {
+                k: v for r in runner.runners.values() for k, v in r.sensor_counts().items()},
         }
 
     def status_due(self, period_s: float) -> bool:

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from auvsampler.agent.qc import UNFILED_FLAGS
 from auvsampler.mission.assembly import build_core, open_mission
 from auvsampler.mission.config import MissionConfig
 from auvsampler.model import Observation
@@ -80,7 +81,8 @@ def replay(mission: MissionConfig, log_path: str | Path, vehicle: str
     for r in records[1:]:
         kind = r["k"]
         if kind == "sample":
-            samples.append(r)
+            if r.get("qc") not in UNFILED_FLAGS:  # failed or missing: never filed
+                samples.append(r)
             continue
         feed_samples()
         if kind == "track":

@@ -37,6 +37,8 @@ SENSOR_STREAM = 7
 """Seed-stream tag of a vehicle's sensor noise."""
 LINK_STREAM = 11
 """Seed-stream tag of the losses on what a vehicle sends."""
+FAULT_STREAM = 13
+"""Seed-stream tag of a vehicle's sensor faults (``[sensor] faults``)."""
 _KEEP = object()
 _NETCDF_LOCK = threading.Lock()
 """HDF5 (under netCDF4) crashes when two threads open files at once: missions opened in one

@@ -19,6 +19,7 @@ from typing import Any
 from auvsampler.gp import GPConfig
 from auvsampler.grid import Cell
 from auvsampler.mission.keys import TOP_KEYS
+from auvsampler.mission.sensor_faults import SensorFaults
 from auvsampler.planner import PlannerConfig
 
 
@@ -93,10 +94,14 @@ class TruthConfig:
 
 @dataclass(frozen=True)
 class SensorConfig:
-    """``[sensor]``: how often a vehicle samples and the noise added to each sample."""
+    """``[sensor]``: how often a vehicle samples and the noise added to each sample; ``qc``:
+    QARTOD quality control of every sample (``agent/qc.py``); ``faults``: a lying sensor
+    (``mission/sensor_faults.py``)."""
 
     sample_interval_s: float = 1.0
     noise_sd_c: float = 0.0
+    qc: bool = True
+    faults: SensorFaults = field(default_factory=SensorFaults)
 
 
 @dataclass(frozen=True)

@@ -34,6 +34,7 @@ from auvsampler.mission.keys import (
     unknown_keys_message,
 )
 from auvsampler.mission.lawnmower import LAWNMOWER_DEPTHS
+from auvsampler.mission.sensor_faults import SensorFaults
 from auvsampler.planner import PlannerConfig
 
 COMM_MODES = ("none", "perfect", "link")
@@ -220,6 +221,20 @@ def _vehicle(table: Any, index: int, grid: GridConfig) -> VehicleConfig:
     )
 
 
+def _sensor_faults(table: Any) -> SensorFaults:
+    """``[sensor] faults``, checked."""
+    t = _Table(table, "sensor.faults", TABLE_KEYS["sensor.faults"])
+    start = t.table.get("stuck_start_s")
+    return SensorFaults(
+        spike_rate=t.number("spike_rate", 0.0, minimum=0.0, maximum=1.0),
+        spike_size_c=t.number("spike_size_c", 2.0, minimum=0.0),
+        stuck_s=t.number("stuck_s", 0.0, minimum=0.0),
+        stuck_start_s=None if start is None else t.number("stuck_start_s", 0.0, minimum=0.0),
+        dropout_rate=t.number("dropout_rate", 0.0, minimum=0.0, maximum=1.0),
+        drift_c_per_h=t.number("drift_c_per_h", 0.0),
+    )
+
+
 def _fleet_key(table: _Table, base_dir: Path | None) -> dict[str, str]:
     """``fleet_key`` and ``fleet_key_file`` (a path relative to the mission file), checked:
     the key itself, read from the file when one is named."""
@@ -276,6 +291,8 @@ def _mission_from_dict(raw: dict[str, Any], source: str, base_dir: Path | None) 
     sensor = SensorConfig(
         sample_interval_s=sensor_t.number("sample_interval_s", 1.0, positive=True),
         noise_sd_c=sensor_t.number("noise_sd_c", 0.0, minimum=0.0),
+        qc=sensor_t.flag("qc", True),
+        faults=_sensor_faults(sensor_t.table.get("faults")),
     )
     try:
         gp = GPConfig.from_dict(dict(raw.get("gp") or {}))

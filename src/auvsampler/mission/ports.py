@@ -69,7 +69,8 @@ class Recorder(Protocol):
 
     def samples(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
                 values_c: np.ndarray, depth_m: np.ndarray | None = None,
-                layers: np.ndarray | None = None) -> None: ...
+                layers: np.ndarray | None = None, qc_flags: np.ndarray | None = None
+                ) -> None: ...
 
     def own_cell(self, closed: ClosedCell) -> None: ...
 

@@ -145,7 +145,7 @@ def fleet_summary(setup: MissionSetup, runner: Any, wall_s: float, *,
         "message_bytes_sent": runner.bytes_sent,
         "messages_out_of_range": runner.messages_out_of_range,
         "per_vehicle": {r.name: {**vehicle_summary(r.core, rows, r.stop_reason),
-                                 **_sharing_counts(r.sharing)}
+                                 **_sharing_counts(r.sharing), **r.sensor_counts()}
                         for r in runner.runners.values()},
     }
 
@@ -200,6 +200,7 @@ def vehicle_mission_summary(setup: MissionSetup, core: DecisionCore,
             **vehicle_summary(core, metrics_rows, stop_reason),
             "plan_restarts": counters.get("plan_restarts", 0),
             "peer_rejects": counters.get("peer_rejects", {}),
+            **counters.get("sensor", {}),
         }},
         "peer_cells_by_source": by_source,
         "ocean_samples_missing": counters.get("ocean_samples_missing", 0),

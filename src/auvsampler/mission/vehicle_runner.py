@@ -19,9 +19,17 @@ import numpy as np
 from auvsampler.agent.core import DecisionCore
 from auvsampler.agent.core_state import Waypoint
 from auvsampler.agent.peer_exchange import PeerStatus, ShareFormatError
+from auvsampler.agent.qc import FAIL, MISSING, SampleQC
 from auvsampler.agent.sharing import PeerSharing, Received
-from auvsampler.mission.assembly import MissionSetup, VehicleSettings, stream_rng
+from auvsampler.mission.assembly import (
+    FAULT_STREAM,
+    MissionSetup,
+    VehicleSettings,
+    stream_rng,
+    stream_seed,
+)
 from auvsampler.mission.ports import Recorder, Sensor, Vehicle
+from auvsampler.mission.sensor_faults import FaultInjector
 from auvsampler.model import Observation
 
 JUMP_SLACK_M = 50.0
@@ -53,8 +61,14 @@ class VehicleRunner:
         self.vehicle = vehicle
         self.sensor = sensor
         self.recorder = recorder
-        self.noise_sd_c = setup.mission.sensor.noise_sd_c
+        sensor_config = setup.mission.sensor
+        self.noise_sd_c = sensor_config.noise_sd_c
         self.rng = stream_rng(settings.sensor_seed)
+        self.faults = None if not sensor_config.faults.any else FaultInjector(
+            sensor_config.faults,
+            stream_rng(stream_seed(setup.mission.seed, settings.index, FAULT_STREAM)),
+            setup.duration_s)
+        self.qc = SampleQC(setup.plausible_range()) if sensor_config.qc else None
         self.track_interval_s = setup.mission.output.track_interval_s
         self.position: Position | None = None
         self.good_position: tuple[float, float] | None = None
@@ -127,21 +141,37 @@ class VehicleRunner:
 
     def measured(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
                  depth_m: np.ndarray, values_c: np.ndarray) -> None:
-        """The sensor's values (sensor noise is added here, from the vehicle's stream); each
-        goes to the depth layer of its depth (none outside the grid's layers)."""
+        """The sensor's values (sensor noise and the ``[sensor] faults`` are added here, from
+        the vehicle's streams); each is flagged by quality control (``[sensor] qc``), recorded
+        with its flag and, unless it failed or has no value, filed in the depth layer of its
+        depth (none outside the grid's layers)."""
         values = np.asarray(values_c, float)
         if self.noise_sd_c > 0:
             values = values + self.rng.normal(0.0, self.noise_sd_c, values.shape)
+        if self.faults is not None and values.size:
+            values = self.faults.apply(np.asarray(times_s, float), values)
         layers = self._layers(np.broadcast_to(np.asarray(depth_m, float), values.shape))
-        ok = np.isfinite(values) & (layers >= 0)
-        if not ok.any() or self.stop_reason is not None:
+        recorded = layers >= 0
+        if self.qc is None:
+            recorded &= np.isfinite(values)
+        if not recorded.any() or self.stop_reason is not None:
             return
-        times, lat, lon, values = (np.asarray(times_s, float)[ok], np.asarray(lat_deg)[ok],
-                                   np.asarray(lon_deg)[ok], values[ok])
-        depths = np.broadcast_to(np.asarray(depth_m, float), ok.shape)[ok]
-        self.recorder.samples(times, lat, lon, values, depths, layers[ok])
+        times, lat, lon, values = (np.asarray(times_s, float)[recorded],
+                                   np.asarray(lat_deg)[recorded],
+                                   np.asarray(lon_deg)[recorded], values[recorded])
+        depths = np.broadcast_to(np.asarray(depth_m, float), recorded.shape)[recorded]
+        layers = layers[recorded]
+        flags = None if self.qc is None else self.qc.flags(times, values)
+        self.recorder.samples(times, lat, lon, values, depths, layers, flags)
+        if flags is not None:
+            filed = (flags != FAIL) & (flags != MISSING)
+            if not filed.all():
+                times, lat, lon, values = times[filed], lat[filed], lon[filed], values[filed]
+                depths, layers = depths[filed], layers[filed]
+            if not times.size:
+                return
         self.core.add_samples(times, lat, lon, values,
-                              layers=0 if self.setup.grid.n_layers == 1 else layers[ok],
+                              layers=0 if self.setup.grid.n_layers == 1 else layers,
                               depths_m=depths)
         self._share(float(times[-1]), cells_only=True)
 
@@ -164,6 +194,16 @@ class VehicleRunner:
         if got.status is not None:
             self._peer_state(peer, got.status, t)
         return got
+
+    def sensor_counts(self) -> dict[str, Any]:
+        """Samples per QARTOD outcome and the faults injected (what the summary reports)."""
+        out: dict[str, Any] = {}
+        if self.qc is not None:
+            c = self.qc.counts
+            out["qc"] = {"pass": c[1], "suspect": c[3], "fail": c[4], "missing": c[9]}
+        if self.faults is not None:
+            out["sensor_faults"] = self.faults.summary()
+        return out
 
     def share_tick(self, t: float) -> list[str]:
         """Send every peer its due cells and this vehicle's state; returns peers newly

@@ -13,9 +13,11 @@ Layout (all times ``time_s`` are mission seconds; temperatures in degrees Celsiu
                       volumes of a grid of several layers: prior_c, truth_c (n_layers, nx,
                       ny), NaN on each layer's land, layer_land (n_layers, nx, ny) bool,
                       depths_m (n_layers,); land stays the first layer's (nx, ny) mask
-    samples.csv       time_s,vehicle,lat_deg,lon_deg,depth_m,east_m,north_m,ix,iy,layer,value_c
+    samples.csv       time_s,vehicle,lat_deg,lon_deg,depth_m,east_m,north_m,ix,iy,layer,value_c,
+                      qc_flag
                       every raw sample (ix = iy = -1 may mark a sample outside the grid;
-                      layer: the grid's depth layer of depth_m)
+                      layer: the grid's depth layer of depth_m; qc_flag: QARTOD 1 pass,
+                      2 not evaluated, 3 suspect, 4 fail (not filed), 9 missing (no value))
     cells.csv         time_s,vehicle,sample_id,ix,iy,layer,value_c,noise_var_c2,n_samples,
                       holder,via,received_s
                       the per-cell observations assimilated, one row per map holding one:
@@ -75,6 +77,7 @@ COMBINED_MODEL = "combined"
 SAMPLE_COLUMNS: dict[str, str] = {
     "time_s": "f", "vehicle": "s", "lat_deg": "f", "lon_deg": "f", "depth_m": "f",
     "east_m": "f", "north_m": "f", "ix": "i", "iy": "i", "layer": "i", "value_c": "f",
+    "qc_flag": "i",
 }
 CELL_COLUMNS: dict[str, str] = {
     "time_s": "f", "vehicle": "s", "sample_id": "s", "ix": "i", "iy": "i", "layer": "i",
@@ -102,7 +105,8 @@ def metric_columns(n_layers: int) -> dict[str, str]:
     return {**METRIC_COLUMNS, **dict.fromkeys(layer_metric_columns(n_layers), "f")}
 
 
-COLUMN_DEFAULTS: dict[str, Any] = {"layer": 0, "holder": "", "via": "", "received_s": math.nan}
+COLUMN_DEFAULTS: dict[str, Any] = {"layer": 0, "holder": "", "via": "", "received_s": math.nan,
+                                   "qc_flag": 2}
 """Columns a folder written before they existed lacks, and the value such a folder reads as."""
 TABLE_FILES: dict[str, dict[str, str]] = {
     SAMPLES_FILE: SAMPLE_COLUMNS,

@@ -14,6 +14,7 @@ layer 0).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -21,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from auvsampler.agent.aggregation import ClosedCell
+from auvsampler.agent.qc import NOT_EVALUATED
 from auvsampler.grid import MissionGrid
 from auvsampler.model import Observation
 from auvsampler.runs.layout import SNAPSHOTS_FILE
@@ -66,9 +68,11 @@ class RunRecorder:
     # -- live records -----------------------------------------------------------------------
     def samples(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
                 values_c: np.ndarray, depth_m: np.ndarray | None = None,
-                layers: np.ndarray | None = None) -> None:
+                layers: np.ndarray | None = None, qc_flags: np.ndarray | None = None
+                ) -> None:
         """Samples as the log and samples.csv keep them (times and positions to the mm), each
-        at its depth (m) and layer (default: the vehicle's ``depth_m`` and its layer)."""
+        at its depth (m) and layer (default: the vehicle's ``depth_m`` and its layer), with its
+        QARTOD flag (default 2, not evaluated)."""
         if self.log is None and self.writer is None:
             return
         shape = np.shape(times_s)
@@ -85,10 +89,13 @@ class RunRecorder:
                 "east_m": np.round(east, 3).tolist(), "north_m": np.round(north, 3).tolist(),
                 "ix": np.where(inside, ix, -1).tolist(), "iy": np.where(inside, iy, -1).tolist(),
                 "value_c": np.asarray(values_c, float).tolist(), "depth_m": depths,
-                "layer": layer_of}
+                "layer": layer_of,
+                "qc": np.broadcast_to(np.asarray(NOT_EVALUATED if qc_flags is None
+                                                 else qc_flags, int), shape).tolist()}
         recs = [{"k": "sample", "t": t, "lat_deg": la, "lon_deg": lo, "depth_m": d,
-                 "east_m": e, "north_m": n, "ix": i, "iy": j, "layer": k, "value_c": v}
-                for t, la, lo, e, n, i, j, v, d, k in zip(*cols.values(), strict=True)]
+                 "east_m": e, "north_m": n, "ix": i, "iy": j, "layer": k,
+                 "value_c": v if math.isfinite(v) else None, "qc": q}
+                for t, la, lo, e, n, i, j, v, d, k, q in zip(*cols.values(), strict=True)]
         self._write(recs)
         for r in recs:
             self._sample_row(r)
@@ -163,9 +170,11 @@ class RunRecorder:
     def _sample_row(self, r: dict[str, Any]) -> None:
         if self.writer is None or self.writer.closed:  # after the end nothing more is written
             return
+        value = r["value_c"]
         self.writer.add_sample(r["t"], self.vehicle, r["lat_deg"], r["lon_deg"], r["depth_m"],
-                               r["east_m"], r["north_m"], r["ix"], r["iy"], r["value_c"],
-                               int(r.get("layer", 0)))
+                               r["east_m"], r["north_m"], r["ix"], r["iy"],
+                               math.nan if value is None else value, int(r.get("layer", 0)),
+                               int(r.get("qc", NOT_EVALUATED)))
 
     def _cell_row(self, r: dict[str, Any], who: str) -> None:
         if self.writer is None or self.writer.closed:

@@ -17,6 +17,7 @@ from typing import Any
 from auvsampler.agent.core import DecisionCore
 from auvsampler.agent.core_state import CoreStats, DepthPlan
 from auvsampler.agent.peer_exchange import parse_sample_id
+from auvsampler.agent.qc import UNFILED_FLAGS
 from auvsampler.grid import Cell
 from auvsampler.model import Observation
 
@@ -98,7 +99,8 @@ def resume_state(records: list[dict[str, Any]], vehicle: str) -> ResumeState:
         if isinstance(t, int | float):
             state.last_time_s = max(state.last_time_s, float(t))
         if kind == "sample":
-            state.samples.append(rec)
+            if rec.get("qc") not in UNFILED_FLAGS:  # failed or missing: kept, never filed
+                state.samples.append(rec)
         elif kind == "cell":
             if rec["id"] not in seen_ids:
                 seen_ids.add(rec["id"])

@@ -211,11 +211,13 @@ class RunWriter:
         iy: int,
         value_c: float,
         layer: int = 0,
+        qc_flag: int = 2,
     ) -> None:
-        """Append one raw sample (of depth ``layer``) to samples.csv."""
+        """Append one raw sample (of depth ``layer``, with its QARTOD flag) to samples.csv."""
         self._row(SAMPLES_FILE, [
             float(time_s), str(vehicle), float(lat_deg), float(lon_deg), float(depth_m),
             float(east_m), float(north_m), int(ix), int(iy), int(layer), float(value_c),
+            int(qc_flag),
         ])
 
     def add_cell(
