@@ -48,7 +48,7 @@ def test_each_check_names_its_reason():
         _cell(2, value=1e6), _cell(3, value=-1e6), _cell(4, value=math.nan),
         _cell(5, value=12.0),                      # 3.5 C above the forecast: plausible
         _cell(6, value=14.0),                      # 5.5 C above: not
-        _cell(7, t=-4000.0),                       # an hour before the mission began
+        _cell(7, t=-4300.0),                       # over a mission before it began
         _cell(8, t=900.0),                         # 800 s after the receiver's clock
         _cell(9, t=4800.0),                        # after the mission's end
         _cell(10, source="stranger"),              # no vehicle of the mission

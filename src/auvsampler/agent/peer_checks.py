@@ -12,7 +12,8 @@ only when it is
   ``unknown_layer``, ``not_finite``: the codec finds these while decoding);
 - plausible: within the forecast's range widened by its margin (``implausible``, see
   :mod:`auvsampler.agent.plausible`);
-- timed inside the mission (``time_outside_mission``: before its start or after its end, with
+- timed inside the mission (``time_outside_mission``: more than a mission's duration before
+  the receiver's start, as a peer that set off earlier may be, or after its end, with
   :data:`CLOCK_SLACK_S` for vehicle clocks that disagree) and not after the receiver's own
   clock (``time_in_future``, the same slack);
 - not a known sample id with other content (``id_reused``: a relay carries a cell exactly as
@@ -89,7 +90,8 @@ class PeerChecks:
         that pass; ``held(source, sequence)`` is the cell already held under that id."""
         for reason, n in packet.rejected.items():
             self.rejects[peer, reason] += n
-        earliest = start_posix_s - CLOCK_SLACK_S
+        # a peer may have set off up to a mission before this vehicle (no fleet start time)
+        earliest = start_posix_s - self.duration_s - CLOCK_SLACK_S
         latest_in_mission = start_posix_s + self.duration_s + CLOCK_SLACK_S
         now_posix = start_posix_s + now_s + CLOCK_SLACK_S
         passed: list[SharedCell] = []
