@@ -7,13 +7,13 @@ from typing import Any
 
 TOP_KEYS = frozenset({
     "name", "description", "seed", "duration_h", "data", "grid", "prior", "truth", "sensor", "gp",
-    "planner", "communication", "output", "vehicles",
+    "planner", "communication", "output", "metrics", "vehicles",
 })
 TABLE_KEYS: dict[str, frozenset[str]] = {
-    "data": frozenset({"file"}),
+    "data": frozenset({"file", "prior_until"}),
     "grid": frozenset({"centre", "nx", "ny", "cell_size_m", "depth_m", "depths_m"}),
     "prior": frozenset({"kind"}),
-    "truth": frozenset({"time", "sampling", "start"}),
+    "truth": frozenset({"time", "sampling", "start", "file", "displace_m"}),
     "sensor": frozenset({"sample_interval_s", "noise_sd_c", "qc", "faults"}),
     "sensor.faults": frozenset({"spike_rate", "spike_size_c", "stuck_s", "stuck_start_s",
                                 "dropout_rate", "drift_c_per_h"}),
@@ -21,6 +21,8 @@ TABLE_KEYS: dict[str, frozenset[str]] = {
                                 "surfacing_interval_s", "bytes_per_cell", "relay",
                                 "relay_after_periods", "fleet_key", "fleet_key_file"}),
     "output": frozenset({"metrics_interval_s", "snapshot_interval_s", "track_interval_s"}),
+    "metrics": frozenset({"hotspot_fraction", "front_fraction", "excursion_threshold_c",
+                          "excursion_side"}),
 }
 VEHICLE_KEYS = frozenset({"name", "start_cell", "speed_m_s", "depth_m", "max_pitch_deg",
                           "first_waypoint", "planner", "start_time_s", "preplanned",
