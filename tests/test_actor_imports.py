@@ -2,6 +2,11 @@
 and no netCDF libraries (the mission is laid out in a child process; the ocean server reads the
 file).
 
+A vehicle's installation has no pandas (auvsampler does not need it); this one may, for
+ioos-qc, the reference the quality-control tests compare with. imcpy imports pandas whenever it
+is installed (for its PlaybackActor), so the start-up runs as on a vehicle: with pandas not
+importable. An import of it by auvsampler itself then fails the start-up.
+
 A fresh interpreter goes through the command's start-up as far as it goes without a vehicle
 (the command line parsed, the default mission opened, its runner and learning GP built) and
 lists the modules it then holds.
@@ -15,6 +20,15 @@ import sys
 
 START_UP = """
 import asyncio, json, sys
+
+class NoPandas:  # as on a vehicle, where pandas is not installed
+    def find_spec(self, name, path=None, target=None):
+        if name == "pandas" or name.startswith("pandas."):
+            raise ImportError("pandas is not installed on a vehicle")
+        return None
+
+sys.meta_path.insert(0, NoPandas())
+
 from auvsampler.cli import build_parser
 from auvsampler.commands.run import _mission_and_out
 from auvsampler.drive.actor import MissionActor

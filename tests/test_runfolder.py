@@ -158,7 +158,7 @@ def test_corrupt_middle_line_names_file_and_line(tmp_path):
     _write(tmp_path / "run")
     path = tmp_path / "run" / SAMPLES_FILE
     lines = path.read_text().splitlines(keepends=True)
-    lines[3] = "2.0,auv-a,not-a-number,8.6,0.5,0,0,0,0,0,7\n"
+    lines[3] = "2.0,auv-a,not-a-number,8.6,0.5,0,0,0,0,0,7,1\n"
     path.write_text("".join(lines))
     with pytest.raises(RunFolderError, match=r"samples\.csv: line 4, column lat_deg"):
         RunFolder.load(tmp_path / "run")
