@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from auvsampler.agent.qc import UNFILED_FLAGS
 from auvsampler.mission.assembly import build_core, open_mission
 from auvsampler.mission.config import MissionConfig
 from auvsampler.model import Observation
@@ -49,6 +50,13 @@ def logged_decisions(log_path: str | Path) -> list[dict[str, Any]]:
 def replay_decisions(mission: MissionConfig, log_path: str | Path, vehicle: str
                      ) -> list[dict[str, Any]]:
     """The decisions a fresh core makes from the inputs logged in ``log_path``."""
+    return replay(mission, log_path, vehicle)[1]
+
+
+def replay(mission: MissionConfig, log_path: str | Path, vehicle: str
+           ) -> tuple[Any, list[dict[str, Any]]]:
+    """A fresh core given the inputs logged in ``log_path``, and the decisions it made (its
+    map is then the one those inputs make)."""
     records = read_log(log_path)
     if not records or records[0].get("k") != "mission":
         raise ReplayError(f"{log_path} does not start with a mission record")
@@ -73,7 +81,8 @@ def replay_decisions(mission: MissionConfig, log_path: str | Path, vehicle: str
     for r in records[1:]:
         kind = r["k"]
         if kind == "sample":
-            samples.append(r)
+            if r.get("qc") not in UNFILED_FLAGS:  # failed or missing: never filed
+                samples.append(r)
             continue
         feed_samples()
         if kind == "track":
@@ -98,4 +107,5 @@ def replay_decisions(mission: MissionConfig, log_path: str | Path, vehicle: str
             core.plan_ahead(float(r["t"]))
         elif kind == "waypoint" and r["event"] == "reached":
             core.waypoint_reached(float(r["t"]))
-    return _decisions(made)
+    feed_samples()
+    return core, _decisions(made)

@@ -21,6 +21,7 @@ from auvsampler.agent.aggregation import ClosedCell
 from auvsampler.agent.core import DecisionCore
 from auvsampler.agent.core_state import DepthPlan
 from auvsampler.agent.layer_filing import PriorShiftFiling
+from auvsampler.agent.plausible import PlausibleRange
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.mission.config import ConfigError, MissionConfig
 from auvsampler.mission.features import TruthFeatures
@@ -43,6 +44,8 @@ SENSOR_STREAM = 7
 """Seed-stream tag of a vehicle's sensor noise."""
 LINK_STREAM = 11
 """Seed-stream tag of the losses on what a vehicle sends."""
+FAULT_STREAM = 13
+"""Seed-stream tag of a vehicle's sensor faults (``[sensor] faults``)."""
 _KEEP = object()
 _NETCDF_LOCK = threading.Lock()
 """HDF5 (under netCDF4) crashes when two threads open files at once: missions opened in one
@@ -157,6 +160,11 @@ class MissionSetup:
                 f.truth_c, f.map_land, self.grid.cell_size_m, front_fraction=m.front_fraction,
                 excursion_threshold_c=m.excursion_threshold_c, excursion_side=m.excursion_side)
         return self._features
+
+    def plausible_range(self) -> PlausibleRange:
+        """The temperatures a measurement may take, from the forecast on the grid (its time
+        steps and the prior)."""
+        return PlausibleRange.of_forecast(self.fields.steps_c, self.fields.prior_c)
 
     def model_builder(self) -> Callable[[], Any]:
         """Makes a fresh GP on the mission prior (one per vehicle, one for the combined map);

@@ -19,6 +19,7 @@ from typing import Any
 from auvsampler.gp import GPConfig
 from auvsampler.grid import Cell
 from auvsampler.mission.keys import TOP_KEYS
+from auvsampler.mission.sensor_faults import SensorFaults
 from auvsampler.planner import PlannerConfig
 
 
@@ -141,10 +142,14 @@ class MetricsConfig:
 
 @dataclass(frozen=True)
 class SensorConfig:
-    """``[sensor]``: how often a vehicle samples and the noise added to each sample."""
+    """``[sensor]``: how often a vehicle samples and the noise added to each sample; ``qc``:
+    QARTOD quality control of every sample (``agent/qc.py``); ``faults``: a lying sensor
+    (``mission/sensor_faults.py``)."""
 
     sample_interval_s: float = 1.0
     noise_sd_c: float = 0.0
+    qc: bool = True
+    faults: SensorFaults = field(default_factory=SensorFaults)
 
 
 @dataclass(frozen=True)
@@ -170,6 +175,13 @@ class CommunicationConfig:
     bytes_per_cell: int = 8
     relay: bool = True
     relay_after_periods: float = 3.0
+    fleet_key: str | None = field(default=None, repr=False)
+    """The fleet key that tags and checks sharing messages (``imc/share_mac.py``); read from
+    ``fleet_key_file`` when that is given. Never written to the resolved config."""
+    fleet_key_file: str | None = None
+
+    def key_bytes(self) -> bytes | None:
+        return None if self.fleet_key is None else self.fleet_key.encode("utf-8")
 
 
 @dataclass(frozen=True)
@@ -363,7 +375,8 @@ def mission_to_dict(mission: MissionConfig) -> dict[str, Any]:
         "sensor": asdict(mission.sensor),
         "gp": asdict(mission.gp),
         "planner": mission.planner,
-        "communication": asdict(mission.communication),
+        "communication": {k: v for k, v in asdict(mission.communication).items()
+                          if k != "fleet_key"},
         "output": asdict(mission.output),
         "metrics": asdict(mission.metrics),
         "vehicles": vehicles,

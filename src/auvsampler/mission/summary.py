@@ -197,7 +197,7 @@ def fleet_summary(setup: MissionSetup, runner: Any, wall_s: float, *,
         "message_bytes_sent": runner.bytes_sent,
         "messages_out_of_range": runner.messages_out_of_range,
         "per_vehicle": {r.name: {**vehicle_summary(r.core, rows, r.stop_reason),
-                                 **_sharing_counts(r.sharing)}
+                                 **_sharing_counts(r.sharing), **r.sensor_counts()}
                         for r in runner.runners.values()},
     }
 
@@ -208,7 +208,8 @@ def _sharing_counts(sharing: Any) -> dict[str, int]:
     if sharing is None:
         return {}
     return {"messages_sent": sharing.messages_sent, "message_bytes_sent": sharing.bytes_sent,
-            "messages_out_of_range": sharing.out_of_range}
+            "messages_out_of_range": sharing.out_of_range,
+            "peer_rejects": {} if sharing.checks is None else sharing.checks.by_peer()}
 
 
 def vehicle_mission_summary(setup: MissionSetup, core: DecisionCore,
@@ -251,6 +252,8 @@ def vehicle_mission_summary(setup: MissionSetup, core: DecisionCore,
         "per_vehicle": {name: {
             **vehicle_summary(core, metrics_rows, stop_reason),
             "plan_restarts": counters.get("plan_restarts", 0),
+            "peer_rejects": counters.get("peer_rejects", {}),
+            **counters.get("sensor", {}),
         }},
         "peer_cells_by_source": by_source,
         "ocean_samples_missing": counters.get("ocean_samples_missing", 0),
