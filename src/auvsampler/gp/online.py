@@ -35,6 +35,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from auvsampler.gp.amplitude import amplitude_from_covariate
 from auvsampler.gp.fit import fit_hyperparameters, helmert_contrasts
@@ -105,8 +106,13 @@ def premission_hyperparameters(grid: MissionGrid, steps_c: np.ndarray, kernel: s
     data = data / amp.ravel()[plane][:, None]
     volume = {} if depths is None else {
         "depths_m": depths, "vertical_bounds_m": vertical_range_bounds_m(grid.depths_m)}
-    fit = fit_hyperparameters(coords, data, kernel, max_points=max_points,
-                              description="pre-mission anomalies", method="anomalies", **volume)
+    # One BLAS thread: the fit's Cholesky factors (max_points^2) are small, so threads only
+    # contend (a hundred times slower on a busy machine), and one thread gives the same bits
+    # on every machine, whatever its number of cores.
+    with threadpool_limits(limits=1):
+        fit = fit_hyperparameters(coords, data, kernel, max_points=max_points,
+                                  description="pre-mission anomalies", method="anomalies",
+                                  **volume)
     return Hyperparameters(
         variance_c2=max(fit.variance_c2, 1e-9),
         range_m=fit.range_m,
