@@ -19,6 +19,7 @@ so ``volume[k]`` is layer ``k``'s map.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -49,6 +50,21 @@ def _radii_of_curvature_m(lat_deg: float) -> tuple[float, float]:
     meridional = WGS84_A_M * (1.0 - WGS84_E2) / w**3
     prime_vertical = WGS84_A_M / w
     return meridional, prime_vertical
+
+
+@functools.lru_cache(maxsize=64)
+def _plane(centre_lat_deg: float) -> tuple[float, float, float]:
+    """The radii of curvature and the cosine of a grid centre's latitude (its local plane)."""
+    r_n, r_e = _radii_of_curvature_m(centre_lat_deg)
+    return r_n, r_e, math.cos(math.radians(centre_lat_deg))
+
+
+_SCALARS = (float, int, np.float64)
+"""Types of one coordinate, converted without numpy arrays (bit for bit as with them)."""
+_DEG_TO_RAD = math.pi / 180.0
+"""numpy's ``radians`` factor (and ``math.radians``'s)."""
+_RAD_TO_DEG = 180.0 / math.pi
+"""numpy's ``degrees`` factor."""
 
 
 def _checked_depths(depths_m: Any) -> tuple[float, ...]:
@@ -249,8 +265,13 @@ class MissionGrid:
     # -- WGS84 -----------------------------------------------------------------------------
     def latlon_to_east_north_m(self, lat_deg: Any, lon_deg: Any) -> tuple[np.ndarray, np.ndarray]:
         """Local east/north in metres of WGS84 positions."""
-        r_n, r_e = _radii_of_curvature_m(self.centre_lat_deg)
-        coslat = math.cos(math.radians(self.centre_lat_deg))
+        r_n, r_e, coslat = _plane(self.centre_lat_deg)
+        if type(lat_deg) in _SCALARS and type(lon_deg) in _SCALARS:
+            # one position (a fix, a state): the same operations in the same order on floats
+            dlat_s = (float(lat_deg) - self.centre_lat_deg) * _DEG_TO_RAD
+            dlon_s = ((float(lon_deg) - self.centre_lon_deg + 180.0) % 360.0 - 180.0) * \
+                _DEG_TO_RAD
+            return np.float64(dlon_s * r_e * coslat), np.float64(dlat_s * r_n)
         dlat = np.radians(np.asarray(lat_deg, float) - self.centre_lat_deg)
         dlon_deg = (np.asarray(lon_deg, float) - self.centre_lon_deg + 180.0) % 360.0 - 180.0
         dlon = np.radians(dlon_deg)
@@ -258,8 +279,11 @@ class MissionGrid:
 
     def east_north_m_to_latlon(self, east_m: Any, north_m: Any) -> tuple[np.ndarray, np.ndarray]:
         """WGS84 latitude and longitude in degrees of local east/north positions."""
-        r_n, r_e = _radii_of_curvature_m(self.centre_lat_deg)
-        coslat = math.cos(math.radians(self.centre_lat_deg))
+        r_n, r_e, coslat = _plane(self.centre_lat_deg)
+        if type(east_m) in _SCALARS and type(north_m) in _SCALARS:
+            return (np.float64(self.centre_lat_deg + float(north_m) / r_n * _RAD_TO_DEG),
+                    np.float64(self.centre_lon_deg
+                               + float(east_m) / (r_e * coslat) * _RAD_TO_DEG))
         lat = self.centre_lat_deg + np.degrees(np.asarray(north_m, float) / r_n)
         lon = self.centre_lon_deg + np.degrees(np.asarray(east_m, float) / (r_e * coslat))
         return lat, lon

@@ -86,12 +86,16 @@ class RunRecorder:
                 "ix": np.where(inside, ix, -1).tolist(), "iy": np.where(inside, iy, -1).tolist(),
                 "value_c": np.asarray(values_c, float).tolist(), "depth_m": depths,
                 "layer": layer_of}
-        recs = [{"k": "sample", "t": t, "lat_deg": la, "lon_deg": lo, "depth_m": d,
-                 "east_m": e, "north_m": n, "ix": i, "iy": j, "layer": k, "value_c": v}
-                for t, la, lo, e, n, i, j, v, d, k in zip(*cols.values(), strict=True)]
-        self._write(recs)
-        for r in recs:
-            self._sample_row(r)
+        if self.log is not None:
+            self._write([{"k": "sample", "t": t, "lat_deg": la, "lon_deg": lo, "depth_m": d,
+                          "east_m": e, "north_m": n, "ix": i, "iy": j, "layer": k,
+                          "value_c": v}
+                         for t, la, lo, e, n, i, j, v, d, k in zip(*cols.values(), strict=True)])
+        if self.writer is not None and not self.writer.closed:
+            vehicle = self.vehicle
+            self.writer.add_samples([(t, vehicle, la, lo, d, e, n, i, j, k, v) for
+                                     t, la, lo, e, n, i, j, v, d, k in zip(*cols.values(),
+                                                                           strict=True)])
 
     def own_cell(self, closed: ClosedCell) -> None:
         o = closed.observation

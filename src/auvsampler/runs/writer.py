@@ -218,6 +218,20 @@ class RunWriter:
             float(east_m), float(north_m), int(ix), int(iy), int(layer), float(value_c),
         ])
 
+    def add_samples(self, rows: list[tuple[float, str, float, float, float, float, float, int,
+                                           int, int, float]]) -> None:
+        """Append raw samples to samples.csv at once, each ``(time_s, vehicle, lat_deg,
+        lon_deg, depth_m, east_m, north_m, ix, iy, layer, value_c)`` (as :meth:`add_sample`
+        takes them, but the layer before the value, its column order)."""
+        table = [[float(t), str(v), float(la), float(lo), float(d), float(e), float(n), int(i),
+                  int(j), int(k), float(c)] for t, v, la, lo, d, e, n, i, j, k, c in rows]
+        with self._lock:
+            if self._closed:
+                raise RunFolderError(f"run writer for {self.path} is closed")
+            self._writers[SAMPLES_FILE].writerows(table)
+            self.rows_written[SAMPLES_FILE] += len(table)
+            self._maybe_flush()
+
     def add_cell(
         self,
         time_s: float,

@@ -15,8 +15,7 @@ from __future__ import annotations
 import heapq
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
@@ -38,13 +37,14 @@ class Reports(Protocol):
     def arrived(self, name: str, t_s: float) -> None: ...
 
 
-@dataclass(order=True)
-class _Event:
+class _Event(NamedTuple):
+    """One scheduled call; the heap orders events by (time_s, seq) alone (seq is unique)."""
+
     time_s: float
     seq: int
-    fn: Callable[[], None] = field(compare=False)
-    advance: tuple[str, ...] = field(compare=False)
-    exact: bool = field(compare=False, default=True)
+    fn: Callable[[], None]
+    advance: tuple[str, ...]
+    exact: bool = True
 
 
 class SimClock:
@@ -65,8 +65,10 @@ class SimClock:
     def call_at(self, time_s: float, fn: Callable[[], None], advance: Sequence[str] = (),
                 exact: bool = True) -> None:
         self._seq += 1
+        # a tuple compares in C: the time first, then the unique sequence number
         heapq.heappush(self._events, _Event(max(float(time_s), self._now_s), self._seq, fn,
-                                            tuple(advance), exact))
+                                            advance if type(advance) is tuple else tuple(advance),
+                                            exact))
 
     def run_until(self, end_s: float, progress: Callable[[float], None] | None = None) -> None:
         """Run every event before ``end_s``; the clock then stands at ``end_s``."""
