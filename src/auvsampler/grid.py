@@ -258,6 +258,11 @@ class MissionGrid:
 
     def cell_of_east_north(self, east_m: Any, north_m: Any) -> tuple[np.ndarray, np.ndarray]:
         """Integer cell indices containing local positions (may fall outside the grid)."""
+        if type(east_m) in _SCALARS and type(north_m) in _SCALARS:
+            fx = self.nx / 2.0 - float(east_m) / self.cell_size_m
+            fy = float(north_m) / self.cell_size_m + self.ny / 2.0
+            if abs(fx) < 1e15 and abs(fy) < 1e15:  # not NaN, nor beyond int64 (as numpy)
+                return np.int64(math.floor(fx)), np.int64(math.floor(fy))
         ix = np.floor(self.nx / 2.0 - np.asarray(east_m, float) / self.cell_size_m).astype(int)
         iy = np.floor(np.asarray(north_m, float) / self.cell_size_m + self.ny / 2.0).astype(int)
         return ix, iy

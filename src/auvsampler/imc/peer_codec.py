@@ -54,8 +54,14 @@ _INFO = imcpy.HistoricEvent.EventTypeEnum.INFO
 
 
 def _check_name(name: str, what: str) -> None:
-    if not name or any(c.isspace() for c in name) or any(c in name for c in ",:="):
+    if not (_plain_name(name) if len(name) <= 64 else _plain_name.__wrapped__(name)):
         raise ValueError(f"{what} {name!r} must be non-empty without spaces, ',', ':' or '='")
+
+
+@functools.lru_cache(maxsize=4096)
+def _plain_name(name: str) -> bool:
+    """Whether a vehicle or source name can go into a message (a fleet's few names, cached)."""
+    return bool(name) and not any(c.isspace() for c in name) and not any(c in name for c in ",:=")
 
 
 def _offset_m(value: float, what: str) -> int:
@@ -257,6 +263,22 @@ def share_groups(status: PeerStatus | None, cells: Sequence[SharedCell]
 
 def _parse_state(text: str, time_posix_s: float, lat: float, lon: float, depth_m: float
                  ) -> PeerStatus:
+    fields = _state_fields if len(text) <= _CACHED_TEXT_CHARS else _state_fields.__wrapped__
+    vehicle, destination, ack_items, has_position = fields(text)
+    acks = dict(ack_items)
+    if not has_position:
+        return PeerStatus(vehicle, time_posix_s, destination=destination, acks=acks)
+    return PeerStatus(vehicle, time_posix_s, lat, lon, depth_m, destination, acks)
+
+
+_CACHED_TEXT_CHARS = 512
+"""State texts up to this long are cached once read (a fleet's; a longer one is read anew)."""
+
+
+@functools.lru_cache(maxsize=1024)
+def _state_fields(text: str) -> tuple[str, Cell | None, tuple[tuple[str, int], ...], bool]:
+    """A state text's vehicle, destination, acknowledgements and whether it has a position
+    (a vehicle's state texts repeat from one message to the next: cached)."""
     tokens = text.split()
     if len(tokens) < 2:
         raise ShareFormatError(f"state text {text!r} names no vehicle")
@@ -282,9 +304,7 @@ def _parse_state(text: str, time_posix_s: float, lat: float, lon: float, depth_m
                 has_position = False
         except ValueError:
             raise ShareFormatError(f"state item {token!r} is malformed") from None
-    if not has_position:
-        return PeerStatus(vehicle, time_posix_s, destination=destination, acks=acks)
-    return PeerStatus(vehicle, time_posix_s, lat, lon, depth_m, destination, acks)
+    return vehicle, destination, tuple(acks.items()), has_position
 
 
 def decode_share(msg: imcpy.HistoricData, grid: MissionGrid, key: bytes | None = None
