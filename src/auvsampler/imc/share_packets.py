@@ -100,6 +100,8 @@ class PacketCodec:
                ) -> list[PacketMessage]:
         grid = self.grid
         lat_rad, lon_rad, (base_e, base_n) = _base(grid)
+        if status is not None and not cells:
+            return [self._state_message(status, lat_rad, lon_rad, base_e, base_n)]
         cell_list = checked_cells(grid, cells)
         state_text, state_en, state_depth = ("", (base_e, base_n), 0.0) if status is None \
             else state_item(grid, status)
@@ -137,6 +139,21 @@ class PacketCodec:
             messages.append(PacketMessage(lat_rad, lon_rad, base_fp32, self.sys_id,
                                           tuple(samples)))
         return messages
+
+    def _state_message(self, status: PeerStatus, lat_rad: float, lon_rad: float,
+                       base_e: float, base_n: float) -> PacketMessage:
+        """The one message of a state without cells (what :meth:`encode` makes of it, the
+        most frequent message, without grouping)."""
+        state_text, state_en, state_depth = state_item(self.grid, status)
+        base_t = base_time_s(status.time_posix_s)
+        samples = [PacketSample(_offset_m(state_en[1] - base_n, "north"),
+                                _offset_m(state_en[0] - base_e, "east"), _z_dm(state_depth),
+                                int(round(status.time_posix_s - base_t)), state_text)]
+        base_fp32 = _fp32(base_t)
+        if self.key is not None:
+            samples.append(PacketSample(0, 0, 0, 0, mac_text(
+                self.key, lat_rad, lon_rad, base_fp32, self._mac_items(samples, self.sys_id))))
+        return PacketMessage(lat_rad, lon_rad, base_fp32, self.sys_id, tuple(samples))
 
     @staticmethod
     def _mac_items(samples: Sequence[PacketSample], sys_id: int) -> list[MacItem]:
