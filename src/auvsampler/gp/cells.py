@@ -19,8 +19,11 @@ import numbers
 import numpy as np
 import scipy.fft
 
-from auvsampler.gp.kernels import Kernel
+from auvsampler.gp.kernels import KERNELS, Kernel
 from auvsampler.grid import Cell, MissionGrid
+
+#: Kernels that are a function of the distance alone, elementwise (looked up per cell offset).
+_DISTANCE_KERNELS = frozenset(KERNELS.values())
 
 #: Rows of the prior covariance computed at once: each of the kernel's few temporaries is
 #: ``8 * KERNEL_CHUNK_ROWS * n`` bytes (0.6 MB at 2 500 cells).
@@ -156,18 +159,43 @@ class OceanCells:
         d *= g.cell_size_m
         return kernel(d)
 
+    def _offset_kernel(self, kernel: Kernel) -> np.ndarray:
+        """The kernel at every offset ``(|dx|, |dy|)`` between cells, flat ``|dx| * ny + |dy|``
+        (the distance computed as :meth:`distances_m` computes it, bit for bit)."""
+        g = self.grid
+        dx, dy = np.divmod(np.arange(g.n_cells), g.ny)
+        d = np.hypot(dx, dy)
+        d *= g.cell_size_m
+        return kernel(d)
+
+    def _offsets(self, rows: np.ndarray, to_ix: np.ndarray, to_iy: np.ndarray) -> np.ndarray:
+        """``(len(rows), len(to_ix))`` flat offsets (as :meth:`_offset_kernel` lays them out)
+        from the cells ``rows`` to the cells ``(to_ix, to_iy)``."""
+        off = np.abs(self.ix[rows, None] - to_ix[None, :])
+        off *= self.grid.ny
+        off += np.abs(self.iy[rows, None] - to_iy[None, :])
+        return off
+
     def kernel_rows(self, kernel: Kernel, rows: np.ndarray, chunk_rows: int = KERNEL_CHUNK_ROWS
                     ) -> np.ndarray:
         """Prior covariance rows ``K[rows, :]`` (amplitude applied), ``chunk_rows`` at a time:
         the distances and the kernel's temporaries never exceed a few chunks."""
         rows = np.asarray(rows, dtype=np.intp)
         out = np.empty((rows.size, self.n))
+        # a shipped kernel is a function of the distance alone, and a cell pair's distance one of
+        # its offset: the kernel is evaluated once per offset and looked up (the same values)
+        table = self._offset_kernel(kernel) if type(kernel) in _DISTANCE_KERNELS else None
+        px, py = np.divmod(np.arange(self.grid.n_cells), self.grid.ny)  # every plane cell
         for start in range(0, rows.size, chunk_rows):
             part = rows[start : start + chunk_rows]
             if self.vertical is None:
-                k = kernel(self.distances_m(part))
+                k = kernel(self.distances_m(part)) if table is None else \
+                    table[self._offsets(part, self.ix, self.iy)]
             else:  # the horizontal kernel once per plane cell, then each layer's correlation
-                plane_k = self._plane_kernel(kernel, part)
+                if table is None:
+                    plane_k = self._plane_kernel(kernel, part)
+                else:
+                    plane_k = table[self._offsets(part, px, py)]
                 cv = self.vertical[self.layer[part]]
                 k = np.empty((part.size, self.n))
                 for layer, (lo, hi) in enumerate(self.layer_spans):
