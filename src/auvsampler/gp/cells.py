@@ -236,7 +236,9 @@ class KernelConvolution:
     is convolved alone (zero on its own land) and the results are mixed by the layers'
     correlation matrix before each layer's sea cells are gathered; the layers of a few rows are
     transformed at once, in y only: in x the convolution is a product with one ``nx x nx``
-    Toeplitz matrix per frequency in y (the padding in x is never formed).
+    Toeplitz matrix per frequency in y (the padding in x is never formed). The transforms use
+    scipy's default number of threads (one; ``scipy.fft.set_workers`` for more, with the same
+    result): on a busy machine threads only contend.
     """
 
     def __init__(self, cells: OceanCells, kernel: Kernel, chunk_rows: int = 32) -> None:
@@ -280,9 +282,9 @@ class KernelConvolution:
             on_grid[:, c.flat] = block
             padded = np.zeros((k, *lead, *self.shape))
             padded[..., :nx, :ny] = on_grid.reshape(k, *lead, nx, ny)
-            spec = scipy.fft.rfft2(padded, workers=-1)
+            spec = scipy.fft.rfft2(padded)
             spec *= khat
-            full = scipy.fft.irfft2(spec, s=self.shape, workers=-1)[..., :nx, :ny]
+            full = scipy.fft.irfft2(spec, s=self.shape)[..., :nx, :ny]
             if mix is not None:
                 full = np.einsum("lm,kmxy->klxy", mix, full)
             out[start : start + k] = full.reshape(k, -1)[:, c.flat]
@@ -295,10 +297,10 @@ class KernelConvolution:
         convolution is a matrix product per frequency (the padding in x is never formed)."""
         nx = self.cells.grid.nx
         lead = planes.shape[:-2]
-        spec = scipy.fft.rfft(planes.reshape(-1, nx, planes.shape[-1]), axis=-1, workers=-1)
+        spec = scipy.fft.rfft(planes.reshape(-1, nx, planes.shape[-1]), axis=-1)
         spec = np.matmul(toeplitz, np.ascontiguousarray(spec.transpose(2, 1, 0)))
         spec = spec.transpose(2, 1, 0).reshape(*lead, nx, -1)
-        return scipy.fft.irfft(spec, n=self.shape[1], axis=-1, workers=-1)
+        return scipy.fft.irfft(spec, n=self.shape[1], axis=-1)
 
     def _convolve_volume(self, vectors: np.ndarray, khat: np.ndarray, mix: np.ndarray
                          ) -> np.ndarray:
