@@ -1,0 +1,89 @@
+"""The fast simulator's shortcuts give exactly what the general code gives, bit for bit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import auvsampler.gp.cells as cells_module
+from auvsampler.gp.cells import OceanCells
+from auvsampler.gp.kernels import KERNELS, make_kernel
+from auvsampler.grid import MissionGrid
+from auvsampler.runs.layout import SAMPLES_FILE
+from auvsampler.runs.writer import RunWriter
+
+
+@pytest.mark.parametrize("centre", [(63.44, 10.35), (-33.9, 151.3), (10.0, 179.95)])
+def test_one_position_converts_as_an_array_of_them(centre: tuple[float, float]) -> None:
+    grid = MissionGrid(*centre, 40, 30, 137.0)
+    rng = np.random.default_rng(4)
+    lat = centre[0] + rng.normal(0.0, 0.3, 400)
+    lon = centre[1] + rng.normal(0.0, 0.3, 400)
+    lon[:20] += 360.0  # the same place a turn further east
+    east, north = grid.latlon_to_east_north_m(lat, lon)
+    back_lat, back_lon = grid.east_north_m_to_latlon(east, north)
+    ix, iy = grid.cell_of_east_north(east, north)
+    for k in range(lat.size):
+        e, n = grid.latlon_to_east_north_m(float(lat[k]), float(lon[k]))
+        assert (e, n) == (east[k], north[k])
+        assert isinstance(e, np.float64)
+        assert grid.east_north_m_to_latlon(float(east[k]), north[k]) == (back_lat[k],
+                                                                        back_lon[k])
+        assert grid.cell_of_east_north(east[k], float(north[k])) == (ix[k], iy[k])
+    # a position on no cell at all still answers as numpy does
+    with np.errstate(invalid="ignore"):
+        assert grid.cell_of_east_north(float("nan"), 0.0) == tuple(
+            grid.cell_of_east_north(np.array([np.nan]), np.array([0.0]))[k][0] for k in (0, 1))
+
+
+def _grids() -> list[MissionGrid]:
+    rng = np.random.default_rng(7)
+    depths = (0.5, 2.5, 8.0, 17.5)
+    layer_land = rng.random((4, 23, 17)) < np.array([0.05, 0.1, 0.2, 0.4])[:, None, None]
+    return [
+        MissionGrid(63.4, 10.3, 31, 19, 123.4, land=rng.random((31, 19)) < 0.2),
+        MissionGrid(63.4, 10.3, 23, 17, 200.0, land=layer_land[0], depths_m=depths,
+                    layer_land=layer_land | layer_land[0]),
+    ]
+
+
+@pytest.mark.parametrize("kernel_name", sorted(KERNELS))
+@pytest.mark.parametrize("volume", [False, True])
+def test_covariance_rows_by_offset_table_equal_the_kernel_of_distances(
+        kernel_name: str, volume: bool, monkeypatch: pytest.MonkeyPatch) -> None:
+    grid = _grids()[int(volume)]
+    rng = np.random.default_rng(3)
+    amplitude = rng.uniform(0.5, 2.0, grid.shape)
+    vertical = None
+    if volume:
+        d = np.asarray(grid.depths_m)
+        vertical = np.exp(-np.abs(np.subtract.outer(d, d)) / 6.0)
+    cells = OceanCells(grid, amplitude=amplitude, vertical=vertical)
+    kernel = make_kernel(kernel_name, 0.3, 1700.0)
+    rows = rng.choice(cells.n, 70, replace=False)
+    by_table = cells.kernel_rows(kernel, rows, chunk_rows=16)
+    monkeypatch.setattr(cells_module, "_DISTANCE_KERNELS", frozenset())
+    by_distance = cells.kernel_rows(kernel, rows, chunk_rows=16)
+    assert np.array_equal(by_table, by_distance)
+    if not volume:  # and both are the kernel of the distances, scaled by the amplitudes
+        a = amplitude.ravel()[grid.ocean_flat_indices]
+        direct = kernel(cells.distances_m(rows)) * a[rows][:, None] * a[None, :]
+        np.testing.assert_allclose(by_table, direct, rtol=1e-15, atol=0)
+
+
+def test_samples_written_at_once_are_the_rows_written_one_by_one(tmp_path) -> None:
+    rng = np.random.default_rng(5)
+    rows = [(float(k) * 1.001, "auv-a" if k % 3 else "auv-b", 63.9 + rng.normal() * 1e-3,
+             8.6 + rng.normal() * 1e-3, float(rng.choice([0.5, 2.5])), rng.normal() * 900,
+             rng.normal() * 900, int(rng.integers(-1, 50)), int(rng.integers(-1, 50)),
+             int(rng.integers(0, 3)), 7.0 + rng.normal() * 0.1) for k in range(300)]
+    with RunWriter(tmp_path / "one") as w:
+        for t, v, la, lo, d, e, n, i, j, layer, c in rows:
+            w.add_sample(t, v, la, lo, d, e, n, i, j, c, layer)
+    with RunWriter(tmp_path / "batch") as w:
+        w.add_samples(rows[:120])
+        w.add_samples(rows[120:])
+        assert w.rows_written[SAMPLES_FILE] == len(rows)
+    one = (tmp_path / "one" / SAMPLES_FILE).read_bytes()
+    assert one == (tmp_path / "batch" / SAMPLES_FILE).read_bytes()
+    assert one.count(b"\n") == len(rows) + 1
