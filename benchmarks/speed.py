@@ -17,7 +17,7 @@ seconds):
   its launch cells spread over the strips as in the scenario and moved to the nearest sea;
 - ``quality_suite_s``: ``benchmarks/quality.py`` on the development suite: ``--quality full``
   is its full run (10 areas x 3 methods x 5 seeds, many minutes), ``reduced`` (the default)
-  2 areas x 3 methods x 1 seed of 4 h, ``off`` leaves it out (the key is then absent);
+  2 areas x 3 methods x 2 seeds of 4 h, ``off`` leaves it out (the key is then absent);
 - ``startup_first_line_s``: from the start of ``auvsampler sim`` to its first line of output
   (the progress bar); the process is stopped there.
 
@@ -167,7 +167,7 @@ def case_commands(work: Path, python: str, env: dict[str, str], quality: str
              "--out", str(work / "quality-runs")]
         if quality == "reduced":
             from auvsampler.field_suite import SUITE_AREAS
-            q += ["--seeds", "1", "--hours", "4", "--areas",
+            q += ["--seeds", "2", "--hours", "4", "--areas",
                   *[a.name for a in SUITE_AREAS[:REDUCED_AREAS]]]
         cases["quality_suite_s"] = q
     cases["startup_first_line_s"] = [python, "-m", "auvsampler", "sim", "--overwrite", "--out",
@@ -255,7 +255,7 @@ def main() -> None:
                       for f in figures)
         print(f"{key:26s}{row}")
     if args.quality == "reduced" and "quality_suite_s" in cases:
-        print(f"(quality_suite_s: reduced, {REDUCED_AREAS} areas x 3 methods x 1 seed of 4 h)")
+        print(f"(quality_suite_s: reduced, {REDUCED_AREAS} areas x 3 methods x 2 seeds of 4 h)")
     if args.json:
         data = figures[0] if len(figures) == 1 else {"trees": figures}
         Path(args.json).write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
@@ -263,4 +263,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except (RuntimeError, subprocess.CalledProcessError) as exc:
+        sys.exit(f"speed: {exc}")

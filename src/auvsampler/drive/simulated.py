@@ -12,6 +12,7 @@ holds every vehicle's cells.
 from __future__ import annotations
 
 import json
+import math
 import os
 import time
 from collections.abc import Callable, Sequence
@@ -97,7 +98,11 @@ class Simulation:
         wall0 = time.perf_counter()
         self._assemble()  # before the run folder exists: a bad set-up leaves nothing
         if self.out_dir is not None:
-            self.writer = RunWriter(self.out_dir, overwrite=self.overwrite)
+            # snapshots.npz is written once, at the end: rewriting it every minute of wall time
+            # as it grew took ~8 % of a 40 000-cell run (a run cut short has no summary.json
+            # either way)
+            self.writer = RunWriter(self.out_dir, overwrite=self.overwrite,
+                                    snapshot_interval_s=math.inf)
             for recorder in self.recorders.values():
                 recorder.writer = self.writer
         try:

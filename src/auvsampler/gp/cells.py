@@ -160,21 +160,24 @@ class OceanCells:
         return kernel(d)
 
     def _offset_kernel(self, kernel: Kernel) -> np.ndarray:
-        """The kernel at every offset ``(|dx|, |dy|)`` between cells, flat ``|dx| * ny + |dy|``
-        (the distance computed as :meth:`distances_m` computes it, bit for bit)."""
+        """The kernel at every offset ``(dx, dy)`` between cells, ``(2 nx - 1) x (2 ny - 1)``
+        flat, offset zero at ``[nx - 1, ny - 1]`` (each distance computed as
+        :meth:`distances_m` computes it, bit for bit)."""
         g = self.grid
-        dx, dy = np.divmod(np.arange(g.n_cells), g.ny)
-        d = np.hypot(dx, dy)
+        ax = np.abs(np.arange(1 - g.nx, g.nx))
+        ay = np.abs(np.arange(1 - g.ny, g.ny))
+        d = np.hypot(ax[:, None], ay[None, :])
         d *= g.cell_size_m
-        return kernel(d)
+        return kernel(d).ravel()
 
     def _offsets(self, rows: np.ndarray, to_ix: np.ndarray, to_iy: np.ndarray) -> np.ndarray:
-        """``(len(rows), len(to_ix))`` flat offsets (as :meth:`_offset_kernel` lays them out)
+        """``(len(rows), len(to_ix))`` places in :meth:`_offset_kernel`'s table of the offsets
         from the cells ``rows`` to the cells ``(to_ix, to_iy)``."""
-        off = np.abs(self.ix[rows, None] - to_ix[None, :])
-        off *= self.grid.ny
-        off += np.abs(self.iy[rows, None] - to_iy[None, :])
-        return off
+        g = self.grid
+        width = 2 * g.ny - 1
+        to = to_ix * width + to_iy
+        shift = (g.nx - 1 - self.ix[rows]) * width + (g.ny - 1 - self.iy[rows])
+        return np.add(to[None, :], shift[:, None])
 
     def kernel_rows(self, kernel: Kernel, rows: np.ndarray, chunk_rows: int = KERNEL_CHUNK_ROWS
                     ) -> np.ndarray:

@@ -7,6 +7,7 @@ import io
 import os
 import threading
 import time
+import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -355,21 +356,25 @@ class RunWriter:
         self._last_flush = time.monotonic()
 
     def _write_snapshots(self) -> None:
+        """Write snapshots.npz (as ``np.savez_compressed`` lays it out), one array at a time
+        straight to the file: no second copy of every snapshot, nor of the compressed file,
+        is held at once (hundreds of MB on a large grid)."""
         times = sorted(self._snapshots)
-        arrays: dict[str, np.ndarray] = {"times_s": np.asarray(times, float)}
-        if times and self._shape is not None:
-            models = sorted({m for per_time in self._snapshots.values() for m in per_time})
-            for model in models:
-                mean = np.full((len(times), *self._shape), np.nan, np.float32)
-                sd = np.full_like(mean, np.nan)
-                for k, t in enumerate(times):
-                    if model in self._snapshots[t]:
-                        mean[k], sd[k] = self._snapshots[t][model]
-                arrays[f"mean_c/{model}"] = mean
-                arrays[f"sd_c/{model}"] = sd
-        buf = io.BytesIO()
-        np.savez_compressed(buf, **arrays)
-        _atomic_write_bytes(self.path / SNAPSHOTS_FILE, buf.getvalue())
+        path = self.path / SNAPSHOTS_FILE
+        tmp = path.with_name(path.name + ".tmp")
+        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED, allowZip64=True) as zf:
+            _zip_array(zf, "times_s", np.asarray(times, float))
+            if times and self._shape is not None:
+                models = sorted({m for per_time in self._snapshots.values() for m in per_time})
+                for model in models:
+                    for kind, part in (("mean_c", 0), ("sd_c", 1)):
+                        arr = np.full((len(times), *self._shape), np.nan, np.float32)
+                        for k, t in enumerate(times):
+                            if model in self._snapshots[t]:
+                                arr[k] = self._snapshots[t][model][part]
+                        _zip_array(zf, f"{kind}/{model}", arr)
+                        del arr
+        os.replace(tmp, path)
         self._snapshots_dirty = False
         self._last_snapshot_write = time.monotonic()
 
@@ -392,6 +397,12 @@ class RunWriter:
     @property
     def closed(self) -> bool:
         return self._closed
+
+
+def _zip_array(zf: zipfile.ZipFile, name: str, arr: np.ndarray) -> None:
+    """One array of an ``.npz`` file, as numpy's ``savez`` writes it."""
+    with zf.open(name + ".npy", "w", force_zip64=True) as fh:
+        np.lib.format.write_array(fh, arr, allow_pickle=False)
 
 
 def _prepare_append(path: Path, header: list[str] | None) -> list[str] | None:
