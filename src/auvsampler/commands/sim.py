@@ -74,8 +74,13 @@ def run(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.update(round(t_s / 3600.0, 2) - bar.n)
 
+    def stage(what: str) -> None:
+        if bar is not None:  # the step under way before the mission runs, named on the bar
+            bar.set_description_str(f"sim {mission.name}" + (f" ({what})" if what else ""))
+
     try:
-        result = run_mission(mission, out, overwrite=args.overwrite, progress=progress)
+        result = run_mission(mission, out, overwrite=args.overwrite, progress=progress,
+                             stage=stage)
     except KeyboardInterrupt:
         if bar is not None:
             bar.close()

@@ -51,14 +51,22 @@ class Simulation:
 
     def __init__(self, mission: MissionConfig, out_dir: str | Path | None = None, *,
                  overwrite: bool = False,
-                 progress: Callable[[float, float], None] | None = None) -> None:
+                 progress: Callable[[float, float], None] | None = None,
+                 stage: Callable[[str], None] | None = None) -> None:
         self.out_dir = None if out_dir is None else Path(out_dir)
         self.overwrite = overwrite
         self.progress = progress
+        self.stage = stage
+        """stage(what): told what the simulator starts doing before the mission runs."""
+        self._stage("opening the data file, laying out the grid")
         self.setup: MissionSetup = open_mission(mission)
         self.mission = self.setup.mission
         self.writer: RunWriter | None = None
         self.runner: MissionRunner | None = None
+
+    def _stage(self, what: str) -> None:
+        if self.stage is not None:
+            self.stage(what)
 
     def _assemble(self) -> None:
         setup, out = self.setup, self.setup.mission.output
@@ -96,7 +104,10 @@ class Simulation:
 
     def run(self) -> SimulationResult:
         wall0 = time.perf_counter()
+        self._stage("the pre-mission estimate" if self.mission.gp.learning == "online"
+                    else "building the vehicles' models")
         self._assemble()  # before the run folder exists: a bad set-up leaves nothing
+        self._stage("")
         if self.out_dir is not None:
             # snapshots.npz is written once, at the end: rewriting it every minute of wall time
             # as it grew took ~8 % of a 40 000-cell run (a run cut short has no summary.json
@@ -153,6 +164,9 @@ def _write_json_atomic(path: Path, data: dict[str, Any]) -> None:
 
 def run_mission(mission: MissionConfig, out_dir: str | Path | None = None, *,
                 overwrite: bool = False,
-                progress: Callable[[float, float], None] | None = None) -> SimulationResult:
-    """Simulate one mission and (when ``out_dir`` is given) write its run folder."""
-    return Simulation(mission, out_dir, overwrite=overwrite, progress=progress).run()
+                progress: Callable[[float, float], None] | None = None,
+                stage: Callable[[str], None] | None = None) -> SimulationResult:
+    """Simulate one mission and (when ``out_dir`` is given) write its run folder; ``stage``
+    is told each step before the mission runs ("" once it runs)."""
+    return Simulation(mission, out_dir, overwrite=overwrite, progress=progress,
+                      stage=stage).run()
