@@ -25,7 +25,8 @@ seconds):
 the run alternates between them, case by case and repeat by repeat, so that a busy machine
 slows them alike) and prints their figures side by side; the JSON then holds one object per
 tree. Python's bytecode cache is used as an installed package uses it (for a tree, in a
-cache folder of its own). Nothing here asserts a time: the figures are printed.
+cache folder of its own, filled by a short untimed mission first). Nothing here asserts a
+time: the figures are printed.
 """
 
 from __future__ import annotations
@@ -222,6 +223,11 @@ def main() -> None:
             work = root / f"tree{k}"
             work.mkdir(parents=True, exist_ok=True)
             env = _env(src, root / f"pycache{k}")
+            # a short mission first, untimed: the bytecode cache is then as an installed
+            # package's, for the start-up as for every other case
+            run_command([python, "-m", "auvsampler", "sim", "--hours", "0.05", "--no-progress",
+                         "--overwrite", "--out", str(work / "runs" / "warm-up")], env,
+                        work / "last.log")
             plans.append(case_commands(work, python, env, args.quality))
         results: list[dict[str, list[Measured]]] = [{c: [] for c in cases} for _ in srcs]
         for key in cases:
