@@ -19,8 +19,11 @@ import numbers
 import numpy as np
 import scipy.fft
 
-from auvsampler.gp.kernels import Kernel
+from auvsampler.gp.kernels import KERNELS, Kernel
 from auvsampler.grid import Cell, MissionGrid
+
+#: Kernels that are a function of the distance alone, elementwise (looked up per cell offset).
+_DISTANCE_KERNELS = frozenset(KERNELS.values())
 
 #: Rows of the prior covariance computed at once: each of the kernel's few temporaries is
 #: ``8 * KERNEL_CHUNK_ROWS * n`` bytes (0.6 MB at 2 500 cells).
@@ -156,18 +159,46 @@ class OceanCells:
         d *= g.cell_size_m
         return kernel(d)
 
+    def _offset_kernel(self, kernel: Kernel) -> np.ndarray:
+        """The kernel at every offset ``(dx, dy)`` between cells, ``(2 nx - 1) x (2 ny - 1)``
+        flat, offset zero at ``[nx - 1, ny - 1]`` (each distance computed as
+        :meth:`distances_m` computes it, bit for bit)."""
+        g = self.grid
+        ax = np.abs(np.arange(1 - g.nx, g.nx))
+        ay = np.abs(np.arange(1 - g.ny, g.ny))
+        d = np.hypot(ax[:, None], ay[None, :])
+        d *= g.cell_size_m
+        return kernel(d).ravel()
+
+    def _offsets(self, rows: np.ndarray, to_ix: np.ndarray, to_iy: np.ndarray) -> np.ndarray:
+        """``(len(rows), len(to_ix))`` places in :meth:`_offset_kernel`'s table of the offsets
+        from the cells ``rows`` to the cells ``(to_ix, to_iy)``."""
+        g = self.grid
+        width = 2 * g.ny - 1
+        to = to_ix * width + to_iy
+        shift = (g.nx - 1 - self.ix[rows]) * width + (g.ny - 1 - self.iy[rows])
+        return np.add(to[None, :], shift[:, None])
+
     def kernel_rows(self, kernel: Kernel, rows: np.ndarray, chunk_rows: int = KERNEL_CHUNK_ROWS
                     ) -> np.ndarray:
         """Prior covariance rows ``K[rows, :]`` (amplitude applied), ``chunk_rows`` at a time:
         the distances and the kernel's temporaries never exceed a few chunks."""
         rows = np.asarray(rows, dtype=np.intp)
         out = np.empty((rows.size, self.n))
+        # a shipped kernel is a function of the distance alone, and a cell pair's distance one of
+        # its offset: the kernel is evaluated once per offset and looked up (the same values)
+        table = self._offset_kernel(kernel) if type(kernel) in _DISTANCE_KERNELS else None
+        px, py = np.divmod(np.arange(self.grid.n_cells), self.grid.ny)  # every plane cell
         for start in range(0, rows.size, chunk_rows):
             part = rows[start : start + chunk_rows]
             if self.vertical is None:
-                k = kernel(self.distances_m(part))
+                k = kernel(self.distances_m(part)) if table is None else \
+                    table[self._offsets(part, self.ix, self.iy)]
             else:  # the horizontal kernel once per plane cell, then each layer's correlation
-                plane_k = self._plane_kernel(kernel, part)
+                if table is None:
+                    plane_k = self._plane_kernel(kernel, part)
+                else:
+                    plane_k = table[self._offsets(part, px, py)]
                 cv = self.vertical[self.layer[part]]
                 k = np.empty((part.size, self.n))
                 for layer, (lo, hi) in enumerate(self.layer_spans):
@@ -208,7 +239,9 @@ class KernelConvolution:
     is convolved alone (zero on its own land) and the results are mixed by the layers'
     correlation matrix before each layer's sea cells are gathered; the layers of a few rows are
     transformed at once, in y only: in x the convolution is a product with one ``nx x nx``
-    Toeplitz matrix per frequency in y (the padding in x is never formed).
+    Toeplitz matrix per frequency in y (the padding in x is never formed). The transforms use
+    scipy's default number of threads (one; ``scipy.fft.set_workers`` for more, with the same
+    result): on a busy machine threads only contend.
     """
 
     def __init__(self, cells: OceanCells, kernel: Kernel, chunk_rows: int = 32) -> None:
@@ -252,9 +285,9 @@ class KernelConvolution:
             on_grid[:, c.flat] = block
             padded = np.zeros((k, *lead, *self.shape))
             padded[..., :nx, :ny] = on_grid.reshape(k, *lead, nx, ny)
-            spec = scipy.fft.rfft2(padded, workers=-1)
+            spec = scipy.fft.rfft2(padded)
             spec *= khat
-            full = scipy.fft.irfft2(spec, s=self.shape, workers=-1)[..., :nx, :ny]
+            full = scipy.fft.irfft2(spec, s=self.shape)[..., :nx, :ny]
             if mix is not None:
                 full = np.einsum("lm,kmxy->klxy", mix, full)
             out[start : start + k] = full.reshape(k, -1)[:, c.flat]
@@ -267,10 +300,10 @@ class KernelConvolution:
         convolution is a matrix product per frequency (the padding in x is never formed)."""
         nx = self.cells.grid.nx
         lead = planes.shape[:-2]
-        spec = scipy.fft.rfft(planes.reshape(-1, nx, planes.shape[-1]), axis=-1, workers=-1)
+        spec = scipy.fft.rfft(planes.reshape(-1, nx, planes.shape[-1]), axis=-1)
         spec = np.matmul(toeplitz, np.ascontiguousarray(spec.transpose(2, 1, 0)))
         spec = spec.transpose(2, 1, 0).reshape(*lead, nx, -1)
-        return scipy.fft.irfft(spec, n=self.shape[1], axis=-1, workers=-1)
+        return scipy.fft.irfft(spec, n=self.shape[1], axis=-1)
 
     def _convolve_volume(self, vectors: np.ndarray, khat: np.ndarray, mix: np.ndarray
                          ) -> np.ndarray:

@@ -97,8 +97,12 @@ class RunRecorder:
                  "value_c": v if math.isfinite(v) else None, "qc": q}
                 for t, la, lo, e, n, i, j, v, d, k, q in zip(*cols.values(), strict=True)]
         self._write(recs)
-        for r in recs:
-            self._sample_row(r)
+        if self.writer is not None and not self.writer.closed:
+            vehicle = self.vehicle
+            self.writer.add_samples([
+                (r["t"], vehicle, r["lat_deg"], r["lon_deg"], r["depth_m"], r["east_m"],
+                 r["north_m"], r["ix"], r["iy"], r["layer"],
+                 math.nan if r["value_c"] is None else r["value_c"], r["qc"]) for r in recs])
 
     def own_cell(self, closed: ClosedCell) -> None:
         o = closed.observation
