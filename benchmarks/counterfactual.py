@@ -21,25 +21,17 @@ from pathlib import Path
 from typing import Any
 
 from auvsampler.drive.simulated import Simulation
+from auvsampler.field_suite import last_step_error
 from auvsampler.grid import Cell
 from auvsampler.mission.config import MissionConfig
 from auvsampler.mission.scenarios import load_scenario
-from auvsampler.mission.summary import iso_utc
 from auvsampler.runs.reader import RunFolder
-from oceanserver import open_field
 
 
 def truths(mission: MissionConfig, displace_m: float) -> dict[str, MissionConfig]:
     """The scenario over its file's last step moved east and moved west, the forecast being
     the steps before it."""
-    with open_field(mission.data_path()) as field:
-        times = field.time_posix_s
-    if times.size < 2:
-        raise SystemExit(f"counterfactual: {mission.data_path()} has one time step; the "
-                         "forecast needs a step before the truth's")
-    base = (mission.with_setting("data.prior_until", iso_utc(times[-2]))
-            .with_setting("truth.time", iso_utc(times[-1])))
-    return {side: base.with_setting("truth.displace_m", [sign * displace_m, 0.0])
+    return {side: last_step_error(mission, (sign * displace_m, 0.0))
             for side, sign in (("east", 1.0), ("west", -1.0))}
 
 

@@ -139,20 +139,12 @@ def forecast_error_case(case: Area) -> Area:
     """A data file's area with a truth its forecast has not seen: the prior from every step
     but the last, the truth the last step with the water moved 2 km north-east."""
     def prepare(mission: MissionConfig) -> MissionConfig:
-        from auvsampler.field_suite import starts_at_sea
-        from auvsampler.mission.assembly import mission_land
-        from auvsampler.mission.summary import iso_utc
+        from auvsampler.field_suite import last_step_error
 
-        placed = case.prepare(mission)
-        with open_field(placed.data_path()) as data:
-            times = data.time_posix_s
-        if times.size < 2:
-            raise ConfigError(f"{placed.data_path()} has one time step: a forecast-error "
-                              "truth needs a later step than the forecast's")
-        out = (placed.with_setting("data.prior_until", iso_utc(times[-2]))
-               .with_setting("truth.time", iso_utc(times[-1]))
-               .with_setting("truth.displace_m", [1414.2, 1414.2]))
-        return starts_at_sea(out, mission_land(out))
+        try:
+            return last_step_error(case.prepare(mission), (1414.2, 1414.2))
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
     return PreparedArea(case.name, prepare)
 
 

@@ -340,17 +340,20 @@ def _spawn(*args: str) -> subprocess.Popen:
                             stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True)
 
 
+def _listening_port(proc: subprocess.Popen) -> int:
+    """The port a server started with ``--port 0`` says it listens on."""
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        line = proc.stderr.readline()
+        if "listening on" in line:
+            return int(line.rsplit(":", 1)[1])
+    raise AssertionError("no 'listening on' line")
+
+
 def test_command_line_port_zero_port_taken_and_bad_file(tmp_path) -> None:
     proc = _spawn("--port", "0")
     try:
-        port = None
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline:
-            line = proc.stderr.readline()
-            if "listening on" in line:
-                port = int(line.rsplit(":", 1)[1])
-                break
-        assert port, "no 'listening on' line"
+        port = _listening_port(proc)
         c = Conn(("127.0.0.1", port))
         assert c.ask(b"listvar").startswith(b"temperature")
         c.close()
@@ -374,14 +377,7 @@ def test_command_line_serves_the_water_displaced(field) -> None:
     ``[truth] displace_m`` samples it."""
     proc = _spawn("--port", "0", "--displace-m", "2000", "-1000")
     try:
-        port = None
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline:
-            line = proc.stderr.readline()
-            if "listening on" in line:
-                port = int(line.rsplit(":", 1)[1])
-                break
-        assert port, "no 'listening on' line"
+        port = _listening_port(proc)
         c = Conn(("127.0.0.1", port))
         lat, lon, t = 63.47, 7.52, float(field.time_posix_s[1])
         reply = c.ask_json({"vars": ["temperature"], "points": [

@@ -213,12 +213,7 @@ def area_mission(config: MissionConfig, area: FieldArea,
     if not grid.ocean.any():
         raise ValueError(f"area {area.name!r}: no sea cell in the grid at {lat:.4f} N "
                          f"{lon:.4f} E of {path}")
-    raw = copy.deepcopy(out.raw)
-    for vraw in raw["vehicles"]:
-        for key in ("start_cell", "first_waypoint"):
-            if key in vraw:
-                vraw[key] = list(nearest_sea_cell(grid, tuple(vraw[key])))
-    return mission_from_dict(raw, source=out.source, base_dir=out.base_dir)
+    return starts_at_sea(out, grid.land)
 
 
 # -- the suite with forecast error ------------------------------------------------------------
@@ -237,6 +232,32 @@ DISPLACEMENTS_M: dict[str, tuple[float, float]] = {
 }
 
 
+def with_forecast_error(mission: MissionConfig, prior_until: str, truth_time: str,
+                        displace_m: tuple[float, float]) -> MissionConfig:
+    """``mission`` with a truth its forecast has not seen: the prior and every pre-mission
+    choice from the steps up to ``prior_until``, the truth at ``truth_time`` with the water
+    moved ``displace_m`` (east, north); start cells moved to the nearest sea cell of both."""
+    from auvsampler.mission.assembly import mission_land
+
+    out = (mission.with_setting("data.prior_until", prior_until)
+           .with_setting("truth.time", truth_time)
+           .with_setting("truth.displace_m", [float(displace_m[0]), float(displace_m[1])]))
+    return starts_at_sea(out, mission_land(out))
+
+
+def last_step_error(mission: MissionConfig, displace_m: tuple[float, float]) -> MissionConfig:
+    """:func:`with_forecast_error` on the mission's own file: the forecast every step but the
+    last, the truth the last step moved ``displace_m``."""
+    from auvsampler.mission.summary import iso_utc
+
+    with open_field(mission.data_path()) as data:
+        times = data.time_posix_s
+    if times.size < 2:
+        raise ValueError(f"{mission.data_path()} has one time step: a truth the forecast has "
+                         "not seen needs a later step than the forecast's")
+    return with_forecast_error(mission, iso_utc(times[-2]), iso_utc(times[-1]), displace_m)
+
+
 def forecast_error_mission(config: MissionConfig, area: FieldArea,
                            data_path: str | os.PathLike | None = None,
                            field: OceanField | None = None,
@@ -246,15 +267,10 @@ def forecast_error_mission(config: MissionConfig, area: FieldArea,
     the truth the step at :data:`TRUTH_TIME` with the water moved by ``displace_m`` (default:
     the area's :data:`DISPLACEMENTS_M`). Start cells are moved to the nearest sea cell of
     both (land in either is land)."""
-    from auvsampler.mission.assembly import mission_land
-
     moved = DISPLACEMENTS_M.get(area.name, (1414.2, 1414.2)) if displace_m is None \
         else displace_m
-    out = area_mission(config, area, data_path, field)
-    out = (out.with_setting("data.prior_until", FORECAST_PRIOR_UNTIL)
-           .with_setting("truth.time", TRUTH_TIME)
-           .with_setting("truth.displace_m", [float(moved[0]), float(moved[1])]))
-    return starts_at_sea(out, mission_land(out))
+    return with_forecast_error(area_mission(config, area, data_path, field),
+                               FORECAST_PRIOR_UNTIL, TRUTH_TIME, moved)
 
 
 def starts_at_sea(mission: MissionConfig, land: np.ndarray) -> MissionConfig:
