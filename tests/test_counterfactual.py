@@ -3,22 +3,14 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
+from test_quality_bench import benchmark_script
 
 from auvsampler.mission.scenarios import load_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
-
 
 def _counterfactual():
-    spec = importlib.util.spec_from_file_location("counterfactual", ROOT / "benchmarks" /
-                                                  "counterfactual.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return benchmark_script("counterfactual")
 
 
 def test_a_run_flown_again_as_a_route_is_the_same_run(tmp_path):

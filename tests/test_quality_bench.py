@@ -27,12 +27,17 @@ RATIO_KEYS = ("ratio_final_vs_lawnmower", "ratio_time_mean_vs_lawnmower",
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _bench():
-    spec = importlib.util.spec_from_file_location("quality_bench", ROOT / "benchmarks" /
-                                                  "quality.py")
+def benchmark_script(name: str):
+    """A script of ``benchmarks/`` loaded as a module (the folder is not a package)."""
+    spec = importlib.util.spec_from_file_location(f"bench_{name}", ROOT / "benchmarks" /
+                                                  f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def _bench():
+    return benchmark_script("quality")
 
 
 @pytest.fixture(scope="module")
