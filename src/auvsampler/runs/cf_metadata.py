@@ -133,7 +133,7 @@ def global_attributes(run: RunFolder, what: str, *, lat_deg: np.ndarray, lon_deg
         "product_version": __version__,
         "auvsampler_version": __version__,
         "project": "auvsampler",
-        "comment": "run folder files: see the auvsampler README (the run folder)",
+        "comment": "run folder files: see the auvsampler documentation, docs/file-formats.md",
         "mission": name,
         "mission_file": run.config_text,
         "ocean_data_file": data_file,
