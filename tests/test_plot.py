@@ -117,7 +117,8 @@ def test_real_mission_without_truth_or_snapshots(tmp_path, capsys):
     np.savez(run_dir / FIELDS_FILE, **fields)
     (run_dir / SNAPSHOTS_FILE).unlink()
     result = plots.save_figures(RunFolder.load(run_dir), tmp_path / "f", dpi=50)
-    assert set(result.skipped) == {"prediction", "sd", "error", "calibration"}
+    assert set(result.skipped) == {"prediction", "sd", "error", "calibration", "salinity"}
+    assert "names no ocean data file" in result.skipped["salinity"]
     assert "no GP snapshot" in result.skipped["prediction"]
     assert {"fields", "tracks", "samples", "metrics"} <= set(result.written)
     assert main(["plot", str(run_dir), "--out", str(tmp_path / "g"), "--animate"]) == 2

@@ -24,6 +24,7 @@ from auvsampler.analysis.field_maps import fig_error, fig_fields, fig_prediction
 from auvsampler.analysis.layer_maps import fig_layers, layer_figure_names, layer_groups
 from auvsampler.analysis.metrics_figure import fig_metrics
 from auvsampler.analysis.plot_data import NothingToPlotError, is_volume, temperature_scale
+from auvsampler.analysis.salinity_figure import fig_salinity
 from auvsampler.analysis.track_maps import fig_samples, fig_tracks
 from auvsampler.runs.reader import RunFolder
 
@@ -37,6 +38,7 @@ FIGURES: dict[str, Callable[..., Figure]] = {
     "metrics": fig_metrics,
     "measured": fig_measured,
     "calibration": fig_calibration,
+    "salinity": fig_salinity,
 }
 VOLUME_FIGURES: dict[str, Callable[..., Figure]] = {
     "sections": fig_sections,

@@ -35,6 +35,9 @@ CAPTIONS = {
     "calibration": "The final map against the truth at every sea cell: predicted against true "
                    "with the 1:1 line (grey: the prior), and the error in units of the map's "
                    "posterior sd against the standard normal, which an honest sd follows.",
+    "salinity": "Salinity of the water the vehicles sampled, read again from the ocean data "
+                "file (the vehicles map temperature only): the truth water at the first depth "
+                "layer with the tracks, and along each vehicle's track against mission time.",
     "layers": "Each depth layer: the true field, the final estimate of the combined map (each "
               "row on its own temperature scale) and its error, estimate minus truth, on one "
               "scale for every layer (red: too warm, blue: too cold).",

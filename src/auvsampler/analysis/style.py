@@ -33,10 +33,12 @@ try:  # cmocean's perceptually uniform oceanographic maps when available
     _TEMPERATURE: Colormap = cmocean.cm.thermal
     _DIVERGING: Colormap = cmocean.cm.balance
     _SPREAD: Colormap = cmocean.cm.amp
+    _SALINITY: Colormap = cmocean.cm.haline
 except ImportError:  # pragma: no cover - depends on the installation
     _TEMPERATURE = colormaps["inferno"]
     _DIVERGING = colormaps["RdBu_r"]
     _SPREAD = colormaps["Reds"]
+    _SALINITY = colormaps["viridis"]
 
 VEHICLE_COLOURS = ("#1f77b4", "#2ca02c", "#d62728", "#9467bd", "#ff7f0e", "#17becf",
                    "#e377c2", "#8c564b", "#bcbd22", "#7f7f7f")
@@ -56,6 +58,11 @@ def diverging_cmap() -> Colormap:
 def spread_cmap() -> Colormap:
     """Colour map of standard deviations (cmocean ``amp``, else ``Reds``)."""
     return _SPREAD
+
+
+def salinity_cmap() -> Colormap:
+    """Colour map of salinity (cmocean ``haline``, else ``viridis``)."""
+    return _SALINITY
 
 
 def vehicle_colour(vehicles: Sequence[str], name: str) -> str:
