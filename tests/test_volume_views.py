@@ -302,7 +302,9 @@ def test_a_section_is_linear_between_layers_and_stops_at_the_bottom() -> None:
 
 def test_one_layer_runs_draw_the_figures_they_drew(one_layer_run) -> None:
     figures = render_figures(RunFolder.load(one_layer_run))
-    assert set(figures) == ONE_LAYER_FIGURES
+    assert set(figures) == ONE_LAYER_FIGURES | {"salinity"}
+    # a synthetic run names no ocean data file to read salinity from
+    assert "names no ocean data file" in figures.pop("salinity")
     assert all(not isinstance(f, str) for f in figures.values())
     assert " at " not in figures["fields"].get_suptitle()
 
