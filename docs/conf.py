@@ -24,6 +24,10 @@ myst_heading_anchors = 4
 # keep "--option" as two hyphens in option names and help texts
 smartquotes = False
 
+# unlabelled code blocks are shell commands and program output, not Python
+highlight_language = "text"
+
 html_theme = "alabaster"
+html_theme_options = {"page_width": "1240px", "body_max_width": "none"}
 html_title = f"auvsampler {release}"
 html_static_path: list[str] = []
