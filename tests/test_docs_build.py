@@ -74,3 +74,24 @@ def test_the_readme_gives_the_commands_ci_runs():
     assert test_command in ci.splitlines()[-1]
     assert test_command in readme
     assert "python3 -m pip install . && auvsampler sim" in readme
+
+
+def _quick_start_output(readme: str) -> list[str]:
+    """The lines of the README's block of what ``auvsampler sim`` prints."""
+    start = readme.index("at the end it prints:")
+    block = readme[start:].split("```", 2)[1]
+    return [line for line in block.splitlines() if line.strip()]
+
+
+def test_the_readme_shows_what_the_default_sim_prints(tmp_path: Path, capsys):
+    shown = _quick_start_output((ROOT / "README.md").read_text(encoding="utf-8"))
+    assert cli.main(["sim", "--no-progress", "--out", str(tmp_path / "run")]) == 0
+    printed = [line for line in capsys.readouterr().out.splitlines() if line.strip()]
+    assert len(printed) == len(shown)
+    for got, want in zip(printed, shown, strict=True):
+        if got.startswith("simulated 13 h in "):  # the wall time is the machine's
+            assert want.startswith("simulated 13 h in ")
+        elif got.startswith("run folder: "):
+            assert want == "run folder: runs/default-seed0"
+        else:
+            assert got == want
