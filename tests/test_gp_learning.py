@@ -123,7 +123,7 @@ def test_learning_gp_refits_on_a_doubling_schedule_and_keeps_every_observation()
     assert gp.assimilate(obs[:10]) == 0  # repeats change nothing
     # the model is the GP with the last refit's hyperparameters conditioned on everything
     p = gp.parameters
-    ref = GridGP(grid, np.full(grid.shape, 7.0 + p.trend_c),
+    ref = GridGP(grid, np.full(grid.shape, 7.0),
                  Matern32Kernel(p.variance_c2, p.range_m), backend="dense")
     ref.assimilate([Observation(o.cell, o.value_c, p.noise_var_c2, o.sample_id, o.time_s)
                     for o in obs])
@@ -154,7 +154,7 @@ def test_a_refit_whose_rebuild_fails_leaves_the_model_as_it_was(monkeypatch):
     monkeypatch.undo()
     assert len(calls) == 3 and gp.parameters == start and not gp.refits
     assert gp.n_observations == FIRST_REFIT_CELLS
-    ref = GridGP(grid, np.full(grid.shape, 7.0 + start.trend_c),
+    ref = GridGP(grid, np.full(grid.shape, 7.0),
                  Matern32Kernel(start.variance_c2, start.range_m))
     ref.assimilate(obs)
     assert np.allclose(gp.mean_grid()[grid.ocean], ref.mean_grid()[grid.ocean], atol=1e-12)

@@ -203,7 +203,7 @@ GP_PARAMETERS = {  # a hyperparameter's key in the summary -> its words (unit fr
     "vertical_range_m": "vertical practical range",
     "noise_var_c2": "noise variance",
     "amplitude_exponent": "amplitude exponent",
-    "offset_c": "mean offset",
+    "offset_c": "mean offset (estimated, not added to the map)",
 }
 
 

@@ -3,11 +3,15 @@
 :class:`LearningGP` holds a :class:`~auvsampler.gp.gridgp.GridGP` and the observations it was
 given (own and peers' alike, since both arrive through :meth:`LearningGP.assimilate`). When the
 number held reaches the next step of a doubling schedule (24, 48, 96, ... cells) it refits the
-variance, range, noise, the amplitude exponent and the field's offset from the prior by the
-penalised likelihood of
+variance, range, noise and the amplitude exponent by the penalised likelihood of
 :mod:`auvsampler.gp.online_fit`, warm-started from the current values, and rebuilds the GP with
-them: the prior mean becomes the ocean model's prior plus the fitted offset, the covariance
-``a_i a_j k(d_ij)`` with the amplitude of :mod:`auvsampler.gp.amplitude`. Every planner call
+them: the covariance ``a_i a_j k(d_ij)`` with the amplitude of :mod:`auvsampler.gp.amplitude`,
+about the ocean model's prior. The likelihood also estimates the field's mean offset from the
+prior (reported with each refit as ``offset_c``), but the map does not add it: an offset moves
+every cell of the area, and the first refits' cells all lie near the launch points, whose
+water need not be the area's (on the forecast-error suite, adding it made the map worse than
+the forecast after 14 of 30 runs' first refit, by up to 21 %). The GP carries a measured
+offset as far as its range reaches. Every planner call
 therefore sees the current model. Refits are bounded (at most ``max_fit_points`` observations,
 ``max_iterations`` optimiser steps) and happen ``log2(cells / 24)`` times in a mission (on a
 volume, from 768 cells on, each time the count quadruples). The range
@@ -164,7 +168,7 @@ class LearningGP:
         amplitude = None
         if self.covariate is not None and p.beta != 0.0:
             amplitude = amplitude_from_covariate(self.covariate, p.beta, self.grid.ocean)
-        prior = self._base_prior + p.trend_c
+        prior = self._base_prior
         volume = self.grid.n_layers > 1
         land = self.grid.layer_land if volume else self.grid.land
         return GridGP(self.grid, np.where(land, 0.0, prior),

@@ -53,7 +53,7 @@ class Hyperparameters:
     range_m: float
     noise_var_c2: float
     beta: float = 0.0
-    trend_c: float = 0.0  # offset of the field from the ocean model's prior, C
+    trend_c: float = 0.0  # offset of the field from the ocean model's prior, C (reported only)
     vertical_range_m: float | None = None  # correlation range across depth layers (volumes)
 
     def as_vector(self) -> np.ndarray:
