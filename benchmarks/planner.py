@@ -79,13 +79,13 @@ def truth_field(grid: MissionGrid) -> np.ndarray:
 def make_model(grid: MissionGrid, prior_mean: np.ndarray, backend: str):
     """The real GridGP if importable, else the tests' dense reference GP."""
     try:
-        from auvsampler.gp import GPConfig
+        from auvsampler.gp import GPConfig, build_gp
     except ImportError:
         sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
         from planner_support import DenseGP
 
         return DenseGP(grid, prior_mean, 0.04, 14_000.0), "reference DenseGP (tests)"
-    model = GPConfig(backend=backend).build(grid, prior_mean)
+    model = build_gp(GPConfig(backend=backend), grid, prior_mean)
     return model, f"GridGP ({model.backend})"
 
 

@@ -9,6 +9,7 @@ import pytest
 
 from auvsampler.gp import ExponentialKernel, GPConfig, GridGP, Matern32Kernel
 from auvsampler.gp.fit import FitResult
+from auvsampler.gp.model_factory import build_gp, with_fit
 from auvsampler.grid import MissionGrid
 
 
@@ -35,13 +36,13 @@ def test_from_toml_table_and_build():
     cfg = GPConfig.from_dict(table)
     assert cfg.range_m == 3000.0 and isinstance(cfg.range_m, float)
     grid = MissionGrid(63.4, 7.5, 8, 6, 200.0)
-    gp = cfg.build(grid, np.full(grid.shape, 7.0))
+    gp = build_gp(cfg, grid, np.full(grid.shape, 7.0))
     assert isinstance(gp, GridGP) and gp.backend == "factor"
     assert isinstance(gp.kernel, Matern32Kernel) and gp.kernel.range_m == 3000.0
     assert gp.ageing_rate_c2_per_s == 1e-9
     assert GPConfig.from_dict(cfg.to_dict()) == cfg
     assert "ageing_rate_c2_per_s" not in GPConfig().to_dict()
-    assert isinstance(GPConfig().build(grid, 7.0).kernel, ExponentialKernel)
+    assert isinstance(build_gp(GPConfig(), grid, 7.0).kernel, ExponentialKernel)
 
 
 @pytest.mark.parametrize(
@@ -68,7 +69,7 @@ def test_validation_messages(table, message):
 
 def test_with_fit_takes_the_fitted_values():
     result = FitResult("matern32", 0.001, 2_500.0, 1e-6, 10.0, -5.0, 100, 2)
-    cfg = GPConfig(backend="dense").with_fit(result)
+    cfg = with_fit(GPConfig(backend="dense"), result)
     assert (cfg.kernel, cfg.variance_c2, cfg.range_m, cfg.noise_var_c2) == (
         "matern32", 0.001, 2_500.0, 1e-6,
     )

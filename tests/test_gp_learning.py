@@ -10,6 +10,7 @@ from auvsampler.gp import GridGP, Matern32Kernel
 from auvsampler.gp.amplitude import amplitude_from_covariate, spread_covariate
 from auvsampler.gp.config import GPConfig
 from auvsampler.gp.kernels import Matern52Kernel
+from auvsampler.gp.model_factory import model_builder
 from auvsampler.gp.online import FIRST_REFIT_CELLS, LearningGP
 from auvsampler.gp.online_fit import Hyperparameters
 from auvsampler.grid import MissionGrid
@@ -202,13 +203,13 @@ def test_gp_config_builds_a_learning_model_from_the_steps():
     steps = np.stack([7.0 + smooth_field(grid, k) for k in range(3)])
     prior = steps.mean(axis=0)
     cfg = GPConfig(kernel="matern32", learning="online", amplitude="model-spread")
-    make = cfg.model_builder(grid, prior, steps)
+    make = model_builder(cfg, grid, prior, steps)
     a, b = make(), make()
     assert isinstance(a, LearningGP) and a is not b
     assert a.parameters == b.parameters and a.parameters.beta == 1.0
     assert a.amplitude is not None
     with pytest.raises(ValueError, match="time steps"):
-        cfg.model_builder(grid, prior, None)
+        model_builder(cfg, grid, prior, None)
     with pytest.raises(ValueError, match="gp.learning must be one of"):
         GPConfig(learning="sometimes")
 
@@ -225,7 +226,7 @@ def test_ageing_reaches_the_learning_model_and_the_core_ages_its_map_at_each_dec
 
     def core_with(rate):
         config = GPConfig(kernel="matern32", learning="online", ageing_rate_c2_per_s=rate)
-        model = config.model_builder(grid, prior, steps)()
+        model = model_builder(config, grid, prior, steps)()
         core = DecisionCore(name="v", grid=grid, model=model, planner=None, depth_m=0.5,
                             speed_m_s=1.5, noise_var_c2=1e-4, start_cell=(0, 0),
                             route=[(1, 0), (2, 0), (3, 0)])

@@ -224,23 +224,25 @@ def test_refit_learns_vertical_range() -> None:
 
 def test_config_builds_volume_models() -> None:
     from auvsampler.gp.config import GPConfig
+    from auvsampler.gp.model_factory import model_builder, resolve_fit
     from auvsampler.gp.online import LearningGP
 
     grid = MissionGrid(59.4, 10.6, 8, 7, 300.0, depths_m=(0.5, 2.0, 5.0, 10.0))
     steps = 12.0 + draws(grid, Matern32Kernel(0.02, 2000.0), 6.0, 6, seed=2)
     prior = steps.mean(axis=0)
     with pytest.raises(ValueError, match="gp.vertical_range_m"):
-        GPConfig(kernel="matern32").model_builder(grid, prior, steps)()
+        model_builder(GPConfig(kernel="matern32"), grid, prior, steps)()
     fixed = GPConfig(kernel="matern32", vertical_range_m=6.0)
     assert fixed.to_dict()["vertical_range_m"] == 6.0
     assert "vertical_range_m" not in GPConfig().to_dict()
-    gp = fixed.model_builder(grid, prior, steps)()
+    gp = model_builder(fixed, grid, prior, steps)()
     assert gp.backend == "factor" and gp.mean_grid().shape == grid.volume_shape
-    fitted, result = GPConfig(kernel="matern32", fit=True).resolved(grid, steps, "model-mean")
+    fitted, result = resolve_fit(GPConfig(kernel="matern32", fit=True), grid, steps,
+                                 "model-mean")
     assert result.vertical_range_m == fitted.vertical_range_m
     assert "vertical_range_m" in result.as_dict()
     online = GPConfig(kernel="matern32", learning="online", amplitude="model-spread")
-    model = online.model_builder(grid, prior, steps)()
+    model = model_builder(online, grid, prior, steps)()
     assert isinstance(model, LearningGP) and model.covariate is not None
     assert model.parameters.vertical_range_m is not None
     assert model.amplitude.shape == grid.shape

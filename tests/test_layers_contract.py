@@ -1,6 +1,7 @@
 """The layering of the package is a contract (pyproject.toml's ``[tool.importlinter]``): a
-folder imports only the folders below it, and the ocean server nothing of auvsampler but the
-embedded data file's path. ``lint-imports`` checks it, imports inside functions included."""
+folder imports only the folders below it, the modules of one folder import one another without
+a cycle, and the ocean server imports nothing of auvsampler but the embedded data file's path.
+``lint-imports`` checks it, imports inside functions included."""
 
 from __future__ import annotations
 
@@ -17,4 +18,4 @@ def test_the_import_contracts_are_kept():
     res = subprocess.run([exe, "--no-cache"], cwd=ROOT, capture_output=True, text=True,
                          timeout=300)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-2000:]
-    assert "2 kept, 0 broken" in res.stdout
+    assert "3 kept, 0 broken" in res.stdout

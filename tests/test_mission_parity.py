@@ -69,11 +69,11 @@ def test_start_time_delays_the_start_and_shortens_the_budget() -> None:
 
 
 def test_a_learning_gp_is_estimated_before_the_mission_once_per_mission(monkeypatch) -> None:
-    import auvsampler.gp.online as online
+    import auvsampler.gp.model_factory as factory
 
     fits = []
-    estimate = online.premission_hyperparameters
-    monkeypatch.setattr(online, "premission_hyperparameters",
+    estimate = factory.premission_hyperparameters
+    monkeypatch.setattr(factory, "premission_hyperparameters",
                         lambda *a, **k: fits.append(1) or estimate(*a, **k))
     setup = open_mission(load_scenario("no-comms").with_overrides(duration_h=1.0))
     cores = [build_core(setup, v) for v in setup.vehicles]

@@ -1,4 +1,5 @@
-"""Grid Gaussian process: kernels, the sequentially updated GP, its configuration, fitting."""
+"""Grid Gaussian process: kernels, the sequentially updated GP, its configuration, the models
+the configuration describes, fitting."""
 
 from auvsampler.gp.config import SEED_NOISE_VAR_C2, SEED_RANGE_M, SEED_VARIANCE_C2, GPConfig
 from auvsampler.gp.fit import (
@@ -11,6 +12,7 @@ from auvsampler.gp.fit import (
 from auvsampler.gp.gradient import masked_gradient
 from auvsampler.gp.gridgp import AUTO_DENSE_MAX_CELLS, GridGP
 from auvsampler.gp.kernels import ExponentialKernel, Kernel, Matern32Kernel, make_kernel
+from auvsampler.gp.model_factory import ModelBuilder, build_gp, model_builder, resolve_fit
 
 __all__ = [
     "AUTO_DENSE_MAX_CELLS",
@@ -23,10 +25,14 @@ __all__ = [
     "GridGP",
     "Kernel",
     "Matern32Kernel",
+    "ModelBuilder",
+    "build_gp",
     "fit_for_prior",
     "fit_from_observations",
     "fit_from_time_steps",
     "fit_hyperparameters",
     "make_kernel",
     "masked_gradient",
+    "model_builder",
+    "resolve_fit",
 ]

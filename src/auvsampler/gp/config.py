@@ -11,6 +11,9 @@ covariance non-stationary, scaled per cell by the spread of the model's time ste
 ``"prior-shift"`` (default) shifts it by the prior's change from its depth to the layer's,
 ``"nearest"`` files it as measured.
 
+These are the settings only; the models they describe are made by
+:mod:`auvsampler.gp.model_factory`.
+
 Defaults are the seed's (thesis section 3.3.1 and the GP code of its lineage): exponential
 kernel ``0.04 * exp(-3 d / 14 km)`` (range 70 cells of 200 m) and measurement noise
 ``tau = 0.005``. The thesis defines the noise covariance as ``T = tau^2 I`` (section 2.3.2), so
@@ -21,14 +24,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
-from auvsampler.gp.amplitude import amplitude_from_covariate, spread_covariate
-from auvsampler.gp.gridgp import BACKENDS, GridGP
+from auvsampler.gp.gridgp import BACKENDS
 from auvsampler.gp.kernels import KERNELS, Kernel, make_kernel
 from auvsampler.grid import MissionGrid
 
@@ -36,9 +35,6 @@ SEED_VARIANCE_C2 = 0.04
 SEED_RANGE_M = 14_000.0
 SEED_TAU_C = 0.005
 SEED_NOISE_VAR_C2 = SEED_TAU_C**2
-
-#: Smallest noise variance a pre-mission fit may set (the model output is smooth on the grid).
-MIN_FITTED_NOISE_VAR_C2 = 1e-8
 
 LEARNING = ("off", "online")
 AMPLITUDES = ("none", "model-spread")
@@ -140,67 +136,3 @@ class GPConfig:
             raise ValueError(f"gp.vertical_range_m is needed on a grid of {grid.n_layers} depth "
                              "layers (or gp.fit = true or gp.learning = 'online', which "
                              "estimate it)")
-
-    def build(self, grid: MissionGrid, prior_mean_c: np.ndarray | float,
-              amplitude: np.ndarray | None = None) -> GridGP:
-        """A fresh :class:`GridGP` on ``grid`` with these (fixed) settings."""
-        self.check_grid(grid, learning=False)
-        return GridGP(
-            grid,
-            prior_mean_c,
-            self.make_kernel(),
-            backend=self.backend,
-            ageing_rate_c2_per_s=self.ageing_rate_c2_per_s,
-            amplitude=amplitude,
-            vertical_range_m=self.vertical_range_m if grid.n_layers > 1 else None,
-        )
-
-    def model_builder(self, grid: MissionGrid, prior_mean_c: np.ndarray,
-                      steps_c: np.ndarray | None) -> Callable[[], Any]:
-        """A function making fresh, identical models for a mission (one per vehicle, one for
-        the combined map). The pre-mission estimate of a learning model is computed once."""
-        covariate = None
-        if self.amplitude == "model-spread" and steps_c is not None:
-            covariate = spread_covariate(steps_c, grid.land)
-        if self.learning == "off":
-            amplitude = (None if covariate is None
-                         else amplitude_from_covariate(covariate, 1.0, grid.ocean))
-            return lambda: self.build(grid, prior_mean_c, amplitude)
-        from auvsampler.gp.online import LearningGP, premission_hyperparameters
-
-        if steps_c is None:
-            raise ValueError("gp.learning = 'online' needs the ocean model's time steps")
-        start = premission_hyperparameters(grid, steps_c, self.kernel, covariate,
-                                           noise_floor_var_c2=MIN_FITTED_NOISE_VAR_C2)
-        return lambda: LearningGP(grid, prior_mean_c, self.kernel, start, covariate,
-                                  backend=self.backend,
-                                  noise_floor_var_c2=MIN_FITTED_NOISE_VAR_C2,
-                                  ageing_rate_c2_per_s=self.ageing_rate_c2_per_s)
-
-    def resolved(self, grid: MissionGrid, steps_c: np.ndarray, prior: str
-                 ) -> tuple[GPConfig, Any]:
-        """With ``fit = true``: a copy with the pre-mission maximum-likelihood fit applied (and
-        the fit result); otherwise this config and None. Every transport calls this, so a
-        mission is fitted the same way in the simulator and beside a real vehicle."""
-        if not self.fit:
-            return self, None
-        from auvsampler.gp.fit import fit_for_prior
-
-        result = fit_for_prior(grid, steps_c, prior, self.kernel)
-        fitted = self.with_fit(result)
-        fitted.noise_var_c2 = max(fitted.noise_var_c2, MIN_FITTED_NOISE_VAR_C2)
-        fitted.fit = False
-        return fitted, result
-
-    def with_fit(self, result: Any) -> GPConfig:
-        """A copy with the hyperparameters of a :class:`~auvsampler.gp.fit.FitResult` (its
-        vertical range too, when fitted on a volume)."""
-        vertical = getattr(result, "vertical_range_m", None)
-        return dataclasses.replace(
-            self,
-            kernel=result.kernel,
-            variance_c2=result.variance_c2,
-            range_m=result.range_m,
-            noise_var_c2=result.noise_var_c2,
-            vertical_range_m=self.vertical_range_m if vertical is None else vertical,
-        )

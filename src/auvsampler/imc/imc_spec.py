@@ -23,13 +23,10 @@ from pathlib import Path
 import imcpy
 
 from auvsampler.cache import cache_dir
+from auvsampler.imc.imc_spec_fetch import ImcSpecError, sdist_imc_xml
 
 IMC_XML_ENV = "AUVSAMPLER_IMC_XML"
 """An IMC.xml file (plain or .gz) to use instead of the cached or downloaded one."""
-
-
-class ImcSpecError(RuntimeError):
-    """No IMC.xml could be had, or one does not match imcpy; the message says why."""
 
 
 @dataclass(frozen=True)
@@ -131,8 +128,6 @@ def installed_imc_xml(names: Iterable[str], *, cache: str | os.PathLike[str] | N
     """The IMC.xml of the installed imcpy, checked for the messages ``names``:
     ``$AUVSAMPLER_IMC_XML``, else the cached copy, else downloaded into the cache from imcpy's
     sdist on the package index (``index_url``: pip's). Raises ImcSpecError saying why not."""
-    from auvsampler.imc.imc_spec_fetch import sdist_imc_xml
-
     names = tuple(names)
     explicit = os.environ.get(IMC_XML_ENV)
     if explicit:

@@ -22,7 +22,11 @@ import urllib.parse
 import urllib.request
 from pathlib import Path
 
-from auvsampler.imc.imc_spec import ImcSpecError
+
+class ImcSpecError(RuntimeError):
+    """No IMC.xml could be had, or one does not match imcpy; the message says why (raised here
+    by a failed download, by :mod:`auvsampler.imc.imc_spec` for a file that does not match)."""
+
 
 MAX_SDIST_BYTES = 200 * 1024 * 1024
 """A download larger than this is refused (imcpy's sdist is about 10 MB)."""

@@ -22,6 +22,7 @@ from auvsampler.agent.core import DecisionCore
 from auvsampler.agent.core_state import DepthPlan
 from auvsampler.agent.layer_filing import PriorShiftFiling
 from auvsampler.agent.plausible import PlausibleRange
+from auvsampler.gp.model_factory import ModelBuilder, model_builder, resolve_fit
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.mission.config import ConfigError, MissionConfig
 from auvsampler.mission.features import TruthFeatures
@@ -136,7 +137,7 @@ class MissionSetup:
     """The pre-mission fit result; None without ``[gp] fit = true``."""
     duration_s: float
     vehicles: list[VehicleSettings]
-    _model_builder: Callable[[], Any] | None = dataclasses.field(
+    _model_builder: ModelBuilder | None = dataclasses.field(
         default=None, init=False, repr=False, compare=False)
     _features: TruthFeatures | None = dataclasses.field(
         default=None, init=False, repr=False, compare=False)
@@ -166,12 +167,12 @@ class MissionSetup:
         steps and the prior)."""
         return PlausibleRange.of_forecast(self.fields.steps_c, self.fields.prior_c)
 
-    def model_builder(self) -> Callable[[], Any]:
+    def model_builder(self) -> ModelBuilder:
         """Makes a fresh GP on the mission prior (one per vehicle, one for the combined map);
         made once per mission, so a learning GP's pre-mission estimate is fitted once."""
         if self._model_builder is None:
-            self._model_builder = self.mission.gp.model_builder(
-                self.grid, self.fields.prior_c, self.fields.steps_c)
+            self._model_builder = model_builder(
+                self.mission.gp, self.grid, self.fields.prior_c, self.fields.steps_c)
         return self._model_builder
 
 
@@ -250,7 +251,7 @@ def open_mission(mission: MissionConfig, duration_s: float | None = None, *,
         forecast.close()  # the forecast is read for the layout only
     if mission.gp.fit:
         say("fitting the GP's hyperparameters to the ocean model")
-    gp, fit = mission.gp.resolved(fields.grid, fields.steps_c, mission.prior)
+    gp, fit = resolve_fit(mission.gp, fields.grid, fields.steps_c, mission.prior)
     try:
         gp.check_grid(fields.grid)
     except ValueError as exc:

@@ -1,215 +1,76 @@
-"""A mission as validated dataclasses, and its resolved form as TOML.
+"""A whole mission as a validated dataclass, read from a parsed TOML document, and its resolved
+form as TOML.
 
 A mission file has top-level keys ``name``, ``description``, ``seed``, ``duration_h`` and the
 tables ``[data]``, ``[grid]``, ``[prior]``, ``[truth]``, ``[sensor]``, ``[gp]``, ``[planner]``,
 ``[communication]``, ``[output]`` and an array ``[[vehicles]]`` (each vehicle may carry its own
-``[vehicles.planner]`` overrides). Every key is optional except the vehicles. Reading a file is
-:mod:`auvsampler.mission.config_parse`; :func:`mission_to_toml` writes a mission with every
-default filled in, which that module reads back.
+``[vehicles.planner]`` overrides). Every key is optional except the vehicles.
+:func:`load_mission` reads a file (:func:`mission_from_dict` a parsed document; each table is
+read by :mod:`auvsampler.mission.table_parse` into its dataclass of
+:mod:`auvsampler.mission.config_tables`); :func:`mission_to_toml` writes a mission with every
+default filled in, which :func:`load_mission` reads back. Unknown keys and bad values raise
+:class:`ConfigError` naming the key; :func:`load_mission` adds the file's name.
 """
 
 from __future__ import annotations
 
+import copy
 import math
-from dataclasses import dataclass, field, replace
-from datetime import UTC, datetime
+import tomllib
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from auvsampler.gp import GPConfig
-from auvsampler.grid import Cell
-from auvsampler.mission.keys import TOP_KEYS
-from auvsampler.mission.sensor_faults import SensorFaults
+from auvsampler.mission.config_tables import (
+    MAX_LAYERS,
+    CommunicationConfig,
+    ConfigError,
+    DataConfig,
+    GridConfig,
+    MetricsConfig,
+    OutputConfig,
+    SensorConfig,
+    TruthConfig,
+    VehicleConfig,
+    parse_utc,
+)
+from auvsampler.mission.keys import TABLE_KEYS, TOP_KEYS, unknown_keys, unknown_keys_message
+from auvsampler.mission.table_parse import (
+    COMM_MODES,
+    PRIOR_KINDS,
+    TRUTH_SAMPLING,
+    TableReader,
+    optional_text,
+    read_displacement,
+    read_fleet_key,
+    read_grid,
+    read_metrics,
+    read_sensor_faults,
+    read_vehicle,
+)
+from auvsampler.mission.toml_text import dumps
 from auvsampler.planner import PlannerConfig
 
-
-class ConfigError(ValueError):
-    """A mission file that cannot be used; the message names the file and the key."""
-
-
-def _data_path(file: str, base_dir: Path | None) -> Path:
-    """A data file's path: ``"embedded"`` is the shipped field; relative paths are taken from
-    the mission file's folder."""
-    from auvsampler import default_data_file
-
-    if file == "embedded":
-        return default_data_file()
-    p = Path(file).expanduser()
-    if not p.is_absolute() and base_dir is not None:
-        p = base_dir / p
-    return p
-
-
-@dataclass(frozen=True)
-class DataConfig:
-    """``[data]``: the ocean model the mission is planned from (the forecast).
-    ``file = "embedded"`` is the shipped default.
-
-    ``prior_until``: an ISO-8601 UTC time; only the file's steps at or before it make the
-    prior, the pre-mission GP estimate and every other pre-mission choice (None: every step).
-    """
-
-    file: str = "embedded"
-    prior_until: str | None = None
-
-    def path(self, base_dir: Path | None = None) -> Path:
-        return _data_path(self.file, base_dir)
-
-    def prior_until_posix_s(self) -> float | None:
-        return None if self.prior_until is None else parse_utc(self.prior_until,
-                                                               "data.prior_until")
-
-
-MAX_LAYERS = 40
-"""Most depth layers a mission grid maps (``[grid] depths_m``)."""
-
-
-@dataclass(frozen=True)
-class GridConfig:
-    """``[grid]``: the mission grid; ``centre`` is ``"centre"`` (of the data) or [lat, lon].
-
-    ``depths_m`` are the depth layers mapped (metres, shallowest first); left empty it is the
-    one layer ``(depth_m,)``. ``depth_m`` is one of them: the vehicles' default depth.
-    """
-
-    centre: str | tuple[float, float] = "centre"
-    nx: int = 50
-    ny: int = 50
-    cell_size_m: float = 200.0
-    depth_m: float = 0.5
-    depths_m: tuple[float, ...] = ()
-
-    def __post_init__(self) -> None:
-        if not self.depths_m:
-            object.__setattr__(self, "depths_m", (float(self.depth_m),))
-
-    @property
-    def centre_latlon_deg(self) -> tuple[float, float] | None:
-        return None if self.centre == "centre" else self.centre  # type: ignore[return-value]
-
-
-@dataclass(frozen=True)
-class TruthConfig:
-    """``[truth]``: the water the vehicles sample, and which time of it is the truth.
-
-    ``file``: the file of that water (either layout, sampled on the mission grid); None: the
-    ``[data]`` file itself. ``displace_m``: the truth's water moved (east, north) metres from
-    where its file has it. Nothing of the truth reaches the prior or any pre-mission choice;
-    a cell that is land in either file is land.
-
-    ``time`` is ``"last"`` (the truth file's last step) or an ISO-8601 UTC time. ``sampling``
-    is ``"static"`` (vehicles sample the truth field at ``time``) or ``"evolving"`` (they sample
-    the model at ``start + mission time``; past the file's last step it holds the last step).
-    """
-
-    time: str = "last"
-    sampling: str = "static"
-    start: str = "first"
-    file: str | None = None
-    displace_m: tuple[float, float] = (0.0, 0.0)
-
-    def time_posix_s(self) -> float | None:
-        return None if self.time == "last" else parse_utc(self.time, "truth.time")
-
-    def start_posix_s(self) -> float | None:
-        return None if self.start == "first" else parse_utc(self.start, "truth.start")
-
-    def path(self, base_dir: Path | None = None) -> Path | None:
-        """The truth file's path; None when the truth is the ``[data]`` file."""
-        return None if self.file is None else _data_path(self.file, base_dir)
-
-    @property
-    def displaced(self) -> bool:
-        return self.displace_m != (0.0, 0.0)
-
-
-@dataclass(frozen=True)
-class MetricsConfig:
-    """``[metrics]``: how the map is judged against the truth (the truth's features).
-
-    ``hotspot_fraction``: the warmest fraction of the sea cells whose MAE is the hotspot MAE.
-    ``front_fraction``: the fraction of sea cells of largest horizontal gradient magnitude of
-    the truth (per layer) that are its front. ``excursion_threshold_c``: the temperature that
-    bounds the excursion set, a number (C) or ``"pNN"`` (the truth's NN-th percentile over its
-    sea cells); ``excursion_side``: the set is the water ``"above"`` or ``"below"`` it.
-    """
-
-    hotspot_fraction: float = 0.10
-    front_fraction: float = 0.10
-    excursion_threshold_c: float | str = "p90"
-    excursion_side: str = "above"
-
-
-@dataclass(frozen=True)
-class SensorConfig:
-    """``[sensor]``: how often a vehicle samples and the noise added to each sample; ``qc``:
-    QARTOD quality control of every sample (``agent/qc.py``); ``faults``: a lying sensor
-    (``mission/sensor_faults.py``)."""
-
-    sample_interval_s: float = 1.0
-    noise_sd_c: float = 0.0
-    qc: bool = True
-    faults: SensorFaults = field(default_factory=SensorFaults)
-
-
-@dataclass(frozen=True)
-class CommunicationConfig:
-    """``[communication]``: how vehicles share cells and destinations.
-
-    ``mode = "none"``: nothing is shared. ``"perfect"``: everything arrives at once.
-    ``"link"``: each message is lost with ``loss_probability``, arrives after ``latency_s``, only
-    within ``range_m``, takes ``size / bytes_per_s`` to send, and only when both ends are at the
-    surface, which happens every ``surfacing_interval_s`` (0: always connected).
-
-    ``relay``: a vehicle also forwards the cells of other vehicles it holds to a peer that lacks
-    them, once it has held them ``relay_after_periods`` share periods (plus the latency), so
-    cells reach vehicles out of their source's range through others.
-    """
-
-    mode: str = "perfect"
-    loss_probability: float = 0.0
-    latency_s: float = 0.0
-    range_m: float = math.inf
-    bytes_per_s: float = math.inf
-    surfacing_interval_s: float = 0.0
-    bytes_per_cell: int = 8
-    relay: bool = True
-    relay_after_periods: float = 3.0
-    fleet_key: str | None = field(default=None, repr=False)
-    """The fleet key that tags and checks sharing messages (``imc/share_mac.py``); read from
-    ``fleet_key_file`` when that is given. Never written to the resolved config."""
-    fleet_key_file: str | None = None
-
-    def key_bytes(self) -> bytes | None:
-        return None if self.fleet_key is None else self.fleet_key.encode("utf-8")
-
-
-@dataclass(frozen=True)
-class OutputConfig:
-    """``[output]``: how often metrics and GP snapshots are recorded (simulated seconds)."""
-
-    metrics_interval_s: float = 600.0
-    snapshot_interval_s: float = 1800.0
-    track_interval_s: float = 10.0
-
-
-@dataclass(frozen=True)
-class VehicleConfig:
-    """One ``[[vehicles]]`` entry."""
-
-    name: str
-    start_cell: Cell
-    speed_m_s: float = 1.6
-    depth_m: float = 0.5
-    first_waypoint: Cell | None = None
-    planner_overrides: dict[str, Any] = field(default_factory=dict)
-    start_time_s: float = 0.0
-    preplanned: str | None = None
-    lawnmower_depth: str = "layer"
-    """A lawnmower's depth plan: "layer" (hold ``depth_m``) or "yoyo" (every leg a yo-yo over
-    the grid's layers)."""
-    max_pitch_deg: float = 15.0
-    """Pitch limit while changing depth: vertical speed <= speed_m_s * sin(max_pitch_deg)."""
+#: The tables' names, kept importable from here where every caller has found them.
+__all__ = [
+    "MAX_LAYERS",
+    "CommunicationConfig",
+    "ConfigError",
+    "DataConfig",
+    "GridConfig",
+    "MetricsConfig",
+    "MissionConfig",
+    "OutputConfig",
+    "SensorConfig",
+    "TruthConfig",
+    "VehicleConfig",
+    "load_mission",
+    "mission_from_dict",
+    "mission_to_dict",
+    "mission_to_toml",
+    "parse_utc",
+]
 
 
 @dataclass(frozen=True)
@@ -287,10 +148,6 @@ class MissionConfig:
 
         A ``planner.*`` key is set for the whole fleet: vehicles' own overrides of it go.
         """
-        import copy
-
-        from auvsampler.mission.config_parse import mission_from_dict
-
         raw = copy.deepcopy(self.raw)
         for name, attr in (("seed", self.seed), ("duration_h", self.duration_h),
                            ("name", self.name)):
@@ -315,15 +172,126 @@ class MissionConfig:
         return mission_from_dict(raw, source=self.source, base_dir=self.base_dir)
 
 
-def parse_utc(text: str, key: str) -> float:
-    """POSIX seconds of an ISO-8601 time (UTC when no offset is given)."""
+def mission_from_dict(raw: dict[str, Any], source: str = "", base_dir: Path | None = None
+                      ) -> MissionConfig:
+    """Validate a parsed TOML document; raises :class:`ConfigError` naming the bad key."""
+    where = f"{source}: " if source else ""
     try:
-        t = datetime.fromisoformat(str(text).replace("Z", "+00:00"))
+        return _mission_from_dict(raw, source, base_dir)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}{exc}") from None
+
+
+def _mission_from_dict(raw: dict[str, Any], source: str, base_dir: Path | None) -> MissionConfig:
+    unknown = unknown_keys(raw) if isinstance(raw, dict) else []
+    if unknown:
+        raise ConfigError(unknown_keys_message(unknown))
+    top = TableReader(raw, "", TOP_KEYS)
+    grid = read_grid(raw.get("grid"))
+    data_t = TableReader(raw.get("data"), "data", TABLE_KEYS["data"])
+    prior_raw = raw.get("prior", "model-mean")
+    if isinstance(prior_raw, dict):
+        prior_t = TableReader(prior_raw, "prior", TABLE_KEYS["prior"])
+        prior = prior_t.text("kind", "model-mean", PRIOR_KINDS)
+    else:
+        prior = top.text("prior", "model-mean", PRIOR_KINDS)
+    truth_t = TableReader(raw.get("truth"), "truth", TABLE_KEYS["truth"])
+    truth = TruthConfig(
+        time=truth_t.text("time", "last"),
+        sampling=truth_t.text("sampling", "static", TRUTH_SAMPLING),
+        start=truth_t.text("start", "first"),
+        file=optional_text(truth_t, "file"),
+        displace_m=read_displacement(truth_t.table.get("displace_m", [0.0, 0.0])),
+    )
+    truth.time_posix_s()
+    truth.start_posix_s()
+    data = DataConfig(data_t.text("file", "embedded"), optional_text(data_t, "prior_until"))
+    data.prior_until_posix_s()
+    sensor_t = TableReader(raw.get("sensor"), "sensor", TABLE_KEYS["sensor"])
+    sensor = SensorConfig(
+        sample_interval_s=sensor_t.number("sample_interval_s", 1.0, positive=True),
+        noise_sd_c=sensor_t.number("noise_sd_c", 0.0, minimum=0.0),
+        qc=sensor_t.flag("qc", True),
+        faults=read_sensor_faults(sensor_t.table.get("faults")),
+    )
+    try:
+        gp = GPConfig.from_dict(dict(raw.get("gp") or {}))
     except ValueError as exc:
-        raise ConfigError(f"{key} must be an ISO-8601 time, got {text!r}") from exc
-    if t.tzinfo is None:
-        t = t.replace(tzinfo=UTC)
-    return t.timestamp()
+        raise ConfigError(str(exc) if "gp" in str(exc) else f"gp: {exc}") from exc
+    planner_table = raw.get("planner") or {}
+    if not isinstance(planner_table, dict):
+        raise ConfigError(f"planner must be a table, got {planner_table!r}")
+    try:
+        PlannerConfig.from_dict(dict(planner_table))
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from exc
+    comm_t = TableReader(raw.get("communication"), "communication", TABLE_KEYS["communication"])
+    comm = CommunicationConfig(
+        mode=comm_t.text("mode", "perfect", COMM_MODES),
+        loss_probability=comm_t.number("loss_probability", 0.0, minimum=0.0, maximum=1.0),
+        latency_s=comm_t.number("latency_s", 0.0, minimum=0.0),
+        range_m=comm_t.number("range_m", math.inf, positive=True, allow_inf=True),
+        bytes_per_s=comm_t.number("bytes_per_s", math.inf, positive=True, allow_inf=True),
+        surfacing_interval_s=comm_t.number("surfacing_interval_s", 0.0, minimum=0.0),
+        bytes_per_cell=comm_t.integer("bytes_per_cell", 8, minimum=1),
+        relay=comm_t.flag("relay", True),
+        relay_after_periods=comm_t.number("relay_after_periods", 3.0, positive=True),
+        **read_fleet_key(comm_t, base_dir),
+    )
+    out_t = TableReader(raw.get("output"), "output", TABLE_KEYS["output"])
+    output = OutputConfig(
+        metrics_interval_s=out_t.number("metrics_interval_s", 600.0, positive=True),
+        snapshot_interval_s=out_t.number("snapshot_interval_s", 1800.0, positive=True),
+        track_interval_s=out_t.number("track_interval_s", 10.0, positive=True),
+    )
+    metrics = read_metrics(raw.get("metrics"))
+    vehicles_raw = raw.get("vehicles")
+    if not isinstance(vehicles_raw, list) or not vehicles_raw:
+        raise ConfigError("vehicles must be a non-empty array of [[vehicles]] tables")
+    vehicles = tuple(read_vehicle(v, i, grid) for i, v in enumerate(vehicles_raw))
+    names = [v.name for v in vehicles]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"vehicles have repeated names: {names}")
+    seed = top.integer("seed", 0, minimum=0)
+    mission = MissionConfig(
+        name=top.text("name", Path(source).stem if source else "mission"),
+        description=top.text("description", ""),
+        seed=seed,
+        duration_h=top.number("duration_h", 13.0, positive=True),
+        data=data,
+        grid=grid,
+        prior=prior,
+        truth=truth,
+        sensor=sensor,
+        gp=gp,
+        planner=dict(planner_table),
+        communication=comm,
+        output=output,
+        metrics=metrics,
+        vehicles=vehicles,
+        source=source,
+        base_dir=base_dir,
+        raw=raw,
+    )
+    for v in vehicles:
+        mission.planner_config(v)
+    return mission
+
+
+def load_mission(path: str | Path) -> MissionConfig:
+    """Read and validate a mission TOML file."""
+    p = Path(path).expanduser()
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"mission file {p} does not exist") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"cannot read mission file {p}: {exc}") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+    return mission_from_dict(raw, source=str(p), base_dir=p.parent.resolve())
 
 
 def _drop_none(value: Any) -> Any:
@@ -336,8 +304,6 @@ def _drop_none(value: Any) -> Any:
 
 def mission_to_dict(mission: MissionConfig) -> dict[str, Any]:
     """The mission as a TOML-ready document, with every default filled in (the resolved config)."""
-    from dataclasses import asdict
-
     vehicles = []
     for v in mission.vehicles:
         entry: dict[str, Any] = {
@@ -387,8 +353,6 @@ def mission_to_dict(mission: MissionConfig) -> dict[str, Any]:
 def _truth_table(mission: MissionConfig) -> dict[str, Any]:
     """The resolved ``[truth]`` table: the file's absolute path, the displacement as a list
     (left out when the water is not moved)."""
-    from dataclasses import asdict
-
     table = asdict(mission.truth)
     table["file"] = None if mission.truth.file is None else str(mission.truth_path())
     if mission.truth.displaced:
@@ -399,8 +363,5 @@ def _truth_table(mission: MissionConfig) -> dict[str, Any]:
 
 
 def mission_to_toml(mission: MissionConfig) -> str:
-    """The resolved mission as TOML text; :func:`~auvsampler.mission.config_parse.load_mission`
-    reads it back."""
-    from auvsampler.mission.toml_text import dumps
-
+    """The resolved mission as TOML text; :func:`load_mission` reads it back."""
     return dumps(mission_to_dict(mission))
