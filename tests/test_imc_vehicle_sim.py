@@ -86,6 +86,57 @@ async def start_plan(link: RecordingLink, timeout_s: float) -> None:
                           what="FollowRefState for us")
 
 
+def test_the_link_calls_from_other_threads_only_while_it_runs():
+    """The link's public surface for the vehicle, carrier and actor: calls handed over from
+    another thread run on the loop's thread (delayed ones later), coroutines become its tasks,
+    peers are found by IMC id, and nothing is scheduled before start or after close."""
+
+    async def body():
+        sim = VehicleSim(VehicleSimConfig(imc_port=0, discovery_port=0, announce_ports=()))
+        await sim.start()
+        link = VehicleLink(LinkConfig(f"test-agent-{next(_names)}", imc_port=0,
+                                      discovery_port=0, announce_ports=(),
+                                      announce_to=(("127.0.0.1", sim.discovery_port),)),
+                           sim.system_name)
+        assert link.loop is None and not link.closed
+        assert not link.call_threadsafe(print) and not link.run_on_loop(print)
+        await link.start()
+        loop_thread = threading.get_ident()
+        ran: list[tuple[str, int]] = []
+        done = asyncio.Event()
+
+        def note(what: str) -> None:
+            ran.append((what, threading.get_ident()))
+            if what == "later":
+                done.set()
+
+        def from_worker() -> int:
+            assert link.call_threadsafe(note, "soon")
+            assert link.call_later_threadsafe(0.05, note, "later")
+            assert link.run_on_loop(lambda: note("on loop"))
+            return threading.get_ident()
+
+        assert link.run_on_loop(lambda: note("here"))  # on the loop's thread: at once
+        assert ran == [("here", loop_thread)]
+        assert await asyncio.to_thread(from_worker) != loop_thread
+        await asyncio.wait_for(done.wait(), 5.0)
+        assert sorted(ran) == sorted([("here", loop_thread), ("soon", loop_thread),
+                                      ("on loop", loop_thread), ("later", loop_thread)])
+        task = link.spawn(asyncio.sleep(0, "slept"), "test-task")
+        assert await task == "slept"
+        await link.wait_for_vehicle(10.0)
+        assert link.node_names(sim.imc_id) == [sim.system_name]
+        assert link.node_names(0xFFFE) == []
+        await link.close()
+        await sim.close()
+        assert link.closed and link.loop is not None
+        assert not link.call_threadsafe(note, "closed")
+        assert not link.call_later_threadsafe(0.0, note, "closed")
+        assert not link.run_on_loop(lambda: note("closed"))
+
+    run(body())
+
+
 def test_announce_heartbeat_entities_and_position():
     async def body():
         async with vehicle_and_link() as (sim, link):

@@ -1,4 +1,5 @@
-"""What an observation is, and the contract of a vehicle's map of the field.
+"""What an observation is, how a sensor answers for the points it is asked, and the contract of
+a vehicle's map of the field.
 
 :class:`FieldModel` is what the planners' objectives read of a map; :class:`MapModel` adds what
 the decision core and the metrics use to feed and query it. The grid GPs of ``auvsampler.gp``
@@ -8,13 +9,18 @@ they never know how the map is computed.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from auvsampler.grid import Cell, MissionGrid
+
+SensorAnswer = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
+"""answer(times_s, lat_deg, lon_deg, depth_m, values_c): a sensor's values of the points it was
+asked for, one per point (NaN: no value there); the mission's sensor port, the ocean-server
+sensor and its client all hand values back through it."""
 
 
 @dataclass(frozen=True)

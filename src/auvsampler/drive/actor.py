@@ -308,7 +308,7 @@ class MissionActor:
                                  start.clock.start_posix_s, self.system_name, self.imc_id)
         self.inputs.begin(start.clock, start.timer, self.vsettings.start_time_s)
         assert self.runner is not None and self._ocean is not None
-        self.link._spawn(self._ocean.run(), "ocean")
+        self.link.spawn(self._ocean.run(), "ocean")
         self._active = True
         await self.link.run_blocking(self.runner.begin, start.t_s, start.next_metrics_s,
                                      start.next_snapshot_s, start.clock.start_posix_s)

@@ -42,9 +42,6 @@ class MissionControl:
 
     def request_finish(self, reason: str = "stopped") -> None:
         """End the mission cleanly (thread-safe), as SIGINT does."""
-        loop = self.link._loop
-        if loop is None or self.link._closed:
-            return
 
         def _set() -> None:
             if self.stop_reason is None:
@@ -52,18 +49,11 @@ class MissionControl:
             if self._finish_event is not None:
                 self._finish_event.set()
 
-        try:
-            running = asyncio.get_running_loop()
-        except RuntimeError:
-            running = None
-        if running is loop:
-            _set()
-        else:
-            loop.call_soon_threadsafe(_set)
+        self.link.run_on_loop(_set)
 
     def abort(self) -> None:
         """Stop at once without the clean end (thread-safe): as if the process died."""
-        loop, task = self.link._loop, self._task
+        loop, task = self.link.loop, self._task
         if loop is None or task is None:
             return
         loop.call_soon_threadsafe(task.cancel)

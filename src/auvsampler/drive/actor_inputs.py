@@ -76,7 +76,7 @@ class ActorInputs:
             if then is not None:
                 then(result)
 
-        self.link._spawn(job(), getattr(fn, "__name__", "work"))
+        self.link.spawn(job(), getattr(fn, "__name__", "work"))
 
     def set_link_model(self, model: LinkModel) -> None:
         """Apply another link model to what the vehicle sends from now on (thread-safe)."""
@@ -87,11 +87,10 @@ class ActorInputs:
                 if sharing is not None:
                     sharing.set_link_model(model)
 
-        loop = self.link._loop
-        if loop is None:
+        if self.link.loop is None:
             _swap()
         else:
-            loop.call_soon_threadsafe(self.work, _swap)
+            self.link.call_threadsafe(self.work, _swap)
 
     # -- the vehicle side's reports -----------------------------------------------------------
     def answer(self, answer: Callable[..., None], *args: Any) -> None:

@@ -14,7 +14,9 @@ It is an imcpy `IMCBase` that
   a handler, and `wait_for()` / `wait_until()` to await a message or a condition.
 
 Every method runs on the actor's event-loop thread; from another thread, schedule the call on
-that loop (`loop.call_soon_threadsafe`).
+that loop with `call_threadsafe()` (or `call_later_threadsafe()`, `run_on_loop()`), and run a
+coroutine as one of the actor's tasks with `spawn()`. `loop` and `closed` say whether the actor
+runs; `node_names()` looks a system up by IMC id in the node table.
 """
 
 from __future__ import annotations
@@ -122,6 +124,16 @@ class LoopbackActor(NodeDiscovery, IMCBase):
     @property
     def is_running(self) -> bool:
         return self._loop is not None and not self._closed
+
+    @property
+    def loop(self) -> asyncio.AbstractEventLoop | None:
+        """The event loop the actor runs on (None before start())."""
+        return self._loop
+
+    @property
+    def closed(self) -> bool:
+        """Whether close() has begun: no more messages are handled or sent."""
+        return self._closed
 
     def clock(self) -> float:
         """Time stamped on outgoing messages, seconds since the epoch (wall clock here)."""
@@ -236,9 +248,43 @@ class LoopbackActor(NodeDiscovery, IMCBase):
         else:
             self._tasks.spawn_periodic(fn, period_s, label)
 
-    def _spawn(self, coro: Awaitable[Any], name: str) -> asyncio.Task[Any]:
-        """Run `coro` as a task of this actor (cancelled by close())."""
+    def spawn(self, coro: Awaitable[Any], name: str) -> asyncio.Task[Any]:
+        """Run `coro` as a task of this actor (cancelled by close()); on the loop's thread."""
         return self._tasks.spawn(coro, name)
+
+    def call_threadsafe(self, fn: Callable[..., Any], *args: Any) -> bool:
+        """Schedule `fn(*args)` on the actor's loop, from any thread. False, and nothing
+        scheduled, before start() or once closed."""
+        loop = self._loop
+        if loop is None or self._closed:
+            return False
+        loop.call_soon_threadsafe(fn, *args)
+        return True
+
+    def call_later_threadsafe(self, delay_s: float, fn: Callable[..., Any], *args: Any) -> bool:
+        """Schedule `fn(*args)` on the actor's loop `delay_s` wall seconds from now, from any
+        thread. False, and nothing scheduled, before start() or once closed."""
+        loop = self._loop
+        if loop is None or self._closed:
+            return False
+        loop.call_soon_threadsafe(loop.call_later, delay_s, fn, *args)
+        return True
+
+    def run_on_loop(self, fn: Callable[[], Any]) -> bool:
+        """Call `fn()` on the actor's loop: at once when called on the loop's thread, else
+        scheduled (thread-safe). False, and nothing called, before start() or once closed."""
+        loop = self._loop
+        if loop is None or self._closed:
+            return False
+        try:
+            running = asyncio.get_running_loop()
+        except RuntimeError:
+            running = None
+        if running is loop:
+            fn()
+        else:
+            loop.call_soon_threadsafe(fn)
+        return True
 
     def _collect_handlers(self) -> None:
         """Gather imcpy decorators (@Subscribe, @Periodic, @RunOnce) of this instance."""

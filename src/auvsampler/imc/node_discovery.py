@@ -45,6 +45,10 @@ class NodeDiscovery:
         """Systems currently known (announced within the last minute)."""
         return list(self._nodes.values())
 
+    def node_names(self, imc_id: int) -> list[str]:
+        """The system names known under IMC id ``imc_id`` (several when systems share it)."""
+        return [name for node_id, name in list(self._nodes) if node_id == imc_id]
+
     def find_node(self, sys_name: str) -> IMCNode | None:
         """The most recently announced node with this system name, or None."""
         matches = [n for n in self._nodes.values() if n.sys_name == sys_name]

@@ -15,7 +15,7 @@ import numpy as np
 
 from auvsampler.agent.aggregation import ClosedCell
 from auvsampler.agent.core_state import Waypoint
-from auvsampler.model import Observation
+from auvsampler.model import Observation, SensorAnswer
 
 
 class Vehicle(Protocol):
@@ -28,11 +28,6 @@ class Vehicle(Protocol):
     def stop(self, time_s: float) -> None:
         """No more waypoints: end the plan and stay."""
         ...
-
-
-SensorAnswer = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
-"""answer(times_s, lat_deg, lon_deg, depth_m, values_c): values of the points asked (NaN:
-none)."""
 
 
 class Sensor(Protocol):

@@ -31,19 +31,15 @@ class ImcCarrier:
                  ) -> None:
         """Send ``msg`` to ``receiver``'s actor after ``delay_s`` (any thread: the runner calls
         it in the worker)."""
-        loop = self.link._loop
-        if loop is None or self.link._closed:
-            return
         rate = max(self.link.vehicle_clock_rate or 1.0, 1e-3)
         delay_wall_s = delay_s / rate
         if delay_wall_s <= 1e-3:
-            loop.call_soon_threadsafe(self._deliver, receiver, msg)
+            self.link.call_threadsafe(self._deliver, receiver, msg)
         else:
-            loop.call_soon_threadsafe(loop.call_later, delay_wall_s, self._deliver, receiver,
-                                      msg)
+            self.link.call_later_threadsafe(delay_wall_s, self._deliver, receiver, msg)
 
     def _deliver(self, peer: str, msg: imcpy.HistoricData) -> None:
-        if self.link._closed:
+        if self.link.closed:
             return
         node = self.link.find_node(self.system_name_of(peer))
         if node is None:
@@ -53,9 +49,8 @@ class ImcCarrier:
 
     def peer_of(self, src: int) -> str | None:
         """The peer whose actor has IMC id ``src`` (None: not one of the peers)."""
-        for (node_id, sys_name) in list(self.link._nodes):
-            if node_id == src:
-                for peer in self.peers:
-                    if self.system_name_of(peer) == sys_name:
-                        return peer
+        for sys_name in self.link.node_names(src):
+            for peer in self.peers:
+                if self.system_name_of(peer) == sys_name:
+                    return peer
         return None

@@ -18,14 +18,10 @@ from collections.abc import Callable
 
 import numpy as np
 
+from auvsampler.model import SensorAnswer
 from oceanserver.client import OceanClient, OceanServerError, OceanServerUnavailable
 
 logger = logging.getLogger("auvsampler.actor")
-
-SampleHandler = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
-"""on_values(times_s, lat_deg, lon_deg, depth_m, values_c), on the loop (NaN: no value
-there)."""
-
 
 class OceanSampler:
     """One request at a time to the ocean server, each point at its own depth; results go to
@@ -33,7 +29,7 @@ class OceanSampler:
 
     def __init__(self, host: str, port: int,
                  time_of: Callable[[np.ndarray], np.ndarray], *,
-                 on_values: SampleHandler | None = None, timeout_s: float = 2.0,
+                 on_values: SensorAnswer | None = None, timeout_s: float = 2.0,
                  max_pending: int = 2000, retry_s: float = 0.5,
                  on_state: Callable[[bool, str], None] | None = None) -> None:
         self.client = OceanClient(host, port, timeout_s=timeout_s,

@@ -17,9 +17,8 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from auvsampler.model import SensorAnswer
 from auvsampler.vehicles.imc.ocean import OceanSampler
-
-Answer = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
 
 
 class VehicleClock:
@@ -62,11 +61,11 @@ class OceanServerSensor:
         self.sampler = sampler
         self.loop = loop
         self.deliver = deliver
-        self._answer: Answer | None = None
+        self._answer: SensorAnswer | None = None
         sampler.on_values = self._on_values
 
     def request(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
-                depth_m: np.ndarray, answer: Answer) -> None:
+                depth_m: np.ndarray, answer: SensorAnswer) -> None:
         self._answer = answer
         self.loop.call_soon_threadsafe(self.sampler.submit, times_s, lat_deg, lon_deg,
                                        depth_m)

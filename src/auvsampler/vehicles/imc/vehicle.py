@@ -100,10 +100,7 @@ class ImcVehicle:
         self._on_loop(self._stop)
 
     def _on_loop(self, fn: Callable[..., None], *args: Any) -> None:
-        loop = self.link._loop
-        if loop is None or self.link._closed:
-            return
-        loop.call_soon_threadsafe(fn, *args)
+        self.link.call_threadsafe(fn, *args)
 
     def _go_to(self, waypoint: Waypoint) -> None:
         first = self.current is None and not self.active
@@ -127,7 +124,7 @@ class ImcVehicle:
         self.references = []
         logger.info("%s: the vehicle is done; waiting for the mission to end",
                     self.system_name)
-        self.link._spawn(self.end_plan(), "end-plan")
+        self.link.spawn(self.end_plan(), "end-plan")
 
     # -- the plan -----------------------------------------------------------------------------
     def timeout_s(self) -> float:
@@ -178,7 +175,7 @@ class ImcVehicle:
         if (self._restart_at is not None and time.monotonic() >= self._restart_at
                 and not self.finishing() and not self.held and not self._restarting):
             self._restart_at = None
-            self.link._spawn(self._restart_plan(), "restart-plan")
+            self.link.spawn(self._restart_plan(), "restart-plan")
 
     def on_plan_ended(self, session: Any) -> None:
         if (not self.active or self.finishing() or session is not self.link.session
