@@ -22,6 +22,7 @@ from auvsampler.agent.core import DecisionCore
 from auvsampler.agent.core_state import DepthPlan
 from auvsampler.agent.layer_filing import PriorShiftFiling
 from auvsampler.agent.plausible import PlausibleRange
+from auvsampler.gp.fit import FitResult
 from auvsampler.gp.model_factory import ModelBuilder, model_builder, resolve_fit
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.mission.config import ConfigError, MissionConfig
@@ -33,6 +34,7 @@ from auvsampler.mission.premission import (
     mission_grid,
     truth_land,
 )
+from auvsampler.model import MapModel
 from auvsampler.planner import build_planner
 from auvsampler.planner.build import check_layers_planned
 from auvsampler.planner.config import PlannerConfig
@@ -133,7 +135,7 @@ class MissionSetup:
     """The ocean field (the fast simulator samples it); a vehicle's actor keeps its times only
     (:mod:`auvsampler.mission.open_apart`)."""
     fields: MissionFields
-    fit: Any
+    fit: FitResult | None
     """The pre-mission fit result; None without ``[gp] fit = true``."""
     duration_s: float
     vehicles: list[VehicleSettings]
@@ -278,7 +280,7 @@ def _close(*fields: OceanField) -> None:
         f.close()
 
 
-def build_core(setup: MissionSetup, vehicle: VehicleSettings, *, model: Any = None,
+def build_core(setup: MissionSetup, vehicle: VehicleSettings, *, model: MapModel | None = None,
                on_cell: Callable[[ClosedCell], None] | None = None,
                on_decision: Callable[[dict[str, Any]], None] | None = None,
                start_cell: Cell | None = None, first_waypoint: Any = _KEEP,

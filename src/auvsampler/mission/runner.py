@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from auvsampler.agent.aggregation import ClosedCell
+from auvsampler.agent.core import DecisionCore
 from auvsampler.agent.peer_checks import PeerChecks
 from auvsampler.agent.sharing import (
     SHARE_PERIOD_S,
@@ -38,7 +39,7 @@ from auvsampler.mission.links import LinkModel
 from auvsampler.mission.ports import Carrier, Clock, Recorder, Sensor, Vehicle
 from auvsampler.mission.summary import metrics_row, model_metrics
 from auvsampler.mission.vehicle_runner import VehicleRunner
-from auvsampler.model import Observation
+from auvsampler.model import MapModel, Observation
 from auvsampler.runs.layout import COMBINED_MODEL
 from auvsampler.runs.resume import ResumeState, restore_core
 
@@ -72,7 +73,7 @@ class MissionRunner:
         self.shared_model = comm.mode == "perfect" and combined_map and not resume
         new_model = setup.model_builder()
         shared = new_model() if self.shared_model else None
-        self.combined: Any = shared if shared is not None else (
+        self.combined: MapModel | None = shared if shared is not None else (
             new_model() if combined_map else None)
         """The map of every vehicle's cells (``combined_map``: the fast simulator's)."""
         self._combined_pending: list[Observation] = []
@@ -102,8 +103,8 @@ class MissionRunner:
         self._next_snapshot_s = 0.0
 
     # -- building -----------------------------------------------------------------------------
-    def _core(self, settings: VehicleSettings, recorder: Recorder, shared: Any,
-              state: ResumeState | None) -> Any:
+    def _core(self, settings: VehicleSettings, recorder: Recorder, shared: MapModel | None,
+              state: ResumeState | None) -> DecisionCore:
         def on_cell(closed: ClosedCell) -> None:
             recorder.own_cell(closed)
             if self.combined is not None and not self.shared_model:
@@ -192,9 +193,10 @@ class MissionRunner:
     def record_metrics(self, t_s: float, snapshot: bool) -> None:
         """One metrics row per model (the combined map first, when there is one)."""
         if self._combined_pending:
+            assert self.combined is not None  # cells wait only for a combined map
             self.combined.assimilate(self._combined_pending)
             self._combined_pending = []
-        models: list[tuple[str, Any, int, float]] = []
+        models: list[tuple[str, MapModel, int, float]] = []
         cores = [r.core for r in self.runners.values()]
         if self.combined is not None:
             sampled = np.zeros(self.setup.grid.shape, bool)
