@@ -72,6 +72,7 @@ class CellAggregator:
         self._cell, self._layers = None, {}
         closed = []
         for layer in sorted(layers):
+            assert cell is not None  # samples open a layer only in a cell
             acc = layers[layer]
             obs = Observation(
                 cell=cell,

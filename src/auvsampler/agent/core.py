@@ -157,7 +157,8 @@ class DecisionCore:
             east, north = self.grid.latlon_to_east_north_m(*last_fix_latlon)
             self._last_fix = (float(east), float(north))
         if open_samples is not None and len(open_samples[0]):
-            self.add_samples(*(np.asarray(x, float) for x in open_samples), layers=open_layers,
+            times_s, lat_deg, lon_deg, values_c = (np.asarray(x, float) for x in open_samples)
+            self.add_samples(times_s, lat_deg, lon_deg, values_c, layers=open_layers,
                              depths_m=open_depths_m)
         self._stats.samples = stats.samples
 
@@ -185,7 +186,7 @@ class DecisionCore:
                                 depths_m=None if depth_m is None else np.array([depth_m], float))
 
     def add_samples(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
-                    values_c: np.ndarray, layers: int | np.ndarray = 0,
+                    values_c: np.ndarray, layers: int | Sequence[int] | np.ndarray = 0,
                     depths_m: np.ndarray | Sequence[float] | None = None) -> list[ClosedCell]:
         """Many measurements in time order, in depth ``layers`` (one for all, or one each)
         taken at ``depths_m``; returns the cell observations they closed. A layer the grid

@@ -79,10 +79,10 @@ class PeerChecks:
     fleet: frozenset[str]
     duration_s: float
     share_period_s: float
-    rejects: Counter = field(default_factory=Counter)
+    rejects: Counter[tuple[str, str]] = field(default_factory=Counter)
     """(peer, reason) -> cells (or states) refused."""
     _buckets: dict[str, _Bucket] = field(default_factory=dict)
-    _reported: Counter = field(default_factory=Counter)
+    _reported: Counter[tuple[str, str]] = field(default_factory=Counter)
 
     def cells(self, peer: str, packet: SharePacket, now_s: float, start_posix_s: float,
               held: Callable[[str, int], SharedCell | None]) -> list[SharedCell]:
@@ -96,12 +96,12 @@ class PeerChecks:
         now_posix = start_posix_s + now_s + CLOCK_SLACK_S
         passed: list[SharedCell] = []
         for c in packet.cells:
-            reason = self._reason(c, earliest, latest_in_mission, now_posix, held,
-                                  self._max_sequence(now_s))
-            if reason is None:
+            refused = self._reason(c, earliest, latest_in_mission, now_posix, held,
+                                   self._max_sequence(now_s))
+            if refused is None:
                 passed.append(c)
             else:
-                self.rejects[peer, reason] += 1
+                self.rejects[peer, refused] += 1
         allowed = self._allow(peer, len(passed), now_s)
         out = passed[:allowed]
         if len(passed) > allowed:
@@ -182,7 +182,7 @@ class PeerChecks:
 
 def reject_counts(checks: Sequence[PeerChecks | None]) -> dict[str, dict[str, int]]:
     """Rejects of several receivers added up per sending peer and reason."""
-    total: Counter = Counter()
+    total: Counter[tuple[str, str]] = Counter()
     for c in checks:
         if c is not None:
             total.update(c.rejects)

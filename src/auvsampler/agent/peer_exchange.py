@@ -75,7 +75,7 @@ class SharePacket:
     cells: list[SharedCell] = field(default_factory=list)
     skipped: int = 0
     """Items that were not ours or lay outside the grid (ignored)."""
-    rejected: Counter = field(default_factory=Counter)
+    rejected: Counter[str] = field(default_factory=Counter)
     """Cells dropped while decoding, per reason (``outside_grid``, ``unknown_layer``,
     ``not_finite``; see :mod:`auvsampler.agent.peer_checks`)."""
 

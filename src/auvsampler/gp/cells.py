@@ -57,11 +57,12 @@ class OceanCells:
         self.vertical = None if self.n_layers == 1 else self._check_vertical(vertical)
         self.amplitude = None if amplitude is None else self._check_amplitude(amplitude)
 
-    def _check_vertical(self, vertical: np.ndarray) -> np.ndarray:
+    def _check_vertical(self, vertical: np.ndarray | None) -> np.ndarray:
         shape = (self.n_layers, self.n_layers)
-        if np.shape(vertical) != shape:
+        got = () if vertical is None else np.shape(vertical)
+        if got != shape:
             raise ValueError(f"a grid of {self.n_layers} depth layers needs their {shape} "
-                             f"correlation matrix, got {np.shape(vertical)}")
+                             f"correlation matrix, got {got}")
         return np.asarray(vertical, dtype=float)
 
     def _check_amplitude(self, amplitude: np.ndarray) -> np.ndarray:
@@ -218,13 +219,16 @@ class OceanCells:
 def _as_cell(cell: object) -> tuple[int, int]:
     """``(ix, iy)`` as Python ints; ValueError unless ``cell`` is a pair of integers."""
     try:
-        ix, iy = cell  # type: ignore[misc]
+        pair: tuple[object, object] = cell  # type: ignore[assignment]
+        ix, iy = pair
     except (TypeError, ValueError):
         raise ValueError(f"a cell is a pair (ix, iy) of integers, got {cell!r}") from None
+    ints = []
     for v in (ix, iy):
         if isinstance(v, bool | np.bool_) or not isinstance(v, numbers.Integral):
             raise ValueError(f"a cell is a pair (ix, iy) of integers, got {cell!r}")
-    return int(ix), int(iy)
+        ints.append(int(v))
+    return ints[0], ints[1]
 
 
 class KernelConvolution:

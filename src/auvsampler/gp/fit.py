@@ -352,7 +352,9 @@ def fit_from_time_steps(
         data = series.mean(axis=0)
         kwargs.setdefault("trend_degree", 2)
         shape = {0: "a constant", 1: "a linear trend", 2: "a quadratic trend"}
-        text = f"time-mean field around {shape.get(kwargs['trend_degree'], 'a trend')} (REML)"
+        degree = kwargs["trend_degree"]
+        text = (f"time-mean field around "
+                f"{shape.get(degree, 'a trend') if isinstance(degree, int) else 'a trend'} (REML)")
     else:
         raise ValueError(f"method must be 'anomalies' or 'trend', got {method!r}")
     return fit_hyperparameters(
@@ -375,7 +377,8 @@ def fit_from_observations(
         if obs.layer != 0:
             raise ValueError(f"this fit is of one depth layer; observation {obs.sample_id!r} is "
                              f"of layer {obs.layer}")
-        if not grid.is_ocean(tuple(obs.cell)):
+        ix, iy = obs.cell
+        if not grid.is_ocean((ix, iy)):
             raise ValueError(f"observation {obs.sample_id!r} at {obs.cell} is not a sea cell")
         cells.append(obs.cell)
         resid.append(float(obs.value_c) - float(prior[tuple(obs.cell)]))

@@ -104,15 +104,14 @@ def premission_hyperparameters(grid: MissionGrid, steps_c: np.ndarray, kernel: s
     coords = grid.cell_coords_m()[plane]
     data = helmert_contrasts(series).T
     data = data / amp.ravel()[plane][:, None]
-    volume = {} if depths is None else {
-        "depths_m": depths, "vertical_bounds_m": vertical_range_bounds_m(grid.depths_m)}
+    vertical_bounds_m = None if depths is None else vertical_range_bounds_m(grid.depths_m)
     # One BLAS thread: the fit's Cholesky factors (max_points^2) are small, so threads only
     # contend (a hundred times slower on a busy machine), and one thread gives the same bits
     # on every machine, whatever its number of cores.
     with threadpool_limits(limits=1):
         fit = fit_hyperparameters(coords, data, kernel, max_points=max_points,
                                   description="pre-mission anomalies", method="anomalies",
-                                  **volume)
+                                  depths_m=depths, vertical_bounds_m=vertical_bounds_m)
     return Hyperparameters(
         variance_c2=max(fit.variance_c2, 1e-9),
         range_m=fit.range_m,
@@ -209,7 +208,8 @@ class LearningGP:
 
         Like :meth:`GridGP.assimilate` an observation of a layer the map lacks, or on its
         layer's land, raises ValueError and changes nothing."""
-        given = [observations] if isinstance(observations, Observation) else list(observations)
+        given: list[Observation] = ([observations] if isinstance(observations, Observation)
+                                    else list(observations))
         before = self._gp.n_observations
         n = self._gp.assimilate(self._for_model(given))  # validates; raises leaving all as was
         if not n:

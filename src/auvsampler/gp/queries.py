@@ -39,7 +39,11 @@ class MapQueries:
     grid: MissionGrid
     _cells: OceanCells
     _cache: dict[str, object]
-    _posterior: reductions.Backend  # the posterior, every observation folded in
+
+    @property
+    def _posterior(self) -> reductions.Backend:
+        """The posterior, every observation folded in (the GP provides it)."""
+        raise NotImplementedError
 
     def _cached(self, key: str, make: Callable[[], object]) -> np.ndarray:
         if key not in self._cache:
