@@ -128,8 +128,10 @@ def find_layout(ds: Any) -> CFLayout:
                     "standard_name (sea_water_potential_temperature, sea_water_temperature, "
                     "sea_water_salinity, ...) or name")
     dims = tuple(variables[data].dimensions)
-    time_dim = time = None
-    depth_dim = depth = None
+    time_dim: str | None = None
+    time: str | None = None
+    depth_dim: str | None = None
+    depth: str | None = None
     for d in dims:
         coord = variables.get(d)
         if coord is None or coord.ndim != 1:
@@ -138,7 +140,7 @@ def find_layout(ds: Any) -> CFLayout:
             time_dim, time = d, d
         elif depth is None and (_is_depth(d, coord) or d.lower() in _DEPTH_NAMES):
             depth_dim, depth = d, d
-    if time is None:
+    if time is None or time_dim is None:
         raise NotCF(f"{data} has no time dimension with a time coordinate (axis T or units "
                     "'<unit> since <date>')")
     horizontal = [d for d in dims if d not in (time_dim, depth_dim)]

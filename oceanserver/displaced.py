@@ -86,7 +86,7 @@ class DisplacedField:
         """The wrapped field's values where the water at the given positions came from."""
         lat, lon = self._source(lat_deg, lon_deg)
         if np.ndim(lat) == 0:
-            lat, lon = float(lat), float(lon)
+            return self.wrapped.sample(variables, float(lat), float(lon), depth_m, time_posix_s)
         return self.wrapped.sample(variables, lat, lon, depth_m, time_posix_s)
 
     def centre_latlon_deg(self) -> tuple[float, float]:

@@ -36,7 +36,7 @@ class FieldSample:
     @property
     def ok(self) -> np.ndarray:
         """Boolean mask of the points that have values."""
-        return np.equal(self.status, None)
+        return np.equal(self.status, None)  # type: ignore[call-overload]  # elementwise
 
 
 @runtime_checkable

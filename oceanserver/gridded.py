@@ -220,7 +220,7 @@ class GriddedField:
         st[below] = BELOW_BOTTOM
         st[is_land] = LAND
         status[idx] = st
-        bad = np.flatnonzero(~np.equal(status, None))
+        bad = np.flatnonzero(~np.equal(status, None))  # type: ignore[call-overload]
         for name in names:
             values[name][bad] = np.nan
         return FieldSample(values, status, clamped)

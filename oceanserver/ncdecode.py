@@ -9,6 +9,7 @@ a process that only asks the ocean server (a vehicle's actor) never loads them.
 from __future__ import annotations
 
 import math
+import os
 import pathlib
 import threading
 from collections.abc import Callable
@@ -34,7 +35,7 @@ _OPEN_LOCK = threading.Lock()
 T = TypeVar("T")
 
 
-def read_dataset(path: str | pathlib.Path, reader: Callable[[Any, pathlib.Path], T],
+def read_dataset(path: str | os.PathLike[str], reader: Callable[[Any, pathlib.Path], T],
                  what: str = "an ocean-model file") -> T:
     """Open ``path`` raw (no auto mask/scale), run ``reader(ds, path)``, close it.
 
@@ -208,7 +209,7 @@ def bottom_from_layers(fields: dict[str, Variable], zc: np.ndarray) -> np.ndarra
     without data in any layer are land (NaN); without any 3-D field every wet node is infinitely
     deep.
     """
-    deep = [v for v in fields.values() if v.valid_layers is not None]
+    deep = [v.valid_layers for v in fields.values() if v.valid_layers is not None]
     if not deep:
         sea = ~np.any([v.invalid[0] for v in fields.values()], axis=0)
         return np.where(sea, np.inf, np.nan)
@@ -216,5 +217,5 @@ def bottom_from_layers(fields: dict[str, Variable], zc: np.ndarray) -> np.ndarra
     previous = 0.0
     for k, centre in enumerate(zc):
         previous = bottoms[k] = max(2.0 * centre - previous, centre)
-    nvalid = np.max([v.valid_layers for v in deep], axis=0)
+    nvalid = np.max(deep, axis=0)
     return np.where(nvalid > 0, bottoms[np.maximum(nvalid, 1) - 1], np.nan)

@@ -266,11 +266,12 @@ def handle_json_request(field: OceanField, req: Any) -> dict:
     if op == "listvar":
         return {"id": rid, "vars": list(field.variables), "units": dict(field.units)}
     if op == "info":
-        lat, lon = field.centre_latlon_deg()
+        centre_lat, centre_lon = field.centre_latlon_deg()
         return {"id": rid, "vars": list(field.variables), "units": dict(field.units),
                 "times": [iso_time(t) for t in field.time_posix_s],
                 "time_posix_s": field.time_posix_s.tolist(),
-                "centre_lat_deg": lat, "centre_lon_deg": lon, "data_file": field.path.name}
+                "centre_lat_deg": centre_lat, "centre_lon_deg": centre_lon,
+                "data_file": field.path.name}
     if op != "sample":
         raise RequestError("unknown_op", f"unknown op {op!r}; known: sample, listvar, info")
     names = req.get("vars")
@@ -311,7 +312,7 @@ def text_error(message: str) -> bytes:
 # ---------------------------------------------------------------------------------------------
 # entry point
 # ---------------------------------------------------------------------------------------------
-def is_json_line(line: bytes) -> bool:
+def is_json_line(line: bytes | bytearray) -> bool:
     return line.lstrip()[:1] == b"{"
 
 

@@ -116,7 +116,7 @@ class SinmodField(GriddedField):
     @staticmethod
     def _read_fields(ds: Any, path: pathlib.Path, nt: int, zc: np.ndarray, ny: int,
                      nx: int) -> dict[str, Variable]:
-        rename = {}
+        rename: dict[str, str] = {}
         for canon, names in _ALIASES.items():
             for n in names:
                 if n in ds.variables:
@@ -163,7 +163,7 @@ class SinmodField(GriddedField):
             if not (np.all(np.isfinite(lats)) and np.all(np.isfinite(lons))):
                 raise SinmodFormatError(f"{path}: gridLats/gridLons have missing values")
         proj = SinmodField._projection_from_attributes(ds)
-        if proj is not None and lats is not None:
+        if proj is not None and lats is not None and lons is not None:
             off_x, off_y, err = proj.fit_offsets(lats, lons)
             if err <= _GRID_FIT_TOL_CELLS:
                 if abs(off_x - 1.5) > _GRID_FIT_TOL_CELLS or abs(off_y - 1.5) > _GRID_FIT_TOL_CELLS:
@@ -176,7 +176,7 @@ class SinmodField(GriddedField):
             proj = None
         if proj is not None:
             return proj
-        if lats is None:
+        if lats is None or lons is None:
             raise SinmodFormatError(
                 f"{path}: neither gridLats/gridLons nor polar-stereographic grid attributes")
         if nx < 2 or ny < 2:

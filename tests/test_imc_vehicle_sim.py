@@ -332,6 +332,13 @@ def test_stop_and_rejected_plans():
             assert reply.type == PC.FAILURE and reply.info == "no plan is running, request ignored"
             await start_plan(link, timeout_s=120.0)
             link.send_reference(*displace_deg(LAT0, LON0, 1000, 0), depth_m=2.0, speed_m_s=1.5)
+            # asked for the running plan, the vehicle answers with it (as DUNE's plan engine)
+            get = imcpy.PlanControl()
+            get.type, get.op, get.request_id = PC.REQUEST, imcpy.PlanControl.OperationEnum.GET, 55
+            link.send(link.vehicle, get)
+            reply = await link.wait_for(imcpy.PlanControl, lambda m: m.request_id == 55, 3.0)
+            assert reply.type == PC.SUCCESS and isinstance(reply.arg, imcpy.PlanSpecification)
+            assert reply.arg.plan_id == "test-plan"
             req = link.stop_plan()
             reply = await link.wait_for(imcpy.PlanControl, lambda m: m.request_id == req, 3.0)
             assert reply.type == PC.SUCCESS

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import overload
 
 import numpy as np
 
@@ -33,8 +34,14 @@ class LegProfile:
     distances_m: tuple[float, ...]
     depths_m: tuple[float, ...]
 
-    def depth_at(self, distance_m: np.ndarray | float) -> np.ndarray:
-        """Depth at distances along the leg (m)."""
+    @overload
+    def depth_at(self, distance_m: float) -> float: ...
+
+    @overload
+    def depth_at(self, distance_m: np.ndarray) -> np.ndarray: ...
+
+    def depth_at(self, distance_m: np.ndarray | float) -> np.ndarray | float:
+        """Depth at distances along the leg (m): a float of one distance, an array of an array."""
         return np.interp(distance_m, self.distances_m, self.depths_m)
 
     @property

@@ -88,9 +88,9 @@ class MissionGrid:
     nx: int
     ny: int
     cell_size_m: float
-    land: np.ndarray = field(default=None)  # type: ignore[assignment]
+    land: np.ndarray = field(default=None)  # type: ignore[arg-type]  # set by __post_init__
     depths_m: tuple[float, ...] = (DEFAULT_DEPTH_M,)
-    layer_land: np.ndarray = field(default=None)  # type: ignore[assignment]
+    layer_land: np.ndarray = field(default=None)  # type: ignore[arg-type]  # (as land)
 
     def __post_init__(self) -> None:
         if self.nx < 1 or self.ny < 1:
@@ -152,8 +152,10 @@ class MissionGrid:
             layer_land = np.asarray(layer_land, bool)
             land = layer_land[0] if land is None else land
         return MissionGrid(
-            self.centre_lat_deg, self.centre_lon_deg, self.nx, self.ny, self.cell_size_m, land,
-            self.depths_m, layer_land,
+            self.centre_lat_deg, self.centre_lon_deg, self.nx, self.ny, self.cell_size_m,
+            land,  # type: ignore[arg-type]  # None: __post_init__ derives it
+            self.depths_m,
+            layer_land,  # type: ignore[arg-type]
         )
 
     @property
@@ -256,8 +258,9 @@ class MissionGrid:
         east_m, north_m = self.cell_east_north_m(ix.ravel(), iy.ravel())
         return np.column_stack([east_m, north_m])
 
-    def cell_of_east_north(self, east_m: Any, north_m: Any) -> tuple[np.ndarray, np.ndarray]:
-        """Integer cell indices containing local positions (may fall outside the grid)."""
+    def cell_of_east_north(self, east_m: Any, north_m: Any) -> tuple[Any, Any]:
+        """Integer cell indices containing local positions (may fall outside the grid): numpy
+        integers of one position, arrays of arrays."""
         if type(east_m) in _SCALARS and type(north_m) in _SCALARS:
             fx = self.nx / 2.0 - float(east_m) / self.cell_size_m
             fy = float(north_m) / self.cell_size_m + self.ny / 2.0
@@ -268,8 +271,9 @@ class MissionGrid:
         return ix, iy
 
     # -- WGS84 -----------------------------------------------------------------------------
-    def latlon_to_east_north_m(self, lat_deg: Any, lon_deg: Any) -> tuple[np.ndarray, np.ndarray]:
-        """Local east/north in metres of WGS84 positions."""
+    def latlon_to_east_north_m(self, lat_deg: Any, lon_deg: Any) -> tuple[Any, Any]:
+        """Local east/north in metres of WGS84 positions (numpy floats of one position, arrays of
+        arrays)."""
         r_n, r_e, coslat = _plane(self.centre_lat_deg)
         if type(lat_deg) in _SCALARS and type(lon_deg) in _SCALARS:
             # one position (a fix, a state): the same operations in the same order on floats
@@ -282,8 +286,9 @@ class MissionGrid:
         dlon = np.radians(dlon_deg)
         return dlon * r_e * coslat, dlat * r_n
 
-    def east_north_m_to_latlon(self, east_m: Any, north_m: Any) -> tuple[np.ndarray, np.ndarray]:
-        """WGS84 latitude and longitude in degrees of local east/north positions."""
+    def east_north_m_to_latlon(self, east_m: Any, north_m: Any) -> tuple[Any, Any]:
+        """WGS84 latitude and longitude in degrees of local east/north positions (numpy floats of
+        one position, arrays of arrays)."""
         r_n, r_e, coslat = _plane(self.centre_lat_deg)
         if type(east_m) in _SCALARS and type(north_m) in _SCALARS:
             return (np.float64(self.centre_lat_deg + float(north_m) / r_n * _RAD_TO_DEG),

@@ -139,7 +139,7 @@ class DecisionCore:
 
     # -- resume -------------------------------------------------------------------------------
     def restore(self, *, own: Sequence[Observation],
-                peer_cells: dict[str, Sequence[Observation]], stats: CoreStats,
+                peer_cells: Mapping[str, Sequence[Observation]], stats: CoreStats,
                 last_fix_latlon: tuple[float, float] | None = None,
                 open_samples: tuple[Sequence[float], Sequence[float], Sequence[float],
                                     Sequence[float]] | None = None,

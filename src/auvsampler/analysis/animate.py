@@ -14,6 +14,7 @@ from matplotlib.animation import FFMpegWriter, PillowWriter
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from tqdm import tqdm
 
 from auvsampler.analysis.plot_data import (
@@ -96,8 +97,8 @@ def animate_run(
     fig.colorbar(im_sd, ax=ax_sd, label=f"sd [{DEGREE_C}]", shrink=0.85, pad=0.015)
     vehicles = run.vehicles
     tracks = {v: positions(run, v) for v in vehicles}
-    lines = {}
-    heads = {}
+    lines: dict[str, list[Line2D]] = {}
+    heads: dict[str, list[Line2D]] = {}
     for v in vehicles:
         colour = vehicle_colour(vehicles, v)
         for ax in (ax_mean, ax_sd):
@@ -129,7 +130,9 @@ def animate_run(
     fig.set_layout_engine("none")
     out = Path(out_file)
     out.parent.mkdir(parents=True, exist_ok=True)
-    writer = PillowWriter(fps=fps) if fmt == "gif" else FFMpegWriter(fps=fps)
+    # matplotlib's stubs say int; both writers take a rate of frames per second as a float
+    writer = (PillowWriter(fps=fps) if fmt == "gif"  # type: ignore[arg-type]
+              else FFMpegWriter(fps=fps))  # type: ignore[arg-type]
     with (
         writer.saving(fig, str(out), dpi),
         tqdm(total=len(times), desc="animation", unit="frame", disable=not progress) as bar,

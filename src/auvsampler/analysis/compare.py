@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -18,6 +18,7 @@ from auvsampler.analysis.layer_numbers import layer_numbers
 from auvsampler.analysis.plot_data import is_volume, map_land
 from auvsampler.analysis.style import DEGREE_C
 from auvsampler.mission.metrics import mae_c, time_mean
+from auvsampler.runs.files import Table
 from auvsampler.runs.layout import COMBINED_MODEL
 from auvsampler.runs.reader import RunFolder
 
@@ -59,8 +60,9 @@ def comparison_row(run: RunFolder, label: str | None = None) -> dict[str, Any]:
     """One table row: the run's summary values, filled from its metrics where the summary lacks."""
     s = run.summary
     model = _reference_model(run)
-    rows = run.metrics_for(model) if model else None
-    has_rows = rows is not None and len(rows) > 0
+    found = run.metrics_for(model) if model else None
+    has_rows = found is not None and len(found) > 0
+    rows = cast(Table, found)  # read below only when has_rows
 
     def from_summary_or(key: str, fallback: Any) -> float:
         value = _number(s.get(key))

@@ -15,6 +15,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
+from matplotlib.image import AxesImage
 
 from auvsampler.analysis.map_layout import add_colorbar
 from auvsampler.analysis.plot_data import (
@@ -84,7 +85,7 @@ def _every(n: int, most: int) -> int:
 
 def _draw_section(ax: Axes, run: RunFolder, volume_c: np.ndarray, vehicle: str,
                   norm: Normalize, title: str, window_m: tuple[float, float] | None = None
-                  ) -> object:
+                  ) -> AxesImage:
     """One section of ``volume_c`` along the vehicle's track (the stretch ``window_m`` of
     distance along it, default the whole track), its samples on top."""
     t, e, n = positions(run, vehicle)

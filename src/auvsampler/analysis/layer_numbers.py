@@ -60,8 +60,8 @@ def layer_numbers(run: RunFolder) -> LayerNumbers | None:
     if prior is None and has_truth(run):
         prior = tuple(layer_mae_c(run.truth_c, run.prior_c, grid.layer_land))
     columns = layer_metric_columns(n)
-    per_vehicle = summary.get("per_vehicle") if isinstance(summary.get("per_vehicle"), dict) \
-        else {}
+    listed = summary.get("per_vehicle")
+    per_vehicle: dict[str, Any] = listed if isinstance(listed, dict) else {}
     final: dict[str, tuple[float, ...]] = {}
     for model in dict.fromkeys([COMBINED_MODEL, *run.vehicles, *run.models]):
         if model == COMBINED_MODEL:

@@ -4,6 +4,7 @@ outer panels only, and the colour bar."""
 from __future__ import annotations
 
 from matplotlib.axes import Axes
+from matplotlib.cm import ScalarMappable
 from matplotlib.figure import Figure
 
 from auvsampler.analysis.style import latlon_axes
@@ -50,6 +51,9 @@ def label_map_axes(axes: list[Axes], cols: int) -> None:
             geo["longitude axis"].set_xlabel("")
 
 
-def add_colorbar(fig: Figure, mappable: object, axes: Axes | list[Axes], label: str) -> None:
-    """One colour bar beside ``axes``."""
+def add_colorbar(fig: Figure, mappable: ScalarMappable | None, axes: Axes | list[Axes],
+                 label: str) -> None:
+    """One colour bar beside ``axes`` (none when no panel drew a field: ``mappable`` None)."""
+    if mappable is None:
+        return
     fig.colorbar(mappable, ax=axes, label=label, shrink=0.9, pad=0.015)

@@ -236,7 +236,7 @@ def _summary_table(summary: dict[str, Any], volume: bool = False) -> str:
     """The summary's rows; for a volume the per-layer lists are left to the layer table."""
     shown = {k: v for k, v in summary.items()
              if k != "per_vehicle" and not (volume and k.endswith("_layers"))}
-    rows = []
+    rows: list[str] = []
     for k, v in shown.items():
         if k == "gp" and isinstance(v, dict):
             rows.extend(f'<tr><th title="{html.escape(key)}">{html.escape(label)}</th>'
@@ -308,9 +308,10 @@ def _decisions_table(run: RunFolder) -> str:
 
 
 def _contents_table(run: RunFolder) -> str:
-    items = [("samples", len(run.samples)), ("assimilated cells", len(run.cells)),
-             ("track fixes", len(run.tracks)), ("decisions", len(run.decisions)),
-             ("metrics rows", len(run.metrics)), ("GP snapshots", len(run.snapshots))]
+    items: list[tuple[str, int | str]] = [
+        ("samples", len(run.samples)), ("assimilated cells", len(run.cells)),
+        ("track fixes", len(run.tracks)), ("decisions", len(run.decisions)),
+        ("metrics rows", len(run.metrics)), ("GP snapshots", len(run.snapshots))]
     g = run.grid
     items.append(("grid", f"{g.nx} x {g.ny} cells of {g.cell_size_m:.0f} m, "
                           f"{int(g.land.sum())} land cells, centre {g.centre_lat_deg:.5f}, "

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Sequence
+from typing import cast, overload
 
 import numpy as np
 from matplotlib import MatplotlibDeprecationWarning, colormaps
@@ -19,6 +20,7 @@ from matplotlib.colors import Colormap, ListedColormap, Normalize
 from matplotlib.image import AxesImage
 from matplotlib.patches import Rectangle
 from matplotlib.ticker import FuncFormatter, MaxNLocator
+from numpy.typing import ArrayLike
 
 from auvsampler.grid import MissionGrid
 
@@ -94,6 +96,16 @@ def format_hours(time_s: float) -> str:
     return f"t = {time_s / 3600.0:.2f} h"
 
 
+@overload
+def draw_map(ax: Axes, grid: MissionGrid, values: np.ndarray, *, cmap: Colormap,
+             norm: Normalize, title: str = "", labels: bool = True) -> AxesImage: ...
+
+
+@overload
+def draw_map(ax: Axes, grid: MissionGrid, values: np.ndarray | None, *, cmap: Colormap,
+             norm: Normalize, title: str = "", labels: bool = True) -> AxesImage | None: ...
+
+
 def draw_map(
     ax: Axes,
     grid: MissionGrid,
@@ -133,16 +145,16 @@ def add_latlon_axes(ax: Axes, grid: MissionGrid, *, labels: bool = True) -> None
     """Longitude on a top axis and latitude on a right axis of a km east/north map (through
     the grid centre; the grid is small enough for the lines of the other to be straight)."""
 
-    def east_to_lon(x_km: np.ndarray) -> np.ndarray:
+    def east_to_lon(x_km: ArrayLike) -> np.ndarray:
         return np.asarray(grid.east_north_m_to_latlon(np.asarray(x_km) * 1000.0, 0.0)[1], float)
 
-    def lon_to_east(lon_deg: np.ndarray) -> np.ndarray:
+    def lon_to_east(lon_deg: ArrayLike) -> np.ndarray:
         return grid.latlon_to_east_north_m(grid.centre_lat_deg, lon_deg)[0] / 1000.0
 
-    def north_to_lat(y_km: np.ndarray) -> np.ndarray:
+    def north_to_lat(y_km: ArrayLike) -> np.ndarray:
         return np.asarray(grid.east_north_m_to_latlon(0.0, np.asarray(y_km) * 1000.0)[0], float)
 
-    def lat_to_north(lat_deg: np.ndarray) -> np.ndarray:
+    def lat_to_north(lat_deg: ArrayLike) -> np.ndarray:
         return grid.latlon_to_east_north_m(lat_deg, grid.centre_lon_deg)[1] / 1000.0
 
     top = ax.secondary_xaxis("top", functions=(east_to_lon, lon_to_east))
@@ -165,7 +177,7 @@ def _degrees(value: float, positive: str, negative: str) -> str:
 
 def latlon_axes(ax: Axes) -> dict[str, Axes]:
     """The longitude and latitude axes :func:`add_latlon_axes` put on a map, by label."""
-    return {child.get_label(): child for child in ax.child_axes
+    return {str(child.get_label()): cast(Axes, child) for child in ax.child_axes
             if child.get_label() in (LONGITUDE_AXIS, LATITUDE_AXIS)}
 
 

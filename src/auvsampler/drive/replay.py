@@ -72,8 +72,10 @@ def replay(mission: MissionConfig, log_path: str | Path, vehicle: str
 
     def feed_samples() -> None:
         if samples:
-            core.add_samples(*(np.array([r[k] for r in samples], float)
-                               for k in ("t", "lat_deg", "lon_deg", "value_c")),
+            times_s, lat_deg, lon_deg, values_c = (
+                np.array([r[k] for r in samples], float)
+                for k in ("t", "lat_deg", "lon_deg", "value_c"))
+            core.add_samples(times_s, lat_deg, lon_deg, values_c,
                              layers=np.array([int(r.get("layer", 0)) for r in samples]),
                              depths_m=_sample_depths_m(samples))
             samples.clear()

@@ -18,7 +18,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from threadpoolctl import threadpool_limits
 
@@ -33,6 +33,7 @@ from auvsampler.runs.layout import SUMMARY_FILE
 from auvsampler.runs.recorder import RunRecorder
 from auvsampler.runs.writer import RunWriter
 from auvsampler.vehicles.kinematic import FieldSensor, InProcessCarrier, KinematicVehicle, SimClock
+from oceanserver import OceanField
 
 SIM_IMC_ID_BASE = 0x4100
 """IMC ids stamped on simulated vehicles' cells (the wire format needs one; sizes match)."""
@@ -72,7 +73,8 @@ class Simulation:
         if setup.mission.gp.learning == "online":
             self.stage("the pre-mission estimate of the GP's hyperparameters")
         self.clock = SimClock(self._advance)
-        self.sensor = FieldSensor(setup.field, OceanTime(setup))
+        # the fast simulator samples the ocean file in process (an actor keeps its times only)
+        self.sensor = FieldSensor(cast(OceanField, setup.field), OceanTime(setup))
         self.carrier = InProcessCarrier(self.clock)
         self.vehicles: dict[str, KinematicVehicle] = {}
         self.recorders: dict[str, RunRecorder] = {}
@@ -127,6 +129,7 @@ class Simulation:
             _write_json_atomic(self.writer.path / SUMMARY_FILE, summary)
             self.stage("writing map.nc and samples.nc")
             export_run(self.writer.path)
+        assert self.runner is not None
         return SimulationResult(summary, self.out_dir, self.runner.metrics_rows)
 
     def _run(self, wall0: float) -> dict[str, Any]:
@@ -137,7 +140,8 @@ class Simulation:
             self.writer.write_fields(setup.grid, setup.fields.prior_c, setup.fields.truth_c,
                                      setup.fields.truth_time_posix_s)
         end_s = setup.duration_s
-        progress = None if self.progress is None else (lambda t: self.progress(t, end_s))
+        told = self.progress
+        progress = None if told is None else (lambda t: told(t, end_s))
         runner.begin(0.0)
         self.clock.run_until(end_s, progress)
         self._advance(list(self.vehicles), end_s)

@@ -205,7 +205,7 @@ def read_lsf(path: str | os.PathLike[str]) -> Iterator[imcpy.Message]:
     with open(p, "rb") as fh:
         gz = fh.read(2) == b"\x1f\x8b"
     opener = gzip.open if gz else open
-    with opener(p, "rb") as fh:  # type: ignore[operator]
+    with opener(p, "rb") as fh:
         data = fh.read()
     offset = 0
     while offset + _HEADER.size <= len(data):

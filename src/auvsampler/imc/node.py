@@ -89,6 +89,8 @@ class LoopbackActor(NodeDiscovery, IMCBase):
     """An imcpy actor confined to loopback with its own identity. Subclass it and add
     ``@Subscribe``/``@Periodic``/``@RunOnce`` handlers as with any imcpy actor."""
 
+    _loop: asyncio.AbstractEventLoop | None  # set by imcpy's IMCBase (None), then by start()
+
     def __init__(self, config: LinkConfig):
         super().__init__(imc_id=config.imc_id)
         self.config = config
@@ -157,14 +159,14 @@ class LoopbackActor(NodeDiscovery, IMCBase):
         self._port_imc = imc_sock.getsockname()[1]
         transport, _ = await loop.create_datagram_endpoint(
             lambda: _Datagrams(self, "imc"), sock=imc_sock)
-        self._transports["imc"] = transport  # type: ignore[assignment]
+        self._transports["imc"] = transport
         if cfg.listen_discovery:
             span = (DUNE_DISCOVERY_PORTS[0], DUNE_DISCOVERY_PORTS[-1])
             disc_sock = bind_udp(cfg.host, cfg.discovery_port, span)
             self._port_discovery = disc_sock.getsockname()[1]
             transport, _ = await loop.create_datagram_endpoint(
                 lambda: _Datagrams(self, "discovery"), sock=disc_sock)
-            self._transports["discovery"] = transport  # type: ignore[assignment]
+            self._transports["discovery"] = transport
         self.add_periodic(self._send_announce, cfg.announce_period_s, "announce")
         self.add_periodic(self._send_heartbeats, cfg.heartbeat_period_s, "heartbeat")
         self._tasks.spawn_deferred()
@@ -214,7 +216,7 @@ class LoopbackActor(NodeDiscovery, IMCBase):
         if ready is not None:
             ready()
         loop = asyncio.get_running_loop()
-        installed: list[int] = []
+        installed: list[signal.Signals] = []
         if threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGINT, signal.SIGTERM):
                 try:
@@ -288,7 +290,7 @@ class LoopbackActor(NodeDiscovery, IMCBase):
 
     def _collect_handlers(self) -> None:
         """Gather imcpy decorators (@Subscribe, @Periodic, @RunOnce) of this instance."""
-        self._subs = {}
+        self._subs: dict[type, list[Callable[..., Any]]] = {}
         for _, method in inspect.getmembers(self, lambda m: hasattr(m, "_decorators")):
             for deco in method._decorators:
                 if isinstance(deco, Subscribe):

@@ -142,14 +142,19 @@ class PlanEngine:
         else:
             self._reply(req, _PC.TypeEnum.FAILURE, "plan control operation not supported")
 
-    def _reply(self, req: _Request, kind: int, info: str) -> None:
+    def _reply(self, req: _Request, kind: int, info: str,
+               arg: imcpy.Message | None = None) -> None:
+        """Answer ``req``; ``arg``: what the reply carries (a GET's running plan), else the
+        last PlanStatistics as DUNE does."""
         pc = imcpy.PlanControl()
         pc.type = kind
         pc.op = req.op
         pc.request_id = req.request_id
         pc.plan_id = req.plan_id
         pc.info = info
-        if self._statistics is not None:
+        if arg is not None:
+            pc.arg = arg
+        elif self._statistics is not None:
             pc.arg = self._statistics  # DUNE keeps the last PlanStatistics in every reply
         self._emit(pc, "Plan Engine", dst=req.src, dst_ent=req.src_ent)
         failed = kind == _PC.TypeEnum.FAILURE

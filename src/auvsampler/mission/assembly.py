@@ -120,7 +120,8 @@ def resolve_vehicles(mission: MissionConfig, grid: MissionGrid, duration_s: floa
 class TimedField(Protocol):
     """What the mission's runners use of its ocean file once laid out: its time axis."""
 
-    time_posix_s: np.ndarray
+    @property
+    def time_posix_s(self) -> np.ndarray: ...
 
     def close(self) -> None: ...
 
@@ -266,12 +267,12 @@ def open_mission(mission: MissionConfig, duration_s: float | None = None, *,
     if not duration > 0:
         raise ConfigError(f"mission duration must be positive, got {duration} s")
     vehicles = resolve_vehicles(mission, fields.grid, duration)
-    for v in vehicles:
-        if v.planner is not None:
+    for settings in vehicles:
+        if settings.planner is not None:
             try:
-                check_layers_planned(v.planner, fields.grid)
+                check_layers_planned(settings.planner, fields.grid)
             except ValueError as exc:
-                raise ConfigError(f"vehicle {v.name!r}: {exc}") from exc
+                raise ConfigError(f"vehicle {settings.name!r}: {exc}") from exc
     return MissionSetup(mission, field, fields, fit, duration, vehicles)
 
 

@@ -279,9 +279,10 @@ def read_fleet_key(table: TableReader, base_dir: Path | None) -> dict[str, str]:
         p = Path(file).expanduser()
         file = str(p if p.is_absolute() or base_dir is None else base_dir / p)
     try:
-        key = fleet_key(text, file)
+        secret = fleet_key(text, file)
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
-    if key is None:
+    if secret is None:
         return {}
-    return {"fleet_key": key.decode("utf-8"), **({} if file is None else {"fleet_key_file": file})}
+    return {"fleet_key": secret.decode("utf-8"),
+            **({} if file is None else {"fleet_key_file": file})}

@@ -142,7 +142,7 @@ class RunFolder:
 
         fields = read_npz(root / FIELDS_FILE) if (root / FIELDS_FILE).exists() else {}
         grid = _grid_with_fields_land(grid, fields, root / FIELDS_FILE)
-        volume = grid.n_layers > 1 and np.ndim(fields.get("prior_c")) == 3
+        volume = grid.n_layers > 1 and "prior_c" in fields and np.ndim(fields["prior_c"]) == 3
         shape = grid.volume_shape if volume else grid.shape
         nan_map = np.full(shape, np.nan)
         prior = np.asarray(fields.get("prior_c", nan_map), float)

@@ -116,11 +116,12 @@ class RunRecorder:
                    via: str | None = None) -> None:
         """Cells of other vehicles that arrived at ``received_s`` from peer ``via`` (None:
         from their sources)."""
-        recs = [{"k": "peer_cell", "t": o.time_s, "recv_t": round(received_s, 3),
-                 "id": o.sample_id, "source": o.source, "via": o.source if via is None else via,
-                 "ix": o.cell[0], "iy": o.cell[1], "layer": o.layer, "value_c": o.value_c,
-                 "noise_var_c2": o.noise_var_c2}
-                for o in observations]
+        recs: list[dict[str, Any]] = [
+            {"k": "peer_cell", "t": o.time_s, "recv_t": round(received_s, 3),
+             "id": o.sample_id, "source": o.source, "via": o.source if via is None else via,
+             "ix": o.cell[0], "iy": o.cell[1], "layer": o.layer, "value_c": o.value_c,
+             "noise_var_c2": o.noise_var_c2}
+            for o in observations]
         self._write(recs)
         for r in recs:
             self._cell_row(r, r["source"])
@@ -197,6 +198,7 @@ class RunRecorder:
     def replay(self, records: Sequence[dict[str, Any]],
                snapshots: Sequence[tuple[float, str, np.ndarray, np.ndarray]]) -> None:
         """Write the run-folder rows of logged records (on resume, into a fresh writer)."""
+        assert self.writer is not None, "replay writes into a run folder"
         seen: set[str] = set()
         for r in records:
             kind = r["k"]

@@ -113,7 +113,7 @@ class RunWriter:
             if kind != "mean_c" or f"sd_c/{model}" not in data:
                 continue
             sd = data[f"sd_c/{model}"]
-            self._shape = tuple(arr.shape[1:])  # type: ignore[assignment]
+            self._shape = tuple(arr.shape[1:])
             for k, t in enumerate(times):
                 if np.isfinite(arr[k]).any():
                     pair = (arr[k].astype(np.float32), sd[k].astype(np.float32))
@@ -162,7 +162,7 @@ class RunWriter:
         if truth_time_posix_s is not None:
             arrays["truth_time_posix_s"] = np.asarray(float(truth_time_posix_s))
         buf = io.BytesIO()
-        np.savez_compressed(buf, **arrays)
+        np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]  # (stub: allow_pickle)
         with self._lock:
             self._set_metric_layers(layer_metric_columns(grid.n_layers if volume else 1))
             self._shape = shape

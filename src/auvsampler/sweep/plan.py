@@ -28,7 +28,13 @@ from typing import Any
 
 import numpy as np
 
-from auvsampler.mission.config import ConfigError, MissionConfig, mission_to_toml
+from auvsampler.mission.config import (
+    ConfigError,
+    GridConfig,
+    MissionConfig,
+    TruthConfig,
+    mission_to_toml,
+)
 from auvsampler.sweep.missions import (
     DEFAULT_NOISE_SD_C,
     DEFAULT_START_JITTER_CELLS,
@@ -112,7 +118,9 @@ def parse_scalar(text: str) -> Scalar:
 
 def _split_values(text: str) -> list[str]:
     """Split ``a,b,"c,d"`` on the commas outside double quotes."""
-    parts, current, quoted = [], [], False
+    parts: list[str] = []
+    current: list[str] = []
+    quoted = False
     for ch in text:
         if ch == '"':
             quoted = not quoted
@@ -220,7 +228,7 @@ def build_plan(
               for values in itertools.product(*(vs for _, vs in vary))]
     cases: list[Case] = []
     bases: dict[str, tuple[MissionConfig, np.ndarray | None]] = {}
-    lands: dict[tuple[str, Any], np.ndarray | None] = {}
+    lands: dict[tuple[str, GridConfig, TruthConfig, str | None], np.ndarray | None] = {}
     for source in dict.fromkeys(scenarios):
         for combo in combos:
             try:

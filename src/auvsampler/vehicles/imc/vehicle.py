@@ -28,7 +28,7 @@ import imcpy
 
 from auvsampler.agent.core_state import Waypoint
 from auvsampler.depth_profile import leg_profile
-from auvsampler.imc.followref_session import SessionPhase
+from auvsampler.imc.followref_session import FollowRefSession, SessionPhase
 from auvsampler.imc.messages import BROADCAST_ID, distance_m, wants_next_reference
 from auvsampler.imc.vehicle_link import VehicleLink
 
@@ -177,7 +177,7 @@ class ImcVehicle:
             self._restart_at = None
             self.link.spawn(self._restart_plan(), "restart-plan")
 
-    def on_plan_ended(self, session: Any) -> None:
+    def on_plan_ended(self, session: FollowRefSession) -> None:
         if (not self.active or self.finishing() or session is not self.link.session
                 or self.done):  # ended by us: the vehicle is done
             return
