@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import json
 import math
 import os
 import sys
@@ -29,7 +30,12 @@ from auvsampler.mission.ocean_time import OceanTime
 from auvsampler.model import Observation
 from auvsampler.runs.recorder import RunRecorder
 from auvsampler.runs.resume import restore_core, resume_state
-from auvsampler.runs.sample_log import SampleLog, SampleLogError, read_log
+from auvsampler.runs.sample_log import (
+    LOG_FORMAT_VERSION,
+    SampleLog,
+    SampleLogError,
+    read_log,
+)
 from auvsampler.runs.writer import RunWriter
 from auvsampler.vehicles.imc.timing import MissionClock, SampleTimer
 
@@ -185,6 +191,19 @@ def test_log_survives_a_cut_last_line_and_refuses_garbage(tmp_path):
         SampleLog(path)
     path.write_text('{"k": "a"}\nnot json\n{"k": "b"}\n')
     with pytest.raises(SampleLogError, match="line 2"):
+        read_log(path)
+
+
+def test_a_log_of_a_newer_format_is_refused_with_its_version(tmp_path):
+    """The mission record says the log's format: this one's (and a log written before it said
+    one) reads, a newer one is refused in one line rather than misread."""
+    path = tmp_path / "agent.log"
+    for version in (None, LOG_FORMAT_VERSION):
+        path.write_text(json.dumps({"k": "mission", "vehicle": "v", "version": version}) + "\n")
+        assert read_log(path)[0]["vehicle"] == "v"
+    path.write_text(json.dumps({"k": "mission", "version": LOG_FORMAT_VERSION + 1}) + "\n")
+    with pytest.raises(SampleLogError, match=f"agent.log line 1: written in format "
+                                             f"{LOG_FORMAT_VERSION + 1}, newer"):
         read_log(path)
 
 

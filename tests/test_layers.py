@@ -226,7 +226,7 @@ def test_the_run_folder_writes_and_reads_layers_and_old_folders_read_as_layer_0(
         _drop_column(tmp_path / "run" / name, "layer")
     grid_file = tmp_path / "run" / "grid.json"
     grid = json.loads(grid_file.read_text())
-    del grid["depths_m"]
+    del grid["depths_m"], grid["format_version"]  # as folders were written before both
     grid_file.write_text(json.dumps(grid))
     old = RunFolder.load(tmp_path / "run")
     assert old.grid.n_layers == 1

@@ -208,3 +208,33 @@ def test_config_that_is_not_toml_is_tolerated(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         assert run.communication_mode == "unknown"
+
+
+def _drop_column(path, column: str) -> None:
+    rows = [line.split(",") for line in path.read_text().splitlines()]
+    j = rows[0].index(column)
+    path.write_text("".join(",".join(r[:j] + r[j + 1:]) + "\n" for r in rows))
+
+
+def test_readers_dispatch_on_the_folder_format_version(tmp_path):
+    """grid.json says the layout's version: a folder of this one must have every column, one
+    written before versions reads its missing columns as their defaults, a newer one is refused
+    with a line saying so."""
+    root = tmp_path / "run"
+    _write(root)
+    grid_file = root / "grid.json"
+    doc = json.loads(grid_file.read_text())
+    assert doc["format_version"] == 1
+    assert RunFolder.load(root).format_version == 1
+    _drop_column(root / SAMPLES_FILE, "qc_flag")
+    with pytest.raises(RunFolderError, match="samples.csv: header lacks column.s. qc_flag"):
+        RunFolder.load(root)
+    del doc["format_version"]  # as written before folders carried a version
+    grid_file.write_text(json.dumps(doc))
+    old = RunFolder.load(root)
+    assert old.format_version == 0 and set(old.samples["qc_flag"]) == {2}
+    for newer, message in ((2, "written in format 2, newer than this auvsampler reads"),
+                           ("1", "format_version must be a whole number")):
+        grid_file.write_text(json.dumps({**doc, "format_version": newer}))
+        with pytest.raises(RunFolderError, match=message):
+            RunFolder.load(root)

@@ -30,7 +30,7 @@ from auvsampler.mission.config import ConfigError, mission_to_toml
 from auvsampler.mission.runner import MissionRunner
 from auvsampler.runs.recorder import RunRecorder, read_snapshots
 from auvsampler.runs.resume import ResumeState, resume_state
-from auvsampler.runs.sample_log import SampleLog, read_log
+from auvsampler.runs.sample_log import LOG_FORMAT_VERSION, SampleLog, read_log
 from auvsampler.runs.writer import RunWriter
 
 logger = logging.getLogger("auvsampler.actor")
@@ -141,7 +141,7 @@ class ActorRecords:
         if state is None:
             log.write("mission", vehicle=self.name, system=system_name, imc_id=imc_id,
                       mission=setup.mission.name, mission_start_posix_s=start_posix_s,
-                      duration_s=setup.duration_s, version=1)
+                      duration_s=setup.duration_s, version=LOG_FORMAT_VERSION)
         else:
             log.write("resume", t=t_s, vehicle_posix_s=vehicle_now_s, resumes=state.resumes + 1)
 

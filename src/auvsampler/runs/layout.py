@@ -7,7 +7,8 @@ reads it back as numpy arrays.
 Layout (all times ``time_s`` are mission seconds; temperatures in degrees Celsius)::
 
     config.toml       the resolved mission configuration, verbatim text given by the caller
-    grid.json         MissionGrid.to_dict() (with depths_m, the depth of each layer)
+    grid.json         MissionGrid.to_dict() (with depths_m, the depth of each layer) and
+                      format_version, the version of this layout (RUN_FORMAT_VERSION)
     fields.npz        prior_c, truth_c (nx, ny) float, NaN on land; land (nx, ny) bool;
                       optional truth_time_posix_s (scalar, POSIX seconds of the truth field);
                       volumes of a grid of several layers: prior_c, truth_c (n_layers, nx,
@@ -41,11 +42,13 @@ Layout (all times ``time_s`` are mission seconds; temperatures in degrees Celsiu
     map.nc, samples.nc  the map and the samples as CF netCDF, written from the files above at
                       the end (:mod:`auvsampler.runs.export`)
 
-``layer`` indexes grid.json's ``depths_m`` (0 for a one-layer grid); folders written before the
-column existed read as layer 0, before ``holder``, ``via`` and ``received_s`` as "", "" and
-NaN, and before the feature metrics with NaN in their columns. The fields and snapshots of a
-one-layer grid are 2-D maps; folders of one layer written before the volume columns existed
-read unchanged.
+``layer`` indexes grid.json's ``depths_m`` (0 for a one-layer grid). A reader dispatches on
+grid.json's ``format_version``: a folder of this layout (1) has every column; one written before
+versions (none: read as 0) may lack the columns of :data:`COLUMN_DEFAULTS`, which then read as
+their defaults (``layer`` 0; ``holder``, ``via`` and ``received_s`` "", "" and NaN; the feature
+metrics NaN; ``qc_flag`` 2); a version newer than this module's is refused. The fields and
+snapshots of a one-layer grid are 2-D maps; folders of one layer written before the volume
+columns existed read unchanged.
 
 CSV files start with a header row, are appended one row at a time and flushed at least every
 ``flush_interval_s`` seconds, so a crash loses only the last few seconds; a reader drops a last
@@ -77,6 +80,9 @@ SNAPSHOTS_FILE = "snapshots.npz"
 SUMMARY_FILE = "summary.json"
 
 COMBINED_MODEL = "combined"
+
+RUN_FORMAT_VERSION = 1
+"""The version of the layout above, stored in grid.json (``format_version``)."""
 
 # Column name -> type ("f" float, "i" int, "s" string), in file order.
 SAMPLE_COLUMNS: dict[str, str] = {
@@ -129,6 +135,20 @@ RUN_FILES = (
 
 class RunFolderError(ValueError):
     """A run folder (or one file in it) is missing, corrupt or inconsistent."""
+
+
+def checked_format_version(value: Any, newest: int, where: str,
+                           error: type[Exception] = RunFolderError) -> int:
+    """A stored ``format_version``: 0 when absent (written before versions), else a whole
+    number from 1 to ``newest``; anything else raises ``error`` naming ``where``."""
+    if value is None:
+        return 0
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise error(f"{where}: format_version must be a whole number >= 1, got {value!r}")
+    if value > newest:
+        raise error(f"{where}: written in format {value}, newer than this auvsampler reads "
+                    f"(up to {newest}); read it with a newer auvsampler")
+    return value
 
 
 # --------------------------------------------------------------------------------------------

@@ -26,6 +26,7 @@ from auvsampler.runs.layout import (
     GRID_FILE,
     METRICS_FILE,
     RUN_FILES,
+    RUN_FORMAT_VERSION,
     SAMPLE_COLUMNS,
     SAMPLES_FILE,
     SNAPSHOTS_FILE,
@@ -33,6 +34,7 @@ from auvsampler.runs.layout import (
     TRACK_COLUMNS,
     TRACKS_FILE,
     RunFolderError,
+    checked_format_version,
     layer_metric_columns,
     metric_columns,
 )
@@ -121,6 +123,8 @@ class RunFolder:
     metrics: Table
     snapshots: Snapshots
     summary: dict[str, Any]
+    format_version: int = RUN_FORMAT_VERSION
+    """grid.json's ``format_version`` (0: written before versions)."""
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> RunFolder:
@@ -141,6 +145,10 @@ class RunFolder:
             raise RunFolderError(f"{root / GRID_FILE}: not a mission grid ({exc})") from exc
 
         fields = read_npz(root / FIELDS_FILE) if (root / FIELDS_FILE).exists() else {}
+        version = checked_format_version(grid_dict.get("format_version"), RUN_FORMAT_VERSION,
+                                         str(root / GRID_FILE))
+        # a folder of a versioned layout has every column; one written before may lack some
+        legacy = COLUMN_DEFAULTS if version == 0 else {}
         grid = _grid_with_fields_land(grid, fields, root / FIELDS_FILE)
         volume = grid.n_layers > 1 and "prior_c" in fields and np.ndim(fields["prior_c"]) == 3
         shape = grid.volume_shape if volume else grid.shape
@@ -193,15 +201,16 @@ class RunFolder:
             truth_c=truth,
             land=land,
             truth_time_posix_s=truth_time,
-            samples=read_table(root / SAMPLES_FILE, SAMPLE_COLUMNS, COLUMN_DEFAULTS),
-            cells=read_table(root / CELLS_FILE, CELL_COLUMNS, COLUMN_DEFAULTS),
+            samples=read_table(root / SAMPLES_FILE, SAMPLE_COLUMNS, legacy),
+            cells=read_table(root / CELLS_FILE, CELL_COLUMNS, legacy),
             tracks=read_table(root / TRACKS_FILE, TRACK_COLUMNS),
             decisions=_read_jsonl(root / DECISIONS_FILE),
             metrics=read_table(root / METRICS_FILE, metric_columns(n_maps),
-                               {**COLUMN_DEFAULTS,
+                               {**legacy,
                                 **dict.fromkeys(layer_metric_columns(n_maps), math.nan)}),
             snapshots=snapshots,
             summary=summary,
+            format_version=version,
         )
 
     # -- derived views ----------------------------------------------------------------------

@@ -7,7 +7,8 @@ the disk's fsync. A reader drops a last
 line cut short by a crash; any other bad line is an error naming the line.
 
 Each record has ``k`` (its kind) and ``t`` (mission seconds) where a time applies. Kinds the
-actor writes: ``mission`` (first record: vehicle, system, mission_start_posix_s, duration_s),
+actor writes: ``mission`` (first record: vehicle, system, mission_start_posix_s, duration_s and
+``version``, the log's format: :data:`LOG_FORMAT_VERSION`; a reader refuses a newer one),
 ``resume``, ``sample``, ``cell`` (own per-cell observation), ``peer_cell``, ``decision``,
 ``waypoint``, ``track``, ``metrics``, ``event``, ``status`` and ``end``.
 """
@@ -24,7 +25,10 @@ from pathlib import Path
 from typing import Any
 
 from auvsampler.runs.files import read_json_lines
-from auvsampler.runs.layout import json_ready
+from auvsampler.runs.layout import checked_format_version, json_ready
+
+LOG_FORMAT_VERSION = 1
+"""The version of the record kinds and fields above (the ``mission`` record's ``version``)."""
 
 
 class SampleLogError(ValueError):
@@ -126,4 +130,7 @@ def read_log(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
     for lineno, rec in enumerate(records, start=1):
         if not isinstance(rec.get("k"), str):
             raise SampleLogError(f"{p}: record {lineno} is not a log record (no 'k')")
+        if rec["k"] == "mission":
+            checked_format_version(rec.get("version"), LOG_FORMAT_VERSION, f"{p} line {lineno}",
+                                   SampleLogError)
     return records

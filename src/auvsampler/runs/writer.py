@@ -26,6 +26,7 @@ from auvsampler.runs.layout import (
     METRIC_COLUMNS,
     METRICS_FILE,
     RUN_FILES,
+    RUN_FORMAT_VERSION,
     SAMPLES_FILE,
     SNAPSHOTS_FILE,
     SUMMARY_FILE,
@@ -166,7 +167,8 @@ class RunWriter:
         with self._lock:
             self._set_metric_layers(layer_metric_columns(grid.n_layers if volume else 1))
             self._shape = shape
-            _atomic_write_bytes(self.path / GRID_FILE, _dumps(grid.to_dict(), indent=1).encode())
+            grid_doc = {"format_version": RUN_FORMAT_VERSION, **grid.to_dict()}
+            _atomic_write_bytes(self.path / GRID_FILE, _dumps(grid_doc, indent=1).encode())
             _atomic_write_bytes(self.path / FIELDS_FILE, buf.getvalue())
 
     def _set_metric_layers(self, layers: list[str]) -> None:
