@@ -22,6 +22,8 @@ from auvsampler.agent.core import DecisionCore
 from auvsampler.agent.core_state import DepthPlan
 from auvsampler.agent.layer_filing import PriorShiftFiling
 from auvsampler.agent.plausible import PlausibleRange
+from auvsampler.gp.fit import FitResult
+from auvsampler.gp.model_factory import ModelBuilder, model_builder, resolve_fit
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.mission.config import ConfigError, MissionConfig
 from auvsampler.mission.features import TruthFeatures
@@ -32,6 +34,7 @@ from auvsampler.mission.premission import (
     mission_grid,
     truth_land,
 )
+from auvsampler.model import MapModel
 from auvsampler.planner import build_planner
 from auvsampler.planner.build import check_layers_planned
 from auvsampler.planner.config import PlannerConfig
@@ -117,7 +120,8 @@ def resolve_vehicles(mission: MissionConfig, grid: MissionGrid, duration_s: floa
 class TimedField(Protocol):
     """What the mission's runners use of its ocean file once laid out: its time axis."""
 
-    time_posix_s: np.ndarray
+    @property
+    def time_posix_s(self) -> np.ndarray: ...
 
     def close(self) -> None: ...
 
@@ -132,11 +136,11 @@ class MissionSetup:
     """The ocean field (the fast simulator samples it); a vehicle's actor keeps its times only
     (:mod:`auvsampler.mission.open_apart`)."""
     fields: MissionFields
-    fit: Any
+    fit: FitResult | None
     """The pre-mission fit result; None without ``[gp] fit = true``."""
     duration_s: float
     vehicles: list[VehicleSettings]
-    _model_builder: Callable[[], Any] | None = dataclasses.field(
+    _model_builder: ModelBuilder | None = dataclasses.field(
         default=None, init=False, repr=False, compare=False)
     _features: TruthFeatures | None = dataclasses.field(
         default=None, init=False, repr=False, compare=False)
@@ -166,12 +170,12 @@ class MissionSetup:
         steps and the prior)."""
         return PlausibleRange.of_forecast(self.fields.steps_c, self.fields.prior_c)
 
-    def model_builder(self) -> Callable[[], Any]:
+    def model_builder(self) -> ModelBuilder:
         """Makes a fresh GP on the mission prior (one per vehicle, one for the combined map);
         made once per mission, so a learning GP's pre-mission estimate is fitted once."""
         if self._model_builder is None:
-            self._model_builder = self.mission.gp.model_builder(
-                self.grid, self.fields.prior_c, self.fields.steps_c)
+            self._model_builder = model_builder(
+                self.mission.gp, self.grid, self.fields.prior_c, self.fields.steps_c)
         return self._model_builder
 
 
@@ -250,7 +254,7 @@ def open_mission(mission: MissionConfig, duration_s: float | None = None, *,
         forecast.close()  # the forecast is read for the layout only
     if mission.gp.fit:
         say("fitting the GP's hyperparameters to the ocean model")
-    gp, fit = mission.gp.resolved(fields.grid, fields.steps_c, mission.prior)
+    gp, fit = resolve_fit(mission.gp, fields.grid, fields.steps_c, mission.prior)
     try:
         gp.check_grid(fields.grid)
     except ValueError as exc:
@@ -263,12 +267,12 @@ def open_mission(mission: MissionConfig, duration_s: float | None = None, *,
     if not duration > 0:
         raise ConfigError(f"mission duration must be positive, got {duration} s")
     vehicles = resolve_vehicles(mission, fields.grid, duration)
-    for v in vehicles:
-        if v.planner is not None:
+    for settings in vehicles:
+        if settings.planner is not None:
             try:
-                check_layers_planned(v.planner, fields.grid)
+                check_layers_planned(settings.planner, fields.grid)
             except ValueError as exc:
-                raise ConfigError(f"vehicle {v.name!r}: {exc}") from exc
+                raise ConfigError(f"vehicle {settings.name!r}: {exc}") from exc
     return MissionSetup(mission, field, fields, fit, duration, vehicles)
 
 
@@ -277,7 +281,7 @@ def _close(*fields: OceanField) -> None:
         f.close()
 
 
-def build_core(setup: MissionSetup, vehicle: VehicleSettings, *, model: Any = None,
+def build_core(setup: MissionSetup, vehicle: VehicleSettings, *, model: MapModel | None = None,
                on_cell: Callable[[ClosedCell], None] | None = None,
                on_decision: Callable[[dict[str, Any]], None] | None = None,
                start_cell: Cell | None = None, first_waypoint: Any = _KEEP,
