@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 from test_quality_bench import benchmark_script
 
-from auvsampler.mission.scenarios import load_scenario
+from auvsampler.mission.scenarios import load_scenario, scenario_path
 
 
 def _counterfactual():
@@ -34,6 +34,20 @@ def test_the_defaults_path_follows_the_water(tmp_path):
     """A front displaced east in one truth and west in the other: the default's paths differ
     (under 60 % of the sampled cells in common) and each truth is mapped better by its own
     path than by the other's flown over it."""
-    doc = _counterfactual().measure("default", 3.0, 1500.0, tmp_path)
+    doc = _counterfactual().measure("default", 6.0, 1500.0, tmp_path)
+    assert doc["fraction_in_common"] < 0.6
+    assert doc["own_path_maps_better"]
+
+
+def test_a_sweep_weighted_by_the_measured_residual_follows_the_water(tmp_path):
+    """The same two truths, the default with ``residual_weight = 3``: its lines go where the
+    measurements say the forecast was wrong, so the two paths share under 60 % of their cells
+    (44 % when this was written) and each truth is mapped better by its own path."""
+    text = scenario_path("default").read_text(encoding="utf-8")
+    assert "residual_weight" not in text
+    mission = tmp_path / "residual.toml"
+    mission.write_text(text.replace("[planner]\n", "[planner]\nresidual_weight = 3.0\n", 1),
+                       encoding="utf-8")
+    doc = _counterfactual().measure(str(mission), 6.0, 1500.0, tmp_path / "runs")
     assert doc["fraction_in_common"] < 0.6
     assert doc["own_path_maps_better"]

@@ -149,3 +149,48 @@ def test_transects_fly_a_pilot_then_keep_going_until_the_budget_is_spent():
     assert used >= 0.95 * budget
     pilot = [d for d in decisions if "pilot survey line" in d.notes]
     assert pilot and decisions.index(pilot[-1]) < len(decisions) - 3
+
+
+def _drive_over(planner, grid: MissionGrid, truth_c: np.ndarray, start: Cell, budget_m: float
+                ) -> list[Cell]:
+    """Like :func:`drive`, the cells observed at ``truth_c``, the prior 7 C everywhere."""
+    model = GridGP(grid, 7.0, Matern32Kernel(0.01, 2000.0))
+    visited = np.zeros(grid.shape, bool)
+    visited[start] = True
+    cell, used, waypoints = start, 0.0, []
+    for k in range(200):
+        d = planner.decide(PlannerState(cell, model, visited.copy(), k,
+                                        distance_left_m=budget_m - used))
+        if d.waypoint is None:
+            break
+        cells = leg_cells(cell, d.waypoint)
+        used += path_length_m(cell, cells, grid.cell_size_m)
+        model.assimilate([Observation(c, float(truth_c[c]), 1e-4, f"s{k}/{j}", float(k))
+                          for j, c in enumerate(cells) if grid.is_ocean(c)])
+        for c in cells:
+            visited[c] = True
+        cell = d.waypoint
+        waypoints.append(cell)
+    return waypoints
+
+
+def test_residual_weight_brings_lines_closer_where_the_forecast_was_found_wrong():
+    """The water 0.5 C warmer than the prior in the columns near the launch side: with
+    ``residual_weight`` the lines there come closer together than the even sweep's, and the
+    budget is still spent; without a measured departure nothing changes."""
+    grid = grid_of(30, 12)
+    budget = 30 * 200.0 + 5 * 11 * 200.0  # the width once plus five lines: sparse
+    warm = np.full(grid.shape, 7.0)
+    warm[:8, :] += 0.5
+    prior = np.full(grid.shape, 7.0)
+
+    def lines(weight: float, truth: np.ndarray) -> list[int]:
+        planner = build_planner(sweep_config(residual_weight=weight), grid, 0, 1,
+                                prior_c=prior)
+        waypoints = _drive_over(planner, grid, truth, (0, 0), budget)
+        return sorted({ix for ix, _ in waypoints})
+
+    even, weighted = lines(0.0, warm), lines(3.0, warm)
+    assert len(weighted) >= len(even) - 1
+    assert weighted[1] < even[1]  # the second line closer to the warm water just measured
+    assert lines(3.0, prior) == lines(0.0, prior)  # the forecast right: an even sweep

@@ -301,7 +301,8 @@ def build_core(setup: MissionSetup, vehicle: VehicleSettings, *, model: MapModel
     else:
         assert v.planner is not None
         planner = build_planner(v.planner, grid, v.index, len(setup.vehicles),
-                                steps_c=setup.fields.steps_c, max_pitch_deg=v.max_pitch_deg)
+                                steps_c=setup.fields.steps_c, prior_c=setup.fields.prior_c,
+                                max_pitch_deg=v.max_pitch_deg)
     return DecisionCore(
         name=v.name, grid=grid, model=setup.model_builder()() if model is None else model,
         planner=planner, depth_m=v.depth_m, speed_m_s=v.speed_m_s,

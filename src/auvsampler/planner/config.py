@@ -42,6 +42,9 @@ Keys, defaults and meaning::
                                       # the vehicle's depth_m)
     yoyo_gain_factor = 1.0            # adaptive: a yo-yo must score this many times the best
                                       # held layer (1: the plan that scores best)
+    residual_weight = 0.0             # sweep: lines ahead closer where the map has moved from
+                                      # the forecast (weight 1 + w * u * |mean - prior| / its
+                                      # region mean, u the variance left between even lines)
 
 Iterations count this vehicle's decisions from 0, so the thesis's "from the second iteration"
 is ``peer_exclusion_from_iteration = 1``.
@@ -118,6 +121,7 @@ class PlannerConfig:
     distance_normalised: bool = True
     depth: str = "adaptive"
     yoyo_gain_factor: float = 1.0
+    residual_weight: float = 0.0
 
     def __post_init__(self) -> None:
         _check_choice("planner", self.planner, PLANNERS)
@@ -150,6 +154,7 @@ class PlannerConfig:
             ("pilot_spacing_factor", 0.0, False),
             ("spacing_exponent", 0.0, False),
             ("yoyo_gain_factor", 0.0, True),
+            ("residual_weight", 0.0, False),
         ):
             value = _as_float(name, getattr(self, name), minimum=minimum, strict=strict)
             object.__setattr__(self, name, value)

@@ -11,7 +11,14 @@ each line end from the current model:
 * those lines are spread over the columns still ahead with a density proportional to
   ``sd ** spacing_exponent``, ``sd`` being the model's posterior standard deviation averaged
   over each column (``spacing_exponent = 0``: even spacing, a lawnmower that re-plans its
-  spacing to the budget it really has left); the next line is the first of them.
+  spacing to the budget it really has left); the next line is the first of them;
+* with ``residual_weight`` > 0 the density also follows what was measured: each line ahead
+  weighs ``1 + residual_weight * u * R``, ``R`` the mapped field's mean distance from the prior
+  along the line over that of the region (where the measurements say the forecast was wrong,
+  which the GP carries as far as its range), ``u`` the share of the model's variance that even
+  lines would leave half a spacing ahead. A dense budget leaves little (``u`` near 0) and the
+  sweep covers evenly; a short one leaves most of it, and the lines go where the forecast
+  was found wrong.
 
 Where the learned model expects the prior to be furthest off (fronts, moving water) lines come
 closer together; where peers' data or earlier lines already explain the water, they spread out.
@@ -57,7 +64,8 @@ class SweepPlanner:
     plans_ahead = False
 
     def __init__(self, config: PlannerConfig, grid: MissionGrid, objective: Objective,
-                 region: np.ndarray | None = None, steps_c: np.ndarray | None = None) -> None:
+                 region: np.ndarray | None = None, steps_c: np.ndarray | None = None,
+                 prior_c: np.ndarray | None = None) -> None:
         self.config = config
         self.grid = grid
         self.objective = objective
@@ -65,6 +73,7 @@ class SweepPlanner:
         self.graph = MoveGraph(grid)
         self.astar = AStar()
         self.steps_c = steps_c
+        self.prior_c = prior_c
         self.axis = "ns"
         self.segments: list[list[Cell]] = []
         self.lines: list[int] = []
@@ -274,6 +283,38 @@ class SweepPlanner:
             w = np.where(np.array(weights) > 0, 1.0, 0.0)
         return w
 
+    def gap_uncertainty(self, model: FieldModel, order: list[int], step: float) -> float:
+        """How much of the water between evenly spaced lines the map would still not know:
+        the model's variance half a spacing ahead over that of the farthest line ahead (near
+        0 when lines are close for the correlation range, and the sweep covers; near 1 when
+        they are far apart, and where they go decides what is mapped)."""
+        sd = self.line_means(column_mean(model.sd_grid()),
+                             [order[min(int(step / 2.0), len(order) - 1)], order[-1]])
+        if not sd[1] > 0:
+            return 0.0
+        return float(np.clip(sd[0] / sd[1], 0.0, 1.0)) ** 2
+
+    def line_means(self, values: np.ndarray, lines: list[int]) -> np.ndarray:
+        """Per line, the mean of ``values`` (nx, ny) over its sea cells in the region."""
+        sea = self.region & self.grid.ocean & np.isfinite(values)
+        out = []
+        for line in lines:
+            cells = sea[line, :] if self.axis == "ns" else sea[:, line]
+            vals = values[line, :][cells] if self.axis == "ns" else values[:, line][cells]
+            out.append(float(vals.mean()) if vals.size else 0.0)
+        return np.array(out)
+
+    def residual_ratio(self, model: FieldModel, lines: list[int]) -> np.ndarray:
+        """Per line, the mapped water's mean distance from the prior over its sea cells (the
+        forecast's error where the measurements reach), relative to that over the region."""
+        assert self.prior_c is not None
+        resid = np.abs(column_mean(model.mean_grid() - self.prior_c))
+        sea = self.region & self.grid.ocean & np.isfinite(resid)
+        scale = float(resid[sea].mean()) if sea.any() else 0.0
+        if not scale > 0:
+            return np.zeros(len(lines))
+        return self.line_means(resid, lines) / scale
+
     def next_line(self, ctx: DecisionContext, state: PlannerState) -> int | None:
         """The first of the lines the remaining budget affords, placed by :meth:`line_weights`."""
         assert self._direction is not None and self._current is not None
@@ -295,6 +336,11 @@ class SweepPlanner:
             return ahead[0] if self._direction > 0 else ahead[-1]
         order = ahead if self._direction > 0 else ahead[::-1]
         w = self.line_weights(state.model, order)
+        if self.config.residual_weight > 0 and self.prior_c is not None:
+            step = len(order) / (n_lines + 0.5)
+            unknown = self.gap_uncertainty(state.model, order, step)
+            w = w * (1.0 + self.config.residual_weight * unknown
+                     * self.residual_ratio(state.model, order))
         if not w.sum() > 0:
             return order[0]
         # the line just driven is the centre of a share of the weight and n_lines more shares
