@@ -271,16 +271,10 @@ class SweepPlanner:
 
     def line_weights(self, model: FieldModel, ahead: list[int]) -> np.ndarray:
         """``sd ** spacing_exponent`` of each line ahead (its sea cells' mean posterior sd)."""
-        sd = column_mean(model.sd_grid())
-        sea = self.region & self.grid.ocean & np.isfinite(sd)
-        weights = []
-        for line in ahead:
-            cells = sea[line, :] if self.axis == "ns" else sea[:, line]
-            vals = sd[line, :][cells] if self.axis == "ns" else sd[:, line][cells]
-            weights.append(float(vals.mean()) if vals.size else 0.0)
-        w = np.maximum(np.array(weights), 0.0) ** self.config.spacing_exponent
+        weights = self.line_means(column_mean(model.sd_grid()), ahead)
+        w = np.maximum(weights, 0.0) ** self.config.spacing_exponent
         if self.config.spacing_exponent == 0:
-            w = np.where(np.array(weights) > 0, 1.0, 0.0)
+            w = np.where(weights > 0, 1.0, 0.0)
         return w
 
     def gap_uncertainty(self, model: FieldModel, order: list[int], step: float) -> float:
