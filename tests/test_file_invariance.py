@@ -102,9 +102,11 @@ def test_a_uniform_spread_gives_no_amplitude(ocean_files, tmp_path) -> None:
         np.testing.assert_allclose(maps[units, "model-spread"][sea], maps[units, "none"][sea],
                                    rtol=0, atol=1e-6, err_msg=units)
     # K rounds the 0.03 C steps to 3e-5, which the fitted noise sees (before the mend the
-    # amplitude made the C and K maps differ by 0.022 C)
+    # amplitude made the C and K maps differ by 0.022 C). The truth is the prior plus a uniform
+    # 0.03 C, which the map carries from the measured cells as far as the fitted range: the
+    # rounding moves that range, and the maps differ by up to 0.0031 C where it ends.
     np.testing.assert_allclose(maps["k", "none"][sea], maps["c", "none"][sea], rtol=0,
-                               atol=1e-3)
+                               atol=5e-3)
 
 
 def test_a_spread_that_varies_by_rounding_only_is_near_zero() -> None:

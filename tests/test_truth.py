@@ -68,7 +68,15 @@ def test_the_vehicles_sample_the_truth_file_and_are_judged_against_it(tmp_path):
     assert result.summary["mae_prior"] == pytest.approx(
         np.nanmean(np.abs(run.truth_c - run.prior_c)))
     assert result.summary["mae_prior"] > 0.4
-    assert result.summary["mae_final"] < 0.5 * result.summary["mae_prior"]
+    assert result.summary["mae_final"] < 0.8 * result.summary["mae_prior"]
+    # where the vehicles measured, the map is half a degree warmer than the forecast; the
+    # learned offset says the forecast is half a degree cold (the map does not move the cells
+    # no measurement reaches by it: tests/test_map_never_worse.py)
+    final = RunFolder.load(tmp_path / "run").snapshots.mean_c["combined"][-1]
+    cells = run.cells
+    warmer = final[cells["ix"], cells["iy"]] - run.prior_c[cells["ix"], cells["iy"]]
+    np.testing.assert_allclose(warmer, 0.5, atol=0.06)
+    assert result.summary["gp"]["learned"]["offset_c"] == pytest.approx(0.5, abs=0.05)
     truth = result.summary["truth"]
     assert truth["file"] == str(warm.resolve()) and not truth["from_forecast_file"]
     assert truth["time"] == "2016-01-14T02:00:00Z"
