@@ -9,7 +9,11 @@ covariance non-stationary, scaled per cell by the spread of the model's time ste
 (unused on one); ``fit = true`` and ``learning = "online"`` estimate it from the time steps.
 ``between_layers`` says how a sample taken between two layers is filed under the nearest:
 ``"prior-shift"`` (default) shifts it by the prior's change from its depth to the layer's,
-``"nearest"`` files it as measured.
+``"nearest"`` files it as measured. ``bound_to_measured = true`` keeps the map's departure from
+the prior within the departures measured (between the lowest and the highest of
+``value - prior`` over the cells held, and 0): a smooth kernel fitted to a steep stretch of
+measurements otherwise carries its slope on past them and maps water the forecast had right as
+warmer or colder than anything measured.
 
 These are the settings only; the models they describe are made by
 :mod:`auvsampler.gp.model_factory`.
@@ -70,6 +74,7 @@ class GPConfig:
     amplitude: str = "none"
     vertical_range_m: float | None = None
     between_layers: str = "prior-shift"
+    bound_to_measured: bool = False
 
     def __post_init__(self) -> None:
         self.validate()
@@ -94,8 +99,9 @@ class GPConfig:
         if self.vertical_range_m is not None:
             self.vertical_range_m = _number("vertical_range_m", self.vertical_range_m,
                                             positive=True)
-        if not isinstance(self.fit, bool):
-            raise ValueError(f"gp.fit must be true or false, got {self.fit!r}")
+        for key in ("fit", "bound_to_measured"):
+            if not isinstance(getattr(self, key), bool):
+                raise ValueError(f"gp.{key} must be true or false, got {getattr(self, key)!r}")
         for key, choices in (("learning", LEARNING), ("amplitude", AMPLITUDES),
                              ("between_layers", BETWEEN_LAYERS)):
             if getattr(self, key) not in choices:

@@ -109,6 +109,7 @@ class GridGP(MapQueries):
         ageing_rate_c2_per_s: float | None = None,
         amplitude: np.ndarray | None = None,
         vertical_range_m: float | None = None,
+        bound_mean: bool = False,
     ) -> None:
         if not isinstance(grid, MissionGrid):
             raise ValueError(f"grid must be a MissionGrid, got {type(grid).__name__}")
@@ -157,6 +158,25 @@ class GridGP(MapQueries):
         self._ids: set[str] = set()
         self._loglik_terms = np.zeros(2)  # (sum z^2, sum log diag L)
         self._cache: dict[str, object] = {}
+        self.bound_mean = bool(bound_mean)
+
+    def _mean_state(self) -> np.ndarray:
+        """The posterior mean; with ``bound_mean`` its departure from the prior mean kept
+        within the departures measured (see :meth:`measured_departure_bounds_c`)."""
+        mean = self._posterior.mean
+        if not self.bound_mean or not self._obs:
+            return mean
+        lo, hi = self.measured_departure_bounds_c()
+        return self._prior_mean + np.clip(mean - self._prior_mean, lo, hi)
+
+    def measured_departure_bounds_c(self) -> tuple[float, float]:
+        """``(min(0, lowest), max(0, highest))`` of the held observations' departures from
+        the prior mean at their cells, C ((0, 0) with none held)."""
+        if not self._obs:
+            return 0.0, 0.0
+        values = np.fromiter((o.value_c for o in self._obs), float, len(self._obs))
+        departures = values - self._prior_mean[np.asarray(self._obs_index, np.intp)]
+        return min(0.0, float(departures.min())), max(0.0, float(departures.max()))
 
     def _check_prior_mean(self, prior_mean_c: np.ndarray | float) -> np.ndarray:
         arr = np.asarray(prior_mean_c, dtype=float)

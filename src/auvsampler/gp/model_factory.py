@@ -39,6 +39,7 @@ def build_gp(config: GPConfig, grid: MissionGrid, prior_mean_c: np.ndarray | flo
         ageing_rate_c2_per_s=config.ageing_rate_c2_per_s,
         amplitude=amplitude,
         vertical_range_m=config.vertical_range_m if grid.n_layers > 1 else None,
+        bound_mean=config.bound_to_measured,
     )
 
 
@@ -60,7 +61,8 @@ def model_builder(config: GPConfig, grid: MissionGrid, prior_mean_c: np.ndarray,
     return lambda: LearningGP(grid, prior_mean_c, config.kernel, start, covariate,
                               backend=config.backend,
                               noise_floor_var_c2=MIN_FITTED_NOISE_VAR_C2,
-                              ageing_rate_c2_per_s=config.ageing_rate_c2_per_s)
+                              ageing_rate_c2_per_s=config.ageing_rate_c2_per_s,
+                              bound_to_measured=config.bound_to_measured)
 
 
 def with_fit(config: GPConfig, result: FitResult) -> GPConfig:

@@ -136,9 +136,11 @@ class LearningGP:
                  start: Hyperparameters, covariate: np.ndarray | None = None, *,
                  backend: str = "auto", max_fit_points: int = 300,
                  max_iterations: int = 25, noise_floor_var_c2: float = 1e-8,
-                 ageing_rate_c2_per_s: float | None = None) -> None:
+                 ageing_rate_c2_per_s: float | None = None,
+                 bound_to_measured: bool = False) -> None:
         self.grid = grid
         self.ageing_rate_c2_per_s = ageing_rate_c2_per_s
+        self.bound_to_measured = bool(bound_to_measured)
         self.kernel_name = kernel
         self.backend_requested = backend
         self.covariate = covariate
@@ -174,7 +176,8 @@ class LearningGP:
                       make_kernel(self.kernel_name, p.variance_c2, p.range_m),
                       backend=self.backend_requested, amplitude=amplitude,
                       ageing_rate_c2_per_s=self.ageing_rate_c2_per_s,
-                      vertical_range_m=p.vertical_range_m if volume else None)
+                      vertical_range_m=p.vertical_range_m if volume else None,
+                      bound_mean=self.bound_to_measured)
 
     def _for_model(self, observations: list[Observation]) -> list[Observation]:
         noise = self.parameters.noise_var_c2

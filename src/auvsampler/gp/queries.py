@@ -53,7 +53,7 @@ class MapQueries:
     def mean_grid(self) -> np.ndarray:
         """Posterior mean in C, shape (nx, ny) (a volume: (n_layers, nx, ny)), NaN on land.
         Every per-cell output has this shape."""
-        return self._cached("mean", lambda: self._cells.to_grid(self._posterior.mean)).copy()
+        return self._cached_mean().copy()
 
     def variance_grid(self) -> np.ndarray:
         """Posterior variance in C^2, NaN on land."""
@@ -80,7 +80,11 @@ class MapQueries:
         return np.stack([p[0] for p in parts]), np.stack([p[1] for p in parts])
 
     def _cached_mean(self) -> np.ndarray:
-        return self._cached("mean", lambda: self._cells.to_grid(self._posterior.mean))
+        return self._cached("mean", lambda: self._cells.to_grid(self._mean_state()))
+
+    def _mean_state(self) -> np.ndarray:
+        """The posterior mean per state cell (the GP may bound it, see ``GridGP``)."""
+        return self._posterior.mean
 
     def total_variance_c2(self) -> float:
         """Sum of the posterior variance over the sea cells, C^2."""
