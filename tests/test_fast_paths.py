@@ -9,7 +9,8 @@ import auvsampler.gp.cells as cells_module
 from auvsampler.gp.cells import OceanCells
 from auvsampler.gp.kernels import KERNELS, make_kernel
 from auvsampler.grid import MissionGrid
-from auvsampler.runs.layout import SAMPLES_FILE
+from auvsampler.runs.files import read_table
+from auvsampler.runs.layout import SAMPLE_COLUMNS, SAMPLES_FILE
 from auvsampler.runs.writer import RunWriter
 
 
@@ -88,3 +89,29 @@ def test_samples_written_at_once_are_the_rows_written_one_by_one(tmp_path) -> No
     one = (tmp_path / "one" / SAMPLES_FILE).read_bytes()
     assert one == (tmp_path / "batch" / SAMPLES_FILE).read_bytes()
     assert one.count(b"\n") == len(rows) + 1
+
+
+def test_sample_columns_and_the_kept_table_are_what_the_file_holds(tmp_path) -> None:
+    rng = np.random.default_rng(6)
+    rows = [(round(k * 1.001, 3), "auv-a" if k % 3 else "auv,b", 63.9 + rng.normal() * 1e-3,
+             8.6 + rng.normal() * 1e-3, 0.5, rng.normal() * 900, -0.0, k % 50 - 1, 7, k % 3,
+             float("nan") if k == 5 else 7.0 + rng.normal() * 0.1, 1) for k in range(200)]
+    with RunWriter(tmp_path / "rows") as w:
+        w.add_samples(rows)
+    with RunWriter(tmp_path / "columns", keep_samples=True) as w:
+        w.add_sample_columns([list(c) for c in zip(*rows[:77], strict=True)])
+        w.add_sample_columns([list(c) for c in zip(*rows[77:], strict=True)])
+        assert w.rows_written[SAMPLES_FILE] == len(rows)
+    written = (tmp_path / "columns" / SAMPLES_FILE).read_bytes()
+    assert written == (tmp_path / "rows" / SAMPLES_FILE).read_bytes()
+    kept = w.kept_samples()
+    read = read_table(tmp_path / "columns" / SAMPLES_FILE, SAMPLE_COLUMNS)
+    assert kept is not None and list(kept) == list(read)
+    for name in read:
+        assert kept[name].dtype == read[name].dtype
+        assert np.array_equal(kept[name], read[name], equal_nan=kept[name].dtype.kind == "f")
+    # a row written another way: the kept rows are no longer the file's
+    with RunWriter(tmp_path / "mixed", keep_samples=True) as w:
+        w.add_sample_columns([list(c) for c in zip(*rows[:3], strict=True)])
+        w.add_samples(rows[3:4])
+        assert w.kept_samples() is None

@@ -114,7 +114,7 @@ class Simulation:
             # as it grew took ~8 % of a 40 000-cell run (a run cut short has no summary.json
             # either way)
             self.writer = RunWriter(self.out_dir, overwrite=self.overwrite,
-                                    snapshot_interval_s=math.inf)
+                                    snapshot_interval_s=math.inf, keep_samples=True)
             for recorder in self.recorders.values():
                 recorder.writer = self.writer
         try:
@@ -128,7 +128,8 @@ class Simulation:
             # Last, so a folder with a summary is a finished run.
             _write_json_atomic(self.writer.path / SUMMARY_FILE, summary)
             self.stage("writing map.nc and samples.nc")
-            export_run(self.writer.path)
+            # samples.csv as written, kept in memory: reading it back took ~7 % of a 13 h run
+            export_run(self.writer.path, samples=self.writer.kept_samples())
         assert self.runner is not None
         return SimulationResult(summary, self.out_dir, self.runner.metrics_rows)
 

@@ -9,14 +9,16 @@ from pathlib import Path
 
 from auvsampler.runs.cf_map import MAP_FILE, write_map
 from auvsampler.runs.cf_samples import SAMPLES_NC_FILE, write_samples
+from auvsampler.runs.files import Table
 from auvsampler.runs.reader import RunFolder
 
 NETCDF_FILES = (MAP_FILE, SAMPLES_NC_FILE)
 
 
-def export_run(folder: str | Path) -> list[Path]:
+def export_run(folder: str | Path, samples: Table | None = None) -> list[Path]:
     """Write (or rewrite) ``map.nc`` and ``samples.nc`` in a run folder; returns their paths.
-    Raises RunFolderError when the folder cannot be read."""
-    run = RunFolder.load(folder)
+    ``samples``: the folder's samples.csv as its writer kept it (not read again). Raises
+    RunFolderError when the folder cannot be read."""
+    run = RunFolder.load(folder, samples=samples)
     root = Path(folder)
     return [write_map(run, root / MAP_FILE), write_samples(run, root / SAMPLES_NC_FILE)]

@@ -7,7 +7,7 @@ import csv
 import io
 import json
 import warnings
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -58,6 +58,14 @@ _DTYPES: dict[str, type] = {"f": float, "i": int, "s": str}
 
 def _empty_table(columns: Mapping[str, str]) -> Table:
     return Table({k: np.array([], _DTYPES[t]) for k, t in columns.items()})
+
+
+def column_array(kind: str, values: Sequence[Any]) -> np.ndarray:
+    """Python values of one column as :func:`read_table` reads their text (``kind``: ``f``,
+    ``i`` or ``s``; a float's text reads back as the same float)."""
+    if not len(values):
+        return np.array([], _DTYPES[kind])
+    return np.array(values, dtype=np.int64 if kind == "i" else _DTYPES[kind])
 
 
 def read_table(path: Path, columns: Mapping[str, str],

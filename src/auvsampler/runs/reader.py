@@ -127,8 +127,9 @@ class RunFolder:
     """grid.json's ``format_version`` (0: written before versions)."""
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> RunFolder:
-        """Read a run folder; raises :class:`RunFolderError` naming the file at fault."""
+    def load(cls, path: str | os.PathLike[str], samples: Table | None = None) -> RunFolder:
+        """Read a run folder; raises :class:`RunFolderError` naming the file at fault.
+        ``samples``: samples.csv as already read (its writer kept it), not read again."""
         root = Path(path)
         if not root.exists():
             raise RunFolderError(f"run folder {root} does not exist")
@@ -201,7 +202,8 @@ class RunFolder:
             truth_c=truth,
             land=land,
             truth_time_posix_s=truth_time,
-            samples=read_table(root / SAMPLES_FILE, SAMPLE_COLUMNS, legacy),
+            samples=samples if samples is not None else read_table(
+                root / SAMPLES_FILE, SAMPLE_COLUMNS, legacy),
             cells=read_table(root / CELLS_FILE, CELL_COLUMNS, legacy),
             tracks=read_table(root / TRACKS_FILE, TRACK_COLUMNS),
             decisions=_read_jsonl(root / DECISIONS_FILE),

@@ -92,17 +92,20 @@ class RunRecorder:
                 "layer": layer_of,
                 "qc": np.broadcast_to(np.asarray(NOT_EVALUATED if qc_flags is None
                                                  else qc_flags, int), shape).tolist()}
-        recs = [{"k": "sample", "t": t, "lat_deg": la, "lon_deg": lo, "depth_m": d,
+        if self.log is not None and not self.log.closed:
+            self._write([
+                {"k": "sample", "t": t, "lat_deg": la, "lon_deg": lo, "depth_m": d,
                  "east_m": e, "north_m": n, "ix": i, "iy": j, "layer": k,
                  "value_c": v if math.isfinite(v) else None, "qc": q}
-                for t, la, lo, e, n, i, j, v, d, k, q in zip(*cols.values(), strict=True)]
-        self._write(recs)
+                for t, la, lo, e, n, i, j, v, d, k, q in zip(*cols.values(), strict=True)])
         if self.writer is not None and not self.writer.closed:
-            vehicle = self.vehicle
-            self.writer.add_samples([
-                (r["t"], vehicle, r["lat_deg"], r["lon_deg"], r["depth_m"], r["east_m"],
-                 r["north_m"], r["ix"], r["iy"], r["layer"],
-                 math.nan if r["value_c"] is None else r["value_c"], r["qc"]) for r in recs])
+            # the rows as the log holds them (a value that is not finite: nan), column by column
+            values = np.asarray(values_c, float)
+            cols["value_c"] = np.where(np.isfinite(values), values, math.nan).tolist()
+            self.writer.add_sample_columns([
+                cols["t"], [self.vehicle] * len(cols["t"]), cols["lat_deg"], cols["lon_deg"],
+                cols["depth_m"], cols["east_m"], cols["north_m"], cols["ix"], cols["iy"],
+                cols["layer"], cols["value_c"], cols["qc"]])
 
     def own_cell(self, closed: ClosedCell) -> None:
         o = closed.observation

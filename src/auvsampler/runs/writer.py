@@ -9,14 +9,14 @@ import os
 import threading
 import time
 import zipfile
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from auvsampler.grid import MissionGrid
-from auvsampler.runs.files import read_npz
+from auvsampler.runs.files import Table, column_array, read_npz
 from auvsampler.runs.layout import (
     CELLS_FILE,
     CONFIG_FILE,
@@ -27,6 +27,7 @@ from auvsampler.runs.layout import (
     METRICS_FILE,
     RUN_FILES,
     RUN_FORMAT_VERSION,
+    SAMPLE_COLUMNS,
     SAMPLES_FILE,
     SNAPSHOTS_FILE,
     SUMMARY_FILE,
@@ -57,6 +58,7 @@ class RunWriter:
         append: bool = False,
         flush_interval_s: float = 2.0,
         snapshot_interval_s: float = 60.0,
+        keep_samples: bool = False,
     ) -> None:
         if overwrite and append:
             raise ValueError("choose overwrite or append, not both")
@@ -103,6 +105,10 @@ class RunWriter:
         self._last_flush = time.monotonic()
         self._last_snapshot_write = time.monotonic()
         self.rows_written: dict[str, int] = {name: 0 for name in TABLE_FILES}
+        self._kept_samples: list[list[np.ndarray]] | None = (
+            [[] for _ in SAMPLE_COLUMNS] if keep_samples and not append else None)
+        """samples.csv's rows kept in memory, column by column (``keep_samples``, while every
+        row came through :meth:`add_sample_columns`)."""
         if append and (self.path / SNAPSHOTS_FILE).exists():
             self._resume_snapshots()
 
@@ -218,11 +224,22 @@ class RunWriter:
         qc_flag: int = 2,
     ) -> None:
         """Append one raw sample (of depth ``layer``, with its QARTOD flag) to samples.csv."""
+        self._kept_samples = None
         self._row(SAMPLES_FILE, [
             float(time_s), str(vehicle), float(lat_deg), float(lon_deg), float(depth_m),
             float(east_m), float(north_m), int(ix), int(iy), int(layer), float(value_c),
             int(qc_flag),
         ])
+
+    def kept_samples(self) -> Table | None:
+        """samples.csv as :meth:`RunFolder.load` reads it, from the rows kept in memory (None:
+        not kept, or not every row was)."""
+        with self._lock:
+            if self._kept_samples is None:
+                return None
+            return Table({col: np.concatenate(chunks) if chunks else column_array(kind, [])
+                          for (col, kind), chunks in zip(SAMPLE_COLUMNS.items(),
+                                                         self._kept_samples, strict=True)})
 
     def add_samples(self, rows: list[tuple[float, str, float, float, float, float, float, int,
                                            int, int, float, int]]) -> None:
@@ -232,11 +249,27 @@ class RunWriter:
         table = [[float(t), str(v), float(la), float(lo), float(d), float(e), float(n), int(i),
                   int(j), int(k), float(c), int(q)] for t, v, la, lo, d, e, n, i, j, k, c, q
                  in rows]
+        self._kept_samples = None
         with self._lock:
             if self._closed:
                 raise RunFolderError(f"run writer for {self.path} is closed")
             self._writers[SAMPLES_FILE].writerows(table)
             self.rows_written[SAMPLES_FILE] += len(table)
+            self._maybe_flush()
+
+    def add_sample_columns(self, columns: Sequence[Sequence[Any]]) -> None:
+        """Append raw samples to samples.csv given as its twelve columns (lists of equal
+        length, in the column order of :meth:`add_samples`, of Python floats, ints and
+        strings already): the same rows without converting each value again."""
+        with self._lock:
+            if self._closed:
+                raise RunFolderError(f"run writer for {self.path} is closed")
+            self._writers[SAMPLES_FILE].writerows(zip(*columns, strict=True))
+            self.rows_written[SAMPLES_FILE] += len(columns[0])
+            if self._kept_samples is not None:
+                for kept, kind, column in zip(self._kept_samples, SAMPLE_COLUMNS.values(),
+                                              columns, strict=True):
+                    kept.append(column_array(kind, column))
             self._maybe_flush()
 
     def add_cell(
