@@ -18,8 +18,11 @@ seconds):
 - ``quality_suite_s``: ``benchmarks/quality.py`` on the development suite: ``--quality full``
   is its full run (10 areas x 3 methods x 5 seeds, many minutes), ``reduced`` (the default)
   2 areas x 3 methods x 2 seeds of 4 h, ``off`` leaves it out (the key is then absent);
-- ``startup_first_line_s``: from the start of ``auvsampler sim`` to its first line of output
-  (the progress bar); the process is stopped there.
+- ``startup_first_line_s``: from the start of ``auvsampler sim`` on a (pseudo-)terminal to its
+  first line of output (the first start-up stage it names); the process is stopped there;
+- ``startup_set_up_s``: from the start of ``auvsampler sim`` with its output to a pipe to its
+  first output, the progress bar (the set-up done: the mission read, the grid laid out, the
+  pre-mission estimate); stopped there.
 
 ``--src DIR ...`` measures the source trees given (each a checkout with ``src/auvsampler``;
 the run alternates between them, case by case and repeat by repeat, so that a busy machine
@@ -46,7 +49,7 @@ from typing import Any
 
 REPO = Path(__file__).resolve().parent.parent
 CASES = ("default_13h_s", "volume_13h_s", "cells_10000_13h_s", "cells_40000_4auv_13h_s",
-         "quality_suite_s", "startup_first_line_s")
+         "quality_suite_s", "startup_first_line_s", "startup_set_up_s")
 REDUCED_AREAS = 2
 """Areas of the reduced quality run (the first of the suite)."""
 
@@ -85,15 +88,40 @@ def run_command(argv: list[str], env: dict[str, str], log: Path) -> Measured:
     return m
 
 
-def first_line(argv: list[str], env: dict[str, str]) -> Measured:
-    """Time from the start of ``argv`` to its first output (stdout or stderr); then stopped."""
+def first_line(argv: list[str], env: dict[str, str], terminal: bool = True) -> Measured:
+    """Time from the start of ``argv`` to its first output (stdout or stderr); then stopped.
+    ``terminal``: its output goes to a pseudo-terminal, as at a shell (where ``sim`` names
+    each start-up stage); otherwise to a pipe (where its first output is the progress bar,
+    once the set-up is done)."""
     t0 = time.perf_counter()
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env)
-    assert proc.stdout is not None
-    got = proc.stdout.read(1)
+    if terminal:
+        import pty
+
+        leader, follower = pty.openpty()
+        proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=follower,
+                                stderr=follower, env=env)
+        os.close(follower)
+        try:
+            got = os.read(leader, 1)
+        except OSError:  # the process ended without a byte
+            got = b""
+    else:
+        proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env)
+        assert proc.stdout is not None
+        got = proc.stdout.read(1)
     at = time.perf_counter() - t0
     proc.send_signal(signal.SIGINT)
-    proc.stdout.read()
+    if terminal:
+        while True:  # drain what it prints while it stops
+            try:
+                if not os.read(leader, 4096):
+                    break
+            except OSError:
+                break
+        os.close(leader)
+    else:
+        assert proc.stdout is not None
+        proc.stdout.read()
     m = _wait(proc, t0)
     if not got:
         raise RuntimeError(f"{' '.join(argv)} printed nothing (exit {m['exit']})")
@@ -173,6 +201,7 @@ def case_commands(work: Path, python: str, env: dict[str, str], quality: str
         cases["quality_suite_s"] = q
     cases["startup_first_line_s"] = [python, "-m", "auvsampler", "sim", "--overwrite", "--out",
                                      str(out / "startup")]
+    cases["startup_set_up_s"] = cases["startup_first_line_s"]
     log = work / "last.log"
 
     def measure(key: str, argv: list[str]) -> Callable[[], Measured]:
@@ -181,8 +210,8 @@ def case_commands(work: Path, python: str, env: dict[str, str], quality: str
                 mission_file(key)
             if key == "quality_suite_s":  # a rerun would read the finished runs back
                 subprocess.run(["rm", "-rf", str(work / "quality-runs")], check=True)
-            if key == "startup_first_line_s":
-                return first_line(argv, env)
+            if key in ("startup_first_line_s", "startup_set_up_s"):
+                return first_line(argv, env, terminal=key == "startup_first_line_s")
             return run_command(argv, env, log)
         return go
 

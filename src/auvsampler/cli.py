@@ -37,14 +37,27 @@ class Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {' '.join(message.split())}{hint}\n")
 
 
-def command_modules() -> list[ModuleType]:
-    """The subcommand modules: every public module of :mod:`auvsampler.commands`."""
-    modules = []
-    for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
-        if info.name.startswith("_"):
-            continue
-        modules.append(importlib.import_module(f"{commands.__name__}.{info.name}"))
-    return modules
+def command_modules(only: str | None = None) -> list[ModuleType]:
+    """The subcommand modules: every public module of :mod:`auvsampler.commands` (``only``:
+    the one of that command name, e.g. ``vehicle-sim``, when there is one)."""
+    names = sorted(info.name for info in pkgutil.iter_modules(commands.__path__)
+                   if not info.name.startswith("_"))
+    module_name = None if only is None else only.replace("-", "_")
+    if module_name in names:
+        module = importlib.import_module(f"{commands.__name__}.{module_name}")
+        if only == module.NAME:
+            return [module]
+    return [importlib.import_module(f"{commands.__name__}.{name}") for name in names]
+
+
+def _command_named(argv: Sequence[str]) -> str | None:
+    """The subcommand an argument list runs (None: none, or a top-level option first)."""
+    for arg in argv:
+        if arg in ("-h", "--help", "--version"):
+            return None
+        if not arg.startswith("-"):
+            return arg
+    return None
 
 
 def _add_debug(parser: argparse.ArgumentParser, default: object) -> None:
@@ -52,8 +65,10 @@ def _add_debug(parser: argparse.ArgumentParser, default: object) -> None:
                         help="print the full traceback of an unexpected error")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every subcommand registered."""
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The argument parser with every subcommand registered; given the arguments of a known
+    subcommand, with that one only (its module alone is imported: the GP stack, imcpy and
+    the ocean server load when a command needs them, not for every command line)."""
     parser = Parser(
         prog="auvsampler",
         description="Adaptive ocean sampling with fleets of LAUVs (IMC/DUNE) and a fast simulator.",
@@ -61,7 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"auvsampler {__version__}")
     _add_debug(parser, False)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for module in command_modules():
+    for module in command_modules(None if argv is None else _command_named(argv)):
         # argparse %-formats help texts: a literal "%" (as in "95 % intervals") must be "%%"
         cmd = sub.add_parser(module.NAME, help=module.HELP.replace("%", "%%"),
                              description=module.HELP)
@@ -103,7 +118,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the process exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
-        parser = build_parser()  # imports every subcommand: a second or two
+        parser = build_parser(argv)  # imports the subcommand run (all of them for --help)
     except (KeyboardInterrupt, ImportError) as exc:
         if isinstance(exc, ImportError) and not isinstance(exc.__cause__, KeyboardInterrupt):
             raise
@@ -144,10 +159,6 @@ def run_single(module: ModuleType, argv: Sequence[str] | None = None,
 
 def _dispatch(prog: str, argv: Sequence[str], run: Callable[[argparse.Namespace], int | None],
               args: argparse.Namespace) -> int:
-    from auvsampler.mission.config import ConfigError
-    from auvsampler.runs.layout import RunFolderError
-    from oceanserver.sinmod import SinmodFormatError
-
     def say(kind: str, message: object) -> None:
         sys.stderr.flush()
         print(f"{prog}: {kind}: {' '.join(str(message).split())}", file=sys.stderr)
@@ -157,9 +168,6 @@ def _dispatch(prog: str, argv: Sequence[str], run: Callable[[argparse.Namespace]
     except CommandError as exc:
         say("interrupted" if exc.exit_status == EXIT_INTERRUPTED else "error", exc)
         return exc.exit_status
-    except (ConfigError, RunFolderError, SinmodFormatError) as exc:
-        say("error", exc)  # mission files, run folders and data files: input errors
-        return EXIT_USAGE
     except KeyboardInterrupt:
         say("interrupted", "stopped by Ctrl-C")
         return EXIT_INTERRUPTED
@@ -171,6 +179,9 @@ def _dispatch(prog: str, argv: Sequence[str], run: Callable[[argparse.Namespace]
         say("error", f"{exc.strerror or exc}{where}")
         return EXIT_FAILURE
     except Exception as exc:
+        if _input_error(exc):
+            say("error", exc)  # mission files, run folders and data files: input errors
+            return EXIT_USAGE
         if args.debug:
             traceback.print_exc()
             say("error", f"unexpected {type(exc).__name__}: {exc}")
@@ -180,6 +191,16 @@ def _dispatch(prog: str, argv: Sequence[str], run: Callable[[argparse.Namespace]
                  else "; rerun with --debug for the full traceback")
         say("error", f"unexpected {type(exc).__name__}: {exc}{where}")
         return EXIT_FAILURE
+
+
+def _input_error(exc: Exception) -> bool:
+    """Whether ``exc`` is a mission file's, a run folder's or a data file's error (imported
+    here, once one happened: the modules that raise them load when a command needs them)."""
+    from auvsampler.mission.config_tables import ConfigError
+    from auvsampler.runs.layout import RunFolderError
+    from oceanserver.sinmod import SinmodFormatError
+
+    return isinstance(exc, ConfigError | RunFolderError | SinmodFormatError)
 
 
 if __name__ == "__main__":
