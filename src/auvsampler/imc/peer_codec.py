@@ -33,14 +33,16 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Iterable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import imcpy
 import numpy as np
 
 from auvsampler.agent.peer_exchange import PeerStatus, SharedCell, ShareFormatError, SharePacket
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.imc.share_mac import MacItem, check_mac, mac_text
+
+if TYPE_CHECKING:  # imcpy is imported where an IMC object is made or read: the fast
+    import imcpy  # simulator's codec (share_packets) uses the rest without it (0.2-0.3 s)
 
 CELLS_TAG = "auvsampler-cells"
 STATE_TAG = "auvsampler-state"
@@ -49,8 +51,6 @@ BASE_TIME_STEP_S = 1024.0
 INT16_MAX = 32767
 MAX_ITEMS_PER_MESSAGE = 120
 """About 2.4 kB: one UDP datagram, well inside IMC's 64 kB message limit."""
-
-_INFO = imcpy.HistoricEvent.EventTypeEnum.INFO
 
 
 def _check_name(name: str, what: str) -> None:
@@ -100,6 +100,8 @@ class _Builder:
     """Turns one group of items into a HistoricData message."""
 
     def __init__(self, grid: MissionGrid, sys_id: int) -> None:
+        import imcpy
+
         self.grid = grid
         self.sys_id = sys_id
         self.base_lat_rad, self.base_lon_rad, self.base_en = _base(grid)
@@ -107,6 +109,8 @@ class _Builder:
         self._base_time = 0.0
 
     def open(self, first_time_posix_s: float) -> imcpy.HistoricData:
+        import imcpy
+
         msg = imcpy.HistoricData()
         msg.base_lat = self.base_lat_rad
         msg.base_lon = self.base_lon_rad
@@ -117,6 +121,8 @@ class _Builder:
 
     def add(self, east_m: float, north_m: float, depth_m: float, time_posix_s: float,
             sample: imcpy.Message) -> None:
+        import imcpy
+
         hs = imcpy.HistoricSample()
         hs.sys_id = self.sys_id
         hs.priority = 0
@@ -129,19 +135,32 @@ class _Builder:
 
 
 def _event(text: str) -> imcpy.HistoricEvent:
+    import imcpy
+
     ev = imcpy.HistoricEvent()
-    ev.type = _INFO
+    ev.type = imcpy.HistoricEvent.EventTypeEnum.INFO
     ev.text = text
     return ev
 
 
 def _state_text(status: PeerStatus, has_position: bool) -> str:
-    dest = "none" if status.destination is None else \
-        f"{int(status.destination[0])},{int(status.destination[1])}"
     for src in status.acks:
         _check_name(src, "source")
-    acks = ",".join(f"{src}:{int(n)}" for src, n in sorted(status.acks.items()))
-    parts = [STATE_TAG, status.vehicle, f"dest={dest}", f"ack={acks}"]
+    key = (status.vehicle, status.destination, tuple(sorted(status.acks.items())), has_position)
+    try:
+        return _state_text_of(*key)
+    except TypeError:  # a part that cannot be a key (e.g. a list for the destination)
+        return _state_text_of.__wrapped__(*key)
+
+
+@functools.lru_cache(maxsize=1024)
+def _state_text_of(vehicle: str, destination: Cell | None, acks: tuple[tuple[str, int], ...],
+                   has_position: bool) -> str:
+    """A state's text (a vehicle's states repeat their text from one message to the next:
+    cached)."""
+    dest = "none" if destination is None else f"{int(destination[0])},{int(destination[1])}"
+    ack_text = ",".join(f"{src}:{int(n)}" for src, n in acks)
+    parts = [STATE_TAG, vehicle, f"dest={dest}", f"ack={ack_text}"]
     if not has_position:
         parts.append("pos=none")
     return " ".join(parts)
@@ -158,6 +177,8 @@ def encode_share(grid: MissionGrid, sys_id: int, *, status: PeerStatus | None = 
     ``MAX_ITEMS_PER_MESSAGE``. In each, the state comes first, then the cells in
     (source, sequence) order with a marker before each run.
     """
+    import imcpy
+
     b = _Builder(grid, sys_id)
     cell_list = checked_cells(grid, cells)
     state_text, state_en, state_depth = ("", b.base_en, 0.0) if status is None else \
@@ -195,6 +216,8 @@ def encode_share(grid: MissionGrid, sys_id: int, *, status: PeerStatus | None = 
 
 
 def _mac_items(msg: imcpy.HistoricData) -> list[MacItem]:
+    import imcpy
+
     out: list[MacItem] = []
     for hs in msg.data:
         if not isinstance(hs, imcpy.HistoricSample):
@@ -316,6 +339,8 @@ def decode_share(msg: imcpy.HistoricData, grid: MissionGrid, key: bytes | None =
     with a fleet ``key`` :class:`~auvsampler.imc.share_mac.ShareAuthError` for a message
     without a valid tag.
     """
+    import imcpy
+
     if not isinstance(msg, imcpy.HistoricData):
         raise ShareFormatError(f"expected HistoricData, got {type(msg).__name__}")
     for name in ("base_lat", "base_lon", "base_time"):
@@ -333,6 +358,8 @@ depth), seconds after the base time, and an event's text or a temperature (C).""
 
 
 def _share_item(item: Any) -> ShareItem | None:
+    import imcpy
+
     if not isinstance(item, imcpy.HistoricSample):
         return None
     sample = item.sample
@@ -399,6 +426,8 @@ def read_share_items(grid: MissionGrid, base_lat_rad: float, base_lon_rad: float
 
 def message_size_bytes(msg: imcpy.Message) -> int:
     """Size of a message on the wire (header, fields and footer)."""
+    import imcpy
+
     return len(imcpy.Packet.serialize(msg))
 
 
