@@ -78,14 +78,15 @@ def path_variance_reductions(state: Backend, paths: Sequence[np.ndarray], noise_
         if idx.size == 0:
             out.append(0.0)
             continue
-        a = rows[np.ix_(at, idx)]
+        # (at[:, None], idx) indexes as np.ix_(at, idx) does, without its per-call cost
+        a = rows[at[:, None], idx]
         a.flat[:: idx.size + 1] += noise_var_c2
         try:
             np.linalg.cholesky(a)
         except np.linalg.LinAlgError:
             # raises, naming the reason
-            observation_cholesky(rows[np.ix_(at, idx)], np.full(idx.size, noise_var_c2))
-        out.append(float(np.trace(np.linalg.solve(a, gram[np.ix_(at, at)]))))
+            observation_cholesky(rows[at[:, None], idx], np.full(idx.size, noise_var_c2))
+        out.append(float(np.trace(np.linalg.solve(a, gram[at[:, None], at]))))
     return out
 
 
