@@ -406,7 +406,10 @@ class RunWriter:
         times = sorted(self._snapshots)
         path = self.path / SNAPSHOTS_FILE
         tmp = path.with_name(path.name + ".tmp")
-        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED, allowZip64=True) as zf:
+        # deflate level 1: float32 maps compress about as well as at the default level 6
+        # (5.38 vs 5.38 MB on 100 x 100 cells) in half the time
+        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED, allowZip64=True,
+                             compresslevel=1) as zf:
             _zip_array(zf, "times_s", np.asarray(times, float))
             if times and self._shape is not None:
                 models = sorted({m for per_time in self._snapshots.values() for m in per_time})
