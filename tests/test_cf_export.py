@@ -128,3 +128,17 @@ def test_a_folder_written_before_is_exported_and_opened_in_python(tmp_path, caps
     assert samples.attrs["scenario"] == summary["scenario"]
     assert samples.sizes["obs"] == len(RunFolder.load(plain).samples)
     assert main(["export", str(tmp_path / "missing")]) == 2
+
+
+@pytest.mark.parametrize("kind", ["default", "volume"])
+def test_exporting_a_sim_folder_again_gives_the_files_the_sim_wrote(runs, kind, tmp_path):
+    """The simulator writes samples.nc from the rows it kept; `export` reads samples.csv."""
+    again = tmp_path / kind
+    shutil.copytree(runs[kind], again)
+    assert main(["export", str(again)]) == 0
+    for name in ("map.nc", "samples.nc"):
+        with xr.open_dataset(runs[kind] / name) as first, xr.open_dataset(again / name) as second:
+            assert set(first.variables) == set(second.variables)
+            for var in first.variables:
+                assert first[var].dtype == second[var].dtype, var
+                np.testing.assert_array_equal(first[var].values, second[var].values, err_msg=var)
