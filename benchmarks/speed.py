@@ -88,6 +88,12 @@ def run_command(argv: list[str], env: dict[str, str], log: Path) -> Measured:
     return m
 
 
+def _interruptible() -> None:
+    """In the child: Ctrl-C as at a shell (a benchmark run in the background inherits SIGINT
+    ignored, and the command would then run to its end)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def first_line(argv: list[str], env: dict[str, str], terminal: bool = True) -> Measured:
     """Time from the start of ``argv`` to its first output (stdout or stderr); then stopped.
     ``terminal``: its output goes to a pseudo-terminal, as at a shell (where ``sim`` names
@@ -99,14 +105,15 @@ def first_line(argv: list[str], env: dict[str, str], terminal: bool = True) -> M
 
         leader, follower = pty.openpty()
         proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=follower,
-                                stderr=follower, env=env)
+                                stderr=follower, env=env, preexec_fn=_interruptible)
         os.close(follower)
         try:
             got = os.read(leader, 1)
         except OSError:  # the process ended without a byte
             got = b""
     else:
-        proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env)
+        proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env,
+                                preexec_fn=_interruptible)
         assert proc.stdout is not None
         got = proc.stdout.read(1)
     at = time.perf_counter() - t0
