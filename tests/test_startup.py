@@ -6,7 +6,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
-from auvsampler.cli import build_parser, command_modules
+from auvsampler.cli import build_parser, command_modules, command_summaries
 
 HEAVY = ("scipy", "imcpy", "netCDF4", "matplotlib", "auvsampler.gp")
 
@@ -21,6 +21,17 @@ def _imported_after(code: str) -> set[str]:
 def test_a_subcommand_line_imports_that_command_only() -> None:
     assert _imported_after("from auvsampler.cli import build_parser\n"
                            "build_parser(['sim', '--hours', '1'])") == set()
+
+
+def test_the_list_of_commands_imports_none_of_them() -> None:
+    assert _imported_after("from auvsampler.cli import build_parser\n"
+                           "build_parser(['--help']).format_help()") == set()
+
+
+def test_the_list_of_commands_is_the_full_parsers() -> None:
+    assert command_summaries() == [(m.NAME, m.HELP) for m in command_modules()]
+    for argv in (["--help"], [], ["simx"], ["--debug"]):
+        assert build_parser(argv).format_help() == build_parser().format_help()
 
 
 def test_the_one_command_parser_parses_as_the_full_one() -> None:

@@ -9,6 +9,7 @@ prints the traceback instead). Python warnings are printed as one ``warning: ...
 from __future__ import annotations
 
 import argparse
+import ast
 import datetime as dt
 import importlib
 import pkgutil
@@ -37,17 +38,48 @@ class Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {' '.join(message.split())}{hint}\n")
 
 
+def _module_names() -> list[str]:
+    return sorted(info.name for info in pkgutil.iter_modules(commands.__path__)
+                  if not info.name.startswith("_"))
+
+
 def command_modules(only: str | None = None) -> list[ModuleType]:
     """The subcommand modules: every public module of :mod:`auvsampler.commands` (``only``:
     the one of that command name, e.g. ``vehicle-sim``, when there is one)."""
-    names = sorted(info.name for info in pkgutil.iter_modules(commands.__path__)
-                   if not info.name.startswith("_"))
+    names = _module_names()
     module_name = None if only is None else only.replace("-", "_")
     if module_name in names:
         module = importlib.import_module(f"{commands.__name__}.{module_name}")
         if only == module.NAME:
             return [module]
     return [importlib.import_module(f"{commands.__name__}.{name}") for name in names]
+
+
+def command_summaries() -> list[tuple[str, str]] | None:
+    """``(NAME, HELP)`` of every subcommand module, read from its source without importing it
+    (what the list of commands shows); None when one of them does not state both as literal
+    strings."""
+    out = []
+    for name in _module_names():
+        path = Path(commands.__path__[0]) / f"{name}.py"
+        try:
+            tree = ast.parse(path.read_text(encoding="utf-8"))
+        except (OSError, SyntaxError, UnicodeDecodeError):
+            return None
+        found: dict[str, object] = {}
+        for node in tree.body:
+            if (isinstance(node, ast.Assign) and len(node.targets) == 1
+                    and isinstance(node.targets[0], ast.Name)
+                    and node.targets[0].id in ("NAME", "HELP")):
+                try:
+                    found[node.targets[0].id] = ast.literal_eval(node.value)
+                except ValueError:
+                    return None
+        command, text = found.get("NAME"), found.get("HELP")
+        if not (isinstance(command, str) and isinstance(text, str)):
+            return None
+        out.append((command, text))
+    return out
 
 
 def _command_named(argv: Sequence[str]) -> str | None:
@@ -66,9 +98,11 @@ def _add_debug(parser: argparse.ArgumentParser, default: object) -> None:
 
 
 def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
-    """The argument parser with every subcommand registered; given the arguments of a known
-    subcommand, with that one only (its module alone is imported: the GP stack, imcpy and
-    the ocean server load when a command needs them, not for every command line)."""
+    """The argument parser with every subcommand registered. Given the arguments of a known
+    subcommand, with that one only (its module alone is imported: the GP stack, imcpy and the
+    ocean server load when a command needs them, not for every command line); given arguments
+    that run no command (``--help``, a misspelt command), with every command's name and help
+    only (no module imported)."""
     parser = Parser(
         prog="auvsampler",
         description="Adaptive ocean sampling with fleets of LAUVs (IMC/DUNE) and a fast simulator.",
@@ -76,7 +110,13 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"auvsampler {__version__}")
     _add_debug(parser, False)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for module in command_modules(None if argv is None else _command_named(argv)):
+    named = None if argv is None else _command_named(argv)
+    summaries = None if argv is None else command_summaries()
+    if summaries is not None and named not in {name for name, _ in summaries}:
+        for name, text in summaries:  # the list of commands, for the help or an error
+            sub.add_parser(name, help=text.replace("%", "%%"), description=text)
+        return parser
+    for module in command_modules(named):
         # argparse %-formats help texts: a literal "%" (as in "95 % intervals") must be "%%"
         cmd = sub.add_parser(module.NAME, help=module.HELP.replace("%", "%%"),
                              description=module.HELP)
