@@ -111,7 +111,9 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     _add_debug(parser, False)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     named = None if argv is None else _command_named(argv)
-    summaries = None if argv is None else command_summaries()
+    runs_none = argv is not None and (
+        named is None or named.replace("-", "_") not in _module_names())
+    summaries = command_summaries() if runs_none else None
     if summaries is not None and named not in {name for name, _ in summaries}:
         for name, text in summaries:  # the list of commands, for the help or an error
             sub.add_parser(name, help=text.replace("%", "%%"), description=text)

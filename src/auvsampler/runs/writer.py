@@ -261,6 +261,9 @@ class RunWriter:
         """Append raw samples to samples.csv given as its twelve columns (lists of equal
         length, in the column order of :meth:`add_samples`, of Python floats, ints and
         strings already): the same rows without converting each value again."""
+        if len(columns) != len(SAMPLE_COLUMNS) or len({len(c) for c in columns}) > 1:
+            raise ValueError(f"expected {len(SAMPLE_COLUMNS)} sample columns of one length, got "
+                             f"lengths {[len(c) for c in columns]}")
         with self._lock:
             if self._closed:
                 raise RunFolderError(f"run writer for {self.path} is closed")
