@@ -9,6 +9,7 @@ prints the traceback instead). Python warnings are printed as one ``warning: ...
 from __future__ import annotations
 
 import argparse
+import ast
 import datetime as dt
 import importlib
 import pkgutil
@@ -37,14 +38,58 @@ class Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {' '.join(message.split())}{hint}\n")
 
 
-def command_modules() -> list[ModuleType]:
-    """The subcommand modules: every public module of :mod:`auvsampler.commands`."""
-    modules = []
-    for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
-        if info.name.startswith("_"):
-            continue
-        modules.append(importlib.import_module(f"{commands.__name__}.{info.name}"))
-    return modules
+def _module_names() -> list[str]:
+    return sorted(info.name for info in pkgutil.iter_modules(commands.__path__)
+                  if not info.name.startswith("_"))
+
+
+def command_modules(only: str | None = None) -> list[ModuleType]:
+    """The subcommand modules: every public module of :mod:`auvsampler.commands` (``only``:
+    the one of that command name, e.g. ``vehicle-sim``, when there is one)."""
+    names = _module_names()
+    module_name = None if only is None else only.replace("-", "_")
+    if module_name in names:
+        module = importlib.import_module(f"{commands.__name__}.{module_name}")
+        if only == module.NAME:
+            return [module]
+    return [importlib.import_module(f"{commands.__name__}.{name}") for name in names]
+
+
+def command_summaries() -> list[tuple[str, str]] | None:
+    """``(NAME, HELP)`` of every subcommand module, read from its source without importing it
+    (what the list of commands shows); None when one of them does not state both as literal
+    strings."""
+    out = []
+    for name in _module_names():
+        path = Path(commands.__path__[0]) / f"{name}.py"
+        try:
+            tree = ast.parse(path.read_text(encoding="utf-8"))
+        except (OSError, SyntaxError, UnicodeDecodeError):
+            return None
+        found: dict[str, object] = {}
+        for node in tree.body:
+            if (isinstance(node, ast.Assign) and len(node.targets) == 1
+                    and isinstance(node.targets[0], ast.Name)
+                    and node.targets[0].id in ("NAME", "HELP")):
+                try:
+                    found[node.targets[0].id] = ast.literal_eval(node.value)
+                except ValueError:
+                    return None
+        command, text = found.get("NAME"), found.get("HELP")
+        if not (isinstance(command, str) and isinstance(text, str)):
+            return None
+        out.append((command, text))
+    return out
+
+
+def _command_named(argv: Sequence[str]) -> str | None:
+    """The subcommand an argument list runs (None: none, or a top-level option first)."""
+    for arg in argv:
+        if arg in ("-h", "--help", "--version"):
+            return None
+        if not arg.startswith("-"):
+            return arg
+    return None
 
 
 def _add_debug(parser: argparse.ArgumentParser, default: object) -> None:
@@ -52,8 +97,12 @@ def _add_debug(parser: argparse.ArgumentParser, default: object) -> None:
                         help="print the full traceback of an unexpected error")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every subcommand registered."""
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The argument parser with every subcommand registered. Given the arguments of a known
+    subcommand, with that one only (its module alone is imported: the GP stack, imcpy and the
+    ocean server load when a command needs them, not for every command line); given arguments
+    that run no command (``--help``, a misspelt command), with every command's name and help
+    only (no module imported)."""
     parser = Parser(
         prog="auvsampler",
         description="Adaptive ocean sampling with fleets of LAUVs (IMC/DUNE) and a fast simulator.",
@@ -61,7 +110,15 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"auvsampler {__version__}")
     _add_debug(parser, False)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for module in command_modules():
+    named = None if argv is None else _command_named(argv)
+    runs_none = argv is not None and (
+        named is None or named.replace("-", "_") not in _module_names())
+    summaries = command_summaries() if runs_none else None
+    if summaries is not None and named not in {name for name, _ in summaries}:
+        for name, text in summaries:  # the list of commands, for the help or an error
+            sub.add_parser(name, help=text.replace("%", "%%"), description=text)
+        return parser
+    for module in command_modules(named):
         # argparse %-formats help texts: a literal "%" (as in "95 % intervals") must be "%%"
         cmd = sub.add_parser(module.NAME, help=module.HELP.replace("%", "%%"),
                              description=module.HELP)
@@ -103,7 +160,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the process exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
-        parser = build_parser()  # imports every subcommand: a second or two
+        parser = build_parser(argv)  # imports the subcommand run (all of them for --help)
     except (KeyboardInterrupt, ImportError) as exc:
         if isinstance(exc, ImportError) and not isinstance(exc.__cause__, KeyboardInterrupt):
             raise
@@ -144,10 +201,6 @@ def run_single(module: ModuleType, argv: Sequence[str] | None = None,
 
 def _dispatch(prog: str, argv: Sequence[str], run: Callable[[argparse.Namespace], int | None],
               args: argparse.Namespace) -> int:
-    from auvsampler.mission.config import ConfigError
-    from auvsampler.runs.layout import RunFolderError
-    from oceanserver.sinmod import SinmodFormatError
-
     def say(kind: str, message: object) -> None:
         sys.stderr.flush()
         print(f"{prog}: {kind}: {' '.join(str(message).split())}", file=sys.stderr)
@@ -157,9 +210,6 @@ def _dispatch(prog: str, argv: Sequence[str], run: Callable[[argparse.Namespace]
     except CommandError as exc:
         say("interrupted" if exc.exit_status == EXIT_INTERRUPTED else "error", exc)
         return exc.exit_status
-    except (ConfigError, RunFolderError, SinmodFormatError) as exc:
-        say("error", exc)  # mission files, run folders and data files: input errors
-        return EXIT_USAGE
     except KeyboardInterrupt:
         say("interrupted", "stopped by Ctrl-C")
         return EXIT_INTERRUPTED
@@ -171,6 +221,9 @@ def _dispatch(prog: str, argv: Sequence[str], run: Callable[[argparse.Namespace]
         say("error", f"{exc.strerror or exc}{where}")
         return EXIT_FAILURE
     except Exception as exc:
+        if _input_error(exc):
+            say("error", exc)  # mission files, run folders and data files: input errors
+            return EXIT_USAGE
         if args.debug:
             traceback.print_exc()
             say("error", f"unexpected {type(exc).__name__}: {exc}")
@@ -180,6 +233,16 @@ def _dispatch(prog: str, argv: Sequence[str], run: Callable[[argparse.Namespace]
                  else "; rerun with --debug for the full traceback")
         say("error", f"unexpected {type(exc).__name__}: {exc}{where}")
         return EXIT_FAILURE
+
+
+def _input_error(exc: Exception) -> bool:
+    """Whether ``exc`` is a mission file's, a run folder's or a data file's error (imported
+    here, once one happened: the modules that raise them load when a command needs them)."""
+    from auvsampler.mission.config_tables import ConfigError
+    from auvsampler.runs.layout import RunFolderError
+    from oceanserver.sinmod import SinmodFormatError
+
+    return isinstance(exc, ConfigError | RunFolderError | SinmodFormatError)
 
 
 if __name__ == "__main__":
