@@ -51,14 +51,14 @@ def test_from_toml_table_and_build():
         ({"range_m": -3}, "gp.range_m must be > 0, got -3"),
         ({"range_m": 0}, "gp.range_m must be > 0, got 0"),
         ({"variance_c2": "big"}, "gp.variance_c2 must be a number, got 'big'"),
-        ({"noise_var_c2": float("nan")}, "gp.noise_var_c2 must be finite"),
+        ({"noise_var_c2": float("nan")}, "gp.noise_var_c2 must be a finite number"),
         ({"noise_var_c2": True}, "gp.noise_var_c2 must be a number"),
         ({"kernel": "gaussian"},
          "gp.kernel must be one of exponential, matern32, matern52, got 'gaussian'"),
         ({"backend": "gpu"}, "gp.backend must be one of auto, dense, factor, got 'gpu'"),
         ({"ageing_rate_c2_per_s": -1e-9}, "gp.ageing_rate_c2_per_s must be >= 0"),
         ({"fit": "yes"}, "gp.fit must be true or false, got 'yes'"),
-        ({"range": 14000}, "gp.range is not a known setting"),
+        ({"range": 14000}, "unknown key gp.range (known keys: ageing_rate_c2_per_s"),
     ],
 )
 def test_validation_messages(table, message):

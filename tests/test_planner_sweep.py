@@ -137,7 +137,7 @@ def test_auto_direction_needs_the_sweep_planner():
     grid = grid_of(10, 10)
     with pytest.raises(ValueError, match="needs planner = 'sweep'"):
         build_planner(PlannerConfig(planner="transects", transect_axis="auto"), grid, 0, 1)
-    with pytest.raises(ValueError, match="sweep_passes must be 1 or 2"):
+    with pytest.raises(ValueError, match="sweep_passes must be <= 2"):
         PlannerConfig(planner="sweep", sweep_passes=3)
 
 

@@ -220,7 +220,7 @@ def _sim_error(tmp_path: Path, text: str) -> str:
     ('planner = "greedy"', 'planner = "greedy"\ndepth = "deep"',
      "planner.depth must be one of adaptive, yoyo, layer, got 'deep'"),
     ('planner = "greedy"', 'planner = "greedy"\nyoyo_gain_factor = 0',
-     "planner.yoyo_gain_factor must be greater than 0"),
+     "planner.yoyo_gain_factor must be > 0"),
     ('planner = "greedy"', 'planner = "lookahead"',
      "planner.planner = 'lookahead' plans one depth layer; a grid of 3 layers needs"),
     ("vertical_range_m = 10.0\n", "",

@@ -22,14 +22,13 @@ kernel ``0.04 * exp(-3 d / 14 km)`` (range 70 cells of 200 m) and measurement no
 
 from __future__ import annotations
 
-import dataclasses
-import math
 from dataclasses import dataclass
 from typing import Any
 
 from auvsampler.gp.gridgp import BACKENDS
 from auvsampler.gp.kernels import KERNELS, Kernel, make_kernel
 from auvsampler.grid import MissionGrid
+from auvsampler.settings import check_settings, read_settings, setting, settings_dict
 
 SEED_VARIANCE_C2 = 0.04
 SEED_RANGE_M = 14_000.0
@@ -43,86 +42,54 @@ AMPLITUDES = ("none", "model-spread")
 BETWEEN_LAYERS = ("prior-shift", "nearest")
 
 
-def _number(key: str, value: Any, *, positive: bool, allow_zero: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ValueError(f"gp.{key} must be a number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"gp.{key} must be finite, got {value!r}")
-    if positive and (v < 0 or (v == 0 and not allow_zero)):
-        bound = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"gp.{key} must be {bound}, got {value!r}")
-    return v
-
-
 @dataclass
 class GPConfig:
-    """GP settings of a mission (units in the names; see the module docstring for defaults)."""
+    """``[gp]``: the map's Gaussian process: its kernel and hyperparameters, the measurement
+    noise, the backend, and whether the hyperparameters are learned."""
 
-    kernel: str = "exponential"
-    variance_c2: float = SEED_VARIANCE_C2
-    range_m: float = SEED_RANGE_M
-    noise_var_c2: float = SEED_NOISE_VAR_C2
-    backend: str = "auto"
-    ageing_rate_c2_per_s: float | None = None
-    fit: bool = False
-    learning: str = "off"
-    amplitude: str = "none"
-    vertical_range_m: float | None = None
-    between_layers: str = "prior-shift"
+    kernel: str = setting("exponential", choices=tuple(sorted(KERNELS)), doc="""The covariance:
+        "exponential" (Alnæs 2020: variance_c2 * exp(-3 d / range_m)), "matern32" or
+        "matern52".""")
+    variance_c2: float = setting(SEED_VARIANCE_C2, above=0,
+                                 doc='Prior variance (fixed with learning = "off").')
+    range_m: float = setting(SEED_RANGE_M, above=0, doc="""Practical range: correlation 5 % at
+        this distance (fixed with learning = "off").""")
+    noise_var_c2: float = setting(SEED_NOISE_VAR_C2, above=0,
+                                  doc="Measurement noise variance of one observation.")
+    backend: str = setting("auto", choices=BACKENDS, doc=""""dense": n x n covariance (8 n^2
+        bytes); "factor": the observation factor, 8 m n bytes for m cells held (a volume:
+        4 m^2); "auto": dense up to 10 000 sea cells, factor above and on volumes.""")
+    ageing_rate_c2_per_s: float | None = setting(None, minimum=0, default_doc="none",
+                                                 doc="""Variance an observation gains per
+        second of age (an ocean that changes).""")
+    fit: bool = setting(False, doc="Fit the hyperparameters to the file's time steps first.")
+    learning: str = setting("off", choices=LEARNING, doc=""""online": re-estimate the
+        hyperparameters from the cells measured; "off": fixed.""")
+    amplitude: str = setting("none", choices=AMPLITUDES, doc=""""model-spread": prior
+        variance per cell from the model's time-step spread; "none": uniform.""")
+    vertical_range_m: float | None = setting(None, above=0, default_doc="estimated", doc="""Several
+        layers: correlation range across depth (learned with learning = "online").""")
+    between_layers: str = setting("prior-shift", choices=BETWEEN_LAYERS, doc="""Several layers:
+        how a sample between two is filed: shifted by the prior's change in depth, or as
+        measured ("nearest").""")
 
     def __post_init__(self) -> None:
         self.validate()
 
     def validate(self) -> None:
-        """Raise ValueError naming the first bad field."""
-        if self.kernel not in KERNELS:
-            raise ValueError(
-                f"gp.kernel must be one of {', '.join(sorted(KERNELS))}, got {self.kernel!r}"
-            )
-        self.variance_c2 = _number("variance_c2", self.variance_c2, positive=True)
-        self.range_m = _number("range_m", self.range_m, positive=True)
-        self.noise_var_c2 = _number("noise_var_c2", self.noise_var_c2, positive=True)
-        if self.backend not in BACKENDS:
-            raise ValueError(
-                f"gp.backend must be one of {', '.join(BACKENDS)}, got {self.backend!r}"
-            )
-        if self.ageing_rate_c2_per_s is not None:
-            self.ageing_rate_c2_per_s = _number(
-                "ageing_rate_c2_per_s", self.ageing_rate_c2_per_s, positive=True, allow_zero=True
-            )
-        if self.vertical_range_m is not None:
-            self.vertical_range_m = _number("vertical_range_m", self.vertical_range_m,
-                                            positive=True)
-        if not isinstance(self.fit, bool):
-            raise ValueError(f"gp.fit must be true or false, got {self.fit!r}")
-        for key, choices in (("learning", LEARNING), ("amplitude", AMPLITUDES),
-                             ("between_layers", BETWEEN_LAYERS)):
-            if getattr(self, key) not in choices:
-                raise ValueError(f"gp.{key} must be one of {', '.join(choices)}, "
-                                 f"got {getattr(self, key)!r}")
+        """Raise ConfigError (a ValueError) naming the first bad field."""
+        check_settings(self, "gp")
 
     @classmethod
     def from_dict(cls, table: dict[str, Any]) -> GPConfig:
         """Build from a parsed ``[gp]`` table; unknown keys and bad values raise ValueError."""
-        if not isinstance(table, dict):
-            raise ValueError(f"[gp] must be a table, got {type(table).__name__}")
-        known = {f.name for f in dataclasses.fields(cls)}
-        for key in table:
-            if key not in known:
-                raise ValueError(
-                    f"gp.{key} is not a known setting (known: {', '.join(sorted(known))})"
-                )
-        return cls(**table)
+        config: GPConfig = read_settings(cls, table, "gp")
+        return config
 
     def to_dict(self) -> dict[str, Any]:
         """A TOML/JSON-ready table (``ageing_rate_c2_per_s`` and ``vertical_range_m`` omitted
         when unset)."""
-        out = dataclasses.asdict(self)
-        for key in ("ageing_rate_c2_per_s", "vertical_range_m"):
-            if out[key] is None:
-                del out[key]
-        return out
+        return settings_dict(self)
 
     def make_kernel(self) -> Kernel:
         return make_kernel(self.kernel, self.variance_c2, self.range_m)

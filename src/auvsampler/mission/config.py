@@ -17,7 +17,9 @@ from __future__ import annotations
 import copy
 import math
 import tomllib
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
+from functools import cache
+from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
@@ -35,22 +37,11 @@ from auvsampler.mission.config_tables import (
     VehicleConfig,
     parse_utc,
 )
-from auvsampler.mission.keys import TABLE_KEYS, TOP_KEYS, unknown_keys, unknown_keys_message
-from auvsampler.mission.table_parse import (
-    COMM_MODES,
-    PRIOR_KINDS,
-    TRUTH_SAMPLING,
-    TableReader,
-    optional_text,
-    read_displacement,
-    read_fleet_key,
-    read_grid,
-    read_metrics,
-    read_sensor_faults,
-    read_vehicle,
-)
+from auvsampler.mission.keys import TABLES, TOP_KEYS, unknown_keys, unknown_keys_message
+from auvsampler.mission.table_parse import read_communication, read_grid, read_vehicle
 from auvsampler.mission.toml_text import dumps
 from auvsampler.planner import PlannerConfig
+from auvsampler.settings import read_settings, settings_dict, table_keys
 
 #: The tables' names, kept importable from here where every caller has found them.
 __all__ = [
@@ -182,85 +173,52 @@ def mission_from_dict(raw: dict[str, Any], source: str = "", base_dir: Path | No
         raise ConfigError(f"{where}{exc}") from None
 
 
+@cache
+def default_tables() -> dict[str, Any]:
+    """The tables of the ``default`` scenario, which a mission file that leaves a table out
+    takes whole (its ``[gp]`` and ``[planner]`` above all)."""
+    text = (files("auvsampler") / "scenarios" / "default.toml").read_text(encoding="utf-8")
+    return {key: value for key, value in tomllib.loads(text).items()
+            if isinstance(value, dict)}
+
+
 def _mission_from_dict(raw: dict[str, Any], source: str, base_dir: Path | None) -> MissionConfig:
-    unknown = unknown_keys(raw) if isinstance(raw, dict) else []
+    if not isinstance(raw, dict):
+        raise ConfigError(f"a mission must be a table of keys, got {raw!r}")
+    unknown = unknown_keys(raw)
     if unknown:
         raise ConfigError(unknown_keys_message(unknown))
-    top = TableReader(raw, "", TOP_KEYS)
-    grid = read_grid(raw.get("grid"))
-    data_t = TableReader(raw.get("data"), "data", TABLE_KEYS["data"])
-    prior_raw = raw.get("prior", "model-mean")
-    if isinstance(prior_raw, dict):
-        prior_t = TableReader(prior_raw, "prior", TABLE_KEYS["prior"])
-        prior = prior_t.text("kind", "model-mean", PRIOR_KINDS)
-    else:
-        prior = top.text("prior", "model-mean", PRIOR_KINDS)
-    truth_t = TableReader(raw.get("truth"), "truth", TABLE_KEYS["truth"])
-    truth = TruthConfig(
-        time=truth_t.text("time", "last"),
-        sampling=truth_t.text("sampling", "static", TRUTH_SAMPLING),
-        start=truth_t.text("start", "first"),
-        file=optional_text(truth_t, "file"),
-        displace_m=read_displacement(truth_t.table.get("displace_m", [0.0, 0.0])),
-    )
-    truth.time_posix_s()
-    truth.start_posix_s()
-    data = DataConfig(data_t.text("file", "embedded"), optional_text(data_t, "prior_until"))
-    data.prior_until_posix_s()
-    sensor_t = TableReader(raw.get("sensor"), "sensor", TABLE_KEYS["sensor"])
-    sensor = SensorConfig(
-        sample_interval_s=sensor_t.number("sample_interval_s", 1.0, positive=True),
-        noise_sd_c=sensor_t.number("noise_sd_c", 0.0, minimum=0.0),
-        qc=sensor_t.flag("qc", True),
-        faults=read_sensor_faults(sensor_t.table.get("faults")),
-    )
-    try:
-        gp = GPConfig.from_dict(dict(raw.get("gp") or {}))
-    except ValueError as exc:
-        raise ConfigError(str(exc) if "gp" in str(exc) else f"gp: {exc}") from exc
-    planner_table = raw.get("planner") or {}
+    doc = {**copy.deepcopy({k: v for k, v in default_tables().items() if k not in raw}), **raw}
+    header = TABLES[""]
+    top = read_settings(header, {k: doc[k] for k in table_keys(header) if k in doc},
+                        "", defaults={"name": Path(source).stem if source else "mission"})
+    grid = read_grid(doc.get("grid"))
+    truth = read_settings(TABLES["truth"], doc.get("truth"), "truth")
+    data = read_settings(TABLES["data"], doc.get("data"), "data")
+    sensor = read_settings(TABLES["sensor"], doc.get("sensor"), "sensor")
+    gp = GPConfig.from_dict(dict(doc.get("gp") or {}))
+    planner_table = doc.get("planner") or {}
     if not isinstance(planner_table, dict):
         raise ConfigError(f"planner must be a table, got {planner_table!r}")
-    try:
-        PlannerConfig.from_dict(dict(planner_table))
-    except ValueError as exc:
-        raise ConfigError(str(exc)) from exc
-    comm_t = TableReader(raw.get("communication"), "communication", TABLE_KEYS["communication"])
-    comm = CommunicationConfig(
-        mode=comm_t.text("mode", "perfect", COMM_MODES),
-        loss_probability=comm_t.number("loss_probability", 0.0, minimum=0.0, maximum=1.0),
-        latency_s=comm_t.number("latency_s", 0.0, minimum=0.0),
-        range_m=comm_t.number("range_m", math.inf, positive=True, allow_inf=True),
-        bytes_per_s=comm_t.number("bytes_per_s", math.inf, positive=True, allow_inf=True),
-        surfacing_interval_s=comm_t.number("surfacing_interval_s", 0.0, minimum=0.0),
-        bytes_per_cell=comm_t.integer("bytes_per_cell", 8, minimum=1),
-        relay=comm_t.flag("relay", True),
-        relay_after_periods=comm_t.number("relay_after_periods", 3.0, positive=True),
-        **read_fleet_key(comm_t, base_dir),
-    )
-    out_t = TableReader(raw.get("output"), "output", TABLE_KEYS["output"])
-    output = OutputConfig(
-        metrics_interval_s=out_t.number("metrics_interval_s", 600.0, positive=True),
-        snapshot_interval_s=out_t.number("snapshot_interval_s", 1800.0, positive=True),
-        track_interval_s=out_t.number("track_interval_s", 10.0, positive=True),
-    )
-    metrics = read_metrics(raw.get("metrics"))
-    vehicles_raw = raw.get("vehicles")
+    PlannerConfig.from_dict(dict(planner_table))
+    comm = read_communication(doc.get("communication"), base_dir)
+    output = read_settings(TABLES["output"], doc.get("output"), "output")
+    metrics = read_settings(TABLES["metrics"], doc.get("metrics"), "metrics")
+    vehicles_raw = doc.get("vehicles")
     if not isinstance(vehicles_raw, list) or not vehicles_raw:
         raise ConfigError("vehicles must be a non-empty array of [[vehicles]] tables")
     vehicles = tuple(read_vehicle(v, i, grid) for i, v in enumerate(vehicles_raw))
     names = [v.name for v in vehicles]
     if len(set(names)) != len(names):
         raise ConfigError(f"vehicles have repeated names: {names}")
-    seed = top.integer("seed", 0, minimum=0)
     mission = MissionConfig(
-        name=top.text("name", Path(source).stem if source else "mission"),
-        description=top.text("description", ""),
-        seed=seed,
-        duration_h=top.number("duration_h", 13.0, positive=True),
+        name=top.name,
+        description=top.description,
+        seed=top.seed,
+        duration_h=top.duration_h,
         data=data,
         grid=grid,
-        prior=prior,
+        prior=top.prior,
         truth=truth,
         sensor=sensor,
         gp=gp,
@@ -294,72 +252,50 @@ def load_mission(path: str | Path) -> MissionConfig:
     return mission_from_dict(raw, source=str(p), base_dir=p.parent.resolve())
 
 
+def mission_to_dict(mission: MissionConfig) -> dict[str, Any]:
+    """The mission as a TOML-ready document, with every default filled in (the resolved config):
+    each table written by its fields (:func:`~auvsampler.settings.settings_dict`), paths
+    absolute, each vehicle's planner resolved."""
+    vehicles = []
+    for v in mission.vehicles:
+        entry = settings_dict(v)
+        entry["planner"] = mission.planner_config(v).to_dict()
+        vehicles.append(entry)
+    grid = settings_dict(mission.grid)
+    if mission.grid.depths_m == (mission.grid.depth_m,):
+        del grid["depths_m"]  # one layer: the file says it with depth_m alone
+    truth = settings_dict(mission.truth)
+    if mission.truth.file is not None:
+        truth["file"] = str(mission.truth_path())
+    if not mission.truth.displaced:
+        del truth["displace_m"]
+    data = settings_dict(mission.data)
+    data["file"] = str(mission.data_path())
+    return {
+        "name": mission.name,
+        "description": mission.description,
+        "seed": mission.seed,
+        "duration_h": mission.duration_h,
+        "data": data,
+        "grid": grid,
+        "prior": mission.prior,
+        "truth": truth,
+        "sensor": settings_dict(mission.sensor),
+        "gp": settings_dict(mission.gp),
+        "planner": _drop_none(mission.planner),
+        "communication": settings_dict(mission.communication),
+        "output": settings_dict(mission.output),
+        "metrics": settings_dict(mission.metrics),
+        "vehicles": vehicles,
+    }
+
+
 def _drop_none(value: Any) -> Any:
     if isinstance(value, dict):
         return {k: _drop_none(v) for k, v in value.items() if v is not None}
     if isinstance(value, list | tuple):
         return [_drop_none(v) for v in value if v is not None]
     return value
-
-
-def mission_to_dict(mission: MissionConfig) -> dict[str, Any]:
-    """The mission as a TOML-ready document, with every default filled in (the resolved config)."""
-    vehicles = []
-    for v in mission.vehicles:
-        entry: dict[str, Any] = {
-            "name": v.name,
-            "start_cell": list(v.start_cell),
-            "speed_m_s": v.speed_m_s,
-            "depth_m": v.depth_m,
-            "max_pitch_deg": v.max_pitch_deg,
-            "start_time_s": v.start_time_s,
-        }
-        if v.first_waypoint is not None:
-            entry["first_waypoint"] = list(v.first_waypoint)
-        if v.preplanned is not None:
-            entry["preplanned"] = v.preplanned
-        if v.lawnmower_depth != "layer":
-            entry["lawnmower_depth"] = v.lawnmower_depth
-        entry["planner"] = mission.planner_config(v).to_dict()
-        vehicles.append(entry)
-    grid = asdict(mission.grid)
-    if grid["centre"] != "centre":
-        grid["centre"] = list(grid["centre"])
-    if mission.grid.depths_m == (mission.grid.depth_m,):
-        del grid["depths_m"]  # one layer: the file says it with depth_m alone
-    else:
-        grid["depths_m"] = list(grid["depths_m"])
-    doc = {
-        "name": mission.name,
-        "description": mission.description,
-        "seed": mission.seed,
-        "duration_h": mission.duration_h,
-        "data": {"file": str(mission.data_path()), "prior_until": mission.data.prior_until},
-        "grid": grid,
-        "prior": mission.prior,
-        "truth": _truth_table(mission),
-        "sensor": asdict(mission.sensor),
-        "gp": asdict(mission.gp),
-        "planner": mission.planner,
-        "communication": {k: v for k, v in asdict(mission.communication).items()
-                          if k != "fleet_key"},
-        "output": asdict(mission.output),
-        "metrics": asdict(mission.metrics),
-        "vehicles": vehicles,
-    }
-    return _drop_none(doc)
-
-
-def _truth_table(mission: MissionConfig) -> dict[str, Any]:
-    """The resolved ``[truth]`` table: the file's absolute path, the displacement as a list
-    (left out when the water is not moved)."""
-    table = asdict(mission.truth)
-    table["file"] = None if mission.truth.file is None else str(mission.truth_path())
-    if mission.truth.displaced:
-        table["displace_m"] = list(mission.truth.displace_m)
-    else:
-        del table["displace_m"]
-    return table
 
 
 def mission_to_toml(mission: MissionConfig) -> str:

@@ -23,17 +23,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from auvsampler.settings import check_settings, setting
+
 
 @dataclass(frozen=True)
 class SensorFaults:
     """``[sensor] faults``: what the sensor does wrong (all off by default)."""
 
-    spike_rate: float = 0.0
-    spike_size_c: float = 2.0
-    stuck_s: float = 0.0
-    stuck_start_s: float | None = None
-    dropout_rate: float = 0.0
-    drift_c_per_h: float = 0.0
+    spike_rate: float = setting(0.0, minimum=0, maximum=1, unit="of the samples",
+                                doc="Samples that get +-spike_size_c added (the sign drawn).")
+    spike_size_c: float = setting(2.0, minimum=0, doc="The size of a spike.")
+    stuck_s: float = setting(0.0, minimum=0, doc="""One stuck period this long: every sample in
+        it repeats the value the sensor gave when it stuck.""")
+    stuck_start_s: float | None = setting(None, minimum=0, default_doc="drawn in the mission",
+                                          doc="Mission time the stuck period starts at.")
+    dropout_rate: float = setting(0.0, minimum=0, maximum=1, unit="of the samples",
+                                  doc="Samples without a value (NaN).")
+    drift_c_per_h: float = setting(0.0, doc="A slow drift added to every value.")
+
+    def __post_init__(self) -> None:
+        check_settings(self, "sensor.faults")
 
     @property
     def any(self) -> bool:

@@ -69,3 +69,8 @@ def dumps(document: Mapping[str, Any]) -> str:
     lines: list[str] = []
     _emit(lines, [], document)
     return "\n".join(lines).strip() + "\n"
+
+
+def toml_value(value: Any) -> str:
+    """One value as TOML writes it (``inf``, ``"text"``, ``[1, 2]``, ``{}``)."""
+    return _value(value)
