@@ -14,7 +14,7 @@ from auvsampler.imc.followref import (
     FollowReferenceManeuver,
     FollowRefParams,
 )
-from auvsampler.imc.kinematics import Kinematics, MotionCommand, SimClock, VehicleLimits
+from auvsampler.imc.kinematics import AcceleratedClock, Kinematics, MotionCommand, VehicleLimits
 from auvsampler.imc.messages import build_reference, displace_deg, distance_m
 
 ST = imcpy.FollowRefState.StateEnum
@@ -195,23 +195,23 @@ def test_kinematics_speed_limit_and_vertical_rate():
 
 
 def test_sim_clock_runs_k_times_faster():
-    clock = SimClock(40.0, start_s=1000.0)
+    clock = AcceleratedClock(40.0, start_s=1000.0)
     t0 = clock.now()
     time.sleep(0.05)
     assert clock.now() - t0 == pytest.approx(40 * 0.05, rel=0.5)
     assert clock.wall_to_sim(2.0) == 80.0
     with pytest.raises(ValueError, match="speed factor"):
-        SimClock(0.0)
+        AcceleratedClock(0.0)
 
 
 def test_anchored_sim_clocks_agree_and_a_restarted_one_carries_on():
     anchor = time.time() - 10.0
-    first = SimClock(50.0, anchor_s=anchor)
+    first = AcceleratedClock(50.0, anchor_s=anchor)
     time.sleep(0.05)
-    again = SimClock(50.0, anchor_s=anchor)  # a vehicle-sim started again
+    again = AcceleratedClock(50.0, anchor_s=anchor)  # a vehicle-sim started again
     assert again.now() == pytest.approx(first.now(), abs=0.5)
     assert first.now() == pytest.approx(anchor + 50.0 * (time.time() - anchor), abs=0.5)
     with pytest.raises(ValueError, match="not a past POSIX time"):
-        SimClock(50.0, anchor_s=time.time() + 100.0)
+        AcceleratedClock(50.0, anchor_s=time.time() + 100.0)
     with pytest.raises(ValueError, match="not both"):
-        SimClock(50.0, start_s=0.0, anchor_s=anchor)
+        AcceleratedClock(50.0, start_s=0.0, anchor_s=anchor)

@@ -16,7 +16,7 @@ from test_actor_e2e import Sims, assert_no_plan_trouble, start_actors
 
 from auvsampler import default_data_file
 from auvsampler.agent.core import DecisionCore
-from auvsampler.agent.core_state import DepthPlan
+from auvsampler.depth_profile import DepthPlan
 from auvsampler.drive.actor_settings import log_file
 from auvsampler.drive.replay import logged_decisions, replay_decisions
 from auvsampler.drive.simulated import run_mission
@@ -135,14 +135,14 @@ def test_a_densely_sampled_layer_is_not_chosen_over_an_unsampled_one(dense):
                            yoyo_gain_factor=3.0)
     start_depth = GRID.depths_m[dense]  # the tie-break would keep the vehicle there
     plan = chooser.choose(_gp(dense), np.zeros(GRID.shape, bool), (0, 0), (0, 4), start_depth)
-    assert plan.yoyo_m is None and plan.depth_m != GRID.depths_m[dense]
+    assert plan.plan.yoyo_m is None and plan.plan.depth_m != GRID.depths_m[dense]
     # by default the plan that scores best: the yo-yo, which passes the unsampled layers too
     default = DepthChooser(GRID, VarianceReductionObjective(NOISE), "adaptive", 15.0)
     assert default.choose(_gp(dense), np.zeros(GRID.shape, bool), (0, 0), (0, 4),
-                          start_depth).yoyo_m == (0.5, 8.0)
+                          start_depth).plan.yoyo_m == (0.5, 8.0)
     plans = chooser.plans((0, 0), (0, 4), start_depth)
-    assert [p.yoyo_m is None for p in plans] == [True, True, True, False]
-    assert plans[0].depth_m == start_depth  # first in the tie-break: where the vehicle is
+    assert [p.plan.yoyo_m is None for p in plans] == [True, True, True, False]
+    assert plans[0].plan.depth_m == start_depth  # first in the tie-break: where the vehicle is
 
 
 def test_the_yoyo_is_flown_when_it_scores_the_factor_over_the_best_layer():
@@ -150,10 +150,11 @@ def test_the_yoyo_is_flown_when_it_scores_the_factor_over_the_best_layer():
     eager = DepthChooser(GRID, VarianceReductionObjective(NOISE), "adaptive", 15.0,
                          yoyo_gain_factor=1.0)
     plan = eager.choose(gp, np.zeros(GRID.shape, bool), (0, 0), (0, 4), 0.5)
-    assert plan.yoyo_m == (0.5, 8.0) and set(plan.layers) == {0, 1, 2}
+    assert plan.plan.yoyo_m == (0.5, 8.0) and set(plan.layers) == {0, 1, 2}
     reluctant = DepthChooser(GRID, VarianceReductionObjective(NOISE), "adaptive", 15.0,
                              yoyo_gain_factor=100.0)
-    assert reluctant.choose(gp, np.zeros(GRID.shape, bool), (0, 0), (0, 4), 0.5).yoyo_m is None
+    assert reluctant.choose(gp, np.zeros(GRID.shape, bool), (0, 0), (0, 4),
+                            0.5).plan.yoyo_m is None
 
 
 def test_a_leg_over_shallow_water_keeps_above_the_bottom():
@@ -162,7 +163,7 @@ def test_a_leg_over_shallow_water_keeps_above_the_bottom():
     grid = GRID.with_land(layer_land=layer_land)
     chooser = DepthChooser(grid, VarianceReductionObjective(NOISE), "yoyo", 15.0)
     (plan,) = chooser.plans((0, 0), (0, 4), 0.5)
-    assert plan.yoyo_m == (0.5, 3.0) and 2 not in plan.layers
+    assert plan.plan.yoyo_m == (0.5, 3.0) and 2 not in plan.layers
 
 
 def test_the_greedy_planner_gives_its_leg_a_depth_plan():
@@ -171,14 +172,16 @@ def test_the_greedy_planner_gives_its_leg_a_depth_plan():
     state = PlannerState(cell=(0, 0), model=_gp(0), visited=np.zeros(GRID.shape, bool),
                          iteration=0, depth_m=0.5)
     decision = planner.decide(state)
-    assert decision.waypoint is not None and decision.yoyo_m == (0.5, 8.0)
+    plan = decision.depth_plan
+    assert decision.waypoint is not None and plan is not None and plan.yoyo_m == (0.5, 8.0)
     core = DecisionCore(name="v", grid=GRID, model=_gp(0), planner=planner, depth_m=0.5,
                         speed_m_s=1.6, noise_var_c2=NOISE, start_cell=(0, 0))
     wp = core.start(0.0)
-    assert wp is not None and (wp.depth_m, wp.yoyo_m) == (decision.depth_m, decision.yoyo_m)
+    assert wp is not None and (wp.depth_m, wp.yoyo_m) == (plan.depth_m, plan.yoyo_m)
     holding = build_planner(PlannerConfig(planner="greedy", objective="variance_reduction",
                                           noise_var_c2=NOISE, yoyo_gain_factor=3.0), GRID, 0, 1)
-    held = holding.decide(state)
+    held = holding.decide(state).depth_plan
+    assert held is not None
     assert held.yoyo_m is None and held.depth_m in GRID.depths_m[1:]  # not the sampled layer
     core = DecisionCore(name="v", grid=GRID, model=_gp(0), planner=holding, depth_m=0.5,
                         speed_m_s=1.6, noise_var_c2=NOISE, start_cell=(0, 0))

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import overload
+from typing import Any, overload
 
 import numpy as np
 
@@ -24,6 +24,33 @@ DEFAULT_MAX_PITCH_DEG = 15.0
 def vertical_speed_m_s(speed_m_s: float, max_pitch_deg: float) -> float:
     """The fastest climb or dive of a vehicle at ``speed_m_s`` pitched ``max_pitch_deg``."""
     return float(speed_m_s) * math.sin(math.radians(max_pitch_deg))
+
+
+@dataclass(frozen=True)
+class DepthPlan:
+    """How a leg is flown in depth: hold ``depth_m``, or a yo-yo ``yoyo_m`` (shallow, deep)
+    ending at ``end_depth_m`` (where the next leg's plan starts; None: ``depth_m``)."""
+
+    depth_m: float
+    yoyo_m: tuple[float, float] | None = None
+    end_depth_m: float | None = None
+
+    def record(self) -> dict[str, Any]:
+        """The plan as a log record's fields."""
+        return {"depth_m": self.depth_m,
+                "yoyo_m": None if self.yoyo_m is None else list(self.yoyo_m),
+                "end_depth_m": self.end_depth_m}
+
+    @classmethod
+    def from_record(cls, rec: dict[str, Any]) -> DepthPlan | None:
+        """The plan a log record holds (None: a record without one)."""
+        if rec.get("depth_m") is None:
+            return None
+        yoyo = rec.get("yoyo_m")
+        end = rec.get("end_depth_m")
+        return cls(float(rec["depth_m"]),
+                   None if yoyo is None else (float(yoyo[0]), float(yoyo[1])),
+                   None if end is None else float(end))
 
 
 @dataclass(frozen=True)

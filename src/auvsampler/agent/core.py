@@ -24,12 +24,12 @@ import numpy as np
 from auvsampler.agent.aggregation import CellAggregator, ClosedCell
 from auvsampler.agent.core_state import (
     CoreStats,
-    DepthPlan,
     PeerState,
     Waypoint,
     decision_record,
 )
 from auvsampler.agent.layer_filing import PriorShiftFiling
+from auvsampler.depth_profile import DepthPlan
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.model import MapModel, Observation
 from auvsampler.planner import Decision, Planner, PlannerState
@@ -413,8 +413,8 @@ class DecisionCore:
         """The waypoint at ``cell`` with the decision's depth plan, or ``plan`` (neither: the
         route's yo-yo, or hold ``depth_m``)."""
         lat, lon = self.grid.cell_centre_latlon(cell)
-        if decision is not None and decision.depth_m is not None:
-            plan = DepthPlan(float(decision.depth_m), decision.yoyo_m, decision.end_depth_m)
+        if decision is not None and decision.depth_plan is not None:
+            plan = decision.depth_plan
         if plan is None:
             plan = DepthPlan(self.depth_m, self.route_yoyo_m)
         self._leg_end_depth_m = plan.depth_m if plan.end_depth_m is None else plan.end_depth_m

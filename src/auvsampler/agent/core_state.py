@@ -26,33 +26,6 @@ class Waypoint:
     yoyo_m: tuple[float, float] | None = None
 
 
-@dataclass(frozen=True)
-class DepthPlan:
-    """How a leg is flown in depth: hold ``depth_m``, or a yo-yo ``yoyo_m`` (shallow, deep)
-    ending at ``end_depth_m`` (where the next leg's plan starts)."""
-
-    depth_m: float
-    yoyo_m: tuple[float, float] | None = None
-    end_depth_m: float | None = None
-
-    def record(self) -> dict[str, Any]:
-        """The plan as a log record's fields."""
-        return {"depth_m": self.depth_m,
-                "yoyo_m": None if self.yoyo_m is None else list(self.yoyo_m),
-                "end_depth_m": self.end_depth_m}
-
-    @classmethod
-    def from_record(cls, rec: dict[str, Any]) -> DepthPlan | None:
-        """The plan a log record holds (None: a record without one)."""
-        if rec.get("depth_m") is None:
-            return None
-        yoyo = rec.get("yoyo_m")
-        end = rec.get("end_depth_m")
-        return cls(float(rec["depth_m"]),
-                   None if yoyo is None else (float(yoyo[0]), float(yoyo[1])),
-                   None if end is None else float(end))
-
-
 @dataclass
 class PeerState:
     """What this vehicle last heard from one peer."""
@@ -89,9 +62,10 @@ def decision_record(time_s: float, vehicle: str, iteration: int, cell: Cell,
             waypoint=None if decision.waypoint is None else list(decision.waypoint),
             target=None if decision.target is None else list(decision.target),
             stop_reason=decision.stop_reason, score=decision.score, notes=list(decision.notes))
-        if decision.depth_m is not None:
-            record["depth_m"] = decision.depth_m
-        if decision.yoyo_m is not None:
-            record["yoyo_m"] = list(decision.yoyo_m)
+        plan = decision.depth_plan
+        if plan is not None:
+            record["depth_m"] = plan.depth_m
+            if plan.yoyo_m is not None:
+                record["yoyo_m"] = list(plan.yoyo_m)
     record.update(extra)
     return record

@@ -23,10 +23,11 @@ from imcpy.decorators import Subscribe
 
 from auvsampler.imc.followref_session import FollowRefSession
 from auvsampler.imc.link_config import LinkConfig
-from auvsampler.imc.messages import ANY_ENTITY, BROADCAST_ID, Position
+from auvsampler.imc.messages import ANY_ENTITY, BROADCAST_ID
 from auvsampler.imc.vehicle_link import VehicleLink
 from auvsampler.mission.links import LinkModel
 from auvsampler.mission.runner import MissionRunner
+from auvsampler.motion import Position
 from auvsampler.vehicles.imc.carrier import ImcCarrier
 from auvsampler.vehicles.imc.timing import MissionClock, SampleTimer
 from auvsampler.vehicles.imc.vehicle import ImcVehicle

@@ -168,5 +168,5 @@ def mission_start(setup: MissionSetup, vsettings: VehicleSettings, state: Resume
     if state is not None and state.samples:
         next_sample = float(state.samples[-1]["t"]) + interval
     timer = SampleTimer(interval, max_gap_s=max(30.0, clock_rate * MAX_FIX_GAP_WALL_S),
-                        max_speed_m_s=max(5.0, 3 * speed_m_s), next_s=next_sample)
+                        speed_m_s=speed_m_s, next_s=next_sample)
     return MissionStart(clock, t, next_metrics, next_snapshot, timer)

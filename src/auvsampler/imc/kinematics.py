@@ -18,7 +18,7 @@ from imcpy.coordinates import WGS84
 from auvsampler.depth_profile import vertical_speed_m_s
 
 
-class SimClock:
+class AcceleratedClock:
     """Epoch seconds running `speed_factor` times faster than the wall clock.
 
     It starts at ``start_s`` (default: now). With ``anchor_s`` instead, it reads ``anchor_s`` at

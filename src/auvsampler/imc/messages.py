@@ -9,10 +9,11 @@ from __future__ import annotations
 import math
 import time
 import zlib
-from dataclasses import dataclass
 
 import imcpy
 from imcpy.coordinates import WGS84, toWGS84
+
+from auvsampler.motion import Position
 
 BROADCAST_ID = 0xFFFF
 """IMC address meaning "any system"."""
@@ -78,22 +79,9 @@ def check_lat_lon(lat_deg: float, lon_deg: float) -> None:
         raise ValueError(f"longitude {lon_deg!r} deg outside [-180, 180]")
 
 
-@dataclass(frozen=True)
-class Position:
-    """A vehicle position read from an EstimatedState."""
-
-    lat_deg: float
-    lon_deg: float
-    depth_m: float
-    height_m: float
-    heading_deg: float
-    speed_m_s: float
-    time_s: float
-    """The message's timestamp (the vehicle's clock, seconds since the epoch)."""
-
-
 def position_from_estimated_state(msg: imcpy.EstimatedState) -> Position:
-    """Absolute position of an EstimatedState (reference lat/lon plus x/y/z offsets)."""
+    """Absolute position of an EstimatedState (reference lat/lon plus x/y/z offsets), at the
+    message's timestamp (the vehicle's clock, seconds since the epoch)."""
     lat_rad, lon_rad, hae_m = toWGS84(msg)
     speed = math.hypot(msg.vx, msg.vy)
     depth = msg.depth if msg.depth >= 0 else msg.z

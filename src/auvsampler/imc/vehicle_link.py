@@ -24,7 +24,6 @@ from auvsampler.imc.link_config import ENTITY_DAEMON, ENTITY_MAIN, LinkConfig
 from auvsampler.imc.messages import (
     ANY_ENTITY,
     BROADCAST_ID,
-    Position,
     build_gps_fix,
     build_plan_stop,
     build_reference,
@@ -32,6 +31,7 @@ from auvsampler.imc.messages import (
     position_from_estimated_state,
 )
 from auvsampler.imc.node import LoopbackActor
+from auvsampler.motion import Position
 
 logger = logging.getLogger("auvsampler.imc")
 

@@ -25,7 +25,7 @@ from imcpy.decorators import Subscribe
 from imcpy.node import IMCNode
 
 from auvsampler.imc.followref import FollowRefParams
-from auvsampler.imc.kinematics import Kinematics, SimClock, VehicleLimits
+from auvsampler.imc.kinematics import AcceleratedClock, Kinematics, VehicleLimits
 from auvsampler.imc.link_config import DUNE_DISCOVERY_PORTS, ENTITY_DAEMON, LinkConfig
 from auvsampler.imc.messages import (
     BROADCAST_ID,
@@ -63,8 +63,8 @@ class VehicleSimConfig:
     lon_deg: float = DUNE_DEFAULT_POSITION_DEG[1]
     speed_factor: float = 1.0
     clock_anchor_s: float | None = None
-    """POSIX time at which the simulated clock reads wall time (see SimClock); None: it starts
-    at the wall time the vehicle starts."""
+    """POSIX time at which the simulated clock reads wall time (see AcceleratedClock); None: it
+    starts at the wall time the vehicle starts."""
     host: str = "127.0.0.1"
     imc_port: int | None = None
     """None: first free of 6002-6030 (DUNE's 'Local Port' and its fallback)."""
@@ -110,7 +110,7 @@ class VehicleSim(LoopbackActor):
         self.sim_config = config or VehicleSimConfig()
         super().__init__(self.sim_config.link_config())
         self.entities = dict(ENTITIES)
-        self.sim_clock = SimClock(self.sim_config.speed_factor,
+        self.sim_clock = AcceleratedClock(self.sim_config.speed_factor,
                                   anchor_s=self.sim_config.clock_anchor_s)
         self.kinematics = Kinematics(self.sim_config.lat_deg, self.sim_config.lon_deg,
                                      self.sim_config.limits)

@@ -22,7 +22,7 @@ from auvsampler.imc.followref import (
     FollowRefParams,
     ManeuverEvent,
 )
-from auvsampler.imc.kinematics import Kinematics, MotionCommand, SimClock
+from auvsampler.imc.kinematics import AcceleratedClock, Kinematics, MotionCommand
 from auvsampler.imc.messages import BROADCAST_ID
 
 logger = logging.getLogger("auvsampler.vehicle_sim")
@@ -52,7 +52,7 @@ class _Request:
 class PlanEngine:
     """Plans of one simulated vehicle: at most one FollowReference plan runs at a time."""
 
-    def __init__(self, system_name: str, clock: SimClock, kinematics: Kinematics,
+    def __init__(self, system_name: str, clock: AcceleratedClock, kinematics: Kinematics,
                  followref: FollowRefParams, emit: Emit) -> None:
         self.system_name = system_name
         self.sim_clock = clock

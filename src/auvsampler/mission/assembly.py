@@ -19,9 +19,9 @@ import numpy as np
 
 from auvsampler.agent.aggregation import ClosedCell
 from auvsampler.agent.core import DecisionCore
-from auvsampler.agent.core_state import DepthPlan
 from auvsampler.agent.layer_filing import PriorShiftFiling
 from auvsampler.agent.plausible import PlausibleRange
+from auvsampler.depth_profile import DepthPlan
 from auvsampler.gp.fit import FitResult
 from auvsampler.gp.model_factory import ModelBuilder, model_builder, resolve_fit
 from auvsampler.grid import Cell, MissionGrid

@@ -11,7 +11,6 @@ again. Not thread-safe: an actor calls it from one worker thread only.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -31,20 +30,7 @@ from auvsampler.mission.assembly import (
 from auvsampler.mission.ports import Recorder, Sensor, Vehicle
 from auvsampler.mission.sensor_faults import FaultInjector
 from auvsampler.model import Observation
-
-JUMP_SLACK_M = 50.0
-"""A fix further than 3x the distance the vehicle can cover since the last one, plus this, is a
-jump (the vehicle was placed or rebooted): no distance travelled is counted for it."""
-
-
-@dataclass
-class Position:
-    """The vehicle's last reported position."""
-
-    time_s: float
-    lat_deg: float
-    lon_deg: float
-    depth_m: float
+from auvsampler.motion import Position, jumped
 
 
 class VehicleRunner:
@@ -105,24 +91,24 @@ class VehicleRunner:
 
     def fix(self, t: float, lat_deg: float, lon_deg: float, depth_m: float) -> None:
         """A position fix; every ``track_interval_s`` it becomes a track point (distance)."""
-        self.position = Position(t, lat_deg, lon_deg, depth_m)
+        self.position = Position(lat_deg, lon_deg, depth_m, t)
         if (t < self.settings.start_time_s - 1e-9 or self.stop_reason is not None
                 or t + 1e-9 < self._next_track_s):
             return
         dt = self.track_interval_s
-        jumped = False
+        jump = False
         e1, n1 = self.setup.grid.latlon_to_east_north_m(lat_deg, lon_deg)
         if self._last_track is not None:
             t0, e0, n0 = self._last_track
             moved = math.hypot(float(e1) - e0, float(n1) - n0)
-            limit = 3.0 * max(t - t0, dt) * max(self.settings.speed_m_s, 1.0) + JUMP_SLACK_M
-            jumped = moved > limit
+            # a jump (placed or rebooted): no distance travelled is counted for it
+            jump = jumped(moved, max(t - t0, dt), self.settings.speed_m_s)
         self._last_track = (t, float(e1), float(n1))
-        if not jumped and self.setup.grid.cell_of_latlon(lat_deg, lon_deg) is not None:
+        if not jump and self.setup.grid.cell_of_latlon(lat_deg, lon_deg) is not None:
             self.good_position = (lat_deg, lon_deg)
         self._next_track_s = (math.floor(t / dt + 1e-9) + 1) * dt
-        self.core.add_position(t, lat_deg, lon_deg, travelled=not jumped)
-        self.recorder.track(t, lat_deg, lon_deg, self.core.distance_m, jumped=jumped,
+        self.core.add_position(t, lat_deg, lon_deg, travelled=not jump)
+        self.recorder.track(t, lat_deg, lon_deg, self.core.distance_m, jumped=jump,
                             depth_m=depth_m)
 
     def resume_track(self, t: float, lat_deg: float, lon_deg: float) -> None:

@@ -34,7 +34,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from auvsampler.depth_profile import LegProfile, leg_profile
+from auvsampler.depth_profile import DepthPlan, LegProfile, leg_profile
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.model import FieldModel
 from auvsampler.planner.objectives import (
@@ -69,14 +69,12 @@ def column_mean(values: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class DepthPlan:
-    """One way to fly a leg: hold ``depth_m`` or, with ``yoyo_m``, a yo-yo between two depths;
-    ``cells``/``layers`` are the 3-D cells its track passes, ``gain`` its objective value."""
+class DepthOption:
+    """One way to fly a leg, a candidate: its depth ``plan``, the 3-D cells
+    (``cells``/``layers``) its track passes, and ``gain``, its objective value."""
 
     label: str
-    depth_m: float
-    yoyo_m: tuple[float, float] | None
-    end_depth_m: float
+    plan: DepthPlan
     cells: tuple[Cell, ...]
     layers: tuple[int, ...]
     gain: float = 0.0
@@ -104,7 +102,7 @@ class DepthChooser:
         slope = math.sin(math.radians(self.max_pitch_deg))
         self._step_m = min(grid.cell_size_m / 4.0, float(gaps.min()) / slope / 2.0)
 
-    def plans(self, start: Cell, end: Cell, start_depth_m: float) -> list[DepthPlan]:
+    def plans(self, start: Cell, end: Cell, start_depth_m: float) -> list[DepthOption]:
         """The leg's candidate plans, in tie-break order (the layer of ``start_depth_m``
         first, the other layers shallow to deep, the yo-yo last)."""
         track, s_m = self._track(start, end)
@@ -127,7 +125,7 @@ class DepthChooser:
         return out
 
     def choose(self, model: FieldModel, visited: np.ndarray, start: Cell, end: Cell,
-               start_depth_m: float) -> DepthPlan:
+               start_depth_m: float) -> DepthOption:
         """The plan of the leg from ``start`` to ``end``: the best held layer (first of equals)
         unless the yo-yo scores ``yoyo_gain_factor`` times as much."""
         plans = self.plans(start, end, start_depth_m)
@@ -135,8 +133,8 @@ class DepthChooser:
             return plans[0]
         scored = [replace(p, gain=g)
                   for p, g in zip(plans, self._gains(model, visited, plans), strict=True)]
-        holds = [p for p in scored if p.yoyo_m is None]
-        yoyo = [p for p in scored if p.yoyo_m is not None]
+        holds = [p for p in scored if p.plan.yoyo_m is None]
+        yoyo = [p for p in scored if p.plan.yoyo_m is not None]
         best = holds[0]
         for p in holds[1:]:
             if p.gain > best.gain * (1.0 + 1e-9) + 1e-300:
@@ -162,17 +160,17 @@ class DepthChooser:
         return np.stack([ix, iy], axis=1), f * length_m
 
     def _plan(self, label: str, depth_m: float, yoyo_m: tuple[float, float] | None,
-              profile: LegProfile, track: np.ndarray, s_m: np.ndarray) -> DepthPlan:
+              profile: LegProfile, track: np.ndarray, s_m: np.ndarray) -> DepthOption:
         layer = np.abs(profile.depth_at(s_m)[:, None] - self.depths_m[None, :]).argmin(axis=1)
         sea = self.grid.layer_ocean[layer, track[:, 0], track[:, 1]]
         pairs = dict.fromkeys(zip(track[sea, 0].tolist(), track[sea, 1].tolist(),
                                   layer[sea].tolist(), strict=True))
         cells = tuple((ix, iy) for ix, iy, _ in pairs)
         layers = tuple(k for _, _, k in pairs)
-        return DepthPlan(label, float(depth_m), yoyo_m, float(profile.end_depth_m), cells,
-                         layers)
+        return DepthOption(label, DepthPlan(float(depth_m), yoyo_m, float(profile.end_depth_m)),
+                           cells, layers)
 
-    def _gains(self, model: FieldModel, visited: np.ndarray, plans: list[DepthPlan]
+    def _gains(self, model: FieldModel, visited: np.ndarray, plans: list[DepthOption]
                ) -> list[float]:
         """The value of each plan on the model as it stands."""
         objective = self.objective
@@ -212,7 +210,7 @@ class DepthPlanning:
         start = (int(state.cell[0]), int(state.cell[1]))
         depth = (self.chooser.grid.depths_m[0] if state.depth_m is None
                  else float(state.depth_m))
-        plan = self.chooser.choose(state.model, state.visited, start, decision.waypoint, depth)
-        return replace(decision, depth_m=plan.depth_m, yoyo_m=plan.yoyo_m,
-                       end_depth_m=plan.end_depth_m,
-                       notes=(*decision.notes, f"depth: {plan.label}"))
+        option = self.chooser.choose(state.model, state.visited, start, decision.waypoint,
+                                     depth)
+        return replace(decision, depth_plan=option.plan,
+                       notes=(*decision.notes, f"depth: {option.label}"))

@@ -7,6 +7,7 @@ from typing import Protocol
 
 import numpy as np
 
+from auvsampler.depth_profile import DepthPlan
 from auvsampler.grid import Cell
 from auvsampler.model import MapModel
 
@@ -47,9 +48,8 @@ class Decision:
     When the planner stops, ``waypoint`` and ``target`` are None, ``path`` is empty and
     ``stop_reason`` says why. ``notes`` lists the constraints that had to be relaxed or inputs
     that were ignored to reach this decision. On a grid of several depth layers the depth
-    plan of the leg to ``waypoint`` (:mod:`auvsampler.planner.depth`): hold ``depth_m``, or
-    with ``yoyo_m`` (shallow, deep) fly a yo-yo; ``end_depth_m`` is where the leg is expected
-    to end. All None: the vehicle holds its own depth.
+    plan of the leg to ``waypoint`` (:mod:`auvsampler.planner.depth`); None: the vehicle holds
+    its own depth.
     """
 
     waypoint: Cell | None
@@ -59,9 +59,7 @@ class Decision:
     score: float | None = None
     planning_time_s: float = 0.0
     notes: tuple[str, ...] = ()
-    depth_m: float | None = None
-    yoyo_m: tuple[float, float] | None = None
-    end_depth_m: float | None = None
+    depth_plan: DepthPlan | None = None
 
 
 class Planner(Protocol):

@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass
 
 from auvsampler.imc.messages import distance_m
+from auvsampler.motion import jumped
 
 
 class MissionClock:
@@ -63,12 +64,12 @@ class SampleTimer:
     """Sample times on the grid ``k * interval_s`` with positions between fixes."""
 
     def __init__(self, interval_s: float, *, max_gap_s: float = 30.0,
-                 max_speed_m_s: float = 5.0, next_s: float | None = None) -> None:
+                 speed_m_s: float = 1.6, next_s: float | None = None) -> None:
         if not interval_s > 0:
             raise ValueError(f"sample interval must be > 0, got {interval_s}")
         self.interval_s = float(interval_s)
         self.max_gap_s = float(max_gap_s)
-        self.max_speed_m_s = float(max_speed_m_s)
+        self.speed_m_s = float(speed_m_s)
         self._next_s = next_s
         self._last: SamplePoint | None = None
 
@@ -92,7 +93,7 @@ class SampleTimer:
             return []
         dt = here.time_s - prev.time_s
         jump = distance_m(prev.lat_deg, prev.lon_deg, here.lat_deg, here.lon_deg)
-        if dt > self.max_gap_s or jump > self.max_speed_m_s * dt + 20.0:
+        if dt > self.max_gap_s or jumped(jump, dt, self.speed_m_s):
             self._next_s = max(self._next_s, self._grid_after(here.time_s, inclusive=True))
             return self._take_at(here)
         self._next_s = max(self._next_s, self._grid_after(prev.time_s, inclusive=False))
