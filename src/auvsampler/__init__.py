@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from auvsampler.runs.xarray_view import RunDatasets
+    from auvsampler.runs import RunDatasets
 
 __version__ = "0.1.0"
 
@@ -26,6 +26,6 @@ def open_run(path: str | Path) -> RunDatasets:
     before runs wrote the netCDF files gets them first. Needs xarray
     (``pip install 'auvsampler[notebook]'``); imported only here.
     """
-    from auvsampler.runs.xarray_view import open_run as _open_run
+    from auvsampler.runs import open_run as _open_run
 
     return _open_run(path)

@@ -144,8 +144,8 @@ def run_single(module: ModuleType, argv: Sequence[str] | None = None,
 
 def _dispatch(prog: str, argv: Sequence[str], run: Callable[[argparse.Namespace], int | None],
               args: argparse.Namespace) -> int:
-    from auvsampler.mission.config import ConfigError
-    from auvsampler.runs.layout import RunFolderError
+    from auvsampler.mission import ConfigError
+    from auvsampler.runs import RunFolderError
     from oceanserver.sinmod import SinmodFormatError
 
     def say(kind: str, message: object) -> None:

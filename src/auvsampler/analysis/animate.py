@@ -33,8 +33,7 @@ from auvsampler.analysis.style import (
     vehicle_colour,
 )
 from auvsampler.analysis.track_maps import TRACK_OUTLINE
-from auvsampler.runs.layout import COMBINED_MODEL
-from auvsampler.runs.reader import RunFolder
+from auvsampler.runs import COMBINED_MODEL, RunFolder
 
 FORMATS = ("gif", "mp4")
 

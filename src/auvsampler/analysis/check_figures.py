@@ -16,8 +16,7 @@ from auvsampler.analysis.plot_data import (
     title_prefix,
 )
 from auvsampler.analysis.style import DEGREE_C, vehicle_colour
-from auvsampler.runs.layout import COMBINED_MODEL
-from auvsampler.runs.reader import RunFolder
+from auvsampler.runs import COMBINED_MODEL, RunFolder
 
 
 def fig_measured(run: RunFolder) -> Figure:

@@ -7,7 +7,7 @@ import warnings
 from pathlib import Path
 from typing import TextIO
 
-from auvsampler.runs.reader import RunFolder
+from auvsampler.runs import RunFolder
 
 
 def open_run(path: str | Path, stream: TextIO | None = None) -> RunFolder:

@@ -17,10 +17,8 @@ from matplotlib.figure import Figure
 from auvsampler.analysis.layer_numbers import layer_numbers
 from auvsampler.analysis.plot_data import is_volume, map_land
 from auvsampler.analysis.style import DEGREE_C
-from auvsampler.mission.metrics import mae_c, time_mean
-from auvsampler.runs.files import Table
-from auvsampler.runs.layout import COMBINED_MODEL
-from auvsampler.runs.reader import RunFolder
+from auvsampler.mission import mae_c, time_mean
+from auvsampler.runs import COMBINED_MODEL, RunFolder, Table
 
 # (row key, column header, format) in table order
 COLUMNS: tuple[tuple[str, str, str], ...] = (
@@ -122,7 +120,7 @@ def truth_label(truth: Any, truth_time_posix_s: float | None = None) -> str:
     water was moved (``samples.nc 2016-01-14T02:00Z +1.5/-0.8 km``)."""
     from pathlib import Path
 
-    from auvsampler.mission.summary import iso_utc
+    from auvsampler.mission import iso_utc
 
     if not isinstance(truth, dict):
         if truth_time_posix_s is None or not math.isfinite(truth_time_posix_s):

@@ -30,10 +30,8 @@ from auvsampler.analysis.plot_data import (
 )
 from auvsampler.analysis.style import DEGREE_C, format_hours, temperature_cmap, vehicle_colour
 from auvsampler.grid import MissionGrid
-from auvsampler.mission.metrics import layer_mae_c
-from auvsampler.runs.files import Table
-from auvsampler.runs.layout import COMBINED_MODEL
-from auvsampler.runs.reader import RunFolder
+from auvsampler.mission import layer_mae_c
+from auvsampler.runs import COMBINED_MODEL, RunFolder, Table
 
 SECTION_COLUMNS = 600
 """Points along the track a section is drawn at (at most)."""

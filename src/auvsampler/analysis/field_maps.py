@@ -36,9 +36,8 @@ from auvsampler.analysis.style import (
     temperature_cmap,
 )
 from auvsampler.analysis.track_maps import draw_tracks
-from auvsampler.mission.metrics import mae_c
-from auvsampler.runs.layout import COMBINED_MODEL
-from auvsampler.runs.reader import RunFolder
+from auvsampler.mission import mae_c
+from auvsampler.runs import COMBINED_MODEL, RunFolder
 
 
 def _model_title(panel: str, time_s: float) -> str:

@@ -33,9 +33,8 @@ from auvsampler.analysis.style import (
     temperature_cmap,
     temperature_norm,
 )
-from auvsampler.mission.metrics import layer_mae_c
-from auvsampler.runs.layout import COMBINED_MODEL
-from auvsampler.runs.reader import RunFolder
+from auvsampler.mission import layer_mae_c
+from auvsampler.runs import COMBINED_MODEL, RunFolder
 
 LAYERS_PER_FIGURE = 6
 

@@ -15,9 +15,8 @@ from typing import Any
 import numpy as np
 
 from auvsampler.analysis.plot_data import has_truth, is_volume
-from auvsampler.mission.metrics import layer_mae_c
-from auvsampler.runs.layout import COMBINED_MODEL, layer_metric_columns
-from auvsampler.runs.reader import RunFolder
+from auvsampler.mission import layer_mae_c
+from auvsampler.runs import COMBINED_MODEL, RunFolder, layer_metric_columns
 
 
 @dataclass(frozen=True)

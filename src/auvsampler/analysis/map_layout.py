@@ -8,7 +8,7 @@ from matplotlib.cm import ScalarMappable
 from matplotlib.figure import Figure
 
 from auvsampler.analysis.style import latlon_axes
-from auvsampler.runs.reader import RunFolder
+from auvsampler.runs import RunFolder
 
 
 def panel_columns(n_panels: int) -> int:

@@ -10,9 +10,7 @@ from matplotlib.figure import Figure
 
 from auvsampler.analysis.plot_data import NothingToPlotError, has_truth, map_land, title_prefix
 from auvsampler.analysis.style import DEGREE_C, model_colour
-from auvsampler.runs.files import Table
-from auvsampler.runs.layout import COMBINED_MODEL, layer_metric_columns
-from auvsampler.runs.reader import RunFolder
+from auvsampler.runs import COMBINED_MODEL, RunFolder, Table, layer_metric_columns
 
 
 def _same_metrics(a: Table, b: Table) -> bool:

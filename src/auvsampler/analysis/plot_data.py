@@ -16,8 +16,7 @@ from matplotlib.colors import Normalize
 
 from auvsampler.analysis.style import temperature_norm
 from auvsampler.grid import MissionGrid
-from auvsampler.runs.files import Table
-from auvsampler.runs.reader import RunFolder
+from auvsampler.runs import RunFolder, Table
 
 
 class NothingToPlotError(Exception):

@@ -26,7 +26,7 @@ from auvsampler.analysis.metrics_figure import fig_metrics
 from auvsampler.analysis.plot_data import NothingToPlotError, is_volume, temperature_scale
 from auvsampler.analysis.salinity_figure import fig_salinity
 from auvsampler.analysis.track_maps import fig_samples, fig_tracks
-from auvsampler.runs.reader import RunFolder
+from auvsampler.runs import RunFolder
 
 FIGURES: dict[str, Callable[..., Figure]] = {
     "fields": fig_fields,

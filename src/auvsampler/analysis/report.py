@@ -17,7 +17,7 @@ import numpy as np
 from auvsampler import __version__
 from auvsampler.analysis.layer_numbers import LayerNumbers, layer_numbers
 from auvsampler.analysis.plots import figure_png, render_figures
-from auvsampler.runs.reader import RunFolder
+from auvsampler.runs import RunFolder
 
 CAPTIONS = {
     "fields": "Prior (the model mean the vehicles start from) and the true field used for "
@@ -334,7 +334,7 @@ def _config_text(text: str | None) -> str:
         return "(no config.toml)"
     import tomllib
 
-    from auvsampler.mission.toml_text import dumps
+    from auvsampler.mission import dumps
 
     try:
         return dumps(tomllib.loads(text))
@@ -344,7 +344,7 @@ def _config_text(text: str | None) -> str:
 
 def _truth_note(summary: dict[str, Any]) -> list[str]:
     """A line saying where the truth came from when the forecast has not seen it."""
-    from auvsampler.mission.report import truth_line
+    from auvsampler.mission import truth_line
 
     line = truth_line(summary)
     return [] if line is None else [f'<p class="note">{html.escape(line)}.</p>']

@@ -17,12 +17,8 @@ from auvsampler.analysis.map_layout import add_colorbar
 from auvsampler.analysis.plot_data import NothingToPlotError, title_prefix
 from auvsampler.analysis.style import draw_map, salinity_cmap, vehicle_colour
 from auvsampler.analysis.track_maps import draw_tracks
-from auvsampler.mission.assembly import open_truth_field
-from auvsampler.mission.config import ConfigError, MissionConfig
-from auvsampler.mission.config_parse import load_mission
-from auvsampler.mission.ocean_time import OceanTime
-from auvsampler.runs.layout import CONFIG_FILE
-from auvsampler.runs.reader import RunFolder
+from auvsampler.mission import ConfigError, MissionConfig, OceanTime, load_mission, open_truth_field
+from auvsampler.runs import CONFIG_FILE, RunFolder
 from oceanserver import FieldFormatError, OceanField, open_field
 
 SALINITY = "salinity"

@@ -32,7 +32,7 @@ from auvsampler.analysis.style import (
     temperature_cmap,
     vehicle_colour,
 )
-from auvsampler.runs.reader import RunFolder
+from auvsampler.runs import RunFolder
 
 MAX_SCATTER_POINTS = 60_000
 TRACK_OUTLINE = [patheffects.Stroke(linewidth=2.2, foreground="white", alpha=0.8),

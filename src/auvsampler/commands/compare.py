@@ -26,7 +26,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _labels(paths: list[Path]) -> list[str]:
     """Folder names, with their parent's name when two runs share a name or the folder is a
     sweep's seed folder (``runs/<case>/seed-<k>``: the case names the run)."""
-    from auvsampler.sweep.plan import SEED_PREFIX
+    from auvsampler.sweep import SEED_PREFIX
 
     names = [p.resolve().name for p in paths]
     out = []
@@ -44,8 +44,7 @@ def _figure_types() -> set[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from auvsampler.analysis.cli_support import open_run
-    from auvsampler.analysis.compare import comparison_row, fig_compare, format_table, json_rows
+    from auvsampler.analysis import comparison_row, fig_compare, format_table, json_rows, open_run
 
     for path in args.run_dirs:
         input_dir(path, "RUN_DIR")

@@ -10,7 +10,7 @@ from pathlib import Path
 from auvsampler.commands._errors import UsageError
 from auvsampler.commands._net_options import imc_address, port
 from auvsampler.commands._paths import input_dir, output_dir
-from auvsampler.imc.dune_config import (
+from auvsampler.imc import (
     DEFAULT_BASE,
     DuneConfigError,
     dune_executable,

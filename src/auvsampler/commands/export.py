@@ -22,7 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import os
 
-    from auvsampler.runs.export import export_run
+    from auvsampler.runs import export_run
 
     for path in args.run_dirs:
         input_dir(path, "RUN_DIR")

@@ -16,9 +16,15 @@ from auvsampler.commands._errors import UsageError
 from auvsampler.commands._grid_options import add_grid_arguments
 from auvsampler.commands._paths import data_file, input_dir, output_file
 from auvsampler.commands._types import int_range, non_negative_int
-from auvsampler.gp.config import SEED_NOISE_VAR_C2, SEED_RANGE_M, SEED_VARIANCE_C2
-from auvsampler.gp.fit import FitResult, fit_from_observations, fit_from_time_steps
-from auvsampler.gp.kernels import KERNELS
+from auvsampler.gp import (
+    KERNELS,
+    SEED_NOISE_VAR_C2,
+    SEED_RANGE_M,
+    SEED_VARIANCE_C2,
+    FitResult,
+    fit_from_observations,
+    fit_from_time_steps,
+)
 from auvsampler.model import Observation
 
 NAME = "fit"
@@ -48,7 +54,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _fit_time_steps(args: argparse.Namespace, kernels: list[str]) -> tuple[str, list[FitResult]]:
-    from auvsampler.mission.premission import mission_grid, temperature_steps_c
+    from auvsampler.mission import mission_grid, temperature_steps_c
     from oceanserver import open_field
 
     data = data_file(args.data, "--data") if args.data else default_data_file()
@@ -84,8 +90,7 @@ def _fit_time_steps(args: argparse.Namespace, kernels: list[str]) -> tuple[str, 
 
 
 def _fit_run(args: argparse.Namespace, kernels: list[str]) -> tuple[str, list[FitResult]]:
-    from auvsampler.runs.layout import FIELDS_FILE
-    from auvsampler.runs.reader import RunFolder
+    from auvsampler.runs import FIELDS_FILE, RunFolder
 
     run = RunFolder.load(args.run)
     if run.prior_c is None or not np.isfinite(run.prior_c[run.grid.ocean]).all():

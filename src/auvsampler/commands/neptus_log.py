@@ -10,7 +10,7 @@ from auvsampler.commands._errors import RunError, UsageError
 from auvsampler.commands._paths import input_dir, input_file
 
 if TYPE_CHECKING:
-    from auvsampler.imc.imc_spec import ImcSpec
+    from auvsampler.imc import ImcSpec
 
 NAME = "neptus-log"
 HELP = ("complete the IMC log folders of a run (imc-VEHICLE/) for Neptus's mission review: "
@@ -34,7 +34,7 @@ class _Specs:
         self._spec: ImcSpec | None = None
 
     def for_messages(self, names: set[str]) -> ImcSpec:
-        from auvsampler.imc.imc_spec import ImcSpecError, installed_imc_xml, load_imc_xml
+        from auvsampler.imc import ImcSpecError, installed_imc_xml, load_imc_xml
 
         try:
             if self._spec is None:
@@ -51,15 +51,15 @@ class _Specs:
 
 def _complete(folder: Path, specs: _Specs) -> str:
     """Complete one log folder; returns what it holds now. Raises ValueError, OSError."""
-    from auvsampler.imc.log_folder import (
+    from auvsampler.imc import (
         DATA_LSF_GZ,
         IMC_XML_GZ,
         compress_leftover,
         folder_imc_xml,
         message_names,
+        read_lsf,
         write_imc_xml,
     )
-    from auvsampler.imc.lsf import read_lsf
 
     notes = []
     cut_bytes = compress_leftover(folder)
@@ -82,7 +82,7 @@ def _complete(folder: Path, specs: _Specs) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from auvsampler.imc.log_folder import LogFolderBusy, run_log_folders
+    from auvsampler.imc import LogFolderBusy, run_log_folders
 
     run_dir = input_dir(args.run_dir, "RUN_DIR", "a run folder of `auvsampler run`")
     if args.imc_xml is not None:

@@ -30,10 +30,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import sys
 
-    from auvsampler.analysis.animate import animate_run, animation_model, check_format
-    from auvsampler.analysis.cli_support import open_run
-    from auvsampler.analysis.plot_data import NothingToPlotError
-    from auvsampler.analysis.plots import save_figures
+    from auvsampler.analysis import (
+        NothingToPlotError,
+        animate_run,
+        animation_model,
+        check_format,
+        open_run,
+        save_figures,
+    )
 
     if args.format is not None and not args.animate:
         raise UsageError("--format applies to --animate only; add --animate or drop --format")

@@ -11,15 +11,15 @@ from auvsampler.commands._errors import UsageError
 from auvsampler.commands._grid_options import add_grid_arguments
 from auvsampler.commands._paths import data_file, output_dir
 from auvsampler.grid import Cell
-from auvsampler.mission.config import MAX_LAYERS
-from auvsampler.mission.metrics import layer_mae_c
-from auvsampler.mission.premission import (
+from auvsampler.mission import (
+    MAX_LAYERS,
     MISSION_JSON,
     MISSION_NC,
     PRIORS,
     build_mission_fields,
     data_credit,
     default_starts,
+    layer_mae_c,
     parse_time_posix_s,
     write_mission,
 )

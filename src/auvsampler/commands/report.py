@@ -21,8 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from auvsampler.analysis.cli_support import open_run
-    from auvsampler.analysis.report import write_report
+    from auvsampler.analysis import open_run, write_report
 
     input_dir(args.run_dir, "RUN_DIR")
     if args.out is not None:

@@ -16,7 +16,7 @@ from auvsampler.commands._paths import data_file, output_dir
 from auvsampler.commands._types import non_negative_float, positive_float
 
 if TYPE_CHECKING:
-    from auvsampler.mission.config import MissionConfig
+    from auvsampler.mission import MissionConfig
 
 NAME = "run"
 HELP = ("drive one vehicle (DUNE or vehicle-sim) over IMC: sample the ocean server, plan, share "
@@ -78,7 +78,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _newest_run(vehicle: str) -> Path | None:
-    from auvsampler.drive.actor_settings import log_file
+    from auvsampler.drive import log_file
 
     runs = [p for p in Path("runs").glob(f"{vehicle}-*") if log_file(p, vehicle).exists()]
     return max(runs, key=lambda p: log_file(p, vehicle).stat().st_mtime) if runs else None
@@ -86,9 +86,8 @@ def _newest_run(vehicle: str) -> Path | None:
 
 def _mission_and_out(args: argparse.Namespace) -> tuple[MissionConfig, Path]:
     """The mission to run and its run folder, checked before anything is created."""
-    from auvsampler.drive.actor_settings import log_file
-    from auvsampler.mission.config_parse import load_mission
-    from auvsampler.mission.scenarios import load_scenario
+    from auvsampler.drive import log_file
+    from auvsampler.mission import load_mission, load_scenario
 
     if args.data is not None:
         data_file(args.data, "--data", apart=True)
@@ -118,12 +117,9 @@ def _mission_and_out(args: argparse.Namespace) -> tuple[MissionConfig, Path]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from auvsampler.drive.actor import MissionActor
-    from auvsampler.drive.actor_memory import fix_mmap_threshold
-    from auvsampler.drive.actor_settings import ActorSettings, actor_system_name
-    from auvsampler.imc.link_config import LinkConfig
-    from auvsampler.mission.config import ConfigError
-    from auvsampler.mission.report import format_summary
+    from auvsampler.drive import ActorSettings, MissionActor, actor_system_name, fix_mmap_threshold
+    from auvsampler.imc import LinkConfig
+    from auvsampler.mission import ConfigError, format_summary
 
     mission, out = _mission_and_out(args)
     fix_mmap_threshold()  # a long mission's freed arrays leave the resident set

@@ -13,7 +13,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from auvsampler.mission.scenarios import load_scenario, scenario_names, scenario_path
+    from auvsampler.mission import load_scenario, scenario_names, scenario_path
 
     names = scenario_names()
     width = max(len(n) for n in names)

@@ -49,9 +49,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"sim {args.scenario}: reading the mission ...", file=sys.stderr, flush=True)
     from tqdm import tqdm
 
-    from auvsampler.drive.simulated import run_mission
-    from auvsampler.mission.report import format_summary
-    from auvsampler.mission.scenarios import load_scenario, seed_matters
+    from auvsampler.drive import run_mission
+    from auvsampler.mission import format_summary, load_scenario, seed_matters
 
     if args.data is not None:
         data_file(args.data, "--data")

@@ -21,7 +21,7 @@ from auvsampler.commands._types import (
 )
 
 if TYPE_CHECKING:
-    from auvsampler.sweep.plan import SweepPlan
+    from auvsampler.sweep import SweepPlan
 
 NAME = "sweep"
 HELP = ("run scenarios x seeds x variations on a Dask cluster and summarise them with "
@@ -37,7 +37,7 @@ USAGE = """%(prog)s (SCENARIO ... | --thesis) --out DIR [--seeds N]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from auvsampler.sweep.plan import DEFAULT_NOISE_SD_C, DEFAULT_START_JITTER_CELLS
+    from auvsampler.sweep import DEFAULT_NOISE_SD_C, DEFAULT_START_JITTER_CELLS
 
     parser.usage = USAGE  # --out is required unless --aggregate-only, which argparse cannot say
 
@@ -81,8 +81,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def summarise(out_dir: Path, only: list[tuple[str, int]] | None = None) -> int:
     """Print the table and write aggregate.json and the figure; returns the number of runs."""
-    from auvsampler.sweep.aggregate import aggregate_dir, format_table, write_aggregate
-    from auvsampler.sweep.figure import FIGURE_FILE, plot_mae_over_time
+    from auvsampler.sweep import (
+        FIGURE_FILE,
+        aggregate_dir,
+        format_table,
+        plot_mae_over_time,
+        write_aggregate,
+    )
 
     try:
         table, records, unfinished = aggregate_dir(out_dir, only)
@@ -105,7 +110,7 @@ def summarise(out_dir: Path, only: list[tuple[str, int]] | None = None) -> int:
 
 def _deterministic_cases(plan: SweepPlan) -> list[str]:
     """Cases with nothing random in them (their seeds would all give the same run)."""
-    from auvsampler.mission.scenarios import seed_matters
+    from auvsampler.mission import seed_matters
 
     cases: list[str] = []
     seen: set[str] = set()
@@ -150,9 +155,16 @@ def _note_thesis_and_names(study: list[str], names: list[str]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from auvsampler.mission.scenarios import BASELINES, THESIS
-    from auvsampler.sweep.execute import execute, open_client, survey, write_manifest
-    from auvsampler.sweep.plan import build_plan, parse_set, parse_vary
+    from auvsampler.mission import BASELINES, THESIS
+    from auvsampler.sweep import (
+        build_plan,
+        execute_runs,
+        open_client,
+        parse_set,
+        parse_vary,
+        survey,
+        write_manifest,
+    )
 
     if args.aggregate_only:
         if args.scenarios or args.thesis:
@@ -209,8 +221,8 @@ def run(args: argparse.Namespace) -> int:
     if state.todo:
         try:
             with _terminate_as_interrupt(), open_client(args.scheduler, args.workers) as client:
-                outcome = execute(state.todo, client, plan.out_dir,
-                                  progress=not args.no_progress)
+                outcome = execute_runs(state.todo, client, plan.out_dir,
+                                       progress=not args.no_progress)
         except KeyboardInterrupt:
             raise Interrupted("finished runs are kept; run the same command to resume") from None
         except (OSError, TimeoutError, ValueError) as exc:

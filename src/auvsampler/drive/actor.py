@@ -50,26 +50,27 @@ from auvsampler.drive.actor_start import (
     vehicle_ready,
     wait_for_start,
 )
-from auvsampler.imc.link_config import LinkConfig
-from auvsampler.imc.peer_codec import HistoricDataCodec
-from auvsampler.mission.assembly import (
+from auvsampler.imc import HistoricDataCodec, LinkConfig
+from auvsampler.mission import (
     STOP_MISSION_END,
+    ConfigError,
+    LinkModel,
+    MissionRunner,
     MissionSetup,
+    OceanTime,
     VehicleSettings,
+    open_mission_apart,
+    vehicle_mission_summary,
 )
-from auvsampler.mission.config import ConfigError
-from auvsampler.mission.links import LinkModel
-from auvsampler.mission.ocean_time import OceanTime
-from auvsampler.mission.open_apart import open_mission_apart
-from auvsampler.mission.runner import MissionRunner
-from auvsampler.mission.summary import vehicle_mission_summary
-from auvsampler.runs.export import export_run
-from auvsampler.runs.resume import ResumeState
-from auvsampler.vehicles.imc.carrier import ImcCarrier
-from auvsampler.vehicles.imc.ocean import OceanSampler
-from auvsampler.vehicles.imc.ports import OceanServerSensor, VehicleClock
-from auvsampler.vehicles.imc.timing import MissionClock
-from auvsampler.vehicles.imc.vehicle import ImcVehicle
+from auvsampler.runs import ResumeState, export_run
+from auvsampler.vehicles.imc import (
+    ImcCarrier,
+    ImcVehicle,
+    MissionClock,
+    OceanSampler,
+    OceanServerSensor,
+    VehicleClock,
+)
 
 logger = logging.getLogger("auvsampler.actor")
 

@@ -10,7 +10,7 @@ import signal
 import threading
 from typing import Any
 
-from auvsampler.imc.node import LoopbackActor
+from auvsampler.imc import LoopbackActor
 
 logger = logging.getLogger("auvsampler.actor")
 

@@ -21,16 +21,10 @@ import imcpy
 import numpy as np
 from imcpy.decorators import Subscribe
 
-from auvsampler.imc.followref_session import FollowRefSession
-from auvsampler.imc.link_config import LinkConfig
-from auvsampler.imc.messages import ANY_ENTITY, BROADCAST_ID
-from auvsampler.imc.vehicle_link import VehicleLink
-from auvsampler.mission.links import LinkModel
-from auvsampler.mission.runner import MissionRunner
+from auvsampler.imc import ANY_ENTITY, BROADCAST_ID, FollowRefSession, LinkConfig, VehicleLink
+from auvsampler.mission import LinkModel, MissionRunner
 from auvsampler.motion import Position
-from auvsampler.vehicles.imc.carrier import ImcCarrier
-from auvsampler.vehicles.imc.timing import MissionClock, SampleTimer
-from auvsampler.vehicles.imc.vehicle import ImcVehicle
+from auvsampler.vehicles.imc import ImcCarrier, ImcVehicle, MissionClock, SampleTimer
 
 logger = logging.getLogger("auvsampler.actor")
 

@@ -18,20 +18,25 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from auvsampler.imc.imc_spec import ImcSpecError, installed_imc_xml
-from auvsampler.imc.log_folder import (
+from auvsampler.imc import (
     IMC_XML_GZ,
+    ImcSpecError,
     LogFolderBusy,
     compress_leftover,
+    installed_imc_xml,
     write_imc_xml,
 )
-from auvsampler.mission.assembly import MissionSetup
-from auvsampler.mission.config import ConfigError, mission_to_toml
-from auvsampler.mission.runner import MissionRunner
-from auvsampler.runs.recorder import RunRecorder, read_snapshots
-from auvsampler.runs.resume import ResumeState, resume_state
-from auvsampler.runs.sample_log import LOG_FORMAT_VERSION, SampleLog, read_log
-from auvsampler.runs.writer import RunWriter
+from auvsampler.mission import ConfigError, MissionRunner, MissionSetup, mission_to_toml
+from auvsampler.runs import (
+    LOG_FORMAT_VERSION,
+    ResumeState,
+    RunRecorder,
+    RunWriter,
+    SampleLog,
+    read_log,
+    read_snapshots,
+    resume_state,
+)
 
 logger = logging.getLogger("auvsampler.actor")
 

@@ -6,10 +6,8 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from auvsampler.imc.link_config import LinkConfig
-from auvsampler.imc.log_folder import LOG_FOLDER_PREFIX
-from auvsampler.imc.lsf import DATA_LSF
-from auvsampler.mission.config import MissionConfig
+from auvsampler.imc import DATA_LSF, LOG_FOLDER_PREFIX, LinkConfig
+from auvsampler.mission import MissionConfig
 
 LSF_RECEIVED = (
     "Announce", "Heartbeat", "EntityList", "EstimatedState", "FollowRefState", "VehicleState",

@@ -12,12 +12,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from auvsampler.grid import Cell
-from auvsampler.imc.messages import distance_m
-from auvsampler.imc.vehicle_link import VehicleLink
-from auvsampler.mission.assembly import MissionSetup, VehicleSettings
-from auvsampler.runs.resume import ResumeState
-from auvsampler.vehicles.imc.timing import MissionClock, SampleTimer
-from auvsampler.vehicles.imc.vehicle import ImcVehicle
+from auvsampler.imc import VehicleLink, distance_m
+from auvsampler.mission import MissionSetup, VehicleSettings
+from auvsampler.runs import ResumeState
+from auvsampler.vehicles.imc import ImcVehicle, MissionClock, SampleTimer
 
 logger = logging.getLogger("auvsampler.actor")
 

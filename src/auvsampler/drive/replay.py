@@ -17,11 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from auvsampler.agent.qc import UNFILED_FLAGS
-from auvsampler.mission.assembly import build_core, open_mission
-from auvsampler.mission.config import MissionConfig
+from auvsampler.agent import UNFILED_FLAGS
+from auvsampler.mission import MissionConfig, build_core, open_mission
 from auvsampler.model import Observation
-from auvsampler.runs.sample_log import read_log
+from auvsampler.runs import read_log
 
 DECISION_KEYS = ("iteration", "cell", "waypoint", "target", "stop_reason", "depth_m", "yoyo_m")
 """What a decision is compared by (the depth plan: on a grid of several layers)."""

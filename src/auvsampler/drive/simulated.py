@@ -22,17 +22,19 @@ from typing import Any, cast
 
 from threadpoolctl import threadpool_limits
 
-from auvsampler.imc.share_packets import PacketCodec
-from auvsampler.mission.assembly import MissionSetup, VehicleSettings, open_mission
-from auvsampler.mission.config import MissionConfig, mission_to_toml
-from auvsampler.mission.ocean_time import OceanTime
-from auvsampler.mission.runner import MissionRunner
-from auvsampler.mission.summary import fleet_summary
-from auvsampler.runs.export import export_run
-from auvsampler.runs.layout import SUMMARY_FILE
-from auvsampler.runs.recorder import RunRecorder
-from auvsampler.runs.writer import RunWriter
-from auvsampler.vehicles.kinematic import FieldSensor, InProcessCarrier, KinematicVehicle, SimClock
+from auvsampler.imc import PacketCodec
+from auvsampler.mission import (
+    MissionConfig,
+    MissionRunner,
+    MissionSetup,
+    OceanTime,
+    VehicleSettings,
+    fleet_summary,
+    mission_to_toml,
+    open_mission,
+)
+from auvsampler.runs import SUMMARY_FILE, RunRecorder, RunWriter, export_run
+from auvsampler.vehicles import FieldSensor, InProcessCarrier, KinematicVehicle, SimClock
 from oceanserver import OceanField
 
 SIM_IMC_ID_BASE = 0x4100

@@ -8,14 +8,17 @@ from auvsampler.gp.fit import (
     fit_from_observations,
     fit_from_time_steps,
     fit_hyperparameters,
+    helmert_contrasts,
 )
 from auvsampler.gp.gradient import masked_gradient
 from auvsampler.gp.gridgp import AUTO_DENSE_MAX_CELLS, GridGP
-from auvsampler.gp.kernels import ExponentialKernel, Kernel, Matern32Kernel, make_kernel
+from auvsampler.gp.kernels import KERNELS, ExponentialKernel, Kernel, Matern32Kernel, make_kernel
 from auvsampler.gp.model_factory import ModelBuilder, build_gp, model_builder, resolve_fit
+from auvsampler.gp.online import learned_summary
 
 __all__ = [
     "AUTO_DENSE_MAX_CELLS",
+    "KERNELS",
     "SEED_NOISE_VAR_C2",
     "SEED_RANGE_M",
     "SEED_VARIANCE_C2",
@@ -31,6 +34,8 @@ __all__ = [
     "fit_from_observations",
     "fit_from_time_steps",
     "fit_hyperparameters",
+    "helmert_contrasts",
+    "learned_summary",
     "make_kernel",
     "masked_gradient",
     "model_builder",

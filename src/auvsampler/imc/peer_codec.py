@@ -38,7 +38,7 @@ from typing import Any
 import imcpy
 import numpy as np
 
-from auvsampler.agent.peer_exchange import PeerStatus, SharedCell, ShareFormatError, SharePacket
+from auvsampler.agent import PeerStatus, SharedCell, ShareFormatError, SharePacket
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.imc.share_mac import MacItem, check_mac, mac_text
 

@@ -25,7 +25,7 @@ from array import array
 from collections.abc import Iterable
 from pathlib import Path
 
-from auvsampler.agent.peer_exchange import ShareAuthError
+from auvsampler.agent import ShareAuthError
 
 MAC_TAG = "auvsampler-mac"
 MAC_BYTES = 16

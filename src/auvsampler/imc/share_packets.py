@@ -17,7 +17,7 @@ from array import array
 from collections.abc import Sequence
 from typing import Any, NamedTuple
 
-from auvsampler.agent.peer_exchange import PeerStatus, SharedCell, ShareFormatError, SharePacket
+from auvsampler.agent import PeerStatus, SharedCell, ShareFormatError, SharePacket
 from auvsampler.grid import MissionGrid
 from auvsampler.imc.peer_codec import (
     CELLS_TAG,

@@ -17,13 +17,9 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from auvsampler.agent.aggregation import ClosedCell
-from auvsampler.agent.core import DecisionCore
-from auvsampler.agent.layer_filing import PriorShiftFiling
-from auvsampler.agent.plausible import PlausibleRange
+from auvsampler.agent import ClosedCell, DecisionCore, PlausibleRange, PriorShiftFiling
 from auvsampler.depth_profile import DepthPlan
-from auvsampler.gp.fit import FitResult
-from auvsampler.gp.model_factory import ModelBuilder, model_builder, resolve_fit
+from auvsampler.gp import FitResult, ModelBuilder, model_builder, resolve_fit
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.mission.config import ConfigError, MissionConfig
 from auvsampler.mission.features import TruthFeatures
@@ -35,9 +31,7 @@ from auvsampler.mission.premission import (
     truth_land,
 )
 from auvsampler.model import MapModel
-from auvsampler.planner import build_planner
-from auvsampler.planner.build import check_layers_planned
-from auvsampler.planner.config import PlannerConfig
+from auvsampler.planner import PlannerConfig, build_planner, check_layers_planned
 from oceanserver import FieldFormatError, OceanField, open_field
 from oceanserver.displaced import displaced
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from auvsampler.gp.gradient import masked_gradient
+from auvsampler.gp import masked_gradient
 
 FEATURE_KEYS = ("mae_front_c", "front_position_m", "excursion_error")
 """The metrics-row keys :meth:`TruthFeatures.metrics` returns."""

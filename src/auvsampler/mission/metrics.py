@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from auvsampler.mission.features import TruthFeatures
-from auvsampler.runs.layout import layer_metric_columns
+from auvsampler.runs import layer_metric_columns
 
 
 def _pair(

@@ -13,8 +13,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from auvsampler.agent.aggregation import ClosedCell
-from auvsampler.agent.core_state import Waypoint
+from auvsampler.agent import ClosedCell, Waypoint
 from auvsampler.model import Observation, SensorAnswer
 
 

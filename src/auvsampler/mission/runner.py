@@ -18,11 +18,11 @@ from typing import Any
 
 import numpy as np
 
-from auvsampler.agent.aggregation import ClosedCell
-from auvsampler.agent.core import DecisionCore
-from auvsampler.agent.peer_checks import PeerChecks
-from auvsampler.agent.sharing import (
+from auvsampler.agent import (
     SHARE_PERIOD_S,
+    ClosedCell,
+    DecisionCore,
+    PeerChecks,
     PeerSharing,
     ShareCodec,
     relay_after_s,
@@ -40,8 +40,7 @@ from auvsampler.mission.ports import Carrier, Clock, Recorder, Sensor, Vehicle
 from auvsampler.mission.summary import metrics_row, model_metrics
 from auvsampler.mission.vehicle_runner import VehicleRunner
 from auvsampler.model import MapModel, Observation
-from auvsampler.runs.layout import COMBINED_MODEL
-from auvsampler.runs.resume import ResumeState, restore_core
+from auvsampler.runs import COMBINED_MODEL, ResumeState, restore_core
 
 MetricsSink = Callable[[dict[str, Any], "tuple[np.ndarray, np.ndarray] | None"], None]
 """sink(row, (mean, sd) or None): where a metrics row (and its snapshot) goes."""

@@ -7,8 +7,8 @@ from typing import Any
 
 import numpy as np
 
-from auvsampler.agent.core import DecisionCore
-from auvsampler.gp.online import learned_summary
+from auvsampler.agent import DecisionCore
+from auvsampler.gp import learned_summary
 from auvsampler.mission.assembly import MissionSetup
 from auvsampler.mission.features import TruthFeatures
 from auvsampler.mission.metrics import (
@@ -21,7 +21,7 @@ from auvsampler.mission.metrics import (
 )
 from auvsampler.mission.premission import MissionFields
 from auvsampler.model import FieldModel
-from auvsampler.runs.layout import COMBINED_MODEL, LAYER_MAE_PREFIX
+from auvsampler.runs import COMBINED_MODEL, LAYER_MAE_PREFIX
 
 SUMMARY_METRICS = ("mae_final", "rmse_final", "mae_hotspot_final", "mean_sd_final",
                    "mae_time_mean", "mae_front_final", "front_position_final_m",

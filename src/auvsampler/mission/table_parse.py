@@ -60,7 +60,7 @@ def read_vehicle(table: Any, index: int, grid: GridConfig) -> VehicleConfig:
 def read_communication(table: Any, base_dir: Path | None) -> CommunicationConfig:
     """``[communication]``, its fleet key read from ``fleet_key_file`` (a path relative to the
     mission file) when one is named."""
-    from auvsampler.imc.share_mac import fleet_key
+    from auvsampler.imc import fleet_key
 
     comm: CommunicationConfig = read_settings(TABLES["communication"], table, "communication")
     file = comm.fleet_key_file

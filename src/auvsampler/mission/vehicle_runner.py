@@ -15,11 +15,17 @@ from typing import Any
 
 import numpy as np
 
-from auvsampler.agent.core import DecisionCore
-from auvsampler.agent.core_state import Waypoint
-from auvsampler.agent.peer_exchange import PeerStatus, ShareFormatError
-from auvsampler.agent.qc import FAIL, MISSING, SampleQC
-from auvsampler.agent.sharing import PeerSharing, Received
+from auvsampler.agent import (
+    FAIL,
+    MISSING,
+    DecisionCore,
+    PeerSharing,
+    PeerStatus,
+    Received,
+    SampleQC,
+    ShareFormatError,
+    Waypoint,
+)
 from auvsampler.mission.assembly import (
     FAULT_STREAM,
     MissionSetup,

@@ -13,7 +13,7 @@ state always gives the same decision, so a restarted agent resumes where it was.
 serves one vehicle; do not call ``decide`` on it from two threads at once.
 """
 
-from auvsampler.planner.build import build_planner
+from auvsampler.planner.build import build_planner, check_layers_planned
 from auvsampler.planner.config import OBJECTIVES, PARTITIONS, PLANNERS, PlannerConfig
 from auvsampler.planner.greedy import GreedyPlanner
 from auvsampler.planner.lookahead import LookaheadPlanner
@@ -42,5 +42,6 @@ __all__ = [
     "PlannerConfig",
     "PlannerState",
     "build_planner",
+    "check_layers_planned",
     "make_objective",
 ]

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from auvsampler.gp.fit import helmert_contrasts
+from auvsampler.gp import helmert_contrasts
 from auvsampler.grid import MissionGrid
 
 AXES = ("ns", "ew")

@@ -21,8 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from auvsampler.agent.aggregation import ClosedCell
-from auvsampler.agent.qc import NOT_EVALUATED
+from auvsampler.agent import NOT_EVALUATED, ClosedCell
 from auvsampler.grid import MissionGrid
 from auvsampler.model import Observation
 from auvsampler.runs.layout import SNAPSHOTS_FILE

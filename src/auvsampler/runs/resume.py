@@ -14,10 +14,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from auvsampler.agent.core import DecisionCore
-from auvsampler.agent.core_state import CoreStats
-from auvsampler.agent.peer_exchange import parse_sample_id
-from auvsampler.agent.qc import UNFILED_FLAGS
+from auvsampler.agent import UNFILED_FLAGS, CoreStats, DecisionCore, parse_sample_id
 from auvsampler.depth_profile import DepthPlan
 from auvsampler.grid import Cell
 from auvsampler.model import Observation

@@ -6,3 +6,45 @@ folder (also one made earlier, without running anything). :mod:`~auvsampler.swee
 places scenarios in mission areas and :mod:`~auvsampler.sweep.paired` compares methods seed by
 seed.
 """
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from auvsampler.surface import public_names
+
+if TYPE_CHECKING:
+    from auvsampler.sweep.aggregate import aggregate_dir, format_table, write_aggregate
+    from auvsampler.sweep.execute import execute as execute_runs
+    from auvsampler.sweep.execute import open_client, survey, write_manifest
+    from auvsampler.sweep.figure import FIGURE_FILE, plot_mae_over_time
+    from auvsampler.sweep.plan import (
+        DEFAULT_NOISE_SD_C,
+        DEFAULT_START_JITTER_CELLS,
+        SEED_PREFIX,
+        SweepPlan,
+        build_plan,
+        parse_set,
+        parse_vary,
+    )
+
+__all__ = [
+    "DEFAULT_NOISE_SD_C",
+    "DEFAULT_START_JITTER_CELLS",
+    "FIGURE_FILE",
+    "SEED_PREFIX",
+    "SweepPlan",
+    "aggregate_dir",
+    "build_plan",
+    "execute_runs",
+    "format_table",
+    "open_client",
+    "parse_set",
+    "parse_vary",
+    "plot_mae_over_time",
+    "survey",
+    "write_aggregate",
+    "write_manifest",
+]
+
+__getattr__, __dir__ = public_names(__name__, __file__)

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from auvsampler.runs.layout import SUMMARY_FILE
+from auvsampler.runs import SUMMARY_FILE
 from auvsampler.sweep.execute import MANIFEST_FILE
 from auvsampler.sweep.plan import RUNS_DIR, SEED_PREFIX
 

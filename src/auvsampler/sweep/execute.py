@@ -36,7 +36,7 @@ MANIFEST_FILE = "sweep.json"
 
 def run_task(spec: RunSpec) -> dict[str, Any]:
     """Worker side: simulate one run into its folder; returns a few figures of its summary."""
-    from auvsampler.drive.simulated import run_mission
+    from auvsampler.drive import run_mission
 
     result = run_mission(spec.mission, spec.run_dir, overwrite=True)
     s = result.summary

@@ -21,8 +21,7 @@ from typing import Protocol
 import numpy as np
 
 from auvsampler.grid import Cell
-from auvsampler.mission.config import ConfigError, GridConfig, MissionConfig
-from auvsampler.mission.config_parse import mission_from_dict
+from auvsampler.mission import ConfigError, GridConfig, MissionConfig, mission_from_dict
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9._+-]")
 

@@ -11,8 +11,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy import stats
 
-from auvsampler.analysis.style import DEGREE_C
-from auvsampler.runs.layout import COMBINED_MODEL, METRICS_FILE
+from auvsampler.analysis import DEGREE_C
+from auvsampler.runs import COMBINED_MODEL, METRICS_FILE
 from auvsampler.sweep.aggregate import CONFIDENCE, RunRecord
 
 if TYPE_CHECKING:

@@ -22,9 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from auvsampler.mission.config import ConfigError, MissionConfig
-from auvsampler.mission.config_parse import mission_from_dict
-from auvsampler.mission.premission import mission_grid
+from auvsampler.mission import ConfigError, MissionConfig, mission_from_dict, mission_grid
 from oceanserver import OceanField, open_field
 
 N_LAYERS = 6

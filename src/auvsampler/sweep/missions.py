@@ -15,8 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from auvsampler.mission.config import ConfigError, GridConfig, MissionConfig
-from auvsampler.mission.scenarios import load_scenario
+from auvsampler.mission import ConfigError, GridConfig, MissionConfig, load_scenario
 
 DEFAULT_NOISE_SD_C = 0.005
 DEFAULT_START_JITTER_CELLS = 2
@@ -58,7 +57,7 @@ def jitter_start_cells(mission: MissionConfig, seed: int, radius_cells: int,
 
 def grid_land(path: Path, g: GridConfig) -> np.ndarray:
     """The ``(nx, ny)`` land mask of a mission grid on a data file (True: land)."""
-    from auvsampler.mission.premission import mission_grid
+    from auvsampler.mission import mission_grid
     from oceanserver import open_field
 
     try:
@@ -72,7 +71,7 @@ def land_if_readable(mission: MissionConfig) -> np.ndarray | None:
     """The grid's land mask (land in the forecast or the truth), or None when a data file
     cannot be read here (the workers may still have it: their runs report the error if they
     do not)."""
-    from auvsampler.mission.assembly import mission_land
+    from auvsampler.mission import mission_land
     from oceanserver import FieldFormatError
 
     try:

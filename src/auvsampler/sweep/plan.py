@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from auvsampler.mission.config import (
+from auvsampler.mission import (
     ConfigError,
     GridConfig,
     MissionConfig,
@@ -271,7 +271,7 @@ FINISHED, INCOMPLETE, MISSING = "finished", "incomplete", "missing"
 
 def run_status(path: Path) -> str:
     """``finished`` (summary.json parses as an object), ``incomplete`` or ``missing``."""
-    from auvsampler.runs.layout import SUMMARY_FILE
+    from auvsampler.runs import SUMMARY_FILE
 
     if not path.is_dir() or not any(path.iterdir()):
         return MISSING
@@ -305,8 +305,8 @@ def config_differences(path: Path, mission: MissionConfig, limit: int = 3) -> li
     package is installed on the worker). The stored file is resolved again, so a key that was
     added to the mission file since, with its default value, is not a difference.
     """
-    from auvsampler.mission.config_parse import mission_from_dict
-    from auvsampler.runs.layout import CONFIG_FILE
+    from auvsampler.mission import mission_from_dict
+    from auvsampler.runs import CONFIG_FILE
 
     try:
         raw = tomllib.loads((path / CONFIG_FILE).read_text(encoding="utf-8"))

@@ -19,7 +19,7 @@ from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
-from auvsampler.agent.core_state import Waypoint
+from auvsampler.agent import Waypoint
 from auvsampler.depth_profile import DEFAULT_MAX_PITCH_DEG, leg_profile
 from auvsampler.grid import MissionGrid
 from oceanserver import OceanField

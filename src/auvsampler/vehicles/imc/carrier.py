@@ -12,7 +12,7 @@ from collections.abc import Callable, Sequence
 
 import imcpy
 
-from auvsampler.imc.vehicle_link import VehicleLink
+from auvsampler.imc import VehicleLink
 
 
 class ImcCarrier:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from auvsampler.imc.messages import distance_m
+from auvsampler.imc import distance_m
 from auvsampler.motion import jumped
 
 

@@ -26,11 +26,16 @@ from typing import Any
 
 import imcpy
 
-from auvsampler.agent.core_state import Waypoint
+from auvsampler.agent import Waypoint
 from auvsampler.depth_profile import leg_profile
-from auvsampler.imc.followref_session import FollowRefSession, SessionPhase
-from auvsampler.imc.messages import BROADCAST_ID, distance_m, wants_next_reference
-from auvsampler.imc.vehicle_link import VehicleLink
+from auvsampler.imc import (
+    BROADCAST_ID,
+    FollowRefSession,
+    SessionPhase,
+    VehicleLink,
+    distance_m,
+    wants_next_reference,
+)
 
 logger = logging.getLogger("auvsampler.actor")
 
