@@ -1,6 +1,7 @@
 """The type hints hold: mypy (pyproject.toml's ``[tool.mypy]``) finds no error in the package or
 the ocean server, with its strict checks on the map contract (``model.py``), the mission's ports
-(``mission/ports.py``), the agent and the GP: every function there typed, no bare generics."""
+(``mission/ports.py``), the agent, the GP, the planner and the settings tables' machinery
+(``settings.py``): every function there typed, no bare generics."""
 
 from __future__ import annotations
 

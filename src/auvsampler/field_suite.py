@@ -36,9 +36,7 @@ from scipy import ndimage
 
 from auvsampler.cache import cache_dir
 from auvsampler.grid import Cell, MissionGrid
-from auvsampler.mission.config import MissionConfig
-from auvsampler.mission.config_parse import mission_from_dict
-from auvsampler.mission.premission import build_mission_fields, mission_grid
+from auvsampler.mission import MissionConfig, build_mission_fields, mission_from_dict, mission_grid
 from oceanserver import FieldFormatError, OceanField, open_field
 
 OPENDRIFT_SDIST = "opendrift==1.14.12"
@@ -203,7 +201,7 @@ def area_mission(config: MissionConfig, area: FieldArea,
     lat, lon = area.centre_latlon_deg
     out = config.with_setting("data.file", str(path)).with_setting("grid.centre", [lat, lon])
     own = field is None
-    fld = open_field(path) if own else field
+    fld = open_field(path) if field is None else field
     try:
         grid = mission_grid(fld, out.grid.nx, out.grid.ny, out.grid.cell_size_m,
                             (lat, lon), out.grid.depth_m)
@@ -237,7 +235,7 @@ def with_forecast_error(mission: MissionConfig, prior_until: str, truth_time: st
     """``mission`` with a truth its forecast has not seen: the prior and every pre-mission
     choice from the steps up to ``prior_until``, the truth at ``truth_time`` with the water
     moved ``displace_m`` (east, north); start cells moved to the nearest sea cell of both."""
-    from auvsampler.mission.assembly import mission_land
+    from auvsampler.mission import mission_land
 
     out = (mission.with_setting("data.prior_until", prior_until)
            .with_setting("truth.time", truth_time)
@@ -248,7 +246,7 @@ def with_forecast_error(mission: MissionConfig, prior_until: str, truth_time: st
 def last_step_error(mission: MissionConfig, displace_m: tuple[float, float]) -> MissionConfig:
     """:func:`with_forecast_error` on the mission's own file: the forecast every step but the
     last, the truth the last step moved ``displace_m``."""
-    from auvsampler.mission.summary import iso_utc
+    from auvsampler.mission import iso_utc
 
     with open_field(mission.data_path()) as data:
         times = data.time_posix_s

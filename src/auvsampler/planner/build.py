@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from auvsampler.depth_profile import DEFAULT_MAX_PITCH_DEG
@@ -18,8 +20,9 @@ from auvsampler.planner.transects import TransectPlanner
 
 DEPTH_PLANNERS = ("greedy", "sweep")
 """The planners whose legs get depth plans on a grid of several layers."""
-_PLANNERS = {"greedy": GreedyPlanner, "lookahead": LookaheadPlanner,
-             "transects": TransectPlanner, "sweep": SweepPlanner}
+_PLANNERS: dict[str, Callable[..., Planner]] = {
+    "greedy": GreedyPlanner, "lookahead": LookaheadPlanner, "transects": TransectPlanner,
+    "sweep": SweepPlanner}
 
 
 def check_layers_planned(config: PlannerConfig, grid: MissionGrid) -> None:

@@ -189,7 +189,7 @@ class SdReductionObjective(Objective):
 
     def evaluate(self, model: FieldModel, visited: np.ndarray) -> ScoredField:
         return _JointReductionField(self.score_grid(model, visited),
-                                    model.path_sd_reduction,  # type: ignore[attr-defined]
+                                    model.path_sd_reduction,
                                     self.noise_var_c2)
 
 
@@ -282,6 +282,7 @@ class MixObjective(Objective):
         for part, weight in parts:
             term = weight * _unit_range(part.scores, ~visited)
             total = term if total is None else total + term
+        assert total is not None  # a mix has a term (PlannerConfig checks its weights)
         return _MixField(total, parts)
 
 

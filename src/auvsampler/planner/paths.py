@@ -124,10 +124,10 @@ class MoveGraph:
         dist, pred = dijkstra(graph, directed=True, indices=s, return_predecessors=True,
                               limit=limit)
         shape = self.grid.shape
-        return Reach(tuple(start), dist.reshape(shape), pred.reshape(shape), self.grid.ny)
+        return Reach((start[0], start[1]), dist.reshape(shape), pred.reshape(shape), self.grid.ny)
 
 
-class _SeaGrid(Grid):
+class _SeaGrid(Grid):  # type: ignore[misc]  # pathfinding has no type information
     """A ``pathfinding`` grid whose diagonal moves never cut the corner of a hard obstacle."""
 
     def __init__(self, walkable: np.ndarray, hard: np.ndarray) -> None:
@@ -148,8 +148,8 @@ class _SeaGrid(Grid):
         self.walkable_mask = walkable.copy()
         self.hard = hard.copy()
 
-    def neighbors(self, node, diagonal_movement=DiagonalMovement.always,
-                  include_non_walkables=False) -> list[GridNode]:
+    def neighbors(self, node: GridNode, diagonal_movement: int = DiagonalMovement.always,
+                  include_non_walkables: bool = False) -> list[GridNode]:
         out = super().neighbors(node, DiagonalMovement.always, include_non_walkables)
         hard = self.hard
         keep = []

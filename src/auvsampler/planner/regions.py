@@ -123,7 +123,7 @@ def safety_mask(grid: MissionGrid, start: Cell, peers_m: Iterable[tuple[float, f
     vehicle no free neighbour (cornered against land or the grid edge), only the cells within
     one cell size of the peers are blocked and the second value is True.
     """
-    peers = [tuple(map(float, p)) for p in peers_m]
+    peers = [(float(p[0]), float(p[1])) for p in peers_m]
     if radius_m <= 0 or not peers:
         return np.zeros(grid.shape, bool), False
     coords = grid.cell_coords_m()

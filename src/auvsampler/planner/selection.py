@@ -169,8 +169,8 @@ def build_context(
     base[start] = False
 
     if config.partition == "voronoi":
-        own_m = tuple(float(v) for v in grid.cell_east_north_m(*start))
-        region = voronoi_mask(grid, own_m, peers_m)
+        own_e, own_n = grid.cell_east_north_m(*start)
+        region = voronoi_mask(grid, (float(own_e), float(own_n)), peers_m)
     elif region_fixed is not None:
         region = region_fixed
     else:
@@ -183,7 +183,7 @@ def build_context(
             if dest is None:
                 continue
             try:
-                if len(dest) != 2 or any(isinstance(v, float) and not v.is_integer()
+                if len(dest) != 2 or any(isinstance(v, float) and not float(v).is_integer()
                                          for v in dest):
                     raise ValueError
                 dest = (int(dest[0]), int(dest[1]))
@@ -198,8 +198,9 @@ def build_context(
             if config.peer_exclusion == "quadrant":
                 peer_excluded |= quadrant_mask(grid, dest)
             else:
-                centre = tuple(float(v) for v in grid.cell_east_north_m(*dest))
-                peer_excluded |= peer_radius_mask(grid, [centre], config.peer_exclusion_radius_m)
+                east, north = grid.cell_east_north_m(*dest)
+                peer_excluded |= peer_radius_mask(grid, [(float(east), float(north))],
+                                                  config.peer_exclusion_radius_m)
     return DecisionContext(grid, config, state, graph, astar, visited, hard, soft, base, region,
                            peer_excluded, start, t0, notes)
 

@@ -168,12 +168,13 @@ class SweepPlanner:
     def next_pilot_line(self, ctx: DecisionContext) -> int | None:
         """The nearest open line of the pilot set ahead."""
         assert self._direction is not None and self._current is not None and self._pilot
+        current = self._current
         open_lines = {self._line(s) for s in self._open_segments(ctx)}
         ahead = [ln for ln in self._pilot
-                 if (ln - self._current) * self._direction > 0 and ln in open_lines]
+                 if (ln - current) * self._direction > 0 and ln in open_lines]
         if not ahead:
             return None
-        return min(ahead, key=lambda ln: abs(ln - self._current))
+        return min(ahead, key=lambda ln: abs(ln - current))
 
     def _surveyed_lines(self, ctx: DecisionContext) -> list[int]:
         return sorted({self._line(s) for s in self.segments if self._surveyed(ctx, s)})

@@ -31,7 +31,7 @@ import numpy as np
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.planner.config import PlannerConfig
 from auvsampler.planner.objectives import Objective, PathGain
-from auvsampler.planner.paths import AStar, MoveGraph, path_length_m
+from auvsampler.planner.paths import AStar, MoveGraph, Reach, path_length_m
 from auvsampler.planner.selection import (
     DecisionContext,
     budget_spent,
@@ -195,7 +195,7 @@ class TransectPlanner:
             return None
         return best[2], best[1]
 
-    def _route(self, ctx: DecisionContext, reach, segment: list[Cell]) -> list[Cell]:
+    def _route(self, ctx: DecisionContext, reach: Reach, segment: list[Cell]) -> list[Cell]:
         """Transit to the segment's nearer end, then along it to the other end."""
         ends = (segment, segment[::-1])
         order = min(ends, key=lambda s: (reach.dist_m[s[0]], s[0]))
