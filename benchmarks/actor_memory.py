@@ -43,7 +43,7 @@ for name in sys.argv[1:]:
     importlib.import_module(name)
     if name == "auvsampler.commands.run":  # the command line registers every subcommand
         from auvsampler.cli import build_parser
-        from auvsampler.drive.actor import MissionActor  # noqa: F401
+        from auvsampler.actor.mission_actor import MissionActor  # noqa: F401
         build_parser()
     now = rss_mb()
     rows.append([name, now - last])
@@ -71,9 +71,9 @@ config, n_cells = sys.argv[1], int(sys.argv[2])
 stage("interpreter")
 from auvsampler.cli import build_parser
 from auvsampler.commands.run import _mission_and_out
-from auvsampler.drive.actor import MissionActor
-from auvsampler.drive.actor_memory import fix_mmap_threshold
-from auvsampler.drive.actor_settings import ActorSettings
+from auvsampler.actor.mission_actor import MissionActor
+from auvsampler.actor.memory import fix_mmap_threshold
+from auvsampler.actor.settings import ActorSettings
 from auvsampler.model import Observation
 args = build_parser().parse_args(["run", "--vehicle", "lauv-simulator-1", "--config", config,
                                   "--out", str(Path(tempfile.mkdtemp()) / "run")])

@@ -28,7 +28,7 @@ from hostile_support import SPOOF_IMC_ID, Spoofer, poison  # noqa: E402
 from test_actor_e2e import ActorThread, Sims  # noqa: E402
 
 import auvsampler.mission.runner as runner_module  # noqa: E402
-from auvsampler.drive.actor_settings import ActorSettings  # noqa: E402
+from auvsampler.actor.settings import ActorSettings  # noqa: E402
 from auvsampler.mission.scenarios import load_scenario  # noqa: E402
 from oceanserver.server import ServerThread  # noqa: E402
 from oceanserver.sinmod import SinmodField  # noqa: E402

@@ -12,7 +12,7 @@ Per area and seed: ratio = metric(method) / metric(baseline); per area the mean 
 ``--3d`` compares over a volume of depth layers instead: ``volume`` against
 ``volume-yoyo-lawnmower`` (every leg a yo-yo over the layers) and ``volume-lawnmower`` (one
 depth), all on the same distance budget, with the MAEs over the volume. Each area gets its
-layers by the rule of :mod:`auvsampler.sweep.layers` (``embedded`` keeps the ``volume``
+layers by the rule of ``benchmarks/quality_layers.py`` (``embedded`` keeps the ``volume``
 scenario's own, laid out for that file); the depths are printed and written to the JSON.
 
     python3 benchmarks/quality.py --3d --fields suite --seeds 3 --json q3d.json
@@ -33,13 +33,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from auvsampler.mission.config import ConfigError, MissionConfig
-from auvsampler.mission.scenarios import load_scenario
-from auvsampler.sweep.aggregate import aggregate_dir, collect_runs, write_aggregate
-from auvsampler.sweep.execute import FAILED_FILE, execute, open_client, survey, write_manifest
-from auvsampler.sweep.fields import Area, PreparedArea, area_name, file_case
-from auvsampler.sweep.layers import LayeredArea, layered_area
-from auvsampler.sweep.paired import (
+from quality_fields import Area, PreparedArea, area_name, file_case
+from quality_layers import LayeredArea, layered_area
+from quality_paired import (
     GOAL,
     INTERVAL,
     LAWNMOWER,
@@ -51,7 +47,12 @@ from auvsampler.sweep.paired import (
     YOYO_LAWNMOWER,
     area_report,
 )
-from auvsampler.sweep.paired import overall as overall_report
+from quality_paired import overall as overall_report
+
+from auvsampler.mission.config import ConfigError, MissionConfig
+from auvsampler.mission.scenarios import load_scenario
+from auvsampler.sweep.aggregate import aggregate_dir, collect_runs, write_aggregate
+from auvsampler.sweep.execute import FAILED_FILE, execute, open_client, survey, write_manifest
 from auvsampler.sweep.plan import SweepPlan, base_mission, build_plan, parse_set
 from oceanserver import open_field
 
@@ -175,7 +176,7 @@ def field_cases(specs: list[str], stack: contextlib.ExitStack,
 def layered_cases(cases: list[Area], scenario: MissionConfig) -> list[LayeredArea]:
     """Every area with its depth layers for ``scenario`` (a volume mission): ``embedded``
     keeps the scenario's own layers, the others get theirs by the rule of
-    :mod:`auvsampler.sweep.layers`."""
+    ``benchmarks/quality_layers.py``."""
     out = []
     for case in cases:
         try:

@@ -111,7 +111,7 @@ from auvsampler.field_suite import nearest_sea_cell
 from auvsampler.mission.assembly import open_mission
 from auvsampler.mission.config import mission_to_toml
 from auvsampler.mission.config_parse import mission_from_dict
-from auvsampler.mission.premission import mission_grid
+from auvsampler.mission.mission_fields import mission_grid
 from auvsampler.mission.scenarios import load_scenario
 from oceanserver import open_field
 

@@ -21,7 +21,7 @@ import sys
 import numpy as np
 
 from auvsampler.field_suite import SUITE_AREAS, measure_area, norkyst_subset_path
-from auvsampler.mission.premission import build_mission_fields
+from auvsampler.mission.mission_fields import build_mission_fields
 from oceanserver import OceanField, open_field
 
 EMBEDDED_NODES = ((369, 401), (46, 78))   # (X range, Y range) of the embedded field's cut

@@ -116,7 +116,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def _fetch_imc_xml() -> None:
     """Have the IMC.xml for the actors' log folders in the cache before the network goes."""
-    from auvsampler.drive.actor_settings import LSF_MESSAGES
+    from auvsampler.actor.settings import LSF_MESSAGES
     from auvsampler.imc.imc_spec import ImcSpecError, installed_imc_xml
 
     try:

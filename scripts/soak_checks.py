@@ -12,10 +12,10 @@ from typing import Any
 from soak_lsf import IGNORED_STOP, lsf_figures
 from soak_processes import Fleet
 
-from auvsampler.imc.followref import PATH_ERROR, TIMEOUT_ERROR
 from auvsampler.imc.lsf import read_lsf
+from auvsampler.runs.actor_log import read_log
 from auvsampler.runs.reader import RunFolder
-from auvsampler.runs.sample_log import read_log
+from auvsampler.vehicle_sim.followref import PATH_ERROR, TIMEOUT_ERROR
 
 SIGKILL_EXIT = -9
 LATE_CELL_S = 600.0

@@ -1,12 +1,18 @@
 """Every test runs with a stand-in IMC.xml (``$AUVSAMPLER_IMC_XML``): an actor never fetches
-imcpy's from the network. Tests of the fetch itself unset it."""
+imcpy's from the network. Tests of the fetch itself unset it. The quality benchmark's helpers
+(``benchmarks/quality_*.py``) are importable by their names, as the benchmark imports them."""
 
 from __future__ import annotations
+
+import sys
+from pathlib import Path
 
 import pytest
 from imc_xml_support import fake_imc_xml
 
 from auvsampler.imc.imc_spec import IMC_XML_ENV
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 
 @pytest.fixture(scope="session", autouse=True)

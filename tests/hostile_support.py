@@ -11,8 +11,8 @@ from collections.abc import Iterator
 import imcpy
 import numpy as np
 
+from auvsampler.actor.settings import actor_system_name
 from auvsampler.agent.peer_exchange import PeerStatus, SharedCell
-from auvsampler.drive.actor_settings import actor_system_name
 from auvsampler.grid import MissionGrid
 from auvsampler.imc.peer_codec import encode_share
 

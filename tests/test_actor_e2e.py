@@ -23,8 +23,8 @@ import numpy as np
 import pytest
 
 from auvsampler import default_data_file
-from auvsampler.drive.actor import MissionActor
-from auvsampler.drive.actor_settings import (
+from auvsampler.actor.mission_actor import MissionActor
+from auvsampler.actor.settings import (
     LSF_MESSAGES,
     ActorSettings,
     actor_system_name,
@@ -34,12 +34,12 @@ from auvsampler.drive.replay import logged_decisions, replay_decisions
 from auvsampler.imc.link_config import LinkConfig
 from auvsampler.imc.log_folder import message_names
 from auvsampler.imc.lsf import read_lsf
-from auvsampler.imc.vehicle_sim import VehicleSim, VehicleSimConfig
 from auvsampler.mission.config import CommunicationConfig
 from auvsampler.mission.config_parse import load_mission
 from auvsampler.mission.links import LinkModel
+from auvsampler.runs.actor_log import read_log
 from auvsampler.runs.reader import RunFolder
-from auvsampler.runs.sample_log import read_log
+from auvsampler.vehicle_sim.vehicle import VehicleSim, VehicleSimConfig
 from oceanserver.server import ServerThread
 from oceanserver.sinmod import SinmodField
 

@@ -16,7 +16,7 @@ from test_actor_e2e import (  # noqa: F401 - fixtures
     sims,
 )
 
-from auvsampler.drive.actor_settings import ActorSettings
+from auvsampler.actor.settings import ActorSettings
 from auvsampler.mission.sensor_faults import SensorFaults
 from auvsampler.runs.reader import RunFolder
 

@@ -29,8 +29,8 @@ from test_actor_e2e import (  # noqa: F401 - fixtures
     wait_for,
 )
 
+from auvsampler.actor.settings import ActorSettings, log_file
 from auvsampler.agent.peer_exchange import PeerStatus
-from auvsampler.drive.actor_settings import ActorSettings, log_file
 from auvsampler.drive.replay import logged_decisions, replay
 
 NAME, PEER = "lauv-simulator-1", "lauv-simulator-2"

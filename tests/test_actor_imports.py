@@ -31,8 +31,8 @@ sys.meta_path.insert(0, NoPandas())
 
 from auvsampler.cli import build_parser
 from auvsampler.commands.run import _mission_and_out
-from auvsampler.drive.actor import MissionActor
-from auvsampler.drive.actor_settings import ActorSettings
+from auvsampler.actor.mission_actor import MissionActor
+from auvsampler.actor.settings import ActorSettings
 
 args = build_parser().parse_args(["run", "--vehicle", "lauv-simulator-1", "--out", sys.argv[1]])
 mission, out = _mission_and_out(args)
@@ -56,7 +56,7 @@ def test_the_actor_start_up_loads_no_plotting_statistics_cluster_or_netcdf_modul
     done = subprocess.run([sys.executable, "-c", START_UP, str(tmp_path / "run")],
                           capture_output=True, text=True, timeout=120, check=True)
     modules = set(json.loads(done.stdout.splitlines()[-1]))
-    assert {"auvsampler.drive.actor", "auvsampler.gp.online", "imcpy"} <= modules
+    assert {"auvsampler.actor.mission_actor", "auvsampler.gp.online", "imcpy"} <= modules
     foreign = sorted(m for m in modules if m.split(".")[0] in FOREIGN_PACKAGES
                      or any(m == f or m.startswith(f + ".") for f in FOREIGN_MODULES))
     assert not foreign, f"the actor's start-up imports {foreign}"

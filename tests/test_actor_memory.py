@@ -15,7 +15,7 @@ import pytest
 FREED_AND_RESIDENT = """
 import ctypes, sys
 from pathlib import Path
-from auvsampler.drive.actor_memory import fix_mmap_threshold, release_free_heap
+from auvsampler.actor.memory import fix_mmap_threshold, release_free_heap
 
 def rss_mb():
     line = [x for x in Path("/proc/self/status").read_text().splitlines() if x.startswith("VmRSS")]

@@ -13,9 +13,9 @@ import imcpy
 import numpy as np
 import pytest
 
+from auvsampler.actor.start import mission_start
 from auvsampler.agent.peer_exchange import PeerExchange, PeerStatus, SharedCell
 from auvsampler.agent.sharing import share_period_s
-from auvsampler.drive.actor_start import mission_start
 from auvsampler.grid import MissionGrid
 from auvsampler.imc.actor_tasks import WORKER_NICE, ActorTasks
 from auvsampler.imc.peer_codec import (
@@ -28,14 +28,14 @@ from auvsampler.mission.assembly import build_core, open_mission
 from auvsampler.mission.config_parse import mission_from_dict
 from auvsampler.mission.ocean_time import OceanTime
 from auvsampler.model import Observation
-from auvsampler.runs.recorder import RunRecorder
-from auvsampler.runs.resume import restore_core, resume_state
-from auvsampler.runs.sample_log import (
+from auvsampler.runs.actor_log import (
     LOG_FORMAT_VERSION,
     SampleLog,
     SampleLogError,
     read_log,
 )
+from auvsampler.runs.recorder import RunRecorder
+from auvsampler.runs.resume import restore_core, resume_state
 from auvsampler.runs.writer import RunWriter
 from auvsampler.vehicles.imc.timing import MissionClock, SampleTimer
 
@@ -264,7 +264,7 @@ def test_a_fleet_start_time_is_where_every_mission_clock_counts_from():
     import asyncio
     from types import SimpleNamespace
 
-    from auvsampler.drive.actor_start import mission_start, wait_for_start
+    from auvsampler.actor.start import mission_start, wait_for_start
 
     vm = open_mission(_mission())
     v1 = vm.vehicle("v1")

@@ -7,7 +7,7 @@ import pytest
 
 from auvsampler.agent.aggregation import CellAggregator
 from auvsampler.agent.core import STOP_ROUTE_DONE, DecisionCore
-from auvsampler.agent.core_state import CoreStats
+from auvsampler.agent.core_types import CoreStats
 from auvsampler.gp import ExponentialKernel, GridGP
 from auvsampler.grid import MissionGrid
 from auvsampler.model import Observation

@@ -16,7 +16,7 @@ from auvsampler import field_suite as fs
 from auvsampler.cache import CACHE_ENV
 from auvsampler.drive.simulated import run_mission
 from auvsampler.grid import MissionGrid
-from auvsampler.mission.premission import mission_grid
+from auvsampler.mission.mission_fields import mission_grid
 from auvsampler.mission.scenarios import load_scenario
 from oceanserver import open_field
 

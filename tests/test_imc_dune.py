@@ -177,8 +177,8 @@ def _actor_beside_dune(dune, tmp_path, mission_text: str, waypoints: int) -> tup
     import threading
 
     from auvsampler import default_data_file
-    from auvsampler.drive.actor import MissionActor
-    from auvsampler.drive.actor_settings import ActorSettings
+    from auvsampler.actor.mission_actor import MissionActor
+    from auvsampler.actor.settings import ActorSettings
     from auvsampler.mission.config_parse import load_mission
     from oceanserver.server import ServerThread
     from oceanserver.sinmod import SinmodField
@@ -229,7 +229,7 @@ def _no_plan_trouble(lsf: list) -> list[str]:
 def test_actor_drives_dune_for_a_few_waypoints(dune, tmp_path):
     """`auvsampler run --place` against DUNE: placement, FollowReference, sampling, the end."""
     from auvsampler.imc.lsf import read_lsf
-    from auvsampler.runs.sample_log import read_log
+    from auvsampler.runs.actor_log import read_log
 
     name = dune[0]
     t0 = time.monotonic()
@@ -267,7 +267,7 @@ def test_actor_drives_dune_through_a_volume_mission(dune, tmp_path):
     EstimatedState depth reaches every Reference's depth within the vertical tolerance (1 m in
     lauv-simulator-1's configuration), the samples fill more than one layer, no plan error."""
     from auvsampler.imc.lsf import read_lsf
-    from auvsampler.runs.sample_log import read_log
+    from auvsampler.runs.actor_log import read_log
 
     name = dune[0]
     pv, out = _actor_beside_dune(dune, tmp_path, VOLUME_MISSION, waypoints=3)
@@ -294,8 +294,8 @@ def test_dune_follows_the_depth_of_a_yoyo_leg(dune):
     lauv-simulator-1's EstimatedState depth follows it within DUNE's vertical tolerance."""
     import numpy as np
 
-    from auvsampler.agent.core_state import Waypoint
-    from auvsampler.drive.actor_inputs import ActorLink
+    from auvsampler.actor.inputs import ActorLink
+    from auvsampler.agent.core_types import Waypoint
     from auvsampler.vehicles.imc.vehicle import ImcVehicle
 
     name, proc, log_path = dune

@@ -8,14 +8,19 @@ import time
 import imcpy
 import pytest
 
-from auvsampler.imc.followref import (
+from auvsampler.imc.messages import build_reference, displace_deg, distance_m
+from auvsampler.vehicle_sim.followref import (
     PATH_ERROR,
     TIMEOUT_ERROR,
     FollowReferenceManeuver,
     FollowRefParams,
 )
-from auvsampler.imc.kinematics import AcceleratedClock, Kinematics, MotionCommand, VehicleLimits
-from auvsampler.imc.messages import build_reference, displace_deg, distance_m
+from auvsampler.vehicle_sim.kinematics import (
+    AcceleratedClock,
+    Kinematics,
+    MotionCommand,
+    VehicleLimits,
+)
 
 ST = imcpy.FollowRefState.StateEnum
 PX = imcpy.FollowRefState.ProximityBits

@@ -26,7 +26,7 @@ from auvsampler.imc.messages import (
     wants_next_reference,
 )
 from auvsampler.imc.vehicle_link import VehicleLink
-from auvsampler.imc.vehicle_sim import VehicleSim, VehicleSimConfig
+from auvsampler.vehicle_sim.vehicle import VehicleSim, VehicleSimConfig
 
 ST = imcpy.FollowRefState.StateEnum
 PX = imcpy.FollowRefState.ProximityBits

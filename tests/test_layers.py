@@ -26,11 +26,11 @@ from auvsampler.imc.peer_codec import HistoricDataCodec, decode_share, encode_sh
 from auvsampler.mission.config_parse import mission_from_dict
 from auvsampler.mission.scenarios import load_scenario
 from auvsampler.model import Observation
+from auvsampler.runs.actor_log import SampleLog, read_log
 from auvsampler.runs.layout import CELLS_FILE, SAMPLES_FILE
 from auvsampler.runs.reader import RunFolder
 from auvsampler.runs.recorder import RunRecorder
 from auvsampler.runs.resume import restore_core, resume_state
-from auvsampler.runs.sample_log import SampleLog, read_log
 from auvsampler.runs.writer import RunWriter
 
 T0 = 1_800_000_000.0

@@ -25,12 +25,12 @@ import imcpy
 import pytest
 
 from auvsampler import default_data_file
-from auvsampler.drive.actor import MissionActor
-from auvsampler.drive.actor_settings import ActorSettings, actor_system_name
+from auvsampler.actor.mission_actor import MissionActor
+from auvsampler.actor.settings import ActorSettings, actor_system_name
 from auvsampler.imc.link_config import LinkConfig
 from auvsampler.imc.lsf import read_lsf
-from auvsampler.imc.vehicle_sim import VehicleSim, VehicleSimConfig
 from auvsampler.mission.config_parse import load_mission
+from auvsampler.vehicle_sim.vehicle import VehicleSim, VehicleSimConfig
 from oceanserver.server import ServerThread
 from oceanserver.sinmod import SinmodField
 

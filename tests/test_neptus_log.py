@@ -16,13 +16,13 @@ import pytest
 from imc_xml_support import fake_imc_xml, fake_sdist, gunzip
 
 from auvsampler import cli
-from auvsampler.cache import CACHE_ENV
-from auvsampler.drive.actor_settings import (
+from auvsampler.actor.settings import (
     LSF_MESSAGES,
     ActorSettings,
     lsf_folder,
     vehicle_log_folders,
 )
+from auvsampler.cache import CACHE_ENV
 from auvsampler.imc.imc_spec import (
     IMC_XML_ENV,
     ImcSpecError,

@@ -41,7 +41,7 @@ def test_a_call_apart_returns_raises_and_warns_as_it_would_here():
     import os
     import warnings
 
-    from auvsampler.apart import call_apart
+    from auvsampler.child_call import call_apart
 
     assert call_apart(operator.add, 2, 3, what="adding") == 5
     assert call_apart(print, "printed by the child", what="printing") is None  # stdout spared

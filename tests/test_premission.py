@@ -12,7 +12,7 @@ import pytest
 
 from auvsampler import default_data_file
 from auvsampler.cli import main as cli_main
-from auvsampler.mission.premission import (
+from auvsampler.mission.mission_fields import (
     build_mission_fields,
     mission_grid,
     read_mission,

@@ -15,8 +15,8 @@ import pytest
 from auvsampler.surface import declared_names
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "auvsampler"
-LAZY = ["agent", "analysis", "drive", "imc", "mission", "runs", "sweep", "vehicles",
-        "vehicles.imc"]
+LAZY = ["actor", "agent", "analysis", "drive", "imc", "mission", "runs", "sweep", "vehicle_sim",
+        "vehicles", "vehicles.imc"]
 EAGER = ["gp", "planner"]
 
 

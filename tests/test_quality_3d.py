@@ -8,21 +8,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_quality_bench import _bench
-
-from auvsampler.mission.config import ConfigError
-from auvsampler.mission.premission import mission_grid
-from auvsampler.mission.scenarios import load_scenario
-from auvsampler.sweep.aggregate import RunRecord
-from auvsampler.sweep.fields import FieldCase, file_case
-from auvsampler.sweep.layers import (
+from quality_fields import FieldCase, file_case
+from quality_layers import (
     N_LAYERS,
     _spread,
     area_layer_depths_m,
     layered_area,
     with_layers,
 )
-from auvsampler.sweep.paired import (
+from quality_paired import (
     LAYER_LAWNMOWER,
     VOLUME_GOAL,
     VOLUME_RATIOS,
@@ -30,6 +24,12 @@ from auvsampler.sweep.paired import (
     area_report,
     overall,
 )
+from test_quality_bench import _bench
+
+from auvsampler.mission.config import ConfigError
+from auvsampler.mission.mission_fields import mission_grid
+from auvsampler.mission.scenarios import load_scenario
+from auvsampler.sweep.aggregate import RunRecord
 from oceanserver import open_field
 
 distributed = pytest.importorskip("distributed")

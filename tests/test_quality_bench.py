@@ -11,12 +11,12 @@ import tomllib
 from pathlib import Path
 
 import pytest
+from quality_fields import FieldCase, file_case
+from quality_paired import area_report, overall
 
 from auvsampler import default_data_file
 from auvsampler.mission.config import ConfigError
 from auvsampler.sweep.aggregate import RunRecord
-from auvsampler.sweep.fields import FieldCase, file_case
-from auvsampler.sweep.paired import area_report, overall
 from auvsampler.sweep.plan import base_mission, build_plan
 
 distributed = pytest.importorskip("distributed")

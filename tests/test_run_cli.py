@@ -18,9 +18,9 @@ from auvsampler.cache import CACHE_ENV
 from auvsampler.gp.online import FIRST_REFIT_CELLS
 from auvsampler.imc.imc_spec import IMC_XML_ENV
 from auvsampler.imc.lsf import read_lsf
-from auvsampler.imc.vehicle_sim import VehicleSim, VehicleSimConfig
+from auvsampler.runs.actor_log import read_log
 from auvsampler.runs.reader import RunFolder
-from auvsampler.runs.sample_log import read_log
+from auvsampler.vehicle_sim.vehicle import VehicleSim, VehicleSimConfig
 from oceanserver.server import ServerThread
 from oceanserver.sinmod import SinmodField
 

@@ -15,7 +15,7 @@ from auvsampler.grid import MissionGrid
 from auvsampler.mission.config import ConfigError, GridConfig, mission_to_toml
 from auvsampler.mission.config_parse import load_mission, mission_from_dict
 from auvsampler.mission.metrics import field_metrics, layer_mae_c, mae_c, rmse_c
-from auvsampler.mission.premission import (
+from auvsampler.mission.mission_fields import (
     build_mission_fields,
     mission_grid,
     read_mission,

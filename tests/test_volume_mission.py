@@ -15,9 +15,9 @@ import pytest
 from test_actor_e2e import Sims, assert_no_plan_trouble, start_actors
 
 from auvsampler import default_data_file
+from auvsampler.actor.settings import log_file
 from auvsampler.agent.core import DecisionCore
 from auvsampler.depth_profile import DepthPlan
-from auvsampler.drive.actor_settings import log_file
 from auvsampler.drive.replay import logged_decisions, replay_decisions
 from auvsampler.drive.simulated import run_mission
 from auvsampler.gp.gridgp import GridGP
@@ -31,9 +31,9 @@ from auvsampler.model import Observation
 from auvsampler.planner import PlannerConfig, PlannerState, build_planner
 from auvsampler.planner.depth import DepthChooser, column_max, column_mean
 from auvsampler.planner.objectives import VarianceReductionObjective
+from auvsampler.runs.actor_log import read_log
 from auvsampler.runs.reader import RunFolder
 from auvsampler.runs.resume import resume_state
-from auvsampler.runs.sample_log import read_log
 from oceanserver.server import ServerThread
 from oceanserver.sinmod import SinmodField
 

@@ -12,16 +12,16 @@ import numpy as np
 import pytest
 
 from auvsampler import default_data_file
-from auvsampler.agent.core_state import Waypoint
+from auvsampler.actor.inputs import ActorLink
+from auvsampler.agent.core_types import Waypoint
 from auvsampler.depth_profile import leg_profile, vertical_speed_m_s
-from auvsampler.drive.actor_inputs import ActorLink
-from auvsampler.imc.kinematics import Kinematics, MotionCommand, VehicleLimits
 from auvsampler.imc.link_config import LinkConfig
 from auvsampler.imc.messages import Position, displace_deg, distance_m
-from auvsampler.imc.vehicle_sim import VehicleSim, VehicleSimConfig
 from auvsampler.mission.config import ConfigError
 from auvsampler.mission.config_parse import mission_from_dict
-from auvsampler.mission.premission import mission_grid
+from auvsampler.mission.mission_fields import mission_grid
+from auvsampler.vehicle_sim.kinematics import Kinematics, MotionCommand, VehicleLimits
+from auvsampler.vehicle_sim.vehicle import VehicleSim, VehicleSimConfig
 from auvsampler.vehicles.imc.ocean import OceanSampler
 from auvsampler.vehicles.imc.timing import SampleTimer
 from auvsampler.vehicles.imc.vehicle import ImcVehicle

@@ -10,7 +10,7 @@ from auvsampler.surface import public_names
 if TYPE_CHECKING:
     from auvsampler.agent.aggregation import ClosedCell
     from auvsampler.agent.core import DecisionCore
-    from auvsampler.agent.core_state import CoreStats, Waypoint
+    from auvsampler.agent.core_types import CoreStats, Waypoint
     from auvsampler.agent.layer_filing import PriorShiftFiling
     from auvsampler.agent.peer_checks import PeerChecks
     from auvsampler.agent.peer_exchange import (

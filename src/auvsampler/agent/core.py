@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from auvsampler.agent.aggregation import CellAggregator, ClosedCell
-from auvsampler.agent.core_state import (
+from auvsampler.agent.core_types import (
     CoreStats,
     PeerState,
     Waypoint,

@@ -24,7 +24,7 @@ only when it is
   that rate), so only a flood or a loop runs dry.
 
 An actor also drops a peer's messages while
-:data:`~auvsampler.drive.actor_inputs.MAX_PENDING_PEER_MESSAGES` of them wait for its worker
+:data:`~auvsampler.actor.inputs.MAX_PENDING_PEER_MESSAGES` of them wait for its worker
 (``queue_full``, counted here too). With a fleet key, a message without a valid tag is refused
 whole (``unauthenticated``, one count per message; :mod:`auvsampler.imc.share_mac`). A peer's
 state is kept only with a destination on the grid (``bad_destination``: the state is dropped,

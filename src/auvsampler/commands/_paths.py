@@ -9,7 +9,7 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
-from auvsampler.apart import call_apart
+from auvsampler.child_call import call_apart
 from auvsampler.commands._errors import UsageError
 
 
@@ -96,7 +96,7 @@ def _open_and_close(path: Path) -> None:
 def data_file(path: str | os.PathLike[str], option: str = "--data", *,
               apart: bool = False) -> Path:
     """An ocean-model netCDF file (SINMOD or CF z-level layout) that opens; with ``apart`` it
-    is opened in a child process (:mod:`auvsampler.apart`: no netCDF library loads here)."""
+    is opened in a child process (:mod:`auvsampler.child_call`: no netCDF library loads here)."""
     from oceanserver import FieldFormatError
 
     p = input_file(path, option, "a SINMOD or CF z-level netCDF file")

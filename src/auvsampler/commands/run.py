@@ -78,7 +78,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _newest_run(vehicle: str) -> Path | None:
-    from auvsampler.drive import log_file
+    from auvsampler.actor import log_file
 
     runs = [p for p in Path("runs").glob(f"{vehicle}-*") if log_file(p, vehicle).exists()]
     return max(runs, key=lambda p: log_file(p, vehicle).stat().st_mtime) if runs else None
@@ -86,7 +86,7 @@ def _newest_run(vehicle: str) -> Path | None:
 
 def _mission_and_out(args: argparse.Namespace) -> tuple[MissionConfig, Path]:
     """The mission to run and its run folder, checked before anything is created."""
-    from auvsampler.drive import log_file
+    from auvsampler.actor import log_file
     from auvsampler.mission import load_mission, load_scenario
 
     if args.data is not None:
@@ -117,7 +117,7 @@ def _mission_and_out(args: argparse.Namespace) -> tuple[MissionConfig, Path]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from auvsampler.drive import ActorSettings, MissionActor, actor_system_name, fix_mmap_threshold
+    from auvsampler.actor import ActorSettings, MissionActor, actor_system_name, fix_mmap_threshold
     from auvsampler.imc import LinkConfig
     from auvsampler.mission import ConfigError, format_summary
 

@@ -12,7 +12,12 @@ from auvsampler.commands._net_options import imc_address, loopback_host_port, po
 from auvsampler.commands._paths import output_file
 from auvsampler.commands._types import latitude_deg, longitude_deg, non_negative_float
 from auvsampler.commands._types import positive_float as positive
-from auvsampler.imc import DUNE_DEFAULT_POSITION_DEG, VehicleLimits, VehicleSim, VehicleSimConfig
+from auvsampler.vehicle_sim import (
+    DUNE_DEFAULT_POSITION_DEG,
+    VehicleLimits,
+    VehicleSim,
+    VehicleSimConfig,
+)
 
 NAME = "vehicle-sim"
 HELP = ("run a simulated IMC vehicle on loopback that behaves like DUNE's lauv-simulator-1 "

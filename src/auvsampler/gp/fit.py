@@ -400,7 +400,7 @@ def fit_for_prior(
     kernel: str = "matern32",
     **kwargs: object,
 ) -> FitResult:
-    """The fit that matches a mission's prior (``auvsampler.mission.premission`` prior kinds).
+    """The fit that matches a mission's prior (``auvsampler.mission.mission_fields`` prior kinds).
 
     With the time-mean prior (``"model-mean"``) the GP describes that prior's error, so it is
     fitted on the steps' anomalies; with a ``"flat"`` prior it describes the field around a

@@ -1,6 +1,7 @@
 """IMC: the vehicle link (an imcpy actor), message helpers, LSF logs, the peer codec and its
-HistoricData carrier (with the same messages as light objects for in-process carriers), and the
-built-in vehicle (FollowReference and kinematics)."""
+HistoricData carrier (with the same messages as light objects for in-process carriers), and
+DUNE configurations; the built-in vehicle that stands in for DUNE is
+:mod:`auvsampler.vehicle_sim`."""
 
 from __future__ import annotations
 
@@ -18,8 +19,7 @@ if TYPE_CHECKING:
     )
     from auvsampler.imc.followref_session import FollowRefSession, SessionPhase
     from auvsampler.imc.imc_spec import ImcSpec, ImcSpecError, installed_imc_xml, load_imc_xml
-    from auvsampler.imc.kinematics import VehicleLimits
-    from auvsampler.imc.link_config import LinkConfig
+    from auvsampler.imc.link_config import DUNE_DISCOVERY_PORTS, ENTITY_DAEMON, LinkConfig
     from auvsampler.imc.log_folder import (
         DATA_LSF_GZ,
         IMC_XML_GZ,
@@ -32,21 +32,29 @@ if TYPE_CHECKING:
         write_imc_xml,
     )
     from auvsampler.imc.lsf import DATA_LSF, read_lsf
-    from auvsampler.imc.messages import ANY_ENTITY, BROADCAST_ID, distance_m, wants_next_reference
+    from auvsampler.imc.messages import (
+        ANY_ENTITY,
+        BROADCAST_ID,
+        check_lat_lon,
+        distance_m,
+        format_entity_list,
+        vehicle_imc_id,
+        wants_next_reference,
+    )
     from auvsampler.imc.node import LoopbackActor
     from auvsampler.imc.peer_codec import HistoricDataCodec
     from auvsampler.imc.share_mac import fleet_key
     from auvsampler.imc.share_packets import PacketCodec
     from auvsampler.imc.vehicle_link import VehicleLink
-    from auvsampler.imc.vehicle_sim import DUNE_DEFAULT_POSITION_DEG, VehicleSim, VehicleSimConfig
 
 __all__ = [
     "ANY_ENTITY",
+    "DUNE_DISCOVERY_PORTS",
+    "ENTITY_DAEMON",
     "BROADCAST_ID",
     "DATA_LSF",
     "DATA_LSF_GZ",
     "DEFAULT_BASE",
-    "DUNE_DEFAULT_POSITION_DEG",
     "DuneConfigError",
     "FollowRefSession",
     "HistoricDataCodec",
@@ -59,12 +67,11 @@ __all__ = [
     "LoopbackActor",
     "PacketCodec",
     "SessionPhase",
-    "VehicleLimits",
     "VehicleLink",
-    "VehicleSim",
-    "VehicleSimConfig",
     "compress_leftover",
+    "check_lat_lon",
     "distance_m",
+    "format_entity_list",
     "dune_executable",
     "find_etc_dir",
     "fleet_key",
@@ -74,6 +81,7 @@ __all__ = [
     "message_names",
     "read_lsf",
     "run_log_folders",
+    "vehicle_imc_id",
     "wants_next_reference",
     "write_dune_config",
     "write_imc_xml",

@@ -29,9 +29,7 @@ if TYPE_CHECKING:
     )
     from auvsampler.mission.links import LinkModel
     from auvsampler.mission.metrics import layer_mae_c, mae_c, time_mean
-    from auvsampler.mission.ocean_time import OceanTime
-    from auvsampler.mission.open_apart import open_mission_apart
-    from auvsampler.mission.premission import (
+    from auvsampler.mission.mission_fields import (
         MISSION_JSON,
         MISSION_NC,
         PRIORS,
@@ -43,6 +41,8 @@ if TYPE_CHECKING:
         temperature_steps_c,
         write_mission,
     )
+    from auvsampler.mission.ocean_time import OceanTime
+    from auvsampler.mission.open_apart import open_mission_apart
     from auvsampler.mission.report import format_summary, truth_line
     from auvsampler.mission.runner import MissionRunner
     from auvsampler.mission.scenarios import (

@@ -24,7 +24,7 @@ from auvsampler.grid import Cell, MissionGrid
 from auvsampler.mission.config import ConfigError, MissionConfig
 from auvsampler.mission.features import TruthFeatures
 from auvsampler.mission.lawnmower import lawnmower_route, lawnmower_yoyo_m
-from auvsampler.mission.premission import (
+from auvsampler.mission.mission_fields import (
     MissionFields,
     build_mission_fields,
     mission_grid,

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 
 from auvsampler.mission.config import MissionConfig
-from auvsampler.mission.premission import MissionFields
+from auvsampler.mission.mission_fields import MissionFields
 
 if TYPE_CHECKING:
     from auvsampler.mission.assembly import TimedField

@@ -3,7 +3,7 @@
 A vehicle's actor needs the mission's grid, prior, truth and model settings, and of the ocean
 file only its time axis: the ocean server answers its samples. Decoding the file takes netCDF4,
 HDF5 and the file's arrays (some 15 MB that would stay resident for the whole mission);
-:func:`open_mission_apart` does it in a child process (:mod:`auvsampler.apart`) and returns the
+:func:`open_mission_apart` does it in a child process (:mod:`auvsampler.child_call`) and returns the
 same :class:`~auvsampler.mission.assembly.MissionSetup` with the field replaced by its
 :class:`FieldTimes`. Errors of the mission (a vehicle on land, a bad file) are raised here as
 :func:`~auvsampler.mission.assembly.open_mission` raises them.
@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from auvsampler.apart import call_apart
+from auvsampler.child_call import call_apart
 from auvsampler.mission.assembly import MissionSetup, open_mission
 from auvsampler.mission.config import MissionConfig
 

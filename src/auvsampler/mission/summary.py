@@ -19,7 +19,7 @@ from auvsampler.mission.metrics import (
     rmse_c,
     time_mean,
 )
-from auvsampler.mission.premission import MissionFields
+from auvsampler.mission.mission_fields import MissionFields
 from auvsampler.model import FieldModel
 from auvsampler.runs import COMBINED_MODEL, LAYER_MAE_PREFIX
 

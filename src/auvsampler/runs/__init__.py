@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 from auvsampler.surface import public_names
 
 if TYPE_CHECKING:
+    from auvsampler.runs.actor_log import LOG_FORMAT_VERSION, SampleLog, read_log
     from auvsampler.runs.export import export_run
     from auvsampler.runs.files import Table
     from auvsampler.runs.layout import (
@@ -22,7 +23,6 @@ if TYPE_CHECKING:
     from auvsampler.runs.reader import RunFolder
     from auvsampler.runs.recorder import RunRecorder, read_snapshots
     from auvsampler.runs.resume import ResumeState, restore_core, resume_state
-    from auvsampler.runs.sample_log import LOG_FORMAT_VERSION, SampleLog, read_log
     from auvsampler.runs.writer import RunWriter
     from auvsampler.runs.xarray_view import RunDatasets, open_run
 

@@ -1,6 +1,6 @@
 """Everything a vehicle records: to its run folder and, for an actor, first to its log.
 
-The log (``agent-<vehicle>.log``, :class:`~auvsampler.runs.sample_log.SampleLog`) comes
+The log (``agent-<vehicle>.log``, :class:`~auvsampler.runs.actor_log.SampleLog`) comes
 first and is the one a resume reads; the run folder (the layout of
 :mod:`auvsampler.runs.layout`) follows at once. On resume the run folder's tables are written
 again from the log, so they hold every record even when the crash came between the two writes;
@@ -24,8 +24,8 @@ import numpy as np
 from auvsampler.agent import NOT_EVALUATED, ClosedCell
 from auvsampler.grid import MissionGrid
 from auvsampler.model import Observation
+from auvsampler.runs.actor_log import SampleLog
 from auvsampler.runs.layout import SNAPSHOTS_FILE
-from auvsampler.runs.sample_log import SampleLog
 from auvsampler.runs.writer import RunWriter
 
 

@@ -1,6 +1,6 @@
 """Rebuilding an actor from its log (``auvsampler run --resume``).
 
-The log (see :mod:`auvsampler.runs.sample_log`) is the actor's whole memory. Replaying it gives
+The log (see :mod:`auvsampler.runs.actor_log`) is the actor's whole memory. Replaying it gives
 the decision core back exactly: its own cells with their original sample ids (re-assimilated,
 never measured again), the peers' cells, the visited set, the next sequence number, the
 iteration and waypoint counts and the distance travelled; samples taken after the last closed

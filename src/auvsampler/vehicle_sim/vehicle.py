@@ -3,8 +3,8 @@
 `VehicleSim` announces itself (type UUV), sends Heartbeats, EntityList and EstimatedState
 (reference lat/lon plus x/y/z offsets, 2 Hz of simulated time), VehicleState and
 PlanControlState, and hands PlanControl requests and References to its `PlanEngine`
-(`auvsampler.imc.vehicle_sim_plan`), which answers and runs FollowReference plans
-(`auvsampler.imc.followref`) as DUNE's Plan.Engine and Vehicle Supervisor do. A GpsFix of
+(`auvsampler.vehicle_sim.plan`), which answers and runs FollowReference plans
+(`auvsampler.vehicle_sim.followref`) as DUNE's Plan.Engine and Vehicle Supervisor do. A GpsFix of
 type MANUAL_INPUT moves it, like DUNE's simulator.
 
 Its clock runs `speed_factor` times faster than the wall clock: positions advance K times
@@ -24,17 +24,19 @@ import imcpy
 from imcpy.decorators import Subscribe
 from imcpy.node import IMCNode
 
-from auvsampler.imc.followref import FollowRefParams
-from auvsampler.imc.kinematics import AcceleratedClock, Kinematics, VehicleLimits
-from auvsampler.imc.link_config import DUNE_DISCOVERY_PORTS, ENTITY_DAEMON, LinkConfig
-from auvsampler.imc.messages import (
+from auvsampler.imc import (
     BROADCAST_ID,
+    DUNE_DISCOVERY_PORTS,
+    ENTITY_DAEMON,
+    LinkConfig,
+    LoopbackActor,
     check_lat_lon,
     format_entity_list,
     vehicle_imc_id,
 )
-from auvsampler.imc.node import LoopbackActor
-from auvsampler.imc.vehicle_sim_plan import PlanEngine
+from auvsampler.vehicle_sim.followref import FollowRefParams
+from auvsampler.vehicle_sim.kinematics import AcceleratedClock, Kinematics, VehicleLimits
+from auvsampler.vehicle_sim.plan import PlanEngine
 
 logger = logging.getLogger("auvsampler.vehicle_sim")
 

@@ -4,7 +4,7 @@
 SUCCESS/FAILURE replies echoing request_id, runs the plan's `FollowReferenceManeuver` and
 reports through VehicleState (SERVICE / MANEUVER / ERROR) and PlanControlState (READY /
 INITIALIZING / EXECUTING / BLOCKED, last outcome), in DUNE's order. `VehicleSim`
-(`auvsampler.imc.vehicle_sim`) owns the sockets and hands it the messages.
+(`auvsampler.vehicle_sim.vehicle`) owns the sockets and hands it the messages.
 """
 
 from __future__ import annotations
@@ -15,15 +15,15 @@ from typing import Protocol
 
 import imcpy
 
-from auvsampler.imc.followref import (
+from auvsampler.imc import BROADCAST_ID
+from auvsampler.vehicle_sim.followref import (
     MANDONE_INFO,
     PATH_ERROR,
     FollowReferenceManeuver,
     FollowRefParams,
     ManeuverEvent,
 )
-from auvsampler.imc.kinematics import AcceleratedClock, Kinematics, MotionCommand
-from auvsampler.imc.messages import BROADCAST_ID
+from auvsampler.vehicle_sim.kinematics import AcceleratedClock, Kinematics, MotionCommand
 
 logger = logging.getLogger("auvsampler.vehicle_sim")
 

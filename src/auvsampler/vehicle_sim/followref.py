@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import imcpy
 
-from auvsampler.imc.kinematics import Kinematics, MotionCommand
+from auvsampler.vehicle_sim.kinematics import Kinematics, MotionCommand
 
 _FRS = imcpy.FollowRefState.StateEnum
 _PROX = imcpy.FollowRefState.ProximityBits

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from auvsampler.sweep.aggregate import RunRecord, t_interval
+from auvsampler.sweep import RunRecord, t_interval
 
 LAWNMOWER = "lawnmower"
 THESIS_SIM06 = "thesis-sim06"

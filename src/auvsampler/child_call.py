@@ -1,7 +1,7 @@
 """Running one call in a short-lived child process, so its libraries never load in the caller.
 
 A vehicle's actor stays small by leaving the decoding of netCDF files (netCDF4, HDF5, the
-file's arrays) to a child: a fresh interpreter (``python -m auvsampler.apart``) started for the
+file's arrays) to a child: a fresh interpreter (``python -m auvsampler.child_call``) started for the
 call and gone after it. The call and its result, or its exception, travel pickled over the
 child's standard input and output; the warnings it raised are raised again in the caller. The
 child ignores Ctrl-C (it reaches the whole process group): the caller is interrupted, and its

@@ -2,7 +2,7 @@
 
 One actor per vehicle (``auvsampler run --vehicle NAME``). It is an imcpy actor on loopback
 with its own IMC id and name (``auvsampler-<vehicle>``), announcing itself and sending
-Heartbeats, bound to its vehicle by name (:class:`~auvsampler.drive.actor_inputs.ActorLink`).
+Heartbeats, bound to its vehicle by name (:class:`~auvsampler.actor.inputs.ActorLink`).
 It hands the mission runner (:class:`~auvsampler.mission.runner.MissionRunner`, the one the
 fast simulator uses) its IMC vehicle port (:class:`~auvsampler.vehicles.imc.vehicle.ImcVehicle`:
 the FollowReference plan), the ocean server as its sensor, the vehicle's clock and HistoricData
@@ -10,13 +10,13 @@ over UDP as the carrier to its peers (:class:`~auvsampler.vehicles.imc.carrier.I
 
 All from one event loop that never blocks: the runner (decision core, GP, planner, sharing
 policy) runs in the actor's single worker thread, every input in the order it came
-(:mod:`~auvsampler.drive.actor_inputs`). It recovers by itself (a failed plan is restarted, a
+(:mod:`~auvsampler.actor.inputs`). It recovers by itself (a failed plan is restarted, a
 vehicle that went away is waited for, an ocean server that went away is retried, a silent peer
-is done without), logs everything as it happens (:mod:`~auvsampler.drive.actor_records`:
+is done without), logs everything as it happens (:mod:`~auvsampler.actor.records`:
 ``agent-<vehicle>.log``) and all IMC traffic in a log folder Neptus opens (``imc-<vehicle>/``:
 :mod:`~auvsampler.imc.log_folder`), and resumes from its log
 (``resume=True``). At the end (the mission time is over, or SIGINT or SIGTERM:
-:mod:`~auvsampler.drive.actor_control`) it ends the plan and completes the run folder with the
+:mod:`~auvsampler.actor.control`) it ends the plan and completes the run folder with the
 keys ``auvsampler sim`` writes; cells received from peers appear under the peer's name, and its
 metrics describe its onboard model (own and peers' cells).
 """
@@ -30,12 +30,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-from auvsampler.apart import call_apart
-from auvsampler.drive.actor_control import MissionControl
-from auvsampler.drive.actor_inputs import ActorInputs, ActorLink
-from auvsampler.drive.actor_memory import release_free_heap
-from auvsampler.drive.actor_records import ActorRecords
-from auvsampler.drive.actor_settings import (
+from auvsampler.actor.control import MissionControl
+from auvsampler.actor.inputs import ActorInputs, ActorLink
+from auvsampler.actor.memory import release_free_heap
+from auvsampler.actor.records import ActorRecords
+from auvsampler.actor.settings import (
     LSF_MESSAGES,
     ActorSettings,
     actor_link_config,
@@ -43,13 +42,14 @@ from auvsampler.drive.actor_settings import (
     log_file,
     vehicle_log_folders,
 )
-from auvsampler.drive.actor_start import (
+from auvsampler.actor.start import (
     LISTEN_BEFORE_DRIVING_S,
     grid_reach,
     mission_start,
     vehicle_ready,
     wait_for_start,
 )
+from auvsampler.child_call import call_apart
 from auvsampler.imc import HistoricDataCodec, LinkConfig
 from auvsampler.mission import (
     STOP_MISSION_END,

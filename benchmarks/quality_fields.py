@@ -84,7 +84,7 @@ class FieldCase:
 
 @functools.lru_cache(maxsize=64)
 def _land(data_path: str, grid: GridConfig) -> np.ndarray:
-    from auvsampler.sweep.missions import grid_land
+    from auvsampler.sweep import grid_land
 
     return grid_land(Path(data_path), grid)
 
