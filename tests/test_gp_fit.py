@@ -10,7 +10,7 @@ import pytest
 from auvsampler.cli import main
 from auvsampler.gp import ExponentialKernel, GridGP
 from auvsampler.gp.cells import OceanCells
-from auvsampler.gp.config import SEED_NOISE_VAR_C2
+from auvsampler.gp.config import THESIS_NOISE_VAR_C2
 from auvsampler.gp.fit import (
     fit_for_prior,
     fit_from_observations,
@@ -102,7 +102,7 @@ def test_fit_from_observations_and_its_default_likelihood():
     picks = rng.choice(GRID.n_cells, 250, replace=False)
     prior = np.full(GRID.shape, 7.5)
     obs = [
-        Observation(GRID.cell_of_flat(int(f)), 7.5 + y[f], SEED_NOISE_VAR_C2, f"o{i}", float(i))
+        Observation(GRID.cell_of_flat(int(f)), 7.5 + y[f], THESIS_NOISE_VAR_C2, f"o{i}", float(i))
         for i, f in enumerate(picks)
     ]
     res = fit_from_observations(GRID, obs, prior, "exponential", max_points=400)

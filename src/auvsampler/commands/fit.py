@@ -18,9 +18,9 @@ from auvsampler.commands._paths import data_file, input_dir, output_file
 from auvsampler.commands._types import int_range, non_negative_int
 from auvsampler.gp import (
     KERNELS,
-    SEED_NOISE_VAR_C2,
-    SEED_RANGE_M,
-    SEED_VARIANCE_C2,
+    THESIS_NOISE_VAR_C2,
+    THESIS_RANGE_M,
+    THESIS_VARIANCE_C2,
     FitResult,
     fit_from_observations,
     fit_from_time_steps,
@@ -147,8 +147,8 @@ def run(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - t0
     print(header)
     print(_table(results))
-    print(f"seed's defaults: exponential, variance_c2 {SEED_VARIANCE_C2:g}, range_m "
-          f"{SEED_RANGE_M:g}, noise_var_c2 {SEED_NOISE_VAR_C2:g} (tau 0.005 C)")
+    print(f"seed's defaults: exponential, variance_c2 {THESIS_VARIANCE_C2:g}, range_m "
+          f"{THESIS_RANGE_M:g}, noise_var_c2 {THESIS_NOISE_VAR_C2:g} (tau 0.005 C)")
     print("anomalies: the time steps around their mean (what the time-mean prior gets wrong); "
           "trend: the time-mean field around a quadratic trend (its spatial structure); "
           "loglik in nats on the same cells")
@@ -156,8 +156,8 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         out = {"source": header.splitlines()[0].split(None, 1)[1],
                "results": [r.as_dict() for r in results],
-               "seed_defaults": {"kernel": "exponential", "variance_c2": SEED_VARIANCE_C2,
-                                 "range_m": SEED_RANGE_M, "noise_var_c2": SEED_NOISE_VAR_C2}}
+               "seed_defaults": {"kernel": "exponential", "variance_c2": THESIS_VARIANCE_C2,
+                                 "range_m": THESIS_RANGE_M, "noise_var_c2": THESIS_NOISE_VAR_C2}}
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(out, indent=1, default=str) + "\n")
     return 0

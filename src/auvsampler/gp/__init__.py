@@ -1,7 +1,7 @@
 """Grid Gaussian process: kernels, the sequentially updated GP, its configuration, the models
 the configuration describes, fitting."""
 
-from auvsampler.gp.config import SEED_NOISE_VAR_C2, SEED_RANGE_M, SEED_VARIANCE_C2, GPConfig
+from auvsampler.gp.config import THESIS_NOISE_VAR_C2, THESIS_RANGE_M, THESIS_VARIANCE_C2, GPConfig
 from auvsampler.gp.fit import (
     FitResult,
     fit_for_prior,
@@ -19,9 +19,9 @@ from auvsampler.gp.online import learned_summary
 __all__ = [
     "AUTO_DENSE_MAX_CELLS",
     "KERNELS",
-    "SEED_NOISE_VAR_C2",
-    "SEED_RANGE_M",
-    "SEED_VARIANCE_C2",
+    "THESIS_NOISE_VAR_C2",
+    "THESIS_RANGE_M",
+    "THESIS_VARIANCE_C2",
     "ExponentialKernel",
     "FitResult",
     "GPConfig",

@@ -14,7 +14,7 @@ covariance non-stationary, scaled per cell by the spread of the model's time ste
 These are the settings only; the models they describe are made by
 :mod:`auvsampler.gp.model_factory`.
 
-Defaults are the seed's (thesis section 3.3.1 and the GP code of its lineage): exponential
+Defaults are the thesis's (section 3.3.1 and the GP code of its lineage): exponential
 kernel ``0.04 * exp(-3 d / 14 km)`` (range 70 cells of 200 m) and measurement noise
 ``tau = 0.005``. The thesis defines the noise covariance as ``T = tau^2 I`` (section 2.3.2), so
 ``tau`` is a standard deviation in C and the noise *variance* is ``tau^2 = 2.5e-5 C^2``.
@@ -30,10 +30,10 @@ from auvsampler.gp.kernels import KERNELS, Kernel, make_kernel
 from auvsampler.grid import MissionGrid
 from auvsampler.settings import check_settings, read_settings, setting, settings_dict
 
-SEED_VARIANCE_C2 = 0.04
-SEED_RANGE_M = 14_000.0
-SEED_TAU_C = 0.005
-SEED_NOISE_VAR_C2 = SEED_TAU_C**2
+THESIS_VARIANCE_C2 = 0.04
+THESIS_RANGE_M = 14_000.0
+THESIS_TAU_C = 0.005
+THESIS_NOISE_VAR_C2 = THESIS_TAU_C**2
 
 LEARNING = ("off", "online")
 AMPLITUDES = ("none", "model-spread")
@@ -50,11 +50,11 @@ class GPConfig:
     kernel: str = setting("exponential", choices=tuple(sorted(KERNELS)), doc="""The covariance:
         "exponential" (Alnæs 2020: variance_c2 * exp(-3 d / range_m)), "matern32" or
         "matern52".""")
-    variance_c2: float = setting(SEED_VARIANCE_C2, above=0,
+    variance_c2: float = setting(THESIS_VARIANCE_C2, above=0,
                                  doc='Prior variance (fixed with learning = "off").')
-    range_m: float = setting(SEED_RANGE_M, above=0, doc="""Practical range: correlation 5 % at
+    range_m: float = setting(THESIS_RANGE_M, above=0, doc="""Practical range: correlation 5 % at
         this distance (fixed with learning = "off").""")
-    noise_var_c2: float = setting(SEED_NOISE_VAR_C2, above=0,
+    noise_var_c2: float = setting(THESIS_NOISE_VAR_C2, above=0,
                                   doc="Measurement noise variance of one observation.")
     backend: str = setting("auto", choices=BACKENDS, doc=""""dense": n x n covariance (8 n^2
         bytes); "factor": the observation factor, 8 m n bytes for m cells held (a volume:

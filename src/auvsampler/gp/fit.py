@@ -41,7 +41,7 @@ from scipy.linalg import LinAlgError, cho_factor, cho_solve
 from scipy.optimize import minimize
 from scipy.spatial.distance import cdist
 
-from auvsampler.gp.config import SEED_NOISE_VAR_C2, SEED_RANGE_M, SEED_VARIANCE_C2
+from auvsampler.gp.config import THESIS_NOISE_VAR_C2, THESIS_RANGE_M, THESIS_VARIANCE_C2
 from auvsampler.gp.kernels import KERNELS, make_kernel
 from auvsampler.gp.vertical import time_step_points, vertical_range_bounds_m
 from auvsampler.grid import MissionGrid
@@ -263,7 +263,7 @@ def fit_hyperparameters(
         noise_var_c2=eta * sigma2,
         log_likelihood=lik.at(kernel, sigma2, range_m, eta * sigma2),
         default_log_likelihood=lik.at(
-            "exponential", SEED_VARIANCE_C2, SEED_RANGE_M, SEED_NOISE_VAR_C2
+            "exponential", THESIS_VARIANCE_C2, THESIS_RANGE_M, THESIS_NOISE_VAR_C2
         ),
         n_points=len(coords),
         n_replicates=data.shape[1],
@@ -299,7 +299,7 @@ def _fit_volume(lik: _Likelihood, log_range_bounds: tuple[float, float],
     names = ("range_m", "noise_var_c2", "vertical_range_m")
     at_bound = tuple(n for n, v, (b0, b1) in zip(names, x, box, strict=True)
                      if v <= b0 + 1e-3 or v >= b1 - 1e-3)
-    default = lik.at("exponential", SEED_VARIANCE_C2, SEED_RANGE_M, SEED_NOISE_VAR_C2)
+    default = lik.at("exponential", THESIS_VARIANCE_C2, THESIS_RANGE_M, THESIS_NOISE_VAR_C2)
     return FitResult(
         kernel=lik.kernel, variance_c2=sigma2, range_m=range_m, noise_var_c2=eta * sigma2,
         log_likelihood=lik.at(lik.kernel, sigma2, range_m, eta * sigma2),

@@ -72,7 +72,7 @@ def _region_part(value: Any, name: str) -> str | int | None:
 class PlannerConfig:
     """``[planner]``: how a vehicle chooses its next waypoint (planners.md describes each)."""
 
-    planner: str = setting("lookahead", choices=PLANNERS, doc=""""greedy" (the seed's myopic
+    planner: str = setting("lookahead", choices=PLANNERS, doc=""""greedy" (the thesis's myopic
         choice), "lookahead", "transects" or "sweep" (planners.md).""")
     objective: str = setting("variance_reduction", choices=OBJECTIVES,
                              doc="What a cell is worth to visit (planners.md).")
@@ -90,7 +90,7 @@ class PlannerConfig:
     uncertainty_cap_sd_c: float = setting(0.0, minimum=0, doc="""Cells with posterior sd below
         this are excluded (0: off).""")
     exclude_visited: bool = setting(True, doc="Visited cells are not candidates.")
-    visited_as_obstacles: bool = setting(True, doc="""Paths avoid visited cells (the seed's A*
+    visited_as_obstacles: bool = setting(True, doc="""Paths avoid visited cells (the thesis's A*
         obstacles).""")
     allow_transit: bool = setting(True, doc="... unless nothing is reachable otherwise.")
     partition: str = setting("none", choices=PARTITIONS, doc="How the area is split between the "
@@ -114,7 +114,7 @@ class PlannerConfig:
     step_cells: int = setting(1, minimum=0, doc="Path cells per waypoint; 0: the first straight "
                               "leg.")
     path_search: str = setting("astar", choices=PATH_SEARCHES, doc=""""astar" (pathfinding
-        package, the seed's) or "dijkstra".""")
+        package, the thesis's) or "dijkstra".""")
     horizon_cells: int = setting(8, minimum=1, unit="cells", doc="Look-ahead: plan length.")
     max_leg_cells: int = setting(6, minimum=1, unit="cells",
                                  doc="Look-ahead: longest straight leg.")
