@@ -63,6 +63,10 @@ duration_h = 1.0
 nx = 20
 ny = 20
 cell_size_m = 100.0
+[gp]
+# the fixed exponential GP (the table's own fallbacks): with the default's learning GP a
+# look-ahead search on a busy machine can reach its 1 s cap before its 200 evaluations
+kernel = "exponential"
 [planner]
 planner = "lookahead"
 objective = "variance_reduction"
