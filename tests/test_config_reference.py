@@ -20,7 +20,7 @@ from auvsampler.mission.config import (
 )
 from auvsampler.mission.reference import key_tables, with_key_tables
 from auvsampler.mission.scenarios import load_scenario
-from auvsampler.settings import setting
+from auvsampler.settings import setting, setting_fields
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGE = ROOT / "docs" / "configuration.md"
@@ -35,6 +35,22 @@ def test_the_configuration_page_lists_the_keys_the_dataclasses_declare():
     res = subprocess.run([sys.executable, "-m", "auvsampler.mission.reference", str(PAGE),
                           "--check"], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
+
+
+def test_every_key_says_what_it_means():
+    undocumented = [f"{table}.{s.key}" for table, cls in keys.TABLES.items()
+                    for s in setting_fields(cls) if not s.meta.doc]
+    assert not undocumented, f"declare these keys with setting(..., doc=...): {undocumented}"
+
+
+def test_a_field_declared_plainly_is_still_a_key(monkeypatch):
+    plain = dataclasses.make_dataclass("PlainCommunication", [("beacon_count", int, 3)],
+                                       bases=(CommunicationConfig,), frozen=True)
+    monkeypatch.setitem(keys.TABLES, "communication", plain)
+    assert mission_from_dict({"communication": {"beacon_count": 5},
+                              "vehicles": VEHICLES}).communication.beacon_count == 5
+    with pytest.raises(ConfigError, match=r"communication\.beacon_count must be a whole number"):
+        mission_from_dict({"communication": {"beacon_count": 1.5}, "vehicles": VEHICLES})
 
 
 def test_a_page_without_the_markers_is_refused_in_one_line(tmp_path):

@@ -104,13 +104,14 @@ class SettingField:
 
 @cache
 def setting_fields(cls: type) -> tuple[SettingField, ...]:
-    """The keys of a settings dataclass, in the order of its fields."""
+    """The keys of a settings dataclass, in the order of its fields (a field declared without
+    :func:`setting` is a key too, checked by its type alone and without a meaning, which the
+    configuration reference's test asks for)."""
     hints = typing.get_type_hints(cls)
     out = []
     for f in dataclasses.fields(cls):
-        meta = f.metadata.get("setting")
-        if meta is not None:
-            out.append(SettingField(f.name, meta.key or f.name, hints[f.name], meta, f))
+        meta = f.metadata.get("setting") or Key(doc="")
+        out.append(SettingField(f.name, meta.key or f.name, hints[f.name], meta, f))
     return tuple(out)
 
 
