@@ -238,8 +238,8 @@ def _dispatch(prog: str, argv: Sequence[str], run: Callable[[argparse.Namespace]
 def _input_error(exc: Exception) -> bool:
     """Whether ``exc`` is a mission file's, a run folder's or a data file's error (imported
     here, once one happened: the modules that raise them load when a command needs them)."""
-    from auvsampler.mission.config_tables import ConfigError
-    from auvsampler.runs.layout import RunFolderError
+    from auvsampler.mission import ConfigError
+    from auvsampler.runs import RunFolderError
     from oceanserver.sinmod import SinmodFormatError
 
     return isinstance(exc, ConfigError | RunFolderError | SinmodFormatError)

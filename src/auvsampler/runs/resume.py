@@ -1,6 +1,6 @@
 """Rebuilding an actor from its log (``auvsampler run --resume``).
 
-The log (see :mod:`auvsampler.runs.sample_log`) is the actor's whole memory. Replaying it gives
+The log (see :mod:`auvsampler.runs.actor_log`) is the actor's whole memory. Replaying it gives
 the decision core back exactly: its own cells with their original sample ids (re-assimilated,
 never measured again), the peers' cells, the visited set, the next sequence number, the
 iteration and waypoint counts and the distance travelled; samples taken after the last closed
@@ -14,10 +14,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from auvsampler.agent.core import DecisionCore
-from auvsampler.agent.core_state import CoreStats, DepthPlan
-from auvsampler.agent.peer_exchange import parse_sample_id
-from auvsampler.agent.qc import UNFILED_FLAGS
+from auvsampler.agent import UNFILED_FLAGS, CoreStats, DecisionCore, parse_sample_id
+from auvsampler.depth_profile import DepthPlan
 from auvsampler.grid import Cell
 from auvsampler.model import Observation
 

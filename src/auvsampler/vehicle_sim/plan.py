@@ -4,7 +4,7 @@
 SUCCESS/FAILURE replies echoing request_id, runs the plan's `FollowReferenceManeuver` and
 reports through VehicleState (SERVICE / MANEUVER / ERROR) and PlanControlState (READY /
 INITIALIZING / EXECUTING / BLOCKED, last outcome), in DUNE's order. `VehicleSim`
-(`auvsampler.imc.vehicle_sim`) owns the sockets and hands it the messages.
+(`auvsampler.vehicle_sim.vehicle`) owns the sockets and hands it the messages.
 """
 
 from __future__ import annotations
@@ -15,15 +15,15 @@ from typing import Protocol
 
 import imcpy
 
-from auvsampler.imc.followref import (
+from auvsampler.imc import BROADCAST_ID
+from auvsampler.vehicle_sim.followref import (
     MANDONE_INFO,
     PATH_ERROR,
     FollowReferenceManeuver,
     FollowRefParams,
     ManeuverEvent,
 )
-from auvsampler.imc.kinematics import Kinematics, MotionCommand, SimClock
-from auvsampler.imc.messages import BROADCAST_ID
+from auvsampler.vehicle_sim.kinematics import AcceleratedClock, Kinematics, MotionCommand
 
 logger = logging.getLogger("auvsampler.vehicle_sim")
 
@@ -52,7 +52,7 @@ class _Request:
 class PlanEngine:
     """Plans of one simulated vehicle: at most one FollowReference plan runs at a time."""
 
-    def __init__(self, system_name: str, clock: SimClock, kinematics: Kinematics,
+    def __init__(self, system_name: str, clock: AcceleratedClock, kinematics: Kinematics,
                  followref: FollowRefParams, emit: Emit) -> None:
         self.system_name = system_name
         self.sim_clock = clock

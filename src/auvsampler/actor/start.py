@@ -12,12 +12,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from auvsampler.grid import Cell
-from auvsampler.imc.messages import distance_m
-from auvsampler.imc.vehicle_link import VehicleLink
-from auvsampler.mission.assembly import MissionSetup, VehicleSettings
-from auvsampler.runs.resume import ResumeState
-from auvsampler.vehicles.imc.timing import MissionClock, SampleTimer
-from auvsampler.vehicles.imc.vehicle import ImcVehicle
+from auvsampler.imc import VehicleLink, distance_m
+from auvsampler.mission import MissionSetup, VehicleSettings
+from auvsampler.runs import ResumeState
+from auvsampler.vehicles.imc import ImcVehicle, MissionClock, SampleTimer
 
 logger = logging.getLogger("auvsampler.actor")
 
@@ -168,5 +166,5 @@ def mission_start(setup: MissionSetup, vsettings: VehicleSettings, state: Resume
     if state is not None and state.samples:
         next_sample = float(state.samples[-1]["t"]) + interval
     timer = SampleTimer(interval, max_gap_s=max(30.0, clock_rate * MAX_FIX_GAP_WALL_S),
-                        max_speed_m_s=max(5.0, 3 * speed_m_s), next_s=next_sample)
+                        speed_m_s=speed_m_s, next_s=next_sample)
     return MissionStart(clock, t, next_metrics, next_snapshot, timer)
