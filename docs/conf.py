@@ -1,6 +1,6 @@
 """Sphinx configuration of the auvsampler documentation (Markdown pages through MyST).
 
-Build it strictly, as tests/test_docs_build.py does: ``sphinx-build -W -b html docs OUT``.
+Build it strictly, as tests/project/test_docs_build.py does: ``sphinx-build -W -b html docs OUT``.
 Nothing is fetched at build time (no intersphinx), so the build works offline.
 """
 

@@ -8,7 +8,7 @@ every name and where it lives) and in ``__all__``, and ends with::
 
 ``from auvsampler.folder import name`` then imports the one module that defines ``name`` (so
 importing a folder costs nothing until a name of it is used, as before). Everything not listed
-is the folder's own; ``tests/test_public_surfaces.py`` checks that ``__all__`` and the block
+is the folder's own; ``tests/project/test_public_surfaces.py`` checks that ``__all__`` and the block
 agree and that every name resolves.
 """
 

@@ -29,7 +29,7 @@ it arrives (a vehicle needs a sample's flag before the sample is filed):
 
 A sample's flag is the worst of its tests. Failed and missing samples are kept in the record
 (samples.csv, the log) but not filed in any cell; suspect ones are filed. On clean data of the
-shipped scenarios no sample fails (``tests/test_qc.py``), so QC changes nothing there.
+shipped scenarios no sample fails (``tests/agent/test_qc.py``), so QC changes nothing there.
 """
 
 from __future__ import annotations

@@ -2,7 +2,8 @@
 dataclasses (:mod:`auvsampler.mission.keys`) into ``docs/configuration.md`` between two markers.
 
 ``python -m auvsampler.mission.reference docs/configuration.md`` rewrites that section;
-``--check`` exits 1 when it is not what the dataclasses say (``tests/test_config_reference.py``).
+``--check`` exits 1 when it is not what the dataclasses say
+(``tests/mission/test_config_reference.py``).
 """
 
 from __future__ import annotations

@@ -200,8 +200,8 @@ class KinematicVehicle:
         reports, grid = self.reports, self.grid
         if not exact:
             east, north = self._position_at(t_end_s)
-            if _cell(grid, east, north) == _cell(grid, float(self.pos_m[0]),
-                                                 float(self.pos_m[1])):
+            if grid.cell_of_east_north(east, north) == grid.cell_of_east_north(
+                    float(self.pos_m[0]), float(self.pos_m[1])):
                 lat_now, lon_now = grid.east_north_m_to_latlon(east, north)
                 reports.fix(self.name, t_end_s, float(lat_now), float(lon_now),
                             self._depth_at(t_end_s))
@@ -230,12 +230,6 @@ class KinematicVehicle:
         lat_now, lon_now = grid.east_north_m_to_latlon(self.pos_m[0], self.pos_m[1])
         reports.fix(self.name, t_end_s, float(lat_now), float(lon_now),
                     self._depth_at(t_end_s))
-
-
-def _cell(grid: MissionGrid, east_m: float, north_m: float) -> tuple[int, int]:
-    """The cell of one position, as :meth:`MissionGrid.cell_of_east_north` computes it."""
-    size = grid.cell_size_m
-    return (math.floor(grid.nx / 2.0 - east_m / size), math.floor(north_m / size + grid.ny / 2.0))
 
 
 class FieldSensor:

@@ -24,7 +24,7 @@ from auvsampler.runs.reader import RunFolder
 from oceanserver import open_field
 from oceanserver.displaced import DisplacedField, displaced
 
-CUT = Path(__file__).parent / "data" / "norkyst_cut.nc"
+CUT = Path(__file__).resolve().parents[1] / "data" / "norkyst_cut.nc"
 SMALL = {"duration_h": 0.5}
 
 
@@ -71,7 +71,7 @@ def test_the_vehicles_sample_the_truth_file_and_are_judged_against_it(tmp_path):
     assert result.summary["mae_final"] < 0.8 * result.summary["mae_prior"]
     # where the vehicles measured, the map is half a degree warmer than the forecast; the
     # learned offset says the forecast is half a degree cold (the map does not move the cells
-    # no measurement reaches by it: tests/test_map_never_worse.py)
+    # no measurement reaches by it: tests/mission/test_map_never_worse.py)
     final = RunFolder.load(tmp_path / "run").snapshots.mean_c["combined"][-1]
     cells = run.cells
     warmer = final[cells["ix"], cells["iy"]] - run.prior_c[cells["ix"], cells["iy"]]

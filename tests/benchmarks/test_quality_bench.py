@@ -24,7 +24,7 @@ distributed = pytest.importorskip("distributed")
 T975_DF1 = 12.706204736174698  # t(0.975, 1) from statistical tables
 RATIO_KEYS = ("ratio_final_vs_lawnmower", "ratio_time_mean_vs_lawnmower",
               "ratio_hotspot_vs_lawnmower", "ratio_final_vs_thesis_sim06")
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def benchmark_script(name: str):

@@ -14,7 +14,7 @@ import pytest
 
 from auvsampler.surface import declared_names
 
-SRC = Path(__file__).resolve().parents[1] / "src" / "auvsampler"
+SRC = Path(__file__).resolve().parents[2] / "src" / "auvsampler"
 LAZY = ["actor", "agent", "analysis", "drive", "imc", "mission", "runs", "sweep", "vehicle_sim",
         "vehicles", "vehicles.imc"]
 EAGER = ["gp", "planner"]

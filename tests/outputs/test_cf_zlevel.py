@@ -20,7 +20,7 @@ from oceanserver import (
 )
 from oceanserver.field import BELOW_BOTTOM, LAND, OUTSIDE_DOMAIN
 
-CUT = Path(__file__).parent / "data" / "norkyst_cut.nc"
+CUT = Path(__file__).resolve().parents[1] / "data" / "norkyst_cut.nc"
 # the cut's node (j, i) is the embedded SINMOD field's node (j + 0, i + 5): Y 46:66, X 374:398
 # of the NorKyst subset against Y 46:78, X 369:401
 EMBEDDED_OFFSET_IJ = (5, 0)

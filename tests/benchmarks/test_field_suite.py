@@ -20,7 +20,7 @@ from auvsampler.mission.mission_fields import mission_grid
 from auvsampler.mission.scenarios import load_scenario
 from oceanserver import open_field
 
-CUT = Path(__file__).parent / "data" / "norkyst_cut.nc"
+CUT = Path(__file__).resolve().parents[1] / "data" / "norkyst_cut.nc"
 
 
 def test_suite_areas_are_varied_apart_and_clear_of_the_embedded_field() -> None:

@@ -1,5 +1,5 @@
 """The DUNE configuration writer and `auvsampler dune-config`, against a stand-in etc folder
-(no DUNE needed; tests/test_imc_dune.py starts a real one from the same writer)."""
+(no DUNE needed; tests/imc/test_imc_dune.py starts a real one from the same writer)."""
 
 from __future__ import annotations
 

@@ -13,7 +13,7 @@ from auvsampler.runs.reader import RunFolder
 from oceanserver import open_field
 from oceanserver.server import ServerThread
 
-CUT = Path(__file__).parent / "data" / "norkyst_cut.nc"
+CUT = Path(__file__).resolve().parents[1] / "data" / "norkyst_cut.nc"
 
 
 def _ask(address: tuple[str, int], line: bytes) -> bytes:

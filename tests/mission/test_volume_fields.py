@@ -32,7 +32,7 @@ from auvsampler.runs.reader import RunFolder
 from auvsampler.runs.writer import RunWriter
 from oceanserver import open_field
 
-CF_CUT = Path(__file__).parent / "data" / "norkyst_cut.nc"
+CF_CUT = Path(__file__).resolve().parents[1] / "data" / "norkyst_cut.nc"
 DEPTHS_M = (0.5, 5.0, 10.0, 20.0, 200.0)
 VEHICLES = [{"name": "a", "start_cell": [0, 0]}]
 

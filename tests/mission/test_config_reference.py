@@ -22,7 +22,7 @@ from auvsampler.mission.reference import key_tables, with_key_tables
 from auvsampler.mission.scenarios import load_scenario
 from auvsampler.settings import setting, setting_fields
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PAGE = ROOT / "docs" / "configuration.md"
 VEHICLES = [{"name": "a", "start_cell": [0, 0]}, {"name": "b", "start_cell": [0, 49]}]
 

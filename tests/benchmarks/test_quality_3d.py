@@ -34,7 +34,7 @@ from oceanserver import open_field
 
 distributed = pytest.importorskip("distributed")
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CUT = ROOT / "tests" / "data" / "norkyst_cut.nc"
 METHODS = ["volume", YOYO_LAWNMOWER, LAYER_LAWNMOWER]
 

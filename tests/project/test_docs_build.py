@@ -14,7 +14,7 @@ import pytest
 
 from auvsampler import cli
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs"
 
 

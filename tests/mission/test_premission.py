@@ -21,7 +21,7 @@ from auvsampler.mission.mission_fields import (
 )
 from oceanserver.sinmod import SinmodField
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")

@@ -19,7 +19,7 @@ from auvsampler.cli import main
 from auvsampler.runs.layout import FIELDS_FILE, SNAPSHOTS_FILE
 from auvsampler.runs.reader import RunFolder
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 ALL_FIGURES = {"fields", "samples", "tracks", "prediction", "sd", "error", "metrics", "measured",
                "calibration"}
 

@@ -5,7 +5,7 @@ AUVSAMPLER_DUNE_CONFIG (default lauv-simulator-1). DUNE multicasts and joins mul
 on every interface, so the test runs only where loopback is the sole network interface, e.g.
 
     sudo unshare -n sh -c 'ip link set lo up; AUVSAMPLER_DUNE=/path/to/dune/build \\
-        python3 -m pytest tests/test_imc_dune.py -s'
+        python3 -m pytest tests/imc/test_imc_dune.py -s'
 
 (AUVSAMPLER_DUNE_ALLOW_NETWORK=1 runs it anyway). DUNE is started from a generated config that
 includes the chosen one and turns off its multicast/broadcast announces, network servers and

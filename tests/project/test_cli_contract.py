@@ -23,7 +23,7 @@ from demo_run import write_demo_run
 from auvsampler.cli import build_parser, command_modules, main
 from auvsampler.runs.layout import FIELDS_FILE
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 NAMES = [m.NAME for m in command_modules()]
 ENV = dict(os.environ, PYTHONPATH=os.pathsep.join(
     [str(ROOT / "src"), str(ROOT), os.environ.get("PYTHONPATH", "")]))
