@@ -3,6 +3,8 @@ below the bottom of their layer dropped from the map."""
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import subprocess
 import sys
 import tomllib
@@ -129,3 +131,42 @@ def test_a_bad_between_layers_setting_is_one_line(tmp_path: Path) -> None:
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1
     assert "gp.between_layers must be one of prior-shift, nearest, got 'closest'" in done.stderr
+
+
+def test_a_band_files_only_the_samples_near_their_layer() -> None:
+    prior = _prior()
+    ix, iy = np.array([2, 2, 2, 2]), np.array([3, 3, 3, 3])
+    depth = np.array([0.5, 0.9, 1.2, 7.6])  # layer 0 at 0.5 m: on it, 0.4 m off, 0.7 m off
+    layers = np.array([0, 0, 0, 2])         # and layer 2 (8 m), 0.4 m above it
+    measured = 10.0 + GRADIENT_C_PER_M * depth + ix * 0.01 + 0.05
+    banded = PriorShiftFiling(DEPTHS_M, prior, band_m=0.5)
+    filed = banded.values_at_layers(ix, iy, depth, layers, measured)
+    everyone = PriorShiftFiling(DEPTHS_M, prior).values_at_layers(ix, iy, depth, layers,
+                                                                  measured)
+    np.testing.assert_array_equal(np.isnan(filed), [False, False, True, False])
+    np.testing.assert_allclose(filed[[0, 1, 3]], everyone[[0, 1, 3]])
+    as_measured = PriorShiftFiling(DEPTHS_M, prior, shift=False, band_m=0.5)
+    kept = as_measured.values_at_layers(ix, iy, depth, layers, measured)
+    np.testing.assert_array_equal(np.isnan(kept), [False, False, True, False])
+    np.testing.assert_array_equal(kept[[0, 1, 3]], measured[[0, 1, 3]])
+    with pytest.raises(ValueError, match="band_m must be > 0"):
+        PriorShiftFiling(DEPTHS_M, prior, band_m=0.0)
+
+
+def test_the_volume_scenario_files_within_its_band_and_maps_better_for_it(tmp_path) -> None:
+    """The ``volume`` scenario (``layer_band_m = 0.5``) against the same mission filing every
+    sample: over 2 h of the embedded field every layer is mapped better (0.0162 against
+    0.0170 C over the volume at 3 h when this was written)."""
+    from auvsampler.drive.simulated import Simulation
+    from auvsampler.mission.scenarios import load_scenario
+
+    banded = load_scenario("volume").with_overrides(duration_h=2.0)
+    assert banded.gp.layer_band_m == 0.5
+    every = dataclasses.replace(banded, gp=dataclasses.replace(banded.gp, layer_band_m=None))
+    runs = {}
+    for name, mission in (("banded", banded), ("every", every)):
+        Simulation(mission, tmp_path / name).run()
+        runs[name] = json.loads((tmp_path / name / "summary.json").read_text())
+    assert runs["banded"]["mae_final"] < runs["every"]["mae_final"]
+    assert all(b < e for b, e in zip(runs["banded"]["mae_final_layers"],
+                                     runs["every"]["mae_final_layers"], strict=True))

@@ -13,6 +13,13 @@ then the prior at the layer plus the residual measured nearby, and the residual 
 depth much less than the temperature does. Where the prior is missing on one of the two layers
 (below the seabed), or the depth lies beyond the first or last layer, the value is filed as
 measured.
+
+With a *band* (``band_m``) only samples within that many metres of their layer's depth are
+filed; the others are measured and recorded but go into no cell. The prior's change in depth is
+only a guess of the water's: across a stratified surface layer it can be wrong by tenths of a
+degree over the metre or two a sample may lie from its layer, and a yo-yo crossing a layer
+still gives it samples close to its depth (at 15 degrees of pitch and 1.6 m/s a vehicle
+crosses a metre in 2.4 s, two or more samples at 1 Hz).
 """
 
 from __future__ import annotations
@@ -23,9 +30,15 @@ import numpy as np
 
 
 class PriorShiftFiling:
-    """Shifts samples to the depth of the layer they are filed under, along the prior."""
+    """Shifts samples to the depth of the layer they are filed under, along the prior
+    (``shift=False``: as measured), and with ``band_m`` leaves out those farther from it."""
 
-    def __init__(self, depths_m: Sequence[float], prior_c: np.ndarray) -> None:
+    def __init__(self, depths_m: Sequence[float], prior_c: np.ndarray, *, shift: bool = True,
+                 band_m: float | None = None) -> None:
+        if band_m is not None and not band_m > 0:
+            raise ValueError(f"band_m must be > 0 m, got {band_m!r}")
+        self.shift = bool(shift)
+        self.band_m = band_m
         self.depths_m = np.asarray(depths_m, float)
         prior = np.asarray(prior_c, float)
         if prior.ndim != 3 or prior.shape[0] != self.depths_m.size:
@@ -36,11 +49,18 @@ class PriorShiftFiling:
     def values_at_layers(self, ix: np.ndarray, iy: np.ndarray, depth_m: np.ndarray,
                          layers: np.ndarray, values_c: np.ndarray) -> np.ndarray:
         """The values shifted from each sample's depth to the depth of its layer (cell
-        ``(ix, iy)``; indices outside the grid are filed as measured)."""
+        ``(ix, iy)``; indices outside the grid are filed as measured); NaN for a sample
+        outside the band about its layer's depth (filed nowhere)."""
         values = np.array(values_c, float)
         ix, iy = np.asarray(ix, int), np.asarray(iy, int)
         depth = np.asarray(depth_m, float)
         layers = np.asarray(layers, int)
+        if self.band_m is not None:
+            known = (layers >= 0) & (layers < self.depths_m.size)
+            layer_depth = self.depths_m[np.clip(layers, 0, self.depths_m.size - 1)]
+            values[known & (np.abs(depth - layer_depth) > self.band_m)] = np.nan
+        if not self.shift:
+            return values
         _, nx, ny = self.prior_c.shape
         depths = self.depths_m
         upper = np.clip(np.searchsorted(depths, depth, side="right") - 1, 0, depths.size - 2)

@@ -9,11 +9,12 @@ covariance non-stationary, scaled per cell by the spread of the model's time ste
 (unused on one); ``fit = true`` and ``learning = "online"`` estimate it from the time steps.
 ``between_layers`` says how a sample taken between two layers is filed under the nearest:
 ``"prior-shift"`` (default) shifts it by the prior's change from its depth to the layer's,
-``"nearest"`` files it as measured. ``bound_to_measured = true`` keeps the map's departure from
-the prior within the departures measured (between the lowest and the highest of
-``value - prior`` over the cells held, and 0): a smooth kernel fitted to a steep stretch of
-measurements otherwise carries its slope on past them and maps water the forecast had right as
-warmer or colder than anything measured.
+``"nearest"`` files it as measured; with ``layer_band_m`` only samples within that many metres
+of their layer's depth are filed (:mod:`auvsampler.agent.layer_filing`).
+``bound_to_measured = true`` keeps the map's departure from the prior within the departures
+measured (between the lowest and the highest of ``value - prior`` over the cells held, and 0):
+a smooth kernel fitted to a steep stretch of measurements otherwise carries its slope on past
+them and maps water the forecast had right as warmer or colder than anything measured.
 
 These are the settings only; the models they describe are made by
 :mod:`auvsampler.gp.model_factory`.
@@ -76,6 +77,9 @@ class GPConfig:
     between_layers: str = setting("prior-shift", choices=BETWEEN_LAYERS, doc="""Several layers:
         how a sample between two is filed: shifted by the prior's change in depth, or as
         measured ("nearest").""")
+    layer_band_m: float | None = setting(None, above=0, default_doc="every sample", doc="""Several
+        layers: file under a layer only the samples within this many metres of its depth (the
+        others are recorded, not mapped).""")
     bound_to_measured: bool = setting(False, doc="""Keep the map's departure from the prior
         within the departures measured (between the lowest and the highest value - prior of
         the cells held, and 0).""")

@@ -313,6 +313,9 @@ def build_core(setup: MissionSetup, vehicle: VehicleSettings, *, model: MapModel
 def layer_filing(setup: MissionSetup) -> PriorShiftFiling | None:
     """How the mission's vehicles file samples between depth layers (None: as measured, and
     always on a grid of one layer)."""
-    if setup.grid.n_layers == 1 or setup.mission.gp.between_layers != "prior-shift":
+    gp = setup.mission.gp
+    shift = gp.between_layers == "prior-shift"
+    if setup.grid.n_layers == 1 or (not shift and gp.layer_band_m is None):
         return None
-    return PriorShiftFiling(setup.grid.depths_m, setup.fields.prior_c)
+    return PriorShiftFiling(setup.grid.depths_m, setup.fields.prior_c, shift=shift,
+                            band_m=gp.layer_band_m)
