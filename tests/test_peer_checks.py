@@ -107,3 +107,23 @@ def test_poisoned_cells_over_the_wire_reach_no_map():
     got = _sharing(checks).receive("peer", msg, 200.0)
     assert len(got.observations) == 10 and all(7.0 < o.value_c < 8.5 for o in got.observations)
     assert checks.by_peer() == {"peer": {"implausible": 19, "not_finite": 1}}
+
+
+def test_rejects_counted_before_a_resume_count_on():
+    """A resumed actor takes back the rejects its log last reported and goes on counting."""
+    from auvsampler.runs.resume import resume_state
+
+    log = [{"k": "mission", "vehicle": "me", "mission_start_posix_s": START,
+            "duration_s": 3600.0},
+           {"k": "event", "t": 50.0, "what": "peer_rejects",
+            "rejects": {"peer": {"not_finite": 3}}},
+           {"k": "status", "t": 60.0, "peer_rejects": {"peer": {"not_finite": 3,
+                                                                 "outside_grid": 2}}}]
+    state = resume_state(log, "me")
+    assert state.peer_rejects == {"peer": {"not_finite": 3, "outside_grid": 2}}
+    checks = _checks()
+    checks.restore(state.peer_rejects)
+    assert checks.new_since_report() is None  # already in the log
+    packet = SharePacket(cells=[_cell(1, value=math.nan)])
+    assert checks.cells("peer", packet, 200.0, START, lambda s, q: None) == []
+    assert checks.new_since_report() == {"peer": {"not_finite": 4, "outside_grid": 2}}

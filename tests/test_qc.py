@@ -20,6 +20,7 @@ from auvsampler.agent.qc import (
     MISSING,
     PASS,
     RATE_SUSPECT_C_PER_S,
+    REST_M,
     SPIKE_FAIL_C,
     SPIKE_SUSPECT_C,
     SUSPECT,
@@ -93,6 +94,60 @@ def test_a_step_in_the_water_is_taken_after_three_samples():
     flags = _flags(t, v)
     assert list(flags[100:104]) == [FAIL, FAIL, SUSPECT, PASS]
     assert np.all(flags[104:] == PASS) and np.all(flags[:100] == PASS)
+
+
+def _track(n: int, speed_m_s: float = 1.6) -> tuple[np.ndarray, np.ndarray]:
+    """Positions of a vehicle going north at ``speed_m_s``, one a second."""
+    return 63.47 + np.arange(n) * speed_m_s / 111_195.0, np.full(n, 7.52)
+
+
+def test_a_vehicle_at_rest_is_not_a_stuck_sensor():
+    """Steady water read by a vehicle at rest repeats its value; a moving one's does not."""
+    t = np.arange(200, dtype=float)
+    v = np.full(200, 7.5)
+    lat, lon = _track(200)
+    moving = SampleQC(RANGE).flags(t, v, lat, lon)
+    assert set(np.flatnonzero(moving == FAIL)) == set(range(60, 200))
+    v[:50] += 1e-4 * (t[:50] - 50.0)   # through changing water, then
+    lat[50:150] = lat[50]   # it stops for 100 s (waiting for its plan), then goes on
+    resting = SampleQC(RANGE).flags(t, v, lat, lon)
+    assert np.all(resting[:150] == PASS)
+    # the line counts again once it moves: 30 s of it suspect, 60 s failed
+    assert resting[180] == SUSPECT and resting[199] == SUSPECT
+    lat[150:] = lat[149] + np.arange(50) * 0.5 * REST_M / 111_195.0   # creeping: at rest
+    assert np.all(SampleQC(RANGE).flags(t, v, lat, lon) == PASS)
+
+
+def test_samples_apart_in_time_make_no_flat_line():
+    """Two runs of one value with a gap between them (the vehicle or its actor was away)
+    are judged each on its own samples."""
+    t = np.concatenate([np.arange(20.0), 60.0 + np.arange(20.0)])
+    v = np.full(t.size, 7.5)
+    assert np.all(SampleQC(RANGE).flags(t, v, *_track(t.size)) == PASS)
+    t = np.concatenate([np.arange(20.0), 25.0 + np.arange(20.0)])   # a short gap: one line
+    assert SampleQC(RANGE).flags(t, v, *_track(t.size))[-1] == SUSPECT
+
+
+def test_resumed_quality_control_flags_as_if_never_interrupted():
+    """The tests' memory taken back from a log: a spike, a step and a stuck period across the
+    resume get the flags they get without one, and the counts go on."""
+    t, v = _series(600)
+    v[[290, 310]] += 1.6                    # spikes just before and after the resume
+    v[250:330] = np.where(np.arange(80) % 37 == 0, v[250:330] + 1.6, v[250])  # stuck
+    v[340:] += 1.4                          # a step in the water
+    lat, lon = _track(600)
+    whole = SampleQC(RANGE)
+    flags = np.concatenate([whole.flags(t[k:k + 7], v[k:k + 7], lat[k:k + 7], lon[k:k + 7])
+                            for k in range(0, 600, 7)])
+    assert {FAIL, SUSPECT} <= set(flags[250:350].tolist())
+    for split in (295, 300, 305, 341):
+        again = SampleQC(RANGE)
+        again.resume(t[:split], v[:split], flags[:split], lat[:split], lon[:split])
+        rest = again.flags(t[split:], v[split:], lat[split:], lon[split:])
+        np.testing.assert_array_equal(rest, flags[split:], err_msg=f"resumed at {split}")
+        assert again.counts == whole.counts
+        fresh = SampleQC(RANGE).flags(t[split:], v[split:], lat[split:], lon[split:])
+        assert not np.array_equal(fresh, flags[split:])  # without the memory it differs
 
 
 def test_faults_are_seeded_and_as_described():

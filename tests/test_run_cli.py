@@ -134,6 +134,9 @@ def test_a_short_mission_then_more_of_it_resumed(world, tmp_path, capsys):
     assert len(ids) == len(set(ids)) == pv2["observations"]
     run = RunFolder.load(out)
     assert len(run.samples) == pv2["samples"]
+    # quality control went on from the log: its counts are the whole mission's, and a
+    # vehicle waiting at rest for its plan after the resume is no stuck sensor
+    assert sum(pv2["qc"].values()) == len(run.samples) and pv2["qc"]["fail"] == 0
     assert run.metrics_for(NAME)["time_s"].max() == 1080.0
 
 

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 from auvsampler.agent.peer_exchange import PeerStatus, SharedCell, SharePacket
@@ -164,6 +164,14 @@ class PeerChecks:
     def count(self, peer: str, reason: str, n: int = 1) -> None:
         """Count ``n`` rejects found elsewhere (a transport's own guard)."""
         self.rejects[peer, reason] += n
+
+    def restore(self, by_peer: Mapping[str, Mapping[str, int]]) -> None:
+        """Take back the counts a resumed mission's log holds (as :meth:`by_peer` gives them);
+        they count as reported."""
+        for peer, reasons in by_peer.items():
+            for reason, n in reasons.items():
+                self.rejects[peer, reason] += int(n)
+        self._reported = Counter(self.rejects)
 
     def by_peer(self) -> dict[str, dict[str, int]]:
         """Rejects per sending peer and reason (what the summary holds)."""

@@ -24,7 +24,11 @@ it arrives (a vehicle needs a sample's flag before the sample is filed):
   ``ioos_qc.qartod.flat_line_test``): a stuck sensor. The tolerance is the resolution of the
   ocean server's answers; near a smooth extremum of the field a moving vehicle's values, read
   to 1e-6 C, can repeat for a while (14 s at most in the default mission), a stuck sensor's
-  for as long as it is stuck;
+  for as long as it is stuck. The line is judged on the samples of a moving vehicle, without a
+  gap: a vehicle at rest (less than :data:`REST_M` from its previous sample: waiting for its
+  plan, placed, held) reads one value of steady water without its sensor being stuck, and
+  samples more than :data:`FLAT_SUSPECT_S` apart (the vehicle or its actor was away) say
+  nothing of the water between them; either starts the window again;
 - a sample without a value is missing (9).
 
 A sample's flag is the worst of its tests. Failed and missing samples are kept in the record
@@ -52,6 +56,9 @@ RATE_SUSPECT_C_PER_S = 0.25
 FLAT_TOLERANCE_C = 1e-6
 FLAT_SUSPECT_S = 30.0
 FLAT_FAIL_S = 60.0
+REST_M = 0.1
+"""A sample this close to the previous one was taken at rest (no flat-line evidence)."""
+_M_PER_DEG = 111_195.0
 
 
 class SampleQC:
@@ -67,20 +74,52 @@ class SampleQC:
         """Samples in a row that failed the spike test (a step, if they hold)."""
         self._recent: deque[tuple[float, float]] = deque()
         """(time, value) of the samples of the last FLAT_FAIL_S."""
+        self._where: tuple[float, float] | None = None
+        """(lat, lon) of the previous sample, when positions are given."""
         self.counts = {PASS: 0, SUSPECT: 0, FAIL: 0, MISSING: 0}
 
-    def flags(self, times_s: np.ndarray, values_c: np.ndarray) -> np.ndarray:
-        """The flag of each sample (``uint8``); the tests' memory moves on past them."""
+    def flags(self, times_s: np.ndarray, values_c: np.ndarray,
+              lat_deg: np.ndarray | None = None, lon_deg: np.ndarray | None = None
+              ) -> np.ndarray:
+        """The flag of each sample (``uint8``); the tests' memory moves on past them. With
+        the samples' positions a vehicle at rest is told from a stuck sensor."""
         times = np.asarray(times_s, float).tolist()
         values = np.asarray(values_c, float).tolist()
-        if self._all_pass(times, values):
+        at_rest = [False] * len(values) if lat_deg is None or lon_deg is None else \
+            self._at_rest(np.asarray(lat_deg, float), np.asarray(lon_deg, float))
+        if not any(at_rest) and self._all_pass(times, values):
             self.counts[PASS] += len(values)
             return np.full(len(values), PASS, np.uint8)
         out = np.empty(len(values), np.uint8)
         for k, (t, v) in enumerate(zip(times, values, strict=True)):
-            out[k] = self._flag(t, v)
+            out[k] = self._flag(t, v, at_rest[k])
             self.counts[int(out[k])] += 1
         return out
+
+    def _at_rest(self, lat: np.ndarray, lon: np.ndarray) -> list[bool]:
+        """Whether each sample is within REST_M of the one before it (the first of a batch:
+        of the previous batch's last)."""
+        if not lat.size:
+            return []
+        before = self._where if self._where is not None else (math.nan, math.nan)
+        plat = np.concatenate([[before[0]], lat[:-1]])
+        plon = np.concatenate([[before[1]], lon[:-1]])
+        north = (lat - plat) * _M_PER_DEG
+        east = (lon - plon) * _M_PER_DEG * np.cos(np.radians(lat))
+        self._where = (float(lat[-1]), float(lon[-1]))
+        return (np.hypot(north, east) < REST_M).tolist()
+
+    def resume(self, times_s: np.ndarray, values_c: np.ndarray, flags: np.ndarray,
+               lat_deg: np.ndarray, lon_deg: np.ndarray) -> None:
+        """Take back the samples a resumed mission's log holds (in the order they were flagged,
+        NaN where a sample had no value, with their logged flags and positions): the tests'
+        memory moves past them as it did when they came, and the counts are the log's."""
+        counts = dict(self.counts)
+        self.flags(times_s, values_c, lat_deg, lon_deg)
+        for flag, n in zip(*np.unique(np.asarray(flags, int), return_counts=True), strict=True):
+            if int(flag) in counts:
+                counts[int(flag)] += int(n)
+        self.counts = counts
 
     def _all_pass(self, times: list[float], values: list[float]) -> bool:
         """Whether every sample passes every test, judged in one pass (the usual case); when
@@ -104,10 +143,11 @@ class SampleQC:
         self._recent.append(self._previous)
         return True
 
-    def _flag(self, t: float, v: float) -> int:
+    def _flag(self, t: float, v: float, at_rest: bool = False) -> int:
         if not math.isfinite(v):
             return MISSING
-        flag = max(self._gross_range(v), self._spike(v), self._rate(t, v), self._flat(t, v))
+        flag = max(self._gross_range(v), self._spike(v), self._rate(t, v),
+                   self._flat(t, v, at_rest))
         self._previous = (t, v)
         return flag
 
@@ -141,10 +181,13 @@ class SampleQC:
             return SUSPECT
         return PASS
 
-    def _flat(self, t: float, v: float) -> int:
+    def _flat(self, t: float, v: float, at_rest: bool = False) -> int:
         recent = self._recent
-        if recent and abs(v - recent[-1][1]) >= FLAT_TOLERANCE_C:
+        if recent and (abs(v - recent[-1][1]) >= FLAT_TOLERANCE_C or at_rest
+                       or t - recent[-1][0] > FLAT_SUSPECT_S):
             recent.clear()  # no flat window holds both: the usual case, decided at once
+        if at_rest:
+            return PASS
         recent.append((t, v))
         while recent and recent[0][0] < t - FLAT_FAIL_S - 1e-9:
             recent.popleft()

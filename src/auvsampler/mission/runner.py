@@ -258,6 +258,12 @@ def _resume(runner: VehicleRunner, state: ResumeState) -> None:
         sharing.add_own(state.own_cells)
         for source, cells in state.peer_cells.items():
             sharing.add_received(source, cells)
+        if sharing.checks is not None:
+            sharing.checks.restore(state.peer_rejects)
+    if runner.qc is not None and state.qc_samples:
+        times, values, flags, lat, lon = (np.array(c) for c in zip(*state.qc_samples,
+                                                                  strict=True))
+        runner.qc.resume(times, values, flags, lat, lon)
     if state.tracks:
         last = state.tracks[-1]
         runner.resume_track(float(last["t"]), float(last["lat_deg"]), float(last["lon_deg"]))

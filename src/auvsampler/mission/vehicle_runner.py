@@ -161,7 +161,7 @@ class VehicleRunner:
                                    np.asarray(lon_deg)[recorded], values[recorded])
         depths = np.broadcast_to(np.asarray(depth_m, float), recorded.shape)[recorded]
         layers = layers[recorded]
-        flags = None if self.qc is None else self.qc.flags(times, values)
+        flags = None if self.qc is None else self.qc.flags(times, values, lat, lon)
         self.recorder.samples(times, lat, lon, values, depths, layers, flags)
         if flags is not None:
             filed = (flags != FAIL) & (flags != MISSING)

@@ -17,7 +17,7 @@ from typing import Any
 from auvsampler.agent.core import DecisionCore
 from auvsampler.agent.core_state import CoreStats, DepthPlan
 from auvsampler.agent.peer_exchange import parse_sample_id
-from auvsampler.agent.qc import UNFILED_FLAGS
+from auvsampler.agent.qc import NOT_EVALUATED, UNFILED_FLAGS
 from auvsampler.grid import Cell
 from auvsampler.model import Observation
 
@@ -52,6 +52,11 @@ class ResumeState:
     messages_sent: int = 0
     messages_lost: int = 0
     ocean_samples_missing: int = 0
+    qc_samples: list[tuple[float, float, int, float, float]] = field(default_factory=list)
+    """(time, value or NaN, flag, lat, lon) of every sample quality control flagged, in its
+    order."""
+    peer_rejects: dict[str, dict[str, int]] = field(default_factory=dict)
+    """What the vehicle refused of its peers, per peer and reason, as last logged."""
     ended: bool = False
 
     @property
@@ -99,8 +104,14 @@ def resume_state(records: list[dict[str, Any]], vehicle: str) -> ResumeState:
         if isinstance(t, int | float):
             state.last_time_s = max(state.last_time_s, float(t))
         if kind == "sample":
-            if rec.get("qc") not in UNFILED_FLAGS:  # failed or missing: kept, never filed
+            flag = rec.get("qc", NOT_EVALUATED)
+            if flag not in UNFILED_FLAGS:  # failed or missing: kept, never filed
                 state.samples.append(rec)
+            if flag != NOT_EVALUATED:
+                value = rec.get("value_c")
+                state.qc_samples.append((float(rec["t"]),
+                                         math.nan if value is None else float(value), flag,
+                                         float(rec["lat_deg"]), float(rec["lon_deg"])))
         elif kind == "cell":
             if rec["id"] not in seen_ids:
                 seen_ids.add(rec["id"])
@@ -132,7 +143,11 @@ def resume_state(records: list[dict[str, Any]], vehicle: str) -> ResumeState:
             state.plan_restarts += 1
         elif kind == "resume":
             state.resumes += 1
+        elif kind == "event" and rec.get("what") == "peer_rejects":
+            state.peer_rejects = rec.get("rejects") or {}
         elif kind == "status":
+            if "peer_rejects" in rec:  # counts of all runs so far, like the events'
+                state.peer_rejects = rec["peer_rejects"] or {}
             state.wall_seconds = float(rec.get("wall_seconds", state.wall_seconds))
             state.messages_sent = int(rec.get("messages_sent", state.messages_sent))
             state.messages_lost = int(rec.get("messages_lost", state.messages_lost))
