@@ -40,6 +40,7 @@ from auvsampler.mission.config_parse import load_mission
 from auvsampler.mission.links import LinkModel
 from auvsampler.runs.reader import RunFolder
 from auvsampler.runs.sample_log import read_log
+from auvsampler.vehicles.imc.vehicle import VEHICLE_SILENT_S
 from oceanserver.server import ServerThread
 from oceanserver.sinmod import SinmodField
 
@@ -449,7 +450,7 @@ def test_a_rebooted_vehicle_is_placed_back_and_driven_on(tmp_path, mission, ocea
         t_reboot = actor.mission_time_s
         ports = (old.imc_port, old.discovery_port)
         asyncio.run_coroutine_threadsafe(old.close(), fleet.loop).result(10)
-        time.sleep(0.5)
+        time.sleep(VEHICLE_SILENT_S + 1.0)
         # the same vehicle comes back on the same ports, at its default place, clock reset
         new = VehicleSim(VehicleSimConfig(name=name, imc_port=ports[0], discovery_port=ports[1],
                                           announce_ports=(), speed_factor=100.0,
@@ -463,6 +464,16 @@ def test_a_rebooted_vehicle_is_placed_back_and_driven_on(tmp_path, mission, ocea
     assert at.error is None, at.error
     assert events(out, name, "plan_ended") and events(out, name, "plan_restart")
     assert [e for e in events(out, name, "placed") if e["t"] >= t_reboot]
+    # the log tells the story: gone, back elsewhere, the plan ended, placed back, restarted
+    story = [(e["what"], e) for e in records(out, name, "event") if e["t"] >= t_reboot - 1.0]
+    order = [w for w, _ in story if w in ("vehicle_silent", "vehicle_back", "plan_ended",
+                                          "placed", "plan_restart", "plan_active")]
+    assert order[:2] == ["vehicle_silent", "vehicle_back"], order
+    placed = order.index("placed")
+    assert "plan_ended" in order[2:placed], order
+    assert order[placed + 1:placed + 3] == ["plan_restart", "plan_active"], order
+    back = next(e for w, e in story if w == "vehicle_back")
+    assert back["away_s"] >= VEHICLE_SILENT_S and back["moved_m"] > 1000.0  # Porto
     pv = summary["per_vehicle"][name]
     assert pv["plan_restarts"] >= 1 and summary["sim_seconds"] == 1080.0
     assert pv["distance_m"] < 1.6 * 1080 * 1.3  # the jump to and from Porto is not travel

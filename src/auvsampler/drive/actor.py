@@ -380,9 +380,14 @@ class MissionActor:
     def _on_arrival(self) -> None:
         t = self.mission_time_s
         self.waypoints_reached += 1
+        arrival = self.waypoints_reached
 
         def settled(_: Any) -> None:
-            self.vehicle.advancing = False
+            # the next waypoint's go_to has made the vehicle ready for its arrival; this one
+            # settled late (its planning ahead took longer than the next leg) must not clear
+            # the guard of an arrival reported since
+            if self.waypoints_reached == arrival:
+                self.vehicle.advancing = False
 
         self.inputs.arrived(t, then=settled)
 

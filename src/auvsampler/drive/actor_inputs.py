@@ -188,7 +188,13 @@ class ActorLink(VehicleLink):
 
     def on_position(self, position: Position) -> None:
         if self.inputs is not None:
-            self.inputs.position(position)
+            self.inputs.position(position)  # first: the mission clock takes its time
+        if self.port is not None:
+            self.port.on_position(position)
+
+    def on_plan_active(self, session: FollowRefSession) -> None:
+        if self.port is not None:
+            self.port.on_plan_active(session)
 
     def on_plan_ended(self, session: FollowRefSession) -> None:
         if self.port is not None:

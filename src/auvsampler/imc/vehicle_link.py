@@ -93,11 +93,16 @@ class VehicleLink(LoopbackActor):
             logger.warning("%s: vehicle %r now announces id 0x%04X (was 0x%04X)",
                            self.system_name, name, src, self.vehicle_id)
         self.vehicle_id = src
-        node = self._nodes.get(node_id)
+        self.greet_vehicle()
+        self.on_vehicle_found(src)
+
+    def greet_vehicle(self) -> None:
+        """Our Announce straight to the vehicle and a query of its entities: what a vehicle
+        just found, or back from a reboot, needs before it takes our commands."""
+        node = self.vehicle
         if node is not None:
             self.announce_to_node(node)
             self._query_entities(node)
-        self.on_vehicle_found(src)
 
     def on_disconnect(self, node_id: tuple[int, str]) -> None:
         if node_id == (self.vehicle_id, self.vehicle_name):
@@ -178,6 +183,7 @@ class VehicleLink(LoopbackActor):
         if s is not None and ours and s.on_follow_ref_state(msg):
             logger.info("%s: FollowReference %r active on %s", self.system_name, s.plan_id,
                         self.vehicle_name)
+            self.on_plan_active(s)
         self.on_follow_ref_state(msg)
 
     @Subscribe(imcpy.VehicleState)
@@ -240,6 +246,9 @@ class VehicleLink(LoopbackActor):
 
     def on_entity_list(self, entities: dict[str, int]) -> None:
         """Hook: the vehicle's entity list arrived."""
+
+    def on_plan_active(self, session: FollowRefSession) -> None:
+        """Hook: the vehicle's FollowRefState names us: the plan takes References."""
 
     def on_plan_ended(self, session: FollowRefSession) -> None:
         """Hook: the FollowReference plan ended (session.outcome, session.info)."""

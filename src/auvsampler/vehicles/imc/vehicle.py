@@ -37,6 +37,10 @@ logger = logging.getLogger("auvsampler.actor")
 REPLACE_DISTANCE_M = 1000.0
 """With placing on, a vehicle found this far from where it was is placed back (it rebooted)."""
 
+VEHICLE_SILENT_S = 5.0
+"""Wall seconds without an EstimatedState (DUNE and vehicle-sim send two a second) after which
+the vehicle counts as gone (``vehicle_silent``; ``vehicle_back`` when it is heard again)."""
+
 YOYO_LEAD_M = 20.0
 """Turn points of a yo-yo leg are spaced so that a vehicle at its pitch limit is at each turn
 depth this far before the point: there when it comes within DUNE's horizontal tolerance
@@ -87,6 +91,10 @@ class ImcVehicle:
         self._restarting = False
         self._session_ref_sent: Any = None
         self._rate_hint = 1.0
+        self._last_heard: tuple[float, float, float] | None = None
+        """(monotonic s, lat, lon) of the vehicle's last EstimatedState."""
+        self._silent_from: tuple[float, float, float] | None = None
+        """``_last_heard`` when the vehicle went silent; None while it is heard."""
 
     @property
     def system_name(self) -> str:
@@ -171,11 +179,39 @@ class ImcVehicle:
             logger.debug("%s: reference not sent: %s", self.system_name, exc)
 
     def tick(self) -> None:
-        """Restart a plan that ended, once its delay is over (the actor's tick calls this)."""
+        """Restart a plan that ended, once its delay is over, and tell when the vehicle has
+        gone silent (the actor's tick calls this)."""
+        heard = self._last_heard
+        if (self.active and heard is not None and self._silent_from is None
+                and time.monotonic() - heard[0] > VEHICLE_SILENT_S):
+            self._silent_from = heard
+            self.event("vehicle_silent", after_s=VEHICLE_SILENT_S)
+            logger.warning("%s: nothing heard from %s for %.0f s", self.system_name, self.name,
+                           VEHICLE_SILENT_S)
         if (self._restart_at is not None and time.monotonic() >= self._restart_at
                 and not self.finishing() and not self.held and not self._restarting):
             self._restart_at = None
             self.link.spawn(self._restart_plan(), "restart-plan")
+
+    def on_position(self, position: Any) -> None:
+        """An EstimatedState: a vehicle that was silent is back (said with how long it was
+        away and how far it moved meanwhile: a rebooted simulator starts elsewhere)."""
+        now = time.monotonic()
+        gone = self._silent_from
+        if gone is not None:
+            self._silent_from = None
+            away_s = now - gone[0]
+            moved_m = distance_m(gone[1], gone[2], position.lat_deg, position.lon_deg)
+            self.event("vehicle_back", away_s=round(away_s, 1), moved_m=round(moved_m, 1))
+            logger.warning("%s: %s is back after %.0f s, %.0f m from where it was",
+                           self.system_name, self.name, away_s, moved_m)
+            self.link.greet_vehicle()
+        self._last_heard = (now, position.lat_deg, position.lon_deg)
+
+    def on_plan_active(self, session: FollowRefSession) -> None:
+        """The vehicle runs our plan (its FollowRefState names us)."""
+        if self.active and session is self.link.session:
+            self.event("plan_active", attempts=session.start_attempts)
 
     def on_plan_ended(self, session: FollowRefSession) -> None:
         if (not self.active or self.finishing() or session is not self.link.session
