@@ -380,3 +380,14 @@ def test_the_worker_thread_yields_to_the_event_loop():
     finally:
         tasks.shutdown_worker()
     assert worker == min(here + WORKER_NICE, 19)
+
+
+def test_no_sample_is_made_up_for_a_vehicle_that_was_silent():
+    """Across a vehicle's silence (it rebooted) no position is interpolated: sampling takes up
+    at the first fix after it."""
+    timer = SampleTimer(1.0)
+    assert [p.time_s for p in timer.fix(10.0, 63.47, 7.52)] == [10.0]
+    assert len(timer.fix(25.0, 63.4701, 7.52)) == 15   # a quiet stretch under 30 s: filled
+    timer.forget()
+    assert [p.time_s for p in timer.fix(45.0, 63.4702, 7.52)] == [45.0]
+    assert [p.time_s for p in timer.fix(47.0, 63.4702, 7.5201)] == [46.0, 47.0]

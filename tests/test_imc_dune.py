@@ -15,9 +15,13 @@ simulated acoustic modem (`auvsampler.imc.dune_config`).
 from __future__ import annotations
 
 import asyncio
+import json
 import math
 import os
+import signal
 import subprocess
+import sys
+import threading
 import time
 from pathlib import Path
 
@@ -68,8 +72,39 @@ def _only_loopback() -> bool:
     return True
 
 
+class DuneProcess:
+    """A DUNE simulator started from a generated configuration, which can be killed (SIGKILL:
+    a vehicle that loses power) and started again (a reboot), its output in one log."""
+
+    def __init__(self, exe: Path, config, folder: Path) -> None:
+        self.exe, self.config, self.folder = exe, config, folder
+        self.log_path = folder / "dune.log"
+        self.proc: subprocess.Popen | None = None
+
+    def start(self) -> subprocess.Popen:
+        with open(self.log_path, "ab") as log:
+            self.proc = subprocess.Popen(self.config.command(self.exe), cwd=self.folder,
+                                         stdout=log, stderr=subprocess.STDOUT)
+        return self.proc
+
+    def kill(self) -> None:
+        assert self.proc is not None
+        self.proc.kill()
+        self.proc.wait(10)
+
+    def stop(self) -> None:
+        if self.proc is None or self.proc.poll() is not None:
+            return
+        self.proc.terminate()
+        try:
+            self.proc.wait(15)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait(5)
+
+
 @pytest.fixture
-def dune(tmp_path):
+def dune_process(tmp_path):
     exe = _executable()
     if not _only_loopback() and os.environ.get("AUVSAMPLER_DUNE_ALLOW_NETWORK") != "1":
         pytest.skip("DUNE test needs a loopback-only network namespace (see module docstring)")
@@ -77,20 +112,17 @@ def dune(tmp_path):
     base = os.environ.get("AUVSAMPLER_DUNE_CONFIG", DEFAULT_BASE)
     if not (etc / f"{base}.ini").is_file():
         pytest.skip(f"DUNE config {etc / base}.ini not found")
-    config = write_dune_config(etc, tmp_path / "etc", base=base)
-    log = open(tmp_path / "dune.log", "wb")  # noqa: SIM115 - closed below
-    proc = subprocess.Popen(config.command(exe), cwd=tmp_path, stdout=log,
-                            stderr=subprocess.STDOUT)
+    dune = DuneProcess(exe, write_dune_config(etc, tmp_path / "etc", base=base), tmp_path)
+    dune.start()
     try:
-        yield config.vehicle, proc, tmp_path / "dune.log"
+        yield dune
     finally:
-        proc.terminate()
-        try:
-            proc.wait(15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(5)
-        log.close()
+        dune.stop()
+
+
+@pytest.fixture
+def dune(dune_process):
+    return dune_process.config.vehicle, dune_process.proc, dune_process.log_path
 
 
 async def _announced(link, proc, log_path) -> None:
@@ -345,3 +377,213 @@ def test_dune_follows_the_depth_of_a_yoyo_leg(dune):
     print(f"\nDUNE yo-yo: {len(refs)} References, depths {depths.min():.1f}-{depths.max():.1f} m,"
           f" depth at each turn vs its Reference: "
           f"{', '.join(f'{d:.1f}/{z:.1f}' for d, z in switches)}")
+
+
+# -- a vehicle that reboots, an actor that dies ----------------------------------------------
+PLAN_BACK_WITHIN_S = 30.0
+"""A rebooted vehicle, or a resumed actor, runs the FollowReference plan again within this."""
+
+
+def _events(records: list[dict], since_t: float) -> list[dict]:
+    return [r for r in records if r["k"] == "event" and r["t"] >= since_t - 1.0]
+
+
+def _first(events: list[dict], what: str, after_t: float = -math.inf) -> dict:
+    found = [e for e in events if e["what"] == what and e["t"] >= after_t]
+    assert found, f"no {what} event after mission second {after_t:.1f}"
+    return found[0]
+
+
+def _sample_gaps(records: list[dict]) -> tuple[list[float], list[tuple[float, float]]]:
+    """The logged sample times (checked strictly increasing) and the gaps in them (a sample
+    is due every second of vehicle time)."""
+    times = [r["t"] for r in records if r["k"] == "sample"]
+    assert all(b > a for a, b in zip(times, times[1:], strict=False))
+    return times, [(a, b) for a, b in zip(times, times[1:], strict=False) if b - a > 1.5]
+
+
+def _reached_far(records: list[dict]) -> list[float]:
+    return [r["distance_m"] for r in records if r["k"] == "waypoint"
+            and r["event"] == "reached" and r["distance_m"] >= 20.0]
+
+
+@pytest.mark.timeout(900)
+def test_actor_drives_on_when_dune_reboots(dune_process, tmp_path):
+    """DUNE killed (SIGKILL) in the middle of a mission and started again, as a vehicle that
+    loses power and reboots: the actor notices, places the vehicle back, runs the plan again
+    within 30 s of the vehicle's return and goes on; no sample is missing but those of the
+    downtime, and the log says what happened and when."""
+    from auvsampler import default_data_file
+    from auvsampler.drive.actor import MissionActor
+    from auvsampler.drive.actor_settings import ActorSettings
+    from auvsampler.mission.config_parse import load_mission
+    from auvsampler.runs.sample_log import read_log
+    from auvsampler.vehicles.imc.vehicle import VEHICLE_SILENT_S
+    from oceanserver.server import ServerThread
+    from oceanserver.sinmod import SinmodField
+
+    name = dune_process.config.vehicle
+    mission_file = tmp_path / "mission.toml"
+    mission_file.write_text(ACTOR_MISSION.format(name=name))
+    ocean = ServerThread(SinmodField.open(default_data_file()), port=0)
+    ocean.start()
+    out = tmp_path / "run"
+    actor = MissionActor(ActorSettings(mission=load_mission(mission_file), vehicle=name,
+                                       out_dir=out, ocean_port=ocean.address[1], place=True,
+                                       peers=()))
+    result: dict = {}
+
+    def run() -> None:
+        try:
+            result["summary"] = asyncio.run(actor.run_mission())
+        except BaseException as exc:  # noqa: BLE001 - reported below
+            result["error"] = exc
+
+    def until(what: str, condition, timeout_s: float) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not condition():
+            assert thread.is_alive(), result.get("error")
+            assert dune_process.proc.poll() is None, f"DUNE exited: see {dune_process.log_path}"
+            assert time.monotonic() < deadline, f"{what} not within {timeout_s:.0f} s"
+            time.sleep(0.2)
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    try:
+        until("two waypoints", lambda: actor.waypoints_reached >= 2, 400)
+        t_kill = actor.mission_time_s
+        dune_process.kill()
+        time.sleep(VEHICLE_SILENT_S + 3.0)
+        reached = actor.waypoints_reached
+        dune_process.start()
+        until("two waypoints after the reboot", lambda: actor.waypoints_reached >= reached + 2,
+              400)
+        actor.request_finish("enough waypoints")
+        thread.join(60)
+    finally:
+        ocean.stop()
+    assert not thread.is_alive() and "error" not in result, result.get("error")
+    pv = result["summary"]["per_vehicle"][name]
+    records = read_log(out / f"agent-{name}.log")
+    events = _events(records, t_kill)
+    story = [e["what"] for e in events if e["what"] in (
+        "vehicle_silent", "vehicle_back", "plan_ended", "placed", "plan_restart", "plan_active")]
+    assert story[:2] == ["vehicle_silent", "vehicle_back"], story
+    back = _first(events, "vehicle_back")
+    assert back["away_s"] >= VEHICLE_SILENT_S + 3.0
+    # DUNE starts again where it was last placed (its start cell here): placed back only
+    # when that is far from where it was
+    placed = [e for e in events if e["what"] == "placed" and e["t"] >= back["t"]]
+    on_grid = placed[0] if placed else back
+    active = _first(events, "plan_active", on_grid["t"])
+    assert _first(events, "plan_restart", back["t"])["t"] <= active["t"]
+    assert active["t"] - back["t"] < PLAN_BACK_WITHIN_S, (back, active)
+    assert pv["plan_restarts"] >= 1 and pv["waypoints_reached"] >= reached + 2
+    # one gap in the samples: from the kill until the vehicle is back (on the grid); none is
+    # made up for the downtime
+    times, gaps = _sample_gaps(records)
+    assert len(gaps) == 1, gaps
+    (gap_from, gap_to), = gaps
+    assert t_kill - 2.0 <= gap_from <= t_kill + 1.0, (gaps, t_kill)
+    assert back["t"] - 1.0 <= gap_to <= on_grid["t"] + 2.0, (gaps, back, on_grid)
+    assert not _reached_far(records)
+    assert pv["qc"]["fail"] == 0
+    placed_s = f"{placed[0]['t'] - back['t']:.1f} s after" if placed else "not needed"
+    print(f"\nDUNE reboot: silent after {VEHICLE_SILENT_S:.0f} s, back {back['away_s']:.1f} s "
+          f"after the last EstimatedState ({back['moved_m']:.0f} m from there), placed back "
+          f"{placed_s}, the plan active {active['t'] - back['t']:.1f} s after its return "
+          f"(mission s {back['t']:.0f} -> {active['t']:.0f}); samples missing "
+          f"{gap_to - gap_from - 1:.0f} s (mission s {gap_from:.0f}-{gap_to:.0f}); plan restarts "
+          f"{pv['plan_restarts']}; events {story}")
+
+
+def _actor_process(name: str, out: Path, ocean_port: int, log: Path, *args: str
+                   ) -> subprocess.Popen:
+    with open(log, "ab") as f:
+        return subprocess.Popen(
+            [sys.executable, "-m", "auvsampler", "run", "--vehicle", name, "--ocean",
+             f"127.0.0.1:{ocean_port}", "--peers", "none", "--place", "--out", str(out), *args],
+            stdout=f, stderr=subprocess.STDOUT)
+
+
+@pytest.mark.timeout(900)
+def test_a_killed_actor_resumes_beside_dune(dune_process, tmp_path):
+    """`auvsampler run` killed (SIGKILL) while DUNE keeps running, then `--resume`d: it runs
+    the plan again within 30 s of its start, goes on with the mission's numbering, and no
+    sample is missing but those of its downtime."""
+    from auvsampler import default_data_file
+    from auvsampler.runs.sample_log import SampleLogError, read_log
+    from oceanserver.server import ServerThread
+    from oceanserver.sinmod import SinmodField
+
+    name = dune_process.config.vehicle
+    mission_file = tmp_path / "mission.toml"
+    mission_file.write_text(ACTOR_MISSION.format(name=name))
+    ocean = ServerThread(SinmodField.open(default_data_file()), port=0)
+    ocean.start()
+    out, actor_log = tmp_path / "run", tmp_path / "actor.log"
+    log_path = out / f"agent-{name}.log"
+
+    def reached() -> int:
+        try:
+            return sum(1 for r in read_log(log_path)
+                       if r["k"] == "waypoint" and r["event"] == "reached")
+        except SampleLogError:
+            return 0
+
+    def until(what: str, proc: subprocess.Popen, condition, timeout_s: float) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not condition():
+            assert proc.poll() is None, f"the actor exited: see {actor_log}"
+            assert dune_process.proc.poll() is None, f"DUNE exited: see {dune_process.log_path}"
+            assert time.monotonic() < deadline, f"{what} not within {timeout_s:.0f} s"
+            time.sleep(0.5)
+
+    first = again = None
+    try:
+        first = _actor_process(name, out, ocean.address[1], actor_log, "--config",
+                               str(mission_file))
+        until("two waypoints", first, lambda: reached() >= 2, 400)
+        first.send_signal(signal.SIGKILL)
+        first.wait(10)
+        before = read_log(log_path)
+        t_kill = max(r["t"] for r in before if "t" in r)
+        time.sleep(5.0)
+        wall_resume = time.time()
+        again = _actor_process(name, out, ocean.address[1], actor_log, "--resume")
+        n_before = reached()
+        until("two waypoints after the resume", again, lambda: reached() >= n_before + 2, 400)
+        again.send_signal(signal.SIGINT)
+        assert again.wait(60) == 0, f"see {actor_log}"
+    finally:
+        for proc in (first, again):
+            if proc is not None and proc.poll() is None:
+                proc.kill()
+                proc.wait(10)
+        ocean.stop()
+    summary = json.loads((out / "summary.json").read_text())
+    pv = summary["per_vehicle"][name]
+    assert summary["resumes"] == 1
+    records = read_log(log_path)
+    head = records[0]
+    resume = next(r for r in records if r["k"] == "resume")
+    events = _events(records, resume["t"])
+    active = _first(events, "plan_active", resume["t"])
+    active_posix = head["mission_start_posix_s"] + active["t"]
+    assert active_posix - wall_resume < PLAN_BACK_WITHIN_S, (active, wall_resume)
+    times, gaps = _sample_gaps(records)
+    assert len(gaps) == 1, gaps
+    (gap_from, gap_to), = gaps
+    assert t_kill - 2.0 <= gap_from <= t_kill and gap_to <= resume["t"] + 2.0, (
+        gaps, t_kill, resume)
+    ids = [r["id"] for r in records if r["k"] == "cell"]
+    assert len(ids) == len(set(ids)) == pv["observations"]
+    assert not _reached_far(records)
+    assert pv["qc"]["fail"] == 0 and sum(pv["qc"].values()) == len(times)
+    t0 = head["mission_start_posix_s"]
+    down_s = resume["vehicle_posix_s"] - (t0 + gap_from)
+    print(f"\nactor killed beside DUNE: resumed {wall_resume - (t0 + t_kill):.1f} s after its "
+          f"last record; plan active {active_posix - wall_resume:.1f} s after the "
+          f"resumed actor started (attempts {active['attempts']}); samples missing "
+          f"{gap_to - gap_from - 1:.0f} s (mission s {gap_from:.0f}-{gap_to:.0f}, the actor "
+          f"away {down_s:.0f} s); plan restarts {pv['plan_restarts']}, qc {pv['qc']}")

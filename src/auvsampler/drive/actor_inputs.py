@@ -102,6 +102,12 @@ class ActorInputs:
         assert self.runner is not None
         self.work(self.runner.arrived, self.name, t_s, then=then)
 
+    def vehicle_returned(self) -> None:
+        """The vehicle is heard again after a silence: no sample is invented for the time it
+        was silent (its track is taken up from the first position it reports)."""
+        if self.timer is not None:
+            self.timer.forget()
+
     def position(self, position: Position) -> None:
         if not self.accepting() or self.clock is None:
             return
@@ -188,7 +194,9 @@ class ActorLink(VehicleLink):
 
     def on_position(self, position: Position) -> None:
         if self.inputs is not None:
-            self.inputs.position(position)  # first: the mission clock takes its time
+            if self.port is not None and self.port.silent:
+                self.inputs.vehicle_returned()
+            self.inputs.position(position)  # before the port: the mission clock takes it
         if self.port is not None:
             self.port.on_position(position)
 

@@ -106,6 +106,11 @@ class SampleTimer:
             self._next_s += self.interval_s
         return out
 
+    def forget(self) -> None:
+        """Take the next fix as a first one: nothing is interpolated from the last (the
+        vehicle was silent in between, e.g. it rebooted)."""
+        self._last = None
+
     def _take_at(self, here: SamplePoint) -> list[SamplePoint]:
         assert self._next_s is not None
         if abs(self._next_s - here.time_s) < 1e-6:

@@ -100,6 +100,11 @@ class ImcVehicle:
     def system_name(self) -> str:
         return self.link.system_name
 
+    @property
+    def silent(self) -> bool:
+        """The vehicle has gone silent (``vehicle_silent``) and not been heard since."""
+        return self._silent_from is not None
+
     # -- the runner's vehicle port (any thread) ---------------------------------------------
     def go_to(self, waypoint: Waypoint, time_s: float) -> None:
         self._on_loop(self._go_to, waypoint)
