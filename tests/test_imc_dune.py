@@ -507,9 +507,11 @@ def _actor_process(name: str, out: Path, ocean_port: int, log: Path, *args: str
 
 
 @pytest.mark.timeout(900)
-def test_a_killed_actor_resumes_beside_dune(dune_process, tmp_path):
-    """`auvsampler run` killed (SIGKILL) while DUNE keeps running, then `--resume`d: it runs
-    the plan again within 30 s of its start, goes on with the mission's numbering, and no
+@pytest.mark.parametrize("away_s", [5.0, 40.0])
+def test_a_killed_actor_resumes_beside_dune(dune_process, tmp_path, away_s):
+    """`auvsampler run` killed (SIGKILL) while DUNE keeps running, then `--resume`d ``away_s``
+    later (40 s: after DUNE's FollowReference timed out, "reference source timed out"): it
+    runs the plan again within 30 s of its start, goes on with the mission's numbering, and no
     sample is missing but those of its downtime."""
     from auvsampler import default_data_file
     from auvsampler.runs.sample_log import SampleLogError, read_log
@@ -548,7 +550,7 @@ def test_a_killed_actor_resumes_beside_dune(dune_process, tmp_path):
         first.wait(10)
         before = read_log(log_path)
         t_kill = max(r["t"] for r in before if "t" in r)
-        time.sleep(5.0)
+        time.sleep(away_s)
         wall_resume = time.time()
         again = _actor_process(name, out, ocean.address[1], actor_log, "--resume")
         n_before = reached()
@@ -568,7 +570,7 @@ def test_a_killed_actor_resumes_beside_dune(dune_process, tmp_path):
     head = records[0]
     resume = next(r for r in records if r["k"] == "resume")
     events = _events(records, resume["t"])
-    active = _first(events, "plan_active", resume["t"])
+    active = _first(events, "plan_active", resume["t"] - 0.01)  # event times: to the ms
     active_posix = head["mission_start_posix_s"] + active["t"]
     assert active_posix - wall_resume < PLAN_BACK_WITHIN_S, (active, wall_resume)
     times, gaps = _sample_gaps(records)
@@ -582,8 +584,9 @@ def test_a_killed_actor_resumes_beside_dune(dune_process, tmp_path):
     assert pv["qc"]["fail"] == 0 and sum(pv["qc"].values()) == len(times)
     t0 = head["mission_start_posix_s"]
     down_s = resume["vehicle_posix_s"] - (t0 + gap_from)
-    print(f"\nactor killed beside DUNE: resumed {wall_resume - (t0 + t_kill):.1f} s after its "
-          f"last record; plan active {active_posix - wall_resume:.1f} s after the "
-          f"resumed actor started (attempts {active['attempts']}); samples missing "
+    print(f"\nactor killed beside DUNE ({away_s:.0f} s away): resumed "
+          f"{wall_resume - (t0 + t_kill):.1f} s after its last record; plan active "
+          f"{active_posix - wall_resume:.1f} s after the resumed actor started (attempts "
+          f"{active['attempts']}); samples missing "
           f"{gap_to - gap_from - 1:.0f} s (mission s {gap_from:.0f}-{gap_to:.0f}, the actor "
           f"away {down_s:.0f} s); plan restarts {pv['plan_restarts']}, qc {pv['qc']}")
