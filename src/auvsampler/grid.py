@@ -1,6 +1,6 @@
 """The mission grid: square cells in a local east/north frame, cell indices <-> WGS84.
 
-Cell indices follow the seed's convention: a cell is ``(ix, iy)`` where ``ix`` counts cells
+Cell indices follow the thesis's convention: a cell is ``(ix, iy)`` where ``ix`` counts cells
 westwards from the grid's east edge and ``iy`` counts cells northwards from its south edge, so
 cell ``(0, 0)`` is the south-east corner and ``(0, ny - 1)`` the north-east corner. Every
 per-cell array in the package has shape ``(nx, ny)`` and is indexed ``[ix, iy]``; the flat index

@@ -109,7 +109,7 @@ def test_fit_from_observations_and_its_default_likelihood():
     assert res.method == "observations" and res.n_points == 250
     assert 0.5 * TRUE_VAR < res.variance_c2 < 2 * TRUE_VAR
     assert 0.5 * TRUE_RANGE < res.range_m < 2 * TRUE_RANGE
-    # the seed's log-likelihood is the GP's own marginal likelihood of the same data
+    # the thesis's log-likelihood is the GP's own marginal likelihood of the same data
     gp = GridGP(GRID, prior, ExponentialKernel())
     gp.assimilate(obs)
     assert res.default_log_likelihood == pytest.approx(gp.log_marginal_likelihood(), abs=1e-6)

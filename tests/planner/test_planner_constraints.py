@@ -208,7 +208,7 @@ def test_land_and_corner_cutting():
     grid = small_grid(land=land)
     d = decide(hot({(5, 5): 9.0}, grid=grid), start=(0, 0), grid=grid)
     assert d.stop_reason == STOP_NO_PATH
-    # the same shape of visited cells is crossed diagonally (as the seed's A* did)
+    # the same shape of visited cells is crossed diagonally (as the thesis's A* did)
     visited = np.zeros(GRID.shape, bool)
     visited[1, 0] = visited[0, 1] = True
     d = decide(hot({(5, 5): 9.0}), start=(0, 0), visited=visited)
@@ -308,7 +308,7 @@ def test_fig_4_26_boxed_in_vehicle_carries_on(planner):
     assert d.target == (0, 17)
     assert max(abs(d.waypoint[0] - 25), abs(d.waypoint[1] - 25)) == 1
     assert NOTE_TRANSIT in d.notes
-    # the seed's behaviour, made explicit: without transit the planner says why it stops
+    # the thesis's behaviour, made explicit: without transit the planner says why it stops
     d = decide(model, start=start, visited=visited, grid=grid, planner=planner,
                objective="max_abs_gradient", allow_transit=False)
     assert d.stop_reason == STOP_NO_PATH

@@ -1,4 +1,4 @@
-"""Move rules, the Dijkstra search and the seed's A* (pathfinding package) agree."""
+"""Move rules, the Dijkstra search and the thesis's A* (pathfinding package) agree."""
 
 import math
 

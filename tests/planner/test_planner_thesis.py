@@ -1,6 +1,6 @@
 """The thesis's Sim 1-12 (section 3.4) as planner tables for vehicle 1 and vehicle 2.
 
-Each pair is run for a few decisions on the seed's 50 x 50 grid with a model that learns the
+Each pair is run for a few decisions on the thesis's 50 x 50 grid with a model that learns the
 visited cells, both vehicles sharing what they visited and where they are heading (except Sim 12,
 which has no communication).
 """

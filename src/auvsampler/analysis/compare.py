@@ -1,4 +1,4 @@
-"""Side-by-side comparison of run folders (the seed's Table 5.2, with more columns).
+"""Side-by-side comparison of run folders (the thesis's Table 5.2, with more columns).
 
 A volume run's MAE, RMSE and hotspot MAE are over the volume; its row adds the final MAE of each
 depth layer (``layer_depths_m``, ``mae_final_layers_c``), which the table shows as a column per

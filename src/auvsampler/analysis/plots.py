@@ -3,7 +3,7 @@ together.
 
 Each ``fig_*`` function takes a :class:`RunFolder` and returns a ``matplotlib.figure.Figure``, or
 raises :class:`NothingToPlotError` when the run lacks the data (e.g. a real mission has no truth).
-All temperature maps of a run share one colour scale, as in the seed's figures. A volume run
+All temperature maps of a run share one colour scale, as in the thesis's figures. A volume run
 (several depth layers) draws these maps at its first layer and adds :data:`VOLUME_FIGURES`: its
 layers (one figure per :data:`~auvsampler.analysis.layer_maps.LAYERS_PER_FIGURE` layers, each row
 on its own scale), the sections along the tracks and the profiles sampled.

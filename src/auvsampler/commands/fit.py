@@ -1,4 +1,4 @@
-"""``auvsampler fit``: maximum-likelihood GP hyperparameters next to the seed's defaults."""
+"""``auvsampler fit``: maximum-likelihood GP hyperparameters next to the thesis's defaults."""
 
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ from auvsampler.gp import (
 from auvsampler.model import Observation
 
 NAME = "fit"
-HELP = "fit the GP's variance, range and noise by maximum likelihood and compare with the seed's"
+HELP = "fit the GP's variance, range and noise by maximum likelihood and compare with the thesis's"
 
 METHODS = ("anomalies", "trend")
 
@@ -147,7 +147,7 @@ def run(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - t0
     print(header)
     print(_table(results))
-    print(f"seed's defaults: exponential, variance_c2 {THESIS_VARIANCE_C2:g}, range_m "
+    print(f"the thesis's defaults (Alnæs 2020): exponential, variance_c2 {THESIS_VARIANCE_C2:g}, range_m "
           f"{THESIS_RANGE_M:g}, noise_var_c2 {THESIS_NOISE_VAR_C2:g} (tau 0.005 C)")
     print("anomalies: the time steps around their mean (what the time-mean prior gets wrong); "
           "trend: the time-mean field around a quadratic trend (its spatial structure); "

@@ -22,7 +22,7 @@ Two data sources are provided:
 :func:`fit_for_prior` picks the time-step fit that matches a mission's prior (anomalies for the
 time-mean prior, the field around a constant for a flat prior).
 
-Every result carries the log-likelihood of the seed's defaults on the same data.
+Every result carries the log-likelihood of the thesis's defaults on the same data.
 
 With the points' depths (a volume of depth layers) the correlation is separable,
 ``R = rho(d / range) * rho(dz / vertical_range)`` (:mod:`auvsampler.gp.vertical`), and
@@ -53,7 +53,7 @@ ETA_BOUNDS = (1e-9, 10.0)
 
 @dataclass(frozen=True)
 class FitResult:
-    """Fitted hyperparameters and how well they (and the seed's defaults) explain the data."""
+    """Fitted hyperparameters and how well they (and the thesis's defaults) explain the data."""
 
     kernel: str
     variance_c2: float

@@ -3,7 +3,7 @@
 Both kernels are parameterised by their *practical range* ``range_m``: the distance at which the
 correlation has fallen to about 5 %.
 
-* :class:`ExponentialKernel` is the seed's ``variance_c2 * exp(-3 d / range_m)``; its correlation
+* :class:`ExponentialKernel` is the thesis's ``variance_c2 * exp(-3 d / range_m)``; its correlation
   at ``d = range_m`` is ``exp(-3) = 4.98 %``.
 * :class:`Matern32Kernel` is ``variance_c2 * (1 + a d) exp(-a d)`` with ``a = x5 / range_m`` where
   ``x5 = 4.7439`` solves ``(1 + x) exp(-x) = 0.05``, so its correlation at ``range_m`` is exactly
@@ -32,7 +32,7 @@ MATERN32_RANGE_FACTOR = float(-1.0 - lambertw(-PRACTICAL_RANGE_CORRELATION / mat
 MATERN52_RANGE_FACTOR = float(brentq(
     lambda x: (1.0 + x + x * x / 3.0) * math.exp(-x) - PRACTICAL_RANGE_CORRELATION, 1.0, 20.0))
 
-#: The seed's exponential decay factor: correlation exp(-3) at the range.
+#: The thesis's exponential decay factor: correlation exp(-3) at the range.
 EXPONENTIAL_RANGE_FACTOR = 3.0
 
 
@@ -57,7 +57,7 @@ def _check_positive(name: str, value: float) -> float:
 
 
 class ExponentialKernel:
-    """The seed's kernel ``variance_c2 * exp(-3 d / range_m)`` (defaults are the seed's)."""
+    """The thesis's kernel ``variance_c2 * exp(-3 d / range_m)`` (defaults are the thesis's)."""
 
     name = "exponential"
 

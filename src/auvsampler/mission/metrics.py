@@ -1,7 +1,7 @@
 """How well a predicted temperature map matches the truth.
 
 Every map metric is taken over the *valid* cells: sea cells (not ``land``) where both the truth
-and the prediction are finite. The mean absolute error is the seed's evaluation metric: the mean
+and the prediction are finite. The mean absolute error is the thesis's evaluation metric: the mean
 over valid cells of ``|truth - prediction|``.
 
 The maps may be volumes ``(n_layers, nx, ny)`` with a land mask per layer: the metrics are then

@@ -3,7 +3,7 @@
 The grid is laid in a local east/north frame (``auvsampler.grid.MissionGrid``), centred in the
 data domain unless told otherwise. A cell is land when the field has no temperature at its centre
 at the mission depth at the first time step (land, outside the model domain or below the bottom).
-The prior is the mean of the time steps per cell ("model-mean", the seed's choice) or one flat
+The prior is the mean of the time steps per cell ("model-mean", the thesis's choice) or one flat
 value ("flat"); the truth is the field at the truth time (default: the last step), interpolated
 in time and clamped to the time axis (flagged) outside it.
 
@@ -36,7 +36,7 @@ FORMAT_VERSION = 1
 
 
 def default_starts(grid: MissionGrid) -> dict[str, Cell]:
-    """The seed's starts: lauv-simulator-1 at (0, 0), lauv-simulator-2 at (0, ny - 1)."""
+    """The thesis's starts: lauv-simulator-1 at (0, 0), lauv-simulator-2 at (0, ny - 1)."""
     return {"lauv-simulator-1": (0, 0), "lauv-simulator-2": (0, grid.ny - 1)}
 
 

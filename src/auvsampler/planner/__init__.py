@@ -4,7 +4,7 @@
 ``decide(PlannerState) -> Decision`` never raises for situations a mission runs into (boxed in,
 nothing left, budget spent): it stops with a ``stop_reason`` instead. Modules: ``config``
 (the ``[planner]`` table), ``objectives`` (score grids and path gains), ``regions`` (partitions,
-Voronoi, peer exclusion, safety radius), ``paths`` (move rules, Dijkstra, the seed's A*),
+Voronoi, peer exclusion, safety radius), ``paths`` (move rules, Dijkstra, the thesis's A*),
 ``selection`` (candidates, relaxations, waypoints), ``greedy`` and ``lookahead``, ``depth``
 (depth plans of legs on a grid of several depth layers).
 

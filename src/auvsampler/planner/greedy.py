@@ -1,4 +1,4 @@
-"""The seed's myopic planner: drive towards the best-scoring reachable candidate cell."""
+"""The thesis's myopic planner: drive towards the best-scoring reachable candidate cell."""
 
 from __future__ import annotations
 

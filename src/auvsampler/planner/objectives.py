@@ -7,7 +7,7 @@ sampling a set of cells, zero for none and never negative.
 
 Signed gradient: ``max_gradient`` / ``min_gradient`` use the directional derivative of the
 posterior mean along a compass bearing (``gradient_bearing_deg``, 0 = north, 90 = east), in
-degrees Celsius per metre: positive where the water warms in that direction. The seed's
+degrees Celsius per metre: positive where the water warms in that direction. The thesis's
 ``numpy.gradient`` summed over both index axes is, up to a factor sqrt(2), bearing 315
 (north-west, since ``ix`` grows westwards).
 """
@@ -87,7 +87,7 @@ class Objective(ABC):
 
 
 class MeanObjective(Objective):
-    """Highest (sign +1) or lowest (sign -1) predicted temperature: the seed's objective."""
+    """Highest (sign +1) or lowest (sign -1) predicted temperature: the thesis's objective."""
 
     def __init__(self, sign: float = 1.0) -> None:
         self.sign = 1.0 if sign >= 0 else -1.0

@@ -5,11 +5,11 @@ A vehicle moves to any of its eight neighbours. Two kinds of obstacle:
 - *hard* (land, cells inside a peer's safety radius): never entered, and a diagonal move may not
   cut the corner of one (both cells beside the diagonal must be free of hard obstacles);
 - *soft* (cells already visited, when they are treated as obstacles, as in the seed): never
-  entered, but a diagonal move may slip between two of them, as the seed's A* allowed.
+  entered, but a diagonal move may slip between two of them, as the thesis's A* allowed.
 
 The grid edge bounds every move. :meth:`MoveGraph.search` runs one Dijkstra from the vehicle's
 cell (scipy.sparse.csgraph) and gives the path length in metres to every cell, so reachability
-and distances come from one search. :func:`astar_path` is the seed's A* (the ``pathfinding``
+and distances come from one search. :func:`astar_path` is the thesis's A* (the ``pathfinding``
 package) under the same move rules; both return shortest paths.
 """
 
@@ -161,7 +161,7 @@ class _SeaGrid(Grid):  # type: ignore[misc]  # pathfinding has no type informati
 
 
 class AStar:
-    """The seed's A* (``pathfinding`` package) under the move rules above.
+    """The thesis's A* (``pathfinding`` package) under the move rules above.
 
     The node grid is built once and its walkability updated per search, so repeated searches
     on one mission grid cost only the search itself.
