@@ -147,8 +147,9 @@ def run(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - t0
     print(header)
     print(_table(results))
-    print(f"the thesis's defaults (Alnæs 2020): exponential, variance_c2 {THESIS_VARIANCE_C2:g}, range_m "
-          f"{THESIS_RANGE_M:g}, noise_var_c2 {THESIS_NOISE_VAR_C2:g} (tau 0.005 C)")
+    print(f"the thesis's defaults (Alnæs 2020): exponential, variance_c2 "
+          f"{THESIS_VARIANCE_C2:g}, range_m {THESIS_RANGE_M:g}, "
+          f"noise_var_c2 {THESIS_NOISE_VAR_C2:g} (tau 0.005 C)")
     print("anomalies: the time steps around their mean (what the time-mean prior gets wrong); "
           "trend: the time-mean field around a quadratic trend (its spatial structure); "
           "loglik in nats on the same cells")
