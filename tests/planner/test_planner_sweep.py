@@ -151,10 +151,11 @@ def test_transects_fly_a_pilot_then_keep_going_until_the_budget_is_spent():
     assert pilot and decisions.index(pilot[-1]) < len(decisions) - 3
 
 
-def _drive_over(planner, grid: MissionGrid, truth_c: np.ndarray, start: Cell, budget_m: float
-                ) -> list[Cell]:
-    """Like :func:`drive`, the cells observed at ``truth_c``, the prior 7 C everywhere."""
-    model = GridGP(grid, 7.0, Matern32Kernel(0.01, 2000.0))
+def _drive_over(planner, grid: MissionGrid, truth_c: np.ndarray, start: Cell, budget_m: float,
+                model: GridGP | None = None) -> list[Cell]:
+    """Like :func:`drive`, the cells observed at ``truth_c`` into ``model`` (by default a GP
+    whose prior is 7 C everywhere)."""
+    model = model or GridGP(grid, 7.0, Matern32Kernel(0.01, 2000.0))
     visited = np.zeros(grid.shape, bool)
     visited[start] = True
     cell, used, waypoints = start, 0.0, []
@@ -194,3 +195,51 @@ def test_residual_weight_brings_lines_closer_where_the_forecast_was_found_wrong(
     assert len(weighted) >= len(even) - 1
     assert weighted[1] < even[1]  # the second line closer to the warm water just measured
     assert lines(3.0, prior) == lines(0.0, prior)  # the forecast right: an even sweep
+
+
+def test_hotspot_weight_brings_lines_closer_where_the_map_says_the_water_is_warmest():
+    """A forecast with its warmest water in columns 16-21 of 30, the truth as forecast: with
+    ``hotspot_weight`` more of the lines fall on that water than the even sweep's, and the
+    budget is still spent; a forecast with no warm water sweeps evenly."""
+    grid = grid_of(30, 12)
+    budget = 30 * 200.0 + 5 * 11 * 200.0
+    flat = np.full(grid.shape, 7.0)
+    warm = flat.copy()
+    warm[16:22, :] += 0.5
+
+    def lines(prior: np.ndarray, **kw) -> list[int]:
+        planner = build_planner(sweep_config(**kw), grid, 0, 1, prior_c=prior)
+        model = GridGP(grid, prior, Matern32Kernel(0.01, 2000.0))
+        waypoints = _drive_over(planner, grid, prior, (0, 0), budget, model)
+        return sorted({ix for ix, _ in waypoints})
+
+    even, drawn = lines(warm), lines(warm, hotspot_weight=3.0)
+    assert len(drawn) >= len(even) - 1
+    on_warm = [sum(16 <= ix < 22 for ix in got) for got in (even, drawn)]
+    assert on_warm[1] > on_warm[0]
+    assert lines(flat, hotspot_weight=3.0) == lines(flat)
+
+
+def test_residual_side_warm_follows_only_water_found_warmer_than_forecast():
+    """``residual_side = "warm"``: water found 0.5 C warmer near the launch side brings the
+    lines closer, as with both sides; water found 0.5 C colder does not (the next line is the
+    even sweep's), and with ``"cold"`` it does."""
+    grid = grid_of(30, 12)
+    budget = 30 * 200.0 + 5 * 11 * 200.0
+    prior = np.full(grid.shape, 7.0)
+    warm, cold = prior.copy(), prior.copy()
+    warm[:8, :] += 0.5
+    cold[:8, :] -= 0.5
+
+    def lines(truth: np.ndarray, **kw) -> list[int]:
+        planner = build_planner(sweep_config(**kw), grid, 0, 1, prior_c=prior)
+        return sorted({ix for ix, _ in _drive_over(planner, grid, truth, (0, 0), budget)})
+
+    even = lines(prior)
+    assert lines(warm, residual_weight=3.0, residual_side="warm")[1] < even[1]
+    assert lines(cold, residual_weight=3.0, residual_side="warm")[1] == even[1]
+    assert lines(cold, residual_weight=3.0, residual_side="cold")[1] < even[1]
+    with pytest.raises(ValueError, match="residual_side"):
+        sweep_config(residual_weight=1.0, residual_side="hot")
+    with pytest.raises(ValueError, match="residual_weight"):
+        sweep_config(residual_side="warm")  # the side of a weight that is not there

@@ -40,6 +40,7 @@ OBJECTIVES = (
     "mix",
 )
 MIXABLE_OBJECTIVES = tuple(name for name in OBJECTIVES if name != "mix")
+RESIDUAL_SIDES = ("both", "warm", "cold")
 PARTITIONS = ("none", "halves_ns", "halves_ew", "quadrants", "strips_ns", "strips_ew", "voronoi")
 PEER_EXCLUSIONS = ("none", "quadrant", "radius")
 PATH_SEARCHES = ("astar", "dijkstra")
@@ -143,9 +144,18 @@ class PlannerConfig:
     residual_weight: float = setting(0.0, minimum=0, doc="""Sweep: lines ahead closer where the
         map has moved from the forecast (weight 1 + w * u * |mean - prior| / its region mean, u
         the variance left between even lines).""")
+    hotspot_weight: float = setting(0.0, minimum=0, doc="""Sweep: lines ahead closer where the
+        map says the water may be among the warmest tenth (weight 1 + u * (residual_weight * R +
+        hotspot_weight * H), H the line's mean chance over its region mean).""")
+    residual_side: str = setting("both", choices=RESIDUAL_SIDES, doc="""Sweep, with
+        residual_weight: which departures from the forecast draw lines: "both" (|mean - prior|),
+        "warm" (only water found warmer than forecast) or "cold".""")
 
     def __post_init__(self) -> None:
         check_settings(self, "planner")
+        if self.residual_side != "both" and not self.residual_weight > 0:
+            raise ConfigError(f"planner.residual_side = {self.residual_side!r} needs "
+                              "planner.residual_weight > 0")
         if self.objective == "mix" and not any(w > 0 for w in self.mix.values()):
             raise ConfigError("planner.objective = 'mix' needs planner.mix with a positive "
                               "weight")

@@ -38,6 +38,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.special import ndtr
 
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.model import FieldModel
@@ -301,14 +302,35 @@ class SweepPlanner:
 
     def residual_ratio(self, model: FieldModel, lines: list[int]) -> np.ndarray:
         """Per line, the mapped water's mean distance from the prior over its sea cells (the
-        forecast's error where the measurements reach), relative to that over the region."""
+        forecast's error where the measurements reach; with ``residual_side`` "warm" or "cold"
+        only the water found warmer or colder), relative to that over the region."""
         assert self.prior_c is not None
-        resid = np.abs(column_mean(model.mean_grid() - self.prior_c))
+        departure = column_mean(model.mean_grid() - self.prior_c)
+        side = self.config.residual_side
+        resid = (np.abs(departure) if side == "both"
+                 else np.maximum(departure if side == "warm" else -departure, 0.0))
         sea = self.region & self.grid.ocean & np.isfinite(resid)
-        scale = float(resid[sea].mean()) if sea.any() else 0.0
+        # relative to the departure of either sign: a slight warm ripple beside cold water
+        # found is not a reason to bunch lines
+        scale = float(np.abs(departure[sea]).mean()) if sea.any() else 0.0
         if not scale > 0:
             return np.zeros(len(lines))
         return self.line_means(resid, lines) / scale
+
+    def hotspot_ratio(self, model: FieldModel, lines: list[int]) -> np.ndarray:
+        """Per line, the mean chance over its sea cells that the water is warmer than the
+        mapped water's 90th percentile in the region (under the map's mean and sd), relative
+        to that over the region."""
+        mean, sd = column_mean(model.mean_grid()), column_mean(model.sd_grid())
+        sea = self.region & self.grid.ocean & np.isfinite(mean) & np.isfinite(sd)
+        if not sea.any():
+            return np.zeros(len(lines))
+        threshold = float(np.quantile(mean[sea], 0.9))
+        chance = np.where(sea, ndtr((mean - threshold) / np.maximum(sd, 1e-9)), np.nan)
+        scale = float(chance[sea].mean())
+        if not scale > 0:
+            return np.zeros(len(lines))
+        return self.line_means(chance, lines) / scale
 
     def next_line(self, ctx: DecisionContext, state: PlannerState) -> int | None:
         """The first of the lines the remaining budget affords, placed by :meth:`line_weights`."""
@@ -331,11 +353,14 @@ class SweepPlanner:
             return ahead[0] if self._direction > 0 else ahead[-1]
         order = ahead if self._direction > 0 else ahead[::-1]
         w = self.line_weights(state.model, order)
+        pull = np.zeros(len(order))
         if self.config.residual_weight > 0 and self.prior_c is not None:
+            pull += self.config.residual_weight * self.residual_ratio(state.model, order)
+        if self.config.hotspot_weight > 0:
+            pull += self.config.hotspot_weight * self.hotspot_ratio(state.model, order)
+        if np.ptp(pull) > 0:  # a pull alike on every line cannot move them
             step = len(order) / (n_lines + 0.5)
-            unknown = self.gap_uncertainty(state.model, order, step)
-            w = w * (1.0 + self.config.residual_weight * unknown
-                     * self.residual_ratio(state.model, order))
+            w = w * (1.0 + self.gap_uncertainty(state.model, order, step) * pull)
         if not w.sum() > 0:
             return order[0]
         # the line just driven is the centre of a share of the weight and n_lines more shares
