@@ -112,7 +112,7 @@ def _static_chain(relay: bool, minutes: float = 20.0) -> tuple[dict[str, list[st
         r = policies[receiver].receive(sender, message, t_s, where[receiver])
         got[receiver].extend(o.sample_id for o in r.observations)
 
-    carrier.receive = receive
+    carrier.bind(receive)
     for k, name in enumerate(CHAIN):
         policies[name] = PeerSharing(
             name, [p for p in CHAIN if p != name], GRID, 1e-4,

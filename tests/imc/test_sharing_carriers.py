@@ -37,7 +37,7 @@ def _study(carrier_kind: str,
         received[receiver].update(o.sample_id for o in got.observations)
 
     in_process = InProcessCarrier(clock)
-    in_process.receive = receive
+    in_process.bind(receive)
 
     def over_the_wire(sender: str, receiver: str, message, delay_s: float) -> None:
         # what the actor's UDP link does: serialise, send, parse on the other side

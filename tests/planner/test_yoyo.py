@@ -100,7 +100,7 @@ def _drive(field, waypoint_cell, depth_m, yoyo_m, speed=1.6, prefetch=None):
     vehicle = KinematicVehicle("v", grid, (float(east), float(north)), 0.5, speed, 0.0, clock,
                                1.0, 10.0, prefetch=prefetch, max_pitch_deg=15.0)
     reports = _Reports()
-    vehicle.reports = reports
+    vehicle.bind(reports)
     lat, lon = grid.east_north_m_to_latlon(*grid.cell_east_north_m(*waypoint_cell))
     vehicle.go_to(Waypoint(waypoint_cell, float(lat), float(lon), depth_m, speed, yoyo_m), 0.0)
     clock.run_until(1e5)

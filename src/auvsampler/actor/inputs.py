@@ -45,13 +45,19 @@ class ActorInputs:
         self.accepting = accepting
         self.stopped = stopped
         self.runner: MissionRunner | None = None
-        """The runner the reports go to (set once it is built)."""
+        """The runner the reports go to (:meth:`bind`); none is taken before."""
         self.clock: MissionClock | None = None
         self.timer: SampleTimer | None = None
         self.start_time_s = 0.0
         self._pending_peer_messages = 0
         self._dropped: Counter = Counter()
         """Peers' messages dropped since the last one queued, per peer."""
+
+    def bind(self, runner: MissionRunner) -> None:
+        """Hand the reports to ``runner`` from now on. Late by necessity: the link needs these
+        inputs before it starts, while the runner (its models take seconds) is built in the
+        worker once the link runs, and its sensor answers through :meth:`answer`."""
+        self.runner = runner
 
     def begin(self, clock: MissionClock, timer: SampleTimer, start_time_s: float) -> None:
         """The mission (re)starts on ``clock``: fixes and samples from ``start_time_s`` on."""
@@ -161,15 +167,20 @@ class ActorLink(VehicleLink):
     :class:`ActorInputs`, the vehicle's plan events to its vehicle port (both attached before
     the link starts)."""
 
-    def __init__(self, config: LinkConfig, vehicle_name: str) -> None:
+    def __init__(self, config: LinkConfig, vehicle_name: str, *,
+                 on_namesake_heard: Callable[[list[int]], None] | None = None) -> None:
         super().__init__(config, vehicle_name, reference_resend_s=1.0, start_retry_s=3.0)
         self.port: ImcVehicle | None = None
         self.inputs: ActorInputs | None = None
         self.namesake_ports: list[int] = []
         """IMC ports of other actors of this vehicle (same name and id) heard so far."""
-        self.on_namesake_heard: Callable[[list[int]], None] | None = None
+        self.on_namesake_heard = on_namesake_heard
+        """Told the IMC ports of another actor of this vehicle, once per port."""
 
     def attach(self, port: ImcVehicle, inputs: ActorInputs) -> None:
+        """Hand positions, plan events and peers' messages to ``port`` and ``inputs`` (before
+        the link starts). Late by necessity: both are built on this link (they send and wait
+        through it), so the link is built first and joined to them here."""
         self.port, self.inputs = port, inputs
 
     def on_namesake(self, imc_ports: list[int]) -> None:

@@ -90,7 +90,8 @@ class MissionActor:
         self.peer_names = tuple(dict.fromkeys(peers))
         self.out_dir = Path(settings.out_dir)
         self.log_path = log_file(self.out_dir, settings.vehicle)
-        self.link = ActorLink(actor_link_config(settings, link), settings.vehicle)
+        self.link = ActorLink(actor_link_config(settings, link), settings.vehicle,
+                              on_namesake_heard=self._on_namesake)
         self.name = settings.vehicle
         self.vehicle = ImcVehicle(
             self.link, self.name, depth_m=self.vconfig.depth_m,
@@ -100,7 +101,7 @@ class MissionActor:
             restart_delay_s=settings.restart_delay_s, place=settings.place,
             place_tolerance_m=settings.place_tolerance_m,
             place_timeout_s=settings.place_timeout_s, on_arrival=self._on_arrival,
-            event=self._event, finishing=self._finishing_or_asked)
+            event=self._event, finishing=self._finishing_or_asked, last_good=self._last_good)
         self.carrier = ImcCarrier(self.link, self.peer_names, actor_system_name)
         self.records = ActorRecords(self.out_dir, self.log_path, self.name)
         self.inputs = ActorInputs(
@@ -125,7 +126,6 @@ class MissionActor:
         self.refusal: str | None = None
         """Why the mission was not begun, when the actor itself declined to drive the vehicle
         (another actor drives it; the vehicle cannot reach the grid)."""
-        self.link.on_namesake_heard = self._on_namesake
         self.link.add_periodic(self._tick, settings.tick_s, "mission-tick")
 
     # ----------------------------------------------------------------- identity
@@ -262,9 +262,10 @@ class MissionActor:
                 last = state.tracks[-1]
                 self.vehicle.good_position = (float(last["lat_deg"]), float(last["lon_deg"]))
         s, ocean_time = self.settings, self._ocean_time
-        self._ocean = OceanSampler(s.ocean_host, s.ocean_port, ocean_time,
-                                   timeout_s=s.ocean_timeout_s, on_state=self._on_ocean_state)
-        sensor = OceanServerSensor(self._ocean, loop, self.inputs.answer)
+        sensor = OceanServerSensor(s.ocean_host, s.ocean_port, ocean_time, loop,
+                                   self.inputs.answer, timeout_s=s.ocean_timeout_s,
+                                   on_state=self._on_ocean_state)
+        self._ocean = sensor.sampler
         self.runner = MissionRunner(
             setup, [self.name], vehicles={self.name: self.vehicle}, sensor=sensor,
             clock=self.clock, carrier=self.carrier, recorders={self.name: recorder},
@@ -274,9 +275,7 @@ class MissionActor:
             share_base_s=s.share_period_s, resend_after_s=s.resend_after_s,
             silence_s=s.peer_silence_s,
             resume=None if self.resumed is None else {self.name: self.resumed})
-        self.inputs.runner = self.runner
-        own = self.runner.runners[self.name]
-        self.vehicle.last_good = lambda: own.good_position or self.vehicle.good_position
+        self.inputs.bind(self.runner)
         release_free_heap()  # what the start-up freed (file decoding, pre-mission fit)
 
     # ----------------------------------------------------------------- driving
@@ -341,6 +340,12 @@ class MissionActor:
                         "start it in the grid, or add --place to move a simulated vehicle to "
                         "its start cell")
         return False
+
+    def _last_good(self) -> tuple[float, float] | None:
+        """Where the vehicle was last seen on the grid without a jump, else where it was last
+        placed (lat, lon deg)."""
+        own = None if self.runner is None else self.runner.runners[self.name]
+        return (own.good_position if own is not None else None) or self.vehicle.good_position
 
     def _finishing_or_refused(self) -> bool:
         return self.refusal is not None or self.control.finish_requested()

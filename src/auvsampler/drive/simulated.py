@@ -93,9 +93,9 @@ class Simulation:
             setup, [v.name for v in setup.vehicles], vehicles=self.vehicles,
             sensor=self.sensor, clock=self.clock, carrier=self.carrier, recorders=recorders,
             codec=_codec(setup), metrics_sink=self._metrics_sink, combined_map=True)
-        self.carrier.receive = self.runner.received
+        self.carrier.bind(self.runner.received)
         for vehicle in self.vehicles.values():
-            vehicle.reports = self.runner
+            vehicle.bind(self.runner)
 
     def _advance(self, names: Sequence[str], t_s: float, exact: bool = True) -> None:
         for name in names:

@@ -120,7 +120,14 @@ class KinematicVehicle:
         self.advanced_to_s = float(start_time_s)
         self.stopped = False
         self.reports: Reports | None = None
+        """Where the vehicle reports (:meth:`bind`); it reports nothing before."""
         self._leg = 0
+
+    def bind(self, reports: Reports) -> None:
+        """Report to ``reports`` from now on. Late by necessity: the mission runner is built
+        with its vehicles (it commands them) and they report to it, so one end of that cycle
+        is joined after both exist."""
+        self.reports = reports
 
     def positions_at(self, times_s: np.ndarray) -> np.ndarray:
         """(n, 2) east/north of the vehicle at times on its current leg."""
@@ -288,8 +295,15 @@ class InProcessCarrier:
     def __init__(self, clock: SimClock) -> None:
         self.clock = clock
         self.receive: Callable[[str, str, Any, float], None] | None = None
-        """receive(receiver, sender, message, t_s), set by whoever assembles the fleet."""
+        """receive(receiver, sender, message, t_s) (:meth:`bind`); nothing is delivered
+        before."""
         self.delivered = 0
+
+    def bind(self, receive: Callable[[str, str, Any, float], None]) -> None:
+        """Deliver to ``receive(receiver, sender, message, t_s)`` from now on. Late by
+        necessity: the mission runner is built with its carrier (it sends through it) and the
+        carrier delivers to it, so one end of that cycle is joined after both exist."""
+        self.receive = receive
 
     def __call__(self, sender: str, receiver: str, message: Any, delay_s: float) -> None:
         when = self.clock.now_s + max(0.0, float(delay_s))

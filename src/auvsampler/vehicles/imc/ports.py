@@ -14,6 +14,7 @@ import heapq
 import itertools
 import threading
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -52,17 +53,19 @@ class VehicleClock:
 
 
 class OceanServerSensor:
-    """Sample points to the ocean server (through :class:`OceanSampler`), values back through
-    ``deliver(answer, times, lat, lon, depth, values)`` (the actor queues them for its
+    """Sample points to the ocean server at ``host:port`` (through its own
+    :class:`OceanSampler`, :attr:`sampler`, built with the ``sampler_options``), values back
+    through ``deliver(answer, times, lat, lon, depth, values)`` (the actor queues them for its
     worker)."""
 
-    def __init__(self, sampler: OceanSampler, loop: asyncio.AbstractEventLoop,
-                 deliver: Callable[..., None]) -> None:
-        self.sampler = sampler
+    def __init__(self, host: str, port: int, time_of: Callable[[np.ndarray], np.ndarray],
+                 loop: asyncio.AbstractEventLoop, deliver: Callable[..., None],
+                 **sampler_options: Any) -> None:
         self.loop = loop
         self.deliver = deliver
         self._answer: SensorAnswer | None = None
-        sampler.on_values = self._on_values
+        self.sampler = OceanSampler(host, port, time_of, on_values=self._on_values,
+                                    **sampler_options)
 
     def request(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
                 depth_m: np.ndarray, answer: SensorAnswer) -> None:

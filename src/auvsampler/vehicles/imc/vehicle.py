@@ -62,7 +62,8 @@ class ImcVehicle:
                  max_pitch_deg: float, followref_timeout_s: float, min_timeout_wall_s: float,
                  restart_delay_s: float, place: bool, place_tolerance_m: float,
                  place_timeout_s: float, on_arrival: Callable[[], None],
-                 event: Callable[..., None], finishing: Callable[[], bool]) -> None:
+                 event: Callable[..., None], finishing: Callable[[], bool],
+                 last_good: Callable[[], tuple[float, float] | None] | None = None) -> None:
         self.link = link
         self.name = name
         self.depth_m = float(depth_m)
@@ -90,8 +91,9 @@ class ImcVehicle:
         self.plan_restarts = 0
         self.good_position: tuple[float, float] | None = None
         """Where the vehicle was last placed."""
-        self.last_good: Callable[[], tuple[float, float] | None] = lambda: self.good_position
-        """Where the vehicle was last seen on the grid without a jump (set by the actor)."""
+        self.last_good: Callable[[], tuple[float, float] | None] = (
+            last_good if last_good is not None else lambda: self.good_position)
+        """Where the vehicle was last seen on the grid without a jump (lat, lon deg)."""
         self._restart_at: float | None = None
         self._restarting = False
         self._session_ref_sent: Any = None
