@@ -328,6 +328,7 @@ def test_dune_follows_the_depth_of_a_yoyo_leg(dune):
 
     from auvsampler.actor.inputs import ActorLink
     from auvsampler.agent.core_types import Waypoint
+    from auvsampler.depth_profile import DepthPlan
     from auvsampler.vehicles.imc.vehicle import ImcVehicle
 
     name, proc, log_path = dune
@@ -356,7 +357,7 @@ def test_dune_follows_the_depth_of_a_yoyo_leg(dune):
                                                      link.position.lon_deg, LAT0, LON0) < 10.0,
                                   30.0, what="GpsFix placement")
             lat, lon = displace_deg(LAT0, LON0, 200.0, 0.0)
-            vehicle.go_to(Waypoint((0, 1), lat, lon, 0.5, 1.6, yoyo_m=(1.0, 4.0)), 0.0)
+            vehicle.go_to(Waypoint((0, 1), lat, lon, DepthPlan(0.5, (1.0, 4.0)), 1.6), 0.0)
             await asyncio.wait_for(arrived.wait(), 300.0)
             refs = vehicle.references
             assert len(refs) >= 4 and vehicle.reference_index == len(refs) - 1

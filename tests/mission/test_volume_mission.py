@@ -177,7 +177,8 @@ def test_the_greedy_planner_gives_its_leg_a_depth_plan():
     core = DecisionCore(name="v", grid=GRID, model=_gp(0), planner=planner, depth_m=0.5,
                         speed_m_s=1.6, noise_var_c2=NOISE, start_cell=(0, 0))
     wp = core.start(0.0)
-    assert wp is not None and (wp.depth_m, wp.yoyo_m) == (plan.depth_m, plan.yoyo_m)
+    assert wp is not None and (wp.depth_plan.depth_m, wp.depth_plan.yoyo_m) == (plan.depth_m,
+                                                                      plan.yoyo_m)
     holding = build_planner(PlannerConfig(planner="greedy", objective="variance_reduction",
                                           noise_var_c2=NOISE, yoyo_gain_factor=3.0), GRID, 0, 1)
     held = holding.decide(state).depth_plan
@@ -186,7 +187,8 @@ def test_the_greedy_planner_gives_its_leg_a_depth_plan():
     core = DecisionCore(name="v", grid=GRID, model=_gp(0), planner=holding, depth_m=0.5,
                         speed_m_s=1.6, noise_var_c2=NOISE, start_cell=(0, 0))
     wp = core.start(0.0)
-    assert wp is not None and wp.depth_m == held.depth_m and wp.yoyo_m is None
+    assert wp is not None and wp.depth_plan.depth_m == held.depth_m
+    assert wp.depth_plan.yoyo_m is None
 
 
 def test_one_layer_planners_are_unchanged():
@@ -345,7 +347,7 @@ def test_a_resumed_vehicle_flies_its_pending_leg_s_depth_plan():
     core = build_core(setup, setup.vehicles[0], start_cell=(0, 0), first_waypoint=(0, 4),
                       first_depth_plan=state.pending_depth_plan)
     wp = core.start(100.0)
-    assert (wp.cell, wp.depth_m, wp.yoyo_m) == ((0, 4), 0.5, (0.5, 8.0))
+    assert (wp.cell, wp.depth_plan) == ((0, 4), DepthPlan(0.5, (0.5, 8.0), 8.0))
     assert core.leg_depth_plan == DepthPlan(0.5, (0.5, 8.0), 8.0)
     # the next leg is planned from the depth the yo-yo ends at
     asked: list[float | None] = []

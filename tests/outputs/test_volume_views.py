@@ -24,6 +24,7 @@ from auvsampler.analysis.layer_maps import fig_layers, layer_figure_names, layer
 from auvsampler.analysis.plots import render_figures
 from auvsampler.analysis.report import build_report
 from auvsampler.cli import main
+from auvsampler.depth_profile import DepthPlan
 from auvsampler.gp import ExponentialKernel, GridGP
 from auvsampler.grid import MissionGrid
 from auvsampler.mission.assembly import resolve_vehicles
@@ -72,8 +73,8 @@ def test_yoyo_lawnmower_flies_the_same_route_over_the_layers() -> None:
     flat, yoyo = resolve_vehicles(mission, VOLUME_GRID, HOURS * 3600.0)
     assert flat.route_yoyo_m is None and yoyo.route_yoyo_m == (0.5, 20.0)
     flat_wps, yoyo_wps = _waypoints(flat, VOLUME_GRID), _waypoints(yoyo, VOLUME_GRID)
-    assert all(w.yoyo_m is None and w.depth_m == 2.0 for w in flat_wps)
-    assert all(w.yoyo_m == (0.5, 20.0) for w in yoyo_wps)
+    assert all(w.depth_plan == DepthPlan(2.0, None, 2.0) for w in flat_wps)
+    assert all(w.depth_plan.yoyo_m == (0.5, 20.0) for w in yoyo_wps)
     assert [w.cell for w in yoyo_wps] == list(yoyo.route)
     # the same pattern on each half, at equal distance: the yo-yo changes depth only
     assert flat.budget_m == yoyo.budget_m

@@ -14,7 +14,7 @@ import pytest
 from auvsampler import default_data_file
 from auvsampler.actor.inputs import ActorLink
 from auvsampler.agent.core_types import Waypoint
-from auvsampler.depth_profile import leg_profile, vertical_speed_m_s
+from auvsampler.depth_profile import DepthPlan, leg_profile, vertical_speed_m_s
 from auvsampler.imc.link_config import LinkConfig
 from auvsampler.imc.messages import Position, displace_deg, distance_m
 from auvsampler.mission.config import ConfigError
@@ -102,7 +102,8 @@ def _drive(field, waypoint_cell, depth_m, yoyo_m, speed=1.6, prefetch=None):
     reports = _Reports()
     vehicle.bind(reports)
     lat, lon = grid.east_north_m_to_latlon(*grid.cell_east_north_m(*waypoint_cell))
-    vehicle.go_to(Waypoint(waypoint_cell, float(lat), float(lon), depth_m, speed, yoyo_m), 0.0)
+    vehicle.go_to(Waypoint(waypoint_cell, float(lat), float(lon), DepthPlan(depth_m, yoyo_m),
+                           speed), 0.0)
     clock.run_until(1e5)
     return vehicle, reports
 
@@ -258,7 +259,7 @@ async def _with_vehicle_sim(body, speed_factor: float = 50.0):
 
 def test_vehicle_sim_follows_a_yoyo_leg_over_imc():
     lat, lon = displace_deg(LAT0, LON0, 400.0, 0.0)
-    wp = Waypoint((0, 2), lat, lon, 0.5, 1.6, yoyo_m=(1.0, 8.0))
+    wp = Waypoint((0, 2), lat, lon, DepthPlan(0.5, (1.0, 8.0)), 1.6)
 
     async def body(sim, link, vehicle, arrived):
         vehicle.go_to(wp, 0.0)
@@ -297,7 +298,7 @@ def test_vehicle_sim_follows_a_yoyo_leg_over_imc():
 
 def test_a_plain_waypoints_reference_carries_its_depth():
     lat, lon = displace_deg(LAT0, LON0, 150.0, 0.0)
-    wp = Waypoint((0, 1), lat, lon, 3.0, 1.6)
+    wp = Waypoint((0, 1), lat, lon, DepthPlan(3.0), 1.6)
 
     async def body(sim, link, vehicle, arrived):
         vehicle.go_to(wp, 0.0)

@@ -418,14 +418,15 @@ class DecisionCore:
         if plan is None:
             plan = DepthPlan(self.depth_m, self.route_yoyo_m)
         self._leg_end_depth_m = plan.depth_m if plan.end_depth_m is None else plan.end_depth_m
-        return Waypoint(cell, lat, lon, plan.depth_m, self.speed_m_s, plan.yoyo_m)
+        return Waypoint(cell, lat, lon, replace(plan, end_depth_m=self._leg_end_depth_m),
+                        self.speed_m_s)
 
     @property
     def leg_depth_plan(self) -> DepthPlan | None:
         """The depth plan of the leg to the current waypoint (None: no waypoint)."""
         if self.current is None:
             return None
-        return DepthPlan(self.current.depth_m, self.current.yoyo_m, self._leg_end_depth_m)
+        return self.current.depth_plan
 
     def _log(self, time_s: float, cell: Cell, decision: Decision | None, **extra: Any) -> None:
         if self._on_decision is not None:

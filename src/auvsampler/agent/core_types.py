@@ -6,24 +6,21 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from auvsampler.depth_profile import DepthPlan
 from auvsampler.grid import Cell
 from auvsampler.planner import Decision
 
 
 @dataclass(frozen=True)
 class Waypoint:
-    """Where to drive next: a cell centre with the depth and speed to hold.
-
-    ``yoyo_m`` (shallow, deep), in metres: fly a yo-yo between the two depths along the leg
-    instead of holding ``depth_m``.
-    """
+    """Where to drive next: a cell centre, how to fly the leg there in depth (hold a depth or
+    yo-yo, and the depth the leg ends at) and the speed to hold."""
 
     cell: Cell
     lat_deg: float
     lon_deg: float
-    depth_m: float
+    depth_plan: DepthPlan
     speed_m_s: float
-    yoyo_m: tuple[float, float] | None = None
 
 
 @dataclass

@@ -163,10 +163,11 @@ class KinematicVehicle:
         start_depth_m = self._depth_at(time_s)
         self.leg_start_s = time_s
         self.leg_end_s = time_s + max(dist / self.speed_m_s, 1e-3)
-        if waypoint.yoyo_m is None and waypoint.depth_m == start_depth_m:
+        plan = waypoint.depth_plan
+        if plan.yoyo_m is None and plan.depth_m == start_depth_m:
             self._depth_times_s, self._depths_m = (time_s,), (start_depth_m,)
         else:
-            profile = leg_profile(start_depth_m, waypoint.depth_m, waypoint.yoyo_m, dist,
+            profile = leg_profile(start_depth_m, plan.depth_m, plan.yoyo_m, dist,
                                   self.max_pitch_deg)
             self._depth_times_s = tuple(time_s + x / self.speed_m_s
                                         for x in profile.distances_m)

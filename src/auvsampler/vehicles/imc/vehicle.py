@@ -166,12 +166,12 @@ class ImcVehicle:
         """The References of a leg to ``wp`` from where the vehicle is: the waypoint at its
         depth, or for a yo-yo the turn points and then the waypoint at the profile's end
         depth."""
-        pos = self.link.position
-        if wp.yoyo_m is None or pos is None:
-            return [(wp.lat_deg, wp.lon_deg, wp.depth_m)]
+        pos, plan = self.link.position, wp.depth_plan
+        if plan.yoyo_m is None or pos is None:
+            return [(wp.lat_deg, wp.lon_deg, plan.depth_m)]
         length_m = distance_m(pos.lat_deg, pos.lon_deg, wp.lat_deg, wp.lon_deg)
-        profile = leg_profile(pos.depth_m, wp.depth_m, wp.yoyo_m, length_m, self.max_pitch_deg,
-                              lead_m=YOYO_LEAD_M)
+        profile = leg_profile(pos.depth_m, plan.depth_m, plan.yoyo_m, length_m,
+                              self.max_pitch_deg, lead_m=YOYO_LEAD_M)
         refs = []
         for x, d in zip(profile.distances_m[1:-1], profile.depths_m[1:-1], strict=True):
             f = x / length_m
