@@ -1,5 +1,9 @@
 """A vehicle's position fix, and the one test of whether a vehicle jumped between two fixes
-(it was placed or rebooted) instead of driving there."""
+(it was placed or rebooted) instead of driving there.
+
+Whether a simulated vehicle that was not driven for a while must be placed back is another
+question, with no time between the fixes to go by:
+:data:`auvsampler.vehicles.imc.vehicle.PLACE_BACK_DISTANCE_M`."""
 
 from __future__ import annotations
 

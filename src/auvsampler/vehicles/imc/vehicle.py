@@ -39,8 +39,13 @@ from auvsampler.imc import (
 
 logger = logging.getLogger("auvsampler.actor")
 
-REPLACE_DISTANCE_M = 1000.0
-"""With placing on, a vehicle found this far from where it was is placed back (it rebooted)."""
+PLACE_BACK_DISTANCE_M = 1000.0
+"""With placing on, a vehicle found this far from where it was last seen on the grid is placed
+back there (a rebooted simulator starts at its default place). Not :func:`auvsampler.motion.
+jumped`, which asks whether a vehicle went farther than it drives in the time between two
+fixes: this is asked after the vehicle was not driven (its plan ended, or the actor was away),
+over a time the fixes cannot give (a rebooted vehicle's clock starts anew, an actor that
+resumes does not know how long it was away), so it is a distance alone."""
 
 VEHICLE_SILENT_S = 5.0
 """Wall seconds without an EstimatedState (DUNE and vehicle-sim send two a second) after which
@@ -353,7 +358,7 @@ class ImcVehicle:
         pos, good = self.link.position, self.last_good()
         if pos is None or good is None:
             return
-        if distance_m(pos.lat_deg, pos.lon_deg, *good) > REPLACE_DISTANCE_M:
+        if distance_m(pos.lat_deg, pos.lon_deg, *good) > PLACE_BACK_DISTANCE_M:
             logger.warning("%s: vehicle is %.0f m from where it was; placing it back",
                            self.system_name, distance_m(pos.lat_deg, pos.lon_deg, *good))
             await self.place_at(*good)
