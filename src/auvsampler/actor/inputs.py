@@ -22,7 +22,7 @@ import numpy as np
 from imcpy.decorators import Subscribe
 
 from auvsampler.imc import ANY_ENTITY, BROADCAST_ID, FollowRefSession, LinkConfig, VehicleLink
-from auvsampler.mission import LinkModel, MissionRunner
+from auvsampler.mission import LinkModel, MissionRunner, VehicleRunner
 from auvsampler.motion import Position
 from auvsampler.vehicles.imc import ImcCarrier, ImcVehicle, MissionClock, SampleTimer
 
@@ -46,6 +46,9 @@ class ActorInputs:
         self.stopped = stopped
         self.runner: MissionRunner | None = None
         """The runner the reports go to (:meth:`bind`); none is taken before."""
+        self.own: VehicleRunner | None = None
+        """The runner's part for this vehicle, which its fixes, samples and peers' messages go
+        to directly (the mission runner would only pass them on by name)."""
         self.clock: MissionClock | None = None
         self.timer: SampleTimer | None = None
         self.start_time_s = 0.0
@@ -58,6 +61,7 @@ class ActorInputs:
         inputs before it starts, while the runner (its models take seconds) is built in the
         worker once the link runs, and its sensor answers through :meth:`answer`."""
         self.runner = runner
+        self.own = runner.runners[self.name]
 
     def begin(self, clock: MissionClock, timer: SampleTimer, start_time_s: float) -> None:
         """The mission (re)starts on ``clock``: fixes and samples from ``start_time_s`` on."""
@@ -83,8 +87,8 @@ class ActorInputs:
         """Apply another link model to what the vehicle sends from now on (thread-safe)."""
 
         def _swap() -> None:
-            if self.runner is not None:
-                sharing = self.runner.runners[self.name].sharing
+            if self.own is not None:
+                sharing = self.own.sharing
                 if sharing is not None:
                     sharing.set_link_model(model)
 
@@ -112,7 +116,7 @@ class ActorInputs:
     def position(self, position: Position) -> None:
         if not self.accepting() or self.clock is None:
             return
-        assert self.timer is not None and self.runner is not None
+        assert self.timer is not None and self.own is not None
         t = self.clock.mission_s(position.time_s)
         if self.stopped():
             return
@@ -121,7 +125,7 @@ class ActorInputs:
         points = self.timer.fix(t, position.lat_deg, position.lon_deg, position.depth_m)
         if not points:
             return
-        runner = self.runner
+        own = self.own
         lat, lon, depth = position.lat_deg, position.lon_deg, position.depth_m
         times = np.array([p.time_s for p in points])
         plat = np.array([p.lat_deg for p in points])
@@ -129,13 +133,13 @@ class ActorInputs:
         pdepth = np.array([p.depth_m for p in points])
 
         def report() -> None:
-            runner.fix(self.name, t, lat, lon, depth)
-            runner.sample_points(self.name, times, plat, plon, pdepth)
+            own.fix(t, lat, lon, depth)
+            own.sample_points(times, plat, plon, pdepth)
 
         self.work(report)
 
     def historic_data(self, msg: imcpy.HistoricData) -> None:
-        if not self.accepting() or self.runner is None:
+        if not self.accepting() or self.own is None:
             return
         peer = self.carrier.peer_of(msg.src)
         if peer is None:
@@ -151,12 +155,12 @@ class ActorInputs:
     def _received(self, peer: str, msg: imcpy.HistoricData, t: float, dropped: Counter
                   ) -> None:
         """In the worker: count what was dropped before ``msg``, then hand it to the runner."""
-        assert self.runner is not None
-        sharing = self.runner.runners[self.name].sharing
+        assert self.own is not None
+        sharing = self.own.sharing
         if dropped and sharing is not None and sharing.checks is not None:
             for who, n in dropped.items():
                 sharing.checks.count(who, "queue_full", n)
-        self.runner.received(self.name, peer, msg, t)
+        self.own.received(peer, msg, t)
 
     def _peer_message_done(self, _: object) -> None:
         self._pending_peer_messages -= 1

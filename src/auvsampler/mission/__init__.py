@@ -55,6 +55,7 @@ if TYPE_CHECKING:
     )
     from auvsampler.mission.summary import fleet_summary, iso_utc, vehicle_mission_summary
     from auvsampler.mission.toml_text import dumps
+    from auvsampler.mission.vehicle_runner import VehicleRunner
 
 __all__ = [
     "BASELINES",
@@ -72,6 +73,7 @@ __all__ = [
     "STOP_MISSION_END",
     "THESIS",
     "TruthConfig",
+    "VehicleRunner",
     "VehicleSettings",
     "build_core",
     "build_mission_fields",
