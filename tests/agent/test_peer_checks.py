@@ -6,7 +6,12 @@ import math
 
 import numpy as np
 
-from auvsampler.agent.peer_checks import BURST_CELLS, RATE_CELLS_PER_PERIOD, PeerChecks
+from auvsampler.agent.peer_checks import (
+    BURST_CELLS,
+    CLOCK_SLACK_WALL_S,
+    RATE_CELLS_PER_PERIOD,
+    PeerChecks,
+)
 from auvsampler.agent.peer_exchange import PeerStatus, SharedCell, SharePacket
 from auvsampler.agent.plausible import PlausibleRange
 from auvsampler.agent.sharing import PeerSharing
@@ -63,6 +68,22 @@ def test_each_check_names_its_reason():
         "time_in_future": 1, "unknown_source": 1, "implausible_sequence": 1,
         "outside_grid": 1, "unknown_layer": 1}}
     assert checks.new_since_report() is not None and checks.new_since_report() is None
+
+
+def test_the_clock_slack_is_wall_seconds_of_the_vehicles_clock():
+    # a simulator 50 times fast: clocks 600 wall seconds apart are 30 000 s of its clock apart
+    fast = _checks()
+    fast.vehicle_clock_rate = 50.0
+    assert fast.clock_slack_s == 50.0 * CLOCK_SLACK_WALL_S == 30_000.0
+    ahead = [_cell(1, t=100.0 + 20_000.0), _cell(2, t=100.0 + 31_000.0)]
+    passed = fast.cells("peer", SharePacket(cells=ahead), 100.0, START, lambda s, q: None)
+    assert [c.sequence for c in passed] == [1]
+    assert fast.by_peer() == {"peer": {"time_in_future": 1}}
+    # the same cells on a vehicle whose clock keeps real time: 600 s, both refused
+    real = _checks()
+    assert real.clock_slack_s == CLOCK_SLACK_WALL_S
+    assert real.cells("peer", SharePacket(cells=ahead), 100.0, START, lambda s, q: None) == []
+    assert real.by_peer() == {"peer": {"time_outside_mission": 2}}
 
 
 def test_a_flood_is_cut_to_the_policy_rate():

@@ -301,8 +301,9 @@ class MissionActor:
         assert self.setup is not None and self.vsettings is not None
         assert self.link.position is not None
         setup, state, vehicle_now = self.setup, self.resumed, self.link.position.time_s
+        clock_rate = self.link.vehicle_clock_rate or 1.0
         start = mission_start(setup, self.vsettings, state, vehicle_now, self.vconfig.speed_m_s,
-                              self.link.vehicle_clock_rate or 1.0, self.settings.start_posix_s)
+                              clock_rate, self.settings.start_posix_s)
         self.mission_clock = start.clock
         self.records.write_start(setup, state, start.t_s, vehicle_now,
                                  start.clock.start_posix_s, self.system_name, self.imc_id)
@@ -311,7 +312,8 @@ class MissionActor:
         self.link.spawn(self._ocean.run(), "ocean")
         self._active = True
         await self.link.run_blocking(self.runner.begin, start.t_s, start.next_metrics_s,
-                                     start.next_snapshot_s, start.clock.start_posix_s)
+                                     start.next_snapshot_s, start.clock.start_posix_s,
+                                     clock_rate)
         logger.info("%s: mission %s %s at mission time %.0f s (duration %.0f s)",
                     self.system_name, setup.mission.name,
                     "begins" if state is None else "resumes", start.t_s, setup.duration_s)

@@ -14,8 +14,8 @@ only when it is
   :mod:`auvsampler.agent.plausible`);
 - timed inside the mission (``time_outside_mission``: more than a mission's duration before
   the receiver's start, as a peer that set off earlier may be, or after its end, with
-  :data:`CLOCK_SLACK_S` for vehicle clocks that disagree) and not after the receiver's own
-  clock (``time_in_future``, the same slack);
+  :data:`CLOCK_SLACK_WALL_S` for vehicle clocks that disagree) and not after the receiver's
+  own clock (``time_in_future``, the same slack);
 - not a known sample id with other content (``id_reused``: a relay carries a cell exactly as
   its source sent it, so a second version is a fault or a forgery);
 - within the rate the sharing policy can send (``rate_limited``): a token bucket per sending
@@ -43,8 +43,11 @@ from auvsampler.agent.peer_exchange import PeerStatus, SharedCell, SharePacket
 from auvsampler.agent.plausible import PlausibleRange
 from auvsampler.grid import MissionGrid
 
-CLOCK_SLACK_S = 600.0
-"""How far two vehicles' clocks may disagree before a peer's cell time is refused."""
+CLOCK_SLACK_WALL_S = 600.0
+"""How far two vehicles' clocks may disagree, in wall seconds, before a peer's cell time is
+refused. Cell times are the vehicles' clocks, so it is compared as that many seconds of the
+receiver's clock: ``vehicle_clock_rate`` times as many (a simulator running 50 times fast
+counts 30 000 s; a real vehicle, and the fast simulator's mission seconds, 600)."""
 RATE_CELLS_PER_PERIOD = 120.0
 """Cells a peer may send per share period on average (twice what the policy sends at most)."""
 BURST_CELLS = 480.0
@@ -71,7 +74,8 @@ class PeerChecks:
     """The checks of one receiving vehicle (see the module docstring).
 
     ``fleet`` names the mission's vehicles, ``duration_s`` is the mission's length,
-    ``share_period_s`` the policy's share period (the rate limit's unit of time).
+    ``share_period_s`` the policy's share period (the rate limit's unit of time), all in
+    mission seconds (the vehicle's clock).
     """
 
     grid: MissionGrid
@@ -79,6 +83,10 @@ class PeerChecks:
     fleet: frozenset[str]
     duration_s: float
     share_period_s: float
+    vehicle_clock_rate: float = 1.0
+    """Seconds of the vehicle's clock per wall second (a simulator's speed factor; 1 for a real
+    vehicle and the fast simulator): what turns :data:`CLOCK_SLACK_WALL_S` into mission
+    seconds."""
     rejects: Counter[tuple[str, str]] = field(default_factory=Counter)
     """(peer, reason) -> cells (or states) refused."""
     _buckets: dict[str, _Bucket] = field(default_factory=dict)
@@ -91,9 +99,10 @@ class PeerChecks:
         for reason, n in packet.rejected.items():
             self.rejects[peer, reason] += n
         # a peer may have set off up to a mission before this vehicle (no fleet start time)
-        earliest = start_posix_s - self.duration_s - CLOCK_SLACK_S
-        latest_in_mission = start_posix_s + self.duration_s + CLOCK_SLACK_S
-        now_posix = start_posix_s + now_s + CLOCK_SLACK_S
+        slack_s = self.clock_slack_s
+        earliest = start_posix_s - self.duration_s - slack_s
+        latest_in_mission = start_posix_s + self.duration_s + slack_s
+        now_posix = start_posix_s + now_s + slack_s
         passed: list[SharedCell] = []
         for c in packet.cells:
             refused = self._reason(c, earliest, latest_in_mission, now_posix, held,
@@ -107,6 +116,11 @@ class PeerChecks:
         if len(passed) > allowed:
             self.rejects[peer, "rate_limited"] += len(passed) - allowed
         return out
+
+    @property
+    def clock_slack_s(self) -> float:
+        """:data:`CLOCK_SLACK_WALL_S` in seconds of the vehicle's clock (mission seconds)."""
+        return CLOCK_SLACK_WALL_S * self.vehicle_clock_rate
 
     def _reason(self, c: SharedCell, earliest: float, latest: float, now_posix: float,
                 held: Callable[[str, int], SharedCell | None], max_sequence: int) -> str | None:
@@ -135,7 +149,7 @@ class PeerChecks:
 
     def _max_sequence(self, now_s: float) -> int:
         cell_s = self.grid.cell_size_m / MAX_SPEED_M_S
-        return int((max(now_s, 0.0) + CLOCK_SLACK_S) / cell_s * self.grid.n_layers) + \
+        return int((max(now_s, 0.0) + self.clock_slack_s) / cell_s * self.grid.n_layers) + \
             SEQUENCE_SLACK
 
     def _allow(self, peer: str, n: int, now_s: float) -> int:

@@ -123,12 +123,16 @@ class MissionRunner:
 
     # -- the schedule -------------------------------------------------------------------------
     def begin(self, t_s: float, next_metrics_s: float = 0.0, next_snapshot_s: float = 0.0,
-              start_posix_s: float = 0.0) -> None:
+              start_posix_s: float = 0.0, vehicle_clock_rate: float = 1.0) -> None:
         """The mission (re)starts at mission time ``t_s``: schedule each vehicle's start, its
-        share ticks and the metrics. ``start_posix_s`` stamps the messages' times."""
+        share ticks and the metrics. ``start_posix_s`` stamps the messages' times;
+        ``vehicle_clock_rate`` (the vehicle clock's seconds per wall second) scales the peer
+        checks' clock slack."""
         for name, runner in self.runners.items():
             if runner.sharing is not None:
                 runner.sharing.start_posix_s = start_posix_s
+                if runner.sharing.checks is not None:
+                    runner.sharing.checks.vehicle_clock_rate = vehicle_clock_rate
             start = max(t_s, runner.settings.start_time_s)
             self.clock.call_at(start, self._starter(name, start), (name,))
             self.clock.call_at(t_s, self._ticker(name, t_s), (name,))
