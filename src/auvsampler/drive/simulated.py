@@ -118,7 +118,7 @@ class Simulation:
             self.writer = RunWriter(self.out_dir, overwrite=self.overwrite,
                                     snapshot_interval_s=math.inf, keep_samples=True)
             for recorder in self.recorders.values():
-                recorder.writer = self.writer
+                recorder.bind(self.writer)
         try:
             # The GP's products are small; BLAS threads only contend with each other there.
             with threadpool_limits(limits=1):

@@ -64,6 +64,12 @@ class RunRecorder:
         self.depth_m = float(depth_m)
         self.layer = grid.layer_of_depth(self.depth_m)
 
+    def bind(self, writer: RunWriter) -> None:
+        """Write the run-folder rows into ``writer`` from now on. Late by necessity: the fast
+        simulator builds its recorders with the mission runner, and makes the run folder only
+        once that has succeeded (a mission that cannot be set up leaves no folder)."""
+        self.writer = writer
+
     # -- live records -----------------------------------------------------------------------
     def samples(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
                 values_c: np.ndarray, depth_m: np.ndarray | None = None,
