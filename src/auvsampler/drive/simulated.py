@@ -93,9 +93,9 @@ class Simulation:
             setup, [v.name for v in setup.vehicles], vehicles=self.vehicles,
             sensor=self.sensor, clock=self.clock, carrier=self.carrier, recorders=recorders,
             codec=_codec(setup), metrics_sink=self._metrics_sink, combined_map=True)
-        self.carrier.receive = self.runner.received
+        self.carrier.bind(self.runner.received)
         for vehicle in self.vehicles.values():
-            vehicle.reports = self.runner
+            vehicle.bind(self.runner)
 
     def _advance(self, names: Sequence[str], t_s: float, exact: bool = True) -> None:
         for name in names:
@@ -118,7 +118,7 @@ class Simulation:
             self.writer = RunWriter(self.out_dir, overwrite=self.overwrite,
                                     snapshot_interval_s=math.inf, keep_samples=True)
             for recorder in self.recorders.values():
-                recorder.writer = self.writer
+                recorder.bind(self.writer)
         try:
             # The GP's products are small; BLAS threads only contend with each other there.
             with threadpool_limits(limits=1):

@@ -120,7 +120,14 @@ class KinematicVehicle:
         self.advanced_to_s = float(start_time_s)
         self.stopped = False
         self.reports: Reports | None = None
+        """Where the vehicle reports (:meth:`bind`); it reports nothing before."""
         self._leg = 0
+
+    def bind(self, reports: Reports) -> None:
+        """Report to ``reports`` from now on. Late by necessity: the mission runner is built
+        with its vehicles (it commands them) and they report to it, so one end of that cycle
+        is joined after both exist."""
+        self.reports = reports
 
     def positions_at(self, times_s: np.ndarray) -> np.ndarray:
         """(n, 2) east/north of the vehicle at times on its current leg."""
@@ -156,10 +163,11 @@ class KinematicVehicle:
         start_depth_m = self._depth_at(time_s)
         self.leg_start_s = time_s
         self.leg_end_s = time_s + max(dist / self.speed_m_s, 1e-3)
-        if waypoint.yoyo_m is None and waypoint.depth_m == start_depth_m:
+        plan = waypoint.depth_plan
+        if plan.yoyo_m is None and plan.depth_m == start_depth_m:
             self._depth_times_s, self._depths_m = (time_s,), (start_depth_m,)
         else:
-            profile = leg_profile(start_depth_m, waypoint.depth_m, waypoint.yoyo_m, dist,
+            profile = leg_profile(start_depth_m, plan.depth_m, plan.yoyo_m, dist,
                                   self.max_pitch_deg)
             self._depth_times_s = tuple(time_s + x / self.speed_m_s
                                         for x in profile.distances_m)
@@ -288,8 +296,15 @@ class InProcessCarrier:
     def __init__(self, clock: SimClock) -> None:
         self.clock = clock
         self.receive: Callable[[str, str, Any, float], None] | None = None
-        """receive(receiver, sender, message, t_s), set by whoever assembles the fleet."""
+        """receive(receiver, sender, message, t_s) (:meth:`bind`); nothing is delivered
+        before."""
         self.delivered = 0
+
+    def bind(self, receive: Callable[[str, str, Any, float], None]) -> None:
+        """Deliver to ``receive(receiver, sender, message, t_s)`` from now on. Late by
+        necessity: the mission runner is built with its carrier (it sends through it) and the
+        carrier delivers to it, so one end of that cycle is joined after both exist."""
+        self.receive = receive
 
     def __call__(self, sender: str, receiver: str, message: Any, delay_s: float) -> None:
         when = self.clock.now_s + max(0.0, float(delay_s))

@@ -39,8 +39,13 @@ from auvsampler.imc import (
 
 logger = logging.getLogger("auvsampler.actor")
 
-REPLACE_DISTANCE_M = 1000.0
-"""With placing on, a vehicle found this far from where it was is placed back (it rebooted)."""
+PLACE_BACK_DISTANCE_M = 1000.0
+"""With placing on, a vehicle found this far from where it was last seen on the grid is placed
+back there (a rebooted simulator starts at its default place). Not :func:`auvsampler.motion.
+jumped`, which asks whether a vehicle went farther than it drives in the time between two
+fixes: this is asked after the vehicle was not driven (its plan ended, or the actor was away),
+over a time the fixes cannot give (a rebooted vehicle's clock starts anew, an actor that
+resumes does not know how long it was away), so it is a distance alone."""
 
 VEHICLE_SILENT_S = 5.0
 """Wall seconds without an EstimatedState (DUNE and vehicle-sim send two a second) after which
@@ -62,7 +67,8 @@ class ImcVehicle:
                  max_pitch_deg: float, followref_timeout_s: float, min_timeout_wall_s: float,
                  restart_delay_s: float, place: bool, place_tolerance_m: float,
                  place_timeout_s: float, on_arrival: Callable[[], None],
-                 event: Callable[..., None], finishing: Callable[[], bool]) -> None:
+                 event: Callable[..., None], finishing: Callable[[], bool],
+                 last_good: Callable[[], tuple[float, float] | None] | None = None) -> None:
         self.link = link
         self.name = name
         self.depth_m = float(depth_m)
@@ -90,8 +96,9 @@ class ImcVehicle:
         self.plan_restarts = 0
         self.good_position: tuple[float, float] | None = None
         """Where the vehicle was last placed."""
-        self.last_good: Callable[[], tuple[float, float] | None] = lambda: self.good_position
-        """Where the vehicle was last seen on the grid without a jump (set by the actor)."""
+        self.last_good: Callable[[], tuple[float, float] | None] = (
+            last_good if last_good is not None else lambda: self.good_position)
+        """Where the vehicle was last seen on the grid without a jump (lat, lon deg)."""
         self._restart_at: float | None = None
         self._restarting = False
         self._session_ref_sent: Any = None
@@ -164,12 +171,12 @@ class ImcVehicle:
         """The References of a leg to ``wp`` from where the vehicle is: the waypoint at its
         depth, or for a yo-yo the turn points and then the waypoint at the profile's end
         depth."""
-        pos = self.link.position
-        if wp.yoyo_m is None or pos is None:
-            return [(wp.lat_deg, wp.lon_deg, wp.depth_m)]
+        pos, plan = self.link.position, wp.depth_plan
+        if plan.yoyo_m is None or pos is None:
+            return [(wp.lat_deg, wp.lon_deg, plan.depth_m)]
         length_m = distance_m(pos.lat_deg, pos.lon_deg, wp.lat_deg, wp.lon_deg)
-        profile = leg_profile(pos.depth_m, wp.depth_m, wp.yoyo_m, length_m, self.max_pitch_deg,
-                              lead_m=YOYO_LEAD_M)
+        profile = leg_profile(pos.depth_m, plan.depth_m, plan.yoyo_m, length_m,
+                              self.max_pitch_deg, lead_m=YOYO_LEAD_M)
         refs = []
         for x, d in zip(profile.distances_m[1:-1], profile.depths_m[1:-1], strict=True):
             f = x / length_m
@@ -351,7 +358,7 @@ class ImcVehicle:
         pos, good = self.link.position, self.last_good()
         if pos is None or good is None:
             return
-        if distance_m(pos.lat_deg, pos.lon_deg, *good) > REPLACE_DISTANCE_M:
+        if distance_m(pos.lat_deg, pos.lon_deg, *good) > PLACE_BACK_DISTANCE_M:
             logger.warning("%s: vehicle is %.0f m from where it was; placing it back",
                            self.system_name, distance_m(pos.lat_deg, pos.lon_deg, *good))
             await self.place_at(*good)
