@@ -30,7 +30,11 @@ from auvsampler.mission.scenarios import load_scenario, scenario_names
 from auvsampler.model import Observation
 from auvsampler.planner import PlannerConfig, PlannerState, build_planner
 from auvsampler.planner.depth import DepthChooser, column_max, column_mean
-from auvsampler.planner.objectives import VarianceReductionObjective
+from auvsampler.planner.objectives import (
+    MeanObjective,
+    SdReductionObjective,
+    VarianceReductionObjective,
+)
 from auvsampler.runs.actor_log import read_log
 from auvsampler.runs.reader import RunFolder
 from auvsampler.runs.resume import resume_state
@@ -155,6 +159,53 @@ def test_the_yoyo_is_flown_when_it_scores_the_factor_over_the_best_layer():
                              yoyo_gain_factor=100.0)
     assert reluctant.choose(gp, np.zeros(GRID.shape, bool), (0, 0), (0, 4),
                             0.5).plan.yoyo_m is None
+
+
+@pytest.mark.parametrize("objective", [VarianceReductionObjective(NOISE),
+                                       SdReductionObjective(NOISE)])
+@pytest.mark.parametrize("sampled", [None, 1])
+def test_a_yoyo_over_every_held_layer_s_cells_is_taken_unscored_as_scoring_takes_it(
+        objective, sampled, monkeypatch):
+    gp = _gp(sampled)
+    chooser = DepthChooser(GRID, objective, "adaptive", 15.0)
+    visited = np.zeros(GRID.shape, bool)
+    plans = chooser.plans((0, 0), (0, 4), 0.5)
+    assert chooser.yoyo_covers_holds(plans)
+    # every hold's gain is at most the yo-yo's ...
+    gains = chooser._gains(gp, visited, plans)
+    assert all(g <= gains[-1] for g in gains[:-1])
+    # ... so the full scoring takes the yo-yo too; the chooser takes it without scoring
+    with monkeypatch.context() as m:
+        m.setattr(chooser, "yoyo_covers_holds", lambda plans: False)
+        scored = chooser.choose(gp, visited, (0, 0), (0, 4), 0.5)
+    monkeypatch.setattr(type(gp), "path_variance_reductions", _no_scoring)
+    monkeypatch.setattr(type(gp), "path_sd_reductions", _no_scoring)
+    unscored = chooser.choose(gp, visited, (0, 0), (0, 4), 0.5)
+    assert unscored.plan == scored.plan and unscored.label == scored.label
+
+
+def _no_scoring(*args: object) -> list[float]:
+    raise AssertionError("the plans were scored")
+
+
+def test_the_yoyo_is_scored_unless_it_covers_every_hold_under_a_factor_of_one(
+        monkeypatch):
+    covering = DepthChooser(GRID, VarianceReductionObjective(NOISE), "adaptive", 15.0)
+    plans = covering.plans((0, 0), (0, 4), 0.5)
+    assert covering.yoyo_covers_holds(plans)
+    reluctant = DepthChooser(GRID, VarianceReductionObjective(NOISE), "adaptive", 15.0,
+                             yoyo_gain_factor=1.5)
+    assert not reluctant.yoyo_covers_holds(plans)  # a factor above 1 needs the scores
+    mean = DepthChooser(GRID, MeanObjective(), "adaptive", 15.0)
+    assert not mean.yoyo_covers_holds(plans)  # only reductions are monotone in the cells
+    # short cells under deep layers: the yo-yo passes each layer in a few cells only
+    deep = MissionGrid(63.47, 7.52, 8, 8, 100.0, depths_m=(0.5, 10.0, 30.0))
+    chooser = DepthChooser(deep, VarianceReductionObjective(NOISE), "adaptive", 15.0)
+    assert not chooser.yoyo_covers_holds(chooser.plans((0, 0), (0, 4), 0.5))
+    gp = GridGP(deep, 7.0, make_kernel("matern32", 0.002, 3000.0), vertical_range_m=20.0)
+    monkeypatch.setattr(type(gp), "path_variance_reductions", _no_scoring)
+    with pytest.raises(AssertionError, match="the plans were scored"):
+        chooser.choose(gp, np.zeros(deep.shape, bool), (0, 0), (0, 4), 0.5)
 
 
 def test_a_leg_over_shallow_water_keeps_above_the_bottom():

@@ -24,7 +24,9 @@ against one layer's), so by default a layer is held where a yo-yo cannot pass ev
 bottom too shallow along the leg) or gains nothing over it; a larger factor holds a layer
 where one layer explains the others (a long vertical correlation range). ``"yoyo"`` always
 flies the yo-yo, ``"layer"`` (no depth plan) holds the vehicle's ``depth_m``. A leg starts at
-the state's ``depth_m`` (the shallowest layer when None).
+the state's ``depth_m`` (the shallowest layer when None). When the yo-yo's 3-D cells include
+every hold's, a variance or sd reduction cannot score a hold above it and, with a factor of at
+most 1, it is taken without scoring (:meth:`DepthChooser.yoyo_covers_holds`).
 """
 
 from __future__ import annotations
@@ -131,6 +133,8 @@ class DepthChooser:
         plans = self.plans(start, end, start_depth_m)
         if len(plans) == 1:
             return plans[0]
+        if self.yoyo_covers_holds(plans):
+            return plans[-1]
         scored = [replace(p, gain=g)
                   for p, g in zip(plans, self._gains(model, visited, plans), strict=True)]
         holds = [p for p in scored if p.plan.yoyo_m is None]
@@ -142,6 +146,19 @@ class DepthChooser:
         if yoyo and yoyo[0].gain >= self.yoyo_gain_factor * best.gain:
             return yoyo[0]
         return best
+
+    def yoyo_covers_holds(self, plans: list[DepthOption]) -> bool:
+        """Whether the yo-yo of ``plans`` (the last) is chosen without scoring: the objective
+        is a variance or sd reduction, ``yoyo_gain_factor <= 1`` and every held layer's 3-D
+        cells are among the yo-yo's. Observing more cells removes at least as much variance
+        (and sd) from a GP posterior, so the yo-yo scores at least every hold and is the
+        plan :meth:`choose` takes after scoring them all."""
+        if self.yoyo_gain_factor > 1.0 or plans[-1].plan.yoyo_m is None:
+            return False
+        if not isinstance(self.objective, VarianceReductionObjective | SdReductionObjective):
+            return False
+        yoyo = set(zip(plans[-1].cells, plans[-1].layers, strict=True))
+        return all(yoyo.issuperset(zip(p.cells, p.layers, strict=True)) for p in plans[:-1])
 
     # -- internals ----------------------------------------------------------------------------
     def _nearest_layer(self, depth_m: float) -> int:
