@@ -134,6 +134,9 @@ class DepthChooser:
         if len(plans) == 1:
             return plans[0]
         if self.yoyo_covers_holds(plans):
+            # a volume GP folds the observations it holds into its posterior when first read:
+            # reading it here, as scoring would, keeps those folds (and the map's round-off)
+            model.sd_grid()
             return plans[-1]
         scored = [replace(p, gain=g)
                   for p, g in zip(plans, self._gains(model, visited, plans), strict=True)]
