@@ -66,6 +66,36 @@ class TimedModel:
     def path_variance_reduction(self, cells, noise_var_c2):
         return self._timed("path_variance_reduction", cells, noise_var_c2)
 
+    def __getattr__(self, name):
+        # the shared path reductions of a GridGP, timed like the other model calls
+        if name not in ("path_prefixes", "path_state_indices"):
+            raise AttributeError(name)
+        method = getattr(self._model, name)
+        if name == "path_state_indices":
+            return lambda *args: self._timed(name, *args)
+        return lambda: _TimedReductions(self, method())
+
+
+class _TimedReductions:
+    """A model's shared path reductions, their time added to the model's."""
+
+    def __init__(self, timed: TimedModel, reductions) -> None:
+        self._timed_model = timed
+        self._reductions = reductions
+
+    def _call(self, name, *args):
+        t0 = time.perf_counter()
+        try:
+            return getattr(self._reductions, name)(*args)
+        finally:
+            self._timed_model.seconds += time.perf_counter() - t0
+
+    def variance(self, base, legs, noise_var_c2):
+        return self._call("variance", base, legs, noise_var_c2)
+
+    def sd(self, base, legs, noise_var_c2):
+        return self._call("sd", base, legs, noise_var_c2)
+
 
 def truth_field(grid: MissionGrid) -> np.ndarray:
     """A smooth synthetic temperature field (C) with a warm streak and a cold patch."""

@@ -180,8 +180,11 @@ def test_a_yoyo_over_every_held_layer_s_cells_is_taken_unscored_as_scoring_takes
         scored = chooser.choose(gp, visited, (0, 0), (0, 4), 0.5)
     monkeypatch.setattr(type(gp), "path_variance_reductions", _no_scoring)
     monkeypatch.setattr(type(gp), "path_sd_reductions", _no_scoring)
+    gp.assimilate([Observation((5, 5), 7.1, NOISE, "new", 0.0, "d", 2)])
     unscored = chooser.choose(gp, visited, (0, 0), (0, 4), 0.5)
     assert unscored.plan == scored.plan and unscored.label == scored.label
+    # the map was read as scoring reads it: what it held is folded into its posterior then
+    assert gp._n_pending == 0
 
 
 def _no_scoring(*args: object) -> list[float]:

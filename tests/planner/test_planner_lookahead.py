@@ -134,3 +134,39 @@ def test_mix_of_information_and_measured_values_follows_the_warm_line():
                      max_leg_cells=4)
     assert len(d.path) == 4 and all(a[0] == b[0] or a[1] == b[1]
                                     for a, b in zip([(4, 4), *d.path[:-1]], d.path, strict=True))
+
+
+@pytest.mark.parametrize("objective", [{"objective": "variance_reduction"},
+                                       {"objective": "sd_reduction"},
+                                       {"objective": "mix", "mix": {"variance_reduction": 1.0,
+                                                                    "max_abs_gradient": 0.5}}],
+                         ids=["variance", "sd", "mix"])
+def test_legs_scored_at_every_length_at_once_give_the_plan_scored_path_by_path(
+        objective, monkeypatch):
+    from auvsampler.gp import GridGP, Matern32Kernel
+    from auvsampler.model import Observation
+    from auvsampler.planner import objectives
+
+    grid = small_grid(14, 12)
+    gp = GridGP(grid, 7.0, Matern32Kernel(0.02, 1500.0))
+    rng = np.random.default_rng(3)
+    visited = np.zeros(grid.shape, bool)
+    for k, (ix, iy) in enumerate(rng.integers(0, 12, size=(20, 2))):
+        gp.assimilate([Observation((int(ix), int(iy)), 7.0 + rng.normal(0, 0.1), 2.5e-5,
+                                   f"o{k}", 0.0)])
+        visited[ix, iy] = True
+    calls = []
+    shared = objectives.shared_prefixes
+    monkeypatch.setattr(objectives, "shared_prefixes",
+                        lambda model, kind: calls.append(kind) or shared(model, kind))
+    starts = [(0, 0), (7, 6), (13, 11)]
+    # a time budget that never cuts a search short: both score every plan
+    together = [lookahead(gp, s, visited, grid, time_budget_s=60.0, max_evaluations=400,
+                          **objective)[1] for s in starts]
+    assert calls  # the shared scoring was offered and used
+    monkeypatch.setattr(objectives, "shared_prefixes", lambda model, kind: None)
+    alone = [lookahead(gp, s, visited, grid, time_budget_s=60.0, max_evaluations=400,
+                       **objective)[1] for s in starts]
+    for a, b in zip(together, alone, strict=True):
+        assert a.path == b.path and a.target == b.target
+        assert a.score == b.score  # the score reported is the chosen plan's, scored alone

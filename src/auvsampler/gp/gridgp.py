@@ -43,7 +43,7 @@ from auvsampler.gp.cells import OceanCells
 from auvsampler.gp.dense import DenseBackend
 from auvsampler.gp.factor import FactorBackend
 from auvsampler.gp.kernels import Kernel
-from auvsampler.gp.queries import MapQueries, finite_number
+from auvsampler.gp.queries import PATH_PREFIXES, MapQueries, finite_number
 from auvsampler.gp.reductions import Backend
 from auvsampler.gp.vertical import vertical_correlation
 from auvsampler.gp.volume_backend import VolumeBackend
@@ -387,7 +387,9 @@ class GridGP(MapQueries):
         new._obs_index = list(self._obs_index)
         new._ids = set(self._ids)
         new._loglik_terms = self._loglik_terms.copy()
-        new._cache = dict(self._cache)  # cached arrays are never mutated, only replaced
+        # cached arrays are never mutated, only replaced; the shared path reductions grow and
+        # read this model's posterior, so a copy starts its own
+        new._cache = {k: v for k, v in self._cache.items() if k != PATH_PREFIXES}
         return new
 
     def __repr__(self) -> str:

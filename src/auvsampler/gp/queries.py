@@ -23,6 +23,9 @@ from auvsampler.grid import Cell, MissionGrid
 #: A path of cells and their depth layers (None: layer 0 for all).
 Path = tuple[Sequence[Cell], Sequence[int] | None]
 
+#: The key of the shared path reductions in a model's cache (which a copy does not take).
+PATH_PREFIXES = "path_prefixes"
+
 
 def finite_number(name: str, value: object) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
@@ -131,6 +134,23 @@ class MapQueries:
         default layer 0; repeats count again) with this noise variance, jointly:
         ``tr((S_PP + R)^-1 S_P: S_:P)``. The model is not changed."""
         return self.path_variance_reductions([(cells, layers)], noise_var_c2)[0]
+
+    def path_prefixes(self) -> reductions.PathPrefixes:
+        """Joint reductions of paths grown leg by leg, sharing each base path's work
+        (:class:`~auvsampler.gp.reductions.PathPrefixes`), kept until the map next changes: a
+        planner scoring many extensions of the same plans in one decision reads them here.
+        Its ``variance(base, leg, noise)`` / ``sd(base, leg, noise)`` take state indices
+        (:meth:`path_state_indices`) and equal :meth:`path_variance_reduction` /
+        :meth:`path_sd_reduction` of the base and each prefix of the leg to round-off."""
+        if PATH_PREFIXES not in self._cache:
+            self._cache[PATH_PREFIXES] = reductions.PathPrefixes(self._posterior)
+        return self._cache[PATH_PREFIXES]  # type: ignore[return-value]
+
+    def path_state_indices(self, paths: Sequence[Path], noise_var_c2: float
+                           ) -> tuple[float, list[np.ndarray]]:
+        """The checked noise variance and each ``(cells, layers)`` path's state indices (for
+        :meth:`path_prefixes`)."""
+        return self._path_indices(paths, noise_var_c2)
 
     def path_sd_reductions(self, paths: Sequence[Path], noise_var_c2: float) -> list[float]:
         """:meth:`path_sd_reduction` of each ``(cells, layers)`` path, computed together

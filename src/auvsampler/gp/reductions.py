@@ -19,6 +19,9 @@ from auvsampler.gp.volume_backend import VolumeBackend
 
 Backend = DenseBackend | FactorBackend | VolumeBackend
 
+#: :class:`PathPrefixes` keeps at most about this many bytes of whitened base paths.
+MAX_SHARED_BYTES = 64 * 2**20
+
 
 def cell_variance_reduction(state: Backend, noise_var_c2: float) -> np.ndarray:
     """Per sea cell: total variance (C^2) one observation there removes,
@@ -98,3 +101,99 @@ def _union_rows(state: Backend, paths: Sequence[np.ndarray]
     union = np.unique(np.concatenate([np.zeros(0, np.intp), *paths])).astype(np.intp)
     rows = state.cov_rows(union) if union.size else np.zeros((0, state.var.size))
     return rows, [np.searchsorted(union, idx) for idx in paths]
+
+
+
+class PathPrefixes:
+    """Joint reductions of the paths a planner grows leg by leg, on one posterior.
+
+    A path observed jointly is whitened: ``W = L^-1 S_P:`` (``L`` the Cholesky factor of
+    ``S_PP + R``), and its variance reduction is ``||W||_F^2``, the variance it leaves at cell
+    ``k`` ``S_kk - sum_i W_ik^2``. Appending cells ``N`` extends the factor by one block, so
+    the reductions of a base path followed by every prefix of each of its legs come from the
+    base's ``W``, the legs' covariance rows (read together) and ``q x p x n`` multiply-adds
+    (``q`` leg cells, ``p`` base cells) instead of a solve per path. Bases are whitened once
+    and kept (at most ``MAX_SHARED_BYTES``). The results equal
+    :func:`path_variance_reductions` and :func:`path_sd_reductions` to round-off. Valid only
+    while the posterior does not change (a model keeps one until its next update).
+    """
+
+    def __init__(self, state: Backend) -> None:
+        self._state = state
+        self._bases: dict[bytes, np.ndarray] = {}  # (noise, base's indices) -> its W
+        self._bytes = 0
+        self._var = np.maximum(state.var, 0.0)
+        self._total_sd = float(np.sqrt(self._var).sum())
+
+    def _whitened(self, base: np.ndarray, noise_var_c2: float) -> np.ndarray:
+        """``W`` of a base path, ``(p, n)`` (kept)."""
+        key = np.float64(noise_var_c2).tobytes() + base.tobytes()
+        w = self._bases.get(key)
+        if w is None:
+            if base.size == 0:
+                w = np.zeros((0, self._var.size))
+            else:
+                w = _whiten(self._state.cov_rows(base), base, noise_var_c2)
+            if self._bytes + w.nbytes > MAX_SHARED_BYTES:
+                self._bases.clear()
+                self._bytes = 0
+            self._bases[key] = w
+            self._bytes += w.nbytes
+        return w
+
+    def _leg_rows(self, base: np.ndarray, legs: Sequence[np.ndarray], noise_var_c2: float
+                  ) -> tuple[np.ndarray, list[np.ndarray]]:
+        """The base's ``W`` and each leg's rows of its extension, ``(q, n)``: the leg's cells
+        whitened against the base's and each other in leg order."""
+        w = self._whitened(base, noise_var_c2)
+        every = np.concatenate([np.zeros(0, np.intp), *legs]).astype(np.intp)
+        if every.size == 0:
+            return w, [np.zeros((0, self._var.size)) for _ in legs]
+        rows = self._state.cov_rows(every)
+        if w.shape[0]:
+            rows -= w[:, every].T @ w  # S_N: given the base's observations
+        out, start = [], 0
+        for leg in legs:
+            part = rows[start : start + leg.size]
+            start += leg.size
+            out.append(_whiten(part, leg, noise_var_c2) if leg.size else part)
+        return w, out
+
+    def variance(self, base: np.ndarray, legs: Sequence[np.ndarray], noise_var_c2: float
+                 ) -> list[list[float]]:
+        """Variance reduction (C^2) of ``base`` followed by each prefix of each leg (state
+        indices, none repeated): ``out[i][j]`` is that of ``base`` and ``legs[i][:j + 1]``."""
+        w, new = self._leg_rows(base, legs, noise_var_c2)
+        start = float(np.einsum("ij,ij->", w, w))
+        return [(start + np.cumsum(np.einsum("ij,ij->i", rows, rows))).tolist()
+                for rows in new]
+
+    def sd(self, base: np.ndarray, legs: Sequence[np.ndarray], noise_var_c2: float
+           ) -> list[list[float]]:
+        """Summed sd reduction (C) of ``base`` followed by each prefix of each leg."""
+        w, new = self._leg_rows(base, legs, noise_var_c2)
+        explained = self._var - np.einsum("ij,ij->j", w, w)
+        out = []
+        for rows in new:
+            left = explained.copy()
+            values = []
+            for row in rows:
+                left -= row * row
+                values.append(self._total_sd - float(np.sqrt(np.maximum(left, 0.0)).sum()))
+            out.append(values)
+        return out
+
+
+def _whiten(rows: np.ndarray, idx: np.ndarray, noise_var_c2: float) -> np.ndarray:
+    """``L^-1 rows`` with ``L`` the Cholesky factor of ``rows[:, idx] + noise``: a few
+    observations' covariance rows whitened. The small inverse times the wide rows is one BLAS
+    product (a triangular solve with ``n`` right-hand sides is several times slower)."""
+    a = rows[:, idx]
+    a.flat[:: idx.size + 1] += noise_var_c2
+    try:
+        chol = np.linalg.cholesky(a)
+    except np.linalg.LinAlgError:
+        # raises, naming the reason
+        observation_cholesky(rows[:, idx], np.full(idx.size, noise_var_c2))
+        raise
+    return np.linalg.inv(chol) @ rows

@@ -9,7 +9,9 @@ between straight and diagonal legs, with plans that stop short of the horizon (d
 charged for the full horizon. The search keeps the ``beam_width`` best unfinished plans (by
 gain per metre so far) at each depth and stops after ``max_evaluations`` plans (which keeps a
 decision deterministic) or when ``time_budget_s`` has passed since the decision began (a safety
-cap for slow machines), answering with the best plan found so far. When no plan gains anything (the
+cap for slow machines), answering with the best plan found so far. Where the objective can
+(a GP's joint reductions, :class:`~auvsampler.gp.reductions.PathPrefixes`), a plan's legs are
+scored at every length at once, from the plan's own work. When no plan gains anything (the
 vehicle is boxed in, or nothing worth sampling lies within the horizon) it falls back to the
 greedy choice, which can cross visited cells and reach far targets.
 """
@@ -20,7 +22,7 @@ import heapq
 import math
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -83,7 +85,12 @@ class LookaheadPlanner:
         tier = next((t for t in ctx.tiers(scores) if t.candidates.any()), None)
         if tier is None:
             return stop(ctx, STOP_NOTHING_LEFT)
-        plan = self.search(ctx, scored.path_gain(tier.candidates))
+        gain = scored.path_gain(tier.candidates)
+        plan = self.search(ctx, gain)
+        if plan is not None and gain.prefixes is not None:
+            # the score reported is the chosen plan's gain scored on its own (the search's
+            # shared scoring equals it to round-off)
+            plan = replace(plan, gain=gain(plan.cells))
         if plan is None or not plan.gain > 0:
             ctx.notes.append("look-ahead found no gain within its horizon: greedy choice")
             return choose_target(ctx, scores)
@@ -143,7 +150,10 @@ class LookaheadPlanner:
         while frontier:
             unfinished: list[tuple[float, int, Plan]] = []
             for plan in frontier:
-                for leg, length_m, direction in self.legs(ctx, plan):
+                legs = list(self.legs(ctx, plan))
+                longest = {direction: leg for leg, _, direction in legs}
+                along: dict[tuple[int, int], list[float]] = {}  # gains of each leg's prefixes
+                for leg, length_m, direction in legs:
                     cells = plan.cells + leg
                     if cells in seen:
                         continue
@@ -151,7 +161,14 @@ class LookaheadPlanner:
                             or time.perf_counter() >= deadline):
                         return best
                     seen.add(cells)
-                    new = Plan(cells, length_m, gain(cells), direction)
+                    if gain.prefixes is None:
+                        value = gain(cells)
+                    else:  # every length of every leg at once, from the plan's work
+                        if not along:
+                            along = dict(zip(longest, gain.prefix_gains(
+                                plan.cells, list(longest.values())), strict=True))
+                        value = along[direction][len(leg) - 1]
+                    new = Plan(cells, length_m, value, direction)
                     self.last_evaluations += 1
                     if best is None or self._better(new, best):
                         best = new

@@ -30,13 +30,50 @@ _SQRT_2PI = math.sqrt(2.0 * math.pi)
 
 @dataclass(frozen=True)
 class PathGain:
-    """The value of sampling cells: ``gain(cells)`` >= 0; ``scale`` is the best single cell's."""
+    """The value of sampling cells: ``gain(cells)`` >= 0; ``scale`` is the best single cell's.
+    ``prefixes``, when given, scores a path grown by each of several legs at every length of
+    the leg at once (sharing the work they have in common): ``prefixes(base, legs)[i][j]``
+    equals ``gain(base + legs[i][:j + 1])`` to round-off."""
 
     gain: Callable[[Sequence[Cell]], float]
     scale: float
+    prefixes: Callable[[Sequence[Cell], Sequence[Sequence[Cell]]], list[list[float]]] | None \
+        = None
 
     def __call__(self, cells: Sequence[Cell]) -> float:
         return self.gain(cells)
+
+    def prefix_gains(self, base: Sequence[Cell], legs: Sequence[Sequence[Cell]]
+                     ) -> list[list[float]]:
+        """The gain of ``base`` followed by each prefix of each leg."""
+        if self.prefixes is None:
+            return [[self.gain([*base, *leg[: j + 1]]) for j in range(len(leg))]
+                    for leg in legs]
+        return self.prefixes(base, legs)
+
+
+PrefixReductions = Callable[[Sequence[Cell], Sequence[Sequence[Cell]], float],
+                            list[list[float]]]
+"""reduce(base, legs, noise): a model's joint reduction of ``base`` followed by each prefix of
+each leg (cells, none repeated)."""
+
+
+def shared_prefixes(model: FieldModel, kind: str) -> PrefixReductions | None:
+    """A model's ``path_prefixes()`` (:meth:`auvsampler.gp.queries.MapQueries.path_prefixes`)
+    as a function of cells: the ``kind`` (``"variance"`` or ``"sd"``) reductions of a base
+    path and each prefix of its legs, sharing the base's work until the model changes. None
+    when the model has none."""
+    if not hasattr(model, "path_prefixes"):
+        return None
+
+    def reduce(base: Sequence[Cell], legs: Sequence[Sequence[Cell]], noise_var_c2: float
+               ) -> list[list[float]]:
+        r, idx = model.path_state_indices(  # type: ignore[attr-defined]
+            [(base, None), *((leg, None) for leg in legs)], noise_var_c2)
+        return getattr(model.path_prefixes(), kind)(  # type: ignore[attr-defined]
+            idx[0], idx[1:], r)
+
+    return reduce
 
 
 class ScoredField(ABC):
@@ -133,6 +170,7 @@ class _JointReductionField(ScoredField):
     scores: np.ndarray
     reduce: Callable[[Sequence[Cell], float], float]
     noise_var_c2: float
+    reduce_prefixes: PrefixReductions | None = None
 
     def path_gain(self, candidates: np.ndarray) -> PathGain:
         usable = candidates & np.isfinite(self.scores)
@@ -144,7 +182,32 @@ class _JointReductionField(ScoredField):
                 return 0.0
             return max(0.0, float(self.reduce(chosen, self.noise_var_c2)))
 
-        return PathGain(gain, scale)
+        reduce_prefixes = self.reduce_prefixes
+        if reduce_prefixes is None:
+            return PathGain(gain, scale)
+
+        def prefixes(base: Sequence[Cell], legs: Sequence[Sequence[Cell]]
+                     ) -> list[list[float]]:
+            chosen = [c for c in dict.fromkeys(base) if usable[c]]
+            new: list[list[Cell]] = []
+            counts: list[list[int]] = []  # each leg's new candidate cells up to each cell
+            for leg in legs:
+                held = set(chosen)
+                cells: list[Cell] = []
+                upto = []
+                for c in leg:
+                    if usable[c] and c not in held:
+                        held.add(c)
+                        cells.append(c)
+                    upto.append(len(cells))
+                new.append(cells)
+                counts.append(upto)
+            values = reduce_prefixes(chosen, new, self.noise_var_c2)
+            base_gain = gain(chosen) if any(upto and upto[0] == 0 for upto in counts) else 0.0
+            return [[max(0.0, float(v[n - 1])) if n else base_gain for n in upto]
+                    for v, upto in zip(values, counts, strict=True)]
+
+        return PathGain(gain, scale, prefixes)
 
 
 class VarianceReductionObjective(Objective):
@@ -166,7 +229,8 @@ class VarianceReductionObjective(Objective):
 
     def evaluate(self, model: FieldModel, visited: np.ndarray) -> ScoredField:
         return _JointReductionField(self.score_grid(model, visited),
-                                    model.path_variance_reduction, self.noise_var_c2)
+                                    model.path_variance_reduction, self.noise_var_c2,
+                                    shared_prefixes(model, "variance"))
 
 
 class SdReductionObjective(Objective):
@@ -190,7 +254,7 @@ class SdReductionObjective(Objective):
     def evaluate(self, model: FieldModel, visited: np.ndarray) -> ScoredField:
         return _JointReductionField(self.score_grid(model, visited),
                                     model.path_sd_reduction,
-                                    self.noise_var_c2)
+                                    self.noise_var_c2, shared_prefixes(model, "sd"))
 
 
 class UCBObjective(Objective):
@@ -255,7 +319,14 @@ class _MixField(ScoredField):
         def gain(cells: Sequence[Cell]) -> float:
             return float(sum(w * g(cells) / g.scale for g, w in gains))
 
-        return PathGain(gain, float(sum(w for _, w in gains)))
+        def prefixes(base: Sequence[Cell], legs: Sequence[Sequence[Cell]]
+                     ) -> list[list[float]]:
+            terms = [(g.prefix_gains(base, legs), g.scale, w) for g, w in gains]
+            return [[float(sum(w * values[i][j] / scale for values, scale, w in terms))
+                     for j in range(len(leg))] for i, leg in enumerate(legs)]
+
+        shared = any(g.prefixes is not None for g, _ in gains)
+        return PathGain(gain, float(sum(w for _, w in gains)), prefixes if shared else None)
 
 
 class MixObjective(Objective):
