@@ -115,3 +115,20 @@ def test_sample_columns_and_the_kept_table_are_what_the_file_holds(tmp_path) -> 
         w.add_sample_columns([list(c) for c in zip(*rows[:3], strict=True)])
         w.add_samples(rows[3:4])
         assert w.kept_samples() is None
+
+
+def test_coefficients_scatter_onto_observed_cells_as_add_at_does() -> None:
+    from auvsampler.gp.volume_backend import VolumeBackend
+
+    grid = MissionGrid(63.47, 7.52, 9, 8, 200.0, depths_m=(0.5, 3.0, 8.0))
+    cells = OceanCells(grid, vertical=np.eye(3))
+    backend = VolumeBackend(cells, make_kernel("matern32", 0.02, 2000.0), np.zeros(cells.n))
+    rng = np.random.default_rng(5)
+    backend._obs = rng.integers(0, cells.n, 300).tolist()  # many cells observed repeatedly
+    coef = rng.standard_normal((7, 300))
+    coef[0, :4] = -0.0
+    want = np.zeros((7, cells.n))
+    np.add.at(want.T, np.asarray(backend._obs), coef.T)
+    got = backend._on_observed(coef)
+    assert got.shape == want.shape
+    assert np.array_equal(got.view(np.int64), want.view(np.int64))  # bit for bit, signs too

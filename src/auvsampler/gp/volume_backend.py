@@ -133,9 +133,12 @@ class VolumeBackend:
     def _on_observed(self, coef: np.ndarray) -> np.ndarray:
         """``(k, m)`` coefficients of the observations as ``(k, n)`` state vectors (summed
         where cells repeat): ``coef K_O,: = _on_observed(coef) K``."""
-        out = np.zeros((coef.shape[0], self.cells.n))
-        np.add.at(out.T, np.asarray(self._obs, dtype=np.intp), coef.T)
-        return out
+        k, n = coef.shape[0], self.cells.n
+        # a bin count adds each row's coefficients into their cells in observation order, as
+        # ``np.add.at`` does (the same sums, bit for bit), a few times faster
+        at = (np.arange(k, dtype=np.intp)[:, None] * n
+              + np.asarray(self._obs, dtype=np.intp)[None, :])
+        return np.bincount(at.ravel(), weights=coef.ravel(), minlength=k * n).reshape(k, n)
 
     def _minus_explained(self, rows: np.ndarray, coef: np.ndarray) -> np.ndarray:
         """``rows - coef K_O,:`` in place."""
