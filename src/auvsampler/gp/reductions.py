@@ -19,9 +19,6 @@ from auvsampler.gp.volume_backend import VolumeBackend
 
 Backend = DenseBackend | FactorBackend | VolumeBackend
 
-#: :class:`PathPrefixes` keeps at most about this many bytes of whitened base paths.
-MAX_SHARED_BYTES = 64 * 2**20
-
 
 def cell_variance_reduction(state: Backend, noise_var_c2: float) -> np.ndarray:
     """Per sea cell: total variance (C^2) one observation there removes,
@@ -103,7 +100,6 @@ def _union_rows(state: Backend, paths: Sequence[np.ndarray]
     return rows, [np.searchsorted(union, idx) for idx in paths]
 
 
-
 class PathPrefixes:
     """Joint reductions of the paths a planner grows leg by leg, on one posterior.
 
@@ -112,34 +108,21 @@ class PathPrefixes:
     ``k`` ``S_kk - sum_i W_ik^2``. Appending cells ``N`` extends the factor by one block, so
     the reductions of a base path followed by every prefix of each of its legs come from the
     base's ``W``, the legs' covariance rows (read together) and ``q x p x n`` multiply-adds
-    (``q`` leg cells, ``p`` base cells) instead of a solve per path. Bases are whitened once
-    and kept (at most ``MAX_SHARED_BYTES``). The results equal
+    (``q`` leg cells, ``p`` base cells) instead of a solve per path. The results equal
     :func:`path_variance_reductions` and :func:`path_sd_reductions` to round-off. Valid only
     while the posterior does not change (a model keeps one until its next update).
     """
 
     def __init__(self, state: Backend) -> None:
         self._state = state
-        self._bases: dict[bytes, np.ndarray] = {}  # (noise, base's indices) -> its W
-        self._bytes = 0
         self._var = np.maximum(state.var, 0.0)
         self._total_sd = float(np.sqrt(self._var).sum())
 
     def _whitened(self, base: np.ndarray, noise_var_c2: float) -> np.ndarray:
-        """``W`` of a base path, ``(p, n)`` (kept)."""
-        key = np.float64(noise_var_c2).tobytes() + base.tobytes()
-        w = self._bases.get(key)
-        if w is None:
-            if base.size == 0:
-                w = np.zeros((0, self._var.size))
-            else:
-                w = _whiten(self._state.cov_rows(base), base, noise_var_c2)
-            if self._bytes + w.nbytes > MAX_SHARED_BYTES:
-                self._bases.clear()
-                self._bytes = 0
-            self._bases[key] = w
-            self._bytes += w.nbytes
-        return w
+        """``W`` of a base path, ``(p, n)``."""
+        if base.size == 0:
+            return np.zeros((0, self._var.size))
+        return _whiten(self._state.cov_rows(base), base, noise_var_c2)
 
     def _leg_rows(self, base: np.ndarray, legs: Sequence[np.ndarray], noise_var_c2: float
                   ) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -172,10 +155,10 @@ class PathPrefixes:
            ) -> list[list[float]]:
         """Summed sd reduction (C) of ``base`` followed by each prefix of each leg."""
         w, new = self._leg_rows(base, legs, noise_var_c2)
-        explained = self._var - np.einsum("ij,ij->j", w, w)
+        left_by_base = self._var - np.einsum("ij,ij->j", w, w)
         out = []
         for rows in new:
-            left = explained.copy()
+            left = left_by_base.copy()
             values = []
             for row in rows:
                 left -= row * row
@@ -193,7 +176,6 @@ def _whiten(rows: np.ndarray, idx: np.ndarray, noise_var_c2: float) -> np.ndarra
     try:
         chol = np.linalg.cholesky(a)
     except np.linalg.LinAlgError:
-        # raises, naming the reason
-        observation_cholesky(rows[:, idx], np.full(idx.size, noise_var_c2))
-        raise
+        observation_cholesky(rows[:, idx], np.full(idx.size, noise_var_c2))  # names why
+        raise ValueError("the observations' covariance is not positive definite") from None
     return np.linalg.inv(chol) @ rows
