@@ -25,6 +25,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, replace
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.planner.config import PlannerConfig
@@ -71,6 +72,13 @@ class LookaheadPlanner:
         self.last_evaluations = 0
 
     def decide(self, state: PlannerState) -> Decision:
+        # a decision's products are small (a few rows at a time): BLAS threads only contend
+        # there (at 2 500 cells a decision took 4-5 times longer with two threads on a busy
+        # machine); the fast simulator runs on one thread throughout
+        with threadpool_limits(limits=1):
+            return self._decide(state)
+
+    def _decide(self, state: PlannerState) -> Decision:
         ctx = build_context(state, self.config, self.grid, self.graph, self.astar,
                              self.region)
         if budget_spent(ctx):
