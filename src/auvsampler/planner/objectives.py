@@ -70,8 +70,7 @@ def shared_prefixes(model: FieldModel, kind: str) -> PrefixReductions | None:
                ) -> list[list[float]]:
         r, idx = model.path_state_indices(  # type: ignore[attr-defined]
             [(base, None), *((leg, None) for leg in legs)], noise_var_c2)
-        return getattr(model.path_prefixes(), kind)(  # type: ignore[attr-defined]
-            idx[0], idx[1:], r)
+        return getattr(model.path_prefixes(), kind)(idx[0], idx[1:], r)
 
     return reduce
 
