@@ -139,9 +139,9 @@ class MapQueries:
         """Joint reductions of paths grown leg by leg, sharing each base path's work
         (:class:`~auvsampler.gp.reductions.PathPrefixes`), kept until the map next changes: a
         planner scoring many extensions of the same plans in one decision reads them here.
-        Its ``variance(base, leg, noise)`` / ``sd(base, leg, noise)`` take state indices
-        (:meth:`path_state_indices`) and equal :meth:`path_variance_reduction` /
-        :meth:`path_sd_reduction` of the base and each prefix of the leg to round-off."""
+        Its ``variance(base, legs, noise)`` / ``sd(base, legs, noise)`` take state indices
+        (:meth:`path_state_indices`); ``[i][j]`` equals :meth:`path_variance_reduction` /
+        :meth:`path_sd_reduction` of the base and ``legs[i][:j + 1]`` to round-off."""
         if PATH_PREFIXES not in self._cache:
             self._cache[PATH_PREFIXES] = reductions.PathPrefixes(self._posterior)
         return self._cache[PATH_PREFIXES]  # type: ignore[return-value]
