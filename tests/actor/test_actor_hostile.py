@@ -135,11 +135,11 @@ def _message_types() -> list[type]:
 
 
 def _fuzz(grid, now_posix: float, rng: random.Random, plausible: list[tuple[str, float]],
-          clock_slack_s: float) -> list[bytes | imcpy.Message]:
+          future_posix_s: float) -> list[bytes | imcpy.Message]:
     """More than 10 000 packets: random bytes, truncated and corrupt frames, every message type
     with absurd fields, cells off the grid, NaN and 1e9 values, a peer's id with wrong values
     (plausible ones: they pass, and are listed in ``plausible``), cells timed before the
-    mission and beyond the receiver's clock slack (``clock_slack_s``, in its clock's seconds),
+    mission and at ``future_posix_s`` (beyond the receiver's clock and its slack),
     states with absurd content and a flood of repeats at far more than the link carries."""
     good = imcpy.Packet.serialize(cells_message(grid, PEER, 0, [7.5] * 20, now_posix))
     out: list[bytes | imcpy.Message] = []
@@ -165,8 +165,7 @@ def _fuzz(grid, now_posix: float, rng: random.Random, plausible: list[tuple[str,
                                      now_posix))
         elif kind == 2:    # times before the mission and in the future
             out.append(cells_message(grid, PEER, seq, [7.5], now_posix - 86400.0))
-            out.append(cells_message(grid, PEER, seq, [7.5],
-                                     now_posix + clock_slack_s + 300.0))
+            out.append(cells_message(grid, PEER, seq, [7.5], future_posix_s))
         else:              # states with a destination off the grid
             out.append(cells_message(grid, PEER, seq, [], now_posix,
                                      status=PeerStatus(PEER, now_posix, destination=(5000, 7),
@@ -199,8 +198,13 @@ def test_the_actor_keeps_driving_through_a_fuzz_of_its_imc_input(  # noqa: F811
         checks = at.actor.runner.runners[NAME].sharing.checks
         # the slack is 600 wall seconds: 600 times the simulator's speed factor of its clock
         assert checks.clock_slack_s > 10 * CLOCK_SLACK_WALL_S
+        # the last second the mission's window allows, beyond the receiver's clock and its
+        # slack for the whole mission however long the sending takes (at the simulator's
+        # speed a wall second is many of the vehicle's)
+        future_posix_s = (at.actor.mission_clock.start_posix_s + at.actor.setup.duration_s
+                          + checks.clock_slack_s - 1.0)
         packets = _fuzz(at.actor.setup.grid, _now_posix(at) - 5.0, rng, plausible,
-                        checks.clock_slack_s)
+                        future_posix_s)
         assert len(packets) >= 10_000
         rss0 = _rss_mb()
         peak = rss0
