@@ -58,6 +58,10 @@ from auvsampler.planner.selection import (
 from auvsampler.planner.state import STOP_BUDGET, Decision, PlannerState
 from auvsampler.planner.transects import SURVEYED_FRACTION, line_segments
 
+HOTSPOT_QUANTILE = 0.9
+"""``hotspot_weight`` draws lines to the water likely above this quantile of the mapped water
+(the warmest tenth, as the hotspot MAE of the default metrics)."""
+
 
 class SweepPlanner:
     """Lawnmower lines placed by the model's uncertainty, re-planned at every line end."""
@@ -325,7 +329,7 @@ class SweepPlanner:
         sea = self.region & self.grid.ocean & np.isfinite(mean) & np.isfinite(sd)
         if not sea.any():
             return np.zeros(len(lines))
-        threshold = float(np.quantile(mean[sea], 0.9))
+        threshold = float(np.quantile(mean[sea], HOTSPOT_QUANTILE))
         chance = np.where(sea, ndtr((mean - threshold) / np.maximum(sd, 1e-9)), np.nan)
         scale = float(chance[sea].mean())
         if not scale > 0:
