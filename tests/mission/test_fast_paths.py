@@ -117,6 +117,37 @@ def test_sample_columns_and_the_kept_table_are_what_the_file_holds(tmp_path) -> 
         assert w.kept_samples() is None
 
 
+@pytest.mark.parametrize("vehicle", ["auv-a", "auv%s-100%", "auv b ", "a\"b"])
+def test_sample_arrays_of_one_value_or_many_are_written_as_the_csv_module_writes(
+        tmp_path, vehicle: str) -> None:
+    rng = np.random.default_rng(8)
+    n = 50
+    t = np.round(np.arange(n) * 1.001 + 3.0, 3)
+    chunks = [  # a column of one value (a signed zero, a NaN, a float, an int) or of many
+        [t, [vehicle] * n, 63.9 + rng.normal(size=n) * 1e-3, np.full(n, 8.6), np.full(n, 0.5),
+         np.full(n, -0.0), np.round(rng.normal(size=n) * 900, 3), np.full(n, 7),
+         rng.integers(-1, 50, n), np.zeros(n, int), np.full(n, np.nan), np.full(n, 1)],
+        [t + n, [vehicle] * n, np.full(n, 63.9), rng.normal(size=n), np.full(n, 0.0),
+         np.where(np.arange(n) % 2 == 0, 0.0, -0.0), np.full(n, 1e-7), rng.integers(-1, 50, n),
+         np.full(n, -1), rng.integers(0, 3, n), 7.0 + rng.normal(size=n),
+         np.where(np.arange(n) % 7 == 0, 4, 1)],
+    ]
+    with RunWriter(tmp_path / "columns", keep_samples=True) as w:
+        for columns in chunks:
+            w.add_sample_columns(columns)
+        kept = w.kept_samples()
+    with RunWriter(tmp_path / "rows") as w:
+        for columns in chunks:
+            w.add_samples(list(zip(*(np.asarray(c).tolist() for c in columns), strict=True)))
+    written = (tmp_path / "columns" / SAMPLES_FILE).read_bytes()
+    assert written == (tmp_path / "rows" / SAMPLES_FILE).read_bytes()
+    read = read_table(tmp_path / "columns" / SAMPLES_FILE, SAMPLE_COLUMNS)
+    assert kept is not None and len(kept) == 2 * n
+    for name in read:
+        assert kept[name].dtype == read[name].dtype
+        assert np.array_equal(kept[name], read[name], equal_nan=kept[name].dtype.kind == "f")
+
+
 def test_coefficients_scatter_onto_observed_cells_as_add_at_does() -> None:
     from auvsampler.gp.volume_backend import VolumeBackend
 

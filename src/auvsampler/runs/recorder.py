@@ -82,35 +82,33 @@ class RunRecorder:
             return
         shape = np.shape(times_s)
         depths = np.broadcast_to(np.asarray(self.depth_m if depth_m is None else depth_m,
-                                            float), shape).tolist()
+                                            float), shape)
         layer_of = np.broadcast_to(np.asarray(self.layer if layers is None else layers, int),
-                                   shape).tolist()
+                                   shape)
         east, north = self.grid.latlon_to_east_north_m(lat_deg, lon_deg)
         ix, iy = self.grid.cell_of_east_north(east, north)
         inside = (ix >= 0) & (ix < self.grid.nx) & (iy >= 0) & (iy < self.grid.ny)
-        cols = {"t": np.round(np.asarray(times_s, float), 3).tolist(),
-                "lat_deg": np.asarray(lat_deg, float).tolist(),
-                "lon_deg": np.asarray(lon_deg, float).tolist(),
-                "east_m": np.round(east, 3).tolist(), "north_m": np.round(north, 3).tolist(),
-                "ix": np.where(inside, ix, -1).tolist(), "iy": np.where(inside, iy, -1).tolist(),
-                "value_c": np.asarray(values_c, float).tolist(), "depth_m": depths,
-                "layer": layer_of,
-                "qc": np.broadcast_to(np.asarray(NOT_EVALUATED if qc_flags is None
-                                                 else qc_flags, int), shape).tolist()}
+        times = np.round(np.asarray(times_s, float), 3)
+        lat, lon = np.asarray(lat_deg, float), np.asarray(lon_deg, float)
+        east_m, north_m = np.round(east, 3), np.round(north, 3)
+        ix, iy = np.where(inside, ix, -1), np.where(inside, iy, -1)
+        values = np.asarray(values_c, float)
+        qc = np.broadcast_to(np.asarray(NOT_EVALUATED if qc_flags is None else qc_flags, int),
+                             shape)
         if self.log is not None and not self.log.closed:
             self._write([
                 {"k": "sample", "t": t, "lat_deg": la, "lon_deg": lo, "depth_m": d,
                  "east_m": e, "north_m": n, "ix": i, "iy": j, "layer": k,
                  "value_c": v if math.isfinite(v) else None, "qc": q}
-                for t, la, lo, e, n, i, j, v, d, k, q in zip(*cols.values(), strict=True)])
+                for t, la, lo, e, n, i, j, v, d, k, q in zip(
+                    times.tolist(), lat.tolist(), lon.tolist(), east_m.tolist(),
+                    north_m.tolist(), ix.tolist(), iy.tolist(), values.tolist(),
+                    depths.tolist(), layer_of.tolist(), qc.tolist(), strict=True)])
         if self.writer is not None and not self.writer.closed:
             # the rows as the log holds them (a value that is not finite: nan), column by column
-            values = np.asarray(values_c, float)
-            cols["value_c"] = np.where(np.isfinite(values), values, math.nan).tolist()
             self.writer.add_sample_columns([
-                cols["t"], [self.vehicle] * len(cols["t"]), cols["lat_deg"], cols["lon_deg"],
-                cols["depth_m"], cols["east_m"], cols["north_m"], cols["ix"], cols["iy"],
-                cols["layer"], cols["value_c"], cols["qc"]])
+                times, [self.vehicle] * len(times), lat, lon, depths, east_m, north_m, ix, iy,
+                layer_of, np.where(np.isfinite(values), values, math.nan), qc])
 
     def own_cell(self, closed: ClosedCell) -> None:
         o = closed.observation

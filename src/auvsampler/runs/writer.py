@@ -258,21 +258,27 @@ class RunWriter:
             self._maybe_flush()
 
     def add_sample_columns(self, columns: Sequence[Sequence[Any]]) -> None:
-        """Append raw samples to samples.csv given as its twelve columns (lists of equal
-        length, in the column order of :meth:`add_samples`, of Python floats, ints and
-        strings already): the same rows without converting each value again."""
+        """Append raw samples to samples.csv given as its twelve columns (numpy arrays or lists
+        of equal length, in the column order of :meth:`add_samples`: floats, ints and
+        strings): the same rows, formatted a column at a time."""
         if len(columns) != len(SAMPLE_COLUMNS) or len({len(c) for c in columns}) > 1:
             raise ValueError(f"expected {len(SAMPLE_COLUMNS)} sample columns of one length, got "
                              f"lengths {[len(c) for c in columns]}")
+        kept = [column_array(kind, column) for kind, column in zip(SAMPLE_COLUMNS.values(),
+                                                                   columns, strict=True)]
+        text = csv_rows_text(kept)
         with self._lock:
             if self._closed:
                 raise RunFolderError(f"run writer for {self.path} is closed")
-            self._writers[SAMPLES_FILE].writerows(zip(*columns, strict=True))
-            self.rows_written[SAMPLES_FILE] += len(columns[0])
+            if text is None:
+                self._writers[SAMPLES_FILE].writerows(zip(*(k.tolist() for k in kept),
+                                                          strict=True))
+            else:
+                self._files[SAMPLES_FILE].write(text)
+            self.rows_written[SAMPLES_FILE] += len(kept[0])
             if self._kept_samples is not None:
-                for kept, kind, column in zip(self._kept_samples, SAMPLE_COLUMNS.values(),
-                                              columns, strict=True):
-                    kept.append(column_array(kind, column))
+                for chunks, column in zip(self._kept_samples, kept, strict=True):
+                    chunks.append(column)
             self._maybe_flush()
 
     def add_cell(
@@ -447,6 +453,49 @@ class RunWriter:
     @property
     def closed(self) -> bool:
         return self._closed
+
+
+def csv_rows_text(columns: Sequence[np.ndarray]) -> str | None:
+    """The lines ``csv.writer(lineterminator="\\n").writerows`` writes for these columns
+    (float, int or str arrays of one length), built a column at a time: a float's text is its
+    ``repr``, a column of one value is formatted once. None when a string would need quoting
+    (the caller then writes through the csv module)."""
+    n = len(columns[0]) if columns else 0
+    if n == 0:
+        return ""
+    parts: list[str] = []
+    varying: list[list[str]] = []
+    for col in columns:
+        first = col[0]
+        if col.dtype.kind in "US":
+            values = col.tolist()
+            if any(_needs_quoting(v) for v in set(values)):
+                return None
+            if values.count(values[0]) == n:
+                parts.append(values[0].replace("%", "%%"))
+                continue
+            varying.append(values)
+        elif col.dtype.kind == "f":
+            # one value (not a zero, whose sign the comparison ignores, nor a NaN)
+            if first != 0.0 and bool((col == first).all()):
+                parts.append(repr(float(first)))
+                continue
+            varying.append(list(map(repr, col.tolist())))
+        else:
+            if bool((col == first).all()):
+                parts.append(str(int(first)))
+                continue
+            varying.append(list(map(str, col.tolist())))
+        parts.append("%s")
+    line = ",".join(parts) + "\n"
+    if not varying:
+        return line.replace("%%", "%") * n
+    return "".join([line % row for row in zip(*varying, strict=True)])
+
+
+def _needs_quoting(text: str) -> bool:
+    """Whether the csv module's minimal quoting would quote this field."""
+    return not text or any(c in text for c in ',"\r\n') or text != text.strip()
 
 
 def _zip_array(zf: zipfile.ZipFile, name: str, arr: np.ndarray) -> None:
