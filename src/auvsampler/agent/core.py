@@ -164,10 +164,13 @@ class DecisionCore:
 
     # -- inputs -------------------------------------------------------------------------------
     def add_position(self, time_s: float, lat_deg: float, lon_deg: float, *,
-                     travelled: bool = True) -> None:
+                     travelled: bool = True,
+                     east_north_m: tuple[float, float] | None = None) -> None:
         """A position fix; accumulates the distance travelled since the last fix
-        (``travelled=False``: the vehicle was moved, placed or rebooted, and did not travel)."""
-        east, north = self.grid.latlon_to_east_north_m(lat_deg, lon_deg)
+        (``travelled=False``: the vehicle was moved, placed or rebooted, and did not travel;
+        ``east_north_m``: the fix on the grid, when the caller has converted it already)."""
+        east, north = self.grid.latlon_to_east_north_m(lat_deg, lon_deg) \
+            if east_north_m is None else east_north_m
         fix = (float(east), float(north))
         if self._last_fix is not None and travelled:
             self._stats.distance_m += math.hypot(fix[0] - self._last_fix[0],

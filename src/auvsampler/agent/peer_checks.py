@@ -96,6 +96,8 @@ class PeerChecks:
               held: Callable[[str, int], SharedCell | None]) -> list[SharedCell]:
         """The cells of ``packet`` (from ``peer``, at the receiver's mission time ``now_s``)
         that pass; ``held(source, sequence)`` is the cell already held under that id."""
+        if not packet.cells and not packet.rejected:  # a state alone: nothing to count
+            return []
         for reason, n in packet.rejected.items():
             self.rejects[peer, reason] += n
         # a peer may have set off up to a mission before this vehicle (no fleet start time)

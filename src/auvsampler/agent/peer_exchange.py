@@ -194,8 +194,12 @@ class PeerExchange:
              held_before_s: float) -> Iterator[SharedCell]:
         """Cells of ``source`` ``rec`` lacks, held since before ``held_before_s`` and not sent
         within ``resend_after_s`` (at most ``limit``)."""
+        held = self._held[source]
+        ack = rec.acks.get(source, 0)
+        if held.top < ack:  # every cell held is acknowledged
+            return
         n = 0
-        for c, since in self._held[source].lacking(rec.acks.get(source, 0)):
+        for c, since in held.lacking(ack):
             if n >= limit:
                 return
             if since > held_before_s:
@@ -241,7 +245,7 @@ class PeerExchange:
         rec.acks = {src: int(n) for src, n in status.acks.items()}
         if was_silent:
             rec.last_sent_s.clear()  # it may have missed everything sent meanwhile
-        else:
+        elif rec.last_sent_s:
             rec.last_sent_s = {key: t for key, t in rec.last_sent_s.items()
                                if key[1] >= rec.acks.get(key[0], 0)}
         return was_silent

@@ -373,12 +373,7 @@ def _share_item(item: Any) -> ShareItem | None:
 def read_share_items(grid: MissionGrid, base_lat_rad: float, base_lon_rad: float,
                      base_time_s: float, items: Iterable[ShareItem | None]) -> SharePacket:
     """The content of a sharing message's items (None: an item of another kind, skipped)."""
-    lat_rad, lon_rad, own_base = _base(grid)
-    if base_lat_rad == lat_rad and base_lon_rad == lon_rad:
-        base_e, base_n = own_base
-    else:
-        base_e, base_n = grid.latlon_to_east_north_m(math.degrees(base_lat_rad),
-                                                     math.degrees(base_lon_rad))
+    base_e, base_n = base_east_north(grid, base_lat_rad, base_lon_rad)
     packet = SharePacket()
     run: tuple[str, int] | None = None
     for item in items:
@@ -394,8 +389,7 @@ def read_share_items(grid: MissionGrid, base_lat_rad: float, base_lon_rad: float
                     raise ShareFormatError(f"cell run marker {text!r} is malformed")
                 run = (parts[1], int(parts[2]))
             elif text.startswith(STATE_TAG + " "):
-                lat, lon = grid.east_north_m_to_latlon(east, north)
-                packet.status = _parse_state(text, when, float(lat), float(lon), -z / 10.0)
+                packet.status = state_at(grid, east, north, z, when, text)
                 run = None
             else:
                 packet.skipped += 1
@@ -422,6 +416,25 @@ def read_share_items(grid: MissionGrid, base_lat_rad: float, base_lon_rad: float
             continue
         packet.cells.append(SharedCell(source, seq, cell, value, when, layer))
     return packet
+
+
+def base_east_north(grid: MissionGrid, base_lat_rad: float, base_lon_rad: float
+                    ) -> tuple[float, float]:
+    """Where a message's base lies on the grid (east, north; m)."""
+    lat_rad, lon_rad, own_base = _base(grid)
+    if base_lat_rad == lat_rad and base_lon_rad == lon_rad:
+        base_e, base_n = own_base
+    else:
+        base_e, base_n = grid.latlon_to_east_north_m(math.degrees(base_lat_rad),
+                                                     math.degrees(base_lon_rad))
+    return base_e, base_n
+
+
+def state_at(grid: MissionGrid, east_m: float, north_m: float, z_dm: float,
+             time_posix_s: float, text: str) -> PeerStatus:
+    """The state a state item's text says, at the item's place on the grid and time."""
+    lat, lon = grid.east_north_m_to_latlon(east_m, north_m)
+    return _parse_state(text, time_posix_s, float(lat), float(lon), -z_dm / 10.0)
 
 
 def message_size_bytes(msg: imcpy.Message) -> int:

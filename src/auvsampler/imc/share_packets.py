@@ -21,17 +21,21 @@ from auvsampler.agent import PeerStatus, SharedCell, ShareFormatError, SharePack
 from auvsampler.grid import MissionGrid
 from auvsampler.imc.peer_codec import (
     CELLS_TAG,
+    STATE_TAG,
     _base,
     _offset_m,
     _z_dm,
+    base_east_north,
     base_time_s,
     checked_cells,
     read_share_items,
     share_groups,
+    state_at,
     state_item,
 )
 from auvsampler.imc.share_mac import MacItem, check_mac, mac_text
 
+_STATE_PREFIX = STATE_TAG + " "
 HISTORIC_DATA_BYTES = 36
 """A HistoricData without items: IMC header 20, base_lat/base_lon/base_time 3 x 4, the item
 count 2, footer (CRC) 2."""
@@ -95,6 +99,9 @@ class PacketCodec:
         self.sys_id = int(sys_id)
         self.key = key
         self._layers_z_dm = tuple(_z_dm(d) for d in grid.depths_m)
+        self._last_base: tuple[float, float] = (math.nan, math.nan)
+        """The last state message's base time and its fp32 (a vehicle's next states share
+        it: it changes every 1024 s)."""
 
     def encode(self, status: PeerStatus | None, cells: Sequence[SharedCell]
                ) -> list[PacketMessage]:
@@ -145,11 +152,17 @@ class PacketCodec:
         """The one message of a state without cells (what :meth:`encode` makes of it, the
         most frequent message, without grouping)."""
         state_text, state_en, state_depth = state_item(self.grid, status)
-        base_t = base_time_s(status.time_posix_s)
+        t_posix = status.time_posix_s
+        base_t = base_time_s(t_posix)
+        if base_t == self._last_base[0]:
+            base_fp32 = self._last_base[1]
+        else:
+            base_fp32 = _fp32(base_t)
+            self._last_base = (base_t, base_fp32)
+        # a state placed on the grid lies within the offsets' range (state_item's test)
         samples = [PacketSample(_offset_m(state_en[1] - base_n, "north"),
                                 _offset_m(state_en[0] - base_e, "east"), _z_dm(state_depth),
-                                int(round(status.time_posix_s - base_t)), state_text)]
-        base_fp32 = _fp32(base_t)
+                                int(round(t_posix - base_t)), state_text)]
         if self.key is not None:
             samples.append(PacketSample(0, 0, 0, 0, mac_text(
                 self.key, lat_rad, lon_rad, base_fp32, self._mac_items(samples, self.sys_id))))
@@ -167,12 +180,21 @@ class PacketCodec:
         """What :func:`~auvsampler.imc.peer_codec.decode_share` reads from the same message."""
         if not isinstance(message, PacketMessage):
             raise ShareFormatError(f"expected PacketMessage, got {type(message).__name__}")
-        for name in ("base_lat_rad", "base_lon_rad", "base_time_s"):
-            if not math.isfinite(getattr(message, name)):
-                raise ShareFormatError(f"PacketMessage.{name} is not finite")
+        base_lat, base_lon, base_t, _, samples = message
+        if not (math.isfinite(base_lat) and math.isfinite(base_lon) and math.isfinite(base_t)):
+            for name in ("base_lat_rad", "base_lon_rad", "base_time_s"):
+                if not math.isfinite(getattr(message, name)):
+                    raise ShareFormatError(f"PacketMessage.{name} is not finite")
         if self.key is not None:
             check_mac(self.key, message.base_lat_rad, message.base_lon_rad,
                       message.base_time_s, self._mac_items(message.samples, message.sys_id))
+        elif len(samples) == 1 and samples[0].text is not None and \
+                samples[0].text.startswith(_STATE_PREFIX):
+            # a state alone (the most frequent message): what read_share_items reads of it
+            x, y, z, t, text, _ = samples[0]
+            base_e, base_n = base_east_north(self.grid, base_lat, base_lon)
+            return SharePacket(state_at(self.grid, float(base_e) + y, float(base_n) + x, z,
+                                        base_t + t, text))
         return read_share_items(
             self.grid, message.base_lat_rad, message.base_lon_rad, message.base_time_s,
             ((m.x_m, m.y_m, m.z_dm, m.t_s, m.text, m.value_c if m.text is None else None)

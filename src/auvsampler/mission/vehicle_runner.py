@@ -62,7 +62,9 @@ class VehicleRunner:
             setup.duration_s)
         self.qc = SampleQC(setup.plausible_range()) if sensor_config.qc else None
         self.track_interval_s = setup.mission.output.track_interval_s
-        self.position: Position | None = None
+        self._fix: tuple[float, float, float, float] | None = None
+        """The last fix: lat_deg, lon_deg, depth_m, time_s (:attr:`position`)."""
+        self._position: Position | None = None
         self.good_position: tuple[float, float] | None = None
         """The last fix on the grid that was not a jump (where a vehicle is placed back)."""
         self.stop_reason: str | None = None
@@ -70,6 +72,13 @@ class VehicleRunner:
         self.current: Waypoint | None = None
         self._next_track_s = -math.inf
         self._last_track: tuple[float, float, float] | None = None
+
+    @property
+    def position(self) -> Position | None:
+        """The last position fix (None before the first)."""
+        if self._position is None and self._fix is not None:
+            self._position = Position(*self._fix)
+        return self._position
 
     # -- the vehicle's reports ----------------------------------------------------------------
     def start(self, t: float) -> Waypoint | None:
@@ -97,25 +106,29 @@ class VehicleRunner:
 
     def fix(self, t: float, lat_deg: float, lon_deg: float, depth_m: float) -> None:
         """A position fix; every ``track_interval_s`` it becomes a track point (distance)."""
-        self.position = Position(lat_deg, lon_deg, depth_m, t)
-        if (t < self.settings.start_time_s - 1e-9 or self.stop_reason is not None
-                or t + 1e-9 < self._next_track_s):
+        self._fix = (lat_deg, lon_deg, depth_m, t)
+        self._position = None
+        if (t + 1e-9 < self._next_track_s or self.stop_reason is not None
+                or t < self.settings.start_time_s - 1e-9):
             return
         dt = self.track_interval_s
         jump = False
-        e1, n1 = self.setup.grid.latlon_to_east_north_m(lat_deg, lon_deg)
+        grid = self.setup.grid
+        e1, n1 = grid.latlon_to_east_north_m(lat_deg, lon_deg)
         if self._last_track is not None:
             t0, e0, n0 = self._last_track
             moved = math.hypot(float(e1) - e0, float(n1) - n0)
             # a jump (placed or rebooted): no distance travelled is counted for it
             jump = jumped(moved, max(t - t0, dt), self.settings.speed_m_s)
         self._last_track = (t, float(e1), float(n1))
-        if not jump and self.setup.grid.cell_of_latlon(lat_deg, lon_deg) is not None:
-            self.good_position = (lat_deg, lon_deg)
+        if not jump:
+            ix, iy = grid.cell_of_east_north(e1, n1)  # what cell_of_latlon finds
+            if grid.contains((int(ix), int(iy))):
+                self.good_position = (lat_deg, lon_deg)
         self._next_track_s = (math.floor(t / dt + 1e-9) + 1) * dt
-        self.core.add_position(t, lat_deg, lon_deg, travelled=not jump)
+        self.core.add_position(t, lat_deg, lon_deg, travelled=not jump, east_north_m=(e1, n1))
         self.recorder.track(t, lat_deg, lon_deg, self.core.distance_m, jumped=jump,
-                            depth_m=depth_m)
+                            depth_m=depth_m, east_north_m=(e1, n1))
 
     def resume_track(self, t: float, lat_deg: float, lon_deg: float) -> None:
         """Carry the track on from a logged last track point (a resumed mission)."""
@@ -171,8 +184,7 @@ class VehicleRunner:
         """A sharing message from ``peer``: its cells and state go to the core."""
         if self.sharing is None:
             return None
-        here = None if self.position is None else (self.position.lat_deg,
-                                                    self.position.lon_deg)
+        here = None if self._fix is None else (self._fix[0], self._fix[1])
         try:
             got = self.sharing.receive(peer, message, t, here)
         except ShareFormatError as exc:
@@ -258,10 +270,10 @@ class VehicleRunner:
 
     def _status(self, t: float) -> PeerStatus:
         assert self.sharing is not None
-        p = self.position
+        p = self._fix
         if p is None:
             return self.sharing.status(t, None, None, 0.0, self.core.target)
-        return self.sharing.status(t, p.lat_deg, p.lon_deg, p.depth_m, self.core.target)
+        return self.sharing.status(t, p[0], p[1], p[2], self.core.target)
 
     def _share(self, t: float, cells_only: bool = False) -> None:
         outbox: list[Observation] = self.core.take_outbox()

@@ -138,9 +138,12 @@ class RunRecorder:
             self.writer.add_decision(record)
 
     def track(self, time_s: float, lat_deg: float, lon_deg: float, distance_m: float,
-              jumped: bool = False, depth_m: float | None = None) -> None:
-        """A track point at the vehicle's depth then (default: its mission depth)."""
-        east, north = self.grid.latlon_to_east_north_m(lat_deg, lon_deg)
+              jumped: bool = False, depth_m: float | None = None,
+              east_north_m: tuple[float, float] | None = None) -> None:
+        """A track point at the vehicle's depth then (default: its mission depth);
+        ``east_north_m``: the point on the grid, when the caller has converted it already."""
+        east, north = self.grid.latlon_to_east_north_m(lat_deg, lon_deg) \
+            if east_north_m is None else east_north_m
         rec = {"k": "track", "t": round(float(time_s), 3), "lat_deg": float(lat_deg),
                "lon_deg": float(lon_deg), "east_m": round(float(east), 3),
                "north_m": round(float(north), 3), "distance_m": round(float(distance_m), 3),

@@ -112,6 +112,8 @@ class KinematicVehicle:
         self.sample_interval_s = float(sample_interval_s)
         self.track_interval_s = float(track_interval_s)
         self.pos_m = np.array(start_east_north_m, float)
+        self._pos_cell: tuple[Any, Any] | None = None
+        """The cell of ``pos_m`` once asked (None: not yet since it last changed)."""
         self.leg_from_m = self.pos_m.copy()
         self.leg_to_m = self.pos_m.copy()
         self.leg_start_s = self.leg_end_s = float(start_time_s)
@@ -208,8 +210,11 @@ class KinematicVehicle:
         reports, grid = self.reports, self.grid
         if not exact:
             east, north = self._position_at(t_end_s)
-            if grid.cell_of_east_north(east, north) == grid.cell_of_east_north(
-                    float(self.pos_m[0]), float(self.pos_m[1])):
+            here = self._pos_cell
+            if here is None:
+                here = self._pos_cell = grid.cell_of_east_north(float(self.pos_m[0]),
+                                                                float(self.pos_m[1]))
+            if grid.cell_of_east_north(east, north) == here:
                 lat_now, lon_now = grid.east_north_m_to_latlon(east, north)
                 reports.fix(self.name, t_end_s, float(lat_now), float(lon_now),
                             self._depth_at(t_end_s))
@@ -235,6 +240,7 @@ class KinematicVehicle:
             for k in range(m):
                 reports.fix(self.name, float(times[k]), float(lat[k]), float(lon[k]), depths[k])
         self.pos_m = self.positions_at(np.array([t_end_s]))[0]
+        self._pos_cell = None
         lat_now, lon_now = grid.east_north_m_to_latlon(self.pos_m[0], self.pos_m[1])
         reports.fix(self.name, t_end_s, float(lat_now), float(lon_now),
                     self._depth_at(t_end_s))
