@@ -163,3 +163,33 @@ def test_coefficients_scatter_onto_observed_cells_as_add_at_does() -> None:
     got = backend._on_observed(coef)
     assert got.shape == want.shape
     assert np.array_equal(got.view(np.int64), want.view(np.int64))  # bit for bit, signs too
+
+
+def test_samples_aggregated_a_run_at_a_time_are_those_aggregated_one_by_one() -> None:
+    from auvsampler.agent.aggregation import CellAggregator
+
+    rng = np.random.default_rng(11)
+    n = 2000
+    # runs of samples in one cell (some in none), on up to three layers, values whose sums
+    # depend on the order they are added in
+    run_cells = rng.integers(0, 4, 300)
+    ix = np.repeat(run_cells, rng.integers(1, 15, 300))[:n]
+    iy = np.zeros_like(ix)
+    in_cell = np.repeat(rng.random(300) > 0.15, 15)[:len(ix)]
+    k = len(ix)
+    times = np.cumsum(rng.uniform(0.5, 1.5, k))
+    values = rng.normal(7.0, 3.0, k) * 10.0 ** rng.integers(-3, 4, k)
+    layers = rng.integers(0, 3, k)
+    one, many = CellAggregator("auv-a", 1e-4), CellAggregator("auv-a", 1e-4)
+    want = []
+    for t, i, j, c, v, layer in zip(times.tolist(), ix.tolist(), iy.tolist(), in_cell.tolist(),
+                                   values.tolist(), layers.tolist(), strict=True):
+        want += one.add(t, (i, j) if c else None, v, layer)
+    got = []
+    for chunk in np.array_split(np.arange(k), 37):  # chunks that split runs
+        got += many.add_many(times[chunk], ix[chunk], iy[chunk], in_cell[chunk], values[chunk],
+                             layers[chunk])
+    want += one.close()
+    got += many.close()
+    assert len(want) > 100
+    assert got == want

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from auvsampler.grid import Cell
 from auvsampler.model import Observation
 
@@ -64,6 +66,51 @@ class CellAggregator:
         acc.total_c += float(value_c)
         acc.n_samples += 1
         acc.last_time_s = float(time_s)
+        return closed
+
+    def add_many(self, times_s: np.ndarray, ix: np.ndarray, iy: np.ndarray,
+                 in_cell: np.ndarray, values_c: np.ndarray, layers: np.ndarray
+                 ) -> list[ClosedCell]:
+        """:meth:`add` of each sample in turn (its cell ``(ix, iy)`` where ``in_cell``, else
+        None), a run of samples in one cell at once: the same sums, added in the same order,
+        and the same observations."""
+        n = len(times_s)
+        if n == 0:
+            return []
+        in_cell = np.asarray(in_cell, bool)
+        everywhere = bool(in_cell.all())
+        if everywhere:
+            kx, ky = ix, iy
+        else:
+            off = np.iinfo(np.int64).min  # one key for every sample in no cell
+            kx, ky = np.where(in_cell, ix, off), np.where(in_cell, iy, off)
+        starts = [0, *(np.flatnonzero((kx[1:] != kx[:-1]) | (ky[1:] != ky[:-1])) + 1).tolist()]
+        layers = np.asarray(layers, np.int64)
+        one_layer = bool((layers == layers[0]).all())
+        times_list = np.asarray(times_s, float).tolist()
+        values_list = np.asarray(values_c, float).tolist()
+        closed: list[ClosedCell] = []
+        for a, b in zip(starts, [*starts[1:], n], strict=True):
+            cell = (int(ix[a]), int(iy[a])) if everywhere or in_cell[a] else None
+            if cell != self._cell:
+                closed += self.close()
+            if cell is None:
+                continue
+            self._cell = cell
+            if one_layer:
+                groups: list[tuple[int, list[int] | range]] = [(int(layers[a]), range(a, b))]
+            else:
+                run = layers[a:b]
+                groups = [(int(k), (a + np.flatnonzero(run == k)).tolist())
+                          for k in np.unique(run)]
+            for layer, at in groups:
+                acc = self._layers.setdefault(layer, _OpenLayer())
+                total = acc.total_c
+                for k in at:  # one at a time, in order: the sums add() makes
+                    total += values_list[k]
+                acc.total_c = total
+                acc.n_samples += len(at)
+                acc.last_time_s = times_list[at[-1]]
         return closed
 
     def close(self) -> list[ClosedCell]:

@@ -216,13 +216,9 @@ class DecisionCore:
                 layer_of, values_c)
         usable = np.isfinite(values_c)
         self._stats.samples += int(usable.sum())
-        closed_all: list[ClosedCell] = []
-        layer_list, ix_list, iy_list = layer_of.tolist(), ix.tolist(), iy.tolist()
-        times_list, values_list, sea_list = times_s.tolist(), values_c.tolist(), sea.tolist()
-        add = self._aggregator.add
-        for k in np.flatnonzero(usable & ~below_bottom).tolist():
-            cell = (ix_list[k], iy_list[k]) if sea_list[k] else None
-            closed_all += add(times_list[k], cell, values_list[k], layer_list[k])
+        used = np.flatnonzero(usable & ~below_bottom)
+        closed_all = self._aggregator.add_many(times_s[used], ix[used], iy[used], sea[used],
+                                               values_c[used], layer_of[used])
         self._assimilate_own(*closed_all)
         return closed_all
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 import heapq
 import math
 from collections.abc import Callable, Sequence
-from typing import Any, NamedTuple, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -37,14 +37,9 @@ class Reports(Protocol):
     def arrived(self, name: str, t_s: float) -> None: ...
 
 
-class _Event(NamedTuple):
-    """One scheduled call; the heap orders events by (time_s, seq) alone (seq is unique)."""
-
-    time_s: float
-    seq: int
-    fn: Callable[[], None]
-    advance: tuple[str, ...]
-    exact: bool = True
+_Event = tuple[float, int, Callable[[], None], tuple[str, ...], bool]
+"""One scheduled call: (time_s, seq, fn, advance, exact); the heap orders events by
+(time_s, seq) alone (seq is unique), a plain tuple comparing in C."""
 
 
 class SimClock:
@@ -66,20 +61,21 @@ class SimClock:
                 exact: bool = True) -> None:
         self._seq += 1
         # a tuple compares in C: the time first, then the unique sequence number
-        heapq.heappush(self._events, _Event(max(float(time_s), self._now_s), self._seq, fn,
-                                            advance if type(advance) is tuple else tuple(advance),
-                                            exact))
+        heapq.heappush(self._events, (max(float(time_s), self._now_s), self._seq, fn,
+                                      advance if type(advance) is tuple else tuple(advance),
+                                      exact))
 
     def run_until(self, end_s: float, progress: Callable[[float], None] | None = None) -> None:
         """Run every event before ``end_s``; the clock then stands at ``end_s``."""
-        while self._events and self._events[0].time_s < end_s:
-            event = heapq.heappop(self._events)
-            self._now_s = event.time_s
-            if event.advance and self.advance is not None:
-                self.advance(event.advance, event.time_s, event.exact)
+        events, pop, advance = self._events, heapq.heappop, self.advance
+        while events and events[0][0] < end_s:
+            time_s, _, fn, names, exact = pop(events)
+            self._now_s = time_s
+            if names and advance is not None:
+                advance(names, time_s, exact)
             if progress is not None:
-                progress(event.time_s)
-            event.fn()
+                progress(time_s)
+            fn()
         self._now_s = max(self._now_s, end_s)
 
     def run_due(self) -> None:
