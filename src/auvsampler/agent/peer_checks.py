@@ -198,7 +198,7 @@ class PeerChecks:
 
     def new_since_report(self) -> dict[str, dict[str, int]] | None:
         """The counts when some were added since the last call (None otherwise)."""
-        if self.rejects == self._reported:
+        if (not self.rejects and not self._reported) or self.rejects == self._reported:
             return None
         self._reported = Counter(self.rejects)
         return self.by_peer()

@@ -47,8 +47,6 @@ def _says_stages(args: argparse.Namespace) -> bool:
 def run(args: argparse.Namespace) -> int:
     if _says_stages(args):  # the first word before the imports, within about a second
         print(f"sim {args.scenario}: reading the mission ...", file=sys.stderr, flush=True)
-    from tqdm import tqdm
-
     from auvsampler.drive import run_mission
     from auvsampler.mission import format_summary, load_scenario, seed_matters
 
@@ -78,17 +76,17 @@ def run(args: argparse.Namespace) -> int:
 
     def progress(t_s: float, end_s: float) -> None:
         nonlocal bar
-        if args.no_progress:
-            return
         if bar is None:  # the set-up is done: the mission's hours from here
+            from tqdm import tqdm
+
             bar = tqdm(total=round(mission.duration_h, 2), unit="h", desc=f"sim {mission.name}",
                        file=sys.stderr, bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} h "
                        "[{elapsed}<{remaining}]")
         bar.update(round(t_s / 3600.0, 2) - bar.n)
 
     try:
-        result = run_mission(mission, out, overwrite=args.overwrite, progress=progress,
-                             stage=stage)
+        result = run_mission(mission, out, overwrite=args.overwrite,
+                             progress=None if args.no_progress else progress, stage=stage)
     except KeyboardInterrupt:
         if bar is not None:
             bar.close()
