@@ -122,6 +122,39 @@ def test_packets_split_size_and_decode_as_the_serialised_historic_data(grid):
         assert seen["errors"] > 3
 
 
+@pytest.mark.parametrize("grid", GRIDS[:2], ids=["37m", "1.3m"])
+def test_a_codecs_states_of_repeated_parts_are_those_of_a_fresh_codec(grid):
+    """A vehicle's states as one long-lived codec encodes them (their texts kept) are the
+    serialised HistoricData's, and decode as they do, placed or not, time after time."""
+    rng = random.Random(5)
+    packets, historic = PacketCodec(grid, 0x4101), HistoricDataCodec(grid, 0x4101)
+    parts = [((3, 4), {"b": 2}), (None, {}), ((3, 4), {"b": 2, "a": 7}), ((0, 1), {"a": 7})]
+    placed = 0
+    for k in range(400):
+        destination, acks = parts[rng.randrange(len(parts))]
+        far = rng.random() < 0.1  # too far from the base for HistoricSample: pos=none
+        la, lo = grid.east_north_m_to_latlon(rng.uniform(-900.0, 900.0) + (9e4 if far else 0.0),
+                                             rng.uniform(-900.0, 900.0))
+        known = rng.random() < 0.9
+        status = PeerStatus("veh-1", T0 + 5.0 * k, float(la) if known else None,
+                            float(lo) if known else None, rng.uniform(0.0, 30.0), destination,
+                            dict(acks))
+        (light,) = packets.encode(status, [])
+        (wire,) = historic.encode(status, [])
+        received = imcpy.Packet.deserialize(imcpy.Packet.serialize(wire))
+        _assert_same_content(light, received)
+        assert packets.size_bytes(light) == historic.size_bytes(wire)
+        back = packets.decode(light)
+        assert back == historic.decode(received)
+        placed += back.status is not None and back.status.lat_deg is not None
+    assert 200 < placed < 400
+    for _ in range(2):  # a name that cannot be sent is refused every time
+        with pytest.raises(ValueError, match="source"):
+            packets.encode(PeerStatus("veh-1", T0, destination=(3, 4), acks={"b c": 1}), [])
+        with pytest.raises(ValueError, match="vehicle"):
+            packets.encode(PeerStatus("veh 1", T0, destination=(3, 4), acks={"b": 2}), [])
+
+
 def test_a_text_counts_its_utf8_bytes():
     # (imcpy reads such texts back byte by byte, so only ASCII names survive HistoricData)
     grid = GRIDS[0]

@@ -235,6 +235,8 @@ class PeerSharing:
         heard_again = False
         if status is not None:
             heard_again = self.exchange.on_status(peer, status, t)
+        if not cells:  # a state alone
+            return Received([], status, heard_again)
         fresh = self.exchange.receive(peer, cells, t)
         obs = [Observation(cell=c.cell, value_c=c.value_c, noise_var_c2=self.noise_var_c2,
                            sample_id=c.sample_id,

@@ -21,9 +21,11 @@ from auvsampler.agent import PeerStatus, SharedCell, ShareFormatError, SharePack
 from auvsampler.grid import MissionGrid
 from auvsampler.imc.peer_codec import (
     CELLS_TAG,
+    INT16_MAX,
     STATE_TAG,
     _base,
     _offset_m,
+    _state_text,
     _z_dm,
     base_east_north,
     base_time_s,
@@ -99,6 +101,8 @@ class PacketCodec:
         self.sys_id = int(sys_id)
         self.key = key
         self._layers_z_dm = tuple(_z_dm(d) for d in grid.depths_m)
+        self._state_texts: dict[tuple[Any, ...], tuple[str, str]] = {}
+        """State texts without and with a position, by (vehicle, destination, acks)."""
         self._last_base: tuple[float, float] = (math.nan, math.nan)
         """The last state message's base time and its fp32 (a vehicle's next states share
         it: it changes every 1024 s)."""
@@ -151,7 +155,7 @@ class PacketCodec:
                        base_e: float, base_n: float) -> PacketMessage:
         """The one message of a state without cells (what :meth:`encode` makes of it, the
         most frequent message, without grouping)."""
-        state_text, state_en, state_depth = state_item(self.grid, status)
+        state_text, state_en, state_depth = self._state_item(status, base_e, base_n)
         t_posix = status.time_posix_s
         base_t = base_time_s(t_posix)
         if base_t == self._last_base[0]:
@@ -167,6 +171,29 @@ class PacketCodec:
             samples.append(PacketSample(0, 0, 0, 0, mac_text(
                 self.key, lat_rad, lon_rad, base_fp32, self._mac_items(samples, self.sys_id))))
         return PacketMessage(lat_rad, lon_rad, base_fp32, self.sys_id, tuple(samples))
+
+    def _state_item(self, status: PeerStatus, base_e: float, base_n: float
+                    ) -> tuple[str, tuple[float, float], float]:
+        """:func:`~auvsampler.imc.peer_codec.state_item` of a state (``base_e``, ``base_n``:
+        the grid's base), its text taken from those of this codec's earlier states of the same
+        parts (a vehicle's states repeat their text from one message to the next)."""
+        try:
+            key = (status.vehicle, status.destination, tuple(status.acks.items()))
+            texts = self._state_texts.get(key)
+        except TypeError:  # a part that cannot be a key (e.g. a list for the destination)
+            return state_item(self.grid, status)
+        if texts is None:
+            item = state_item(self.grid, status)  # checks the names
+            if len(self._state_texts) >= 256:
+                self._state_texts.clear()
+            self._state_texts[key] = (_state_text(status, False), _state_text(status, True))
+            return item
+        lat, lon = status.lat_deg, status.lon_deg
+        if lat is not None and lon is not None:
+            e, n = self.grid.latlon_to_east_north_m(lat, lon)
+            if not max(abs(float(e) - base_e), abs(float(n) - base_n)) > INT16_MAX:
+                return texts[1], (float(e), float(n)), status.depth_m
+        return texts[0], (base_e, base_n), 0.0
 
     @staticmethod
     def _mac_items(samples: Sequence[PacketSample], sys_id: int) -> list[MacItem]:
