@@ -215,13 +215,13 @@ class PacketCodec:
         if self.key is not None:
             check_mac(self.key, message.base_lat_rad, message.base_lon_rad,
                       message.base_time_s, self._mac_items(message.samples, message.sys_id))
-        elif len(samples) == 1 and samples[0].text is not None and \
-                samples[0].text.startswith(_STATE_PREFIX):
-            # a state alone (the most frequent message): what read_share_items reads of it
+        elif len(samples) == 1:
             x, y, z, t, text, _ = samples[0]
-            base_e, base_n = base_east_north(self.grid, base_lat, base_lon)
-            return SharePacket(state_at(self.grid, float(base_e) + y, float(base_n) + x, z,
-                                        base_t + t, text))
+            if text is not None and text.startswith(_STATE_PREFIX):
+                # a state alone (the most frequent message): what read_share_items reads of it
+                base_e, base_n = base_east_north(self.grid, base_lat, base_lon)
+                return SharePacket(state_at(self.grid, float(base_e) + y, float(base_n) + x, z,
+                                            base_t + t, text))
         return read_share_items(
             self.grid, message.base_lat_rad, message.base_lon_rad, message.base_time_s,
             ((m.x_m, m.y_m, m.z_dm, m.t_s, m.text, m.value_c if m.text is None else None)

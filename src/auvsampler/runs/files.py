@@ -60,7 +60,7 @@ def _empty_table(columns: Mapping[str, str]) -> Table:
     return Table({k: np.array([], _DTYPES[t]) for k, t in columns.items()})
 
 
-def column_array(kind: str, values: Sequence[Any]) -> np.ndarray:
+def column_array(kind: str, values: Sequence[Any] | np.ndarray) -> np.ndarray:
     """Python values of one column as :func:`read_table` reads their text (``kind``: ``f``,
     ``i`` or ``s``; a float's text reads back as the same float)."""
     if not len(values):

@@ -257,7 +257,7 @@ class RunWriter:
             self.rows_written[SAMPLES_FILE] += len(table)
             self._maybe_flush()
 
-    def add_sample_columns(self, columns: Sequence[Sequence[Any]]) -> None:
+    def add_sample_columns(self, columns: Sequence[Sequence[Any] | np.ndarray]) -> None:
         """Append raw samples to samples.csv given as its twelve columns (numpy arrays or lists
         of equal length, in the column order of :meth:`add_samples`: floats, ints and
         strings): the same rows, formatted a column at a time."""
