@@ -15,6 +15,11 @@ of their layer's depth are filed (:mod:`auvsampler.agent.layer_filing`).
 measured (between the lowest and the highest of ``value - prior`` over the cells held, and 0):
 a smooth kernel fitted to a steep stretch of measurements otherwise carries its slope on past
 them and maps water the forecast had right as warmer or colder than anything measured.
+``departure_exponent = g > 0`` leaves the map as the GP has it inside the measured area (the
+convex hull of the columns measured) and outside it scales the departure from the prior by
+``s ** g``, ``s`` the share of the cell's prior variance the measurements removed: a stationary
+kernel carries what one line measured a range into water no one has seen, where a forecast
+displaced by a front's width is often wrong the other way.
 
 These are the settings only; the models they describe are made by
 :mod:`auvsampler.gp.model_factory`.
@@ -83,6 +88,10 @@ class GPConfig:
     bound_to_measured: bool = setting(False, doc="""Keep the map's departure from the prior
         within the departures measured (between the lowest and the highest value - prior of
         the cells held, and 0).""")
+    departure_exponent: float = setting(0.0, minimum=0, omit_default=True, doc="""Outside the
+        measured area (the convex hull of the columns measured), scale the map's departure
+        from the prior by ``s ** departure_exponent``, ``s`` the share of the cell's prior
+        variance the measurements removed (0: the posterior mean as it is).""")
 
     def __post_init__(self) -> None:
         self.validate()

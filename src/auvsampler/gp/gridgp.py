@@ -110,6 +110,7 @@ class GridGP(MapQueries):
         amplitude: np.ndarray | None = None,
         vertical_range_m: float | None = None,
         bound_mean: bool = False,
+        departure_exponent: float = 0.0,
     ) -> None:
         if not isinstance(grid, MissionGrid):
             raise ValueError(f"grid must be a MissionGrid, got {type(grid).__name__}")
@@ -159,15 +160,59 @@ class GridGP(MapQueries):
         self._loglik_terms = np.zeros(2)  # (sum z^2, sum log diag L)
         self._cache: dict[str, object] = {}
         self.bound_mean = bool(bound_mean)
+        exponent = finite_number("departure_exponent", departure_exponent)
+        if exponent < 0:
+            raise ValueError(f"departure_exponent must be >= 0, got {exponent}")
+        self.departure_exponent = exponent
+        self._prior_var = self._cells.prior_variance(kernel) if exponent else None
 
     def _mean_state(self) -> np.ndarray:
-        """The posterior mean; with ``bound_mean`` its departure from the prior mean kept
-        within the departures measured (see :meth:`measured_departure_bounds_c`)."""
+        """The posterior mean. With ``departure_exponent`` ``g > 0`` its departure from the
+        prior mean at each cell outside the measured area (:meth:`inside_measured_area`) is
+        scaled by ``s ** g``, ``s`` the share of the cell's prior variance the observations
+        removed (:meth:`certainty_share`); with ``bound_mean`` it is then kept within the
+        departures measured (see :meth:`measured_departure_bounds_c`)."""
         mean = self._posterior.mean
-        if not self.bound_mean or not self._obs:
+        if not self._obs:
+            return mean
+        if self.departure_exponent:
+            scale = self._cached("departure_scale", self._departure_scale)
+            mean = self._prior_mean + (mean - self._prior_mean) * scale
+        if not self.bound_mean:
             return mean
         lo, hi = self.measured_departure_bounds_c()
         return self._prior_mean + np.clip(mean - self._prior_mean, lo, hi)
+
+    def certainty_share(self) -> np.ndarray:
+        """Per state cell, the share of its prior variance the observations removed,
+        ``1 - posterior variance / prior variance`` in [0, 1]."""
+        prior_var = (self._prior_var if self._prior_var is not None
+                     else self._cells.prior_variance(self.kernel))
+        return np.clip(1.0 - self._posterior.var / prior_var, 0.0, 1.0)
+
+    def _departure_scale(self) -> np.ndarray:
+        """1 inside the measured area (:meth:`inside_measured_area`), the certainty share to
+        the power ``departure_exponent`` outside it."""
+        scale = self.certainty_share() ** self.departure_exponent
+        return np.where(self.inside_measured_area(), 1.0, scale)
+
+    def inside_measured_area(self) -> np.ndarray:
+        """Per state cell, whether its column lies in the convex hull of the columns measured
+        (the measured columns themselves when they are fewer than three or in a line)."""
+        cells = self._cells
+        held = np.unique(cells.plane[np.asarray(self._obs_index, np.intp)])
+        inside = np.isin(cells.plane, held)
+        if held.size < 3:
+            return inside
+        from scipy.spatial import Delaunay, QhullError
+
+        hx, hy = np.divmod(held, self.grid.ny)
+        try:
+            hull = Delaunay(np.column_stack([hx, hy]).astype(float))
+        except QhullError:  # in a line: no area
+            return inside
+        points = np.column_stack([cells.ix, cells.iy]).astype(float)
+        return inside | (hull.find_simplex(points) >= 0)
 
     def measured_departure_bounds_c(self) -> tuple[float, float]:
         """``(min(0, lowest), max(0, highest))`` of the held observations' departures from

@@ -40,6 +40,7 @@ def build_gp(config: GPConfig, grid: MissionGrid, prior_mean_c: np.ndarray | flo
         amplitude=amplitude,
         vertical_range_m=config.vertical_range_m if grid.n_layers > 1 else None,
         bound_mean=config.bound_to_measured,
+        departure_exponent=config.departure_exponent,
     )
 
 
@@ -62,7 +63,8 @@ def model_builder(config: GPConfig, grid: MissionGrid, prior_mean_c: np.ndarray,
                               backend=config.backend,
                               noise_floor_var_c2=MIN_FITTED_NOISE_VAR_C2,
                               ageing_rate_c2_per_s=config.ageing_rate_c2_per_s,
-                              bound_to_measured=config.bound_to_measured)
+                              bound_to_measured=config.bound_to_measured,
+                              departure_exponent=config.departure_exponent)
 
 
 def with_fit(config: GPConfig, result: FitResult) -> GPConfig:

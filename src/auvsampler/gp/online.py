@@ -137,10 +137,11 @@ class LearningGP:
                  backend: str = "auto", max_fit_points: int = 300,
                  max_iterations: int = 25, noise_floor_var_c2: float = 1e-8,
                  ageing_rate_c2_per_s: float | None = None,
-                 bound_to_measured: bool = False) -> None:
+                 bound_to_measured: bool = False, departure_exponent: float = 0.0) -> None:
         self.grid = grid
         self.ageing_rate_c2_per_s = ageing_rate_c2_per_s
         self.bound_to_measured = bool(bound_to_measured)
+        self.departure_exponent = float(departure_exponent)
         self.kernel_name = kernel
         self.backend_requested = backend
         self.covariate = covariate
@@ -177,7 +178,8 @@ class LearningGP:
                       backend=self.backend_requested, amplitude=amplitude,
                       ageing_rate_c2_per_s=self.ageing_rate_c2_per_s,
                       vertical_range_m=p.vertical_range_m if volume else None,
-                      bound_mean=self.bound_to_measured)
+                      bound_mean=self.bound_to_measured,
+                      departure_exponent=self.departure_exponent)
 
     def _for_model(self, observations: list[Observation]) -> list[Observation]:
         noise = self.parameters.noise_var_c2
