@@ -6,7 +6,9 @@ speed whatever its depth does), so a depth change of ``dz`` takes ``dz / sin(max
 metres of the leg. A leg toward a waypoint of another depth changes depth at that rate from
 the start of the leg until it is there (or the leg ends); a yo-yo leg flies a triangular
 profile between its shallow and deep depth, first toward the one farther from where it
-starts, turning at each.
+starts, turning at each; with a dwell it flies that many metres level at the shallow depth at
+each shallow turn (more samples of the layer users read first, at the cost of fewer
+crossings of the others).
 """
 
 from __future__ import annotations
@@ -29,17 +31,22 @@ def vertical_speed_m_s(speed_m_s: float, max_pitch_deg: float) -> float:
 @dataclass(frozen=True)
 class DepthPlan:
     """How a leg is flown in depth: hold ``depth_m``, or a yo-yo ``yoyo_m`` (shallow, deep)
-    ending at ``end_depth_m`` (where the next leg's plan starts; None: ``depth_m``)."""
+    ending at ``end_depth_m`` (where the next leg's plan starts; None: ``depth_m``), level
+    for ``dwell_m`` metres at each of its shallow turns."""
 
     depth_m: float
     yoyo_m: tuple[float, float] | None = None
     end_depth_m: float | None = None
+    dwell_m: float = 0.0
 
     def record(self) -> dict[str, Any]:
-        """The plan as a log record's fields."""
-        return {"depth_m": self.depth_m,
-                "yoyo_m": None if self.yoyo_m is None else list(self.yoyo_m),
-                "end_depth_m": self.end_depth_m}
+        """The plan as a log record's fields (``dwell_m`` only when there is a dwell)."""
+        rec: dict[str, Any] = {"depth_m": self.depth_m,
+                               "yoyo_m": None if self.yoyo_m is None else list(self.yoyo_m),
+                               "end_depth_m": self.end_depth_m}
+        if self.dwell_m > 0.0:
+            rec["dwell_m"] = self.dwell_m
+        return rec
 
     @classmethod
     def from_record(cls, rec: dict[str, Any]) -> DepthPlan | None:
@@ -50,7 +57,7 @@ class DepthPlan:
         end = rec.get("end_depth_m")
         return cls(float(rec["depth_m"]),
                    None if yoyo is None else (float(yoyo[0]), float(yoyo[1])),
-                   None if end is None else float(end))
+                   None if end is None else float(end), float(rec.get("dwell_m") or 0.0))
 
 
 @dataclass(frozen=True)
@@ -77,18 +84,23 @@ class LegProfile:
 
 
 def leg_profile(start_depth_m: float, depth_m: float, yoyo_m: tuple[float, float] | None,
-                length_m: float, max_pitch_deg: float, lead_m: float = 0.0) -> LegProfile:
+                length_m: float, max_pitch_deg: float, lead_m: float = 0.0,
+                dwell_m: float = 0.0) -> LegProfile:
     """The depths of a leg of ``length_m`` starting at ``start_depth_m``.
 
     ``yoyo_m`` None: toward ``depth_m`` and hold it. Otherwise (shallow, deep): turns at each
-    of the two depths. ``lead_m`` > 0 spaces the turn points so that a vehicle changing depth
-    at its limit is at each turn depth that many metres before the point (a vehicle told to
-    reach a point at a depth needs to be there when it is close to the point); the points
-    returned are then where the turns are ordered, not the depths flown between them.
+    of the two depths, flying ``dwell_m`` metres level at the shallow one after each shallow
+    turn (a leg that starts there dives first). ``lead_m`` > 0 spaces the turn points so that
+    a vehicle changing depth at its limit is at each turn depth that many metres before the
+    point (a vehicle told to reach a point at a depth needs to be there when it is close to
+    the point); the points returned are then where the turns are ordered, not the depths
+    flown between them.
     """
     slope = math.sin(math.radians(max_pitch_deg))
     if not 0.0 < max_pitch_deg <= 90.0:
         raise ValueError(f"max_pitch_deg={max_pitch_deg} must be in (0, 90)")
+    if not (math.isfinite(dwell_m) and dwell_m >= 0.0):
+        raise ValueError(f"dwell_m={dwell_m} must be a distance >= 0 m")
     length_m = max(float(length_m), 0.0)
     d = float(start_depth_m)
     xs, ds = [0.0], [d]
@@ -113,6 +125,14 @@ def leg_profile(start_depth_m: float, depth_m: float, yoyo_m: tuple[float, float
         d = target
         xs.append(x)
         ds.append(d)
+        if target == shallow and dwell_m > 0.0:
+            x += dwell_m
+            if x >= length_m:
+                xs.append(length_m)
+                ds.append(d)
+                return LegProfile(tuple(xs), tuple(ds))
+            xs.append(x)
+            ds.append(d)
         target = shallow if target == deep else deep
 
 

@@ -211,6 +211,44 @@ def test_the_yoyo_is_scored_unless_it_covers_every_hold_under_a_factor_of_one(
         chooser.choose(gp, np.zeros(deep.shape, bool), (0, 0), (0, 4), 0.5)
 
 
+def test_a_yoyo_dwell_at_the_surface_still_passes_every_layer_of_a_200_m_cell():
+    # six layers to 17.5 m: a yo-yo cycle is 131 m, so a 60 m dwell still fits in a cell
+    grid = MissionGrid(63.47, 7.52, 8, 8, 200.0, depths_m=(0.5, 2.5, 4.5, 8.75, 12.5, 17.5))
+    chooser = DepthChooser(grid, VarianceReductionObjective(NOISE), "adaptive", 15.0,
+                           yoyo_dwell_m=60.0)
+    plans = chooser.plans((0, 0), (0, 6), 0.5)
+    yoyo = plans[-1]
+    assert yoyo.plan.yoyo_m == (0.5, 17.5) and yoyo.plan.dwell_m == 60.0
+    assert all(p.plan.dwell_m == 0.0 for p in plans[:-1])  # a held layer has none
+    cells = set(zip(yoyo.cells, yoyo.layers, strict=True))
+    # every layer of every cell the leg crosses whole (it starts and ends at cell centres)
+    assert {((0, iy), k) for iy in range(1, 6) for k in range(6)} <= cells
+    gp = GridGP(grid, 7.0, make_kernel("matern32", 0.002, 3000.0), vertical_range_m=6.0)
+    chosen = chooser.choose(gp, np.zeros(grid.shape, bool), (0, 0), (0, 6), 0.5)
+    assert chosen.plan == yoyo.plan
+    with pytest.raises(ValueError, match="yoyo_dwell_m"):
+        DepthChooser(grid, VarianceReductionObjective(NOISE), "adaptive", 15.0,
+                     yoyo_dwell_m=-5.0)
+
+
+@pytest.mark.parametrize(("vertical_range_m", "deep_turn_m"), [(1.0, 8.0), (400.0, 3.0)])
+def test_the_yoyo_span_follows_the_learned_vertical_range(vertical_range_m, deep_turn_m):
+    # layers that vary apart need the full yo-yo; a column one layer explains needs less of it
+    gp = GridGP(GRID, 7.0, make_kernel("matern32", 0.002, 3000.0),
+                vertical_range_m=vertical_range_m)
+    chooser = DepthChooser(GRID, VarianceReductionObjective(NOISE), "adaptive", 15.0,
+                           yoyo_span_tolerance=0.05)
+    plans = chooser.plans((0, 0), (0, 4), 0.5)
+    assert [p.plan.yoyo_m for p in plans if p.plan.yoyo_m] == [(0.5, 3.0), (0.5, 8.0)]
+    assert not chooser.yoyo_covers_holds(plans)  # the spans are told apart by their scores
+    chosen = chooser.choose(gp, np.zeros(GRID.shape, bool), (0, 0), (0, 4), 0.5)
+    assert chosen.plan.yoyo_m == (0.5, deep_turn_m)
+    # without a tolerance the full span, whatever the range
+    full = DepthChooser(GRID, VarianceReductionObjective(NOISE), "adaptive", 15.0)
+    assert full.choose(gp, np.zeros(GRID.shape, bool), (0, 0), (0, 4),
+                       0.5).plan.yoyo_m == (0.5, 8.0)
+
+
 def test_a_leg_over_shallow_water_keeps_above_the_bottom():
     layer_land = np.zeros(GRID.volume_shape, bool)
     layer_land[2, 0, :] = True  # the deepest layer is below the bottom along column ix = 0

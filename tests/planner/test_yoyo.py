@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import asyncio
 import itertools
+import json
 import math
 
 import imcpy
@@ -62,6 +63,37 @@ def test_lead_spaces_the_turn_points():
     assert list(p.depths_m[1:-1]) == [10.0, 1.0, 10.0]
 
 
+def test_a_dwell_flies_level_at_each_shallow_turn():
+    p = leg_profile(0.5, 0.5, (0.5, 17.5), 400.0, 15.0, dwell_m=60.0)
+    x, d = np.array(p.distances_m), np.array(p.depths_m)
+    dive_m = 17.0 / SIN15
+    # a leg that starts at the shallow depth dives first, then dwells after each climb
+    assert d[1] == 17.5 and x[1] == pytest.approx(dive_m)
+    assert list(d[2:4]) == [0.5, 0.5] and x[3] - x[2] == pytest.approx(60.0)
+    assert x[4] - x[3] == pytest.approx(dive_m) and d[4] == 17.5
+    slopes = np.abs(np.diff(d) / np.diff(x))
+    assert np.all(np.isclose(slopes, SIN15) | (slopes == 0.0))
+    level = np.diff(x)[np.diff(d) == 0.0]
+    assert level.sum() == pytest.approx(2 * 60.0)  # two climbs along the leg, two dwells
+    # a dwell the leg's end cuts short ends the leg at the shallow depth
+    cut = leg_profile(0.5, 0.5, (0.5, 17.5), 2 * dive_m + 20.0, 15.0, dwell_m=60.0)
+    assert cut.end_depth_m == 0.5 and cut.distances_m[-1] == pytest.approx(2 * dive_m + 20.0)
+    # without a dwell the profile is the plain one
+    assert leg_profile(0.5, 0.5, (0.5, 17.5), 400.0, 15.0, dwell_m=0.0) == leg_profile(
+        0.5, 0.5, (0.5, 17.5), 400.0, 15.0)
+    with pytest.raises(ValueError, match="dwell_m"):
+        leg_profile(0.5, 0.5, (0.5, 17.5), 400.0, 15.0, dwell_m=-1.0)
+
+
+def test_a_depth_plan_records_its_dwell_only_when_it_has_one():
+    plain = DepthPlan(0.5, (0.5, 8.0), 8.0)
+    assert "dwell_m" not in plain.record()
+    assert DepthPlan.from_record(plain.record()) == plain
+    dwelling = DepthPlan(0.5, (0.5, 8.0), 8.0, dwell_m=40.0)
+    assert dwelling.record()["dwell_m"] == 40.0
+    assert DepthPlan.from_record(json.loads(json.dumps(dwelling.record()))) == dwelling
+
+
 def test_bad_yoyo_and_pitch_are_refused():
     with pytest.raises(ValueError, match="shallow"):
         leg_profile(0.5, 0.5, (10.0, 1.0), 100.0, 15.0)
@@ -93,7 +125,7 @@ def field():
     f.close()
 
 
-def _drive(field, waypoint_cell, depth_m, yoyo_m, speed=1.6, prefetch=None):
+def _drive(field, waypoint_cell, depth_m, yoyo_m, speed=1.6, prefetch=None, dwell_m=0.0):
     grid = mission_grid(field, 10, 10, 200.0)
     clock = SimClock(lambda names, t, exact: vehicle.advance(t, exact))
     east, north = grid.cell_east_north_m(0, 0)
@@ -102,8 +134,8 @@ def _drive(field, waypoint_cell, depth_m, yoyo_m, speed=1.6, prefetch=None):
     reports = _Reports()
     vehicle.bind(reports)
     lat, lon = grid.east_north_m_to_latlon(*grid.cell_east_north_m(*waypoint_cell))
-    vehicle.go_to(Waypoint(waypoint_cell, float(lat), float(lon), DepthPlan(depth_m, yoyo_m),
-                           speed), 0.0)
+    vehicle.go_to(Waypoint(waypoint_cell, float(lat), float(lon),
+                           DepthPlan(depth_m, yoyo_m, dwell_m=dwell_m), speed), 0.0)
     clock.run_until(1e5)
     return vehicle, reports
 
@@ -129,6 +161,16 @@ def test_kinematic_yoyo_leg_respects_the_pitch_limit_and_turns_at_both_depths(fi
                for k, d in enumerate(turn_depths))
     fix_depths = np.array([d for _, d in reports.fixes])
     assert fix_depths.max() == pytest.approx(10.0, abs=0.5)  # fixes report the depth too
+
+
+def test_kinematic_yoyo_with_a_dwell_samples_the_shallow_depth_longer(field):
+    _, plain = _drive(field, (0, 5), 0.5, (0.5, 17.5))  # 1 km north
+    _, dwelling = _drive(field, (0, 5), 0.5, (0.5, 17.5), dwell_m=60.0)
+    near_top = [int((np.abs(_samples(r)[3] - 0.5) <= 0.5).sum()) for r in (plain, dwelling)]
+    # about 37 samples more per dwell at 1.6 m/s and 1 Hz, five dwells along the kilometre
+    assert near_top[1] - near_top[0] > 4 * 60.0 / 1.6
+    depths = _samples(dwelling)[3]
+    assert depths.max() == pytest.approx(17.5, abs=0.5)  # it still dives to the deep end
 
 
 def test_kinematic_vehicle_changes_depth_to_a_waypoint_and_holds_it(field):

@@ -84,4 +84,5 @@ def build_planner(config: PlannerConfig, grid: MissionGrid, vehicle_index: int,
     if grid.n_layers == 1 or config.depth == "layer":
         return planner
     return DepthPlanning(planner, DepthChooser(grid, objective, config.depth, max_pitch_deg,
-                                               config.yoyo_gain_factor))
+                                               config.yoyo_gain_factor, config.yoyo_dwell_m,
+                                               config.yoyo_span_tolerance))

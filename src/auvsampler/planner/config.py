@@ -141,6 +141,12 @@ class PlannerConfig:
         leg a yo-yo over the layers), "layer" (hold the vehicle's depth_m).""")
     yoyo_gain_factor: float = setting(1.0, above=0, doc="""Adaptive: a yo-yo must score this many
         times the best held layer (1: the plan that scores best).""")
+    yoyo_dwell_m: float = setting(0.0, minimum=0, unit="m", doc="""Several layers: every yo-yo
+        flies this far level at its shallow depth at each shallow turn (more samples of the
+        surface; 0: none).""")
+    yoyo_span_tolerance: float = setting(0.0, minimum=0, maximum=0.99, doc="""Adaptive: the
+        yo-yo turns at the shallowest layer whose yo-yo removes at least 1 - this share of the
+        full yo-yo's variance under the learned model (0: always the full span).""")
     residual_weight: float = setting(0.0, minimum=0, doc="""Sweep: lines ahead closer where the
         map has moved from the forecast (weight 1 + w * u * |mean - prior| / its region mean, u
         the variance left between even lines).""")

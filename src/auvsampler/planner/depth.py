@@ -86,11 +86,18 @@ class DepthChooser:
     """Depth plans of legs on one grid, scored by an objective (see the module docstring)."""
 
     def __init__(self, grid: MissionGrid, objective: Objective, mode: str,
-                 max_pitch_deg: float, yoyo_gain_factor: float = 1.0) -> None:
+                 max_pitch_deg: float, yoyo_gain_factor: float = 1.0,
+                 yoyo_dwell_m: float = 0.0, yoyo_span_tolerance: float = 0.0) -> None:
         if grid.n_layers < 2:
             raise ValueError("depth plans need a grid of several depth layers")
         if not 0.0 < max_pitch_deg <= 90.0:
             raise ValueError(f"max_pitch_deg={max_pitch_deg} must be in (0, 90]")
+        if not (math.isfinite(yoyo_dwell_m) and yoyo_dwell_m >= 0.0):
+            raise ValueError(f"yoyo_dwell_m={yoyo_dwell_m} must be a distance >= 0 m")
+        if not 0.0 <= yoyo_span_tolerance < 1.0:
+            raise ValueError(f"yoyo_span_tolerance={yoyo_span_tolerance} must be in [0, 1)")
+        self.yoyo_dwell_m = float(yoyo_dwell_m)
+        self.yoyo_span_tolerance = float(yoyo_span_tolerance)
         self.grid = grid
         self.objective = objective
         self.mode = mode
@@ -106,7 +113,8 @@ class DepthChooser:
 
     def plans(self, start: Cell, end: Cell, start_depth_m: float) -> list[DepthOption]:
         """The leg's candidate plans, in tie-break order (the layer of ``start_depth_m``
-        first, the other layers shallow to deep, the yo-yo last)."""
+        first, the other layers shallow to deep, then with a span tolerance the yo-yos from
+        the surface to a shallower layer, shallow to deep, and the full yo-yo last)."""
         track, s_m = self._track(start, end)
         sea = ~self.grid.land[track[:, 0], track[:, 1]]
         deepest = int(self.deepest[track[sea, 0], track[sea, 1]].min()) if sea.any() else 0
@@ -119,9 +127,11 @@ class DepthChooser:
                 d = float(self.depths_m[k])
                 profile = leg_profile(start_depth_m, d, None, length_m, self.max_pitch_deg)
                 out.append(self._plan(f"layer {k} ({d:g} m)", d, None, profile, track, s_m))
-        if deepest >= 1:
-            yoyo = (float(self.depths_m[0]), float(self.depths_m[deepest]))
-            profile = leg_profile(start_depth_m, yoyo[0], yoyo, length_m, self.max_pitch_deg)
+        narrow = self.mode == "adaptive" and self.yoyo_span_tolerance > 0.0
+        for bottom in range(1 if narrow else deepest, deepest + 1):
+            yoyo = (float(self.depths_m[0]), float(self.depths_m[bottom]))
+            profile = leg_profile(start_depth_m, yoyo[0], yoyo, length_m, self.max_pitch_deg,
+                                  dwell_m=self.yoyo_dwell_m)
             out.append(self._plan(f"yo-yo {yoyo[0]:g}-{yoyo[1]:g} m", profile.end_depth_m,
                                   yoyo, profile, track, s_m))
         return out
@@ -129,7 +139,9 @@ class DepthChooser:
     def choose(self, model: FieldModel, visited: np.ndarray, start: Cell, end: Cell,
                start_depth_m: float) -> DepthOption:
         """The plan of the leg from ``start`` to ``end``: the best held layer (first of equals)
-        unless the yo-yo scores ``yoyo_gain_factor`` times as much."""
+        unless the yo-yo scores ``yoyo_gain_factor`` times as much; with a span tolerance
+        that yo-yo is the one of the shallowest deep turn that scores at least ``1 -
+        yoyo_span_tolerance`` times the full yo-yo."""
         plans = self.plans(start, end, start_depth_m)
         if len(plans) == 1:
             return plans[0]
@@ -141,14 +153,24 @@ class DepthChooser:
         scored = [replace(p, gain=g)
                   for p, g in zip(plans, self._gains(model, visited, plans), strict=True)]
         holds = [p for p in scored if p.plan.yoyo_m is None]
-        yoyo = [p for p in scored if p.plan.yoyo_m is not None]
+        yoyos = [p for p in scored if p.plan.yoyo_m is not None]
+        if not holds:
+            return self._yoyo_within_tolerance(yoyos)
         best = holds[0]
         for p in holds[1:]:
             if p.gain > best.gain * (1.0 + 1e-9) + 1e-300:
                 best = p
-        if yoyo and yoyo[0].gain >= self.yoyo_gain_factor * best.gain:
-            return yoyo[0]
+        if yoyos:
+            yoyo = self._yoyo_within_tolerance(yoyos)
+            if yoyo.gain >= self.yoyo_gain_factor * best.gain:
+                return yoyo
         return best
+
+    def _yoyo_within_tolerance(self, yoyos: list[DepthOption]) -> DepthOption:
+        """The first (shallowest-turning) of ``yoyos`` scoring at least ``1 -
+        yoyo_span_tolerance`` times the last (the full span)."""
+        floor = (1.0 - self.yoyo_span_tolerance) * yoyos[-1].gain
+        return next(p for p in yoyos if p.gain >= floor)
 
     def yoyo_covers_holds(self, plans: list[DepthOption]) -> bool:
         """Whether the yo-yo of ``plans`` (the last) is chosen without scoring: the objective
@@ -156,7 +178,8 @@ class DepthChooser:
         cells are among the yo-yo's. Observing more cells removes at least as much variance
         (and sd) from a GP posterior, so the yo-yo scores at least every hold and is the
         plan :meth:`choose` takes after scoring them all."""
-        if self.yoyo_gain_factor > 1.0 or plans[-1].plan.yoyo_m is None:
+        if (self.yoyo_gain_factor > 1.0 or self.yoyo_span_tolerance > 0.0
+                or plans[-1].plan.yoyo_m is None):
             return False
         if not isinstance(self.objective, VarianceReductionObjective | SdReductionObjective):
             return False
@@ -187,8 +210,9 @@ class DepthChooser:
                                   layer[sea].tolist(), strict=True))
         cells = tuple((ix, iy) for ix, iy, _ in pairs)
         layers = tuple(k for _, _, k in pairs)
-        return DepthOption(label, DepthPlan(float(depth_m), yoyo_m, float(profile.end_depth_m)),
-                           cells, layers)
+        dwell_m = self.yoyo_dwell_m if yoyo_m is not None else 0.0
+        return DepthOption(label, DepthPlan(float(depth_m), yoyo_m, float(profile.end_depth_m),
+                                            dwell_m), cells, layers)
 
     def _gains(self, model: FieldModel, visited: np.ndarray, plans: list[DepthOption]
                ) -> list[float]:

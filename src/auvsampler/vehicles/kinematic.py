@@ -168,7 +168,7 @@ class KinematicVehicle:
             self._depth_times_s, self._depths_m = (time_s,), (start_depth_m,)
         else:
             profile = leg_profile(start_depth_m, plan.depth_m, plan.yoyo_m, dist,
-                                  self.max_pitch_deg)
+                                  self.max_pitch_deg, dwell_m=plan.dwell_m)
             self._depth_times_s = tuple(time_s + x / self.speed_m_s
                                         for x in profile.distances_m)
             self._depths_m = profile.depths_m

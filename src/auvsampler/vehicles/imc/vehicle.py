@@ -176,7 +176,7 @@ class ImcVehicle:
             return [(wp.lat_deg, wp.lon_deg, plan.depth_m)]
         length_m = distance_m(pos.lat_deg, pos.lon_deg, wp.lat_deg, wp.lon_deg)
         profile = leg_profile(pos.depth_m, plan.depth_m, plan.yoyo_m, length_m,
-                              self.max_pitch_deg, lead_m=YOYO_LEAD_M)
+                              self.max_pitch_deg, lead_m=YOYO_LEAD_M, dwell_m=plan.dwell_m)
         refs = []
         for x, d in zip(profile.distances_m[1:-1], profile.depths_m[1:-1], strict=True):
             f = x / length_m
