@@ -64,5 +64,7 @@ def decision_record(time_s: float, vehicle: str, iteration: int, cell: Cell,
             record["depth_m"] = plan.depth_m
             if plan.yoyo_m is not None:
                 record["yoyo_m"] = list(plan.yoyo_m)
+            if plan.dwell_m > 0.0:
+                record["dwell_m"] = plan.dwell_m
     record.update(extra)
     return record

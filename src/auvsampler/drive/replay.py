@@ -22,7 +22,8 @@ from auvsampler.mission import MissionConfig, build_core, open_mission
 from auvsampler.model import Observation
 from auvsampler.runs import read_log
 
-DECISION_KEYS = ("iteration", "cell", "waypoint", "target", "stop_reason", "depth_m", "yoyo_m")
+DECISION_KEYS = ("iteration", "cell", "waypoint", "target", "stop_reason", "depth_m", "yoyo_m",
+                 "dwell_m")
 """What a decision is compared by (the depth plan: on a grid of several layers)."""
 
 
