@@ -249,6 +249,29 @@ def test_the_yoyo_span_follows_the_learned_vertical_range(vertical_range_m, deep
                        0.5).plan.yoyo_m == (0.5, 8.0)
 
 
+@pytest.mark.parametrize(("vertical_range_m", "held"), [(1.0, False), (400.0, True)])
+def test_the_surface_is_held_where_the_learned_model_says_it_explains_the_column(
+        vertical_range_m, held):
+    gp = GridGP(GRID, 7.0, make_kernel("matern32", 0.002, 3000.0),
+                vertical_range_m=vertical_range_m)
+    visited = np.zeros(GRID.shape, bool)
+    chooser = DepthChooser(GRID, VarianceReductionObjective(NOISE), "adaptive", 15.0,
+                           surface_hold_share=0.8)
+    plans = chooser.plans((0, 0), (0, 4), 8.0)  # from the deepest layer: the surface is not
+    assert not chooser.yoyo_covers_holds(plans)  # where the vehicle is, and it is scored
+    chosen = chooser.choose(gp, visited, (0, 0), (0, 4), 8.0)
+    if held:
+        assert chosen.plan.yoyo_m is None and chosen.plan.depth_m == 0.5
+    else:
+        assert chosen.plan.yoyo_m == (0.5, 8.0)
+    # off by default: the yo-yo, whatever the range
+    default = DepthChooser(GRID, VarianceReductionObjective(NOISE), "adaptive", 15.0)
+    assert default.choose(gp, visited, (0, 0), (0, 4), 8.0).plan.yoyo_m == (0.5, 8.0)
+    with pytest.raises(ValueError, match="surface_hold_share"):
+        DepthChooser(GRID, VarianceReductionObjective(NOISE), "adaptive", 15.0,
+                     surface_hold_share=1.5)
+
+
 def test_a_leg_over_shallow_water_keeps_above_the_bottom():
     layer_land = np.zeros(GRID.volume_shape, bool)
     layer_land[2, 0, :] = True  # the deepest layer is below the bottom along column ix = 0
@@ -322,6 +345,8 @@ def _sim_error(tmp_path: Path, text: str) -> str:
      "planner.yoyo_dwell_m must be >= 0"),
     ('planner = "greedy"', 'planner = "greedy"\nyoyo_span_tolerance = 1',
      "planner.yoyo_span_tolerance must be <= 0.99"),
+    ('planner = "greedy"', 'planner = "greedy"\nsurface_hold_share = 2',
+     "planner.surface_hold_share must be <= 1"),
     ('planner = "greedy"', 'planner = "lookahead"',
      "planner.planner = 'lookahead' plans one depth layer; a grid of 3 layers needs"),
     ("vertical_range_m = 10.0\n", "",

@@ -85,4 +85,5 @@ def build_planner(config: PlannerConfig, grid: MissionGrid, vehicle_index: int,
         return planner
     return DepthPlanning(planner, DepthChooser(grid, objective, config.depth, max_pitch_deg,
                                                config.yoyo_gain_factor, config.yoyo_dwell_m,
-                                               config.yoyo_span_tolerance))
+                                               config.yoyo_span_tolerance,
+                                               config.surface_hold_share))

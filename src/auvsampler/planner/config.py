@@ -147,6 +147,9 @@ class PlannerConfig:
     yoyo_span_tolerance: float = setting(0.0, minimum=0, maximum=0.99, doc="""Adaptive: the
         yo-yo turns at the shallowest layer whose yo-yo removes at least 1 - this share of the
         full yo-yo's variance under the learned model (0: always the full span).""")
+    surface_hold_share: float = setting(0.0, minimum=0, maximum=1, doc="""Adaptive: a leg the
+        yo-yo would fly holds the surface layer instead where that removes at least this share
+        of the yo-yo's variance under the learned model (0: never).""")
     residual_weight: float = setting(0.0, minimum=0, doc="""Sweep: lines ahead closer where the
         map has moved from the forecast (weight 1 + w * u * |mean - prior| / its region mean, u
         the variance left between even lines).""")

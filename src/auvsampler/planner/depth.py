@@ -87,7 +87,8 @@ class DepthChooser:
 
     def __init__(self, grid: MissionGrid, objective: Objective, mode: str,
                  max_pitch_deg: float, yoyo_gain_factor: float = 1.0,
-                 yoyo_dwell_m: float = 0.0, yoyo_span_tolerance: float = 0.0) -> None:
+                 yoyo_dwell_m: float = 0.0, yoyo_span_tolerance: float = 0.0,
+                 surface_hold_share: float = 0.0) -> None:
         if grid.n_layers < 2:
             raise ValueError("depth plans need a grid of several depth layers")
         if not 0.0 < max_pitch_deg <= 90.0:
@@ -96,6 +97,9 @@ class DepthChooser:
             raise ValueError(f"yoyo_dwell_m={yoyo_dwell_m} must be a distance >= 0 m")
         if not 0.0 <= yoyo_span_tolerance < 1.0:
             raise ValueError(f"yoyo_span_tolerance={yoyo_span_tolerance} must be in [0, 1)")
+        if not 0.0 <= surface_hold_share <= 1.0:
+            raise ValueError(f"surface_hold_share={surface_hold_share} must be in [0, 1]")
+        self.surface_hold_share = float(surface_hold_share)
         self.yoyo_dwell_m = float(yoyo_dwell_m)
         self.yoyo_span_tolerance = float(yoyo_span_tolerance)
         self.grid = grid
@@ -163,6 +167,10 @@ class DepthChooser:
         if yoyos:
             yoyo = self._yoyo_within_tolerance(yoyos)
             if yoyo.gain >= self.yoyo_gain_factor * best.gain:
+                surface = next((p for p in holds if p.plan.depth_m == self.depths_m[0]), None)
+                if (self.surface_hold_share > 0.0 and surface is not None
+                        and surface.gain >= self.surface_hold_share * yoyo.gain):
+                    return surface
                 return yoyo
         return best
 
@@ -179,7 +187,7 @@ class DepthChooser:
         (and sd) from a GP posterior, so the yo-yo scores at least every hold and is the
         plan :meth:`choose` takes after scoring them all."""
         if (self.yoyo_gain_factor > 1.0 or self.yoyo_span_tolerance > 0.0
-                or plans[-1].plan.yoyo_m is None):
+                or self.surface_hold_share > 0.0 or plans[-1].plan.yoyo_m is None):
             return False
         if not isinstance(self.objective, VarianceReductionObjective | SdReductionObjective):
             return False
