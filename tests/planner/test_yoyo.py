@@ -338,6 +338,24 @@ def test_vehicle_sim_follows_a_yoyo_leg_over_imc():
     asyncio.run(asyncio.wait_for(_with_vehicle_sim(body), 60.0))
 
 
+def test_a_dwell_is_one_more_reference_at_the_shallow_depth():
+    class _Link:
+        position = Position(LAT0, LON0, 0.5, 0.0)
+
+    lat, lon = displace_deg(LAT0, LON0, 600.0, 0.0)
+    plain = _imc_vehicle(_Link(), asyncio.Event())
+    dwelling = _imc_vehicle(_Link(), asyncio.Event())
+    refs = plain.leg_references(Waypoint((0, 3), lat, lon, DepthPlan(0.5, (0.5, 8.0)), 1.6))
+    with_dwell = dwelling.leg_references(
+        Waypoint((0, 3), lat, lon, DepthPlan(0.5, (0.5, 8.0), dwell_m=100.0), 1.6))
+    depths = [d for _, _, d in with_dwell[:-1]]
+    assert depths[:4] == [8.0, 0.5, 0.5, 8.0]  # dive, climb, the dwell's end, dive
+    along = [distance_m(LAT0, LON0, a, b) for a, b, _ in with_dwell]
+    assert along[2] - along[1] == pytest.approx(100.0, abs=0.5)
+    assert len(with_dwell) < len(refs)  # fewer turns along the same leg
+    assert with_dwell[-1][:2] == (lat, lon)
+
+
 def test_a_plain_waypoints_reference_carries_its_depth():
     lat, lon = displace_deg(LAT0, LON0, 150.0, 0.0)
     wp = Waypoint((0, 1), lat, lon, DepthPlan(3.0), 1.6)
