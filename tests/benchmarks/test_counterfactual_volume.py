@@ -4,6 +4,18 @@ The forecast is the embedded ocean's 00 and 01 UTC steps; the two truths its 02 
 the water column moved 4 m up in one (the warm deep water, and the change of temperature with
 depth, nearer the surface) and 4 m down in the other. A depth plan that followed what the
 vehicles measure would fly the two differently.
+
+The 2 h mission makes four decisions, two at launch on the forecast alone (the same over both
+truths) and two after 50 minutes of measurements. The depth-plan options that read the learned
+model, flown here with a 60 m dwell: ``yoyo_span_tolerance = 0.1`` does tell the truths apart
+(those two legs yo-yo down to 12.5 m over the raised column, to 4.5 m over the lowered one, whose
+learned vertical range is longer), 0.05 and 0.02 do not; ``surface_hold_share`` compares the
+surface hold's share of the yo-yo's variance reduction, 0.629 over the raised column and 0.645
+over the lowered one at those legs, so only a share between the two would tell them apart (0.6
+holds the surface on both, 0.8 on neither). On the forecast-error suite the tolerance of 0.1
+mapped the volume worse (coast-calm 1.94 times the yo-yo lawnmower's final MAE on seed 0,
+smooth 1.12-1.25; docs/benchmarks.md, "Time at the surface"), so the volume scenario uses
+neither and this stays a known failure.
 """
 
 from __future__ import annotations
@@ -71,10 +83,10 @@ def test_the_moved_columns_are_a_different_truth(tmp_path: Path) -> None:
 
 @pytest.mark.xfail(strict=True, reason=(
     "the volume mission flies a yo-yo over all six layers on every leg whatever it measures: "
-    "with 200 m cells and a 17 m span at 15 degrees of pitch a yo-yo crosses every layer about "
-    "every 63 m, so it observes every layer of every cell it passes (97 % of the columns of "
-    "the 13 h mission), and no held layer or narrower yo-yo can observe more; over both truths "
-    "the depth plans are the same"))
+    "with 200 m cells and a 17 m span at 15 degrees of pitch a yo-yo's cycle, with its 60 m "
+    "at the surface, is 191 m, so it observes every layer of every cell it passes (98 % of "
+    "the columns of the 13 h mission), and no held layer or narrower yo-yo can observe more; "
+    "over both truths the depth plans are the same"))
 def test_the_depth_plan_follows_the_thermocline(tmp_path: Path) -> None:
     up = _fly(SHIFT_M, tmp_path / "up")
     down = _fly(-SHIFT_M, tmp_path / "down")
