@@ -27,6 +27,13 @@ flies the yo-yo, ``"layer"`` (no depth plan) holds the vehicle's ``depth_m``. A 
 the state's ``depth_m`` (the shallowest layer when None). When the yo-yo's 3-D cells include
 every hold's, a variance or sd reduction cannot score a hold above it and, with a factor of at
 most 1, it is taken without scoring (:meth:`DepthChooser.yoyo_covers_holds`).
+
+Three settings give the surface more time or let the learned model shorten the yo-yo:
+``yoyo_dwell_m`` flies every yo-yo that far level at its shallow depth after each climb;
+``yoyo_span_tolerance`` offers yo-yos from the surface down to each shallower layer too and
+flies the shallowest whose reduction is within that share of the full one's;
+``surface_hold_share`` holds the surface layer instead of the chosen yo-yo where that removes at
+least that share of the yo-yo's reduction. Either of the last two has every plan scored.
 """
 
 from __future__ import annotations
