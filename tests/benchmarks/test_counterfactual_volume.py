@@ -14,8 +14,9 @@ surface hold's share of the yo-yo's variance reduction, 0.629 over the raised co
 over the lowered one at those legs, so only a share between the two would tell them apart (0.6
 holds the surface on both, 0.8 on neither). On the forecast-error suite the tolerance of 0.1
 mapped the volume worse (coast-calm 1.94 times the yo-yo lawnmower's final MAE on seed 0,
-smooth 1.12-1.25; docs/benchmarks.md, "Time at the surface"), so the volume scenario uses
-neither and this stays a known failure.
+smooth 1.12-1.25) and the share of 0.8 worse too (1.02 against 0.97 on five areas; see
+docs/benchmarks.md, "Time at the surface"), so the volume scenario uses neither and this stays
+a known failure.
 """
 
 from __future__ import annotations
@@ -83,10 +84,10 @@ def test_the_moved_columns_are_a_different_truth(tmp_path: Path) -> None:
 
 @pytest.mark.xfail(strict=True, reason=(
     "the volume mission flies a yo-yo over all six layers on every leg whatever it measures: "
-    "with 200 m cells and a 17 m span at 15 degrees of pitch a yo-yo's cycle, with its 60 m "
-    "at the surface, is 191 m, so it observes every layer of every cell it passes (98 % of "
-    "the columns of the 13 h mission), and no held layer or narrower yo-yo can observe more; "
-    "over both truths the depth plans are the same"))
+    "with 200 m cells and a 17 m span at 15 degrees of pitch a yo-yo crosses every layer about "
+    "every 63 m, so it observes every layer of every cell it passes (97 % of the columns of "
+    "the 13 h mission), and no held layer or narrower yo-yo can observe more; over both truths "
+    "the depth plans are the same"))
 def test_the_depth_plan_follows_the_thermocline(tmp_path: Path) -> None:
     up = _fly(SHIFT_M, tmp_path / "up")
     down = _fly(-SHIFT_M, tmp_path / "down")

@@ -321,8 +321,6 @@ def test_the_volume_scenario_is_shipped():
     mission = load_scenario("volume")
     assert len(mission.grid.depths_m) == 6 and len(mission.vehicles) == 2
     assert mission.planner_config(mission.vehicles[0]).depth == "adaptive"
-    # time at the surface after each climb, within what keeps every layer of a cell passed
-    assert mission.planner_config(mission.vehicles[0]).yoyo_dwell_m == 60.0
     assert mission.gp.learning == "online" and mission.duration_h == 13.0
 
 
