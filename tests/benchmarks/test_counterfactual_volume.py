@@ -4,6 +4,19 @@ The forecast is the embedded ocean's 00 and 01 UTC steps; the two truths its 02 
 the water column moved 4 m up in one (the warm deep water, and the change of temperature with
 depth, nearer the surface) and 4 m down in the other. A depth plan that followed what the
 vehicles measure would fly the two differently.
+
+The 2 h mission makes four decisions, two at launch on the forecast alone (the same over both
+truths) and two after 50 minutes of measurements. The depth-plan options that read the learned
+model, flown here with a 60 m dwell: ``yoyo_span_tolerance = 0.1`` does tell the truths apart
+(those two legs yo-yo down to 12.5 m over the raised column, to 4.5 m over the lowered one, whose
+learned vertical range is longer), 0.05 and 0.02 do not; ``surface_hold_share`` compares the
+surface hold's share of the yo-yo's variance reduction, 0.629 over the raised column and 0.645
+over the lowered one at those legs, so only a share between the two would tell them apart (0.6
+holds the surface on both, 0.8 on neither). On the forecast-error suite the tolerance of 0.1
+mapped the volume worse (coast-calm 1.94 times the yo-yo lawnmower's final MAE on seed 0,
+smooth 1.12-1.25) and the share of 0.8 worse too (1.02 against 0.97 on five areas; see
+docs/benchmarks.md, "Time at the surface"), so the volume scenario uses neither and this stays
+a known failure.
 """
 
 from __future__ import annotations

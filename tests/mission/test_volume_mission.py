@@ -211,6 +211,67 @@ def test_the_yoyo_is_scored_unless_it_covers_every_hold_under_a_factor_of_one(
         chooser.choose(gp, np.zeros(deep.shape, bool), (0, 0), (0, 4), 0.5)
 
 
+def test_a_yoyo_dwell_at_the_surface_still_passes_every_layer_of_a_200_m_cell():
+    # six layers to 17.5 m: a yo-yo cycle is 131 m, so a 60 m dwell still fits in a cell
+    grid = MissionGrid(63.47, 7.52, 8, 8, 200.0, depths_m=(0.5, 2.5, 4.5, 8.75, 12.5, 17.5))
+    chooser = DepthChooser(grid, VarianceReductionObjective(NOISE), "adaptive", 15.0,
+                           yoyo_dwell_m=60.0)
+    plans = chooser.plans((0, 0), (0, 6), 0.5)
+    yoyo = plans[-1]
+    assert yoyo.plan.yoyo_m == (0.5, 17.5) and yoyo.plan.dwell_m == 60.0
+    assert all(p.plan.dwell_m == 0.0 for p in plans[:-1])  # a held layer has none
+    cells = set(zip(yoyo.cells, yoyo.layers, strict=True))
+    # every layer of every cell the leg crosses whole (it starts and ends at cell centres)
+    assert {((0, iy), k) for iy in range(1, 6) for k in range(6)} <= cells
+    gp = GridGP(grid, 7.0, make_kernel("matern32", 0.002, 3000.0), vertical_range_m=6.0)
+    chosen = chooser.choose(gp, np.zeros(grid.shape, bool), (0, 0), (0, 6), 0.5)
+    assert chosen.plan == yoyo.plan
+    with pytest.raises(ValueError, match="yoyo_dwell_m"):
+        DepthChooser(grid, VarianceReductionObjective(NOISE), "adaptive", 15.0,
+                     yoyo_dwell_m=-5.0)
+
+
+@pytest.mark.parametrize(("vertical_range_m", "deep_turn_m"), [(1.0, 8.0), (400.0, 3.0)])
+def test_the_yoyo_span_follows_the_learned_vertical_range(vertical_range_m, deep_turn_m):
+    # layers that vary apart need the full yo-yo; a column one layer explains needs less of it
+    gp = GridGP(GRID, 7.0, make_kernel("matern32", 0.002, 3000.0),
+                vertical_range_m=vertical_range_m)
+    chooser = DepthChooser(GRID, VarianceReductionObjective(NOISE), "adaptive", 15.0,
+                           yoyo_span_tolerance=0.05)
+    plans = chooser.plans((0, 0), (0, 4), 0.5)
+    assert [p.plan.yoyo_m for p in plans if p.plan.yoyo_m] == [(0.5, 3.0), (0.5, 8.0)]
+    assert not chooser.yoyo_covers_holds(plans)  # the spans are told apart by their scores
+    chosen = chooser.choose(gp, np.zeros(GRID.shape, bool), (0, 0), (0, 4), 0.5)
+    assert chosen.plan.yoyo_m == (0.5, deep_turn_m)
+    # without a tolerance the full span, whatever the range
+    full = DepthChooser(GRID, VarianceReductionObjective(NOISE), "adaptive", 15.0)
+    assert full.choose(gp, np.zeros(GRID.shape, bool), (0, 0), (0, 4),
+                       0.5).plan.yoyo_m == (0.5, 8.0)
+
+
+@pytest.mark.parametrize(("vertical_range_m", "held"), [(1.0, False), (400.0, True)])
+def test_the_surface_is_held_where_the_learned_model_says_it_explains_the_column(
+        vertical_range_m, held):
+    gp = GridGP(GRID, 7.0, make_kernel("matern32", 0.002, 3000.0),
+                vertical_range_m=vertical_range_m)
+    visited = np.zeros(GRID.shape, bool)
+    chooser = DepthChooser(GRID, VarianceReductionObjective(NOISE), "adaptive", 15.0,
+                           surface_hold_share=0.8)
+    plans = chooser.plans((0, 0), (0, 4), 8.0)  # from the deepest layer: the surface is not
+    assert not chooser.yoyo_covers_holds(plans)  # where the vehicle is, and it is scored
+    chosen = chooser.choose(gp, visited, (0, 0), (0, 4), 8.0)
+    if held:
+        assert chosen.plan.yoyo_m is None and chosen.plan.depth_m == 0.5
+    else:
+        assert chosen.plan.yoyo_m == (0.5, 8.0)
+    # off by default: the yo-yo, whatever the range
+    default = DepthChooser(GRID, VarianceReductionObjective(NOISE), "adaptive", 15.0)
+    assert default.choose(gp, visited, (0, 0), (0, 4), 8.0).plan.yoyo_m == (0.5, 8.0)
+    with pytest.raises(ValueError, match="surface_hold_share"):
+        DepthChooser(GRID, VarianceReductionObjective(NOISE), "adaptive", 15.0,
+                     surface_hold_share=1.5)
+
+
 def test_a_leg_over_shallow_water_keeps_above_the_bottom():
     layer_land = np.zeros(GRID.volume_shape, bool)
     layer_land[2, 0, :] = True  # the deepest layer is below the bottom along column ix = 0
@@ -280,6 +341,12 @@ def _sim_error(tmp_path: Path, text: str) -> str:
      "planner.depth must be one of adaptive, yoyo, layer, got 'deep'"),
     ('planner = "greedy"', 'planner = "greedy"\nyoyo_gain_factor = 0',
      "planner.yoyo_gain_factor must be > 0"),
+    ('planner = "greedy"', 'planner = "greedy"\nyoyo_dwell_m = -10',
+     "planner.yoyo_dwell_m must be >= 0"),
+    ('planner = "greedy"', 'planner = "greedy"\nyoyo_span_tolerance = 1',
+     "planner.yoyo_span_tolerance must be <= 0.99"),
+    ('planner = "greedy"', 'planner = "greedy"\nsurface_hold_share = 2',
+     "planner.surface_hold_share must be <= 1"),
     ('planner = "greedy"', 'planner = "lookahead"',
      "planner.planner = 'lookahead' plans one depth layer; a grid of 3 layers needs"),
     ("vertical_range_m = 10.0\n", "",
