@@ -103,10 +103,12 @@ def test_a_uniform_spread_gives_no_amplitude(ocean_files, tmp_path) -> None:
                                    rtol=0, atol=1e-6, err_msg=units)
     # K rounds the 0.03 C steps to 3e-5, which the fitted noise sees (before the mend the
     # amplitude made the C and K maps differ by 0.022 C). The truth is the prior plus a uniform
-    # 0.03 C, which the map carries from the measured cells as far as the fitted range: the
-    # rounding moves that range, and the maps differ by up to 0.0031 C where it ends.
+    # 0.03 C, which the map carries from the measured cells as far as the fitted range (and,
+    # outside the area measured, as far as the share of variance removed, which the range
+    # sets too): the rounding moves that range, and the maps differ by up to 0.0055 C where it
+    # ends, on 6 of the 2 500 cells.
     np.testing.assert_allclose(maps["k", "none"][sea], maps["c", "none"][sea], rtol=0,
-                               atol=5e-3)
+                               atol=7e-3)
 
 
 def test_a_spread_that_varies_by_rounding_only_is_near_zero() -> None:
