@@ -66,6 +66,11 @@ VOLUME_UPDATE_BLOCK = 128
 BACKENDS = ("auto", "dense", "factor")
 
 
+#: How far outside the measured columns' hull edges (in cells) a cell still counts as inside:
+#: cells on an edge are inside, whatever the floating-point round-off of its equation.
+HULL_TOLERANCE = 1e-9
+
+
 class GridGP(MapQueries):
     """Gaussian process over the sea cells of a mission grid, updated one observation at a time.
 
@@ -204,15 +209,17 @@ class GridGP(MapQueries):
         inside = np.isin(cells.plane, held)
         if held.size < 3:
             return inside
-        from scipy.spatial import Delaunay, QhullError
+        from scipy.spatial import ConvexHull, QhullError
 
         hx, hy = np.divmod(held, self.grid.ny)
         try:
-            hull = Delaunay(np.column_stack([hx, hy]).astype(float))
+            hull = ConvexHull(np.column_stack([hx, hy]).astype(float))
         except QhullError:  # in a line: no area
             return inside
-        points = np.column_stack([cells.ix, cells.iy]).astype(float)
-        return inside | (hull.find_simplex(points) >= 0)
+        # inside (or on) every edge: a . (ix, iy) + b <= 0 for each edge's outward normal a
+        normal, offset = hull.equations[:, :2], hull.equations[:, 2]
+        side = normal @ np.vstack([cells.ix, cells.iy]).astype(float) + offset[:, None]
+        return inside | (side <= HULL_TOLERANCE).all(axis=0)
 
     def measured_departure_bounds_c(self) -> tuple[float, float]:
         """``(min(0, lowest), max(0, highest))`` of the held observations' departures from
