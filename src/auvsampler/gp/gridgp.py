@@ -181,8 +181,7 @@ class GridGP(MapQueries):
         if not self._obs:
             return mean
         if self.departure_exponent:
-            scale = self._cached("departure_scale", self._departure_scale)
-            mean = self._prior_mean + (mean - self._prior_mean) * scale
+            mean = self._prior_mean + (mean - self._prior_mean) * self._departure_scale()
         if not self.bound_mean:
             return mean
         lo, hi = self.measured_departure_bounds_c()
