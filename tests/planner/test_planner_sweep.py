@@ -197,6 +197,49 @@ def test_residual_weight_brings_lines_closer_where_the_forecast_was_found_wrong(
     assert lines(3.0, prior) == lines(0.0, prior)  # the forecast right: an even sweep
 
 
+def test_surprise_gate_pulls_only_when_the_forecast_is_wrong_beyond_its_spread():
+    """``pull_gate = "surprise"``: water 0.5 C warmer than forecast near the launch side, five
+    times the forecast's sd of 0.1 C, pulls the lines as the ungated pull does; water 0.1 C
+    warmer, within that sd, leaves the even sweep, where the ungated pull still moves them."""
+    grid = grid_of(30, 12)
+    budget = 30 * 200.0 + 5 * 11 * 200.0
+    prior = np.full(grid.shape, 7.0)
+    prior_sd = GridGP(grid, prior, Matern32Kernel(0.01, 2000.0)).sd_grid()
+
+    def truth(warmer_c: float) -> np.ndarray:
+        t = prior.copy()
+        t[:8, :] += warmer_c
+        return t
+
+    def lines(water: np.ndarray, **kw) -> list[int]:
+        planner = build_planner(sweep_config(**kw), grid, 0, 1, prior_c=prior,
+                                prior_sd_c=prior_sd)
+        return sorted({ix for ix, _ in _drive_over(planner, grid, water, (0, 0), budget)})
+
+    even = lines(truth(0.5))
+    gated = {"residual_weight": 3.0, "pull_gate": "surprise"}
+    assert lines(truth(0.5), **gated) == lines(truth(0.5), residual_weight=3.0) != even
+    assert lines(truth(0.1), residual_weight=3.0) != lines(truth(0.1))
+    assert lines(truth(0.1), **gated) == lines(truth(0.1))
+    with pytest.raises(ValueError, match="pull_gate"):
+        sweep_config(pull_gate="surprise")  # nothing to gate
+    with pytest.raises(ValueError, match="prior mean and sd"):
+        build_planner(sweep_config(**gated), grid, 0, 1, prior_c=prior)
+
+
+def test_surprise_is_the_measured_departure_over_the_forecasts_own_sd():
+    grid = grid_of(10, 10)
+    prior = np.full(grid.shape, 7.0)
+    planner = build_planner(sweep_config(residual_weight=1.0, pull_gate="surprise"), grid, 0,
+                            1, prior_c=prior, prior_sd_c=np.full(grid.shape, 0.2))
+    model = GridGP(grid, prior, Matern32Kernel(0.04, 2000.0))
+    assert math.isnan(planner.surprise(model)) and planner.pull_gate(model) == 0.0
+    model.assimilate([Observation((0, 0), 7.3, 1e-4, "a", 0.0),
+                      Observation((1, 0), 6.9, 1e-4, "b", 0.0)])
+    assert planner.surprise(model) == pytest.approx(math.sqrt((0.09 + 0.01) / 2) / 0.2)
+    assert planner.pull_gate(model) == pytest.approx(0.118, abs=1e-3)
+
+
 def test_hotspot_weight_brings_lines_closer_where_the_map_says_the_water_is_warmest():
     """A forecast with its warmest water in columns 16-21 of 30, the truth as forecast: with
     ``hotspot_weight`` more of the lines fall on that water than the even sweep's, and the

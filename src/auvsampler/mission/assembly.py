@@ -138,6 +138,8 @@ class MissionSetup:
         default=None, init=False, repr=False, compare=False)
     _features: TruthFeatures | None = dataclasses.field(
         default=None, init=False, repr=False, compare=False)
+    _prior_sd_c: np.ndarray | None = dataclasses.field(
+        default=None, init=False, repr=False, compare=False)
 
     @property
     def grid(self) -> MissionGrid:
@@ -163,6 +165,12 @@ class MissionSetup:
         """The temperatures a measurement may take, from the forecast on the grid (its time
         steps and the prior)."""
         return PlausibleRange.of_forecast(self.fields.steps_c, self.fields.prior_c)
+
+    def prior_sd_c(self) -> np.ndarray:
+        """The map's sd before any measurement (the pre-mission hyperparameters), made once."""
+        if self._prior_sd_c is None:
+            self._prior_sd_c = self.model_builder()().sd_grid()
+        return self._prior_sd_c
 
     def model_builder(self) -> ModelBuilder:
         """Makes a fresh GP on the mission prior (one per vehicle, one for the combined map);
@@ -294,8 +302,10 @@ def build_core(setup: MissionSetup, vehicle: VehicleSettings, *, model: MapModel
         route = list(v.route[route_offset:])
     else:
         assert v.planner is not None
+        gated = v.planner.pull_gate != "none"
         planner = build_planner(v.planner, grid, v.index, len(setup.vehicles),
                                 steps_c=setup.fields.steps_c, prior_c=setup.fields.prior_c,
+                                prior_sd_c=setup.prior_sd_c() if gated else None,
                                 max_pitch_deg=v.max_pitch_deg)
     return DecisionCore(
         name=v.name, grid=grid, model=setup.model_builder()() if model is None else model,

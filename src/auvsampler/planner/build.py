@@ -36,13 +36,15 @@ def check_layers_planned(config: PlannerConfig, grid: MissionGrid) -> None:
 def build_planner(config: PlannerConfig, grid: MissionGrid, vehicle_index: int,
                   n_vehicles: int, steps_c: np.ndarray | None = None,
                   prior_c: np.ndarray | None = None,
+                  prior_sd_c: np.ndarray | None = None,
                   max_pitch_deg: float = DEFAULT_MAX_PITCH_DEG) -> Planner:
     """The planner of vehicle ``vehicle_index`` (0-based) of ``n_vehicles``.
 
     Checks the parts of the configuration that depend on the grid or the fleet (opening cell,
     region part) and raises ValueError naming the key. Planners are deterministic.
     ``steps_c`` (the ocean model's time steps) feeds the sweep planner's transect orientation,
-    ``prior_c`` (the map's prior mean) its residual infill measure.
+    ``prior_c`` (the map's prior mean) its residual infill measure, ``prior_sd_c`` (the map's
+    sd before any measurement) its ``pull_gate``.
     On a grid of several depth layers the greedy and sweep planners' legs get depth plans
     (``depth``, :mod:`auvsampler.planner.depth`; ``max_pitch_deg`` is the vehicle's pitch
     limit); the others plan one layer and are refused there.
@@ -75,8 +77,11 @@ def build_planner(config: PlannerConfig, grid: MissionGrid, vehicle_index: int,
     )
     check_layers_planned(config, grid)
     if config.planner == "sweep":
+        if config.pull_gate != "none" and (prior_c is None or prior_sd_c is None):
+            raise ValueError(f"planner.pull_gate = {config.pull_gate!r} needs the map's prior "
+                             "mean and sd")
         planner: Planner = SweepPlanner(config, grid, objective, region, steps_c=steps_c,
-                                         prior_c=prior_c)
+                                         prior_c=prior_c, prior_sd_c=prior_sd_c)
     elif config.transect_axis == "auto":
         raise ValueError("planner.transect_axis = 'auto' needs planner = 'sweep'")
     else:

@@ -41,6 +41,8 @@ OBJECTIVES = (
 )
 MIXABLE_OBJECTIVES = tuple(name for name in OBJECTIVES if name != "mix")
 RESIDUAL_SIDES = ("both", "warm", "cold")
+PULL_GATES = ("none", "surprise")
+"""Sweep: when the measurement-driven pulls act (``pull_gate``)."""
 PARTITIONS = ("none", "halves_ns", "halves_ew", "quadrants", "strips_ns", "strips_ew", "voronoi")
 PEER_EXCLUSIONS = ("none", "quadrant", "radius")
 PATH_SEARCHES = ("astar", "dijkstra")
@@ -159,12 +161,22 @@ class PlannerConfig:
     residual_side: str = setting("both", choices=RESIDUAL_SIDES, doc="""Sweep, with
         residual_weight: which departures from the forecast draw lines: "both" (|mean - prior|),
         "warm" (only water found warmer than forecast) or "cold".""")
+    pull_gate: str = setting("none", choices=PULL_GATES, omit_default=True, doc="""Sweep, with
+        residual_weight or hotspot_weight: "surprise" scales both pulls by min(1, max(0, S -
+        1)), S the RMS departure from the forecast of the cells measured over the RMS of the
+        forecast's own sd there before the mission: the pulls act where the measurements show
+        the forecast wrong beyond its own spread, and the sweep covers evenly where it is right;
+        "none": always.""")
 
     def __post_init__(self) -> None:
         check_settings(self, "planner")
         if self.residual_side != "both" and not self.residual_weight > 0:
             raise ConfigError(f"planner.residual_side = {self.residual_side!r} needs "
                               "planner.residual_weight > 0")
+        if self.pull_gate != "none" and not (self.residual_weight > 0
+                                             or self.hotspot_weight > 0):
+            raise ConfigError(f"planner.pull_gate = {self.pull_gate!r} needs "
+                              "planner.residual_weight or planner.hotspot_weight > 0")
         if self.objective == "mix" and not any(w > 0 for w in self.mix.values()):
             raise ConfigError("planner.objective = 'mix' needs planner.mix with a positive "
                               "weight")

@@ -70,7 +70,8 @@ class SweepPlanner:
 
     def __init__(self, config: PlannerConfig, grid: MissionGrid, objective: Objective,
                  region: np.ndarray | None = None, steps_c: np.ndarray | None = None,
-                 prior_c: np.ndarray | None = None) -> None:
+                 prior_c: np.ndarray | None = None,
+                 prior_sd_c: np.ndarray | None = None) -> None:
         self.config = config
         self.grid = grid
         self.objective = objective
@@ -79,6 +80,8 @@ class SweepPlanner:
         self.astar = AStar()
         self.steps_c = steps_c
         self.prior_c = prior_c
+        self.prior_sd_c = prior_sd_c
+        """The forecast's own sd before the mission (``pull_gate = "surprise"``)."""
         self.axis = "ns"
         self.segments: list[list[Cell]] = []
         self.lines: list[int] = []
@@ -336,6 +339,32 @@ class SweepPlanner:
             return np.zeros(len(lines))
         return self.line_means(chance, lines) / scale
 
+    def surprise(self, model: FieldModel) -> float:
+        """How far the measurements depart from the forecast against its own spread: the RMS
+        of the cells' measured value - prior over the RMS of the pre-mission prior sd at the
+        same cells (about 1 or less where the forecast is right to within its spread; NaN
+        before any measurement)."""
+        if self.prior_c is None or self.prior_sd_c is None:
+            raise ValueError("the surprise needs the prior mean and the pre-mission prior sd")
+        obs = model.observations
+        if not obs:
+            return math.nan
+        where = tuple(np.array(ix) for ix in zip(*(
+            ((o.layer,) if self.prior_c.ndim == 3 else ()) + tuple(o.cell) for o in obs),
+            strict=True))
+        departure = np.array([o.value_c for o in obs]) - self.prior_c[where]
+        sd = self.prior_sd_c[where]
+        ok = np.isfinite(departure) & np.isfinite(sd)
+        if not ok.any() or not np.mean(sd[ok] ** 2) > 0:
+            return math.nan
+        return float(np.sqrt(np.mean(departure[ok] ** 2) / np.mean(sd[ok] ** 2)))
+
+    def pull_gate(self, model: FieldModel) -> float:
+        """The pulls' share with ``pull_gate = "surprise"``: 0 while the measurements sit
+        within the forecast's own spread (surprise <= 1), rising to 1 at twice it."""
+        s = self.surprise(model)
+        return float(np.clip(s - 1.0, 0.0, 1.0)) if math.isfinite(s) else 0.0
+
     def next_line(self, ctx: DecisionContext, state: PlannerState) -> int | None:
         """The first of the lines the remaining budget affords, placed by :meth:`line_weights`."""
         assert self._direction is not None and self._current is not None
@@ -362,6 +391,8 @@ class SweepPlanner:
             pull += self.config.residual_weight * self.residual_ratio(state.model, order)
         if self.config.hotspot_weight > 0:
             pull += self.config.hotspot_weight * self.hotspot_ratio(state.model, order)
+        if self.config.pull_gate == "surprise":
+            pull *= self.pull_gate(state.model)
         if np.ptp(pull) > 0:  # a pull alike on every line cannot move them
             step = len(order) / (n_lines + 0.5)
             w = w * (1.0 + self.gap_uncertainty(state.model, order, step) * pull)
