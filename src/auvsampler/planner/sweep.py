@@ -362,8 +362,12 @@ class SweepPlanner:
     def pull_gate(self, model: FieldModel) -> float:
         """The pulls' share with ``pull_gate = "surprise"``: 0 while the measurements sit
         within the forecast's own spread (surprise <= 1), rising to 1 at twice it."""
-        s = self.surprise(model)
-        return float(np.clip(s - 1.0, 0.0, 1.0)) if math.isfinite(s) else 0.0
+        return self.gate_of(self.surprise(model))
+
+    @staticmethod
+    def gate_of(surprise: float) -> float:
+        """:meth:`pull_gate` of a surprise (0 before any measurement)."""
+        return float(np.clip(surprise - 1.0, 0.0, 1.0)) if math.isfinite(surprise) else 0.0
 
     def next_line(self, ctx: DecisionContext, state: PlannerState) -> int | None:
         """The first of the lines the remaining budget affords, placed by :meth:`line_weights`."""
@@ -392,7 +396,10 @@ class SweepPlanner:
         if self.config.hotspot_weight > 0:
             pull += self.config.hotspot_weight * self.hotspot_ratio(state.model, order)
         if self.config.pull_gate == "surprise":
-            pull *= self.pull_gate(state.model)
+            surprise = self.surprise(state.model)
+            gate = self.gate_of(surprise)
+            pull *= gate
+            ctx.notes.append(f"forecast surprise {surprise:.2f}: pulls x {gate:.2f}")
         if np.ptp(pull) > 0:  # a pull alike on every line cannot move them
             step = len(order) / (n_lines + 0.5)
             w = w * (1.0 + self.gap_uncertainty(state.model, order, step) * pull)
