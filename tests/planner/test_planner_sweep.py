@@ -227,6 +227,37 @@ def test_surprise_gate_pulls_only_when_the_forecast_is_wrong_beyond_its_spread()
         build_planner(sweep_config(**gated), grid, 0, 1, prior_c=prior)
 
 
+def test_a_dense_budget_keeps_the_lines_even_whatever_the_pulls_say():
+    """``pull_min_gap_share``: the budget is judged once, at the first decision a pull could
+    move a line; where even lines would leave less than that share of the variance between
+    them the sweep stays even to the end (and says so), otherwise the pulls act as without it."""
+    grid = grid_of(30, 12)
+    budget = 30 * 200.0 + 5 * 11 * 200.0
+    prior = np.full(grid.shape, 7.0)
+    warm = prior.copy()
+    warm[:8, :] += 0.5
+
+    def run(**kw) -> tuple[list[int], list[str]]:
+        planner = build_planner(sweep_config(**kw), grid, 0, 1, prior_c=prior)
+        notes: list[str] = []
+        decide = planner.decide
+
+        def noted(state):
+            d = decide(state)
+            notes.extend(d.notes)
+            return d
+        planner.decide = noted
+        return sorted({ix for ix, _ in _drive_over(planner, grid, warm, (0, 0), budget)}), notes
+
+    even, _ = run()
+    pulled, _ = run(residual_weight=3.0)
+    assert pulled != even
+    assert run(residual_weight=3.0, pull_min_gap_share=0.01)[0] == pulled
+    dense, notes = run(residual_weight=3.0, pull_min_gap_share=0.99)
+    assert dense == even
+    assert sum("lines stay even" in n for n in notes) == 1
+
+
 def test_surprise_is_the_measured_departure_over_the_forecasts_own_sd():
     grid = grid_of(10, 10)
     prior = np.full(grid.shape, 7.0)

@@ -167,6 +167,11 @@ class PlannerConfig:
         forecast's own sd there before the mission: the pulls act where the measurements show
         the forecast wrong beyond its own spread, and the sweep covers evenly where it is right;
         "none": always.""")
+    pull_min_gap_share: float = setting(0.0, minimum=0, maximum=1, omit_default=True,
+                                        doc="""Sweep, with residual_weight or hotspot_weight:
+        the pulls act only if, the first time they could move a line, even lines would leave
+        at least this share of the variance between them (u, see residual_weight): a short
+        budget follows the measurements, a dense one covers evenly to the end (0: always).""")
 
     def __post_init__(self) -> None:
         check_settings(self, "planner")

@@ -81,6 +81,8 @@ class SweepPlanner:
         self.steps_c = steps_c
         self.prior_c = prior_c
         self.prior_sd_c = prior_sd_c
+        self._pulls_on: bool | None = None
+        """Whether the pulls act (``pull_min_gap_share``), decided at the first pull."""
         """The forecast's own sd before the mission (``pull_gate = "surprise"``)."""
         self.axis = "ns"
         self.segments: list[list[Cell]] = []
@@ -402,7 +404,14 @@ class SweepPlanner:
             ctx.notes.append(f"forecast surprise {surprise:.2f}: pulls x {gate:.2f}")
         if np.ptp(pull) > 0:  # a pull alike on every line cannot move them
             step = len(order) / (n_lines + 0.5)
-            w = w * (1.0 + self.gap_uncertainty(state.model, order, step) * pull)
+            u = self.gap_uncertainty(state.model, order, step)
+            if self._pulls_on is None:  # the budget judged once, at the first pull
+                self._pulls_on = u >= self.config.pull_min_gap_share
+                if not self._pulls_on:
+                    ctx.notes.append(f"budget dense (even lines leave {u:.2f} of the "
+                                     "variance): lines stay even")
+            if self._pulls_on:
+                w = w * (1.0 + u * pull)
         if not w.sum() > 0:
             return order[0]
         # the line just driven is the centre of a share of the weight and n_lines more shares
