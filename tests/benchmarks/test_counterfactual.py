@@ -26,28 +26,31 @@ def test_a_run_flown_again_as_a_route_is_the_same_run(tmp_path):
     assert again.summary["mae_final"] == pytest.approx(run.summary["mae_final"], rel=1e-4)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "the default's path is planned from the forecast and the budget alone: over the embedded "
-    "field's water moved 1.5 km east or west (6 h) it samples the same 346 cells (100 % in "
-    "common) and each path maps the other truth exactly as well as its own"))
 def test_the_defaults_path_follows_the_water(tmp_path):
     """A front displaced east in one truth and west in the other: the default's paths differ
     (under 60 % of the sampled cells in common) and each truth is mapped better by its own
-    path than by the other's flown over it."""
+    path than by the other's flown over it.
+
+    When this was written the default's two paths shared 39 % of their cells, and each truth
+    was mapped to 13.6 against 18.1 (moved east) and 15.8 against 18.9 (moved west) 1e-3 C by
+    its own path against the other's. The default before its gated pulls (the even sweep of
+    the test below) failed this test: 346 cells in common of 346."""
     doc = _counterfactual().measure("default", 6.0, 1500.0, tmp_path)
     assert doc["fraction_in_common"] < 0.6
     assert doc["own_path_maps_better"]
 
 
-def test_a_sweep_weighted_by_the_measured_residual_follows_the_water(tmp_path):
-    """The same two truths, the default with ``residual_weight = 3``: its lines go where the
-    measurements say the forecast was wrong, so the two paths share under 60 % of their cells
-    (44 % when this was written) and each truth is mapped better by its own path."""
+def test_the_even_sweep_flies_the_same_path_over_both_truths(tmp_path):
+    """The default with its pulls off (lines evenly spaced from the forecast and the budget):
+    the same cells over both truths, so neither path maps its own truth better. This is what
+    the counterfactual tells apart from a path that follows the water."""
     text = scenario_path("default").read_text(encoding="utf-8")
-    assert "residual_weight" not in text
-    mission = tmp_path / "residual.toml"
-    mission.write_text(text.replace("[planner]\n", "[planner]\nresidual_weight = 3.0\n", 1),
+    assert 'pull_gate = "surprise"' in text
+    mission = tmp_path / "even.toml"
+    mission.write_text(text.replace("residual_weight = 3.0", "residual_weight = 0.0", 1)
+                       .replace("hotspot_weight = 3.0", "hotspot_weight = 0.0", 1)
+                       .replace('pull_gate = "surprise"', 'pull_gate = "none"', 1),
                        encoding="utf-8")
     doc = _counterfactual().measure(str(mission), 6.0, 1500.0, tmp_path / "runs")
-    assert doc["fraction_in_common"] < 0.6
-    assert doc["own_path_maps_better"]
+    assert doc["fraction_in_common"] > 0.95
+    assert not doc["own_path_maps_better"]
