@@ -56,6 +56,10 @@ class OceanCells:
         self.state_of_flat[self.flat] = np.arange(self.n)
         self.vertical = None if self.n_layers == 1 else self._check_vertical(vertical)
         self.amplitude = None if amplitude is None else self._check_amplitude(amplitude)
+        self._table_key: tuple[object, ...] | None = None
+        self._table = np.empty((0, 0))
+        #: each sea cell's place in the offset table, from the table's centre (offset zero)
+        self._sea_in_table = self.ix * (2 * grid.ny - 1) + self.iy
 
     def _check_vertical(self, vertical: np.ndarray | None) -> np.ndarray:
         shape = (self.n_layers, self.n_layers)
@@ -171,14 +175,26 @@ class OceanCells:
         d *= g.cell_size_m
         return kernel(d).ravel()
 
-    def _offsets(self, rows: np.ndarray, to_ix: np.ndarray, to_iy: np.ndarray) -> np.ndarray:
-        """``(len(rows), len(to_ix))`` places in :meth:`_offset_kernel`'s table of the offsets
-        from the cells ``rows`` to the cells ``(to_ix, to_iy)``."""
+    def _offset_table(self, kernel: Kernel) -> np.ndarray:
+        """:meth:`_offset_kernel` as a ``(2 nx - 1, 2 ny - 1)`` table, kept for the kernel last
+        asked about (a model asks with one kernel; the same values as made anew)."""
+        key = (type(kernel), kernel.variance_c2, kernel.range_m)
+        if self._table_key != key:
+            g = self.grid
+            self._table = self._offset_kernel(kernel).reshape(2 * g.nx - 1, 2 * g.ny - 1)
+            self._table_key = key
+        return self._table
+
+    def _windows(self, table: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """``(len(rows), nx * ny)``: the kernel from each of the cells ``rows`` to every plane
+        cell, the window of the offset table centred on the cell (a slice per row)."""
         g = self.grid
-        width = 2 * g.ny - 1
-        to = to_ix * width + to_iy
-        shift = (g.nx - 1 - self.ix[rows]) * width + (g.ny - 1 - self.iy[rows])
-        return np.add(to[None, :], shift[:, None])
+        out = np.empty((rows.size, g.nx, g.ny))
+        x0 = (g.nx - 1 - self.ix[rows]).tolist()
+        y0 = (g.ny - 1 - self.iy[rows]).tolist()
+        for j, (x, y) in enumerate(zip(x0, y0, strict=True)):
+            out[j] = table[x : x + g.nx, y : y + g.ny]
+        return out.reshape(rows.size, -1)
 
     def kernel_rows(self, kernel: Kernel, rows: np.ndarray, chunk_rows: int = KERNEL_CHUNK_ROWS
                     ) -> np.ndarray:
@@ -188,18 +204,21 @@ class OceanCells:
         out = np.empty((rows.size, self.n))
         # a shipped kernel is a function of the distance alone, and a cell pair's distance one of
         # its offset: the kernel is evaluated once per offset and looked up (the same values)
-        table = self._offset_kernel(kernel) if type(kernel) in _DISTANCE_KERNELS else None
-        px, py = np.divmod(np.arange(self.grid.n_cells), self.grid.ny)  # every plane cell
+        table = self._offset_table(kernel) if type(kernel) in _DISTANCE_KERNELS else None
+        g = self.grid
         for start in range(0, rows.size, chunk_rows):
             part = rows[start : start + chunk_rows]
             if self.vertical is None:
-                k = kernel(self.distances_m(part)) if table is None else \
-                    table[self._offsets(part, self.ix, self.iy)]
+                if table is None:
+                    k = kernel(self.distances_m(part))
+                else:  # each offset's entry, from the table's centre shifted to the row's cell
+                    shift = (g.nx - 1 - self.ix[part]) * (2 * g.ny - 1) + (g.ny - 1 - self.iy[part])
+                    k = table.ravel()[np.add(self._sea_in_table[None, :], shift[:, None])]
             else:  # the horizontal kernel once per plane cell, then each layer's correlation
                 if table is None:
                     plane_k = self._plane_kernel(kernel, part)
                 else:
-                    plane_k = table[self._offsets(part, px, py)]
+                    plane_k = self._windows(table, part)
                 cv = self.vertical[self.layer[part]]
                 k = np.empty((part.size, self.n))
                 for layer, (lo, hi) in enumerate(self.layer_spans):
