@@ -199,6 +199,23 @@ class MissionGrid:
                              f"{', '.join(f'{x:g}' for x in depths)} m)")
         return min(range(len(depths)), key=lambda j: abs(depths[j] - d))
 
+    def layers_of_depths(self, depths_m: Any) -> np.ndarray:
+        """:meth:`layer_of_depth` of each of an array of depths (the same layers), -1 where it
+        refuses the depth (not finite, or on no layer)."""
+        d = np.asarray(depths_m, dtype=float)
+        depths = self.depths_m
+        finite = np.isfinite(d)
+        if len(depths) == 1:
+            return np.where(finite, 0, -1)
+        top_m = depths[0] - (depths[1] - depths[0]) / 2.0
+        bottom_m = depths[-1] + (depths[-1] - depths[-2]) / 2.0
+        z = np.asarray(depths, dtype=float)
+        # the first of equally near layers, as min() takes it: the shallower at a tie
+        nearest = np.abs(z[None, :] - d.reshape(-1, 1)).argmin(axis=1).reshape(d.shape)
+        with np.errstate(invalid="ignore"):
+            on_a_layer = finite & (top_m <= d) & (d <= bottom_m)
+        return np.where(on_a_layer, nearest, -1)
+
     def check_layers(self, layers: Any) -> None:
         """Raise ValueError unless every layer index given is one of this grid's layers."""
         if type(layers) is int and 0 <= layers < self.n_layers:

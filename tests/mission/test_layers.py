@@ -71,6 +71,27 @@ def test_the_layer_of_a_depth_is_the_nearest_within_half_the_spacing():
         LAYERED.check_layers(np.array([0, 3]))
 
 
+def test_the_layers_of_many_depths_are_each_depths_layer_and_minus_one_where_refused():
+    one = MissionGrid(63.47, 7.52, 10, 8, 200.0, depths_m=(0.5,))
+    uneven = MissionGrid(63.47, 7.52, 10, 8, 200.0, depths_m=(0.5, 1.5, 4.0, 4.5, 17.5))
+    rng = np.random.default_rng(11)
+    for grid in (one, LAYERED, uneven):
+        z = np.asarray(grid.depths_m)
+        halfway = (z[1:] + z[:-1]) / 2.0  # ties: the shallower layer
+        depths = np.concatenate([rng.uniform(-5.0, z[-1] + 10.0, 400), z, halfway,
+                                 [np.nan, np.inf, -np.inf, -2.0, 12.6]])
+
+        def one_by_one(d: float, grid: MissionGrid = grid) -> int:
+            try:
+                return grid.layer_of_depth(d)
+            except ValueError:
+                return -1
+
+        assert grid.layers_of_depths(depths).tolist() == [one_by_one(d) for d in depths]
+    assert LAYERED.layers_of_depths(np.array([[2.75, 12.5], [12.6, 7.5]])).tolist() == [
+        [0, 2], [-1, 1]]
+
+
 # -- aggregation and the decision core ------------------------------------------------------
 def test_a_cell_gives_one_observation_per_layer_however_often_a_yo_yo_passes_it():
     agg = CellAggregator("v", 1e-4)

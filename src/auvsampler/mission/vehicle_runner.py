@@ -246,13 +246,7 @@ class VehicleRunner:
         grid = self.setup.grid
         if grid.n_layers == 1:
             return np.zeros(depth_m.shape, int)
-        out = np.empty(depth_m.shape, int)
-        for k, d in enumerate(depth_m.tolist()):
-            try:
-                out[k] = grid.layer_of_depth(d)
-            except ValueError:
-                out[k] = -1
-        return out
+        return grid.layers_of_depths(depth_m)
 
     def _drive_on(self, wp: Waypoint | None, t: float, from_route: bool) -> Waypoint | None:
         self.current = wp
