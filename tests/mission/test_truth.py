@@ -18,7 +18,7 @@ from auvsampler import default_data_file
 from auvsampler.drive.simulated import run_mission
 from auvsampler.mission.assembly import mission_land, open_mission
 from auvsampler.mission.config import ConfigError
-from auvsampler.mission.features import TruthFeatures, front_mask
+from auvsampler.mission.features import TruthFeatures, front_mask, largest
 from auvsampler.mission.scenarios import load_scenario
 from auvsampler.runs.reader import RunFolder
 from oceanserver import open_field
@@ -308,3 +308,13 @@ def test_the_resolved_config_reads_back_with_its_truth(tmp_path):
 def test_bad_truth_and_metrics_keys_name_themselves(key, value, says):
     with pytest.raises(ConfigError, match=re.escape(says)):
         _mission(**{key: value})
+
+
+def test_the_largest_cells_are_the_first_of_a_stable_sort_from_the_largest():
+    rng = np.random.default_rng(4)
+    for values in (rng.integers(0, 5, 300).astype(float),  # many ties at the threshold
+                   np.concatenate([rng.normal(size=200), [np.inf, -np.inf, -np.inf, 0.0, -0.0]]),
+                   np.zeros(7)):
+        for n in (1, 2, 13, values.size - 1, values.size):
+            expected = np.argsort(-values, kind="stable")[:n]
+            assert sorted(largest(values, n).tolist()) == sorted(expected.tolist())

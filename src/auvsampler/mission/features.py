@@ -35,6 +35,16 @@ def _volume(a: np.ndarray) -> np.ndarray:
     return a[None] if a.ndim == 2 else a
 
 
+def largest(values: np.ndarray, n: int) -> np.ndarray:
+    """Places of the ``n`` largest of the 1-D ``values`` (no NaN), equal values taken by place:
+    the first ``n`` of a stable sort from the largest, found by a partition (not a sort)."""
+    if n >= values.size:
+        return np.arange(values.size)
+    threshold = np.partition(values, values.size - n)[values.size - n]
+    above = np.flatnonzero(values > threshold)
+    return np.concatenate([above, np.flatnonzero(values == threshold)[: n - above.size]])
+
+
 def gradient_magnitude(field_c: np.ndarray, cell_size_m: float) -> np.ndarray:
     """Horizontal gradient magnitude (C/m) of a map or of each layer of a volume; NaN on
     land (non-finite cells)."""
@@ -61,9 +71,8 @@ def front_mask(field_c: np.ndarray, sea: np.ndarray, cell_size_m: float,
         if idx.size == 0:
             continue
         n = max(1, math.ceil(fraction * idx.size - 1e-9))
-        order = np.argsort(-grad[k].ravel()[idx], kind="stable")
         layer = np.zeros(grad[k].size, bool)
-        layer[idx[order[:n]]] = True
+        layer[idx[largest(grad[k].ravel()[idx], n)]] = True
         mask[k] = layer.reshape(grad[k].shape)
     return mask.reshape(np.shape(sea))
 

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from auvsampler.mission.features import TruthFeatures
+from auvsampler.mission.features import TruthFeatures, largest
 from auvsampler.runs import layer_metric_columns
 
 
@@ -65,9 +65,8 @@ def hotspot_mask(
     if idx.size == 0:
         raise ValueError("no valid cells in the truth field")
     n_hot = max(1, math.ceil(fraction * idx.size - 1e-9))
-    order = np.argsort(-truth.ravel()[idx], kind="stable")
     mask = np.zeros(truth.size, bool)
-    mask[idx[order[:n_hot]]] = True
+    mask[idx[largest(truth.ravel()[idx], n_hot)]] = True
     return mask.reshape(truth.shape)
 
 
