@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from planner_support import small_grid
 
+from auvsampler.grid import MissionGrid
 from auvsampler.planner.paths import AStar, MoveGraph, astar_path, path_length_m
 
 SHARED_ASTAR = AStar()  # reused across the random maps: updates in place must stay correct
@@ -72,3 +73,17 @@ def test_astar_and_dijkstra_find_equally_short_valid_paths(seed):
                     assert not hard[prev[0] + dx, prev[1]] and not hard[prev[0], prev[1] + dy]
                 prev = c
     assert checked > 20
+
+
+def test_the_planners_of_one_grid_share_its_move_graph_while_the_grid_lives():
+    import gc
+    import weakref
+
+    grid = MissionGrid(63.44, 10.40, 12, 9, 100.0)
+    graph = MoveGraph.of(grid)
+    assert MoveGraph.of(grid) is graph
+    assert MoveGraph.of(MissionGrid(63.44, 10.40, 12, 9, 100.0)) is not graph  # another grid
+    kept = weakref.ref(graph)
+    del grid, graph
+    gc.collect()
+    assert kept() is None  # the shared graph goes with its grid

@@ -36,7 +36,7 @@ class GreedyPlanner:
         self.grid = grid
         self.objective = objective
         self.region = region
-        self.graph = MoveGraph(grid)
+        self.graph = MoveGraph.of(grid)
         self.astar = AStar()
 
     def context(self, state: PlannerState) -> DecisionContext:

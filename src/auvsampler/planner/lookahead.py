@@ -67,7 +67,7 @@ class LookaheadPlanner:
         self.grid = grid
         self.objective = objective
         self.region = region
-        self.graph = MoveGraph(grid)
+        self.graph = MoveGraph.of(grid)
         self.astar = AStar()
         self.last_evaluations = 0
 

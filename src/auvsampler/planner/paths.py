@@ -16,6 +16,7 @@ package) under the same move rules; both return shortest paths.
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,10 +62,23 @@ class Reach:
 
 
 class MoveGraph:
-    """The eight-neighbour move graph of a grid (edges built once, masked per search)."""
+    """The eight-neighbour move graph of a grid (edges built once, masked per search).
+
+    :meth:`of` gives the planners of one grid one graph (it is never changed): a fleet's
+    planners on a 200 x 200 grid would otherwise hold 13 MB of edges each."""
+
+    _of_grid: weakref.WeakKeyDictionary[MissionGrid, MoveGraph] = weakref.WeakKeyDictionary()
+
+    @classmethod
+    def of(cls, grid: MissionGrid) -> MoveGraph:
+        """The move graph of ``grid``, made on first use and shared while the grid lives."""
+        graph = cls._of_grid.get(grid)
+        if graph is None:
+            graph = cls._of_grid[grid] = cls(grid)
+        return graph
 
     def __init__(self, grid: MissionGrid) -> None:
-        self.grid = grid
+        self._grid = weakref.ref(grid)  # not kept alive by its graph: the cache is keyed by it
         nx, ny = grid.shape
         ix, iy = np.indices((nx, ny))
         src, dst, side_a, side_b, length = [], [], [], [], []
@@ -93,6 +107,12 @@ class MoveGraph:
         self._side_b = np.concatenate(side_b)[order]
         self._diagonal = self._side_a >= 0
         self._length_m = np.concatenate(length)[order]
+
+    @property
+    def grid(self) -> MissionGrid:
+        grid = self._grid()
+        assert grid is not None, "a move graph outlived its grid"
+        return grid
 
     def allowed_edges(self, hard: np.ndarray, soft: np.ndarray, start: Cell) -> np.ndarray:
         """Mask of the edges a vehicle may use (``start`` itself is always free)."""

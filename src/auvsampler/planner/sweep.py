@@ -75,7 +75,7 @@ class SweepPlanner:
         self.grid = grid
         self.objective = objective
         self.region = np.ones(grid.shape, bool) if region is None else region
-        self.graph = MoveGraph(grid)
+        self.graph = MoveGraph.of(grid)
         self.astar = AStar()
         self.steps_c = steps_c
         self.prior_c = prior_c

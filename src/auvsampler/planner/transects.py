@@ -85,7 +85,7 @@ class TransectPlanner:
         self.grid = grid
         self.objective = objective
         self.region = np.ones(grid.shape, bool) if region is None else region
-        self.graph = MoveGraph(grid)
+        self.graph = MoveGraph.of(grid)
         self.astar = AStar()
         self.axis = config.transect_axis
         self.segments = line_segments(grid, self.region, self.axis)
