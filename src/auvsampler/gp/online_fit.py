@@ -120,12 +120,19 @@ class PenalisedLikelihood:
         self.centre = centre.as_vector()
         self.prior_sd = np.array(PRIOR_SD if depths_m is None else (*PRIOR_SD, VERTICAL_PRIOR_SD))
         self.design = np.ones((len(self.resid), 1))
+        self._norm_of = (0.0, 1.0)  # (beta, the amplitude's norm at beta)
 
     def amplitude(self, beta: float) -> np.ndarray:
         if beta == 0.0:
             return np.ones_like(self.z)
-        norm = math.sqrt(float(np.mean(np.exp(2.0 * beta * self.z_norm))))
-        return np.exp(beta * self.z) / norm
+        return np.exp(beta * self.z) / self._norm(beta)
+
+    def _norm(self, beta: float) -> float:
+        """The amplitude's norm over every sea cell, kept for the last ``beta`` (an optimiser's
+        differences in the other parameters keep it)."""
+        if self._norm_of[0] != beta:
+            self._norm_of = (beta, math.sqrt(float(np.mean(np.exp(2.0 * beta * self.z_norm)))))
+        return self._norm_of[1]
 
     def _solve(self, x: np.ndarray) -> tuple[float, np.ndarray] | None:
         """``(restricted log-likelihood, GLS trend)`` at ``x``; None where singular."""
