@@ -43,6 +43,9 @@ BAND_ROWS = 512
 #: with few observations a product with them is cheaper than a convolution.
 ROW_BUDGET_BYTES = 128 * 2**20
 
+#: Rows of ``coef K_O,:`` made at once (rounded to whole chunks of the convolution).
+EXPLAINED_ROWS = 32
+
 #: One row's convolution costs about as many multiply-adds as its product with this many rows
 #: of ``V`` (measured on a 6 x 50 x 50 volume).
 CONVOLUTION_COST_ROWS = 1200
@@ -141,8 +144,13 @@ class VolumeBackend:
         return np.bincount(at.ravel(), weights=coef.ravel(), minlength=k * n).reshape(k, n)
 
     def _minus_explained(self, rows: np.ndarray, coef: np.ndarray) -> np.ndarray:
-        """``rows - coef K_O,:`` in place."""
-        rows -= self._conv.apply(self._on_observed(coef))
+        """``rows - coef K_O,:`` in place, about ``EXPLAINED_ROWS`` rows at a time (whole chunks
+        of the convolution, so the same chunks and values as all at once): the coefficients
+        on the state and their convolution are ``(k, n)`` temporaries."""
+        chunk = self._conv.chunk_rows
+        step = max(1, EXPLAINED_ROWS // chunk) * chunk
+        for lo in range(0, rows.shape[0], step):
+            rows[lo : lo + step] -= self._conv.apply(self._on_observed(coef[lo : lo + step]))
         return rows
 
     def _v_columns(self, idx: np.ndarray, k_jo: np.ndarray) -> np.ndarray:
