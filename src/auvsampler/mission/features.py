@@ -19,6 +19,7 @@ Besides the map's MAE, three numbers judge whether the features came out right:
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -77,16 +78,26 @@ def front_mask(field_c: np.ndarray, sea: np.ndarray, cell_size_m: float,
     return mask.reshape(np.shape(sea))
 
 
-def _mean_distance_m(frm: np.ndarray, to: np.ndarray, cell_size_m: float) -> tuple[float, int]:
-    """Sum of the distances (m) from each cell of ``frm`` to the nearest cell of ``to``, within
-    each layer, and the number of cells summed (layers where ``to`` is empty are left out)."""
+def _distances_to_m(to: np.ndarray, cell_size_m: float) -> list[np.ndarray | None]:
+    """Per layer, the distance (m) from every cell to the nearest cell of ``to`` (None where
+    ``to`` has no cell)."""
     from scipy import ndimage  # here: the actor's start-up does without it
 
+    return [ndimage.distance_transform_edt(~t) * cell_size_m if t.any() else None
+            for t in _volume(to)]
+
+
+def _mean_distance_m(frm: np.ndarray, to: np.ndarray, cell_size_m: float,
+                     distances_m: list[np.ndarray | None] | None = None) -> tuple[float, int]:
+    """Sum of the distances (m) from each cell of ``frm`` to the nearest cell of ``to``, within
+    each layer, and the number of cells summed (layers where ``to`` is empty are left out);
+    ``distances_m``: :func:`_distances_to_m` of ``to``, when made before."""
+    if distances_m is None:
+        distances_m = _distances_to_m(to, cell_size_m)
     total, count = 0.0, 0
-    for f, t in zip(_volume(frm), _volume(to), strict=True):
-        if not f.any() or not t.any():
+    for f, dist in zip(_volume(frm), distances_m, strict=True):
+        if not f.any() or dist is None:
             continue
-        dist = ndimage.distance_transform_edt(~t) * cell_size_m
         total += float(dist[f].sum())
         count += int(f.sum())
     return total, count
@@ -129,6 +140,11 @@ class TruthFeatures:
         return cls(truth, sea, float(cell_size_m), front, float(front_fraction), threshold,
                    excursion_side == "above")
 
+    @functools.cached_property
+    def _distances_to_front_m(self) -> list[np.ndarray | None]:
+        """Per layer, every cell's distance (m) to the truth's front, made once."""
+        return _distances_to_m(self.front, self.cell_size_m)
+
     def in_set(self, field_c: np.ndarray) -> np.ndarray:
         """Cells of a map inside the excursion set."""
         with np.errstate(invalid="ignore"):
@@ -150,7 +166,8 @@ class TruthFeatures:
             return math.nan
         mapped = front_mask(pred, sea, self.cell_size_m, self.front_fraction)
         a, na = _mean_distance_m(self.front, mapped, self.cell_size_m)
-        b, nb = _mean_distance_m(mapped, self.front, self.cell_size_m)
+        b, nb = _mean_distance_m(mapped, self.front, self.cell_size_m,
+                                 self._distances_to_front_m)
         return (a + b) / (na + nb) if na + nb else math.nan
 
     def excursion_error(self, pred_c: np.ndarray) -> float:
