@@ -193,3 +193,19 @@ def test_samples_aggregated_a_run_at_a_time_are_those_aggregated_one_by_one() ->
     got += many.close()
     assert len(want) > 100
     assert got == want
+
+
+@pytest.mark.parametrize("volume", [False, True])
+def test_covariance_rows_of_another_kernel_on_the_same_cells_are_that_kernel_s(volume: bool):
+    grid = _grids()[int(volume)]
+    vertical = None
+    if volume:
+        d = np.asarray(grid.depths_m)
+        vertical = np.exp(-np.abs(np.subtract.outer(d, d)) / 6.0)
+    cells = OceanCells(grid, vertical=vertical)
+    rows = np.arange(0, cells.n, 7)
+    first, second = make_kernel("matern32", 0.3, 1700.0), make_kernel("matern32", 0.3, 900.0)
+    cells.kernel_rows(first, rows)  # its offset table is kept...
+    again = cells.kernel_rows(second, rows)  # ...and replaced for another kernel
+    assert np.array_equal(again, OceanCells(grid, vertical=vertical).kernel_rows(second, rows))
+    assert not np.array_equal(again, cells.kernel_rows(first, rows))
