@@ -193,3 +193,104 @@ def test_samples_aggregated_a_run_at_a_time_are_those_aggregated_one_by_one() ->
     got += many.close()
     assert len(want) > 100
     assert got == want
+
+
+class _CountingField:
+    """A field whose every read differs (its values carry the read's number): which values a
+    sensor answered from what it kept, and which it read again, shows in them."""
+
+    def __init__(self) -> None:
+        self.reads = 0
+
+    def sample(self, variables, lat_deg, lon_deg, depth_m, time_posix_s):
+        from oceanserver.field import FieldSample
+
+        self.reads += 1
+        lat = np.asarray(lat_deg, float)
+        values = lat * 10.0 + np.asarray(lon_deg, float) + np.asarray(time_posix_s) * 1e-3 + \
+            np.broadcast_to(np.asarray(depth_m, float), lat.shape) * 1e-2 + 1000.0 * self.reads
+        return FieldSample({"temperature": values}, np.full(lat.shape, None, object),
+                           np.zeros(lat.shape, bool))
+
+
+class _KeptByPoint:
+    """The sensor's rule as one dictionary by point: a leg told ahead replaces what was kept
+    of its points, a point asked for is taken, a batch with any point not kept is read anew."""
+
+    def __init__(self, field: _CountingField) -> None:
+        self.field, self.kept = field, {}
+
+    def _keys(self, t, lat, lon, depth):
+        d = np.broadcast_to(np.asarray(depth, float), np.shape(t))
+        return list(zip(*(np.round(np.asarray(x, float) * s).astype(np.int64).tolist()
+                          for x, s in ((t, 1e3), (lat, 1e6), (lon, 1e6), (d, 1e3))),
+                        strict=True))
+
+    def _read(self, t, lat, lon, depth):
+        return np.asarray(self.field.sample(["temperature"], lat, lon, depth, t)
+                          .values["temperature"], float)
+
+    def prefetch(self, t, lat, lon, depth):
+        self.kept.update(zip(self._keys(t, lat, lon, depth), self._read(t, lat, lon, depth)
+                             .tolist(), strict=True))
+
+    def request(self, t, lat, lon, depth, answer):
+        found = [self.kept.pop(k, None) for k in self._keys(t, lat, lon, depth)]
+        answer(t, lat, lon, depth, self._read(t, lat, lon, depth) if None in found
+               else np.array(found, float))
+
+
+def _leg(t0_s: float, n: int, dt_s: float = 1.0, lat0: float = 63.4, depth: float = 0.5):
+    t = t0_s + dt_s * np.arange(n)
+    return t, lat0 + 1e-5 * (t - t0_s), 10.3 + 2e-5 * (t - t0_s), np.full(n, depth)
+
+
+def _sub(points, sl):
+    return tuple(np.asarray(p)[sl] for p in points)
+
+
+def test_the_sensor_answers_a_leg_kept_as_arrays_as_one_kept_by_point() -> None:
+    from auvsampler.vehicles.kinematic import FieldSensor
+
+    leg1, leg2 = _leg(0.0, 50), _leg(30.0, 40, lat0=63.41)
+    shared = _leg(60.0, 10)  # a third leg passing through leg 2's last points, alike
+    leg3 = tuple(np.concatenate([a, b]) for a, b in zip(_sub(leg2, slice(30, 40)),
+                                                        _leg(70.0, 20), strict=True))
+    fine = _leg(200.0, 30, dt_s=2e-4)  # times a millisecond apart or less: kept by point
+    steps = [
+        ("prefetch", leg1), ("request", _sub(leg1, slice(0, 10))),
+        ("request", _sub(leg1, slice(10, 20))),
+        ("request", _sub(leg1, slice(15, 25))),         # some taken already: read anew
+        ("prefetch", leg2),                             # leg 1's rest is kept by point
+        ("request", _sub(leg1, slice(25, 30))),         # from the earlier leg
+        ("request", _sub(leg2, slice(0, 12))),
+        ("request", tuple(np.concatenate([a, b]) for a, b in zip(
+            _sub(leg1, slice(30, 32)), _sub(leg2, slice(12, 14)), strict=True))),
+        ("request", tuple(np.concatenate([a, a]) for a in _sub(leg2, slice(14, 15)))),
+        ("request", _sub(leg2, slice(30, 32))),
+        ("prefetch", leg3),                             # replaces leg 2's rest of its points
+        ("request", _sub(leg2, slice(30, 31))),         # taken from leg 3 already: read anew
+        ("request", _sub(leg2, slice(32, 36))),         # leg 3's, not leg 2's
+        ("request", _sub(leg3, slice(6, 30))),
+        ("prefetch", fine), ("request", _sub(fine, slice(0, 10))),
+        ("request", _sub(leg2, slice(36, 40))),
+        ("request", shared),
+        ("request", _sub(fine, slice(10, 30))), ("request", _sub(fine, slice(10, 12))),
+        ("request", tuple(np.asarray(p)[:0] for p in leg1)),
+    ]
+    got_field, want_field = _CountingField(), _CountingField()
+    sensor = FieldSensor(got_field, lambda t: np.asarray(t, float))
+    reference = _KeptByPoint(want_field)
+    for k, (kind, points) in enumerate(steps):
+        if kind == "prefetch":
+            sensor.prefetch(*points)
+            reference.prefetch(*points)
+            continue
+        got: list[np.ndarray] = []
+        want: list[np.ndarray] = []
+        sensor.request(*points, lambda *a, out=got: out.append(a[-1]))
+        reference.request(*points, lambda *a, out=want: out.append(a[-1]))
+        assert got[0].dtype == want[0].dtype
+        assert np.array_equal(got[0], want[0]), f"step {k}"
+        assert got_field.reads == want_field.reads, f"step {k}"
+    assert want_field.reads > 8  # the steps read anew, and answered from what was kept

@@ -247,7 +247,9 @@ class FieldSensor:
 
     Values of points told ahead (:meth:`prefetch`, a vehicle's next leg) are read in one call
     and kept per point (millisecond of mission time, microdegree of position, millimetre of
-    depth) until asked for.
+    depth) until asked for: a point asked for is answered from them once. The latest leg told
+    is kept as arrays (:class:`_Leg`, the usual lookup, a batch at a time); what is left of
+    earlier ones in a dictionary by point, which a later leg's points replace.
     """
 
     def __init__(self, field: OceanField, time_of: Callable[[np.ndarray], np.ndarray]) -> None:
@@ -255,6 +257,8 @@ class FieldSensor:
         self.time_of = time_of
         self.time_clamped = False
         self._ahead: dict[tuple[int, int, int, int], float] = {}
+        self._leg: _Leg | None = None
+        """The latest leg told ahead, its points not in ``_ahead`` (None: none kept)."""
 
     def _read(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
               depth_m: np.ndarray) -> np.ndarray:
@@ -267,29 +271,102 @@ class FieldSensor:
             self.time_clamped = True
         return np.asarray(sample.values["temperature"], float)
 
+    def _keep_leg_in_dict(self) -> None:
+        """Move what is left of the kept leg into the dictionary."""
+        leg, self._leg = self._leg, None
+        if leg is not None and leg.left.any():
+            self._ahead.update(zip(leg.keys_at(leg.left), leg.values[leg.left].tolist(),
+                                   strict=True))
+
     def prefetch(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
                  depth_m: np.ndarray) -> None:
         values = self._read(times_s, lat_deg, lon_deg, depth_m)
-        self._ahead.update(zip(_keys(times_s, lat_deg, lon_deg, depth_m), values.tolist(),
-                               strict=True))
+        self._keep_leg_in_dict()
+        key_arrays = _key_arrays(times_s, lat_deg, lon_deg, depth_m)
+        if not bool(np.all(np.diff(key_arrays[0]) > 0)):  # times a millisecond apart or less
+            self._ahead.update(zip(_keys(times_s, lat_deg, lon_deg, depth_m), values.tolist(),
+                                   strict=True))
+            return
+        leg = _Leg(key_arrays, values)
+        if self._ahead:  # these points replace what an earlier leg held of them
+            for k in leg.keys_at(leg.left):
+                self._ahead.pop(k, None)
+        self._leg = leg
 
     def request(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
                 depth_m: np.ndarray, answer: Callable[..., None]) -> None:
-        found = [self._ahead.pop(k, None) for k in _keys(times_s, lat_deg, lon_deg, depth_m)]
-        if any(v is None for v in found):
-            values = self._read(times_s, lat_deg, lon_deg, depth_m)
-        else:
-            values = np.array(found, float)
+        leg = self._leg
+        values = None if leg is None else leg.take(_key_arrays(times_s, lat_deg, lon_deg,
+                                                               depth_m))
+        if values is None:
+            found = [self._take(k) for k in _keys(times_s, lat_deg, lon_deg, depth_m)]
+            if any(v is None for v in found):
+                values = self._read(times_s, lat_deg, lon_deg, depth_m)
+            else:
+                values = np.array(found, float)
         answer(times_s, lat_deg, lon_deg, depth_m, values)
+
+    def _take(self, key: tuple[int, int, int, int]) -> float | None:
+        """The value kept for one point, taken (None: none is)."""
+        leg = self._leg
+        if leg is not None:
+            k = leg.index_of(key)
+            if k is not None:
+                leg.left[k] = False
+                return float(leg.values[k])
+        return self._ahead.pop(key, None)
+
+
+class _Leg:
+    """The points of one leg told ahead (keys as :func:`_keys` makes them, as four integer
+    arrays, times strictly increasing) with their values, and which are not yet taken."""
+
+    def __init__(self, key_arrays: tuple[np.ndarray, ...], values: np.ndarray) -> None:
+        self.key_arrays = key_arrays
+        self.values = values
+        self.left = np.ones(values.shape, bool)
+
+    def keys_at(self, mask: np.ndarray) -> list[tuple[int, int, int, int]]:
+        return list(zip(*(a[mask].tolist() for a in self.key_arrays), strict=True))
+
+    def index_of(self, key: tuple[int, int, int, int]) -> int | None:
+        """Where a point not yet taken is held (None: it is not)."""
+        times = self.key_arrays[0]
+        k = int(np.searchsorted(times, key[0]))
+        if k < times.size and self.left[k] and all(
+                int(a[k]) == key[j] for j, a in enumerate(self.key_arrays)):
+            return k
+        return None
+
+    def take(self, key_arrays: tuple[np.ndarray, ...]) -> np.ndarray | None:
+        """The values of these points (in time order) when every one is held here and not yet
+        taken, taking them; None otherwise (nothing is taken)."""
+        times = self.key_arrays[0]
+        wanted = key_arrays[0]
+        idx = np.searchsorted(times, wanted)
+        if not wanted.size or idx[-1] >= times.size or not bool(np.all(np.diff(idx) > 0)):
+            return None
+        if not (self.left[idx].all() and all(bool(np.array_equal(a[idx], b))
+                                             for a, b in zip(self.key_arrays, key_arrays,
+                                                             strict=True))):
+            return None
+        self.left[idx] = False
+        return self.values[idx]
+
+
+def _key_arrays(times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
+                depth_m: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The points' keys (ms, microdegrees, microdegrees, mm) as four integer arrays."""
+    def ints(x: np.ndarray, scale: float) -> np.ndarray:
+        return np.round(np.asarray(x, float) * scale).astype(np.int64)
+    depth = np.broadcast_to(np.asarray(depth_m, float), np.shape(times_s))
+    return ints(times_s, 1e3), ints(lat_deg, 1e6), ints(lon_deg, 1e6), ints(depth, 1e3)
 
 
 def _keys(times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray, depth_m: np.ndarray
           ) -> list[tuple[int, int, int, int]]:
-    def ints(x: np.ndarray, scale: float) -> list[int]:
-        return np.round(np.asarray(x, float) * scale).astype(np.int64).tolist()
-    depth = np.broadcast_to(np.asarray(depth_m, float), np.shape(times_s))
-    return list(zip(ints(times_s, 1e3), ints(lat_deg, 1e6), ints(lon_deg, 1e6),
-                    ints(depth, 1e3), strict=True))
+    return list(zip(*(a.tolist() for a in _key_arrays(times_s, lat_deg, lon_deg, depth_m)),
+                    strict=True))
 
 
 class InProcessCarrier:
