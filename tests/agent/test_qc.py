@@ -203,3 +203,36 @@ def test_the_faults_table_is_checked():
         mission_from_dict({**base, "sensor": {"faults": {"spike_rate": 2}}})
     with pytest.raises(ConfigError, match="sensor.faults.stuck"):
         mission_from_dict({**base, "sensor": {"faults": {"stuck": 5}}})
+
+
+def test_a_batch_that_passes_at_once_is_flagged_as_sample_by_sample(monkeypatch):
+    # a walk whose steps land on each test's threshold and just past it (rate 0.25 C/s at
+    # 1 s, spike 0.5 and 1 C, flat 1e-6 C), out of the expected span (6-9 C) and back, with
+    # missing values, a stuck stretch and times 1-3 s apart (some equal), in short batches
+    rng = np.random.default_rng(5)
+    n = 6000
+    sizes = [0.125, 0.25, 0.27, 0.5, 0.55, 1.25]
+    steps = rng.choice(sizes + [-x for x in sizes] + [0.0, FLAT_TOLERANCE_C], n,
+                       p=[0.25, 0.07, 0.04, 0.04, 0.03, 0.01] * 2 + [0.06, 0.06])
+    v = 7.5 + np.cumsum(steps)
+    v = 5.5 + (v - 5.5) % 4.0  # 5.5-9.5 C
+    v[rng.random(n) < 0.005] = np.nan
+    v[3000:3080] = v[3000]  # a stuck stretch
+    t = np.cumsum(rng.choice([0.0, 1.0, 2.0, 3.0], n, p=[0.01, 0.75, 0.16, 0.08]))
+    batches = np.cumsum(rng.integers(1, 7, n))
+    batches = batches[batches < n]
+
+    def run(qc: SampleQC) -> tuple[np.ndarray, dict[int, int]]:
+        return np.concatenate([qc.flags(tc, vc) for tc, vc in zip(
+            np.split(t, batches), np.split(v, batches), strict=True)]), dict(qc.counts)
+
+    at_once = SampleQC(RANGE)
+    got, got_counts = run(at_once)
+    one_by_one = SampleQC(RANGE)
+    monkeypatch.setattr(one_by_one, "_all_pass", lambda times, values: False)
+    want, want_counts = run(one_by_one)
+    assert np.array_equal(got, want)
+    assert got_counts == want_counts
+    assert (at_once._previous, at_once._reference, list(at_once._recent)) == (
+        one_by_one._previous, one_by_one._reference, list(one_by_one._recent))
+    assert {PASS, SUSPECT, FAIL, MISSING} <= set(got.tolist())
