@@ -271,7 +271,10 @@ def test_the_sensor_answers_a_leg_kept_as_arrays_as_one_kept_by_point() -> None:
         ("prefetch", leg3),                             # replaces leg 2's rest of its points
         ("request", _sub(leg2, slice(30, 31))),         # taken from leg 3 already: read anew
         ("request", _sub(leg2, slice(32, 36))),         # leg 3's, not leg 2's
-        ("request", _sub(leg3, slice(6, 30))),
+        ("request", _sub(leg3, slice(6, 20))),
+        ("request", tuple(np.asarray(a) * (1.0 + 1e-15) for a in _sub(leg3, slice(20, 25)))),
+        ("request", tuple(np.asarray(a) * (1.0 + 1e-15) for a in _sub(leg3, slice(20, 22)))),
+        ("request", _sub(leg3, slice(25, 30))),
         ("prefetch", fine), ("request", _sub(fine, slice(0, 10))),
         ("request", _sub(leg2, slice(36, 40))),
         ("request", shared),

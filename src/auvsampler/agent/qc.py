@@ -83,15 +83,15 @@ class SampleQC:
               ) -> np.ndarray:
         """The flag of each sample (``uint8``); the tests' memory moves on past them. With
         the samples' positions a vehicle at rest is told from a stuck sensor."""
-        times_a = np.asarray(times_s, float)
-        values_a = np.asarray(values_c, float)
-        at_rest = [False] * values_a.size if lat_deg is None or lon_deg is None else \
+        times = np.asarray(times_s, float).tolist()
+        values = np.asarray(values_c, float).tolist()
+        at_rest = [False] * len(values) if lat_deg is None or lon_deg is None else \
             self._at_rest(np.asarray(lat_deg, float), np.asarray(lon_deg, float))
-        if not any(at_rest) and self._all_pass(times_a, values_a):
-            self.counts[PASS] += values_a.size
-            return np.full(values_a.size, PASS, np.uint8)
-        out = np.empty(values_a.size, np.uint8)
-        for k, (t, v) in enumerate(zip(times_a.tolist(), values_a.tolist(), strict=True)):
+        if not any(at_rest) and self._all_pass(times, values):
+            self.counts[PASS] += len(values)
+            return np.full(len(values), PASS, np.uint8)
+        out = np.empty(len(values), np.uint8)
+        for k, (t, v) in enumerate(zip(times, values, strict=True)):
             out[k] = self._flag(t, v, at_rest[k])
             self.counts[int(out[k])] += 1
         return out
@@ -121,28 +121,24 @@ class SampleQC:
                 counts[int(flag)] += int(n)
         self.counts = counts
 
-    def _all_pass(self, times: np.ndarray, values: np.ndarray) -> bool:
-        """Whether every sample passes every test, judged at once (the usual case): each
-        sample's tests against the one before it, as :meth:`_flag` judges them one by one;
-        when so, the tests' memory is moved past them as :meth:`_flag` would."""
-        if not values.size or self._previous is None or self._candidates or \
+    def _all_pass(self, times: list[float], values: list[float]) -> bool:
+        """Whether every sample passes every test, judged in one pass (the usual case); when
+        so, the tests' memory is moved past them as :meth:`_flag` would."""
+        if not values or self._previous is None or self._candidates or \
                 self._reference != self._previous[1]:
             return False
         p = self.plausible
         low = p.forecast_low_c - p.expected_margin_c
         high = p.forecast_high_c + p.expected_margin_c
         t0, v0 = self._previous
-        before_t = np.concatenate(([t0], times[:-1]))
-        before_v = np.concatenate(([v0], values[:-1]))
-        dv = np.abs(values - before_v)  # NaN fails every comparison below
-        dt = times - before_t
-        if not bool(np.all((low <= values) & (values <= high) & (dv >= FLAT_TOLERANCE_C)
-                           & (dv <= SPIKE_SUSPECT_C) & (times > before_t)
-                           & (dv <= RATE_SUSPECT_C_PER_S * dt))):
-            return False
-        last_t, last_v = float(times[-1]), float(values[-1])
-        self._reference = last_v
-        self._previous = (last_t, last_v)
+        for t, v in zip(times, values, strict=True):
+            dv = abs(v - v0)    # NaN fails every comparison below
+            if not (low <= v <= high and FLAT_TOLERANCE_C <= dv <= SPIKE_SUSPECT_C
+                    and t > t0 and dv <= RATE_SUSPECT_C_PER_S * (t - t0)):
+                return False
+            t0, v0 = t, v
+        self._reference = v0
+        self._previous = (t0, v0)
         self._recent.clear()
         self._recent.append(self._previous)
         return True

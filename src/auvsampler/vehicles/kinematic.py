@@ -287,7 +287,7 @@ class FieldSensor:
             self._ahead.update(zip(_keys(times_s, lat_deg, lon_deg, depth_m), values.tolist(),
                                    strict=True))
             return
-        leg = _Leg(key_arrays, values)
+        leg = _Leg((times_s, lat_deg, lon_deg, depth_m), key_arrays, values)
         if self._ahead:  # these points replace what an earlier leg held of them
             for k in leg.keys_at(leg.left):
                 self._ahead.pop(k, None)
@@ -296,8 +296,11 @@ class FieldSensor:
     def request(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
                 depth_m: np.ndarray, answer: Callable[..., None]) -> None:
         leg = self._leg
-        values = None if leg is None else leg.take(_key_arrays(times_s, lat_deg, lon_deg,
-                                                               depth_m))
+        values = None
+        if leg is not None:
+            values = leg.take((times_s, lat_deg, lon_deg, depth_m))  # the points themselves
+            if values is None:
+                values = leg.take(_key_arrays(times_s, lat_deg, lon_deg, depth_m), keys=True)
         if values is None:
             found = [self._take(k) for k in _keys(times_s, lat_deg, lon_deg, depth_m)]
             if any(v is None for v in found):
@@ -318,10 +321,14 @@ class FieldSensor:
 
 
 class _Leg:
-    """The points of one leg told ahead (keys as :func:`_keys` makes them, as four integer
-    arrays, times strictly increasing) with their values, and which are not yet taken."""
+    """The points of one leg told ahead, as given and as keys (:func:`_key_arrays`, times
+    strictly increasing), with their values, and which are not yet taken."""
 
-    def __init__(self, key_arrays: tuple[np.ndarray, ...], values: np.ndarray) -> None:
+    def __init__(self, points: tuple[np.ndarray, ...], key_arrays: tuple[np.ndarray, ...],
+                 values: np.ndarray) -> None:
+        times = np.asarray(points[0], float)
+        self.points = (times, *(np.broadcast_to(np.asarray(p, float), times.shape)
+                                for p in points[1:]))
         self.key_arrays = key_arrays
         self.values = values
         self.left = np.ones(values.shape, bool)
@@ -338,17 +345,19 @@ class _Leg:
             return k
         return None
 
-    def take(self, key_arrays: tuple[np.ndarray, ...]) -> np.ndarray | None:
-        """The values of these points (in time order) when every one is held here and not yet
-        taken, taking them; None otherwise (nothing is taken)."""
-        times = self.key_arrays[0]
-        wanted = key_arrays[0]
-        idx = np.searchsorted(times, wanted)
-        if not wanted.size or idx[-1] >= times.size or not bool(np.all(np.diff(idx) > 0)):
+    def take(self, wanted: tuple[np.ndarray, ...], keys: bool = False) -> np.ndarray | None:
+        """The values of these points (times, lat, lon, depth; ``keys``: their keys) when
+        every one is held here and not yet taken, taking them; None otherwise (nothing is
+        taken). Points equal to those told are held under their keys, so the points
+        themselves are looked up first (the usual case, without making their keys)."""
+        held = self.key_arrays if keys else self.points
+        times = held[0]
+        wanted_times = np.asarray(wanted[0], float) if not keys else wanted[0]
+        idx = np.searchsorted(times, wanted_times)
+        if not idx.size or idx[-1] >= times.size or not bool(np.all(np.diff(idx) > 0)):
             return None
         if not (self.left[idx].all() and all(bool(np.array_equal(a[idx], b))
-                                             for a, b in zip(self.key_arrays, key_arrays,
-                                                             strict=True))):
+                                             for a, b in zip(held, wanted, strict=True))):
             return None
         self.left[idx] = False
         return self.values[idx]
