@@ -280,6 +280,11 @@ def test_the_sensor_answers_a_leg_kept_as_arrays_as_one_kept_by_point() -> None:
         ("request", shared),
         ("request", _sub(fine, slice(10, 30))), ("request", _sub(fine, slice(10, 12))),
         ("request", tuple(np.asarray(p)[:0] for p in leg1)),
+        ("request", _sub(leg2, slice(31, 32))),         # left of leg 3, kept by point since
+        ("prefetch", _sub(leg1, slice(40, 50))),        # leg 1's rest told again
+        ("request", _sub(leg1, slice(40, 45))),
+        ("request", _sub(leg1, slice(40, 42))),         # taken already: read anew
+        ("request", _sub(leg1, slice(45, 50))),
     ]
     got_field, want_field = _CountingField(), _CountingField()
     sensor = FieldSensor(got_field, lambda t: np.asarray(t, float))
@@ -297,3 +302,42 @@ def test_the_sensor_answers_a_leg_kept_as_arrays_as_one_kept_by_point() -> None:
         assert np.array_equal(got[0], want[0]), f"step {k}"
         assert got_field.reads == want_field.reads, f"step {k}"
     assert want_field.reads > 8  # the steps read anew, and answered from what was kept
+
+
+def test_the_sensor_answers_a_fleet_s_legs_as_one_kept_by_point() -> None:
+    # vehicles telling their legs in turn (more of them than legs are kept as arrays), asking
+    # a batch at a time, some batches left unasked, some legs passing through others' points
+    from auvsampler.vehicles.kinematic import FieldSensor
+
+    rng = np.random.default_rng(2)
+    got_field, want_field = _CountingField(), _CountingField()
+    sensor = FieldSensor(got_field, lambda t: np.asarray(t, float))
+    reference = _KeptByPoint(want_field)
+    told: list[tuple[np.ndarray, ...]] = []
+    where = {v: [None, 0] for v in range(FieldSensor.KEPT_LEGS + 3)}
+    for step in range(600):
+        v = int(rng.integers(0, len(where)))
+        leg, at = where[v]
+        if leg is None or at >= len(leg[0]) or rng.random() < 0.05:
+            leg = _leg(1000.0 * v + 10.0 * step, int(rng.integers(5, 60)), lat0=63.0 + v)
+            if told and rng.random() < 0.3:  # through points told before
+                other = told[int(rng.integers(0, len(told)))]
+                leg = tuple(np.concatenate([a, b[: len(b) // 2]]) for a, b in zip(
+                    leg, other, strict=True))
+                order = np.argsort(leg[0], kind="stable")
+                leg = tuple(a[order] for a in leg)
+            told.append(leg)
+            where[v] = [leg, 0]
+            sensor.prefetch(*leg)
+            reference.prefetch(*leg)
+            continue
+        n = int(rng.integers(1, 12))
+        points = _sub(leg, slice(at, at + n))
+        where[v][1] = at + n + int(rng.random() < 0.1)  # now and then a point left unasked
+        got: list[np.ndarray] = []
+        want: list[np.ndarray] = []
+        sensor.request(*points, lambda *a, out=got: out.append(a[-1]))
+        reference.request(*points, lambda *a, out=want: out.append(a[-1]))
+        assert np.array_equal(got[0], want[0]), f"step {step}"
+        assert got_field.reads == want_field.reads, f"step {step}"
+    assert want_field.reads > 100

@@ -247,18 +247,23 @@ class FieldSensor:
 
     Values of points told ahead (:meth:`prefetch`, a vehicle's next leg) are read in one call
     and kept per point (millisecond of mission time, microdegree of position, millimetre of
-    depth) until asked for: a point asked for is answered from them once. The latest leg told
-    is kept as arrays (:class:`_Leg`, the usual lookup, a batch at a time); what is left of
-    earlier ones in a dictionary by point, which a later leg's points replace.
+    depth) until asked for: a point asked for is answered from them once, a point told again
+    replaces what was kept of it. The last legs told are kept as arrays (:class:`_Leg`: a
+    vehicle asks for its leg's points a batch at a time), what is left of older ones in a
+    dictionary by point.
     """
+
+    KEPT_LEGS = 8
+    """Legs kept as arrays (a fleet's vehicles' current legs)."""
 
     def __init__(self, field: OceanField, time_of: Callable[[np.ndarray], np.ndarray]) -> None:
         self.field = field
         self.time_of = time_of
         self.time_clamped = False
         self._ahead: dict[tuple[int, int, int, int], float] = {}
-        self._leg: _Leg | None = None
-        """The latest leg told ahead, its points not in ``_ahead`` (None: none kept)."""
+        self._legs: list[_Leg] = []
+        """The last legs told ahead, oldest first: each point kept is in one of them or in
+        ``_ahead``, never in two places."""
 
     def _read(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
               depth_m: np.ndarray) -> np.ndarray:
@@ -271,36 +276,49 @@ class FieldSensor:
             self.time_clamped = True
         return np.asarray(sample.values["temperature"], float)
 
-    def _keep_leg_in_dict(self) -> None:
-        """Move what is left of the kept leg into the dictionary."""
-        leg, self._leg = self._leg, None
-        if leg is not None and leg.left.any():
+    def _keep_in_dict(self, leg: _Leg) -> None:
+        """Move what is left of a kept leg into the dictionary."""
+        if leg.left.any():
             self._ahead.update(zip(leg.keys_at(leg.left), leg.values[leg.left].tolist(),
                                    strict=True))
 
     def prefetch(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
                  depth_m: np.ndarray) -> None:
         values = self._read(times_s, lat_deg, lon_deg, depth_m)
-        self._keep_leg_in_dict()
         key_arrays = _key_arrays(times_s, lat_deg, lon_deg, depth_m)
         if not bool(np.all(np.diff(key_arrays[0]) > 0)):  # times a millisecond apart or less
+            for old in self._legs:
+                self._keep_in_dict(old)
+            self._legs = []
             self._ahead.update(zip(_keys(times_s, lat_deg, lon_deg, depth_m), values.tolist(),
                                    strict=True))
             return
         leg = _Leg((times_s, lat_deg, lon_deg, depth_m), key_arrays, values)
-        if self._ahead:  # these points replace what an earlier leg held of them
+        kept = []
+        for old in self._legs:  # these points replace what the kept legs held of them
+            old.forget(key_arrays)
+            if old.left.any():
+                kept.append(old)
+        while len(kept) >= self.KEPT_LEGS:
+            self._keep_in_dict(kept.pop(0))
+        if self._ahead:  # and what the dictionary held of them
             for k in leg.keys_at(leg.left):
                 self._ahead.pop(k, None)
-        self._leg = leg
+        self._legs = [*kept, leg]
 
     def request(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
                 depth_m: np.ndarray, answer: Callable[..., None]) -> None:
-        leg = self._leg
         values = None
-        if leg is not None:
+        for leg in reversed(self._legs):
             values = leg.take((times_s, lat_deg, lon_deg, depth_m))  # the points themselves
-            if values is None:
-                values = leg.take(_key_arrays(times_s, lat_deg, lon_deg, depth_m), keys=True)
+            if values is not None:
+                break
+        if values is None and self._legs:
+            keys = _key_arrays(times_s, lat_deg, lon_deg, depth_m)
+            for leg in reversed(self._legs):
+                values = leg.take(keys, keys=True)
+                if values is not None:
+                    break
         if values is None:
             found = [self._take(k) for k in _keys(times_s, lat_deg, lon_deg, depth_m)]
             if any(v is None for v in found):
@@ -311,8 +329,7 @@ class FieldSensor:
 
     def _take(self, key: tuple[int, int, int, int]) -> float | None:
         """The value kept for one point, taken (None: none is)."""
-        leg = self._leg
-        if leg is not None:
+        for leg in self._legs:
             k = leg.index_of(key)
             if k is not None:
                 leg.left[k] = False
@@ -335,6 +352,17 @@ class _Leg:
 
     def keys_at(self, mask: np.ndarray) -> list[tuple[int, int, int, int]]:
         return list(zip(*(a[mask].tolist() for a in self.key_arrays), strict=True))
+
+    def forget(self, key_arrays: tuple[np.ndarray, ...]) -> None:
+        """Points not yet taken whose keys are among these (told again) are no longer held."""
+        times = self.key_arrays[0]
+        idx = np.searchsorted(times, key_arrays[0])
+        inside = idx < times.size
+        idx, others = idx[inside], [a[inside] for a in key_arrays]
+        same = self.left[idx]
+        for a, b in zip(self.key_arrays, others, strict=True):
+            same &= a[idx] == b
+        self.left[idx[same]] = False
 
     def index_of(self, key: tuple[int, int, int, int]) -> int | None:
         """Where a point not yet taken is held (None: it is not)."""
