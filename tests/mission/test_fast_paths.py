@@ -341,3 +341,23 @@ def test_the_sensor_answers_a_fleet_s_legs_as_one_kept_by_point() -> None:
         assert np.array_equal(got[0], want[0]), f"step {step}"
         assert got_field.reads == want_field.reads, f"step {step}"
     assert want_field.reads > 100
+
+
+@pytest.mark.parametrize("layers", [1, 3])
+def test_front_position_with_the_truth_s_distances_kept_is_computed_afresh(layers: int) -> None:
+    from auvsampler.mission.features import TruthFeatures, _mean_distance_m, front_mask
+
+    rng = np.random.default_rng(layers)
+    shape = (layers, 30, 24) if layers > 1 else (30, 24)
+    x = np.linspace(0.0, 3.0, 30)[:, None] + np.linspace(0.0, 1.0, 24)[None, :]
+    truth = 7.0 + np.tanh((x - 1.5) * 4.0) + rng.normal(0.0, 0.01, shape)
+    land = rng.random(shape[-2:]) < 0.1
+    features = TruthFeatures.of_truth(truth, np.broadcast_to(land, shape), 150.0)
+    for k in range(4):  # maps of the same truth, the kept distances reused
+        pred = truth + rng.normal(0.0, 0.3 * k, shape)
+        pred[rng.random(shape) < 0.05] = np.nan
+        sea = features.sea & np.isfinite(pred)
+        mapped = front_mask(pred, sea, 150.0, features.front_fraction)
+        a, na = _mean_distance_m(features.front, mapped, 150.0)
+        b, nb = _mean_distance_m(mapped, features.front, 150.0)
+        assert features.front_position_m(pred) == (a + b) / (na + nb)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -68,19 +69,35 @@ def front_mask(field_c: np.ndarray, sea: np.ndarray, cell_size_m: float,
     return mask.reshape(np.shape(sea))
 
 
-def _mean_distance_m(frm: np.ndarray, to: np.ndarray, cell_size_m: float) -> tuple[float, int]:
+def _mean_distance_m(frm: np.ndarray, to: np.ndarray, cell_size_m: float,
+                     to_distance_m: list[np.ndarray | None] | None = None) -> tuple[float, int]:
     """Sum of the distances (m) from each cell of ``frm`` to the nearest cell of ``to``, within
-    each layer, and the number of cells summed (layers where ``to`` is empty are left out)."""
+    each layer, and the number of cells summed (layers where ``to`` is empty are left out);
+    ``to_distance_m``: :func:`_distance_to_m` of ``to``, when known."""
     from scipy import ndimage  # here: the actor's start-up does without it
 
     total, count = 0.0, 0
-    for f, t in zip(_volume(frm), _volume(to), strict=True):
-        if not f.any() or not t.any():
+    for k, (f, t) in enumerate(zip(_volume(frm), _volume(to), strict=True)):
+        if not f.any():
             continue
-        dist = ndimage.distance_transform_edt(~t) * cell_size_m
+        if to_distance_m is None:
+            dist = ndimage.distance_transform_edt(~t) * cell_size_m if t.any() else None
+        else:
+            dist = to_distance_m[k]
+        if dist is None:
+            continue
         total += float(dist[f].sum())
         count += int(f.sum())
     return total, count
+
+
+def _distance_to_m(to: np.ndarray, cell_size_m: float) -> list[np.ndarray | None]:
+    """Per layer, each cell's distance (m) to the nearest cell of ``to`` (None: a layer where
+    ``to`` is empty)."""
+    from scipy import ndimage  # here: the actor's start-up does without it
+
+    return [ndimage.distance_transform_edt(~t) * cell_size_m if t.any() else None
+            for t in _volume(to)]
 
 
 @dataclass(frozen=True)
@@ -120,6 +137,11 @@ class TruthFeatures:
         return cls(truth, sea, float(cell_size_m), front, float(front_fraction), threshold,
                    excursion_side == "above")
 
+    @cached_property
+    def _front_distance_m(self) -> list[np.ndarray | None]:
+        """Each cell's distance to the truth's front, per layer (the same for every map)."""
+        return _distance_to_m(self.front, self.cell_size_m)
+
     def in_set(self, field_c: np.ndarray) -> np.ndarray:
         """Cells of a map inside the excursion set."""
         with np.errstate(invalid="ignore"):
@@ -141,7 +163,7 @@ class TruthFeatures:
             return math.nan
         mapped = front_mask(pred, sea, self.cell_size_m, self.front_fraction)
         a, na = _mean_distance_m(self.front, mapped, self.cell_size_m)
-        b, nb = _mean_distance_m(mapped, self.front, self.cell_size_m)
+        b, nb = _mean_distance_m(mapped, self.front, self.cell_size_m, self._front_distance_m)
         return (a + b) / (na + nb) if na + nb else math.nan
 
     def excursion_error(self, pred_c: np.ndarray) -> float:
