@@ -176,3 +176,28 @@ def test_a_message_without_items_and_one_of_a_stranger():
         packets.decode(imcpy.Temperature())
     with pytest.raises(ShareFormatError):
         packets.decode(state_only._replace(base_time_s=math.inf))
+
+
+@pytest.mark.parametrize("axis", ["east", "north"])
+def test_a_state_at_the_offsets_limit_encodes_as_the_serialised_historic_data(axis):
+    """States either side of HistoricSample's +-32767 m from the base: placed, or at the base
+    without a position, alike in both codecs; depths repeated and not."""
+    from auvsampler.imc.peer_codec import _base
+
+    grid = GRIDS[0]
+    packets, historic = PacketCodec(grid, 0x4101), HistoricDataCodec(grid, 0x4101)
+    base_e, base_n = _base(grid)[2]
+    outcomes = set()
+    for k, offset in enumerate([32766.9, 32767.3, 32767.49, 32767.5, 32767.51, 32767.7]):
+        for sign in (1.0, -1.0):
+            e, n = (base_e + sign * offset, base_n) if axis == "east" else \
+                (base_e, base_n + sign * offset)
+            la, lo = grid.east_north_m_to_latlon(e, n)
+            status = PeerStatus("veh-1", T0 + 5.0 * k, float(la), float(lo),
+                                (0.5, 0.5, 12.25)[k % 3], (3, 4), {"b": 2})
+            (wire,) = historic.encode(status, [])
+            (light,) = packets.encode(status, [])
+            _assert_same_content(light, imcpy.Packet.deserialize(imcpy.Packet.serialize(wire)))
+            outcomes.add("placed" if packets.decode(light).status.lat_deg is not None
+                         else "base")
+    assert outcomes == {"placed", "base"}

@@ -171,6 +171,9 @@ class PeerExchange:
         rec = self.peers[peer]
         if rec.silent:
             return []
+        if self.relay_after_s is None and \
+                self._held[self.vehicle].top < rec.acks.get(self.vehicle, 0):
+            return []  # every own cell acknowledged, and none relayed: the usual state tick
         limit = self.max_cells if limit is None else limit
         out = list(self._due(rec, self.vehicle, now_s, limit, math.inf))
         if self.relay_after_s is not None and len(out) < limit:

@@ -103,6 +103,10 @@ class PacketCodec:
         self._layers_z_dm = tuple(_z_dm(d) for d in grid.depths_m)
         self._state_texts: dict[tuple[Any, ...], tuple[str, str]] = {}
         """State texts without and with a position, by (vehicle, destination, acks)."""
+        self._base = _base(grid)
+        """The grid's message base: fp32 radians and that point on the grid (east, north)."""
+        self._z_dm_of: dict[float, int] = {}
+        """Depths of states (dm) by depth (m): a vehicle's depth repeats."""
         self._last_base: tuple[float, float] = (math.nan, math.nan)
         """The last state message's base time and its fp32 (a vehicle's next states share
         it: it changes every 1024 s)."""
@@ -110,7 +114,7 @@ class PacketCodec:
     def encode(self, status: PeerStatus | None, cells: Sequence[SharedCell]
                ) -> list[PacketMessage]:
         grid = self.grid
-        lat_rad, lon_rad, (base_e, base_n) = _base(grid)
+        lat_rad, lon_rad, (base_e, base_n) = self._base
         if status is not None and not cells:
             return [self._state_message(status, lat_rad, lon_rad, base_e, base_n)]
         cell_list = checked_cells(grid, cells)
@@ -163,10 +167,15 @@ class PacketCodec:
         else:
             base_fp32 = _fp32(base_t)
             self._last_base = (base_t, base_fp32)
-        # a state placed on the grid lies within the offsets' range (state_item's test)
-        samples = [PacketSample(_offset_m(state_en[1] - base_n, "north"),
-                                _offset_m(state_en[0] - base_e, "east"), _z_dm(state_depth),
-                                int(round(t_posix - base_t)), state_text)]
+        # a state placed on the grid lies within the offsets' range (state_item's test: no
+        # more than INT16_MAX m from the base, so its rounding is no further either)
+        x, y = round(state_en[1] - base_n), round(state_en[0] - base_e)
+        z = self._z_dm_of.get(state_depth)
+        if z is None:
+            z = _z_dm(state_depth)
+            if len(self._z_dm_of) < 4096:
+                self._z_dm_of[state_depth] = z
+        samples = [PacketSample(x, y, z, int(round(t_posix - base_t)), state_text)]
         if self.key is not None:
             samples.append(PacketSample(0, 0, 0, 0, mac_text(
                 self.key, lat_rad, lon_rad, base_fp32, self._mac_items(samples, self.sys_id))))
@@ -219,7 +228,9 @@ class PacketCodec:
             x, y, z, t, text, _ = samples[0]
             if text is not None and text.startswith(_STATE_PREFIX):
                 # a state alone (the most frequent message): what read_share_items reads of it
-                base_e, base_n = base_east_north(self.grid, base_lat, base_lon)
+                lat_rad, lon_rad, own_base = self._base
+                base_e, base_n = own_base if base_lat == lat_rad and base_lon == lon_rad else \
+                    base_east_north(self.grid, base_lat, base_lon)
                 return SharePacket(state_at(self.grid, float(base_e) + y, float(base_n) + x, z,
                                             base_t + t, text))
         return read_share_items(
