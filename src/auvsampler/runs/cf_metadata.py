@@ -11,6 +11,7 @@ ocean-model times.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import time
@@ -90,6 +91,13 @@ def _data_credit(config: dict[str, Any]) -> tuple[str | None, str | None]:
     path = Path(str(config.get("data", {}).get("file", "")))
     if not path.is_file():
         return None, None
+    stat = path.stat()
+    return _file_credit(str(path.resolve()), stat.st_mtime_ns, stat.st_size)
+
+
+@functools.lru_cache(maxsize=8)
+def _file_credit(path: str, mtime_ns: int, size: int) -> tuple[str | None, str | None]:
+    """:func:`_data_credit` of one version of a file (a run's two netCDF files ask alike)."""
     from oceanserver import open_field
 
     try:
