@@ -361,3 +361,43 @@ def test_front_position_with_the_truth_s_distances_kept_is_computed_afresh(layer
         a, na = _mean_distance_m(features.front, mapped, 150.0)
         b, nb = _mean_distance_m(mapped, features.front, 150.0)
         assert features.front_position_m(pred) == (a + b) / (na + nb)
+
+
+@pytest.mark.parametrize("relay_after_s", [None, 0.0, 12.0])
+def test_cells_due_to_a_peer_that_acknowledged_all_are_those_the_general_count_finds(
+        relay_after_s: float | None, monkeypatch: pytest.MonkeyPatch) -> None:
+    # two exchanges fed alike (own cells, peers' cells, acknowledgements and silences at
+    # random), one of them never taking the shortcut: every tick the same cells are due
+    from auvsampler.agent.peer_exchange import PeerExchange, PeerStatus, SharedCell
+
+    rng = np.random.default_rng(8)
+    fleet = ["a", "b", "c", "d"]
+    fast, general = (PeerExchange("a", fleet[1:], resend_after_s=10.0, silence_s=30.0,
+                                  relay_after_s=relay_after_s) for _ in range(2))
+    monkeypatch.setattr(general, "_all_acknowledged", lambda rec: False)
+    made = {v: 0 for v in fleet}
+    shortcuts = 0
+    for step in range(1500):
+        t = 5.0 * step
+        source = fleet[int(rng.integers(0, 4))]
+        if rng.random() < 0.15:  # a new cell of one vehicle, held here
+            cell = SharedCell(source, made[source], (int(rng.integers(0, 9)), 0), 7.0,
+                              1e9 + t)
+            made[source] += 1
+            for ex in (fast, general):
+                if source == "a":
+                    ex.add_own([cell])
+                else:
+                    ex.receive(source, [cell], t)
+        peer = fleet[1 + int(rng.integers(0, 3))]
+        if rng.random() < 0.5:  # its state, acknowledging all or part of what it holds
+            acks = {v: int(rng.integers(0, made[v] + 1)) if rng.random() < 0.5 else made[v]
+                    for v in fleet if v != peer}
+            for ex in (fast, general):
+                ex.on_status(peer, PeerStatus(peer, 1e9 + t, acks=dict(acks)), t)
+        fast.newly_silent(t)
+        general.newly_silent(t)
+        for p in fleet[1:]:
+            shortcuts += fast._all_acknowledged(fast.peers[p])
+            assert fast.due_cells(p, t) == general.due_cells(p, t), (step, p)
+    assert shortcuts > 100

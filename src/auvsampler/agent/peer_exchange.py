@@ -171,9 +171,8 @@ class PeerExchange:
         rec = self.peers[peer]
         if rec.silent:
             return []
-        if self.relay_after_s is None and \
-                self._held[self.vehicle].top < rec.acks.get(self.vehicle, 0):
-            return []  # every own cell acknowledged, and none relayed: the usual state tick
+        if self._all_acknowledged(rec):
+            return []  # the usual state tick
         limit = self.max_cells if limit is None else limit
         out = list(self._due(rec, self.vehicle, now_s, limit, math.inf))
         if self.relay_after_s is not None and len(out) < limit:
@@ -192,6 +191,17 @@ class PeerExchange:
         for c in out:
             rec.last_sent_s[(c.source, c.sequence)] = now_s
         return out
+
+    def _all_acknowledged(self, rec: PeerRecord) -> bool:
+        """Whether ``rec`` acknowledged every cell it could be sent: this vehicle's and, when
+        relaying, those held of every other source but the peer itself."""
+        acks = rec.acks
+        if self._held[self.vehicle].top >= acks.get(self.vehicle, 0):
+            return False
+        if self.relay_after_s is None:
+            return True
+        return all(held.top < acks.get(src, 0) for src, held in self._held.items()
+                   if src != self.vehicle and src != rec.name)
 
     def _due(self, rec: PeerRecord, source: str, now_s: float, limit: int,
              held_before_s: float) -> Iterator[SharedCell]:
