@@ -247,14 +247,23 @@ class FieldSensor:
 
     Values of points told ahead (:meth:`prefetch`, a vehicle's next leg) are read in one call
     and kept per point (millisecond of mission time, microdegree of position, millimetre of
-    depth) until asked for.
+    depth) until asked for: a point asked for is answered from them once, a point told again
+    replaces what was kept of it. The last legs told are kept as arrays (:class:`_Leg`: a
+    vehicle asks for its leg's points a batch at a time), what is left of older ones in a
+    dictionary by point.
     """
+
+    KEPT_LEGS = 8
+    """Legs kept as arrays (a fleet's vehicles' current legs)."""
 
     def __init__(self, field: OceanField, time_of: Callable[[np.ndarray], np.ndarray]) -> None:
         self.field = field
         self.time_of = time_of
         self.time_clamped = False
         self._ahead: dict[tuple[int, int, int, int], float] = {}
+        self._legs: list[_Leg] = []
+        """The last legs told ahead, oldest first: each point kept is in one of them or in
+        ``_ahead``, never in two places."""
 
     def _read(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
               depth_m: np.ndarray) -> np.ndarray:
@@ -267,29 +276,134 @@ class FieldSensor:
             self.time_clamped = True
         return np.asarray(sample.values["temperature"], float)
 
+    def _keep_in_dict(self, leg: _Leg) -> None:
+        """Move what is left of a kept leg into the dictionary."""
+        if leg.left.any():
+            self._ahead.update(zip(leg.keys_at(leg.left), leg.values[leg.left].tolist(),
+                                   strict=True))
+
     def prefetch(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
                  depth_m: np.ndarray) -> None:
         values = self._read(times_s, lat_deg, lon_deg, depth_m)
-        self._ahead.update(zip(_keys(times_s, lat_deg, lon_deg, depth_m), values.tolist(),
-                               strict=True))
+        key_arrays = _key_arrays(times_s, lat_deg, lon_deg, depth_m)
+        if not bool(np.all(np.diff(key_arrays[0]) > 0)):  # times a millisecond apart or less
+            for old in self._legs:
+                self._keep_in_dict(old)
+            self._legs = []
+            self._ahead.update(zip(_keys(times_s, lat_deg, lon_deg, depth_m), values.tolist(),
+                                   strict=True))
+            return
+        leg = _Leg((times_s, lat_deg, lon_deg, depth_m), key_arrays, values)
+        kept = []
+        for old in self._legs:  # these points replace what the kept legs held of them
+            old.forget(key_arrays)
+            if old.left.any():
+                kept.append(old)
+        while len(kept) >= self.KEPT_LEGS:
+            self._keep_in_dict(kept.pop(0))
+        if self._ahead:  # and what the dictionary held of them
+            for k in leg.keys_at(leg.left):
+                self._ahead.pop(k, None)
+        self._legs = [*kept, leg]
 
     def request(self, times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
                 depth_m: np.ndarray, answer: Callable[..., None]) -> None:
-        found = [self._ahead.pop(k, None) for k in _keys(times_s, lat_deg, lon_deg, depth_m)]
-        if any(v is None for v in found):
-            values = self._read(times_s, lat_deg, lon_deg, depth_m)
-        else:
-            values = np.array(found, float)
+        values = None
+        for leg in reversed(self._legs):
+            values = leg.take((times_s, lat_deg, lon_deg, depth_m))  # the points themselves
+            if values is not None:
+                break
+        if values is None and self._legs:
+            keys = _key_arrays(times_s, lat_deg, lon_deg, depth_m)
+            for leg in reversed(self._legs):
+                values = leg.take(keys, keys=True)
+                if values is not None:
+                    break
+        if values is None:
+            found = [self._take(k) for k in _keys(times_s, lat_deg, lon_deg, depth_m)]
+            if any(v is None for v in found):
+                values = self._read(times_s, lat_deg, lon_deg, depth_m)
+            else:
+                values = np.array(found, float)
         answer(times_s, lat_deg, lon_deg, depth_m, values)
+
+    def _take(self, key: tuple[int, int, int, int]) -> float | None:
+        """The value kept for one point, taken (None: none is)."""
+        for leg in self._legs:
+            k = leg.index_of(key)
+            if k is not None:
+                leg.left[k] = False
+                return float(leg.values[k])
+        return self._ahead.pop(key, None)
+
+
+class _Leg:
+    """The points of one leg told ahead, as given and as keys (:func:`_key_arrays`, times
+    strictly increasing), with their values, and which are not yet taken."""
+
+    def __init__(self, points: tuple[np.ndarray, ...], key_arrays: tuple[np.ndarray, ...],
+                 values: np.ndarray) -> None:
+        times = np.asarray(points[0], float)
+        self.points = (times, *(np.broadcast_to(np.asarray(p, float), times.shape)
+                                for p in points[1:]))
+        self.key_arrays = key_arrays
+        self.values = values
+        self.left = np.ones(values.shape, bool)
+
+    def keys_at(self, mask: np.ndarray) -> list[tuple[int, int, int, int]]:
+        return list(zip(*(a[mask].tolist() for a in self.key_arrays), strict=True))
+
+    def forget(self, key_arrays: tuple[np.ndarray, ...]) -> None:
+        """Points not yet taken whose keys are among these (told again) are no longer held."""
+        times = self.key_arrays[0]
+        idx = np.searchsorted(times, key_arrays[0])
+        inside = idx < times.size
+        idx, others = idx[inside], [a[inside] for a in key_arrays]
+        same = self.left[idx]
+        for a, b in zip(self.key_arrays, others, strict=True):
+            same &= a[idx] == b
+        self.left[idx[same]] = False
+
+    def index_of(self, key: tuple[int, int, int, int]) -> int | None:
+        """Where a point not yet taken is held (None: it is not)."""
+        times = self.key_arrays[0]
+        k = int(np.searchsorted(times, key[0]))
+        if k < times.size and self.left[k] and all(
+                int(a[k]) == key[j] for j, a in enumerate(self.key_arrays)):
+            return k
+        return None
+
+    def take(self, wanted: tuple[np.ndarray, ...], keys: bool = False) -> np.ndarray | None:
+        """The values of these points (times, lat, lon, depth; ``keys``: their keys) when
+        every one is held here and not yet taken, taking them; None otherwise (nothing is
+        taken). Points equal to those told are held under their keys, so the points
+        themselves are looked up first (the usual case, without making their keys)."""
+        held = self.key_arrays if keys else self.points
+        times = held[0]
+        wanted_times = np.asarray(wanted[0], float) if not keys else wanted[0]
+        idx = np.searchsorted(times, wanted_times)
+        if not idx.size or idx[-1] >= times.size or not bool(np.all(np.diff(idx) > 0)):
+            return None
+        if not (self.left[idx].all() and all(bool(np.array_equal(a[idx], b))
+                                             for a, b in zip(held, wanted, strict=True))):
+            return None
+        self.left[idx] = False
+        return self.values[idx]
+
+
+def _key_arrays(times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray,
+                depth_m: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The points' keys (ms, microdegrees, microdegrees, mm) as four integer arrays."""
+    def ints(x: np.ndarray, scale: float) -> np.ndarray:
+        return np.round(np.asarray(x, float) * scale).astype(np.int64)
+    depth = np.broadcast_to(np.asarray(depth_m, float), np.shape(times_s))
+    return ints(times_s, 1e3), ints(lat_deg, 1e6), ints(lon_deg, 1e6), ints(depth, 1e3)
 
 
 def _keys(times_s: np.ndarray, lat_deg: np.ndarray, lon_deg: np.ndarray, depth_m: np.ndarray
           ) -> list[tuple[int, int, int, int]]:
-    def ints(x: np.ndarray, scale: float) -> list[int]:
-        return np.round(np.asarray(x, float) * scale).astype(np.int64).tolist()
-    depth = np.broadcast_to(np.asarray(depth_m, float), np.shape(times_s))
-    return list(zip(ints(times_s, 1e3), ints(lat_deg, 1e6), ints(lon_deg, 1e6),
-                    ints(depth, 1e3), strict=True))
+    return list(zip(*(a.tolist() for a in _key_arrays(times_s, lat_deg, lon_deg, depth_m)),
+                    strict=True))
 
 
 class InProcessCarrier:
