@@ -41,7 +41,7 @@ import numpy as np
 from scipy.special import ndtr
 
 from auvsampler.grid import Cell, MissionGrid
-from auvsampler.model import FieldModel
+from auvsampler.model import FieldModel, MapModel
 from auvsampler.planner.config import PlannerConfig
 from auvsampler.planner.depth import column_max, column_mean
 from auvsampler.planner.objectives import Objective
@@ -341,7 +341,7 @@ class SweepPlanner:
             return np.zeros(len(lines))
         return self.line_means(chance, lines) / scale
 
-    def surprise(self, model: FieldModel) -> float:
+    def surprise(self, model: MapModel) -> float:
         """How far the measurements depart from the forecast against its own spread: the RMS
         of the cells' measured value - prior over the RMS of the pre-mission prior sd at the
         same cells (about 1 or less where the forecast is right to within its spread; NaN
@@ -361,7 +361,7 @@ class SweepPlanner:
             return math.nan
         return float(np.sqrt(np.mean(departure[ok] ** 2) / np.mean(sd[ok] ** 2)))
 
-    def pull_gate(self, model: FieldModel) -> float:
+    def pull_gate(self, model: MapModel) -> float:
         """The pulls' share with ``pull_gate = "surprise"``: 0 while the measurements sit
         within the forecast's own spread (surprise <= 1), rising to 1 at twice it."""
         return self.gate_of(self.surprise(model))
