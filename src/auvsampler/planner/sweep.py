@@ -81,9 +81,9 @@ class SweepPlanner:
         self.steps_c = steps_c
         self.prior_c = prior_c
         self.prior_sd_c = prior_sd_c
+        """The forecast's own sd before the mission (``pull_gate = "surprise"``)."""
         self._pulls_on: bool | None = None
         """Whether the pulls act (``pull_min_gap_share``), decided at the first pull."""
-        """The forecast's own sd before the mission (``pull_gate = "surprise"``)."""
         self.axis = "ns"
         self.segments: list[list[Cell]] = []
         self.lines: list[int] = []
@@ -393,15 +393,17 @@ class SweepPlanner:
         order = ahead if self._direction > 0 else ahead[::-1]
         w = self.line_weights(state.model, order)
         pull = np.zeros(len(order))
-        if self.config.residual_weight > 0 and self.prior_c is not None:
-            pull += self.config.residual_weight * self.residual_ratio(state.model, order)
-        if self.config.hotspot_weight > 0:
-            pull += self.config.hotspot_weight * self.hotspot_ratio(state.model, order)
+        gate = 1.0
         if self.config.pull_gate == "surprise":
             surprise = self.surprise(state.model)
             gate = self.gate_of(surprise)
-            pull *= gate
             ctx.notes.append(f"forecast surprise {surprise:.2f}: pulls x {gate:.2f}")
+        if gate > 0 and self._pulls_on is not False:  # no work for pulls that cannot act
+            if self.config.residual_weight > 0 and self.prior_c is not None:
+                pull += self.config.residual_weight * self.residual_ratio(state.model, order)
+            if self.config.hotspot_weight > 0:
+                pull += self.config.hotspot_weight * self.hotspot_ratio(state.model, order)
+            pull *= gate
         if np.ptp(pull) > 0:  # a pull alike on every line cannot move them
             step = len(order) / (n_lines + 0.5)
             u = self.gap_uncertainty(state.model, order, step)
