@@ -148,7 +148,10 @@ class MoveGraph:
 
 
 class _SeaGrid(Grid):  # type: ignore[misc]  # pathfinding has no type information
-    """A ``pathfinding`` grid whose diagonal moves never cut the corner of a hard obstacle."""
+    """A ``pathfinding`` grid whose diagonal moves never cut the corner of a hard obstacle.
+
+    A search changes only the nodes it opens (the start and neighbours it is given), so the
+    reset before the next search resets those, not every node of the grid."""
 
     def __init__(self, walkable: np.ndarray, hard: np.ndarray) -> None:
         # pathfinding indexes matrix[y][x] and node(x, y): rows are ix, columns are iy,
@@ -160,6 +163,13 @@ class _SeaGrid(Grid):  # type: ignore[misc]  # pathfinding has no type informati
         self._min_weight = 1.0
         self.walkable_mask = walkable.copy()
         self.hard = hard.copy()
+        self._reached: list[GridNode] = []
+
+    def cleanup(self) -> None:
+        for node in self._reached:
+            if node.opened:  # a node the search left as it was is clean (or listed twice)
+                node.cleanup()
+        self._reached = []
 
     def update(self, walkable: np.ndarray, hard: np.ndarray) -> None:
         """Change walkability in place (only the cells that differ are touched)."""
@@ -177,6 +187,8 @@ class _SeaGrid(Grid):  # type: ignore[misc]  # pathfinding has no type informati
             if nb.x != node.x and nb.y != node.y and (hard[nb.y, node.x] or hard[node.y, nb.x]):
                 continue
             keep.append(nb)
+        self._reached.append(node)
+        self._reached.extend(keep)
         return keep
 
 
