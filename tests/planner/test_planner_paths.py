@@ -87,3 +87,32 @@ def test_the_planners_of_one_grid_share_its_move_graph_while_the_grid_lives():
     del grid, graph
     gc.collect()
     assert kept() is None  # the shared graph goes with its grid
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_reused_astar_finds_the_paths_of_a_fresh_one_and_of_the_library(seed):
+    """Searches reset only what the last one changed, and list neighbours in the library's
+    order: the same cells as a fresh search, and as ``pathfinding``'s own grid where there is
+    no hard obstacle (its ties broken alike)."""
+    from pathfinding.core.diagonal_movement import DiagonalMovement
+    from pathfinding.core.grid import Grid
+    from pathfinding.finder.a_star import AStarFinder
+
+    rng = np.random.default_rng(100 + seed)
+    shape = (14, 11)
+    none = np.zeros(shape, bool)
+    hard = rng.random(shape) < 0.1
+    reused = AStar()
+    for _ in range(15):
+        soft = rng.random(shape) < (0.25 if _ % 3 else 0.0)  # open water: many ties
+        start = tuple(int(v) for v in rng.integers(0, shape))
+        target = tuple(int(v) for v in rng.integers(0, shape))
+        assert reused.path(start, target, hard, soft) == AStar().path(start, target, hard, soft)
+        walkable = ~soft
+        walkable[start] = True
+        library = Grid(matrix=walkable.astype(int).tolist())
+        nodes, _ = AStarFinder(diagonal_movement=DiagonalMovement.always).find_path(
+            library.node(start[1], start[0]), library.node(target[1], target[0]), library)
+        expected = [(n.y, n.x) for n in nodes[1:]] if walkable[target] else []
+        fresh = AStar().path(start, target, none, soft)
+        assert fresh == expected and reused.path(start, target, none, soft) == expected

@@ -147,11 +147,18 @@ class MoveGraph:
         return Reach((start[0], start[1]), dist.reshape(shape), pred.reshape(shape), self.grid.ny)
 
 
+#: The eight moves in the order ``pathfinding`` lists a node's neighbours (x, y offsets): the
+#: order breaks ties between equally short paths, so it is kept.
+_LIBRARY_ORDER = ((0, -1), (1, 0), (0, 1), (-1, 0), (-1, -1), (1, -1), (1, 1), (-1, 1))
+
+
 class _SeaGrid(Grid):  # type: ignore[misc]  # pathfinding has no type information
     """A ``pathfinding`` grid whose diagonal moves never cut the corner of a hard obstacle.
 
-    A search changes only the nodes it opens (the start and neighbours it is given), so the
-    reset before the next search resets those, not every node of the grid."""
+    Each node's eight neighbours inside the grid are listed once, in the library's order, so
+    a search only filters them. A search changes only the nodes it opens (the start and
+    neighbours it is given), so the reset before the next search resets those, not every node
+    of the grid."""
 
     def __init__(self, walkable: np.ndarray, hard: np.ndarray) -> None:
         # pathfinding indexes matrix[y][x] and node(x, y): rows are ix, columns are iy,
@@ -163,7 +170,15 @@ class _SeaGrid(Grid):  # type: ignore[misc]  # pathfinding has no type informati
         self._min_weight = 1.0
         self.walkable_mask = walkable.copy()
         self.hard = hard.copy()
+        self._hard_rows: list[list[bool]] = self.hard.tolist()
+        self._around = [[self._inside_neighbours(x, y) for x in range(self.width)]
+                        for y in range(self.height)]
         self._reached: list[GridNode] = []
+
+    def _inside_neighbours(self, x: int, y: int) -> list[tuple[GridNode, bool]]:
+        """The node's neighbours inside the grid, each with whether the move is diagonal."""
+        return [(self.nodes[y + dy][x + dx], bool(dx and dy)) for dx, dy in _LIBRARY_ORDER
+                if self.inside(x + dx, y + dy)]
 
     def cleanup(self) -> None:
         for node in self._reached:
@@ -177,16 +192,16 @@ class _SeaGrid(Grid):  # type: ignore[misc]  # pathfinding has no type informati
             self.nodes[ix][iy].walkable = bool(walkable[ix, iy])
         self.walkable_mask = walkable.copy()
         self.hard = hard.copy()
+        self._hard_rows = self.hard.tolist()
 
     def neighbors(self, node: GridNode, diagonal_movement: int = DiagonalMovement.always,
                   include_non_walkables: bool = False) -> list[GridNode]:
-        out = super().neighbors(node, DiagonalMovement.always, include_non_walkables)
-        hard = self.hard
-        keep = []
-        for nb in out:
-            if nb.x != node.x and nb.y != node.y and (hard[nb.y, node.x] or hard[node.y, nb.x]):
-                continue
-            keep.append(nb)
+        if include_non_walkables:  # not asked for by A*; the library's own listing
+            return super().neighbors(node, DiagonalMovement.always, True)
+        hard = self._hard_rows
+        x, y = node.x, node.y
+        keep = [nb for nb, diagonal in self._around[y][x] if nb.walkable
+                and not (diagonal and (hard[nb.y][x] or hard[y][nb.x]))]
         self._reached.append(node)
         self._reached.extend(keep)
         return keep
