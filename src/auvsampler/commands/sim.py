@@ -69,20 +69,26 @@ def run(args: argparse.Namespace) -> int:
               "communication.loss_probability in a mission file, or use `auvsampler sweep`)",
               file=sys.stderr)
     bar = None
+    shown_h = -1.0
+    """The hours the bar last showed (it moves in steps of 0.01 h)."""
 
     def stage(what: str) -> None:
         if _says_stages(args):
             print(f"sim {mission.name}: {what} ...", file=sys.stderr, flush=True)
 
     def progress(t_s: float, end_s: float) -> None:
-        nonlocal bar
+        nonlocal bar, shown_h
+        hours = round(t_s / 3600.0, 2)
+        if hours == shown_h:  # told at every event (~40 000 in 13 h): the bar moves less often
+            return
+        shown_h = hours
         if bar is None:  # the set-up is done: the mission's hours from here
             from tqdm import tqdm
 
             bar = tqdm(total=round(mission.duration_h, 2), unit="h", desc=f"sim {mission.name}",
                        file=sys.stderr, bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} h "
                        "[{elapsed}<{remaining}]")
-        bar.update(round(t_s / 3600.0, 2) - bar.n)
+        bar.update(hours - bar.n)
 
     try:
         result = run_mission(mission, out, overwrite=args.overwrite,

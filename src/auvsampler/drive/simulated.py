@@ -20,8 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, cast
 
-from threadpoolctl import threadpool_limits
-
+from auvsampler.blas_threads import one_blas_thread
 from auvsampler.imc import PacketCodec
 from auvsampler.mission import (
     MissionConfig,
@@ -64,7 +63,7 @@ class Simulation:
         """Told each start-up step in words as it begins."""
         # The GP's products are small; BLAS threads only contend with each other there (on a
         # busy machine the pre-mission estimate took 17-27 s with them, 0.5 s without).
-        with threadpool_limits(limits=1):
+        with one_blas_thread():
             self.setup: MissionSetup = open_mission(mission, stage=self.stage)
         self.mission = self.setup.mission
         self.writer: RunWriter | None = None
@@ -109,7 +108,7 @@ class Simulation:
 
     def run(self) -> SimulationResult:
         wall0 = time.perf_counter()
-        with threadpool_limits(limits=1):
+        with one_blas_thread():
             self._assemble()  # before the run folder exists: a bad set-up leaves nothing
         if self.out_dir is not None:
             # snapshots.npz is written once, at the end: rewriting it every minute of wall time
@@ -121,7 +120,7 @@ class Simulation:
                 recorder.bind(self.writer)
         try:
             # The GP's products are small; BLAS threads only contend with each other there.
-            with threadpool_limits(limits=1):
+            with one_blas_thread():
                 summary = self._run(wall0)
         finally:
             if self.writer is not None:

@@ -25,8 +25,8 @@ from collections.abc import Iterator
 from dataclasses import dataclass, replace
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
+from auvsampler.blas_threads import one_blas_thread
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.planner.config import PlannerConfig
 from auvsampler.planner.objectives import Objective, PathGain
@@ -75,7 +75,7 @@ class LookaheadPlanner:
         # a decision's products are small (a few rows at a time): BLAS threads only contend
         # there (at 2 500 cells a decision took 4-5 times longer with two threads on a busy
         # machine); the fast simulator runs on one thread throughout
-        with threadpool_limits(limits=1):
+        with one_blas_thread():
             return self._decide(state)
 
     def _decide(self, state: PlannerState) -> Decision:
