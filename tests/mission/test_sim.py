@@ -178,3 +178,4 @@ def test_on_a_terminal_sim_names_each_start_up_stage_before_the_progress_bar(tmp
     at = [text.find(s) for s in stages]
     assert -1 not in at and at == sorted(at), text[:600]
     assert at[-1] < text.find("0.0/0.1 h")  # all before the bar's first line
+    assert "100%" in text and "0.1/0.1 h" in text  # the bar reaches the mission's end
