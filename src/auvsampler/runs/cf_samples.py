@@ -31,9 +31,22 @@ INDEX_FILL = np.int32(-1)
 def _order(run: RunFolder) -> tuple[list[str], np.ndarray, np.ndarray]:
     """The vehicles, the samples' row order (by vehicle, then time) and each vehicle's count."""
     samples = run.samples
-    names = [v for v in run.vehicles if np.any(samples["vehicle"] == v)] if len(samples) else []
-    names += sorted(set(map(str, samples["vehicle"])) - set(names)) if len(samples) else []
-    rows = [np.flatnonzero(samples["vehicle"] == v) for v in names]
+    if not len(samples):
+        return [], np.empty(0, int), np.array([], np.int32)
+    vehicle = samples["vehicle"]
+    rows_of: dict[str, np.ndarray] = {}  # each listed vehicle's rows, as a mask
+    for v in run.vehicles:
+        if v not in rows_of:
+            rows_of[v] = vehicle == v
+    names = [v for v in run.vehicles if rows_of[v].any()]
+    unlisted = np.ones(len(vehicle), bool)
+    for mask in rows_of.values():
+        unlisted &= ~mask
+    if unlisted.any():  # names the summary does not list (one pass over their rows only)
+        for v in sorted(set(map(str, vehicle[unlisted])) - set(names)):
+            names.append(v)
+            rows_of[v] = vehicle == v
+    rows = [np.flatnonzero(rows_of[v]) for v in names]
     rows = [r[np.argsort(samples["time_s"][r], kind="stable")] for r in rows]
     order = np.concatenate(rows) if rows else np.empty(0, int)
     return names, order, np.array([len(r) for r in rows], np.int32)

@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import copy
+import functools
 import math
 import os
 import tomllib
@@ -73,6 +75,12 @@ def _order_models(names: Any) -> list[str]:
     return ([COMBINED_MODEL] if COMBINED_MODEL in names else []) + sorted(
         names - {COMBINED_MODEL}
     )
+
+
+@functools.lru_cache(maxsize=8)
+def _parsed_toml(text: str) -> dict[str, Any]:
+    """A config.toml's text parsed (kept: callers get copies); raises TOMLDecodeError."""
+    return tomllib.loads(text)
 
 
 def _read_jsonl(path: Path) -> list[dict[str, Any]]:
@@ -222,7 +230,8 @@ class RunFolder:
         if not self.config_text.strip():
             return {}
         try:
-            return tomllib.loads(self.config_text)
+            # a copy of the text's one parse: the netCDF export asks for it eight times
+            return copy.deepcopy(_parsed_toml(self.config_text))
         except tomllib.TOMLDecodeError as exc:
             warnings.warn(f"{self.path / CONFIG_FILE}: not valid TOML ({exc})", stacklevel=2)
             return {}
