@@ -142,3 +142,22 @@ def test_exporting_a_sim_folder_again_gives_the_files_the_sim_wrote(runs, kind, 
             for var in first.variables:
                 assert first[var].dtype == second[var].dtype, var
                 np.testing.assert_array_equal(first[var].values, second[var].values, err_msg=var)
+
+
+def test_samples_nc_holds_vehicles_the_summary_does_not_list_after_those_it_does(runs, tmp_path):
+    """A summary edited or cut short: no vehicle's samples are left out of samples.nc."""
+    folder = tmp_path / "one-listed"
+    shutil.copytree(runs["default"], folder)
+    summary = json.loads((folder / "summary.json").read_text())
+    listed, other = summary["vehicles"][1], summary["vehicles"][0]
+    summary["vehicles"] = [listed, "never-sampled"]
+    (folder / "summary.json").write_text(json.dumps(summary))
+    assert main(["export", str(folder)]) == 0
+    run = RunFolder.load(folder)
+    with xr.open_dataset(folder / "samples.nc") as ds:
+        assert ds.cf["trajectory_id"].values.tolist() == [listed, other]
+        sizes = ds["row_size"].values.tolist()
+        assert sizes == [len(_samples_csv(run, listed)), len(_samples_csv(run, other))]
+        first = _samples_csv(run, listed)
+        np.testing.assert_allclose(ds.cf["latitude"].values[:sizes[0]],
+                                   first["lat_deg"][np.argsort(first["time_s"], kind="stable")])
