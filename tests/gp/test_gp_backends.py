@@ -1,13 +1,15 @@
-"""The observation-space ("factor") backend against the dense one, and its storage."""
+"""The observation-space backends ("factor", "inverse") against the dense one, and their
+storage."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from auvsampler.gp import ExponentialKernel, GridGP, Matern32Kernel, gridgp
+from auvsampler.gp import ExponentialKernel, GridGP, Matern32Kernel, gridgp, model_factory
 from auvsampler.gp import factor as factor_module
 from auvsampler.gp.cells import KernelConvolution, OceanCells
+from auvsampler.gp.config import GPConfig
 from auvsampler.grid import MissionGrid
 from auvsampler.model import Observation
 
@@ -130,3 +132,66 @@ def test_factor_state_grows_with_observations_not_cells_squared():
     gp.assimilate(observations(grid, 20, seed=0))
     assert gp.nbytes() < 50 * 2**20
     assert np.isfinite(gp.sd_grid()).all()
+
+
+def test_inverse_backend_on_one_layer_matches_dense(monkeypatch):
+    """``backend="inverse"`` (L^-1 and convolutions, for a map no planner reads) gives the
+    dense posterior, before and after its rows of V are dropped."""
+    grid = coastal_grid()
+    ix, iy = np.indices(grid.shape)
+    prior = 7.4 + 0.004 * ix + 0.003 * iy
+    kernel = Matern32Kernel(0.02, 3_000.0)
+    obs = observations(grid, 90, seed=5)
+    # rows of V kept for the first ~40 observations only, then the products go by L^-1
+    monkeypatch.setattr(gridgp, "CONVOLUTION_COST_ROWS", 40)
+    inv = GridGP(grid, prior, kernel, backend="inverse")
+    dense = GridGP(grid, prior, kernel, backend="dense")
+    assert inv.backend == "factor" and inv.backend_requested == "inverse"
+    for gp in (inv, dense):
+        gp.assimilate(obs[:30])
+        gp.assimilate(obs[30:])
+    assert inv._state._rows is None  # past the rows' budget
+    np.testing.assert_allclose(inv.mean_grid(), dense.mean_grid(), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(inv.sd_grid(), dense.sd_grid(), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(inv.covariance_matrix(), dense.covariance_matrix(), rtol=0,
+                               atol=1e-9)
+    assert inv.log_marginal_likelihood() == pytest.approx(dense.log_marginal_likelihood(),
+                                                          abs=1e-7)
+
+
+def test_inverse_backend_holds_observations_squared_not_cells_times_observations(monkeypatch):
+    monkeypatch.setattr(gridgp, "CONVOLUTION_COST_ROWS", 100)  # rows of V dropped past 100
+    grid = MissionGrid(63.45, 7.5, 120, 100, 200.0)  # 12 000 cells
+    kernel = ExponentialKernel(0.04, 3_000.0)
+    obs = observations(grid, 600, seed=2)
+    fac = GridGP(grid, 7.5, kernel, backend="factor")
+    inv = GridGP(grid, 7.5, kernel, backend="inverse")
+    for gp in (fac, inv):
+        gp.assimilate(obs)
+    assert fac.nbytes() > 50 * 2**20  # 600 rows of 12 000 cells
+    assert inv.nbytes() < 5 * 2**20  # L^-1: 600 x 600
+    np.testing.assert_allclose(inv.mean_grid(), fac.mean_grid(), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(inv.sd_grid(), fac.sd_grid(), rtol=0, atol=1e-9)
+
+
+def test_unknown_backend_is_refused_by_name():
+    with pytest.raises(ValueError, match="backend must be one of auto, dense, factor or inverse"):
+        GridGP(coastal_grid(8, 6), 7.5, ExponentialKernel(), backend="sparse")
+
+
+@pytest.mark.parametrize("backend, cells_limit, expected", [
+    ("auto", "below", "inverse"),  # a large layer: the map-only model holds L^-1
+    ("auto", "above", "auto"),  # dense fits: as the vehicles'
+    ("factor", "below", "factor"),  # a backend chosen is kept
+    ("dense", "below", "dense"),
+])
+def test_map_only_model_holds_the_inverse_where_auto_would_hold_factor_rows(
+        monkeypatch, backend, cells_limit, expected):
+    grid = coastal_grid(12, 10)
+    n = int(grid.ocean.sum())
+    monkeypatch.setattr(model_factory, "AUTO_DENSE_MAX_CELLS",
+                        n - 1 if cells_limit == "below" else n)
+    build = model_factory.model_builder(GPConfig(backend=backend), grid, np.full(grid.shape, 7.5),
+                                        None)
+    assert build().backend_requested == backend
+    assert build(map_only=True).backend_requested == expected

@@ -46,7 +46,7 @@ from auvsampler.gp.kernels import Kernel
 from auvsampler.gp.queries import PATH_PREFIXES, MapQueries, finite_number
 from auvsampler.gp.reductions import Backend
 from auvsampler.gp.vertical import vertical_correlation
-from auvsampler.gp.volume_backend import VolumeBackend
+from auvsampler.gp.volume_backend import CONVOLUTION_COST_ROWS, VolumeBackend
 from auvsampler.grid import MissionGrid
 from auvsampler.model import Observation
 
@@ -64,6 +64,11 @@ UPDATE_BLOCK = 32
 VOLUME_UPDATE_BLOCK = 128
 
 BACKENDS = ("auto", "dense", "factor")
+
+#: A backend :class:`GridGP` also takes: the posterior from ``L^-1`` alone (``4 m^2`` bytes,
+#: :mod:`~auvsampler.gp.volume_backend`) on one layer too, where every covariance row costs a
+#: convolution; for a map read for its mean and sd only (no planner), on a large area.
+INVERSE_BACKEND = "inverse"
 
 
 #: How far outside the measured columns' hull edges (in cells) a cell still counts as inside:
@@ -87,10 +92,12 @@ class GridGP(MapQueries):
         ``"dense"`` (full covariance matrix, ``8 n^2`` bytes, constant cost per observation),
         ``"factor"`` (observation-space Cholesky factor, ``8 m n`` bytes, ``O(m n)`` per
         observation, no ``n x n`` matrix; on a volume ``4 m^2`` bytes,
-        :mod:`~auvsampler.gp.volume_backend`) or ``"auto"``: dense on grids of at most
-        ``AUTO_DENSE_MAX_CELLS`` sea cells, factor above and on every grid of several layers
-        (dense refuses volumes of more than ``AUTO_DENSE_MAX_CELLS`` sea cells).
-        All are exact and agree to round-off; :attr:`backend` names the one in use.
+        :mod:`~auvsampler.gp.volume_backend`), ``"inverse"`` (that volume backend on one
+        layer too: ``4 m^2`` bytes, a convolution per covariance row; for a map no planner
+        reads) or ``"auto"``: dense on grids of at most ``AUTO_DENSE_MAX_CELLS`` sea cells,
+        factor above and on every grid of several layers (dense refuses volumes of more than
+        ``AUTO_DENSE_MAX_CELLS`` sea cells). All are exact and agree to round-off;
+        :attr:`backend` names the one in use (``"factor"`` for ``"inverse"``).
     ageing_rate_c2_per_s:
         ``None`` (default) for a static ocean; otherwise the growth of an observation's noise
         variance with its age, in C^2 per second (see :meth:`set_time`).
@@ -134,8 +141,9 @@ class GridGP(MapQueries):
         if self._cells.n == 0:
             raise ValueError("the grid has no sea cells: nothing to model")
         self._prior_mean = self._check_prior_mean(prior_mean_c)
-        if backend not in BACKENDS:
-            raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+        if backend not in (*BACKENDS, INVERSE_BACKEND):
+            raise ValueError(f"backend must be one of {', '.join(BACKENDS)} or "
+                             f"{INVERSE_BACKEND}, got {backend!r}")
         self.backend_requested = backend
         if ageing_rate_c2_per_s is not None:
             rate = finite_number("ageing_rate_c2_per_s", ageing_rate_c2_per_s)
@@ -154,10 +162,19 @@ class GridGP(MapQueries):
         )
         self._defer = volume
         self._n_pending = 0  # trailing held observations not yet in the posterior
-        backend_cls = DenseBackend if dense else VolumeBackend if volume else FactorBackend
-        self._state: Backend = backend_cls(
-            self._cells, kernel, self._prior_mean
-        )
+        self._state: Backend
+        if dense:
+            self._state = DenseBackend(self._cells, kernel, self._prior_mean)
+        elif volume:
+            self._state = VolumeBackend(self._cells, kernel, self._prior_mean)
+        elif backend == INVERSE_BACKEND:
+            # one layer: the rows of V are kept while a product with them costs less than
+            # the convolution that replaces it
+            self._state = VolumeBackend(
+                self._cells, kernel, self._prior_mean,
+                row_budget_bytes=8 * self._cells.n * CONVOLUTION_COST_ROWS)
+        else:
+            self._state = FactorBackend(self._cells, kernel, self._prior_mean)
         self._time_s: float | None = None
         self._obs: list[Observation] = []
         self._obs_index: list[int] = []

@@ -8,14 +8,14 @@ one place that turns them into models, so the settings never import the models t
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from typing import Protocol
 
 import numpy as np
 
 from auvsampler.gp.amplitude import amplitude_from_covariate, spread_covariate
 from auvsampler.gp.config import GPConfig
 from auvsampler.gp.fit import FitResult, fit_for_prior
-from auvsampler.gp.gridgp import GridGP
+from auvsampler.gp.gridgp import AUTO_DENSE_MAX_CELLS, INVERSE_BACKEND, GridGP
 from auvsampler.gp.online import LearningGP, premission_hyperparameters
 from auvsampler.grid import MissionGrid
 from auvsampler.model import MapModel
@@ -23,19 +23,34 @@ from auvsampler.model import MapModel
 #: Smallest noise variance a pre-mission fit may set (the model output is smooth on the grid).
 MIN_FITTED_NOISE_VAR_C2 = 1e-8
 
-#: A function making a fresh map of the mission (a fixed or a learning GP).
-ModelBuilder = Callable[[], MapModel]
+class ModelBuilder(Protocol):
+    """Makes a fresh map of the mission (a fixed or a learning GP). ``map_only``: a map no
+    planner reads, only its mean and sd (the simulator's combined map when the vehicles do
+    not share one): where ``backend = "auto"`` would hold the factor rows of one layer, ``8 m
+    n`` bytes, it holds ``L^-1`` instead (``4 m^2``; the same posterior to round-off)."""
+
+    def __call__(self, *, map_only: bool = False) -> MapModel: ...
+
+
+def map_only_backend(config: GPConfig, grid: MissionGrid) -> str:
+    """The backend of a map no planner reads (see :class:`ModelBuilder`): ``"inverse"`` where
+    ``config.backend`` is ``"auto"`` and the map is one layer above the dense limit; otherwise
+    ``config.backend``."""
+    one_layer = grid.n_layers == 1
+    large = int(grid.ocean.sum()) > AUTO_DENSE_MAX_CELLS
+    return INVERSE_BACKEND if config.backend == "auto" and one_layer and large else config.backend
 
 
 def build_gp(config: GPConfig, grid: MissionGrid, prior_mean_c: np.ndarray | float,
-             amplitude: np.ndarray | None = None) -> GridGP:
-    """A fresh :class:`GridGP` on ``grid`` with the (fixed) settings of ``config``."""
+             amplitude: np.ndarray | None = None, backend: str | None = None) -> GridGP:
+    """A fresh :class:`GridGP` on ``grid`` with the (fixed) settings of ``config`` (its backend
+    ``backend`` when given)."""
     config.check_grid(grid, learning=False)
     return GridGP(
         grid,
         prior_mean_c,
         config.make_kernel(),
-        backend=config.backend,
+        backend=config.backend if backend is None else backend,
         ageing_rate_c2_per_s=config.ageing_rate_c2_per_s,
         amplitude=amplitude,
         vertical_range_m=config.vertical_range_m if grid.n_layers > 1 else None,
@@ -54,17 +69,24 @@ def model_builder(config: GPConfig, grid: MissionGrid, prior_mean_c: np.ndarray,
     if config.learning == "off":
         amplitude = (None if covariate is None
                      else amplitude_from_covariate(covariate, 1.0, grid.ocean))
-        return lambda: build_gp(config, grid, prior_mean_c, amplitude)
+
+        def fixed(*, map_only: bool = False) -> MapModel:
+            return build_gp(config, grid, prior_mean_c, amplitude,
+                            backend=map_only_backend(config, grid) if map_only else None)
+        return fixed
     if steps_c is None:
         raise ValueError("gp.learning = 'online' needs the ocean model's time steps")
     start = premission_hyperparameters(grid, steps_c, config.kernel, covariate,
                                        noise_floor_var_c2=MIN_FITTED_NOISE_VAR_C2)
-    return lambda: LearningGP(grid, prior_mean_c, config.kernel, start, covariate,
-                              backend=config.backend,
-                              noise_floor_var_c2=MIN_FITTED_NOISE_VAR_C2,
-                              ageing_rate_c2_per_s=config.ageing_rate_c2_per_s,
-                              bound_to_measured=config.bound_to_measured,
-                              departure_exponent=config.departure_exponent)
+
+    def learning(*, map_only: bool = False) -> MapModel:
+        return LearningGP(grid, prior_mean_c, config.kernel, start, covariate,
+                          backend=map_only_backend(config, grid) if map_only else config.backend,
+                          noise_floor_var_c2=MIN_FITTED_NOISE_VAR_C2,
+                          ageing_rate_c2_per_s=config.ageing_rate_c2_per_s,
+                          bound_to_measured=config.bound_to_measured,
+                          departure_exponent=config.departure_exponent)
+    return learning
 
 
 def with_fit(config: GPConfig, result: FitResult) -> GPConfig:

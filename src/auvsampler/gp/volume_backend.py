@@ -1,11 +1,13 @@
-"""Observation-space backend of a volume: the exact posterior from ``L^-1``, ``4 m^2`` bytes.
+"""Observation-space backend from ``L^-1``: the exact posterior in ``4 m^2`` bytes.
 
 On a volume of depth layers the state has ``n`` = layers x columns entries, and the factor
 rows of :class:`~auvsampler.gp.factor.FactorBackend` (``m x n``) would hold 8 bytes per
-observation and state entry. This backend keeps ``L^-1`` only (``m x m``; ``L`` the Cholesky
-factor of ``K_OO + R``, so ``C = (K_OO + R)^-1 = L^-T L^-1``) and reaches every product with
-the posterior through the prior covariance ``K``, which is a masked FFT convolution
-(:class:`~auvsampler.gp.cells.KernelConvolution`):
+observation and state entry. The same holds for a map of one large layer that no planner asks
+for covariance rows (the simulator's combined map of a 20 km square: 3 000 cells held on
+40 000 sea cells are 1 GB of factor rows, 40 MB of ``L^-1``). This backend keeps ``L^-1``
+only (``m x m``; ``L`` the Cholesky factor of ``K_OO + R``, so ``C = (K_OO + R)^-1 =
+L^-T L^-1``) and reaches every product with the posterior through the prior covariance
+``K``, which is a masked FFT convolution (:class:`~auvsampler.gp.cells.KernelConvolution`):
 
 * covariance rows ``S_J,: = K_J,: - c K_O,:`` with ``c = K_JO C = (L^-1 K_OJ)^T L^-1``
   (``2 m^2`` multiply-adds a row, then one convolution of ``c`` scattered onto the observed
@@ -18,10 +20,10 @@ the posterior through the prior covariance ``K``, which is a masked FFT convolut
   read, then kept at every update with ``q -= 2 colsum(A * (A S)) - colsum(A * (A A^T) A)``,
   ``A S = A K - ((A K)_:,O C) K_O,:`` (two convolutions of the block's rows).
 
-While they take at most ``ROW_BUDGET_BYTES`` the rows ``V = L^-1 K_O,:`` are kept as well: with
-few observations the product ``V_J^T V`` is cheaper than a convolution. Beyond, memory is
-``4 m^2`` bytes (``L^-1``'s lower triangle, in the bands of rows it grew by) plus a few state
-vectors.
+While they take at most ``ROW_BUDGET_BYTES`` (or the budget given) the rows
+``V = L^-1 K_O,:`` are kept as well: with few observations the product ``V_J^T V`` is cheaper
+than a convolution. Beyond, memory is ``4 m^2`` bytes (``L^-1``'s lower triangle, in the
+bands of rows it grew by) plus a few state vectors.
 """
 
 from __future__ import annotations
@@ -106,15 +108,19 @@ class LowerBands:
 
 
 class VolumeBackend:
-    """Posterior over a volume's ``n`` sea cells from ``L^-1`` (see the module docstring)."""
+    """Posterior over ``n`` sea cells (a volume's or one layer's) from ``L^-1`` (see the module
+    docstring)."""
 
     name = "factor"
 
-    def __init__(self, cells: OceanCells, kernel: Kernel, prior_mean: np.ndarray) -> None:
+    def __init__(self, cells: OceanCells, kernel: Kernel, prior_mean: np.ndarray,
+                 row_budget_bytes: int = ROW_BUDGET_BYTES) -> None:
         self.cells = cells
         self.kernel = kernel
         self.prior_mean = prior_mean
         self.prior_var = cells.prior_variance(kernel)
+        self.row_budget_bytes = int(row_budget_bytes)
+        """The rows of ``V`` are kept while they take at most this many bytes."""
         self._conv = KernelConvolution(cells, kernel)
         self.reset()
 
@@ -209,7 +215,7 @@ class VolumeBackend:
         self._obs.extend(idx.tolist())
         if self._rows is not None:
             self._rows.append(a)
-            if 8 * self.m * self.cells.n > ROW_BUDGET_BYTES:
+            if 8 * self.m * self.cells.n > self.row_budget_bytes:
                 self._rows = None  # from here on the products go by L^-1 alone
         return np.vstack([innov, np.log(np.diag(chol))])
 

@@ -73,7 +73,7 @@ class MissionRunner:
         new_model = setup.model_builder()
         shared = new_model() if self.shared_model else None
         self.combined: MapModel | None = shared if shared is not None else (
-            new_model() if combined_map else None)
+            new_model(map_only=True) if combined_map else None)
         """The map of every vehicle's cells (``combined_map``: the fast simulator's)."""
         self._combined_pending: list[Observation] = []
         self.runners: dict[str, VehicleRunner] = {}
