@@ -182,8 +182,9 @@ def test_unknown_backend_is_refused_by_name():
 @pytest.mark.parametrize("backend, cells_limit, expected", [
     ("auto", "below", "inverse"),  # a large layer: the map-only model holds L^-1
     ("auto", "above", "auto"),  # dense fits: as the vehicles'
-    ("factor", "below", "factor"),  # a backend chosen is kept
-    ("dense", "below", "dense"),
+    ("factor", "below", "inverse"),  # the same observation-space posterior
+    ("factor", "above", "factor"),  # a small layer: as the vehicles'
+    ("dense", "below", "dense"),  # a dense map chosen is kept
 ])
 def test_map_only_model_holds_the_inverse_where_auto_would_hold_factor_rows(
         monkeypatch, backend, cells_limit, expected):

@@ -68,9 +68,10 @@ class GPConfig:
                                   doc="Measurement noise variance of one observation.")
     backend: str = setting("auto", choices=BACKENDS, doc=""""dense": n x n covariance (8 n^2
         bytes); "factor": the observation factor, 8 m n bytes for m cells held (a volume:
-        4 m^2); "auto": dense up to 10 000 sea cells, factor above and on volumes (above, the
-        simulator's combined map of vehicles that do not share one, which no planner reads,
-        holds L^-1 instead: 4 m^2).""")
+        4 m^2); "auto": dense up to 10 000 sea cells, factor above and on volumes. Where a
+        layer of more than 10 000 sea cells would hold factor rows, the simulator's combined
+        map of vehicles that do not share one (no planner reads it) holds L^-1 instead: 4
+        m^2.""")
     ageing_rate_c2_per_s: float | None = setting(None, minimum=0, default_doc="none",
                                                  doc="""Variance an observation gains per
         second of age (an ocean that changes).""")

@@ -26,19 +26,20 @@ MIN_FITTED_NOISE_VAR_C2 = 1e-8
 class ModelBuilder(Protocol):
     """Makes a fresh map of the mission (a fixed or a learning GP). ``map_only``: a map no
     planner reads, only its mean and sd (the simulator's combined map when the vehicles do
-    not share one): where ``backend = "auto"`` would hold the factor rows of one layer, ``8 m
-    n`` bytes, it holds ``L^-1`` instead (``4 m^2``; the same posterior to round-off)."""
+    not share one): where the factor rows of one large layer would be held, ``8 m n`` bytes,
+    it holds ``L^-1`` instead (``4 m^2``; the same posterior to round-off)."""
 
     def __call__(self, *, map_only: bool = False) -> MapModel: ...
 
 
 def map_only_backend(config: GPConfig, grid: MissionGrid) -> str:
     """The backend of a map no planner reads (see :class:`ModelBuilder`): ``"inverse"`` where
-    ``config.backend`` is ``"auto"`` and the map is one layer above the dense limit; otherwise
-    ``config.backend``."""
+    ``config.backend`` is ``"auto"`` or ``"factor"`` and the map is one layer of more sea cells
+    than the dense limit; otherwise ``config.backend``."""
     one_layer = grid.n_layers == 1
     large = int(grid.ocean.sum()) > AUTO_DENSE_MAX_CELLS
-    return INVERSE_BACKEND if config.backend == "auto" and one_layer and large else config.backend
+    factor = config.backend in ("auto", "factor")
+    return INVERSE_BACKEND if factor and one_layer and large else config.backend
 
 
 def build_gp(config: GPConfig, grid: MissionGrid, prior_mean_c: np.ndarray | float,
