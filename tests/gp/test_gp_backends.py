@@ -97,11 +97,12 @@ def test_factor_copies_share_full_blocks_safely(small_blocks):
         )
 
 
-def test_kernel_convolution_equals_matrix_product():
+@pytest.mark.parametrize("pruned", [False, True], ids=["full-transform", "pruned"])
+def test_kernel_convolution_equals_matrix_product(pruned):
     grid = coastal_grid(17, 11)
     cells = OceanCells(grid)
     kernel = Matern32Kernel(0.04, 2_500.0)
-    conv = KernelConvolution(cells, kernel)
+    conv = KernelConvolution(cells, kernel, chunk_rows=2, pruned=pruned)
     k = cells.kernel_matrix(kernel)
     v = np.random.default_rng(0).normal(size=(3, cells.n))
     np.testing.assert_allclose(conv.apply(v), v @ k, rtol=0, atol=1e-14)

@@ -267,11 +267,16 @@ class KernelConvolution:
     result): on a busy machine threads only contend.
     """
 
-    def __init__(self, cells: OceanCells, kernel: Kernel, chunk_rows: int = 32) -> None:
+    def __init__(self, cells: OceanCells, kernel: Kernel, chunk_rows: int = 32,
+                 pruned: bool = False) -> None:
         g = cells.grid
         self.cells = cells
         self.kernel = kernel
         self.chunk_rows = max(1, chunk_rows // cells.n_layers)
+        #: one layer: transform only the rows of the padded grid that hold data (forwards) or
+        #: results (back), a third fewer operations than the full 2-D transform, with round-off
+        #: of its own (so off where results must stay as they were)
+        self.pruned = bool(pruned) and cells.n_layers == 1
         self.shape = (
             scipy.fft.next_fast_len(2 * g.nx - 1, real=True),
             scipy.fft.next_fast_len(2 * g.ny - 1, real=True),
@@ -296,6 +301,8 @@ class KernelConvolution:
                   ) -> np.ndarray:
         if mix is not None:
             return self._convolve_volume(vectors, khat, mix)
+        if self.pruned:
+            return self._convolve_pruned(vectors, khat)
         c = self.cells
         nx, ny = c.grid.shape
         lead = () if mix is None else (c.n_layers,)
@@ -313,6 +320,28 @@ class KernelConvolution:
             full = scipy.fft.irfft2(spec, s=self.shape)[..., :nx, :ny]
             if mix is not None:
                 full = np.einsum("lm,kmxy->klxy", mix, full)
+            out[start : start + k] = full.reshape(k, -1)[:, c.flat]
+        return out
+
+    def _convolve_pruned(self, vectors: np.ndarray, khat: np.ndarray) -> np.ndarray:
+        """One layer's ``_convolve`` transforming only what is not padding: in y the ``nx``
+        rows of data (padded to ``py``), then in x (padded to ``px``); back in x, then in y the
+        ``nx`` rows of the result alone."""
+        c = self.cells
+        nx, ny = c.grid.shape
+        px, py = self.shape
+        vectors = np.atleast_2d(vectors)
+        out = np.empty_like(vectors, dtype=float)
+        for start in range(0, vectors.shape[0], self.chunk_rows):
+            block = vectors[start : start + self.chunk_rows]
+            k = block.shape[0]
+            on_grid = np.zeros((k, nx * ny))
+            on_grid[:, c.flat] = block
+            spec = scipy.fft.rfft(on_grid.reshape(k, nx, ny), n=py, axis=-1)
+            spec = scipy.fft.fft(spec, n=px, axis=1)
+            spec *= khat
+            spec = scipy.fft.ifft(spec, axis=1)[:, :nx]
+            full = scipy.fft.irfft(spec, n=py, axis=-1)[..., :ny]
             out[start : start + k] = full.reshape(k, -1)[:, c.flat]
         return out
 

@@ -121,7 +121,9 @@ class VolumeBackend:
         self.prior_var = cells.prior_variance(kernel)
         self.row_budget_bytes = int(row_budget_bytes)
         """The rows of ``V`` are kept while they take at most this many bytes."""
-        self._conv = KernelConvolution(cells, kernel)
+        # a layer's convolutions may differ from the factor backend's at round-off (no result
+        # of one is compared bit for bit with the other's); a volume's stay as they were
+        self._conv = KernelConvolution(cells, kernel, pruned=cells.n_layers == 1)
         self.reset()
 
     def reset(self) -> None:
