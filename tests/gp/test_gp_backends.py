@@ -6,7 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from auvsampler.gp import ExponentialKernel, GridGP, Matern32Kernel, gridgp, model_factory
+from auvsampler.gp import (
+    ExponentialKernel,
+    GridGP,
+    Matern32Kernel,
+    gridgp,
+    model_factory,
+    volume_backend,
+)
 from auvsampler.gp import factor as factor_module
 from auvsampler.gp.cells import KernelConvolution, OceanCells
 from auvsampler.gp.config import GPConfig
@@ -197,3 +204,29 @@ def test_map_only_model_holds_the_inverse_where_auto_would_hold_factor_rows(
                                         None)
     assert build().backend_requested == backend
     assert build(map_only=True).backend_requested == expected
+
+
+def test_inverse_backend_copies_share_packed_rows_safely(monkeypatch):
+    """On one layer the rows of V are packed into shared buffers; a copy and its original
+    assimilating different cells never see each other's rows."""
+    monkeypatch.setattr(volume_backend, "PACKED_ROWS", 16)
+    grid = coastal_grid(20, 16)
+    kernel = ExponentialKernel(0.04, 3_000.0)
+    base = observations(grid, 40, seed=1)  # 2.5 buffers of 16 rows
+    a = GridGP(grid, 7.5, kernel, backend="inverse")
+    a.assimilate(base)
+    b = a.copy()
+    assert b._state._rows[0] is a._state._rows[0]  # full buffers shared, not copied
+    extra_a = observations(grid, 30, seed=2, prefix="a")
+    extra_b = observations(grid, 30, seed=3, prefix="b")
+    a.assimilate(extra_a)
+    b.assimilate(extra_b)
+    for gp, obs in ((a, base + extra_a), (b, base + extra_b)):
+        assert gp._state._rows is not None  # still by the packed rows
+        ref = GridGP(grid, 7.5, kernel, backend="dense")
+        ref.assimilate(obs)
+        np.testing.assert_allclose(gp.mean_grid(), ref.mean_grid(), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(gp.sd_grid(), ref.sd_grid(), rtol=0, atol=1e-9)
+        # covariance rows read the packed rows back
+        np.testing.assert_allclose(gp.covariance_matrix(), ref.covariance_matrix(), rtol=0,
+                                   atol=1e-9)

@@ -45,6 +45,10 @@ BAND_ROWS = 512
 #: with few observations a product with them is cheaper than a convolution.
 ROW_BUDGET_BYTES = 128 * 2**20
 
+#: On one layer the kept rows of ``V`` are packed into blocks of this many rows (fewer, larger
+#: products than one block per update); a volume's stay one block per update.
+PACKED_ROWS = 256
+
 #: Rows of ``coef K_O,:`` made at once (rounded to whole chunks of the convolution).
 EXPLAINED_ROWS = 32
 
@@ -134,6 +138,8 @@ class VolumeBackend:
         self._inverse = LowerBands()  # L^-1, L the Cholesky factor of K_OO + R
         self._q: np.ndarray | None = None
         self._rows: list[np.ndarray] | None = []  # V in blocks, while within the budget
+        #: one layer: ``_rows`` are views of the first rows of ``PACKED_ROWS``-row buffers
+        self._packed = self.cells.n_layers == 1
 
     @property
     def m(self) -> int:
@@ -216,10 +222,30 @@ class VolumeBackend:
         self._inverse.append(np.hstack([-(inv @ coef), inv]))
         self._obs.extend(idx.tolist())
         if self._rows is not None:
-            self._rows.append(a)
+            if self._packed:
+                self._pack(a)
+            else:
+                self._rows.append(a)
             if 8 * self.m * self.cells.n > self.row_budget_bytes:
                 self._rows = None  # from here on the products go by L^-1 alone
         return np.vstack([innov, np.log(np.diag(chol))])
+
+    def _pack(self, a: np.ndarray) -> None:
+        """Append the rows ``a`` of ``V`` to the packed blocks (a new buffer when the last is
+        full; the views held never change, so copies may share them)."""
+        assert self._rows is not None
+        done = 0
+        while done < a.shape[0]:
+            if not self._rows or self._rows[-1].shape[0] == PACKED_ROWS:
+                self._rows.append(np.empty((PACKED_ROWS, self.cells.n))[:0])
+            last = self._rows[-1]
+            buffer = last.base
+            assert buffer is not None
+            lo = last.shape[0]
+            take = min(PACKED_ROWS - lo, a.shape[0] - done)
+            buffer[lo : lo + take] = a[done : done + take]
+            self._rows[-1] = buffer[: lo + take]
+            done += take
 
     def _fold_q(self, a: np.ndarray) -> np.ndarray:
         """``q`` after the rows ``a`` of a new block (computed before ``L^-1`` grows)."""
@@ -264,6 +290,12 @@ class VolumeBackend:
         new._obs = list(self._obs)
         new._inverse = self._inverse.copy()
         new._rows = None if self._rows is None else list(self._rows)  # blocks never change
+        if new._rows and self._packed and new._rows[-1].shape[0] < PACKED_ROWS:
+            # the partly filled buffer is private to each copy (both write their next rows)
+            part = new._rows[-1]
+            buffer = np.empty((PACKED_ROWS, self.cells.n))
+            buffer[: part.shape[0]] = part
+            new._rows[-1] = buffer[: part.shape[0]]
         return new  # ``_q`` is replaced, never changed in place: shared safely
 
     def nbytes(self) -> int:
