@@ -23,6 +23,7 @@ from auvsampler.model import MapModel
 #: Smallest noise variance a pre-mission fit may set (the model output is smooth on the grid).
 MIN_FITTED_NOISE_VAR_C2 = 1e-8
 
+
 class ModelBuilder(Protocol):
     """Makes a fresh map of the mission (a fixed or a learning GP). ``map_only``: a map no
     planner reads, only its mean and sd (the simulator's combined map when the vehicles do
