@@ -1,11 +1,13 @@
-"""Observation-space backend of a volume: the exact posterior from ``L^-1``, ``4 m^2`` bytes.
+"""Observation-space backend from ``L^-1``: the exact posterior in ``4 m^2`` bytes.
 
 On a volume of depth layers the state has ``n`` = layers x columns entries, and the factor
 rows of :class:`~auvsampler.gp.factor.FactorBackend` (``m x n``) would hold 8 bytes per
-observation and state entry. This backend keeps ``L^-1`` only (``m x m``; ``L`` the Cholesky
-factor of ``K_OO + R``, so ``C = (K_OO + R)^-1 = L^-T L^-1``) and reaches every product with
-the posterior through the prior covariance ``K``, which is a masked FFT convolution
-(:class:`~auvsampler.gp.cells.KernelConvolution`):
+observation and state entry. The same holds for a map of one large layer that no planner asks
+for covariance rows (the simulator's combined map of a 20 km square: 3 000 cells held on
+40 000 sea cells are 1 GB of factor rows, 40 MB of ``L^-1``). This backend keeps ``L^-1``
+only (``m x m``; ``L`` the Cholesky factor of ``K_OO + R``, so ``C = (K_OO + R)^-1 =
+L^-T L^-1``) and reaches every product with the posterior through the prior covariance
+``K``, which is a masked FFT convolution (:class:`~auvsampler.gp.cells.KernelConvolution`):
 
 * covariance rows ``S_J,: = K_J,: - c K_O,:`` with ``c = K_JO C = (L^-1 K_OJ)^T L^-1``
   (``2 m^2`` multiply-adds a row, then one convolution of ``c`` scattered onto the observed
@@ -18,10 +20,10 @@ the posterior through the prior covariance ``K``, which is a masked FFT convolut
   read, then kept at every update with ``q -= 2 colsum(A * (A S)) - colsum(A * (A A^T) A)``,
   ``A S = A K - ((A K)_:,O C) K_O,:`` (two convolutions of the block's rows).
 
-While they take at most ``ROW_BUDGET_BYTES`` the rows ``V = L^-1 K_O,:`` are kept as well: with
-few observations the product ``V_J^T V`` is cheaper than a convolution. Beyond, memory is
-``4 m^2`` bytes (``L^-1``'s lower triangle, in the bands of rows it grew by) plus a few state
-vectors.
+While they take at most ``ROW_BUDGET_BYTES`` (or the budget given) the rows
+``V = L^-1 K_O,:`` are kept as well: with few observations the product ``V_J^T V`` is cheaper
+than a convolution. Beyond, memory is ``4 m^2`` bytes (``L^-1``'s lower triangle, in the
+bands of rows it grew by) plus a few state vectors.
 """
 
 from __future__ import annotations
@@ -42,6 +44,10 @@ BAND_ROWS = 512
 #: The factor rows ``V = L^-1 K_O,:`` are also kept while they take at most this many bytes:
 #: with few observations a product with them is cheaper than a convolution.
 ROW_BUDGET_BYTES = 128 * 2**20
+
+#: On one layer the kept rows of ``V`` are packed into blocks of this many rows (fewer, larger
+#: products than one block per update); a volume's stay one block per update.
+PACKED_ROWS = 256
 
 #: Rows of ``coef K_O,:`` made at once (rounded to whole chunks of the convolution).
 EXPLAINED_ROWS = 32
@@ -106,16 +112,22 @@ class LowerBands:
 
 
 class VolumeBackend:
-    """Posterior over a volume's ``n`` sea cells from ``L^-1`` (see the module docstring)."""
+    """Posterior over ``n`` sea cells (a volume's or one layer's) from ``L^-1`` (see the module
+    docstring)."""
 
     name = "factor"
 
-    def __init__(self, cells: OceanCells, kernel: Kernel, prior_mean: np.ndarray) -> None:
+    def __init__(self, cells: OceanCells, kernel: Kernel, prior_mean: np.ndarray,
+                 row_budget_bytes: int = ROW_BUDGET_BYTES) -> None:
         self.cells = cells
         self.kernel = kernel
         self.prior_mean = prior_mean
         self.prior_var = cells.prior_variance(kernel)
-        self._conv = KernelConvolution(cells, kernel)
+        self.row_budget_bytes = int(row_budget_bytes)
+        """The rows of ``V`` are kept while they take at most this many bytes."""
+        # a layer's convolutions may differ from the factor backend's at round-off (no result
+        # of one is compared bit for bit with the other's); a volume's stay as they were
+        self._conv = KernelConvolution(cells, kernel, pruned=cells.n_layers == 1)
         self.reset()
 
     def reset(self) -> None:
@@ -126,6 +138,8 @@ class VolumeBackend:
         self._inverse = LowerBands()  # L^-1, L the Cholesky factor of K_OO + R
         self._q: np.ndarray | None = None
         self._rows: list[np.ndarray] | None = []  # V in blocks, while within the budget
+        #: one layer: ``_rows`` are views of the first rows of ``PACKED_ROWS``-row buffers
+        self._packed = self.cells.n_layers == 1
 
     @property
     def m(self) -> int:
@@ -208,10 +222,30 @@ class VolumeBackend:
         self._inverse.append(np.hstack([-(inv @ coef), inv]))
         self._obs.extend(idx.tolist())
         if self._rows is not None:
-            self._rows.append(a)
-            if 8 * self.m * self.cells.n > ROW_BUDGET_BYTES:
+            if self._packed:
+                self._pack(a)
+            else:
+                self._rows.append(a)
+            if 8 * self.m * self.cells.n > self.row_budget_bytes:
                 self._rows = None  # from here on the products go by L^-1 alone
         return np.vstack([innov, np.log(np.diag(chol))])
+
+    def _pack(self, a: np.ndarray) -> None:
+        """Append the rows ``a`` of ``V`` to the packed blocks (a new buffer when the last is
+        full; the views held never change, so copies may share them)."""
+        assert self._rows is not None
+        done = 0
+        while done < a.shape[0]:
+            if not self._rows or self._rows[-1].shape[0] == PACKED_ROWS:
+                self._rows.append(np.empty((PACKED_ROWS, self.cells.n))[:0])
+            last = self._rows[-1]
+            buffer = last.base
+            assert buffer is not None
+            lo = last.shape[0]
+            take = min(PACKED_ROWS - lo, a.shape[0] - done)
+            buffer[lo : lo + take] = a[done : done + take]
+            self._rows[-1] = buffer[: lo + take]
+            done += take
 
     def _fold_q(self, a: np.ndarray) -> np.ndarray:
         """``q`` after the rows ``a`` of a new block (computed before ``L^-1`` grows)."""
@@ -256,6 +290,12 @@ class VolumeBackend:
         new._obs = list(self._obs)
         new._inverse = self._inverse.copy()
         new._rows = None if self._rows is None else list(self._rows)  # blocks never change
+        if new._rows and self._packed and new._rows[-1].shape[0] < PACKED_ROWS:
+            # the partly filled buffer is private to each copy (both write their next rows)
+            part = new._rows[-1]
+            buffer = np.empty((PACKED_ROWS, self.cells.n))
+            buffer[: part.shape[0]] = part
+            new._rows[-1] = buffer[: part.shape[0]]
         return new  # ``_q`` is replaced, never changed in place: shared safely
 
     def nbytes(self) -> int:
