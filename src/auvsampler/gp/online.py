@@ -39,8 +39,8 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
+from auvsampler.blas_threads import one_blas_thread
 from auvsampler.gp.amplitude import amplitude_from_covariate
 from auvsampler.gp.fit import fit_hyperparameters, helmert_contrasts
 from auvsampler.gp.gridgp import GridGP
@@ -112,7 +112,7 @@ def premission_hyperparameters(grid: MissionGrid, steps_c: np.ndarray, kernel: s
     # One BLAS thread: the fit's Cholesky factors (max_points^2) are small, so threads only
     # contend (a hundred times slower on a busy machine), and one thread gives the same bits
     # on every machine, whatever its number of cores.
-    with threadpool_limits(limits=1):
+    with one_blas_thread():
         fit = fit_hyperparameters(coords, data, kernel, max_points=max_points,
                                   description="pre-mission anomalies", method="anomalies",
                                   depths_m=depths, vertical_bounds_m=vertical_bounds_m)
