@@ -30,7 +30,7 @@ class Observation:
     ``sample_id`` is globally unique (e.g. ``"lauv-simulator-1/42"``); a model that already holds
     an observation with the same id ignores it, so data received twice from a peer is harmless.
     ``layer`` is the depth layer of the cell (an index into the grid's ``depths_m``; 0 on a
-    one-layer grid).
+    one-layer grid). ``n_samples`` is how many samples the value averages (0: not known).
     """
 
     cell: Cell
@@ -40,6 +40,17 @@ class Observation:
     time_s: float
     source: str = ""
     layer: int = 0
+    n_samples: int = 0
+
+
+def observation_noise_var_c2(nugget_var_c2: float, sample_noise_var_c2: float,
+                             n_samples: int) -> float:
+    """Noise variance of a cell mean of ``n_samples`` samples (C^2): the nugget (what does not
+    average out: the water's variation inside a cell, the model's errors) plus each sample's
+    own noise variance over the count (an unknown count, 0, as one sample)."""
+    if not sample_noise_var_c2:
+        return nugget_var_c2
+    return nugget_var_c2 + sample_noise_var_c2 / max(int(n_samples), 1)
 
 
 @runtime_checkable

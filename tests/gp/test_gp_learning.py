@@ -243,3 +243,45 @@ def test_ageing_reaches_the_learning_model_and_the_core_ages_its_map_at_each_dec
     # exactly the noise variance grown by the rate times the age at the decision
     noise = aged.model.effective_noise_var_c2()
     assert noise[0] - aged.model.parameters.noise_var_c2 == pytest.approx(1e-6 * 50_000.0)
+
+
+def _lines_of_held_and_crossed_cells(grid: MissionGrid, truth: np.ndarray, seed: int
+                                     ) -> list[Observation]:
+    """Every fourth column measured: alternate lines average 125 samples per cell (a held
+    layer), the others 2 (a yo-yo's crossing), each sample with 0.005 C of noise."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for ix in range(1, grid.nx, 4):
+        for iy in range(grid.ny):
+            if grid.ocean[ix, iy]:
+                n = 125 if ix % 8 == 1 else 2
+                value = truth[ix, iy] + rng.normal(0.0, 0.005 / np.sqrt(n))
+                out.append(Observation((ix, iy), float(value), 1e-6, f"v/{len(out)}",
+                                       float(len(out)), n_samples=n))
+    return out
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_an_observation_counts_with_its_samples_noise_over_their_count(seed):
+    """With sample_noise_var_c2 each cell mean counts with the learned noise plus the sample
+    noise over its count: the model is the GP with those noises, and it maps the field better
+    than one noise for every cell does (a held line's cells weigh more than a crossing's)."""
+    grid = grid_with_land(30, 30)
+    truth = 7.0 + smooth_field(grid, seed)
+    obs = _lines_of_held_and_crossed_cells(grid, truth, seed)
+    start = Hyperparameters(variance_c2=0.005, range_m=1500.0, noise_var_c2=1e-6)
+    errors = []
+    for sample_var in (0.0, 2.5e-5):
+        gp = LearningGP(grid, np.full(grid.shape, 7.0), "matern32", start,
+                        sample_noise_var_c2=sample_var)
+        gp.assimilate(obs)
+        assert gp.refits
+        errors.append(float(np.abs(gp.mean_grid() - truth)[grid.ocean].mean()))
+    p = gp.parameters
+    ref = GridGP(grid, np.full(grid.shape, 7.0), Matern32Kernel(p.variance_c2, p.range_m),
+                 backend="dense")
+    ref.assimilate([Observation(o.cell, o.value_c, p.noise_var_c2 + 2.5e-5 / o.n_samples,
+                                o.sample_id, o.time_s) for o in obs])
+    assert np.allclose(gp.mean_grid()[grid.ocean], ref.mean_grid()[grid.ocean], atol=1e-9)
+    assert np.allclose(gp.sd_grid()[grid.ocean], ref.sd_grid()[grid.ocean], atol=1e-9)
+    assert errors[1] < 0.97 * errors[0]

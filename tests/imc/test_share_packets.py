@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import random
+from dataclasses import replace
 
 import imcpy
 import pytest
@@ -23,20 +24,23 @@ SOURCES = ("a", "b", "c-2", "auv-3")
 
 
 def _cells(rng: random.Random, grid: MissionGrid) -> list[SharedCell]:
-    """Runs of several sources with gaps, over ~12 h, on any layer, in random order; now and
-    then on any cell, else on cells less than 30 km east or west of the centre."""
+    """Runs of several sources with gaps, over ~12 h, on any layer, in random order, half the
+    time with their sample counts; now and then on any cell, else on cells less than 30 km
+    east or west of the centre."""
     half = min(grid.nx / 2.0, 30000.0 / grid.cell_size_m)
     low, high = math.ceil(grid.nx / 2.0 - half), math.floor(grid.nx / 2.0 + half) - 1
     if rng.random() < 0.1:
         low, high = 0, grid.nx - 1
     cells = []
+    counted = rng.random() < 0.5
     for source in rng.sample(SOURCES, rng.randint(0, len(SOURCES))):
         seq = rng.randint(0, 50)
         for _ in range(rng.randint(0, 80)):
             seq += 1 if rng.random() < 0.8 else rng.randint(2, 5)
             cells.append(SharedCell(source, seq, (rng.randint(low, high), rng.randrange(grid.ny)),
                                     rng.uniform(-2.0, 20.0), T0 + rng.uniform(-3000.0, 40000.0),
-                                    rng.randrange(grid.n_layers)))
+                                    rng.randrange(grid.n_layers),
+                                    rng.randint(1, 300) if counted else 0))
     rng.shuffle(cells)
     return cells
 
@@ -176,6 +180,36 @@ def test_a_message_without_items_and_one_of_a_stranger():
         packets.decode(imcpy.Temperature())
     with pytest.raises(ShareFormatError):
         packets.decode(state_only._replace(base_time_s=math.inf))
+
+
+def test_sample_counts_cross_with_their_cells_and_cost_their_text():
+    """A mission counting its samples sends each cell's count in its run's marker; both codecs
+    give the cells back with their counts, and a marker whose counts do not match its run is
+    refused. Without counts the marker is the plain one."""
+    grid = GRIDS[0]
+    cells = [SharedCell("a", 10 + k, (3 + k, 4), 7.0 + k, T0 + k, k % 3, n)
+             for k, n in enumerate((2, 125, 7))] + [SharedCell("b", 1, (9, 9), 6.5, T0, 0, 3)]
+    packets, historic = PacketCodec(grid, 5), HistoricDataCodec(grid, 5)
+    (light,) = packets.encode(None, cells)
+    (wire,) = historic.encode(None, cells)
+    texts = [s.text for s in light.samples if s.text is not None]
+    assert texts == ["auvsampler-cells a 10 n=2,125,7", "auvsampler-cells b 1 n=3"]
+    received = imcpy.Packet.deserialize(imcpy.Packet.serialize(wire))
+    for back in (packets.decode(light), historic.decode(received)):
+        got = {(c.sample_id, c.n_samples) for c in back.cells}
+        assert got == {(c.sample_id, c.n_samples) for c in cells}
+    (uncounted,) = packets.encode(None, [replace(c, n_samples=0) for c in cells])
+    assert [s.text for s in uncounted.samples if s.text is not None] == [
+        "auvsampler-cells a 10", "auvsampler-cells b 1"]
+    assert packets.size_bytes(light) - packets.size_bytes(uncounted) == len(" n=2,125,7 n=3")
+    assert all(c.n_samples == 0 for c in packets.decode(uncounted).cells)
+    marker = light.samples[0]
+    for bad in ("auvsampler-cells a 10 n=2,125", "auvsampler-cells a 10 n=2,125,7,1",
+                "auvsampler-cells a 10 n=2,x,7", "auvsampler-cells a 10 n=",
+                "auvsampler-cells a 10 m=2,125,7"):
+        broken = light._replace(samples=(marker._replace(text=bad), *light.samples[1:]))
+        with pytest.raises(ShareFormatError):
+            packets.decode(broken)
 
 
 @pytest.mark.parametrize("axis", ["east", "north"])

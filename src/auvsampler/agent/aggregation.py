@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from auvsampler.grid import Cell
-from auvsampler.model import Observation
+from auvsampler.model import Observation, observation_noise_var_c2
 
 
 @dataclass
@@ -39,13 +39,18 @@ class ClosedCell:
 
 class CellAggregator:
     """Averages one vehicle's samples per layer while it stays in one cell; ids are
-    ``"<source>/<sequence>"``, numbered in layer order when a cell closes."""
+    ``"<source>/<sequence>"``, numbered in layer order when a cell closes. An observation's
+    noise variance is ``noise_var_c2`` plus ``sample_noise_var_c2`` over its sample count."""
 
-    def __init__(self, source: str, noise_var_c2: float, first_sequence: int = 0) -> None:
+    def __init__(self, source: str, noise_var_c2: float, first_sequence: int = 0, *,
+                 sample_noise_var_c2: float = 0.0) -> None:
         if not noise_var_c2 > 0:
             raise ValueError(f"noise_var_c2 must be positive, got {noise_var_c2}")
+        if not sample_noise_var_c2 >= 0:
+            raise ValueError(f"sample_noise_var_c2 must be >= 0, got {sample_noise_var_c2}")
         self.source = source
         self.noise_var_c2 = float(noise_var_c2)
+        self.sample_noise_var_c2 = float(sample_noise_var_c2)
         self.next_sequence = int(first_sequence)
         self._cell: Cell | None = None
         self._layers: dict[int, _OpenLayer] = {}
@@ -124,11 +129,13 @@ class CellAggregator:
             obs = Observation(
                 cell=cell,
                 value_c=acc.total_c / acc.n_samples,
-                noise_var_c2=self.noise_var_c2,
+                noise_var_c2=observation_noise_var_c2(self.noise_var_c2,
+                                                      self.sample_noise_var_c2, acc.n_samples),
                 sample_id=f"{self.source}/{self.next_sequence}",
                 time_s=acc.last_time_s,
                 source=self.source,
                 layer=layer,
+                n_samples=acc.n_samples,
             )
             self.next_sequence += 1
             closed.append(ClosedCell(obs, acc.n_samples))

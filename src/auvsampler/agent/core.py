@@ -50,6 +50,7 @@ class DecisionCore:
         depth_m: float,
         speed_m_s: float,
         noise_var_c2: float,
+        sample_noise_var_c2: float = 0.0,
         start_cell: Cell,
         first_waypoint: Cell | None = None,
         first_depth_plan: DepthPlan | None = None,
@@ -84,7 +85,8 @@ class DecisionCore:
         self.route = list(route) if route is not None else None
         self.route_yoyo_m = route_yoyo_m  # the yo-yo (shallow, deep) of every leg, None: hold
         self._route_index = 0
-        self._aggregator = CellAggregator(name, noise_var_c2, first_sequence)
+        self._aggregator = CellAggregator(name, noise_var_c2, first_sequence,
+                                          sample_noise_var_c2=sample_noise_var_c2)
         self._visited = np.zeros(grid.shape, bool)
         self._peers: dict[str, PeerState] = {}
         self._stats = CoreStats()

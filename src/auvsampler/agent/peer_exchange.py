@@ -32,7 +32,8 @@ from auvsampler.grid import Cell
 
 @dataclass(frozen=True)
 class SharedCell:
-    """One per-cell aggregate as it travels between actors (``layer``: its depth layer)."""
+    """One per-cell aggregate as it travels between actors (``layer``: its depth layer;
+    ``n_samples``: how many samples it averages, 0 when not sent)."""
 
     source: str
     sequence: int
@@ -40,6 +41,7 @@ class SharedCell:
     value_c: float
     time_posix_s: float
     layer: int = 0
+    n_samples: int = 0
 
     @property
     def sample_id(self) -> str:

@@ -38,7 +38,7 @@ from auvsampler.agent.peer_exchange import (
     parse_sample_id,
 )
 from auvsampler.grid import Cell, MissionGrid
-from auvsampler.model import Observation
+from auvsampler.model import Observation, observation_noise_var_c2
 
 logger = logging.getLogger("auvsampler.sharing")
 
@@ -125,13 +125,15 @@ class PeerSharing:
     def __init__(self, vehicle: str, peers: Sequence[str], grid: MissionGrid,
                  noise_var_c2: float, links: LinkTiming, codec: ShareCodec, send: Send, *,
                  resend_after_s: float = 30.0, silence_s: float = 60.0,
-                 relay_after_s: float | None = None, checks: PeerChecks | None = None
-                 ) -> None:
+                 relay_after_s: float | None = None, checks: PeerChecks | None = None,
+                 sample_noise_var_c2: float = 0.0) -> None:
         self.vehicle = vehicle
         self.checks = checks
         self.peers = tuple(peers)
         self.grid = grid
         self.noise_var_c2 = float(noise_var_c2)
+        self.sample_noise_var_c2 = float(sample_noise_var_c2)
+        """Above 0 the cells carry their sample counts, which set their noise."""
         self.links = links
         self.codec = codec
         self.send = send
@@ -160,9 +162,12 @@ class PeerSharing:
         self.links = links
 
     # -- own cells --------------------------------------------------------------------------
-    def shared_cell(self, o: Observation) -> SharedCell:
-        return SharedCell(self.vehicle, parse_sample_id(o.sample_id)[1], o.cell, o.value_c,
-                          self.start_posix_s + o.time_s, o.layer)
+    def shared_cell(self, o: Observation, source: str | None = None) -> SharedCell:
+        """``o`` as it is sent (``source``: its vehicle, default this one)."""
+        return SharedCell(self.vehicle if source is None else source,
+                          parse_sample_id(o.sample_id)[1], o.cell, o.value_c,
+                          self.start_posix_s + o.time_s, o.layer,
+                          o.n_samples if self.sample_noise_var_c2 else 0)
 
     def add_own(self, observations: Sequence[Observation]) -> None:
         self.exchange.add_own([self.shared_cell(o) for o in observations])
@@ -170,10 +175,8 @@ class PeerSharing:
     def add_received(self, source: str, observations: Sequence[Observation]) -> None:
         """Cells of ``source`` already held (a resumed log): acknowledged, never merged again,
         relayed like any other."""
-        self.exchange.receive(source, [
-            SharedCell(source, parse_sample_id(o.sample_id)[1], o.cell, o.value_c,
-                       self.start_posix_s + o.time_s, o.layer) for o in observations],
-            -math.inf)
+        self.exchange.receive(source, [self.shared_cell(o, source) for o in observations],
+                              -math.inf)
 
     # -- sending ----------------------------------------------------------------------------
     def status(self, t: float, lat_deg: float | None, lon_deg: float | None, depth_m: float,
@@ -238,10 +241,13 @@ class PeerSharing:
         if not cells:  # a state alone
             return Received([], status, heard_again)
         fresh = self.exchange.receive(peer, cells, t)
-        obs = [Observation(cell=c.cell, value_c=c.value_c, noise_var_c2=self.noise_var_c2,
+        obs = [Observation(cell=c.cell, value_c=c.value_c,
+                           noise_var_c2=observation_noise_var_c2(
+                               self.noise_var_c2, self.sample_noise_var_c2, c.n_samples),
                            sample_id=c.sample_id,
                            time_s=min(max(c.time_posix_s - self.start_posix_s, 0.0), t),
-                           source=c.source, layer=c.layer) for c in fresh]
+                           source=c.source, layer=c.layer, n_samples=c.n_samples)
+               for c in fresh]
         return Received(obs, status, heard_again)
 
     def _within_range(self, peer: str, status: PeerStatus | None,

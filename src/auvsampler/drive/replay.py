@@ -93,7 +93,8 @@ def replay(mission: MissionConfig, log_path: str | Path, vehicle: str
         elif kind == "peer_cell":
             core.merge_peer_observations([Observation(
                 (int(r["ix"]), int(r["iy"])), float(r["value_c"]), float(r["noise_var_c2"]),
-                str(r["id"]), float(r["t"]), str(r["source"]), int(r.get("layer", 0)))],
+                str(r["id"]), float(r["t"]), str(r["source"]), int(r.get("layer", 0)),
+                int(r.get("n", 0)))],
                 peer=str(r["source"]))
         elif kind == "peer_state":
             dest, pos = r.get("destination"), r.get("position_m")

@@ -66,6 +66,10 @@ class GPConfig:
         this distance (fixed with learning = "off").""")
     noise_var_c2: float = setting(THESIS_NOISE_VAR_C2, above=0,
                                   doc="Measurement noise variance of one observation.")
+    sample_noise_var_c2: float = setting(0.0, minimum=0, omit_default=True, doc="""The
+        sensor's noise variance of one sample: an observation averaging n samples counts with
+        noise_var_c2 (learned online) plus this over n, so a held line's cell weighs more than a
+        yo-yo's passing crossing (0: every observation with noise_var_c2).""")
     backend: str = setting("auto", choices=BACKENDS, doc=""""dense": n x n covariance (8 n^2
         bytes); "factor": the observation factor, 8 m n bytes for m cells held (a volume:
         4 m^2); "auto": dense up to 10 000 sea cells, factor above and on volumes. Where a

@@ -87,7 +87,8 @@ def model_builder(config: GPConfig, grid: MissionGrid, prior_mean_c: np.ndarray,
                           noise_floor_var_c2=MIN_FITTED_NOISE_VAR_C2,
                           ageing_rate_c2_per_s=config.ageing_rate_c2_per_s,
                           bound_to_measured=config.bound_to_measured,
-                          departure_exponent=config.departure_exponent)
+                          departure_exponent=config.departure_exponent,
+                          sample_noise_var_c2=config.sample_noise_var_c2)
     return learning
 
 

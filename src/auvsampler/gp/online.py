@@ -53,7 +53,7 @@ from auvsampler.gp.online_fit import (
 )
 from auvsampler.gp.vertical import time_step_points, vertical_range_bounds_m
 from auvsampler.grid import MissionGrid
-from auvsampler.model import Observation
+from auvsampler.model import Observation, observation_noise_var_c2
 
 #: The first refit happens at this many observations; later ones each time it doubles.
 FIRST_REFIT_CELLS = 24
@@ -137,8 +137,12 @@ class LearningGP:
                  backend: str = "auto", max_fit_points: int = 300,
                  max_iterations: int = 25, noise_floor_var_c2: float = 1e-8,
                  ageing_rate_c2_per_s: float | None = None,
-                 bound_to_measured: bool = False, departure_exponent: float = 0.0) -> None:
+                 bound_to_measured: bool = False, departure_exponent: float = 0.0,
+                 sample_noise_var_c2: float = 0.0) -> None:
         self.grid = grid
+        self.sample_noise_var_c2 = float(sample_noise_var_c2)
+        """Each sample's noise variance: an observation of n samples adds this over n to the
+        learned noise (0: none)."""
         self.ageing_rate_c2_per_s = ageing_rate_c2_per_s
         self.bound_to_measured = bool(bound_to_measured)
         self.departure_exponent = float(departure_exponent)
@@ -181,9 +185,16 @@ class LearningGP:
                       bound_mean=self.bound_to_measured,
                       departure_exponent=self.departure_exponent)
 
-    def _for_model(self, observations: list[Observation]) -> list[Observation]:
-        noise = self.parameters.noise_var_c2
-        return [replace(o, noise_var_c2=noise) for o in observations]
+    def _for_model(self, observations: list[Observation],
+                   p: Hyperparameters | None = None) -> list[Observation]:
+        """The observations with the noise they count with under ``p`` (default: the current
+        parameters)."""
+        noise = (self.parameters if p is None else p).noise_var_c2
+        sample = self.sample_noise_var_c2
+        if not sample:
+            return [replace(o, noise_var_c2=noise) for o in observations]
+        return [replace(o, noise_var_c2=observation_noise_var_c2(noise, sample, o.n_samples))
+                for o in observations]
 
     def __getattr__(self, name: str) -> Any:
         if name.startswith("_"):
@@ -257,8 +268,12 @@ class LearningGP:
         sea = self.grid.ocean
         z = np.zeros(len(chosen)) if self.covariate is None else self.covariate[ix, iy]
         z_norm = np.zeros(1) if self.covariate is None else self.covariate[sea]
+        known = None
+        if self.sample_noise_var_c2:
+            known = np.array([observation_noise_var_c2(0.0, self.sample_noise_var_c2,
+                                                       o.n_samples) for o in chosen])
         lik = PenalisedLikelihood(coords, resid, z, z_norm, self.kernel_name, self._start,
-                                  depths)
+                                  depths, known)
         # data spanning d metres say nothing of correlations beyond d: cap the range there
         # (or at the pre-mission estimate, when that is longer)
         extent_m = float(lik.dist_m.max())
@@ -286,7 +301,7 @@ class LearningGP:
         gp = self._build(p)
         if time_s is not None:
             gp.set_time(time_s)
-        gp.assimilate([replace(o, noise_var_c2=p.noise_var_c2) for o in self._obs])
+        gp.assimilate(self._for_model(self._obs, p))
         return gp
 
     # -- copies -------------------------------------------------------------------------------

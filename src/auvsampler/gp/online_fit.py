@@ -101,11 +101,14 @@ class FitBounds:
 
 class PenalisedLikelihood:
     """The criterion for one data set (points, residuals, covariate; with ``depths_m``, the
-    points' depths, and a ``centre`` with a vertical range: the volume's five parameters)."""
+    points' depths, and a ``centre`` with a vertical range: the volume's five parameters;
+    ``known_noise_var_c2``: each point's noise variance besides the learned one, e.g. its
+    samples' noise over their count)."""
 
     def __init__(self, coords_m: np.ndarray, resid_c: np.ndarray, z: np.ndarray,
                  z_norm: np.ndarray, kernel: str, centre: Hyperparameters,
-                 depths_m: np.ndarray | None = None) -> None:
+                 depths_m: np.ndarray | None = None,
+                 known_noise_var_c2: np.ndarray | None = None) -> None:
         if (depths_m is None) != (centre.vertical_range_m is None):
             raise ValueError("a volume's likelihood needs both the points' depths and a "
                              "vertical range to centre on; a single layer's neither")
@@ -120,6 +123,8 @@ class PenalisedLikelihood:
         self.centre = centre.as_vector()
         self.prior_sd = np.array(PRIOR_SD if depths_m is None else (*PRIOR_SD, VERTICAL_PRIOR_SD))
         self.design = np.ones((len(self.resid), 1))
+        self.known_noise_var_c2 = (None if known_noise_var_c2 is None
+                                   else np.asarray(known_noise_var_c2, float))
         self._norm_of = (0.0, 1.0)  # (beta, the amplitude's norm at beta)
 
     def amplitude(self, beta: float) -> np.ndarray:
@@ -143,7 +148,8 @@ class PenalisedLikelihood:
             c *= make_kernel(self.kernel, 1.0, math.exp(x[4]))(self.dz_m)
         c *= a[:, None]
         c *= a[None, :]
-        c[np.diag_indices_from(c)] += noise
+        c[np.diag_indices_from(c)] += (noise if self.known_noise_var_c2 is None
+                                       else noise + self.known_noise_var_c2)
         try:
             cf = cho_factor(c, lower=True, check_finite=False)
             ci_f = cho_solve(cf, self.design, check_finite=False)

@@ -15,7 +15,9 @@ one ``HistoricData``: ``base_lat``/``base_lon`` are the mission grid's centre (r
 - a run marker before each run of one source's cells with consecutive sequence numbers: its
   ``sample`` is a ``HistoricEvent`` with the text ``auvsampler-cells SOURCE FIRST``; the k-th
   cell after it has ``sample_id`` ``SOURCE/(FIRST + k)``. Ids therefore survive the trip
-  exactly, and a receiver drops repeats by id (re-sending is harmless).
+  exactly, and a receiver drops repeats by id (re-sending is harmless). In a mission whose
+  observations count with their sample counts (``gp.sample_noise_var_c2``) the marker ends in
+  ``n=N1,N2,...``, the number of samples each cell of the run averages.
 - the sender's state, located at its vehicle (``x``, ``y``, ``z``, ``t``): a ``HistoricEvent``
   ``auvsampler-state VEHICLE dest=IX,IY ack=SRC:N,...`` (``dest=none`` without a destination,
   ``pos=none`` when the position is unknown). ``ack=SRC:N`` says the sender holds every cell of
@@ -24,8 +26,8 @@ one ``HistoricData``: ``base_lat``/``base_lon`` are the mission grid's centre (r
 Why not others: a bare ``Temperature`` has no position; raw samples at 1 Hz cost 26 bytes a
 second; one text message per cell costs ~40 bytes; ``DevDataBinary`` would be smaller but is
 opaque to Neptus and every other IMC tool, while HistoricData with Temperature samples is
-standard and keeps value, place and time readable. The noise variance and sample count of a
-cell are not sent: peers fly the same mission and use its ``gp.noise_var_c2``.
+standard and keeps value, place and time readable. The noise variance of a cell is not sent:
+peers fly the same mission and compute it from its ``[gp]`` table (and the count, when sent).
 """
 
 from __future__ import annotations
@@ -192,19 +194,16 @@ def encode_share(grid: MissionGrid, sys_id: int, *, status: PeerStatus | None = 
         if any(it is None for it in group):
             assert status is not None
             b.add(*state_en, state_depth, status.time_posix_s, _event(state_text))
-        previous: SharedCell | None = None
-        for c in sorted((it for it in group if it is not None),
-                        key=lambda c: (c.source, c.sequence)):
-            east, north = grid.cell_east_north_m(*c.cell)
-            depth_m = grid.depths_m[c.layer]
-            if not (previous is not None and previous.source == c.source
-                    and c.sequence == previous.sequence + 1):
-                b.add(float(east), float(north), depth_m, c.time_posix_s,
-                      _event(f"{CELLS_TAG} {c.source} {int(c.sequence)}"))
-            temp = imcpy.Temperature()
-            temp.value = float(c.value_c)
-            b.add(float(east), float(north), depth_m, c.time_posix_s, temp)
-            previous = c
+        for run in cell_runs(group):
+            for k, c in enumerate(run):
+                east, north = grid.cell_east_north_m(*c.cell)
+                depth_m = grid.depths_m[c.layer]
+                if k == 0:
+                    b.add(float(east), float(north), depth_m, c.time_posix_s,
+                          _event(run_marker(run)))
+                temp = imcpy.Temperature()
+                temp.value = float(c.value_c)
+                b.add(float(east), float(north), depth_m, c.time_posix_s, temp)
         if key is not None:
             tag = imcpy.HistoricSample()
             tag.sys_id = sys_id
@@ -228,6 +227,40 @@ def _mac_items(msg: imcpy.HistoricData) -> list[MacItem]:
         value = float(sample.value) if isinstance(sample, imcpy.Temperature) else None
         out.append((hs.sys_id, hs.x, hs.y, hs.z, hs.t, text, value))
     return out
+
+
+def cell_runs(items: Iterable[SharedCell | None]) -> list[list[SharedCell]]:
+    """The cells of ``items`` (None, a state, left out) in (source, sequence) order, in runs of
+    one source's consecutive sequence numbers: each run follows one marker."""
+    runs: list[list[SharedCell]] = []
+    for c in sorted((it for it in items if it is not None),
+                    key=lambda c: (c.source, c.sequence)):
+        last = runs[-1][-1] if runs else None
+        if last is not None and last.source == c.source and c.sequence == last.sequence + 1:
+            runs[-1].append(c)
+        else:
+            runs.append([c])
+    return runs
+
+
+def run_marker(run: Sequence[SharedCell]) -> str:
+    """The marker text before a run: its source and first sequence number, then
+    ``n=N1,N2,...`` (each cell's sample count) when the cells carry their counts."""
+    first = run[0]
+    text = f"{CELLS_TAG} {first.source} {int(first.sequence)}"
+    if any(c.n_samples for c in run):
+        text += " n=" + ",".join(str(int(c.n_samples)) for c in run)
+    return text
+
+
+def _run_counts(text: str, parts: list[str]) -> list[int] | None:
+    """The sample counts of a marker's ``n=`` field (None without one)."""
+    if len(parts) == 3:
+        return None
+    counts = parts[3][2:].split(",") if len(parts) == 4 and parts[3].startswith("n=") else []
+    if not counts or not all(n.isdigit() for n in counts):
+        raise ShareFormatError(f"cell run marker {text!r} is malformed")
+    return [int(n) for n in counts]
 
 
 def checked_cells(grid: MissionGrid, cells: Iterable[SharedCell]) -> list[SharedCell]:
@@ -376,6 +409,8 @@ def read_share_items(grid: MissionGrid, base_lat_rad: float, base_lon_rad: float
     base_e, base_n = base_east_north(grid, base_lat_rad, base_lon_rad)
     packet = SharePacket()
     run: tuple[str, int] | None = None
+    counts: list[int] | None = None  # the run's sample counts, when its marker has them
+    used = 0  # cells of the run read
     for item in items:
         if item is None:
             packet.skipped += 1
@@ -383,11 +418,14 @@ def read_share_items(grid: MissionGrid, base_lat_rad: float, base_lon_rad: float
         x, y, z, t, text, value = item
         east, north, when = float(base_e) + y, float(base_n) + x, base_time_s + t
         if text is not None:
+            _check_counted(counts, used)
+            counts, used = None, 0
             if text.startswith(CELLS_TAG + " "):
                 parts = text.split()
-                if len(parts) != 3 or not parts[2].isdigit():
+                if len(parts) not in (3, 4) or not parts[2].isdigit():
                     raise ShareFormatError(f"cell run marker {text!r} is malformed")
                 run = (parts[1], int(parts[2]))
+                counts = _run_counts(text, parts)
             elif text.startswith(STATE_TAG + " "):
                 packet.status = state_at(grid, east, north, z, when, text)
                 run = None
@@ -400,6 +438,11 @@ def read_share_items(grid: MissionGrid, base_lat_rad: float, base_lon_rad: float
             continue
         source, seq = run
         run = (source, seq + 1)
+        used += 1
+        if counts is not None and used > len(counts):
+            raise ShareFormatError(f"the run of {source} from {seq - used + 1} has more cells "
+                                   f"than its {len(counts)} sample counts")
+        n_samples = counts[used - 1] if counts is not None else 0
         ix, iy = grid.cell_of_east_north(east, north)
         cell = (int(ix), int(iy))
         reason = ("outside_grid" if not grid.contains(cell)
@@ -414,8 +457,15 @@ def read_share_items(grid: MissionGrid, base_lat_rad: float, base_lon_rad: float
             packet.skipped += 1
             packet.rejected[reason] += 1
             continue
-        packet.cells.append(SharedCell(source, seq, cell, value, when, layer))
+        packet.cells.append(SharedCell(source, seq, cell, value, when, layer, n_samples))
+    _check_counted(counts, used)
     return packet
+
+
+def _check_counted(counts: list[int] | None, used: int) -> None:
+    """ShareFormatError when a run ended before the cells its marker counted."""
+    if counts is not None and used != len(counts):
+        raise ShareFormatError(f"a run marker counts {len(counts)} cells, the run has {used}")
 
 
 def base_east_north(grid: MissionGrid, base_lat_rad: float, base_lon_rad: float

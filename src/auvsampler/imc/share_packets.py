@@ -20,7 +20,6 @@ from typing import Any, NamedTuple
 from auvsampler.agent import PeerStatus, SharedCell, ShareFormatError, SharePacket
 from auvsampler.grid import MissionGrid
 from auvsampler.imc.peer_codec import (
-    CELLS_TAG,
     INT16_MAX,
     STATE_TAG,
     _base,
@@ -29,8 +28,10 @@ from auvsampler.imc.peer_codec import (
     _z_dm,
     base_east_north,
     base_time_s,
+    cell_runs,
     checked_cells,
     read_share_items,
+    run_marker,
     share_groups,
     state_at,
     state_item,
@@ -132,20 +133,16 @@ class PacketCodec:
                     _offset_m(state_en[1] - base_n, "north"),
                     _offset_m(state_en[0] - base_e, "east"), state_z,
                     int(round(status.time_posix_s - base_t)), state_text))
-            previous: SharedCell | None = None
-            for c in sorted((it for it in group if it is not None),
-                            key=lambda c: (c.source, c.sequence)):
-                east, north = grid.cell_east_north_m(*c.cell)
-                x = _offset_m(float(north) - base_n, "north")
-                y = _offset_m(float(east) - base_e, "east")
-                z = self._layers_z_dm[c.layer]
-                t = int(round(c.time_posix_s - base_t))
-                if not (previous is not None and previous.source == c.source
-                        and c.sequence == previous.sequence + 1):
-                    samples.append(PacketSample(x, y, z, t,
-                                                f"{CELLS_TAG} {c.source} {int(c.sequence)}"))
-                samples.append(PacketSample(x, y, z, t, None, _fp32(float(c.value_c))))
-                previous = c
+            for run in cell_runs(group):
+                for k, c in enumerate(run):
+                    east, north = grid.cell_east_north_m(*c.cell)
+                    x = _offset_m(float(north) - base_n, "north")
+                    y = _offset_m(float(east) - base_e, "east")
+                    z = self._layers_z_dm[c.layer]
+                    t = int(round(c.time_posix_s - base_t))
+                    if k == 0:
+                        samples.append(PacketSample(x, y, z, t, run_marker(run)))
+                    samples.append(PacketSample(x, y, z, t, None, _fp32(float(c.value_c))))
             base_fp32 = _fp32(base_t)
             if self.key is not None:
                 samples.append(PacketSample(0, 0, 0, 0, mac_text(

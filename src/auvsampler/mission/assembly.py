@@ -311,6 +311,7 @@ def build_core(setup: MissionSetup, vehicle: VehicleSettings, *, model: MapModel
         name=v.name, grid=grid, model=setup.model_builder()() if model is None else model,
         planner=planner, depth_m=v.depth_m, speed_m_s=v.speed_m_s,
         noise_var_c2=setup.mission.gp.noise_var_c2,
+        sample_noise_var_c2=setup.mission.gp.sample_noise_var_c2,
         start_cell=v.start_cell if start_cell is None else start_cell,
         first_waypoint=v.first_waypoint if first_waypoint is _KEEP else first_waypoint,
         first_depth_plan=first_depth_plan,

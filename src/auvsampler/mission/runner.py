@@ -90,7 +90,8 @@ class MissionRunner:
                 _sender(carrier, name), resend_after_s=resend_after_s, silence_s=silence_s,
                 relay_after_s=relay_s,
                 checks=PeerChecks(setup.grid, plausible, frozenset(everyone),
-                                  setup.duration_s, self.share_period_s))
+                                  setup.duration_s, self.share_period_s),
+                sample_noise_var_c2=setup.mission.gp.sample_noise_var_c2)
             runner = VehicleRunner(setup, settings, core, sharing, vehicles[name], sensor,
                                    recorder)
             if state is not None:

@@ -126,7 +126,7 @@ class RunRecorder:
             {"k": "peer_cell", "t": o.time_s, "recv_t": round(received_s, 3),
              "id": o.sample_id, "source": o.source, "via": o.source if via is None else via,
              "ix": o.cell[0], "iy": o.cell[1], "layer": o.layer, "value_c": o.value_c,
-             "noise_var_c2": o.noise_var_c2}
+             "noise_var_c2": o.noise_var_c2, **({"n": o.n_samples} if o.n_samples else {})}
             for o in observations]
         self._write(recs)
         for r in recs:

@@ -90,7 +90,8 @@ def _observation(rec: dict[str, Any], source: str) -> Observation:
     """A logged cell (a record without ``layer``, from before layers were logged: layer 0)."""
     return Observation(cell=(int(rec["ix"]), int(rec["iy"])), value_c=float(rec["value_c"]),
                        noise_var_c2=float(rec["noise_var_c2"]), sample_id=str(rec["id"]),
-                       time_s=float(rec["t"]), source=source, layer=int(rec.get("layer", 0)))
+                       time_s=float(rec["t"]), source=source, layer=int(rec.get("layer", 0)),
+                       n_samples=int(rec.get("n", 0)))
 
 
 def resume_state(records: list[dict[str, Any]], vehicle: str) -> ResumeState:
