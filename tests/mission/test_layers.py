@@ -11,6 +11,7 @@ from pathlib import Path
 import imcpy
 import numpy as np
 import pytest
+from link_support import InstantLink
 
 from auvsampler.agent.aggregation import CellAggregator
 from auvsampler.agent.core import DecisionCore
@@ -193,20 +194,9 @@ def test_a_one_layer_codec_sends_the_grid_depth_and_reads_any_depth_as_layer_0()
 
 def test_sharing_passes_layers_both_ways():
     sent: list = []
-
-    class Link:
-        sent = lost = 0
-        uses_distance = False
-
-        def delivery_time_s(self, *args) -> float:
-            return 0.0
-
-        def in_range(self, distance_m: float) -> bool:
-            return True
-
-    a = PeerSharing("a", ["b"], LAYERED, 1e-4, Link(), HistoricDataCodec(LAYERED, 1),
+    a = PeerSharing("a", ["b"], LAYERED, 1e-4, InstantLink(), HistoricDataCodec(LAYERED, 1),
                     lambda peer, msg, delay: sent.append(msg))
-    b = PeerSharing("b", ["a"], LAYERED, 1e-4, Link(), HistoricDataCodec(LAYERED, 2),
+    b = PeerSharing("b", ["a"], LAYERED, 1e-4, InstantLink(), HistoricDataCodec(LAYERED, 2),
                     lambda peer, msg, delay: None)
     a.add_own([Observation((1, 1), 7.0, 1e-4, "a/0", 5.0, "a", layer=2),
                Observation((1, 1), 7.1, 1e-4, "a/1", 6.0, "a", layer=0)])

@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 
 import pytest
+from link_support import InstantLink
 
 from auvsampler.agent.aggregation import CellAggregator
 from auvsampler.agent.sharing import PeerSharing
@@ -40,24 +41,13 @@ def test_a_cell_mean_has_the_nugget_and_its_samples_noise_over_their_count():
         CellAggregator("v", NUGGET, sample_noise_var_c2=-1.0)
 
 
-class _Link:
-    sent = lost = 0
-    uses_distance = False
-
-    def delivery_time_s(self, *args) -> float:
-        return 0.0
-
-    def in_range(self, distance_m: float) -> bool:
-        return True
-
-
 def _shared(sample_var: float) -> list[Observation]:
     """What b receives of a's two cells (of 125 and 2 samples) when both count with
     ``sample_var``."""
     sent: list = []
-    a = PeerSharing("a", ["b"], GRID, NUGGET, _Link(), HistoricDataCodec(GRID, 1),
+    a = PeerSharing("a", ["b"], GRID, NUGGET, InstantLink(), HistoricDataCodec(GRID, 1),
                     lambda peer, msg, delay: sent.append(msg), sample_noise_var_c2=sample_var)
-    b = PeerSharing("b", ["a"], GRID, NUGGET, _Link(), HistoricDataCodec(GRID, 2),
+    b = PeerSharing("b", ["a"], GRID, NUGGET, InstantLink(), HistoricDataCodec(GRID, 2),
                     lambda peer, msg, delay: None, sample_noise_var_c2=sample_var)
     a.add_own([Observation((1, 1), 7.0, NUGGET + sample_var / 125, "a/0", 5.0, "a",
                            n_samples=125),
