@@ -26,10 +26,14 @@ class _OpenLayer:
 
 @dataclass(frozen=True)
 class ClosedCell:
-    """An observation together with how many samples it averages."""
+    """An observation as its vehicle closed it."""
 
     observation: Observation
-    n_samples: int
+
+    @property
+    def n_samples(self) -> int:
+        """How many samples the observation averages."""
+        return self.observation.n_samples
 
     @property
     def layer(self) -> int:
@@ -138,5 +142,5 @@ class CellAggregator:
                 n_samples=acc.n_samples,
             )
             self.next_sequence += 1
-            closed.append(ClosedCell(obs, acc.n_samples))
+            closed.append(ClosedCell(obs))
         return closed

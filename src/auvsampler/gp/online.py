@@ -191,8 +191,6 @@ class LearningGP:
         parameters)."""
         noise = (self.parameters if p is None else p).noise_var_c2
         sample = self.sample_noise_var_c2
-        if not sample:
-            return [replace(o, noise_var_c2=noise) for o in observations]
         return [replace(o, noise_var_c2=observation_noise_var_c2(noise, sample, o.n_samples))
                 for o in observations]
 
