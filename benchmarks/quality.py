@@ -17,8 +17,8 @@ scenario's own, laid out for that file); the depths are printed and written to t
 
     python3 benchmarks/quality.py --3d --fields suite --seeds 3 --json q3d.json
 
-Runs are kept under ``--out`` (one sweep folder per area): a rerun resumes, and finished runs
-are read back instead of run again.
+Runs are kept under ``--out`` (one sweep folder per area), without their raw samples unless
+``--keep-samples``: a rerun resumes, and finished runs are read back instead of run again.
 """
 
 from __future__ import annotations
@@ -201,7 +201,8 @@ def _plans(cases: list[Area], methods: list[str], args: argparse.Namespace
     for case in cases:
         try:
             plan = build_plan(methods, args.seeds, args.out / case.name, hours=args.hours,
-                              fixed=args.fixed, prepare=case.prepare)
+                              fixed=args.fixed, prepare=case.prepare,
+                              raw_samples=args.keep_samples)
         except ValueError as exc:  # ConfigError, or an area without sea
             raise ConfigError(f"area {case.name}: {exc}") from None
         out.append((case, plan))
@@ -353,6 +354,9 @@ def _parser() -> argparse.ArgumentParser:
                    "quality[-3d]-<hours>h in ~/.cache/auvsampler or $AUVSAMPLER_CACHE)")
     p.add_argument("--rerun-changed", action="store_true",
                    help="rerun finished runs whose settings differ from this benchmark's")
+    p.add_argument("--keep-samples", action="store_true",
+                   help="write every run folder with its raw samples (samples.csv, samples.nc; "
+                        "by default they are left out: the figures come from the summaries)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", metavar="FILE", required=True, help="write the figures as JSON")
     return p

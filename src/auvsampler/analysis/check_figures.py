@@ -13,6 +13,7 @@ from auvsampler.analysis.plot_data import (
     NothingToPlotError,
     final_predictions,
     has_truth,
+    no_samples,
     title_prefix,
 )
 from auvsampler.analysis.style import DEGREE_C, vehicle_colour
@@ -25,7 +26,7 @@ def fig_measured(run: RunFolder) -> Figure:
     samples = run.samples
     vehicles = [v for v in run.vehicles if len(samples.select("vehicle", v))]
     if not vehicles:
-        raise NothingToPlotError("samples.csv holds no samples")
+        raise no_samples(run)
     volume = run.grid.n_layers > 1
     fig = Figure(figsize=(8.0, 1.2 + 2.2 * len(vehicles)), layout="constrained")
     axes = np.atleast_1d(fig.subplots(len(vehicles), 1, sharex=True, sharey=True))

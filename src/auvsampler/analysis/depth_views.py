@@ -23,6 +23,7 @@ from auvsampler.analysis.plot_data import (
     final_predictions,
     has_truth,
     is_volume,
+    no_samples,
     positions,
     temperature_scale,
     title_prefix,
@@ -181,7 +182,7 @@ def fig_profiles(run: RunFolder) -> Figure:
         raise NothingToPlotError("the run maps one depth layer (no profiles to draw)")
     vehicles = [v for v in run.vehicles if len(run.samples.select("vehicle", v))]
     if not vehicles:
-        raise NothingToPlotError("samples.csv holds no samples")
+        raise no_samples(run)
     depths = np.asarray(run.grid.depths_m, float)
     fig = Figure(figsize=(13.0, max(4.6, 2.2 * len(vehicles) + 1.0)), layout="constrained")
     spec = fig.add_gridspec(len(vehicles), 3, width_ratios=(1.8, 1.0, 0.8))

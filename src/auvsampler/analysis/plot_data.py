@@ -16,7 +16,7 @@ from matplotlib.colors import Normalize
 
 from auvsampler.analysis.style import temperature_norm
 from auvsampler.grid import MissionGrid
-from auvsampler.runs import RunFolder, Table
+from auvsampler.runs import NO_RAW_SAMPLES, RunFolder, Table
 
 
 class NothingToPlotError(Exception):
@@ -62,6 +62,12 @@ def final_predictions(run: RunFolder) -> dict[str, tuple[float, np.ndarray, np.n
         if last is not None:
             out[model] = last
     return out
+
+
+def no_samples(run: RunFolder) -> NothingToPlotError:
+    """Why a figure of the raw samples has nothing to draw."""
+    return NothingToPlotError("samples.csv holds no samples" if run.raw_samples
+                              else NO_RAW_SAMPLES)
 
 
 def positions(run: RunFolder, vehicle: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

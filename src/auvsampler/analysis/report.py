@@ -312,7 +312,8 @@ def _decisions_table(run: RunFolder) -> str:
 
 def _contents_table(run: RunFolder) -> str:
     items: list[tuple[str, int | str]] = [
-        ("samples", len(run.samples)), ("assimilated cells", len(run.cells)),
+        ("samples", len(run.samples) if run.raw_samples else "not written"),
+        ("assimilated cells", len(run.cells)),
         ("track fixes", len(run.tracks)), ("decisions", len(run.decisions)),
         ("metrics rows", len(run.metrics)), ("GP snapshots", len(run.snapshots))]
     g = run.grid

@@ -19,6 +19,7 @@ from auvsampler.analysis.plot_data import (
     layer_map,
     layer_note,
     layer_rows,
+    no_samples,
     positions,
     temperature_scale,
     title_prefix,
@@ -120,8 +121,9 @@ def fig_samples(run: RunFolder, norm: Normalize | None = None, layer: int = 0) -
     a thin line per vehicle in its colour, with its start and end marked."""
     samples = layer_rows(run, run.samples, layer)
     if len(samples) == 0:
-        raise NothingToPlotError("samples.csv holds no samples" + (
-            f" in layer {layer}" if len(run.samples) else ""))
+        if not len(run.samples):
+            raise no_samples(run)
+        raise NothingToPlotError(f"samples.csv holds no samples in layer {layer}")
     norm = norm or temperature_scale(run)
     fig = Figure(figsize=(7.6, 6.2), layout="constrained")
     ax = fig.subplots()

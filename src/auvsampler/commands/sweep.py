@@ -31,8 +31,8 @@ HELP = ("run scenarios x seeds x variations on a Dask cluster and summarise them
 USAGE = """%(prog)s (SCENARIO ... | --thesis) --out DIR [--seeds N]
                         [--vary KEY=V1,V2 ...] [--set KEY=VALUE ...] [--hours H]
                         [--data FILE] [--noise-sd-c X] [--start-jitter-cells R]
-                        [--scheduler ADDRESS] [--workers N] [--rerun-changed]
-                        [--no-progress] [--debug]
+                        [--scheduler ADDRESS] [--workers N] [--no-samples]
+                        [--rerun-changed] [--no-progress] [--debug]
        %(prog)s --aggregate-only DIR"""
 
 
@@ -72,6 +72,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="worker processes of the local cluster (default: the number of cores)")
     parser.add_argument("--out", metavar="DIR",
                         help="sweep folder (runs resume in it); required unless --aggregate-only")
+    parser.add_argument("--no-samples", action="store_true",
+                        help="write each run folder without its raw samples (samples.csv and "
+                             "samples.nc, about 60 %% of a 13 h run's folder); its tables, map "
+                             "and the figures drawn from them stay")
     parser.add_argument("--rerun-changed", action="store_true",
                         help="rerun finished runs whose settings differ from this sweep's")
     parser.add_argument("--aggregate-only", metavar="DIR",
@@ -192,7 +196,7 @@ def run(args: argparse.Namespace) -> int:
         scenarios, args.seeds, args.out,
         vary=[parse_vary(v) for v in args.vary], fixed=[parse_set(s) for s in args.set],
         hours=args.hours, data_file=args.data, noise_sd_c=args.noise_sd_c,
-        start_jitter_cells=args.start_jitter_cells,
+        start_jitter_cells=args.start_jitter_cells, raw_samples=not args.no_samples,
     )
     if args.data is None:  # every scenario's own file, checked before a cluster starts
         for path, spec in {s.mission.data_path(): s for s in plan.runs}.items():

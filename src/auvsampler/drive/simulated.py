@@ -32,7 +32,13 @@ from auvsampler.mission import (
     mission_to_toml,
     open_mission,
 )
-from auvsampler.runs import SUMMARY_FILE, RunRecorder, RunWriter, export_run
+from auvsampler.runs import (
+    RAW_SAMPLES_KEY,
+    SUMMARY_FILE,
+    RunRecorder,
+    RunWriter,
+    export_run,
+)
 from auvsampler.vehicles import FieldSensor, InProcessCarrier, KinematicVehicle, SimClock
 from oceanserver import OceanField
 
@@ -55,9 +61,13 @@ class Simulation:
     def __init__(self, mission: MissionConfig, out_dir: str | Path | None = None, *,
                  overwrite: bool = False,
                  progress: Callable[[float, float], None] | None = None,
-                 stage: Callable[[str], None] | None = None) -> None:
+                 stage: Callable[[str], None] | None = None,
+                 raw_samples: bool = True) -> None:
         self.out_dir = None if out_dir is None else Path(out_dir)
         self.overwrite = overwrite
+        self.raw_samples = raw_samples
+        """Whether the run folder gets samples.csv and samples.nc (what is simulated is the
+        same either way)."""
         self.progress = progress
         self.stage = stage or (lambda _: None)
         """Told each start-up step in words as it begins."""
@@ -115,7 +125,8 @@ class Simulation:
             # as it grew took ~8 % of a 40 000-cell run (a run cut short has no summary.json
             # either way)
             self.writer = RunWriter(self.out_dir, overwrite=self.overwrite,
-                                    snapshot_interval_s=math.inf, keep_samples=True)
+                                    snapshot_interval_s=math.inf, keep_samples=True,
+                                    raw_samples=self.raw_samples)
             for recorder in self.recorders.values():
                 recorder.bind(self.writer)
         try:
@@ -126,9 +137,12 @@ class Simulation:
             if self.writer is not None:
                 self.writer.close()
         if self.writer is not None:
+            if not self.raw_samples:
+                summary[RAW_SAMPLES_KEY] = False
             # Last, so a folder with a summary is a finished run.
             _write_json_atomic(self.writer.path / SUMMARY_FILE, summary)
-            self.stage("writing map.nc and samples.nc")
+            self.stage("writing map.nc and samples.nc" if self.raw_samples else
+                       "writing map.nc")
             # samples.csv as written, kept in memory: reading it back took ~7 % of a 13 h run
             export_run(self.writer.path, samples=self.writer.kept_samples())
         assert self.runner is not None
@@ -172,7 +186,9 @@ def _write_json_atomic(path: Path, data: dict[str, Any]) -> None:
 def run_mission(mission: MissionConfig, out_dir: str | Path | None = None, *,
                 overwrite: bool = False,
                 progress: Callable[[float, float], None] | None = None,
-                stage: Callable[[str], None] | None = None) -> SimulationResult:
-    """Simulate one mission and (when ``out_dir`` is given) write its run folder."""
+                stage: Callable[[str], None] | None = None,
+                raw_samples: bool = True) -> SimulationResult:
+    """Simulate one mission and (when ``out_dir`` is given) write its run folder (without
+    samples.csv and samples.nc unless ``raw_samples``)."""
     return Simulation(mission, out_dir, overwrite=overwrite, progress=progress,
-                      stage=stage).run()
+                      stage=stage, raw_samples=raw_samples).run()

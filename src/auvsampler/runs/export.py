@@ -17,8 +17,14 @@ NETCDF_FILES = (MAP_FILE, SAMPLES_NC_FILE)
 
 def export_run(folder: str | Path, samples: Table | None = None) -> list[Path]:
     """Write (or rewrite) ``map.nc`` and ``samples.nc`` in a run folder; returns their paths.
-    ``samples``: the folder's samples.csv as its writer kept it (not read again). Raises
-    RunFolderError when the folder cannot be read."""
+    ``samples``: the folder's samples.csv as its writer kept it (not read again). A folder
+    written without its raw samples gets ``map.nc`` alone (a ``samples.nc`` left by an earlier
+    run in the folder is removed). Raises RunFolderError when the folder cannot be read."""
     run = RunFolder.load(folder, samples=samples)
     root = Path(folder)
-    return [write_map(run, root / MAP_FILE), write_samples(run, root / SAMPLES_NC_FILE)]
+    written = [write_map(run, root / MAP_FILE)]
+    if run.raw_samples:
+        written.append(write_samples(run, root / SAMPLES_NC_FILE))
+    else:
+        (root / SAMPLES_NC_FILE).unlink(missing_ok=True)
+    return written

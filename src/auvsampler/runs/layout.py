@@ -38,7 +38,9 @@ Layout (all times ``time_s`` are mission seconds; temperatures in degrees Celsiu
     snapshots.npz     times_s (k,); per model M: "mean_c/M" and "sd_c/M" (k, nx, ny) float32,
                       NaN where a model has no snapshot at that time; with volume fields:
                       (k, n_layers, nx, ny)
-    summary.json      the caller's summary dict (scenario, seed, mae_final, per_vehicle, ...)
+    summary.json      the caller's summary dict (scenario, seed, mae_final, per_vehicle, ...);
+                      "raw_samples": false in a folder written without samples.csv and
+                      samples.nc (a sweep's ``--no-samples``)
     map.nc, samples.nc  the map and the samples as CF netCDF, written from the files above at
                       the end (:mod:`auvsampler.runs.export`)
 
@@ -80,6 +82,11 @@ SNAPSHOTS_FILE = "snapshots.npz"
 SUMMARY_FILE = "summary.json"
 
 COMBINED_MODEL = "combined"
+
+RAW_SAMPLES_KEY = "raw_samples"
+"""summary.json's key that is false in a folder written without its raw samples."""
+NO_RAW_SAMPLES = "the run was written without its raw samples (a sweep's --no-samples)"
+"""Why such a folder has no samples to draw or export."""
 
 RUN_FORMAT_VERSION = 1
 """The version of the layout above, stored in grid.json (``format_version``)."""

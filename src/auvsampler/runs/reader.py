@@ -27,6 +27,7 @@ from auvsampler.runs.layout import (
     FIELDS_FILE,
     GRID_FILE,
     METRICS_FILE,
+    RAW_SAMPLES_KEY,
     RUN_FILES,
     RUN_FORMAT_VERSION,
     SAMPLE_COLUMNS,
@@ -133,6 +134,8 @@ class RunFolder:
     summary: dict[str, Any]
     format_version: int = RUN_FORMAT_VERSION
     """grid.json's ``format_version`` (0: written before versions)."""
+    raw_samples: bool = True
+    """Whether the folder was written with its raw samples (samples.csv)."""
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], samples: Table | None = None) -> RunFolder:
@@ -221,6 +224,7 @@ class RunFolder:
             snapshots=snapshots,
             summary=summary,
             format_version=version,
+            raw_samples=summary.get(RAW_SAMPLES_KEY) is not False,
         )
 
     # -- derived views ----------------------------------------------------------------------

@@ -78,7 +78,8 @@ class RunRecorder:
         """Samples as the log and samples.csv keep them (times and positions to the mm), each
         at its depth (m) and layer (default: the vehicle's ``depth_m`` and its layer), with its
         QARTOD flag (default 2, not evaluated)."""
-        if self.log is None and self.writer is None:
+        to_folder = self.writer is not None and self.writer.raw_samples
+        if self.log is None and not to_folder:
             return
         shape = np.shape(times_s)
         depths = np.broadcast_to(np.asarray(self.depth_m if depth_m is None else depth_m,
@@ -104,7 +105,7 @@ class RunRecorder:
                     times.tolist(), lat.tolist(), lon.tolist(), east_m.tolist(),
                     north_m.tolist(), ix.tolist(), iy.tolist(), values.tolist(),
                     depths.tolist(), layer_of.tolist(), qc.tolist(), strict=True)])
-        if self.writer is not None and not self.writer.closed:
+        if to_folder and self.writer is not None and not self.writer.closed:
             # the rows as the log holds them (a value that is not finite: nan), column by column
             self.writer.add_sample_columns([
                 times, [self.vehicle] * len(times), lat, lon, depths, east_m, north_m, ix, iy,

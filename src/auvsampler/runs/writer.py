@@ -47,7 +47,9 @@ class RunWriter:
     the run files listed in this module's layout (and nothing else) before writing.
     ``append=True`` resumes a folder left by an earlier (perhaps crashed) writer of the same
     mission: rows are added after the existing ones (a last line cut short is removed first) and
-    the existing snapshots are kept.
+    the existing snapshots are kept. ``raw_samples=False`` writes no samples.csv (its rows are
+    taken and dropped): a folder of a sweep's many runs, whose figures come from the other
+    tables.
     """
 
     def __init__(
@@ -59,9 +61,14 @@ class RunWriter:
         flush_interval_s: float = 2.0,
         snapshot_interval_s: float = 60.0,
         keep_samples: bool = False,
+        raw_samples: bool = True,
     ) -> None:
         if overwrite and append:
             raise ValueError("choose overwrite or append, not both")
+        if append and not raw_samples:
+            raise ValueError("a resumed folder keeps its raw samples")
+        self.raw_samples = bool(raw_samples)
+        """Whether samples.csv is written."""
         self.path = Path(out_dir)
         if self.path.exists() and not self.path.is_dir():
             raise RunFolderError(f"run folder {self.path} exists and is not a directory")
@@ -81,7 +88,9 @@ class RunWriter:
         self._files: dict[str, Any] = {}
         self._writers: dict[str, Any] = {}
         self._metric_layers: list[str] = []
-        for name, columns in TABLE_FILES.items():
+        tables = {name: columns for name, columns in TABLE_FILES.items()
+                  if raw_samples or name != SAMPLES_FILE}
+        for name, columns in tables.items():
             found = _prepare_append(self.path / name, list(columns)) if append else None
             fresh = found is None
             if found and name == METRICS_FILE:
@@ -106,7 +115,8 @@ class RunWriter:
         self._last_snapshot_write = time.monotonic()
         self.rows_written: dict[str, int] = {name: 0 for name in TABLE_FILES}
         self._kept_samples: list[list[np.ndarray]] | None = (
-            [[] for _ in SAMPLE_COLUMNS] if keep_samples and not append else None)
+            [[] for _ in SAMPLE_COLUMNS] if keep_samples and raw_samples and not append
+            else None)
         """samples.csv's rows kept in memory, column by column (``keep_samples``, while every
         row came through :meth:`add_sample_columns`)."""
         if append and (self.path / SNAPSHOTS_FILE).exists():
@@ -225,6 +235,8 @@ class RunWriter:
     ) -> None:
         """Append one raw sample (of depth ``layer``, with its QARTOD flag) to samples.csv."""
         self._kept_samples = None
+        if not self.raw_samples:
+            return
         self._row(SAMPLES_FILE, [
             float(time_s), str(vehicle), float(lat_deg), float(lon_deg), float(depth_m),
             float(east_m), float(north_m), int(ix), int(iy), int(layer), float(value_c),
@@ -250,6 +262,8 @@ class RunWriter:
                   int(j), int(k), float(c), int(q)] for t, v, la, lo, d, e, n, i, j, k, c, q
                  in rows]
         self._kept_samples = None
+        if not self.raw_samples:
+            return
         with self._lock:
             if self._closed:
                 raise RunFolderError(f"run writer for {self.path} is closed")
@@ -264,6 +278,8 @@ class RunWriter:
         if len(columns) != len(SAMPLE_COLUMNS) or len({len(c) for c in columns}) > 1:
             raise ValueError(f"expected {len(SAMPLE_COLUMNS)} sample columns of one length, got "
                              f"lengths {[len(c) for c in columns]}")
+        if not self.raw_samples:
+            return
         kept = [column_array(kind, column) for kind, column in zip(SAMPLE_COLUMNS.values(),
                                                                    columns, strict=True)]
         text = csv_rows_text(kept)

@@ -17,7 +17,7 @@ from auvsampler.runs.cf_map import MAP_FILE
 from auvsampler.runs.cf_metadata import summary_attributes
 from auvsampler.runs.cf_samples import SAMPLES_NC_FILE
 from auvsampler.runs.export import export_run
-from auvsampler.runs.layout import SUMMARY_FILE, RunFolderError
+from auvsampler.runs.layout import RAW_SAMPLES_KEY, SUMMARY_FILE, RunFolderError
 
 NOTEBOOK_EXTRA = "pip install 'auvsampler[notebook]' (xarray, cf-xarray)"
 
@@ -29,6 +29,7 @@ class RunDatasets:
 
     map: Any
     samples: Any
+    """None for a folder written without its raw samples."""
     summary: dict[str, Any]
 
     def __iter__(self) -> Iterator[Any]:
@@ -45,15 +46,16 @@ def open_run(path: str | Path) -> RunDatasets:
     root = Path(path)
     if not root.is_dir():
         raise RunFolderError(f"run folder {root} does not exist or is not a folder")
-    if not ((root / MAP_FILE).exists() and (root / SAMPLES_NC_FILE).exists()):
-        export_run(root)
     summary: dict[str, Any] = {}
     if (root / SUMMARY_FILE).exists():
         summary = json.loads((root / SUMMARY_FILE).read_text(encoding="utf-8"))
-    datasets = []
-    for name in (MAP_FILE, SAMPLES_NC_FILE):
+    names = [MAP_FILE] if summary.get(RAW_SAMPLES_KEY) is False else [MAP_FILE, SAMPLES_NC_FILE]
+    if not all((root / name).exists() for name in names):
+        export_run(root)
+    datasets: list[Any] = [None, None]
+    for k, name in enumerate(names):
         ds = xr.open_dataset(root / name)
         for key, value in summary_attributes(summary).items():
             ds.attrs.setdefault(key, value)
-        datasets.append(ds)
+        datasets[k] = ds
     return RunDatasets(datasets[0], datasets[1], summary)

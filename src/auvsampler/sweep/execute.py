@@ -38,7 +38,8 @@ def run_task(spec: RunSpec) -> dict[str, Any]:
     """Worker side: simulate one run into its folder; returns a few figures of its summary."""
     from auvsampler.drive import run_mission
 
-    result = run_mission(spec.mission, spec.run_dir, overwrite=True)
+    result = run_mission(spec.mission, spec.run_dir, overwrite=True,
+                         raw_samples=spec.raw_samples)
     s = result.summary
     return {"case": spec.case, "seed": spec.seed, "wall_seconds": s.get("wall_seconds"),
             "mae_final": s.get("mae_final")}

@@ -86,6 +86,8 @@ class RunSpec:
     seed: int
     mission: MissionConfig
     run_dir: Path
+    raw_samples: bool = True
+    """Whether the run folder gets samples.csv and samples.nc."""
 
 
 @dataclass(frozen=True)
@@ -202,12 +204,14 @@ def build_plan(
     noise_sd_c: float | None = None,
     start_jitter_cells: int = DEFAULT_START_JITTER_CELLS,
     prepare: Prepare | None = None,
+    raw_samples: bool = True,
 ) -> SweepPlan:
     """Every run of ``scenarios x product(vary) x range(seeds)``, validated before anything runs.
 
     ``fixed`` settings apply to every run (and do not appear in labels); ``vary`` keys must
     differ from each other; ``prepare`` places every scenario in one mission area (see
-    :func:`base_mission`). Launch cells are jittered at sea, on the land mask of each case's
+    :func:`base_mission`); ``raw_samples=False`` writes the run folders without samples.csv
+    and samples.nc. Launch cells are jittered at sea, on the land mask of each case's
     grid (where its data file can be read here). Raises :class:`ConfigError` naming the
     scenario and key at fault.
     """
@@ -255,12 +259,13 @@ def build_plan(
         for case in cases:
             base, land = bases[case.label]
             mission = seeded_mission(base, seed, start_jitter_cells, land)
-            runs.append(RunSpec(case.label, seed, mission, run_dir(out, case.label, seed)))
+            runs.append(RunSpec(case.label, seed, mission, run_dir(out, case.label, seed),
+                                raw_samples))
     options = {
         "seeds": seeds, "hours": hours, "data_file": data_file,
         "noise_sd_c": "auto" if noise_sd_c is None else noise_sd_c,
         "start_jitter_cells": start_jitter_cells, "vary": {k: list(v) for k, v in vary},
-        "set": dict(fixed),
+        "set": dict(fixed), "raw_samples": raw_samples,
     }
     return SweepPlan(out, tuple(cases), tuple(range(seeds)), tuple(runs), options)
 
