@@ -108,13 +108,6 @@ def test_volume_ratios_pair_against_both_lawnmowers_and_name_the_worst_area():
         overall({"a": a}, METHODS, "volume", VOLUME_RATIOS, "ratio_final_vs_lawnmower")
 
 
-@pytest.fixture(scope="module")
-def scheduler():
-    with distributed.LocalCluster(processes=False, n_workers=1, threads_per_worker=1,
-                                  dashboard_address=None) as cluster:
-        yield cluster.scheduler_address
-
-
 def test_a_tiny_3d_run_gives_every_ratio_and_the_layers(scheduler, tmp_path, capsys):
     out, doc_path = tmp_path / "bench", tmp_path / "q.json"
     assert _bench().main(["--3d", "--fields", "embedded", "--seeds", "2", "--hours", "0.1",

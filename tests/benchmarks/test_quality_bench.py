@@ -40,13 +40,6 @@ def _bench():
     return benchmark_script("quality")
 
 
-@pytest.fixture(scope="module")
-def scheduler():
-    with distributed.LocalCluster(processes=False, n_workers=1, threads_per_worker=1,
-                                  dashboard_address=None) as cluster:
-        yield cluster.scheduler_address
-
-
 def _summary(out: Path, area: str, case: str, seed: int) -> dict:
     path = out / area / "runs" / case / f"seed-{seed}" / "summary.json"
     return json.loads(path.read_text(encoding="utf-8"))

@@ -45,13 +45,6 @@ start_cell = [0, 11]
 """
 
 
-@pytest.fixture(scope="module")
-def scheduler():
-    with distributed.LocalCluster(processes=False, n_workers=1, threads_per_worker=1,
-                                  dashboard_address=None) as cluster:
-        yield cluster.scheduler_address
-
-
 @pytest.fixture
 def small(tmp_path: Path) -> Path:
     path = tmp_path / "small.toml"

@@ -21,13 +21,6 @@ distributed = pytest.importorskip("distributed")
 TABLES = ("cells.csv", "metrics.csv", "tracks.csv")
 
 
-@pytest.fixture(scope="module")
-def scheduler():
-    with distributed.LocalCluster(processes=False, n_workers=1, threads_per_worker=1,
-                                  dashboard_address=None) as cluster:
-        yield cluster.scheduler_address
-
-
 def _without_timing(doc: object) -> object:
     """A summary without what measures the machine (wall and planning times)."""
     if isinstance(doc, dict):
