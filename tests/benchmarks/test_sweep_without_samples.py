@@ -81,3 +81,20 @@ def test_a_run_without_samples_over_a_full_folder_leaves_none_of_them(tmp_path):
     run_mission(mission, out, overwrite=True)
     assert (out / "samples.csv").exists() and (out / "samples.nc").exists()
     assert RunFolder.load(out).raw_samples
+
+
+def test_a_sweep_that_wants_the_samples_refuses_runs_without_them(scheduler, tmp_path, capsys):
+    mission = tmp_path / "small.toml"
+    mission.write_text(SMALL.format(name="small"), encoding="utf-8")
+    out = tmp_path / "sweep"
+    args = [str(mission), "--seeds", "1", "--out", str(out)]
+    assert _sweep(scheduler, *args, "--no-samples") == 0
+    capsys.readouterr()
+    assert _sweep(scheduler, *args) == 2
+    assert "written without its raw samples" in capsys.readouterr().err
+    assert _sweep(scheduler, *args, "--rerun-changed") == 0
+    run_dir = out / "runs" / "small" / "seed-0"
+    assert (run_dir / "samples.csv").exists() and RunFolder.load(run_dir).raw_samples
+    # runs with their samples satisfy a sweep that does not want them
+    assert _sweep(scheduler, *args, "--no-samples") == 0
+    assert "1 already finished, 0 to run" in capsys.readouterr().out

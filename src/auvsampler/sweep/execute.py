@@ -28,6 +28,7 @@ from auvsampler.sweep.plan import (
     SweepPlan,
     config_differences,
     run_status,
+    written_without_samples,
 )
 
 FAILED_FILE = "failed.json"
@@ -66,6 +67,8 @@ def survey(plan: SweepPlan, *, rerun_changed: bool = False) -> RunState:
         status = run_status(spec.run_dir)
         if status == FINISHED:
             diffs = config_differences(spec.run_dir, spec.mission)
+            if not diffs and spec.raw_samples and written_without_samples(spec.run_dir):
+                diffs = ["written without its raw samples there (--no-samples), with them now"]
             if not diffs:
                 state.finished.append(spec)
                 continue

@@ -18,6 +18,7 @@ area share launch positions seed by seed (paired replicates across scenarios).
 from __future__ import annotations
 
 import itertools
+import json
 import math
 import re
 import tomllib
@@ -281,12 +282,21 @@ def run_status(path: Path) -> str:
     if not path.is_dir() or not any(path.iterdir()):
         return MISSING
     try:
-        import json
-
         summary = json.loads((path / SUMMARY_FILE).read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, ValueError):
         return INCOMPLETE
     return FINISHED if isinstance(summary, dict) else INCOMPLETE
+
+
+def written_without_samples(path: Path) -> bool:
+    """Whether a finished run's folder was written without its raw samples."""
+    from auvsampler.runs import RAW_SAMPLES_KEY, SUMMARY_FILE
+
+    try:
+        summary = json.loads((path / SUMMARY_FILE).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return False
+    return isinstance(summary, dict) and summary.get(RAW_SAMPLES_KEY) is False
 
 
 def _flatten(doc: Any, prefix: str = "") -> dict[str, Any]:
