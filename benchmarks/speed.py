@@ -24,8 +24,8 @@ seconds):
   first output, the progress bar (the set-up done: the mission read, the grid laid out, the
   pre-mission estimate); stopped there.
 
-``--src DIR ...`` measures the source trees given (each a checkout with ``src/auvsampler``;
-the run alternates between them, case by case and repeat by repeat, so that a busy machine
+``--src DIR ...`` measures the source trees given (each a checkout with ``src/auvsampler``,
+whose own ``benchmarks/quality.py`` times the quality suite; the run alternates between them, case by case and repeat by repeat, so that a busy machine
 slows them alike) and prints their figures side by side; the JSON then holds one object per
 tree. Python's bytecode cache is used as an installed package uses it (for a tree, in a
 cache folder of its own, filled by a short untimed mission first). Nothing here asserts a
@@ -175,9 +175,10 @@ open({str(path)!r}, "w").write(mission_to_toml(m))
     return path
 
 
-def case_commands(work: Path, python: str, env: dict[str, str], quality: str
-                  ) -> dict[str, tuple[str, Callable[[], Measured]]]:
-    """Each case's command line (as printed) and how to measure it."""
+def case_commands(work: Path, python: str, env: dict[str, str], quality: str,
+                  tree: Path | None = None) -> dict[str, tuple[str, Callable[[], Measured]]]:
+    """Each case's command line (as printed) and how to measure it (``tree``: the checkout
+    measured, whose own quality benchmark runs; None: this one's)."""
     sim = [python, "-m", "auvsampler", "sim", "--no-progress", "--overwrite"]
     out = work / "runs"
     cases: dict[str, list[str]] = {
@@ -198,7 +199,9 @@ def case_commands(work: Path, python: str, env: dict[str, str], quality: str
     for key, (_, _, _, stem) in missions.items():
         cases[key] = sim + [str(work / f"{stem}.toml"), "--out", str(out / stem)]
     if quality != "off":
-        q = [python, str(REPO / "benchmarks" / "quality.py"), "--fields", "suite",
+        script = (tree or REPO) / "benchmarks" / "quality.py"
+        q = [python, str(script if script.exists() else REPO / "benchmarks" / "quality.py"),
+             "--fields", "suite",
              "--no-progress", "--workers", "2", "--json", str(work / "quality.json"),
              "--out", str(work / "quality-runs")]
         if quality == "reduced":
@@ -264,7 +267,7 @@ def main() -> None:
             run_command([python, "-m", "auvsampler", "sim", "--hours", "0.05", "--no-progress",
                          "--overwrite", "--out", str(work / "runs" / "warm-up")], env,
                         work / "last.log")
-            plans.append(case_commands(work, python, env, args.quality))
+            plans.append(case_commands(work, python, env, args.quality, src))
         results: list[dict[str, list[Measured]]] = [{c: [] for c in cases} for _ in srcs]
         for key in cases:
             print(f"{key}: {plans[0][key][0]}", flush=True)
