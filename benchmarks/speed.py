@@ -25,11 +25,11 @@ seconds):
   pre-mission estimate); stopped there.
 
 ``--src DIR ...`` measures the source trees given (each a checkout with ``src/auvsampler``,
-whose own ``benchmarks/quality.py`` times the quality suite; the run alternates between them, case by case and repeat by repeat, so that a busy machine
-slows them alike) and prints their figures side by side; the JSON then holds one object per
-tree. Python's bytecode cache is used as an installed package uses it (for a tree, in a
-cache folder of its own, filled by a short untimed mission first). Nothing here asserts a
-time: the figures are printed.
+whose own ``benchmarks/quality.py`` times the quality suite; the run alternates between them,
+case by case and repeat by repeat, so that a busy machine slows them alike) and prints their
+figures side by side; the JSON then holds one object per tree. Python's bytecode cache is
+used as an installed package uses it (for a tree, in a cache folder of its own, filled by a
+short untimed mission first). Nothing here asserts a time: the figures are printed.
 """
 
 from __future__ import annotations

@@ -4,7 +4,12 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import signal
 import statistics
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -161,3 +166,48 @@ def test_command_line_errors_are_clear(tmp_path, capsys):
     assert "KEY=VALUE" in capsys.readouterr().err
     assert main(["sweep", "--aggregate-only", str(tmp_path / "none")]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+
+def _session_processes(session: int) -> dict[int, bool]:
+    """The processes of a session other than its leader, each with whether it ignores SIGINT
+    (from /proc)."""
+    out = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == session:
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            if int(fields[3]) != session:
+                continue
+            status = (entry / "status").read_text().splitlines()
+        except OSError:  # ended meanwhile
+            continue
+        ignored = next(line.split()[1] for line in status if line.startswith("SigIgn:"))
+        out[int(entry.name)] = bool(int(ignored, 16) & (1 << (signal.SIGINT - 1)))
+    return out
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads /proc (Linux)")
+def test_ctrl_c_stops_a_sweep_on_its_own_cluster_in_one_line(tmp_path):
+    """Ctrl-C reaches every process of the terminal's group: the cluster's workers ignore it
+    (an idle worker printed a traceback), and the sweep itself ends with exit status 130 and
+    one line."""
+    out = tmp_path / "sweep"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "auvsampler", "sweep", "default", "--seeds", "4", "--out",
+         str(out), "--workers", "1", "--no-progress"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    first = out / "runs" / "default" / "seed-0" / "config.toml"
+    deadline = time.monotonic() + 120
+    while not first.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.1)  # the cluster is up once a worker writes its first run
+    assert first.exists(), proc.communicate(timeout=60)
+    workers = _session_processes(proc.pid)
+    os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole group
+    _, err = proc.communicate(timeout=120)
+    assert workers and all(workers.values()), workers
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    assert "interrupted" in err.strip().splitlines()[-1]

@@ -12,6 +12,8 @@ from __future__ import annotations
 import json
 import logging
 import os
+import signal
+import threading
 import traceback
 import uuid
 from collections.abc import Iterator, Sequence
@@ -128,15 +130,31 @@ def open_client(scheduler: str | None = None, n_workers: int | None = None) -> I
     n = n_workers if n_workers is not None else (os.cpu_count() or 1)
     if n < 1:
         raise ValueError(f"--workers must be >= 1, got {n}")
-    with (
-        LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                     dashboard_address=None, silence_logs=logging.CRITICAL,
-                     # the scheduler's HTTP routes (health, metrics) on a free loopback port
-                     scheduler_kwargs={"dashboard": False,
-                                       "dashboard_address": "127.0.0.1:0"}) as cluster,
-        Client(cluster) as client,
-    ):
+    with _interrupt_ignored():  # the processes started now inherit it (see below)
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               host="127.0.0.1", dashboard_address=None,
+                               silence_logs=logging.CRITICAL,
+                               # the scheduler's HTTP routes (health, metrics) on a free
+                               # loopback port
+                               scheduler_kwargs={"dashboard": False,
+                                                 "dashboard_address": "127.0.0.1:0"})
+    with cluster, Client(cluster) as client:
         yield client
+
+
+@contextmanager
+def _interrupt_ignored() -> Iterator[None]:
+    """Ignore Ctrl-C (SIGINT) while the local cluster's worker processes start, so they keep
+    ignoring it: a Ctrl-C reaches every process of the terminal's group, and the workers would
+    each print a traceback. The sweep's own process stops them when it is interrupted."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _describe(exc: BaseException) -> str:
