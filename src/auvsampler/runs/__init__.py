@@ -21,6 +21,7 @@ if TYPE_CHECKING:
         SUMMARY_FILE,
         RunFolderError,
         layer_metric_columns,
+        written_with_samples,
     )
     from auvsampler.runs.reader import RunFolder
     from auvsampler.runs.recorder import RunRecorder, read_snapshots
@@ -53,6 +54,7 @@ __all__ = [
     "read_snapshots",
     "restore_core",
     "resume_state",
+    "written_with_samples",
 ]
 
 __getattr__, __dir__ = public_names(__name__, __file__)

@@ -88,6 +88,12 @@ RAW_SAMPLES_KEY = "raw_samples"
 NO_RAW_SAMPLES = "the run was written without its raw samples (a sweep's --no-samples)"
 """Why such a folder has no samples to draw or export."""
 
+
+def written_with_samples(summary: Mapping[str, Any]) -> bool:
+    """Whether a run's summary.json says its folder holds the raw samples (a folder written
+    before the key existed does)."""
+    return summary.get(RAW_SAMPLES_KEY) is not False
+
 RUN_FORMAT_VERSION = 1
 """The version of the layout above, stored in grid.json (``format_version``)."""
 

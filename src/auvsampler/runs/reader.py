@@ -27,7 +27,6 @@ from auvsampler.runs.layout import (
     FIELDS_FILE,
     GRID_FILE,
     METRICS_FILE,
-    RAW_SAMPLES_KEY,
     RUN_FILES,
     RUN_FORMAT_VERSION,
     SAMPLE_COLUMNS,
@@ -40,6 +39,7 @@ from auvsampler.runs.layout import (
     checked_format_version,
     layer_metric_columns,
     metric_columns,
+    written_with_samples,
 )
 
 
@@ -224,7 +224,7 @@ class RunFolder:
             snapshots=snapshots,
             summary=summary,
             format_version=version,
-            raw_samples=summary.get(RAW_SAMPLES_KEY) is not False,
+            raw_samples=written_with_samples(summary),
         )
 
     # -- derived views ----------------------------------------------------------------------

@@ -17,7 +17,7 @@ from auvsampler.runs.cf_map import MAP_FILE
 from auvsampler.runs.cf_metadata import summary_attributes
 from auvsampler.runs.cf_samples import SAMPLES_NC_FILE
 from auvsampler.runs.export import export_run
-from auvsampler.runs.layout import RAW_SAMPLES_KEY, SUMMARY_FILE, RunFolderError
+from auvsampler.runs.layout import SUMMARY_FILE, RunFolderError, written_with_samples
 
 NOTEBOOK_EXTRA = "pip install 'auvsampler[notebook]' (xarray, cf-xarray)"
 
@@ -49,7 +49,7 @@ def open_run(path: str | Path) -> RunDatasets:
     summary: dict[str, Any] = {}
     if (root / SUMMARY_FILE).exists():
         summary = json.loads((root / SUMMARY_FILE).read_text(encoding="utf-8"))
-    names = [MAP_FILE] if summary.get(RAW_SAMPLES_KEY) is False else [MAP_FILE, SAMPLES_NC_FILE]
+    names = [MAP_FILE, SAMPLES_NC_FILE] if written_with_samples(summary) else [MAP_FILE]
     if not all((root / name).exists() for name in names):
         export_run(root)
     datasets: list[Any] = [None, None]

@@ -290,13 +290,13 @@ def run_status(path: Path) -> str:
 
 def written_without_samples(path: Path) -> bool:
     """Whether a finished run's folder was written without its raw samples."""
-    from auvsampler.runs import RAW_SAMPLES_KEY, SUMMARY_FILE
+    from auvsampler.runs import SUMMARY_FILE, written_with_samples
 
     try:
         summary = json.loads((path / SUMMARY_FILE).read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, ValueError):
         return False
-    return isinstance(summary, dict) and summary.get(RAW_SAMPLES_KEY) is False
+    return isinstance(summary, dict) and not written_with_samples(summary)
 
 
 def _flatten(doc: Any, prefix: str = "") -> dict[str, Any]:
