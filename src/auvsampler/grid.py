@@ -275,6 +275,13 @@ class MissionGrid:
         east_m, north_m = self.cell_east_north_m(ix.ravel(), iy.ravel())
         return np.column_stack([east_m, north_m])
 
+    def cell_position(self, east_m: Any, north_m: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Local positions in cell units: cell ``(ix, iy)`` spans ``[ix, ix + 1) x [iy, iy +
+        1)``, its centre at ``(ix + 0.5, iy + 0.5)``."""
+        fx = self.nx / 2.0 - np.asarray(east_m, float) / self.cell_size_m
+        fy = np.asarray(north_m, float) / self.cell_size_m + self.ny / 2.0
+        return fx, fy
+
     def cell_of_east_north(self, east_m: Any, north_m: Any) -> tuple[Any, Any]:
         """Integer cell indices containing local positions (may fall outside the grid): numpy
         integers of one position, arrays of arrays."""
@@ -283,9 +290,8 @@ class MissionGrid:
             fy = float(north_m) / self.cell_size_m + self.ny / 2.0
             if abs(fx) < 1e15 and abs(fy) < 1e15:  # not NaN, nor beyond int64 (as numpy)
                 return np.int64(math.floor(fx)), np.int64(math.floor(fy))
-        ix = np.floor(self.nx / 2.0 - np.asarray(east_m, float) / self.cell_size_m).astype(int)
-        iy = np.floor(np.asarray(north_m, float) / self.cell_size_m + self.ny / 2.0).astype(int)
-        return ix, iy
+        fx, fy = self.cell_position(east_m, north_m)
+        return np.floor(fx).astype(int), np.floor(fy).astype(int)
 
     # -- WGS84 -----------------------------------------------------------------------------
     def latlon_to_east_north_m(self, lat_deg: Any, lon_deg: Any) -> tuple[Any, Any]:

@@ -5,6 +5,8 @@ are averaged per depth layer, one :class:`~auvsampler.model.Observation` for eac
 sampled there. A yo-yo passing a layer several times inside one cell thus gives that layer one
 observation. All of a cell's layers close together, when the vehicle leaves the cell (or when
 the caller closes them, e.g. at a waypoint). Every sample counts for exactly one observation.
+With an :class:`~auvsampler.agent.along_track.AlongTrackShift` each observation is moved to its
+cell's centre along the gradient the vehicle measured.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from auvsampler.agent.along_track import AlongTrackShift
 from auvsampler.grid import Cell
 from auvsampler.model import Observation, observation_noise_var_c2
 
@@ -22,6 +25,9 @@ class _OpenLayer:
     total_c: float = 0.0
     n_samples: int = 0
     last_time_s: float = 0.0
+    total_x: float = 0.0  # sample positions, cell units (with a shift to the centre)
+    total_y: float = 0.0
+    n_placed: int = 0
 
 
 @dataclass(frozen=True)
@@ -44,10 +50,12 @@ class ClosedCell:
 class CellAggregator:
     """Averages one vehicle's samples per layer while it stays in one cell; ids are
     ``"<source>/<sequence>"``, numbered in layer order when a cell closes. An observation's
-    noise variance is ``noise_var_c2`` plus ``sample_noise_var_c2`` over its sample count."""
+    noise variance is ``noise_var_c2`` plus ``sample_noise_var_c2`` over its sample count; with
+    ``along_track`` its value is moved to the cell's centre (samples given with positions)."""
 
     def __init__(self, source: str, noise_var_c2: float, first_sequence: int = 0, *,
-                 sample_noise_var_c2: float = 0.0) -> None:
+                 sample_noise_var_c2: float = 0.0,
+                 along_track: AlongTrackShift | None = None) -> None:
         if not noise_var_c2 > 0:
             raise ValueError(f"noise_var_c2 must be positive, got {noise_var_c2}")
         if not sample_noise_var_c2 >= 0:
@@ -58,6 +66,7 @@ class CellAggregator:
         self.next_sequence = int(first_sequence)
         self._cell: Cell | None = None
         self._layers: dict[int, _OpenLayer] = {}
+        self._along_track = along_track
 
     def add(self, time_s: float, cell: Cell | None, value_c: float, layer: int = 0
             ) -> list[ClosedCell]:
@@ -78,11 +87,14 @@ class CellAggregator:
         return closed
 
     def add_many(self, times_s: np.ndarray, ix: np.ndarray, iy: np.ndarray,
-                 in_cell: np.ndarray, values_c: np.ndarray, layers: np.ndarray
+                 in_cell: np.ndarray, values_c: np.ndarray, layers: np.ndarray,
+                 cell_x: np.ndarray | None = None, cell_y: np.ndarray | None = None
                  ) -> list[ClosedCell]:
         """:meth:`add` of each sample in turn (its cell ``(ix, iy)`` where ``in_cell``, else
         None), a run of samples in one cell at once: the same sums, added in the same order,
-        and the same observations."""
+        and the same observations. ``cell_x, cell_y``: where the samples were taken, in cell
+        units (:meth:`~auvsampler.grid.MissionGrid.cell_position`), for the shift to the
+        centre."""
         n = len(times_s)
         if n == 0:
             return []
@@ -120,6 +132,10 @@ class CellAggregator:
                 acc.total_c = total
                 acc.n_samples += len(at)
                 acc.last_time_s = times_list[at[-1]]
+                if self._along_track is not None and cell_x is not None and cell_y is not None:
+                    acc.total_x += float(np.sum(cell_x[at]))
+                    acc.total_y += float(np.sum(cell_y[at]))
+                    acc.n_placed += len(at)
         return closed
 
     def close(self) -> list[ClosedCell]:
@@ -130,9 +146,14 @@ class CellAggregator:
         for layer in sorted(layers):
             assert cell is not None  # samples open a layer only in a cell
             acc = layers[layer]
+            value_c = acc.total_c / acc.n_samples
+            if self._along_track is not None and acc.n_placed == acc.n_samples:
+                value_c = self._along_track.value_at_centre(
+                    cell, layer, acc.total_x / acc.n_samples, acc.total_y / acc.n_samples,
+                    value_c, acc.last_time_s)
             obs = Observation(
                 cell=cell,
-                value_c=acc.total_c / acc.n_samples,
+                value_c=value_c,
                 noise_var_c2=observation_noise_var_c2(self.noise_var_c2,
                                                       self.sample_noise_var_c2, acc.n_samples),
                 sample_id=f"{self.source}/{self.next_sequence}",

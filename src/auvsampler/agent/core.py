@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from auvsampler.agent.aggregation import CellAggregator, ClosedCell
+from auvsampler.agent.along_track import AlongTrackShift
 from auvsampler.agent.core_types import (
     CoreStats,
     PeerState,
@@ -61,6 +62,7 @@ class DecisionCore:
         on_decision: Callable[[dict[str, Any]], None] | None = None,
         first_sequence: int = 0,
         filing: PriorShiftFiling | None = None,
+        shift_to_cell_centre: bool = False,
     ) -> None:
         if planner is None and route is None:
             raise ValueError("a vehicle needs a planner or a pre-planned route")
@@ -85,8 +87,10 @@ class DecisionCore:
         self.route = list(route) if route is not None else None
         self.route_yoyo_m = route_yoyo_m  # the yo-yo (shallow, deep) of every leg, None: hold
         self._route_index = 0
-        self._aggregator = CellAggregator(name, noise_var_c2, first_sequence,
-                                          sample_noise_var_c2=sample_noise_var_c2)
+        self._aggregator = CellAggregator(
+            name, noise_var_c2, first_sequence, sample_noise_var_c2=sample_noise_var_c2,
+            along_track=AlongTrackShift() if shift_to_cell_centre else None)
+        self._placed = bool(shift_to_cell_centre)  # samples' positions go to the aggregator
         self._visited = np.zeros(grid.shape, bool)
         self._peers: dict[str, PeerState] = {}
         self._stats = CoreStats()
@@ -219,8 +223,11 @@ class DecisionCore:
         usable = np.isfinite(values_c)
         self._stats.samples += int(usable.sum())
         used = np.flatnonzero(usable & ~below_bottom)
+        cell_x = cell_y = None
+        if self._placed:
+            cell_x, cell_y = self.grid.cell_position(east[used], north[used])
         closed_all = self._aggregator.add_many(times_s[used], ix[used], iy[used], sea[used],
-                                               values_c[used], layer_of[used])
+                                               values_c[used], layer_of[used], cell_x, cell_y)
         self._assimilate_own(*closed_all)
         return closed_all
 

@@ -92,6 +92,10 @@ class GPConfig:
     layer_band_m: float | None = setting(None, above=0, default_doc="every sample", doc="""Several
         layers: file under a layer only the samples within this many metres of its depth (the
         others are recorded, not mapped).""")
+    shift_to_cell_centre: bool = setting(False, doc="""Move each cell observation to its cell's
+        centre along the gradient its vehicle measured (from its last observation of the
+        layer, up to 2 cells and 10 minutes back): a yo-yo's crossing of a layer anywhere in a
+        cell then carries the water of the centre the map holds.""")
     bound_to_measured: bool = setting(False, doc="""Keep the map's departure from the prior
         within the departures measured (between the lowest and the highest value - prior of
         the cells held, and 0).""")

@@ -318,6 +318,7 @@ def build_core(setup: MissionSetup, vehicle: VehicleSettings, *, model: MapModel
         distance_budget_m=v.budget_m, route=route, on_cell=on_cell, on_decision=on_decision,
         first_sequence=first_sequence, route_yoyo_m=v.route_yoyo_m,
         filing=layer_filing(setup),
+        shift_to_cell_centre=setup.mission.gp.shift_to_cell_centre,
     )
 
 
