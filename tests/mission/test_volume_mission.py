@@ -381,6 +381,7 @@ variance_c2 = 0.002
 range_m = 3000.0
 noise_var_c2 = 1e-6
 vertical_range_m = 10.0
+shift_to_cell_centre = true
 [planner]
 planner = "greedy"
 objective = "variance_reduction"
