@@ -290,8 +290,8 @@ class MissionGrid:
             fy = float(north_m) / self.cell_size_m + self.ny / 2.0
             if abs(fx) < 1e15 and abs(fy) < 1e15:  # not NaN, nor beyond int64 (as numpy)
                 return np.int64(math.floor(fx)), np.int64(math.floor(fy))
-        fx, fy = self.cell_position(east_m, north_m)
-        return np.floor(fx).astype(int), np.floor(fy).astype(int)
+        cell_x, cell_y = self.cell_position(east_m, north_m)
+        return np.floor(cell_x).astype(int), np.floor(cell_y).astype(int)
 
     # -- WGS84 -----------------------------------------------------------------------------
     def latlon_to_east_north_m(self, lat_deg: Any, lon_deg: Any) -> tuple[Any, Any]:
