@@ -16,7 +16,7 @@ observation is left as it is when the last one of its layer lies less than
 
 The prior's gradient would do the same without a second crossing where the forecast places its
 fronts right; where it places them a kilometre or more off it moves the observations the wrong
-way (see docs/benchmarks.md, "Samples moved to their cell's centre").
+way (see docs/benchmarks.md, "Observations moved to their cell's centre").
 """
 
 from __future__ import annotations
