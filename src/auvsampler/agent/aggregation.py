@@ -68,6 +68,11 @@ class CellAggregator:
         self._layers: dict[int, _OpenLayer] = {}
         self._along_track = along_track
 
+    @property
+    def wants_positions(self) -> bool:
+        """Whether :meth:`add_many` uses the samples' positions (the shift to the centre)."""
+        return self._along_track is not None
+
     def add(self, time_s: float, cell: Cell | None, value_c: float, layer: int = 0
             ) -> list[ClosedCell]:
         """Add one sample taken in ``cell`` at depth ``layer`` (cell None: outside the grid or

@@ -90,7 +90,6 @@ class DecisionCore:
         self._aggregator = CellAggregator(
             name, noise_var_c2, first_sequence, sample_noise_var_c2=sample_noise_var_c2,
             along_track=AlongTrackShift() if shift_to_cell_centre else None)
-        self._placed = bool(shift_to_cell_centre)  # samples' positions go to the aggregator
         self._visited = np.zeros(grid.shape, bool)
         self._peers: dict[str, PeerState] = {}
         self._stats = CoreStats()
@@ -224,7 +223,7 @@ class DecisionCore:
         self._stats.samples += int(usable.sum())
         used = np.flatnonzero(usable & ~below_bottom)
         cell_x = cell_y = None
-        if self._placed:
+        if self._aggregator.wants_positions:
             cell_x, cell_y = self.grid.cell_position(east[used], north[used])
         closed_all = self._aggregator.add_many(times_s[used], ix[used], iy[used], sea[used],
                                                values_c[used], layer_of[used], cell_x, cell_y)
