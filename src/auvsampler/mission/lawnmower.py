@@ -13,7 +13,7 @@ route, so both baselines drive the same distance.
 from __future__ import annotations
 
 from auvsampler.grid import Cell, MissionGrid
-from auvsampler.planner.sea_routes import SeaLegs, line_pattern, route_length_m
+from auvsampler.planner import SeaLegs, line_pattern, route_length_m
 
 __all__ = ["LAWNMOWER_DEPTHS", "lawnmower_route", "lawnmower_yoyo_m", "route_length_m"]
 
