@@ -1,12 +1,11 @@
-"""Survey lines over the sea: each line's runs of sea cells, and the legs between them around
-land.
+"""Survey lines over the sea, and the legs between them around land.
 
 A line is a column (``"ns"``: constant ``ix``) or a row (``"ew"``: constant ``iy``) of the
-grid. It is flown over its runs of sea cells; each run's first end is reached by a straight leg
-where that leg crosses only sea cells, else by the shortest path over the sea (no diagonal
-cutting a land corner), its corners cut where a straight leg stays at sea. The lawnmower's
-route (:mod:`auvsampler.mission.lawnmower`) and the sweep's choice of line direction
-(:mod:`auvsampler.planner.orientation`) count their distance so.
+grid. It is flown over its runs of sea cells (:func:`auvsampler.planner.transects.line_segments`);
+each run's first end is reached by a straight leg where that leg crosses only sea cells, else
+by the shortest path over the sea (no diagonal cutting a land corner), its corners cut where a
+straight leg stays at sea. The lawnmower's route (:mod:`auvsampler.mission.lawnmower`) is laid
+and its distance counted so.
 """
 
 from __future__ import annotations
@@ -17,33 +16,12 @@ import numpy as np
 
 from auvsampler.grid import Cell, MissionGrid
 from auvsampler.planner.paths import MoveGraph, Reach
-
-
-def line_cell(axis: str, line: int, position: int) -> Cell:
-    """The cell at ``position`` along ``line``."""
-    return (line, position) if axis == "ns" else (position, line)
+from auvsampler.planner.transects import line_segments
 
 
 def along(axis: str, cell: Cell) -> int:
     """A cell's position along lines of ``axis``."""
     return cell[1] if axis == "ns" else cell[0]
-
-
-def sea_runs(sea: np.ndarray, axis: str, line: int, lo: int, hi: int) -> list[tuple[int, int]]:
-    """The maximal runs (first, last position) of sea cells of ``line`` within positions
-    ``lo..hi``, in increasing position."""
-    runs: list[tuple[int, int]] = []
-    first: int | None = None
-    for pos in range(lo, hi + 1):
-        wet = bool(sea[line_cell(axis, line, pos)])
-        if wet and first is None:
-            first = pos
-        if not wet and first is not None:
-            runs.append((first, pos - 1))
-            first = None
-    if first is not None:
-        runs.append((first, hi))
-    return runs
 
 
 def route_length_m(start: Cell, route: list[Cell], cell_size_m: float) -> float:
@@ -61,6 +39,23 @@ class SeaLegs:
         self.sea = grid.ocean
         self._land = ~self.sea
         self._reach: dict[Cell, Reach] = {}
+        self._runs: dict[tuple[int, int, str], dict[int, list[list[Cell]]]] = {}
+
+    def runs(self, lo: int, hi: int, axis: str) -> dict[int, list[list[Cell]]]:
+        """Each line's runs of sea cells within positions ``lo..hi``, in increasing position
+        (kept per band)."""
+        key = (lo, hi, axis)
+        if key not in self._runs:
+            band = np.zeros(self.grid.shape, bool)
+            if axis == "ns":
+                band[:, lo:hi + 1] = True
+            else:
+                band[lo:hi + 1, :] = True
+            runs_of: dict[int, list[list[Cell]]] = {}
+            for run in line_segments(self.grid, band, axis):
+                runs_of.setdefault(run[0][0] if axis == "ns" else run[0][1], []).append(run)
+            self._runs[key] = runs_of
+        return self._runs[key]
 
     def clear(self, a: Cell, b: Cell) -> bool:
         """Whether the straight leg from the centre of ``a`` to that of ``b`` crosses only sea
@@ -103,23 +98,24 @@ class SeaLegs:
 
 
 def line_pattern(legs: SeaLegs, start: Cell, lines: list[int], lo: int, hi: int,
-                 axis: str = "ns", sea: np.ndarray | None = None) -> list[Cell]:
-    """Waypoints of ``lines`` flown over their runs of ``sea`` (default: the grid's) within
-    positions ``lo..hi``, the legs between them at sea. Each line is flown from the end of its
-    sea nearer the vehicle (without land: alternately one way and back, the first from the end
-    nearer ``start``); runs the vehicle cannot reach are left out."""
-    wet = legs.sea if sea is None else sea
+                 axis: str = "ns") -> list[Cell]:
+    """Waypoints of ``lines`` flown over their runs of sea within positions ``lo..hi``, the
+    legs between them at sea. Each line is flown from the end of its sea nearer the vehicle
+    (without land: alternately one way and back, the first from the end nearer ``start``);
+    runs the vehicle cannot reach are left out."""
+    runs_of = legs.runs(lo, hi, axis)
     route: list[Cell] = []
     here = start
     for line in lines:
-        runs = sea_runs(wet, axis, line, lo, hi)
+        runs = runs_of.get(line)
         if not runs:
             continue
-        forward = abs(along(axis, here) - runs[0][0]) <= abs(along(axis, here) - runs[-1][1])
-        ordered = runs if forward else [(b, a) for a, b in reversed(runs)]
-        for first, last in ordered:
-            ends = [line_cell(axis, line, p) for p in ((first,) if first == last
-                                                       else (first, last))]
+        position = along(axis, here)
+        forward = (abs(position - along(axis, runs[0][0]))
+                   <= abs(position - along(axis, runs[-1][-1])))
+        ordered = runs if forward else [run[::-1] for run in reversed(runs)]
+        for run in ordered:
+            ends = [run[0]] if len(run) == 1 else [run[0], run[-1]]
             to_first = legs.leg(here, ends[0])
             if to_first is None:
                 continue
