@@ -5,9 +5,13 @@ Readers (``oceanserver.sinmod``, ``oceanserver.cf_zlevel``) decode a file into :
 
 Interpolation rules (see ``GriddedField.sample``):
 
-* horizontal: bilinear on the model grid in projected coordinates. A point is inside the domain
+* horizontal: bilinear on the model grid in projected coordinates (``interpolation = "linear"``,
+  the default), or Keys' cubic convolution on the 4 x 4 nodes around the point
+  (``"cubic"``, :mod:`oceanserver.stencils`) where all 16 are wet and have data, bilinear where
+  they are not (next to land and the bottom). A point is inside the domain
   when it lies within the outer cells (up to half a cell beyond the outermost nodes, where the
-  edge node's value holds); further out it is ``"outside domain"``.
+  edge node's value holds); further out it is ``"outside domain"``. Land, bottom and domain
+  are judged by the bilinear stencil with either interpolation.
 * land: a node is land when its bathymetry is missing. When the land nodes carry half or more
   of the bilinear weight the point is ``"land"``; otherwise the weights are renormalised over the
   wet nodes, so a fill value never enters a result.
@@ -36,6 +40,7 @@ from typing import Any, Self
 import numpy as np
 
 from oceanserver.field import BELOW_BOTTOM, LAND, OUTSIDE_DOMAIN, FieldSample
+from oceanserver.stencils import check_interpolation, cubic_stencil
 
 MOSTLY = 0.5  # share of the bilinear weight that must be wet / have data
 
@@ -71,6 +76,9 @@ def fill_down(raw: np.ndarray, invalid: np.ndarray) -> tuple[np.ndarray, np.ndar
 
 class GriddedField:
     """A decoded field in memory, sampled with :meth:`sample` (see the module docstring)."""
+
+    interpolation: str = "linear"
+    """Horizontal interpolation, ``"linear"`` or ``"cubic"`` (:meth:`set_interpolation`)."""
 
     def __init__(self, path: pathlib.Path, time_posix_s: np.ndarray, zc_m: np.ndarray,
                  bathymetry_m: np.ndarray, locator: Any, variables: dict[str, Variable]):
@@ -120,6 +128,11 @@ class GriddedField:
         lat, lon = self._locator.latlon(fi_a.ravel(), fj_a.ravel())
         return np.reshape(lat, fi_a.shape), np.reshape(lon, fi_a.shape)
 
+    def set_interpolation(self, kind: str) -> None:
+        """Sample with the horizontal interpolation ``kind`` from now on (``"linear"`` or
+        ``"cubic"``; ValueError otherwise)."""
+        self.interpolation = check_interpolation(kind)
+
     def _check_variables(self, variables: Sequence[str]) -> list[str]:
         if isinstance(variables, str):
             variables = [variables]
@@ -140,7 +153,8 @@ class GriddedField:
         if self._closed:
             raise ValueError(f"{self.path}: the field is closed")
         names = self._check_variables(variables)
-        if (hasattr(self._locator, "index_scalar") and np.ndim(lat_deg) == 0
+        cubic = self.interpolation == "cubic"
+        if (not cubic and hasattr(self._locator, "index_scalar") and np.ndim(lat_deg) == 0
                 and np.ndim(lon_deg) == 0 and np.ndim(depth_m) == 0 and np.ndim(time_posix_s) == 0):
             return self._sample_point(names, float(lat_deg), float(lon_deg), float(depth_m),
                                       float(time_posix_s))
@@ -203,6 +217,10 @@ class GriddedField:
 
         no_data = np.zeros(idx.size, bool)
         ts, tw = t0[idx], at[idx]
+        if cubic:
+            c_nodes, c_w = cubic_stencil(i0, ax, j0, ay, self.nx, self.ny)
+            c_sea = self._sea_flat[c_nodes]
+            c_wet = c_sea & (self._bathy_flat[c_nodes] >= d)
         for name in names:
             var = self._vars[name]
             val, ok = self._node_values(var, nodes, ts, tw, k0, k1, az)
@@ -211,6 +229,10 @@ class GriddedField:
             with np.errstate(invalid="ignore", divide="ignore"):
                 res = np.sum(wv * np.where(ok, val, 0.0), axis=0) / wsum
             missing = wsum < MOSTLY
+            if cubic:
+                cval, cok = self._node_values(var, c_nodes, ts, tw, k0, k1, az)
+                full = np.all((c_wet if var.has_depth else c_sea) & cok, axis=0) & ~missing
+                res = np.where(full, np.sum(c_w * np.where(cok, cval, 0.0), axis=0), res)
             res[missing] = np.nan
             no_data |= missing
             values[name][idx] = res
@@ -348,7 +370,7 @@ class GriddedField:
     def _node_values(self, var: Variable, nodes: np.ndarray, t0: np.ndarray, at: np.ndarray,
                      k0: np.ndarray, k1: np.ndarray, az: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray]:
-        """Values (4, m) at the stencil nodes interpolated in depth and time, and validity."""
+        """Values (k, m) at the stencil nodes interpolated in depth and time, and validity."""
         nt = var.raw.shape[0]
         t1 = np.minimum(t0 + 1, nt - 1)
         raw = var.raw.reshape(-1)

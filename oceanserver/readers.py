@@ -15,14 +15,16 @@ from typing import Any
 from oceanserver.cf_layout import NotCF, find_layout
 from oceanserver.cf_zlevel import CFZLevelField
 from oceanserver.field import FieldFormatError, OceanField
+from oceanserver.gridded import GriddedField
 from oceanserver.ncdecode import read_dataset
 from oceanserver.sinmod import SinmodField, is_sinmod
+from oceanserver.stencils import check_interpolation
 
 #: What ``open_field`` accepts, for help texts.
 ACCEPTED = "SINMOD samples or CF z-level netCDF file (NorKyst-800m, ROMS z-levels, CMEMS)"
 
 
-def _dispatch(ds: Any, path: pathlib.Path) -> OceanField:
+def _dispatch(ds: Any, path: pathlib.Path) -> GriddedField:
     if is_sinmod(ds):
         return SinmodField.from_dataset(ds, path)
     try:
@@ -49,10 +51,14 @@ def detect_layout(path: str | os.PathLike) -> str:
     return read_dataset(path, kind)
 
 
-def open_field(path: str | os.PathLike) -> OceanField:
-    """Read and decode an ocean-model file of any supported layout.
+def open_field(path: str | os.PathLike, interpolation: str = "linear") -> OceanField:
+    """Read and decode an ocean-model file of any supported layout, sampled with the horizontal
+    ``interpolation`` (``"linear"``: bilinear, or ``"cubic"``; see :mod:`oceanserver.stencils`).
 
     Raises :class:`FieldFormatError` (one line, naming the file and what is wrong or missing)
     for missing, corrupt and non-netCDF files and files of neither layout.
     """
-    return read_dataset(path, _dispatch)
+    kind = check_interpolation(interpolation)
+    field = read_dataset(path, _dispatch)
+    field.set_interpolation(kind)
+    return field

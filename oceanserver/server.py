@@ -25,6 +25,7 @@ from oceanserver.displaced import displaced
 from oceanserver.field import FieldFormatError, OceanField
 from oceanserver.protocol import handle_line, is_json_line, json_error, text_error
 from oceanserver.readers import ACCEPTED, open_field
+from oceanserver.stencils import INTERPOLATIONS
 
 log = logging.getLogger(__name__)
 
@@ -246,6 +247,9 @@ def add_server_arguments(parser: argparse.ArgumentParser) -> None:
                         default=None,
                         help="serve the file's water moved this many metres east and north (a "
                         "forecast-error experiment: a mission's [truth] displace_m)")
+    parser.add_argument("--interpolation", choices=INTERPOLATIONS, default="linear",
+                        help="between the file's grid nodes: bilinear (default) or cubic (a "
+                        "mission's [data] interpolation)")
     parser.add_argument("-v", "--verbose", action="store_true", help="log every connection")
 
 
@@ -277,7 +281,8 @@ def run_server(args: argparse.Namespace) -> int:
     if not (math.isfinite(east_m) and math.isfinite(north_m)):
         raise ServerSetupError(f"--displace-m {east_m:g} {north_m:g}: expected finite metres", 2)
     try:
-        field = displaced(open_field(data), east_m, north_m)
+        field = displaced(open_field(data, getattr(args, "interpolation", "linear")), east_m,
+                          north_m)
     except FieldFormatError as exc:
         raise ServerSetupError(f"--data: {exc}", 2) from None
     server = OceanServer(field, args.host, args.port, max_line_bytes=args.max_line_bytes)
@@ -297,10 +302,12 @@ def run_server(args: argparse.Namespace) -> int:
             raise ServerSetupError(
                 f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}", 1) from None
         lat, lon = field.centre_latlon_deg()
-        log.info("pid %d; data %s: %s; %d steps; centre %.4f N %.4f E%s", os.getpid(),
+        kind = getattr(args, "interpolation", "linear")
+        log.info("pid %d; data %s: %s; %d steps; centre %.4f N %.4f E%s%s", os.getpid(),
                  field.path, ",".join(field.variables), field.time_posix_s.size, lat, lon,
                  f"; water moved {east_m:g} m east, {north_m:g} m north"
-                 if (east_m or north_m) else "")
+                 if (east_m or north_m) else "",
+                 f"; {kind} interpolation" if kind != "linear" else "")
         print(f"ocean server listening on {host}:{port}", file=sys.stderr, flush=True)
         await _serve(server)
         return 0

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from auvsampler import default_data_file
+from oceanserver import open_field
 from oceanserver.displaced import DisplacedField
 from oceanserver.protocol import iso_time
 from oceanserver.server import ServerThread
@@ -393,3 +394,28 @@ def test_command_line_serves_the_water_displaced(field) -> None:
     bad = subprocess.run([sys.executable, "-m", "oceanserver", "--port", "0", "--displace-m",
                           "nan", "0"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "--displace-m" in bad.stderr and bad.stderr.count("\n") == 1
+
+
+def test_command_line_serves_cubic_interpolation(field) -> None:
+    """``--interpolation cubic``: between the nodes the server answers the cubic value, as a
+    mission's ``[data] interpolation = "cubic"`` samples the file."""
+    lat, lon = (float(x) for x in field.grid_position_latlon_deg(23.5, 24.5))
+    t = float(field.time_posix_s[1])
+    proc = _spawn("--port", "0", "--interpolation", "cubic")
+    try:
+        port = _listening_port(proc)
+        c = Conn(("127.0.0.1", port))
+        reply = c.ask_json({"vars": ["temperature"], "points": [
+            {"lat": lat, "lon": lon, "depth": 0.5, "time": t}]})["values"]
+        c.close()
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+    with open_field(field.path, "cubic") as cubic:
+        expected = float(cubic.sample(["temperature"], lat, lon, 0.5, t).values["temperature"][0])
+    linear = float(field.sample(["temperature"], lat, lon, 0.5, t).values["temperature"][0])
+    assert reply["temperature"][0] == pytest.approx(expected, abs=1e-5)  # sent to 5 decimals
+    assert abs(expected - linear) > 1e-2
+    bad = subprocess.run([sys.executable, "-m", "oceanserver", "--port", "0", "--interpolation",
+                          "spline"], capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "--interpolation" in bad.stderr

@@ -190,7 +190,7 @@ def open_truth_field(mission: MissionConfig, forecast: OceanField) -> OceanField
     else:
         try:
             with _NETCDF_LOCK:
-                water = open_field(path)
+                water = open_field(path, mission.data.interpolation)
         except FieldFormatError as exc:
             raise ConfigError(f"truth.file: {exc}") from None
     return displaced(water, *mission.truth.displace_m)
@@ -214,7 +214,7 @@ def mission_land(mission: MissionConfig) -> np.ndarray:
     """The ``(nx, ny)`` land mask of the mission's grid (its first layer): land in the
     forecast or in the truth (:func:`open_mission` lays the same)."""
     with _NETCDF_LOCK:
-        forecast = open_field(mission.data_path())
+        forecast = open_field(mission.data_path(), mission.data.interpolation)
     truth: OceanField = forecast
     try:
         truth = open_truth_field(mission, forecast)
@@ -241,7 +241,7 @@ def open_mission(mission: MissionConfig, duration_s: float | None = None, *,
     say = stage or (lambda _: None)
     say(f"opening {mission.data_path().name}")
     with _NETCDF_LOCK:
-        forecast = open_field(mission.data_path())
+        forecast = open_field(mission.data_path(), mission.data.interpolation)
     field: OceanField = forecast
     try:
         field = open_truth_field(mission, forecast)

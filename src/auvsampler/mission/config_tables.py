@@ -20,6 +20,7 @@ from auvsampler.grid import MAX_SIDE_CELLS, Cell
 from auvsampler.mission.lawnmower import LAWNMOWER_DEPTHS
 from auvsampler.mission.sensor_faults import SensorFaults
 from auvsampler.settings import ConfigError, check_settings, setting
+from oceanserver import INTERPOLATIONS
 
 __all__ = [
     "MAX_LAYERS",
@@ -118,6 +119,13 @@ class DataConfig(Table):
                                       default_doc="every step", doc="""Only the file's steps at
         or before this UTC time make the prior, the pre-mission GP estimate and every other
         pre-mission choice.""")
+    interpolation: str = setting("linear", choices=INTERPOLATIONS, omit_default=True,
+                                 doc="""How the file (and the truth's file) is read between
+        its grid nodes, for the prior, the truth and every sample: "linear" (bilinear) or
+        "cubic" (Keys' cubic convolution on the 4 x 4 nodes around a point, bilinear next to
+        land). Bilinear's slope jumps at every node line, so on cells finer than the file's
+        nodes its field carries a ripple along the file's grid lines that no ocean has;
+        cubic's slope is continuous.""")
 
     def path(self, base_dir: Path | None = None) -> Path:
         return _data_path(self.file, base_dir)

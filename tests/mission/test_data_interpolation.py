@@ -1,0 +1,60 @@
+"""``[data] interpolation``: the mission reads its file (prior, truth, samples) bilinearly by
+default or with the cubic stencil, and says which in its config."""
+
+from __future__ import annotations
+
+import tomllib
+
+import numpy as np
+import pytest
+
+from auvsampler.drive.simulated import run_mission
+from auvsampler.mission.assembly import open_mission
+from auvsampler.mission.config import ConfigError
+from auvsampler.mission.scenarios import load_scenario
+
+
+def _fields(interpolation: str | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    m = load_scenario("default").with_setting("truth.displace_m", [300.0, -250.0])
+    if interpolation is not None:
+        m = m.with_setting("data.interpolation", interpolation)
+    setup = open_mission(m)
+    try:
+        f = setup.fields
+        return f.prior_c, f.truth_c, f.grid.land
+    finally:
+        setup.field.close()
+
+
+def test_default_is_bilinear_and_cubic_changes_prior_and_truth_between_nodes() -> None:
+    prior, truth, land = _fields(None)
+    same_prior, same_truth, _ = _fields("linear")
+    np.testing.assert_array_equal(prior, same_prior)
+    np.testing.assert_array_equal(truth, same_truth)
+    cubic_prior, cubic_truth, cubic_land = _fields("cubic")
+    np.testing.assert_array_equal(cubic_land, land)
+    sea = ~land
+    # the embedded field's nodes are about 160 m apart: most 200 m cells fall between them
+    assert (np.abs(cubic_truth - truth)[sea] > 1e-6).mean() > 0.5
+    assert (np.abs(cubic_prior - prior)[sea] > 1e-6).mean() > 0.5
+    # two interpolants of one smooth field: close, not equal
+    assert np.abs(cubic_truth - truth)[sea].mean() < 0.01
+
+
+def test_a_bad_name_is_refused_naming_the_choices() -> None:
+    with pytest.raises(ConfigError, match=r"data\.interpolation must be one of linear, cubic"):
+        load_scenario("default").with_setting("data.interpolation", "spline")
+
+
+def test_a_cubic_mission_runs_and_its_config_says_so(tmp_path) -> None:
+    """The key is written when it is not the default (a default run's config.toml is as
+    before) and the written config runs again."""
+    for kind in ("linear", "cubic"):
+        m = (load_scenario("default").with_setting("duration_h", 0.25)
+             .with_setting("data.interpolation", kind))
+        result = run_mission(m, tmp_path / kind)
+        assert np.isfinite(result.summary["mae_final"])
+    cubic = tomllib.loads((tmp_path / "cubic" / "config.toml").read_text())
+    linear = tomllib.loads((tmp_path / "linear" / "config.toml").read_text())
+    assert cubic["data"]["interpolation"] == "cubic"
+    assert "interpolation" not in linear["data"]
