@@ -3,6 +3,7 @@
     python3 scripts/field_suite_table.py            # the table of auvsampler.field_suite areas
     python3 scripts/field_suite_table.py --scan     # candidate 10 km windows by character
     python3 scripts/field_suite_table.py --forecast-error   # each area's forecast-error variant
+    python3 scripts/field_suite_table.py --interpolation    # bilinear against cubic truths
 
 The table's statistics are those stored in ``SUITE_AREAS``; the script says so or names the
 differences. The scan lays the 50 x 50 mission grid of 200 m cells at every third model node,
@@ -168,16 +169,51 @@ def print_forecast_error(data: str | None) -> int:
     return 0
 
 
+def print_interpolation(data: str | None) -> int:
+    """How far each area's truth and prior move between a bilinear and a cubic reading of the
+    same model nodes (``[data] interpolation``): the part of the field below the model's node
+    spacing that is the interpolation's, not the ocean's."""
+    from auvsampler.field_suite import area_mission, forecast_error_mission
+    from auvsampler.mission.assembly import open_mission
+    from auvsampler.mission.scenarios import load_scenario
+
+    def fields(mission):
+        setup = open_mission(mission)
+        try:
+            return setup.fields.truth_c, setup.fields.prior_c, setup.grid.land
+        finally:
+            setup.field.close()
+
+    base = load_scenario("default")
+    print(f"{'name':<16} {'truth, forecast error':>21} {'prior, forecast error':>21} "
+          f"{'truth, model':>12} {'prior, model':>12}   (mean |bilinear - cubic|, 1e-3 C)")
+    for a in SUITE_AREAS:
+        row = []
+        for make in (forecast_error_mission, area_mission):
+            lin_t, lin_p, land = fields(make(base, a, data_path=data))
+            cub = make(base.with_setting("data.interpolation", "cubic"), a, data_path=data)
+            cub_t, cub_p, cub_land = fields(cub)
+            sea = ~(land | cub_land)
+            row += [float(np.abs(lin_t - cub_t)[sea].mean()) * 1e3,
+                    float(np.abs(lin_p - cub_p)[sea].mean()) * 1e3]
+        print(f"{a.name:<16} {row[0]:21.2f} {row[1]:21.2f} {row[2]:12.2f} {row[3]:12.2f}")
+    return 0
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scan", action="store_true", help="rank candidate windows")
     parser.add_argument("--step", type=int, default=3, help="scan every STEP-th node")
     parser.add_argument("--forecast-error", action="store_true",
                         help="each area's forecast-error variant and its prior error")
+    parser.add_argument("--interpolation", action="store_true",
+                        help="each area's truth and prior read bilinearly against cubically")
     parser.add_argument("--data", default=None, help="the NorKyst subset (default: the cache)")
     args = parser.parse_args()
     if args.forecast_error:
         return print_forecast_error(args.data)
+    if args.interpolation:
+        return print_interpolation(args.data)
     with open_field(args.data or norkyst_subset_path()) as field:
         if args.scan:
             print_scan(scan(field, args.step))
