@@ -373,20 +373,26 @@ def test_command_line_port_zero_port_taken_and_bad_file(tmp_path) -> None:
     assert res.stderr.startswith("python -m oceanserver: error: ") and res.stderr.count("\n") == 1
 
 
-def test_command_line_serves_the_water_displaced(field) -> None:
-    """``--displace-m EAST NORTH``: the server answers the file's water moved, as a mission's
-    ``[truth] displace_m`` samples it."""
-    proc = _spawn("--port", "0", "--displace-m", "2000", "-1000")
+def _served_temperature(options: tuple[str, ...], lat: float, lon: float, t: float
+                        ) -> dict[str, list[float]]:
+    """The values a server started with ``options`` answers for the temperature at 0.5 m."""
+    proc = _spawn("--port", "0", *options)
     try:
-        port = _listening_port(proc)
-        c = Conn(("127.0.0.1", port))
-        lat, lon, t = 63.47, 7.52, float(field.time_posix_s[1])
+        c = Conn(("127.0.0.1", _listening_port(proc)))
         reply = c.ask_json({"vars": ["temperature"], "points": [
             {"lat": lat, "lon": lon, "depth": 0.5, "time": t}]})["values"]
         c.close()
     finally:
         proc.terminate()
         proc.wait(timeout=10)
+    return reply
+
+
+def test_command_line_serves_the_water_displaced(field) -> None:
+    """``--displace-m EAST NORTH``: the server answers the file's water moved, as a mission's
+    ``[truth] displace_m`` samples it."""
+    lat, lon, t = 63.47, 7.52, float(field.time_posix_s[1])
+    reply = _served_temperature(("--displace-m", "2000", "-1000"), lat, lon, t)
     moved = DisplacedField(field, 2000.0, -1000.0).sample(["temperature"], lat, lon, 0.5, t)
     assert reply["temperature"][0] == pytest.approx(float(moved.values["temperature"][0]))
     same = field.sample(["temperature"], lat, lon, 0.5, t).values["temperature"][0]
@@ -401,16 +407,7 @@ def test_command_line_serves_cubic_interpolation(field) -> None:
     mission's ``[data] interpolation = "cubic"`` samples the file."""
     lat, lon = (float(x) for x in field.grid_position_latlon_deg(23.5, 24.5))
     t = float(field.time_posix_s[1])
-    proc = _spawn("--port", "0", "--interpolation", "cubic")
-    try:
-        port = _listening_port(proc)
-        c = Conn(("127.0.0.1", port))
-        reply = c.ask_json({"vars": ["temperature"], "points": [
-            {"lat": lat, "lon": lon, "depth": 0.5, "time": t}]})["values"]
-        c.close()
-    finally:
-        proc.terminate()
-        proc.wait(timeout=10)
+    reply = _served_temperature(("--interpolation", "cubic"), lat, lon, t)
     with open_field(field.path, "cubic") as cubic:
         expected = float(cubic.sample(["temperature"], lat, lon, 0.5, t).values["temperature"][0])
     linear = float(field.sample(["temperature"], lat, lon, 0.5, t).values["temperature"][0])
