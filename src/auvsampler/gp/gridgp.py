@@ -55,14 +55,10 @@ from auvsampler.model import Observation
 #: need; the factor backend would recompute each row in ``O(m n)``.
 AUTO_DENSE_MAX_CELLS = 10_000
 
-#: Observations are assimilated in blocks (one rank-k update each) of ``k`` rows whose ``(k, n)``
-#: temporaries take at most this many bytes each (a few of them at once), ``k`` between
-#: ``UPDATE_BLOCK_ROWS``: 256 rows at 2 500 cells, 209 at 10 000, 52 at 40 000. A learning GP's
-#: rebuild after a refit takes every observation at once; its cost is reading the rows held
-#: once per block, so larger blocks rebuild faster (at 10 000 cells and 1 500 observations
-#: 1.0 s in blocks of 256 rows against 1.8-2.9 s in blocks of 32).
-UPDATE_BLOCK_BYTES = 16 * 2**20
-UPDATE_BLOCK_ROWS = (32, 256)
+#: Observations are assimilated in blocks of at most this many (one rank-k update each). A
+#: block's temporaries are a few ``(k, n)`` arrays (0.6 MB each at 2 500 cells): a learning GP's
+#: rebuild after a refit, which takes every observation at once, stays small.
+UPDATE_BLOCK = 32
 
 #: A volume's pending observations are folded into its posterior this many at a time.
 VOLUME_UPDATE_BLOCK = 128
@@ -78,13 +74,6 @@ INVERSE_BACKEND = "inverse"
 #: How far outside the measured columns' hull edges (in cells) a cell still counts as inside:
 #: cells on an edge are inside, whatever the floating-point round-off of its equation.
 HULL_TOLERANCE = 1e-9
-
-
-def update_block_rows(n_state: int) -> int:
-    """Observations per block update on a state of ``n_state`` entries (see
-    :data:`UPDATE_BLOCK_BYTES`)."""
-    fewest, most = UPDATE_BLOCK_ROWS
-    return int(min(most, max(fewest, UPDATE_BLOCK_BYTES // (8 * max(n_state, 1)))))
 
 
 class GridGP(MapQueries):
@@ -327,10 +316,9 @@ class GridGP(MapQueries):
             self._n_pending += len(observations)
             self._cache.clear()
             return
-        block = update_block_rows(self._cells.n)
-        for start in range(0, len(observations), block):
-            chunk = observations[start : start + block]
-            cidx = np.asarray(idx[start : start + block], dtype=np.intp)
+        for start in range(0, len(observations), UPDATE_BLOCK):
+            chunk = observations[start : start + UPDATE_BLOCK]
+            cidx = np.asarray(idx[start : start + UPDATE_BLOCK], dtype=np.intp)
             y = np.array([o.value_c for o in chunk], dtype=float)
             terms = self._state.update(cidx, y, self._noise(chunk))
             self._loglik_terms += [float(terms[0] @ terms[0]), float(terms[1].sum())]
