@@ -8,9 +8,11 @@ import tomllib
 import numpy as np
 import pytest
 
+from auvsampler.cli import main as cli_main
 from auvsampler.drive.simulated import run_mission
 from auvsampler.mission.assembly import open_mission
 from auvsampler.mission.config import ConfigError
+from auvsampler.mission.mission_fields import read_mission
 from auvsampler.mission.scenarios import load_scenario
 
 
@@ -58,3 +60,20 @@ def test_a_cubic_mission_runs_and_its_config_says_so(tmp_path) -> None:
     linear = tomllib.loads((tmp_path / "linear" / "config.toml").read_text())
     assert cubic["data"]["interpolation"] == "cubic"
     assert "interpolation" not in linear["data"]
+
+
+def test_premission_reads_the_file_as_asked(tmp_path, capsys) -> None:
+    """``auvsampler premission --interpolation cubic`` writes the prior and truth a cubic
+    mission lays, the land the same as bilinear's."""
+    maps = {}
+    for kind in ("linear", "cubic"):
+        out = tmp_path / kind
+        assert cli_main(["premission", "--out", str(out), "--nx", "20", "--ny", "20",
+                         "--interpolation", kind]) == 0
+        maps[kind], _ = read_mission(out)
+    lin, cub = maps["linear"], maps["cubic"]
+    np.testing.assert_array_equal(lin.grid.land, cub.grid.land)
+    sea = ~lin.grid.land
+    assert (np.abs(cub.truth_c - lin.truth_c)[sea] > 1e-6).mean() > 0.5
+    assert np.abs(cub.prior_c - lin.prior_c)[sea].mean() < 0.01
+    capsys.readouterr()
