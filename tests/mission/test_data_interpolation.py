@@ -56,6 +56,7 @@ def test_a_cubic_mission_runs_and_its_config_says_so(tmp_path) -> None:
              .with_setting("data.interpolation", kind))
         result = run_mission(m, tmp_path / kind)
         assert np.isfinite(result.summary["mae_final"])
+        assert result.summary["truth"]["interpolation"] == kind  # the report shows it
     cubic = tomllib.loads((tmp_path / "cubic" / "config.toml").read_text())
     linear = tomllib.loads((tmp_path / "linear" / "config.toml").read_text())
     assert cubic["data"]["interpolation"] == "cubic"

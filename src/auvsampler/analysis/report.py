@@ -155,6 +155,7 @@ LABELS = {
     "truth.from_forecast_file": "truth from the forecast's own file",
     "truth.forecast_steps": "forecast steps the prior and pre-mission choices use",
     "truth.prior_until": "forecast steps up to",
+    "truth.interpolation": "the data files read between their nodes",
     "truth.excursion_threshold_c": "excursion-set threshold [\N{DEGREE SIGN}C]",
     "truth.excursion_side": "excursion set: the water",
 }

@@ -152,6 +152,7 @@ def truth_block(setup: MissionSetup) -> dict[str, Any]:
         "from_forecast_file": m.truth.file is None,
         "forecast_steps": [iso_utc(t) for t in f.step_times_posix_s],
         "prior_until": m.data.prior_until,
+        "interpolation": m.data.interpolation,
         "excursion_threshold_c": feats.threshold_c,
         "excursion_side": "above" if feats.above else "below",
     }
