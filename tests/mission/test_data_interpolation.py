@@ -3,6 +3,7 @@ default or with the cubic stencil, and says which in its config."""
 
 from __future__ import annotations
 
+import json
 import tomllib
 
 import numpy as np
@@ -78,3 +79,17 @@ def test_premission_reads_the_file_as_asked(tmp_path, capsys) -> None:
     assert (np.abs(cub.truth_c - lin.truth_c)[sea] > 1e-6).mean() > 0.5
     assert np.abs(cub.prior_c - lin.prior_c)[sea].mean() < 0.01
     capsys.readouterr()
+
+
+def test_fit_reads_the_file_as_asked(tmp_path, capsys) -> None:
+    """``auvsampler fit --interpolation cubic`` fits the time steps as a cubic mission lays
+    them (the same grid options as premission)."""
+    fitted = {}
+    for kind in ("linear", "cubic"):
+        out = tmp_path / f"{kind}.json"
+        assert cli_main(["fit", "--interpolation", kind, "--nx", "20", "--ny", "20",
+                         "--method", "anomalies", "--kernel", "matern32", "--json",
+                         str(out)]) == 0
+        fitted[kind] = json.loads(out.read_text())["results"][0]
+    capsys.readouterr()
+    assert fitted["linear"]["variance_c2"] != fitted["cubic"]["variance_c2"]

@@ -6,6 +6,7 @@ import argparse
 
 from auvsampler.commands._types import int_range, non_negative_float, positive_float
 from auvsampler.grid import MAX_SIDE_CELLS
+from oceanserver import INTERPOLATIONS
 
 
 def latlon_deg(text: str) -> tuple[float, float]:
@@ -22,11 +23,15 @@ def latlon_deg(text: str) -> tuple[float, float]:
 
 
 def add_grid_arguments(parser: argparse.ArgumentParser, depth_help: str = "depth") -> None:
-    """``--data``, ``--nx``, ``--ny``, ``--cell-size-m``, ``--centre`` and ``--depth-m``."""
+    """``--data``, ``--interpolation``, ``--nx``, ``--ny``, ``--cell-size-m``, ``--centre`` and
+    ``--depth-m``."""
     side = int_range(2, MAX_SIDE_CELLS)
     parser.add_argument("--data", metavar="FILE", default=None,
                         help="SINMOD samples or CF z-level netCDF file (default: the embedded "
                         "field)")
+    parser.add_argument("--interpolation", choices=INTERPOLATIONS, default="linear",
+                        help="the file read between its grid nodes: bilinear (default) or "
+                        "cubic (a mission's [data] interpolation)")
     parser.add_argument("--nx", type=side, default=50,
                         help=f"cells east-west, 2..{MAX_SIDE_CELLS} (default 50)")
     parser.add_argument("--ny", type=side, default=50,

@@ -58,7 +58,7 @@ def _fit_time_steps(args: argparse.Namespace, kernels: list[str]) -> tuple[str, 
     from oceanserver import open_field
 
     data = data_file(args.data, "--data") if args.data else default_data_file()
-    field = open_field(data)
+    field = open_field(data, args.interpolation)
     try:
         grid = mission_grid(field, args.nx, args.ny, args.cell_size_m, args.centre, args.depth_m)
         steps = temperature_steps_c(field, grid, args.depth_m)

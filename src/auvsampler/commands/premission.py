@@ -23,7 +23,7 @@ from auvsampler.mission import (
     parse_time_posix_s,
     write_mission,
 )
-from oceanserver import INTERPOLATIONS, open_field
+from oceanserver import open_field
 from oceanserver.protocol import iso_time
 
 DEFAULT_DEPTH_M = 0.5
@@ -72,9 +72,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="prior mean: mean of the time steps per cell, or one flat value")
     parser.add_argument("--truth-time", metavar="ISO", default=None,
                         help="time of the truth map, ISO-8601 UTC (default: the last step)")
-    parser.add_argument("--interpolation", choices=INTERPOLATIONS, default="linear",
-                        help="the file read between its grid nodes: bilinear (default) or "
-                        "cubic (a mission's [data] interpolation)")
     parser.add_argument("--start", type=_start, action="append", metavar="NAME=IX,IY",
                         help="vehicle start cell (repeatable; default lauv-simulator-1=0,0 and "
                         "lauv-simulator-2=0,NY-1)")
