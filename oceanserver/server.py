@@ -280,9 +280,9 @@ def run_server(args: argparse.Namespace) -> int:
     east_m, north_m = getattr(args, "displace_m", None) or (0.0, 0.0)
     if not (math.isfinite(east_m) and math.isfinite(north_m)):
         raise ServerSetupError(f"--displace-m {east_m:g} {north_m:g}: expected finite metres", 2)
+    kind = getattr(args, "interpolation", "linear")
     try:
-        field = displaced(open_field(data, getattr(args, "interpolation", "linear")), east_m,
-                          north_m)
+        field = displaced(open_field(data, kind), east_m, north_m)
     except FieldFormatError as exc:
         raise ServerSetupError(f"--data: {exc}", 2) from None
     server = OceanServer(field, args.host, args.port, max_line_bytes=args.max_line_bytes)
@@ -302,7 +302,6 @@ def run_server(args: argparse.Namespace) -> int:
             raise ServerSetupError(
                 f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}", 1) from None
         lat, lon = field.centre_latlon_deg()
-        kind = getattr(args, "interpolation", "linear")
         log.info("pid %d; data %s: %s; %d steps; centre %.4f N %.4f E%s%s", os.getpid(),
                  field.path, ",".join(field.variables), field.time_posix_s.size, lat, lon,
                  f"; water moved {east_m:g} m east, {north_m:g} m north"
